@@ -1,0 +1,51 @@
+"""Exceptions raised by qpik, all under one base class.
+
+Every message is one line that names the field or the cause, so that the CLI can print it
+as it is and exit non-zero without a traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConfigError",
+    "ControlError",
+    "NonFiniteCommand",
+    "QpikError",
+    "RobotModelError",
+    "SingularConfiguration",
+    "StartError",
+]
+
+
+class QpikError(Exception):
+    """Base class for qpik exceptions."""
+
+
+class ConfigError(QpikError):
+    """A task config (YAML, dict or CLI override) is invalid."""
+
+
+class RobotModelError(QpikError):
+    """A robot model file is missing, unreadable or unsuitable (no site, free joints...)."""
+
+
+class StartError(QpikError):
+    """The start configuration is invalid or the first reference pose is unreachable."""
+
+
+class ControlError(QpikError):
+    """A control step could not produce a joint velocity command."""
+
+    def __init__(self, message: str, step: int | None = None, t: float | None = None):
+        where = "" if step is None else f"step {step}" + ("" if t is None else f" (t={t:.4f} s)")
+        super().__init__(f"{where}: {message}" if where else message)
+        self.step = step
+        self.t = t
+
+
+class SingularConfiguration(ControlError):
+    """The Jacobian (or an orientation representation) is singular at the current state."""
+
+
+class NonFiniteCommand(ControlError):
+    """A law or resolver produced NaN or inf; the command is refused, never sent."""

@@ -1,0 +1,59 @@
+"""Position-level IK for the start configuration: reach the first reference pose."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import StartError
+from .rotations import quat_error
+from .robot import Robot
+
+__all__ = ["solve_pose"]
+
+
+def solve_pose(
+    robot: Robot,
+    position: np.ndarray,
+    quat: np.ndarray,
+    guess: np.ndarray,
+    tol: float = 1e-10,
+    max_iter: int = 500,
+) -> np.ndarray:
+    """Joint vector placing the end effector at a pose, by damped Newton steps from a guess.
+
+    The guess picks the arm's IK branch (elbow up or down, wrist flip). Each iteration
+    solves ``(J J^T + mu^2 I) y = e``, ``q += J^T y`` with ``e = [p - p(q); 2 e_o]``
+    (Eq. 25), ``mu`` shrinking as the error does.
+
+    Raises:
+        StartError: No convergence (the pose is likely out of reach) or the solution lies
+            outside the joint limits.
+    """
+    q = np.array(guess, dtype=float)
+    err = np.inf
+    for _ in range(max_iter):
+        p, qe = robot.fk(q)
+        e = np.concatenate([position - p, 2.0 * quat_error(quat, qe)])
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            break
+        J = robot.jacobian()
+        mu2 = min(1e-2, err**2)
+        y = np.linalg.solve(J @ J.T + mu2 * np.eye(6), e)
+        step = J.T @ y
+        norm = np.linalg.norm(step)
+        if norm > 0.5:  # [rad] keep Newton steps local
+            step *= 0.5 / norm
+        q += step
+    else:
+        raise StartError(
+            f"start: IK from the guess did not reach the first reference pose (residual "
+            f"{err:.3g}); the pose may be out of reach: give start.q or another start.ik_guess"
+        )
+    if not robot.within_limits(q, tol=1e-9):
+        bad = [n for n, v, lo, hi in zip(robot.joint_names, q, robot.q_min, robot.q_max, strict=True) if not lo <= v <= hi]
+        raise StartError(
+            f"start: the IK solution from the guess is outside the limits of {', '.join(bad)}; "
+            "give another start.ik_guess"
+        )
+    return q

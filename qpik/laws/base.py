@@ -1,0 +1,76 @@
+"""The law interface: robot state + reference sample -> task-space least-squares problem."""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from ..reference import Sample
+from ..robot import Robot
+
+__all__ = ["Gains", "Law", "Problem"]
+
+
+class Problem(NamedTuple):
+    """What a law hands a resolver: find ``q_dot`` with ``J q_dot ~= v``.
+
+    Attributes:
+        J: Task Jacobian (m x n). For every law here it is in twist coordinates
+            ``[linear; angular]``; see each law for how its error enters ``v``.
+        v: Desired task velocity (m,) = feedforward + K e (the law's Eq.).
+        error: The law's task error e (6,): ``[e_p; e_o]`` in its own representation.
+    """
+
+    J: np.ndarray
+    v: np.ndarray
+    error: np.ndarray
+
+
+class Gains(NamedTuple):
+    """Diagonal proportional gains K = blkdiag(K_p, K_o) [1/s], per axis."""
+
+    position: np.ndarray  # [1/s] (3,)
+    orientation: np.ndarray  # [1/s] (3,)
+
+    @classmethod
+    def of(cls, position: float | np.ndarray, orientation: float | np.ndarray) -> Gains:
+        kp = np.broadcast_to(np.asarray(position, dtype=float), (3,)).copy()
+        ko = np.broadcast_to(np.asarray(orientation, dtype=float), (3,)).copy()
+        return cls(kp, ko)
+
+
+class Law(abc.ABC):
+    """A closed-loop (or open-loop) IK law: its task error and desired task velocity.
+
+    Subclasses compute, at the state of the last :meth:`Robot.update`, the task
+    Jacobian ``J`` and ``v = x_d' + K e`` in their error representation. Buffers are
+    allocated once: the returned :class:`Problem` holds arrays that the next call
+    overwrites.
+
+    Args:
+        robot: The robot (already updated to the measured joint state at each call).
+        gains: K, see :class:`Gains`.
+    """
+
+    name: ClassVar[str]
+    equations: ClassVar[str]
+    summary: ClassVar[str]
+
+    def __init__(self, robot: Robot, gains: Gains) -> None:
+        self.robot = robot
+        self.gains = gains
+        self._v = np.zeros(6)
+        self._e = np.zeros(6)
+
+    @abc.abstractmethod
+    def problem(self, sample: Sample) -> Problem:
+        """The task problem at the robot's current state for reference ``sample``."""
+
+    def _position_part(self, sample: Sample) -> None:
+        """``e_p = p_d - p`` and ``v_p = p_d' + K_p e_p`` (shared by every law)."""
+        e_p = self._e[:3]
+        np.subtract(sample.position, self.robot.position, out=e_p)
+        np.multiply(self.gains.position, e_p, out=self._v[:3])
+        self._v[:3] += sample.linear_velocity

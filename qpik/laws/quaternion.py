@@ -1,0 +1,45 @@
+"""Geometric Jacobian with unit-quaternion orientation error (Eq. 24-27)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ..reference import Sample
+from .base import Law, Problem
+
+__all__ = ["QuaternionLaw"]
+
+
+class QuaternionLaw(Law):
+    """Eq. 26: ``q_dot = J^-1 [p_d' + K_p e_p; omega_d + K_o e_o]``.
+
+    ``e_o = Delta eps``, the vector part of ``Delta Q = Q_d * Q_e^-1`` (Eq. 24-25),
+    computed with MuJoCo's quaternion product. ``Delta Q`` is taken with ``Delta eta >= 0``
+    (the shorter rotation; ``Q`` and ``-Q`` are the same orientation), so the law never
+    turns the long way round. The orientation error then obeys Eq. 27,
+    ``omega_d - omega_e + K_o e_o = 0``, and ``e_o -> 0``.
+    """
+
+    name = "quaternion"
+    equations = "Eq. 24-27"
+    summary = "geometric Jacobian, unit-quaternion error"
+
+    def __init__(self, robot, gains) -> None:
+        super().__init__(robot, gains)
+        self._qinv = np.zeros(4)
+        self._dq = np.zeros(4)
+
+    def problem(self, sample: Sample) -> Problem:
+        self._position_part(sample)
+        mujoco.mju_negQuat(self._qinv, self.robot.quat())
+        mujoco.mju_mulQuat(self._dq, sample.quat, self._qinv)
+        e_o = self._e[3:]
+        if self._dq[0] >= 0.0:
+            e_o[:] = self._dq[1:]
+        else:
+            np.negative(self._dq[1:], out=e_o)
+        v_o = self._v[3:]
+        np.multiply(self.gains.orientation, e_o, out=v_o)
+        v_o += sample.angular_velocity
+        return Problem(self.robot.jacobian(), self._v, self._e)

@@ -1,0 +1,120 @@
+"""Secondary objectives for the nullspace term of Eq. 6: value, gradient, velocity q0_dot."""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import numpy as np
+
+from .robot import Robot, condition_number, manipulability
+
+__all__ = [
+    "OBJECTIVES",
+    "ConditionNumber",
+    "JointCentering",
+    "Manipulability",
+    "NullspaceObjective",
+]
+
+
+class NullspaceObjective(abc.ABC):
+    """A scalar function of the joints whose gradient drives the nullspace velocity.
+
+    ``q0_dot = sign * eta * grad f(q)``: ``sign = +1`` to ascend (manipulability,
+    Eq. 10), ``-1`` to descend (condition number, Eq. 11; distance from the joint
+    centres).
+
+    Args:
+        robot: The robot (its scratch data is used; the control state is untouched).
+        gain: eta [1/s per unit of the objective's gradient], positive.
+    """
+
+    name: ClassVar[str]
+    equation: ClassVar[str]
+    sign: ClassVar[float]
+
+    def __init__(self, robot: Robot, gain: float = 1.0) -> None:
+        if not np.isfinite(gain) or gain <= 0.0:
+            raise ValueError(f"nullspace gain must be positive, got {gain}")
+        self.robot = robot
+        self.gain = float(gain)
+        self._h = 1e-6  # [rad] central-difference step
+        self._grad = np.zeros(robot.n)
+        self._qs = np.zeros(robot.n)
+
+    @abc.abstractmethod
+    def value(self, q: np.ndarray) -> float:
+        """f(q)."""
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """grad f(q) by central differences (2 n evaluations of f); overwritten next call."""
+        qs = self._qs
+        qs[:] = q
+        h = self._h
+        for i in range(self.robot.n):
+            qs[i] = q[i] + h
+            f_plus = self.value(qs)
+            qs[i] = q[i] - h
+            f_minus = self.value(qs)
+            qs[i] = q[i]
+            self._grad[i] = (f_plus - f_minus) / (2.0 * h)
+        return self._grad
+
+    def velocity(self, q: np.ndarray) -> np.ndarray:
+        """The nullspace velocity ``q0_dot = sign * eta * grad f(q)`` [rad/s]."""
+        return (self.sign * self.gain) * self.gradient(q)
+
+
+class Manipulability(NullspaceObjective):
+    """Eq. 10: ascend ``w(q) = sqrt(det(J J^T))`` (Yoshikawa; the seed's Eq. 9 corrected)."""
+
+    name = "manipulability"
+    equation = "Eq. 9-10"
+    sign = 1.0
+
+    def value(self, q: np.ndarray) -> float:
+        return float(manipulability(self.robot.jacobian_at(q)))
+
+
+class ConditionNumber(NullspaceObjective):
+    """Eq. 11: descend ``cond(J) = sigma_max / sigma_min``."""
+
+    name = "condition"
+    equation = "Eq. 11"
+    sign = -1.0
+
+    def value(self, q: np.ndarray) -> float:
+        return float(condition_number(self.robot.jacobian_at(q)))
+
+
+class JointCentering(NullspaceObjective):
+    """Descend ``D(q) = 1/(2n) sum ((q_i - qbar_i) / (q_max_i - q_min_i))^2``.
+
+    Siciliano's distance from the joint-range centres ``qbar`` (his ``w(q)`` with the
+    sign turned). The gradient is analytic. Joints without limits do not count.
+    """
+
+    name = "joint_centering"
+    equation = "Eq. 6 (Siciliano Eq. 3.57)"
+    sign = -1.0
+
+    def __init__(self, robot: Robot, gain: float = 1.0) -> None:
+        super().__init__(robot, gain)
+        finite = np.isfinite(robot.q_min) & np.isfinite(robot.q_max)
+        span = np.where(finite, robot.q_max - robot.q_min, 1.0)
+        self._centre = np.where(finite, 0.5 * (robot.q_min + robot.q_max), 0.0)
+        self._w = np.where(finite, 1.0 / span**2, 0.0) / robot.n
+
+    def value(self, q: np.ndarray) -> float:
+        d = q - self._centre
+        return float(0.5 * np.sum(self._w * d * d))
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        np.multiply(self._w, q - self._centre, out=self._grad)
+        return self._grad
+
+
+OBJECTIVES: dict[str, type[NullspaceObjective]] = {
+    o.name: o for o in (Manipulability, ConditionNumber, JointCentering)
+}

@@ -1,0 +1,28 @@
+"""Reference trajectories: samples of position, orientation and their velocities."""
+
+from .path import WaypointPath
+from .profiles import PROFILES, quintic, trapezoidal, triangular
+from .reference import (
+    SEED_CORNER_EULER_ZYX,
+    SEED_CORNERS,
+    Reference,
+    Sample,
+    seed_path,
+    seed_reference,
+    waypoint_reference,
+)
+
+__all__ = [
+    "PROFILES",
+    "SEED_CORNERS",
+    "SEED_CORNER_EULER_ZYX",
+    "Reference",
+    "Sample",
+    "WaypointPath",
+    "quintic",
+    "seed_path",
+    "seed_reference",
+    "trapezoidal",
+    "triangular",
+    "waypoint_reference",
+]

@@ -1,0 +1,177 @@
+"""The sampled reference that a control loop follows, one sample per control step.
+
+A :class:`Reference` holds preallocated arrays (positions, quaternions, linear and angular
+velocities, loop times); :meth:`Reference.sample` hands the controller views of one row,
+with no copies. Builders: :func:`seed_reference` (the seed's four-corner path, exactly as
+its ``generateReferenceTrajectory``) and :func:`waypoint_reference` (any waypoints).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..rotations import eul2quat
+from .path import WaypointPath
+from .profiles import PROFILES, triangular
+
+__all__ = [
+    "SEED_CORNERS",
+    "SEED_CORNER_EULER_ZYX",
+    "Reference",
+    "Sample",
+    "seed_reference",
+    "waypoint_reference",
+]
+
+#: The seed's corners c1..c4 relative to the robot base [m]; ``zoffset`` is added to z.
+SEED_CORNERS = np.array([[0.2, -0.4, 0.0], [0.2, 0.4, 0.2], [0.8, 0.4, 0.0], [0.8, -0.4, 0.2]])
+#: The seed's corner orientations as given to ``eul2quat``: ZYX angles ``[z, y, x]`` [rad].
+SEED_CORNER_EULER_ZYX = np.array(
+    [[0.0, np.pi, 0.0], [np.pi / 2, np.pi / 2, 0.0], [np.pi / 2, np.pi, np.pi / 2], [0.0, np.pi / 2, np.pi / 2]]
+)
+
+
+class Sample(NamedTuple):
+    """One reference sample (world frame, SI): views into a :class:`Reference`."""
+
+    position: np.ndarray  # [m] (3,)
+    quat: np.ndarray  # [w, x, y, z] (4,)
+    linear_velocity: np.ndarray  # [m/s] (3,)
+    angular_velocity: np.ndarray  # [rad/s] (3,)
+
+
+class Reference:
+    """Reference samples at the control steps ``t_k = k dt``.
+
+    Args:
+        dt: Control step [s] (the loop integrates ``q += q_dot dt``).
+        position: (N, 3) [m]. quat: (N, 4) ``[w, x, y, z]``. linear_velocity: (N, 3)
+            [m/s]. angular_velocity: (N, 3) [rad/s].
+        path: The continuous path the samples come from, if any.
+    """
+
+    def __init__(
+        self,
+        dt: float,
+        position: np.ndarray,
+        quat: np.ndarray,
+        linear_velocity: np.ndarray,
+        angular_velocity: np.ndarray,
+        path: WaypointPath | None = None,
+    ) -> None:
+        self.dt = float(dt)
+        self.position = np.ascontiguousarray(position, dtype=float)
+        q = np.array(quat, dtype=float)
+        # Sign-continuous quaternions (same rotations) so that plots and CSVs do not jump.
+        for k in range(1, len(q)):
+            if q[k] @ q[k - 1] < 0.0:
+                q[k] = -q[k]
+        self.quat = q
+        self.linear_velocity = np.ascontiguousarray(linear_velocity, dtype=float)
+        self.angular_velocity = np.ascontiguousarray(angular_velocity, dtype=float)
+        self.path = path
+        n = len(self.position)
+        for name in ("quat", "linear_velocity", "angular_velocity"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"reference {name} has {len(getattr(self, name))} rows, not {n}")
+        self.t = np.arange(n) * self.dt
+        self._samples = [
+            Sample(self.position[k], self.quat[k], self.linear_velocity[k], self.angular_velocity[k])
+            for k in range(n)
+        ]
+
+    def __len__(self) -> int:
+        return len(self.position)
+
+    def sample(self, k: int) -> Sample:
+        """Sample ``k`` (views; built once at construction, so no per-step allocation)."""
+        return self._samples[k]
+
+    @property
+    def twist(self) -> np.ndarray:
+        """Reference task velocities ``[p_dot; omega]`` (N, 6)."""
+        return np.hstack([self.linear_velocity, self.angular_velocity])
+
+    @classmethod
+    def constant(cls, position: np.ndarray, quat: np.ndarray, steps: int, dt: float) -> Reference:
+        """A pose held for ``steps`` control steps (``x_d`` constant, ``x_d' = 0``)."""
+        p = np.tile(np.asarray(position, dtype=float), (steps, 1))
+        q = np.tile(np.asarray(quat, dtype=float), (steps, 1))
+        zeros = np.zeros((steps, 3))
+        return cls(dt, p, q, zeros, zeros.copy())
+
+
+def seed_path(zoffset: float = 1.0, tfinal: float = 8.0) -> WaypointPath:
+    """The seed's closed path c1 -> c2 -> c3 -> c4 -> c1, triangular profile."""
+    corners = SEED_CORNERS + np.array([0.0, 0.0, zoffset])
+    quats = eul2quat(SEED_CORNER_EULER_ZYX)
+    positions = np.vstack([corners, corners[:1]])
+    quats = np.vstack([quats, quats[:1]])
+    return WaypointPath(positions, quats, np.full(4, tfinal / 4.0), triangular)
+
+
+def seed_reference(
+    zoffset: float = 1.0, tfinal: float = 8.0, samples_per_segment: int = 41, substeps: int = 1
+) -> Reference:
+    """The seed's ``generateReferenceTrajectory``, reproduced exactly.
+
+    Each of the four segments has ``samples_per_segment`` samples at ``ind =
+    linspace(0, 1, m)``; a segment's last sample and the next one's first repeat the
+    corner. Positions ``c_n + (c_{n+1} - c_n) qua(ind)``, orientations
+    ``slerp(Q_n, Q_{n+1}, qua(ind))``, velocities ``(c_{n+1} - c_n) tri(ind)`` and
+    ``theta r tri(ind)``. The loop's step is the seed's ``deltat = tfinal / ntimestamps``
+    (``ntimestamps = 4 m``); note that the seed's samples are ``tfinal / (4 (m - 1))``
+    apart in path time, so the seed's feedforward is 2.5 % slower than the loop's clock
+    (the feedback corrects it), kept here as the seed has it.
+
+    Args:
+        zoffset: Height of the robot base above the ground [m], added to the corners' z
+            (1 for the UR10, 0 for the Sawyer).
+        tfinal: Duration of the closed path [s].
+        samples_per_segment: The seed's 41.
+        substeps: Control steps per seed sample (> 1 gives a finer control rate:
+            ``dt = deltat / substeps``, the path evaluated between samples).
+    """
+    path = seed_path(zoffset, tfinal)
+    m = samples_per_segment
+    seg_T = tfinal / 4.0
+    ind = np.linspace(0.0, 1.0, m)
+    tau = np.concatenate([(n + ind) * seg_T for n in range(4)])
+    if substeps > 1:
+        frac = np.arange(substeps) / substeps
+        fine = (tau[:-1, None] + frac[None, :] * np.diff(tau)[:, None]).reshape(-1)
+        tau = np.concatenate([fine, tau[-1:]])
+    dt = tfinal / (4 * m) / substeps
+    p, q, v, w = path.evaluate(tau)
+    return Reference(dt, p, q, v, w, path=path)
+
+
+def waypoint_reference(
+    positions: np.ndarray,
+    quats: np.ndarray,
+    durations: np.ndarray,
+    dt: float,
+    profile: str = "triangular",
+    closed: bool = False,
+    accel_fraction: float = 0.25,
+) -> Reference:
+    """A reference through waypoints, sampled every ``dt`` [s] from 0 to the end."""
+    positions = np.asarray(positions, dtype=float).reshape(-1, 3)
+    quats = np.asarray(quats, dtype=float).reshape(-1, 4)
+    if closed and len(positions) > 1:
+        positions = np.vstack([positions, positions[:1]])
+        quats = np.vstack([quats, quats[:1]])
+    if profile == "trapezoidal":
+        base = PROFILES["trapezoidal"]
+
+        def prof(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return base(u, accel_fraction)  # type: ignore[call-arg]
+    else:
+        prof = PROFILES[profile]
+    path = WaypointPath(positions, quats, durations, prof)
+    steps = int(np.floor(path.duration / dt + 1e-9)) + 1
+    tau = np.arange(steps) * dt
+    p, q, v, w = path.evaluate(tau)
+    return Reference(dt, p, q, v, w, path=path)

@@ -1,0 +1,103 @@
+"""Closed-form resolvers: exact inverse, pseudoinverse (+ nullspace, Eq. 6), DLS (Eq. 15)."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import ConfigError, SingularConfiguration
+from ..laws import Problem
+from ..objectives import NullspaceObjective
+from .base import Resolver
+
+__all__ = ["DampedLeastSquares", "InverseResolver", "PseudoinverseResolver"]
+
+
+class InverseResolver(Resolver):
+    """``q_dot = J^-1 v`` (Eq. 4, 23, 26) for a square task Jacobian (6 joints).
+
+    Raises:
+        ConfigError: At construction, if the robot is not square (use pinv or dls).
+        SingularConfiguration: At a step where J is exactly singular.
+    """
+
+    name = "inverse"
+    equations = "Eq. 4, 23, 26"
+    summary = "exact inverse J^-1 (square Jacobian only)"
+
+    def __init__(self, n: int, m: int = 6) -> None:
+        super().__init__(n, m)
+        if n != m:
+            raise ConfigError(
+                f"resolver.name: 'inverse' needs a square Jacobian, but the robot has {n} "
+                f"joints for a {m}-dimensional task; use 'pinv' or 'dls'"
+            )
+
+    def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
+        lu, piv, x, info = scipy.linalg.lapack.dgesv(problem.J, problem.v)
+        if info > 0:
+            raise SingularConfiguration("resolver 'inverse': the Jacobian is singular")
+        self._qd[:] = x
+        return self._qd
+
+
+class PseudoinverseResolver(Resolver):
+    """Eq. 6: ``q_dot = J^+ v + (I - J^+ J) q0_dot`` (Eq. 7 without an objective).
+
+    ``J^+`` is the Moore-Penrose pseudoinverse by SVD; singular values below
+    ``rcond * sigma_max`` are treated as zero, so a rank-deficient J still gives the
+    least-squares, minimum-norm velocity. ``q0_dot`` comes from a
+    :class:`~qpik.objectives.NullspaceObjective` (Eq. 10, 11 or joint centering).
+    """
+
+    name = "pinv"
+    equations = "Eq. 6-11"
+    summary = "Moore-Penrose pseudoinverse J^+, optional nullspace objective"
+
+    def __init__(
+        self,
+        n: int,
+        m: int = 6,
+        objective: NullspaceObjective | None = None,
+        rcond: float = 1e-10,
+    ) -> None:
+        super().__init__(n, m)
+        self.objective = objective
+        self.rcond = rcond
+        self._eye = np.eye(n)
+
+    def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
+        J_pinv = np.linalg.pinv(problem.J, rcond=self.rcond)
+        qd = J_pinv @ problem.v
+        if self.objective is not None:
+            q0_dot = self.objective.velocity(q)
+            qd += q0_dot - J_pinv @ (problem.J @ q0_dot)
+        self._qd[:] = qd
+        return self._qd
+
+
+class DampedLeastSquares(Resolver):
+    """Eq. 15: ``q_dot = (J^T J + lambda^2 I)^-1 J^T v``, the minimiser of Eq. 12.
+
+    Evaluated as the equal ``J^T (J J^T + lambda^2 I)^-1 v`` (an m x m Cholesky solve,
+    m = 6 <= n), always well defined for ``lambda > 0``.
+    """
+
+    name = "dls"
+    equations = "Eq. 12-15"
+    summary = "damped least squares (J^T J + lambda^2 I)^-1 J^T"
+
+    def __init__(self, n: int, m: int = 6, damping: float = 0.05) -> None:
+        super().__init__(n, m)
+        if not np.isfinite(damping) or damping <= 0.0:
+            raise ConfigError(f"resolver.damping: must be positive, got {damping}")
+        self.damping = float(damping)
+        self._lam2 = self.damping**2
+
+    def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
+        J = problem.J
+        A = J @ J.T
+        A.flat[:: A.shape[0] + 1] += self._lam2
+        y = scipy.linalg.solve(A, problem.v, assume_a="pos", check_finite=False)
+        self._qd[:] = J.T @ y
+        return self._qd

@@ -1,0 +1,249 @@
+"""The robot: a MuJoCo model, its kinematic chain to one site, and its limits.
+
+This is the only module that calls MuJoCo's kinematics. Everything is expressed in the
+world frame; Jacobian rows are ``[linear; angular]`` (geometric Jacobian, Eq. 20-21).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .errors import RobotModelError
+from .paths import data_dir
+from .rotations import euler_rate_matrix, quat2eul, quat_mul
+
+__all__ = ["BUILTIN_ROBOTS", "Robot", "RobotSpec", "condition_number", "manipulability"]
+
+VELOCITY_LIMIT_PREFIX = "qpik:velocity_limit:"
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A robot shipped in ``robots/``: its model file and end-effector site."""
+
+    name: str
+    file: str
+    site: str
+    description: str
+
+
+BUILTIN_ROBOTS: dict[str, RobotSpec] = {
+    "ur10": RobotSpec("ur10", "ur10.xml", "tool0", "Universal Robots UR10 (CB series), 6 joints"),
+    "sawyer": RobotSpec("sawyer", "sawyer.xml", "right_hand", "Rethink Sawyer, 7 joints (redundant)"),
+}
+
+
+def manipulability(J: np.ndarray) -> np.ndarray:
+    """Yoshikawa's manipulability ``w = sqrt(det(J J^T))`` (Eq. 9, corrected).
+
+    Computed as the product of the singular values; accepts a stack ``(..., m, n)``.
+    """
+    return np.prod(np.linalg.svd(J, compute_uv=False), axis=-1)
+
+
+def condition_number(J: np.ndarray) -> np.ndarray:
+    """``cond(J) = sigma_max / sigma_min`` (inf at a singularity); stacks allowed."""
+    s = np.linalg.svd(J, compute_uv=False)
+    with np.errstate(divide="ignore"):
+        return s[..., 0] / s[..., -1]
+
+
+class Robot:
+    """A serial chain from the world to an end-effector site of a MuJoCo model.
+
+    The controlled joints are the hinge and slide joints on the path from the site's body
+    to the world, in model order. Any other joint stays at its ``qpos0``.
+
+    Args:
+        model: Path to an MJCF file, or an already loaded ``mujoco.MjModel``.
+        site: Name of the end-effector site.
+        base_position: World position of the chain's root body's frame [m]. ``None``
+            keeps the model's. The seed's ``zoffset`` is ``[0, 0, zoffset]`` here.
+        base_quat: World orientation ``[w, x, y, z]`` of the root body's frame, composed
+            in front of the model's own root body orientation.
+        name: A display name (defaults to the model's name).
+
+    Raises:
+        RobotModelError: The file cannot be read, the site does not exist, or the chain
+            holds a free or ball joint.
+    """
+
+    def __init__(
+        self,
+        model: str | Path | mujoco.MjModel,
+        site: str,
+        base_position: np.ndarray | None = None,
+        base_quat: np.ndarray | None = None,
+        name: str | None = None,
+    ) -> None:
+        if isinstance(model, mujoco.MjModel):
+            self.model = model
+            self.path: Path | None = None
+        else:
+            path = Path(model)
+            if not path.is_file():
+                raise RobotModelError(f"robot model file not found: {path}")
+            try:
+                self.model = mujoco.MjModel.from_xml_path(str(path))
+            except ValueError as exc:  # MuJoCo's parse and compile errors
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
+                raise RobotModelError(f"cannot load robot model {path}: {first}") from None
+            self.path = path
+        m = self.model
+        self.name = name or m.names[: m.names.find(b"\0")].decode() or "robot"
+        self.site_name = site
+        self.site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
+        if self.site_id < 0:
+            sites = [m.site(i).name for i in range(m.nsite)]
+            raise RobotModelError(
+                f"robot model has no site {site!r}; its sites are: {', '.join(sites) or 'none'}"
+            )
+        self.joint_ids = self._chain_joints()
+        if not self.joint_ids:
+            raise RobotModelError(f"site {site!r} is not moved by any hinge or slide joint")
+        self.joint_names = [m.joint(j).name or f"joint{j}" for j in self.joint_ids]
+        self.qpos_idx = np.array([m.jnt_qposadr[j] for j in self.joint_ids])
+        self.dof_idx = np.array([m.jnt_dofadr[j] for j in self.joint_ids])
+        self.n = len(self.joint_ids)
+        limited = np.array([bool(m.jnt_limited[j]) for j in self.joint_ids])
+        rng = np.array([m.jnt_range[j] for j in self.joint_ids], dtype=float)
+        self.q_min = np.where(limited, rng[:, 0], -np.inf)  # [rad]
+        self.q_max = np.where(limited, rng[:, 1], np.inf)  # [rad]
+        self.v_max = self._velocity_limits()  # [rad/s]
+        if base_position is not None or base_quat is not None:
+            self._set_base(base_position, base_quat)
+
+        self.data = mujoco.MjData(m)
+        self._scratch = mujoco.MjData(m)
+        # Preallocated Jacobian buffers: mj_jacSite writes 3 x nv blocks.
+        self._jac = np.zeros((6, m.nv))
+        self._jacp = self._jac[:3]
+        self._jacr = self._jac[3:]
+        self._contiguous = bool(np.array_equal(self.dof_idx, np.arange(self.n)) and m.nv == self.n)
+        self._quat = np.zeros(4)
+        self.update(self.q_home())
+
+    # ------------------------------------------------------------------ set-up
+    def _chain_joints(self) -> list[int]:
+        m = self.model
+        joints: list[int] = []
+        body = int(m.site_bodyid[self.site_id])
+        while body > 0:
+            for j in range(m.body_jntadr[body], m.body_jntadr[body] + m.body_jntnum[body]):
+                jtype = m.jnt_type[j]
+                if jtype in (mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_BALL):
+                    kind = "free" if jtype == mujoco.mjtJoint.mjJNT_FREE else "ball"
+                    raise RobotModelError(
+                        f"joint {m.joint(j).name!r} on the chain to site {self.site_name!r} is a "
+                        f"{kind} joint; qpik controls hinge and slide joints only"
+                    )
+                joints.append(j)
+            body = int(m.body_parentid[body])
+        return sorted(joints)
+
+    def _velocity_limits(self) -> np.ndarray:
+        m = self.model
+        v = np.full(self.n, np.inf)
+        for i, name in enumerate(self.joint_names):
+            nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, VELOCITY_LIMIT_PREFIX + name)
+            if nid >= 0:
+                value = float(m.numeric_data[m.numeric_adr[nid]])
+                if not np.isfinite(value) or value <= 0.0:
+                    raise RobotModelError(
+                        f"velocity limit of joint {name!r} must be a positive number, got {value}"
+                    )
+                v[i] = value
+        return v
+
+    def _set_base(self, position: np.ndarray | None, quat: np.ndarray | None) -> None:
+        m = self.model
+        root = int(m.body_rootid[m.site_bodyid[self.site_id]])
+        p = np.zeros(3) if position is None else np.asarray(position, dtype=float)
+        qb = np.array([1.0, 0, 0, 0]) if quat is None else np.asarray(quat, dtype=float)
+        qb = qb / np.linalg.norm(qb)
+        rotated = np.zeros(3)
+        mujoco.mju_rotVecQuat(rotated, m.body_pos[root].copy(), qb)
+        m.body_pos[root] = p + rotated
+        m.body_quat[root] = quat_mul(qb, m.body_quat[root])
+
+    # ------------------------------------------------------------ kinematics
+    def q_home(self) -> np.ndarray:
+        """The model's ``qpos0`` restricted to the chain joints."""
+        return self.model.qpos0[self.qpos_idx].copy()
+
+    def update(self, q: np.ndarray) -> None:
+        """Set the joint vector and compute forward kinematics (site pose, Jacobian inputs)."""
+        self.data.qpos[self.qpos_idx] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)  # mj_jacSite needs it, or returns zeros
+
+    @property
+    def position(self) -> np.ndarray:
+        """End-effector position [m] at the last :meth:`update` (a live view)."""
+        return self.data.site_xpos[self.site_id]
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """End-effector rotation matrix at the last :meth:`update` (a live 3x3 view)."""
+        return self.data.site_xmat[self.site_id].reshape(3, 3)
+
+    def quat(self) -> np.ndarray:
+        """End-effector unit quaternion ``[w, x, y, z]`` at the last :meth:`update`.
+
+        Returns a buffer that the next call overwrites.
+        """
+        mujoco.mju_mat2Quat(self._quat, self.data.site_xmat[self.site_id])
+        return self._quat
+
+    def jacobian(self) -> np.ndarray:
+        """Geometric Jacobian ``[J_p; J_o]`` (6 x n, world frame) at the last update.
+
+        Returns a buffer that the next call overwrites.
+        """
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site_id)
+        if self._contiguous:
+            return self._jac
+        return self._jac[:, self.dof_idx]
+
+    def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forward kinematics ``k(q)``: (position [m], quaternion ``[w, x, y, z]``), copies."""
+        self.update(q)
+        return self.position.copy(), self.quat().copy()
+
+    def jacobian_at(self, q: np.ndarray) -> np.ndarray:
+        """Geometric Jacobian at ``q`` computed on scratch data (the state is untouched)."""
+        d = self._scratch
+        d.qpos[self.qpos_idx] = q
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_comPos(self.model, d)
+        jac = np.zeros((6, self.model.nv))
+        mujoco.mj_jacSite(self.model, d, jac[:3], jac[3:], self.site_id)
+        return jac[:, self.dof_idx]
+
+    def analytical_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Analytical Jacobian ``J_A = d k(q) / dq`` for ``x = [p; phi_ZYX]`` (Eq. 3).
+
+        ``J_A = blkdiag(I, T(phi)^-1) J`` with ``T`` from
+        :func:`qpik.rotations.euler_rate_matrix`; undefined at pitch ``+-pi/2``.
+        """
+        p, quat = self.fk(q)
+        J = self.jacobian().copy()
+        T = euler_rate_matrix(quat2eul(quat))
+        J[3:] = np.linalg.solve(T, J[3:])
+        return J
+
+    def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
+        """Whether ``q`` lies inside the position limits (widened by ``tol``)."""
+        return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, site={self.site_name!r}, n={self.n})"
+
+
+def builtin_robot_path(name: str) -> Path:
+    """Path of a robot model shipped in ``robots/``."""
+    return data_dir("robots") / BUILTIN_ROBOTS[name].file

@@ -1,0 +1,194 @@
+"""Rotations: unit quaternions ``[w, x, y, z]``, ZYX Euler angles, skew matrices.
+
+Conventions (the whole package follows them):
+
+* A unit quaternion is ``[w, x, y, z]`` = Siciliano's ``{eta, epsilon}``, as MuJoCo
+  stores it. Rerun's ``[x, y, z, w]`` appears only at the Rerun boundary.
+* ZYX Euler angles are given as ``[z, y, x]`` (yaw, pitch, roll) and mean
+  ``R = Rz(z) Ry(y) Rx(x)``, as MATLAB's ``eul2quat`` reads them (the seed's corners).
+* Angular velocities are world-frame vectors ``omega``.
+
+The functions here serve set-up (reference building, tests, reporting); they work on
+single values or on stacks (leading axes) where that is natural. The per-step hot path
+calls MuJoCo's ``mju_*`` routines directly instead (see :mod:`qpik.laws`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "angle_axis_error",
+    "euler_rate_matrix",
+    "eul2quat",
+    "l_matrix",
+    "mat2quat",
+    "quat2eul",
+    "quat2mat",
+    "quat_angle",
+    "quat_conj",
+    "quat_error",
+    "quat_log",
+    "quat_mul",
+    "skew",
+    "slerp",
+]
+
+
+def skew(w: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrix S(w) of Eq. 19, so that ``S(w) @ v == cross(w, v)``."""
+    wx, wy, wz = w
+    return np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` of quaternions ``[w, x, y, z]`` (stacks broadcast)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate (the inverse of a unit quaternion)."""
+    q = np.asarray(q, dtype=float)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def eul2quat(eul: np.ndarray) -> np.ndarray:
+    """Quaternion of ZYX Euler angles ``[z, y, x]``: ``q = qz(z) * qy(y) * qx(x)``.
+
+    This is MATLAB's ``eul2quat(eul)`` with its default sequence ``'ZYX'``, which the
+    seed uses for its corner orientations.
+    """
+    eul = np.asarray(eul, dtype=float)
+    hz, hy, hx = np.moveaxis(eul / 2.0, -1, 0)
+    cz, sz, cy, sy, cx, sx = np.cos(hz), np.sin(hz), np.cos(hy), np.sin(hy), np.cos(hx), np.sin(hx)
+    return np.stack(
+        [
+            cz * cy * cx + sz * sy * sx,
+            cz * cy * sx - sz * sy * cx,
+            cz * sy * cx + sz * cy * sx,
+            sz * cy * cx - cz * sy * sx,
+        ],
+        axis=-1,
+    )
+
+
+def quat2mat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion ``[w, x, y, z]`` (stacks: ``(..., 3, 3)``)."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+def mat2quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion ``[w, x, y, z]`` with ``w >= 0`` of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    xyzw = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
+    q = np.concatenate([xyzw[..., 3:], xyzw[..., :3]], axis=-1)
+    return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def quat2eul(q: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles ``[z, y, x]`` of a unit quaternion, pitch ``y`` in [-pi/2, pi/2].
+
+    Inverse of :func:`eul2quat` away from the representation singularity
+    ``y = +-pi/2`` (where only ``z -+ x`` is defined).
+    """
+    R = quat2mat(q)
+    z = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    y = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
+    x = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    return np.stack([z, y, x], axis=-1)
+
+
+def euler_rate_matrix(eul: np.ndarray) -> np.ndarray:
+    """T(phi) with ``omega = T(phi) @ phi_dot`` for ZYX angles ``phi = [z, y, x]``.
+
+    ``T = [e_z, Rz(z) e_y, Rz(z) Ry(y) e_x]``; ``det T = -cos(y)``, so T is singular at
+    pitch ``y = +-pi/2``. The analytical Jacobian of Eq. 3 is
+    ``J_A = blkdiag(I, T^-1) J``.
+    """
+    z, y, _ = eul
+    cz, sz, cy, sy = np.cos(z), np.sin(z), np.cos(y), np.sin(y)
+    return np.array([[0.0, -sz, cz * cy], [0.0, cz, sz * cy], [1.0, 0.0, -sy]])
+
+
+def quat_error(q_d: np.ndarray, q_e: np.ndarray) -> np.ndarray:
+    """Quaternion orientation error of Eq. 24-25: the vector part of ``Q_d * Q_e^-1``.
+
+    ``e_o = eta_e eps_d - eta_d eps_e - S(eps_d) eps_e``. The sign of ``q_e`` is chosen
+    so that the scalar part of ``Q_d * Q_e^-1`` is non-negative: the error then points
+    along the shorter rotation (quaternions double-cover the rotations).
+    """
+    dq = quat_mul(q_d, quat_conj(q_e))
+    sign = np.where(dq[..., :1] < 0.0, -1.0, 1.0)
+    return (sign * dq)[..., 1:]
+
+
+def quat_log(q: np.ndarray) -> np.ndarray:
+    """Rotation vector ``theta * r`` of a unit quaternion (shorter rotation)."""
+    q = np.asarray(q, dtype=float)
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
+    return scale * v
+
+
+def quat_angle(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
+    """Rotation angle [rad] in [0, pi] between two orientations (any sign of q)."""
+    dot = np.abs(np.sum(np.asarray(q_a) * np.asarray(q_b), axis=-1))
+    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Spherical linear interpolation along the shorter arc, ``s`` in [0, 1].
+
+    ``q(s) = exp(s * log(q1 q0^-1)) q0``: the rotation turns about one fixed world axis
+    at a rate proportional to ``ds/dt``.
+    """
+    s = np.asarray(s, dtype=float)
+    rotvec = quat_log(quat_mul(q1, quat_conj(q0)))
+    angle = np.linalg.norm(rotvec)
+    axis = rotvec / angle if angle > 1e-15 else np.zeros(3)
+    half = 0.5 * angle * s[..., None]
+    dq = np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
+    return quat_mul(dq, q0)
+
+
+def angle_axis_error(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Angle-axis orientation error ``e_o = r sin(theta)`` of Eq. 17.
+
+    ``R(theta, r) = R_d R^T``; computed as ``1/2 (n x n_d + s x s_d + a x a_d)``
+    (Siciliano Eq. 3.85), which equals ``r sin(theta)``.
+    """
+    return 0.5 * (np.cross(R[:, 0], R_d[:, 0]) + np.cross(R[:, 1], R_d[:, 1]) + np.cross(R[:, 2], R_d[:, 2]))
+
+
+def l_matrix(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """L of Eq. 18: ``L = -1/2 (S(n_d) S(n) + S(s_d) S(s) + S(a_d) S(a))``.
+
+    With it the angle-axis error evolves as ``e_o' = L^T omega_d - L omega_e`` (Eq. 22).
+    """
+    return -0.5 * sum(skew(R_d[:, i]) @ skew(R[:, i]) for i in range(3))
