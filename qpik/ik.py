@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import StartError
-from .rotations import quat_error
 from .robot import Robot
+from .rotations import quat_error
 
 __all__ = ["solve_pose"]
 
@@ -51,7 +51,11 @@ def solve_pose(
             f"{err:.3g}); the pose may be out of reach: give start.q or another start.ik_guess"
         )
     if not robot.within_limits(q, tol=1e-9):
-        bad = [n for n, v, lo, hi in zip(robot.joint_names, q, robot.q_min, robot.q_max, strict=True) if not lo <= v <= hi]
+        bad = [
+            n
+            for n, v, lo, hi in zip(robot.joint_names, q, robot.q_min, robot.q_max, strict=True)
+            if not lo <= v <= hi
+        ]
         raise StartError(
             f"start: the IK solution from the guess is outside the limits of {', '.join(bad)}; "
             "give another start.ik_guess"

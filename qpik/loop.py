@@ -14,7 +14,9 @@ from .results import Results
 __all__ = ["run"]
 
 
-def run(controller: Controller, reference: Reference, q0: np.ndarray, meta: dict | None = None) -> Results:
+def run(
+    controller: Controller, reference: Reference, q0: np.ndarray, meta: dict | None = None
+) -> Results:
     """Follow ``reference`` from ``q0`` with ``controller``, one step per sample.
 
     At step k the robot is at ``q_k``; the controller returns ``q_dot_k`` for sample k,

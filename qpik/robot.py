@@ -33,7 +33,9 @@ class RobotSpec:
 
 BUILTIN_ROBOTS: dict[str, RobotSpec] = {
     "ur10": RobotSpec("ur10", "ur10.xml", "tool0", "Universal Robots UR10 (CB series), 6 joints"),
-    "sawyer": RobotSpec("sawyer", "sawyer.xml", "right_hand", "Rethink Sawyer, 7 joints (redundant)"),
+    "sawyer": RobotSpec(
+        "sawyer", "sawyer.xml", "right_hand", "Rethink Sawyer, 7 joints (redundant)"
+    ),
 }
 
 

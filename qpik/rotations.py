@@ -19,8 +19,8 @@ import numpy as np
 
 __all__ = [
     "angle_axis_error",
-    "euler_rate_matrix",
     "eul2quat",
+    "euler_rate_matrix",
     "l_matrix",
     "mat2quat",
     "quat2eul",
@@ -114,9 +114,15 @@ def quat2eul(q: np.ndarray) -> np.ndarray:
     ``y = +-pi/2`` (where only ``z -+ x`` is defined).
     """
     R = quat2mat(q)
-    z = np.arctan2(R[..., 1, 0], R[..., 0, 0])
-    y = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
-    x = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    sy = np.clip(-R[..., 2, 0], -1.0, 1.0)
+    cy = np.hypot(R[..., 0, 0], R[..., 1, 0])
+    y = np.arctan2(sy, cy)
+    lock = cy < 1e-9
+    # At the lock R depends only on z - x (pitch +pi/2) or z + x (-pi/2): put x = 0.
+    z = np.where(
+        lock, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    )
+    x = np.where(lock, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
     return np.stack([z, y, x], axis=-1)
 
 
@@ -183,7 +189,9 @@ def angle_axis_error(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:
     ``R(theta, r) = R_d R^T``; computed as ``1/2 (n x n_d + s x s_d + a x a_d)``
     (Siciliano Eq. 3.85), which equals ``r sin(theta)``.
     """
-    return 0.5 * (np.cross(R[:, 0], R_d[:, 0]) + np.cross(R[:, 1], R_d[:, 1]) + np.cross(R[:, 2], R_d[:, 2]))
+    return 0.5 * (
+        np.cross(R[:, 0], R_d[:, 0]) + np.cross(R[:, 1], R_d[:, 1]) + np.cross(R[:, 2], R_d[:, 2])
+    )
 
 
 def l_matrix(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:

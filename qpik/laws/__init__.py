@@ -6,7 +6,16 @@ from .euler import EulerLaw
 from .open_loop import OpenLoopLaw
 from .quaternion import QuaternionLaw
 
-__all__ = ["LAWS", "AngleAxisLaw", "EulerLaw", "Gains", "Law", "OpenLoopLaw", "Problem", "QuaternionLaw"]
+__all__ = [
+    "LAWS",
+    "AngleAxisLaw",
+    "EulerLaw",
+    "Gains",
+    "Law",
+    "OpenLoopLaw",
+    "Problem",
+    "QuaternionLaw",
+]
 
 #: Laws by config name.
 LAWS: dict[str, type[Law]] = {

@@ -70,7 +70,9 @@ class WaypointPath:
             velocities (N, 3)), all world frame, SI.
         """
         tau = np.clip(np.asarray(tau, dtype=float), 0.0, self.duration)
-        seg = np.clip(np.searchsorted(self.starts, tau, side="right") - 1, 0, len(self.durations) - 1)
+        seg = np.clip(
+            np.searchsorted(self.starts, tau, side="right") - 1, 0, len(self.durations) - 1
+        )
         u = (tau - self.starts[seg]) / self.durations[seg]
         s, ds_du = self.profile(np.clip(u, 0.0, 1.0))
         sdot = ds_du / self.durations[seg]

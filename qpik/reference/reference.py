@@ -29,7 +29,12 @@ __all__ = [
 SEED_CORNERS = np.array([[0.2, -0.4, 0.0], [0.2, 0.4, 0.2], [0.8, 0.4, 0.0], [0.8, -0.4, 0.2]])
 #: The seed's corner orientations as given to ``eul2quat``: ZYX angles ``[z, y, x]`` [rad].
 SEED_CORNER_EULER_ZYX = np.array(
-    [[0.0, np.pi, 0.0], [np.pi / 2, np.pi / 2, 0.0], [np.pi / 2, np.pi, np.pi / 2], [0.0, np.pi / 2, np.pi / 2]]
+    [
+        [0.0, np.pi, 0.0],
+        [np.pi / 2, np.pi / 2, 0.0],
+        [np.pi / 2, np.pi, np.pi / 2],
+        [0.0, np.pi / 2, np.pi / 2],
+    ]
 )
 
 
@@ -78,7 +83,9 @@ class Reference:
                 raise ValueError(f"reference {name} has {len(getattr(self, name))} rows, not {n}")
         self.t = np.arange(n) * self.dt
         self._samples = [
-            Sample(self.position[k], self.quat[k], self.linear_velocity[k], self.angular_velocity[k])
+            Sample(
+                self.position[k], self.quat[k], self.linear_velocity[k], self.angular_velocity[k]
+            )
             for k in range(n)
         ]
 

@@ -3,7 +3,13 @@
 from .base import Resolver
 from .closed_form import DampedLeastSquares, InverseResolver, PseudoinverseResolver
 
-__all__ = ["RESOLVERS", "DampedLeastSquares", "InverseResolver", "PseudoinverseResolver", "Resolver"]
+__all__ = [
+    "RESOLVERS",
+    "DampedLeastSquares",
+    "InverseResolver",
+    "PseudoinverseResolver",
+    "Resolver",
+]
 
 #: Resolvers by config name.
 RESOLVERS: dict[str, type[Resolver]] = {

@@ -98,6 +98,10 @@ class DampedLeastSquares(Resolver):
         J = problem.J
         A = J @ J.T
         A.flat[:: A.shape[0] + 1] += self._lam2
-        y = scipy.linalg.solve(A, problem.v, assume_a="pos", check_finite=False)
+        _, y, info = scipy.linalg.lapack.dposv(A, problem.v)
+        if info != 0:  # not positive definite: only with a non-finite J
+            raise SingularConfiguration(
+                "resolver 'dls': J J^T + lambda^2 I is not positive definite"
+            )
         self._qd[:] = J.T @ y
         return self._qd

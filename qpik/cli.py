@@ -1,0 +1,222 @@
+"""The ``qpik`` command line: run tasks, list robots, laws and resolvers, print the schema."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from .config import TaskConfig
+from .errors import QpikError
+from .laws import LAWS
+from .objectives import OBJECTIVES
+from .paths import data_dir
+from .resolvers import RESOLVERS
+from .robot import BUILTIN_ROBOTS
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="qpik",
+    help="Task-space inverse-kinematics control of robot arms (the seed's IK laws).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+DEFAULT_TASK = "ur10_seed.yaml"
+
+
+def _fail(message: str) -> None:
+    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code=2)
+
+
+def _resolve_task(task: str | None) -> Path:
+    if task is None:
+        return data_dir("tasks") / DEFAULT_TASK
+    path = Path(task)
+    if path.is_file():
+        return path
+    shipped = data_dir("tasks") / (task if task.endswith((".yaml", ".yml")) else f"{task}.yaml")
+    if shipped.is_file():
+        return shipped
+    _fail(f"task file not found: {task} (shipped tasks: {', '.join(_shipped_tasks())})")
+    raise AssertionError  # unreachable
+
+
+def _shipped_tasks() -> list[str]:
+    return sorted(p.stem for p in data_dir("tasks").glob("*.yaml"))
+
+
+def _fmt(x: float, scale: float = 1.0, digits: int = 3) -> str:
+    return "inf" if not math.isfinite(x) else f"{x * scale:.{digits}f}"
+
+
+def _summary_table(s: dict) -> Table:
+    table = Table(title=f"{s['task']}: {s['robot']}, law {s['law']}, resolver {s['resolver']}")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    rows = [
+        ("steps x dt [s]", f"{s['steps']} x {s['dt']:.5g}"),
+        ("max position error [mm]", _fmt(s["max_e_pos"], 1e3)),
+        ("RMS position error [mm]", _fmt(s["rms_e_pos"], 1e3)),
+        ("max orientation error [deg]", _fmt(s["max_e_ori"], 180 / math.pi)),
+        ("RMS orientation error [deg]", _fmt(s["rms_e_ori"], 180 / math.pi)),
+        ("min manipulability", _fmt(s["min_manipulability"], 1, 5)),
+        ("max cond(J)", _fmt(s["max_cond"], 1, 1)),
+        ("max joint speed [rad/s]", _fmt(s["max_joint_speed"])),
+        ("median step time [us]", _fmt(s["median_step_us"], 1, 1)),
+        ("steps outside position limits", str(s["limit_violations"]["position_steps"])),
+        ("steps over velocity limits", str(s["limit_violations"]["velocity_steps"])),
+    ]
+    for k, v in rows:
+        table.add_row(escape(k), v)
+    return table
+
+
+@app.command()
+def run(
+    task: Annotated[
+        str | None, typer.Argument(help="Task YAML file or shipped task name (default: ur10_seed).")
+    ] = None,
+    law: Annotated[str | None, typer.Option(help=f"Override the law: {', '.join(LAWS)}.")] = None,
+    resolver: Annotated[
+        str | None, typer.Option(help=f"Override the resolver: {', '.join(RESOLVERS)}.")
+    ] = None,
+    gain: Annotated[float | None, typer.Option(help="Override K (both K_p and K_o) [1/s].")] = None,
+    damping: Annotated[float | None, typer.Option(help="Override the DLS damping lambda.")] = None,
+    nullspace: Annotated[
+        str | None,
+        typer.Option(help=f"Nullspace objective for pinv: {', '.join(OBJECTIVES)} or none."),
+    ] = None,
+    nullspace_gain: Annotated[float | None, typer.Option(help="Nullspace gain eta.")] = None,
+    substeps: Annotated[
+        int | None, typer.Option(help="Seed path: control steps per seed sample.")
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder (default: runs/<task name>).")
+    ] = None,
+    plots: Annotated[bool, typer.Option(help="Write the seed's Figures 3 and 4 as PNG.")] = True,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
+    ] = False,
+) -> None:
+    """Run a task: print the summary table, write summary.json, steps.csv, figure3/4.png."""
+    from .task import load_task
+
+    path = _resolve_task(task)
+    overrides: dict = {}
+    if law is not None:
+        overrides["law.name"] = law
+    if resolver is not None:
+        overrides["resolver.name"] = resolver
+        if resolver != "pinv" and nullspace is None:
+            overrides["resolver.nullspace"] = None
+    if gain is not None:
+        overrides["law.gain"] = gain
+    if damping is not None:
+        overrides["resolver.damping"] = damping
+    if nullspace is not None:
+        overrides["resolver.nullspace"] = None if nullspace == "none" else {"objective": nullspace}
+    if nullspace_gain is not None:
+        if nullspace in (None, "none"):
+            _fail("--nullspace-gain needs --nullspace OBJECTIVE")
+        overrides["resolver.nullspace"]["gain"] = nullspace_gain
+    if substeps is not None:
+        overrides["reference.substeps"] = substeps
+    try:
+        t = load_task(path, overrides)
+        results = t.run()
+        out_dir = out if out is not None else Path("runs") / t.config.name
+        written = results.write(out_dir)
+        if plots:
+            from .plots import write_figures
+
+            written += write_figures(results, out_dir)
+    except QpikError as exc:
+        _fail(str(exc))
+        return
+    except OSError as exc:
+        _fail(f"cannot write results: {exc.strerror}: {exc.filename}")
+        return
+    if quiet:
+        console.print(str(out_dir))
+        return
+    console.print(_summary_table(results.summary()))
+    console.print(f"wrote {', '.join(str(p) for p in written)}")
+
+
+@app.command()
+def robots() -> None:
+    """List the shipped robots."""
+    from .robot import Robot, builtin_robot_path
+
+    table = Table(title="robots (robots/)")
+    for col in ("name", "file", "site", "joints", "description"):
+        table.add_column(col)
+    for spec in BUILTIN_ROBOTS.values():
+        r = Robot(builtin_robot_path(spec.name), spec.site)
+        table.add_row(spec.name, spec.file, spec.site, str(r.n), spec.description)
+    console.print(table)
+
+
+@app.command()
+def laws() -> None:
+    """List the IK laws, resolvers and nullspace objectives, with the seed's equations."""
+    table = Table(title="laws (law.name)")
+    for col in ("name", "seed", "what"):
+        table.add_column(col)
+    for cls in LAWS.values():
+        table.add_row(cls.name, cls.equations, cls.summary)
+    console.print(table)
+    table = Table(title="resolvers (resolver.name)")
+    for col in ("name", "seed", "what"):
+        table.add_column(col)
+    for cls in RESOLVERS.values():
+        table.add_row(cls.name, cls.equations, cls.summary)
+    console.print(table)
+    table = Table(title="nullspace objectives (resolver.nullspace.objective)")
+    for col in ("name", "seed", "what"):
+        table.add_column(col)
+    for cls in OBJECTIVES.values():
+        table.add_row(cls.name, cls.equation, (cls.__doc__ or "").strip().splitlines()[0])
+    console.print(table)
+
+
+@app.command()
+def tasks() -> None:
+    """List the shipped tasks."""
+    from .config import load_task_config
+
+    table = Table(title=f"tasks ({data_dir('tasks')})")
+    table.add_column("name")
+    table.add_column("description")
+    for name in _shipped_tasks():
+        cfg = load_task_config(data_dir("tasks") / f"{name}.yaml")
+        table.add_row(name, cfg.description)
+    console.print(table)
+
+
+@app.command()
+def schema() -> None:
+    """Print the task config's JSON schema (for editors)."""
+    sys.stdout.write(json.dumps(TaskConfig.model_json_schema(), indent=2) + "\n")
+
+
+def main() -> None:
+    """Entry point of the ``qpik`` script."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

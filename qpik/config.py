@@ -1,0 +1,259 @@
+"""Task configs: the YAML schema, validated at the edge with pydantic.
+
+A task names a robot, a reference, a law, a resolver and a start. Everything is checked
+when the config is read: unknown keys, wrong types, NaN or inf, non-positive durations
+and gains all fail with one line that names the field.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import ConfigError
+
+__all__ = [
+    "GainConfig",
+    "LawConfig",
+    "NullspaceConfig",
+    "ResolverConfig",
+    "RobotConfig",
+    "SeedReferenceConfig",
+    "StartConfig",
+    "TaskConfig",
+    "WaypointConfig",
+    "WaypointsReferenceConfig",
+    "load_task_config",
+    "parse_task_config",
+]
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
+PositiveVec3 = Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
+
+
+class _Orientation(_Strict):
+    """An orientation: ``euler_zyx: [z, y, x]`` [rad] (MATLAB eul2quat order) or
+    ``quat: [w, x, y, z]`` (normalised on use)."""
+
+    euler_zyx: Vec3 | None = None
+    quat: Vec4 | None = None
+
+    @model_validator(mode="after")
+    def _one_orientation(self) -> _Orientation:
+        if self.euler_zyx is not None and self.quat is not None:
+            raise ValueError("give either euler_zyx or quat, not both")
+        if self.quat is not None and math.sqrt(sum(c * c for c in self.quat)) < 1e-9:
+            raise ValueError("quat must not be zero")
+        return self
+
+
+class BaseConfig(_Orientation):
+    """Pose of the robot's base (the chain's root body) in the world."""
+
+    position: Vec3 = [0.0, 0.0, 0.0]  # [m]
+
+
+class RobotConfig(_Strict):
+    """``model``: a shipped robot (``ur10``, ``sawyer``) or a path to an MJCF file
+    (relative to the task file); ``site``: the end-effector site (default: the shipped
+    robot's)."""
+
+    model: str = "ur10"
+    site: str | None = None
+    base: BaseConfig = BaseConfig()
+
+
+class SeedReferenceConfig(_Strict):
+    """The seed's four-corner closed path (its generateReferenceTrajectory)."""
+
+    type: Literal["seed"]
+    zoffset: float = 1.0  # [m] base height above ground, added to the corners' z
+    tfinal: PositiveFloat = 8.0  # [s]
+    samples_per_segment: Annotated[int, Field(ge=2)] = 41
+    substeps: Annotated[int, Field(ge=1)] = 1  # control steps per seed sample
+
+
+class WaypointConfig(_Orientation):
+    """A waypoint: position [m] and orientation (default: the previous waypoint's)."""
+
+    position: Vec3
+
+
+class WaypointsReferenceConfig(_Strict):
+    """Straight segments through waypoints, timed by a velocity profile."""
+
+    type: Literal["waypoints"]
+    waypoints: Annotated[list[WaypointConfig], Field(min_length=1)]
+    duration: PositiveFloat | None = None  # [s] total, split evenly over the segments
+    durations: list[PositiveFloat] | None = None  # [s] per segment
+    profile: Literal["triangular", "trapezoidal", "quintic"] = "triangular"
+    accel_fraction: Annotated[float, Field(gt=0, le=0.5)] = 0.25  # trapezoidal only
+    closed: bool = False
+    dt: PositiveFloat = 0.01  # [s] control step
+
+    @model_validator(mode="after")
+    def _timing(self) -> WaypointsReferenceConfig:
+        if (self.duration is None) == (self.durations is None):
+            raise ValueError("give exactly one of duration and durations")
+        segments = max(
+            1, len(self.waypoints) - 1 + (1 if self.closed and len(self.waypoints) > 1 else 0)
+        )
+        if self.durations is not None and len(self.durations) != segments:
+            raise ValueError(f"durations needs {segments} values, one per segment")
+        if self.waypoints[0].euler_zyx is None and self.waypoints[0].quat is None:
+            raise ValueError("the first waypoint needs an orientation (euler_zyx or quat)")
+        total = self.duration if self.duration is not None else sum(self.durations or [])
+        if self.dt > total:
+            raise ValueError(f"dt ({self.dt} s) is longer than the trajectory ({total} s)")
+        return self
+
+
+class GainConfig(_Strict):
+    """Per-part gains K_p, K_o [1/s]: a number or one per axis."""
+
+    position: PositiveFloat | PositiveVec3 = 10.0
+    orientation: PositiveFloat | PositiveVec3 = 10.0
+
+
+class LawConfig(_Strict):
+    """The IK law (error representation) and its gain K (a number sets both parts)."""
+
+    name: Literal["open_loop", "euler", "angle_axis", "quaternion"] = "quaternion"
+    gain: PositiveFloat | GainConfig = 10.0
+
+    def gains(self) -> GainConfig:
+        if isinstance(self.gain, GainConfig):
+            return self.gain
+        return GainConfig(position=self.gain, orientation=self.gain)
+
+
+class NullspaceConfig(_Strict):
+    """Secondary objective for the nullspace term of Eq. 6 and its gain eta."""
+
+    objective: Literal["manipulability", "condition", "joint_centering"]
+    gain: PositiveFloat = 1.0
+
+
+class ResolverConfig(_Strict):
+    """How the task problem becomes joint velocities."""
+
+    name: Literal["inverse", "pinv", "dls"] = "pinv"
+    damping: PositiveFloat = 0.05  # lambda of Eq. 12-15 (dls)
+    rcond: Annotated[float, Field(gt=0, lt=1)] = 1e-10  # pinv cut-off
+    nullspace: NullspaceConfig | None = None
+
+    @model_validator(mode="after")
+    def _nullspace_needs_pinv(self) -> ResolverConfig:
+        if self.nullspace is not None and self.name != "pinv":
+            raise ValueError("nullspace needs resolver 'pinv' (Eq. 6)")
+        return self
+
+
+class StartConfig(_Strict):
+    """Start at ``q`` [rad], or at the IK solution of the first reference pose found
+    from ``ik_guess`` (which picks the arm's branch; default: the model's qpos0)."""
+
+    q: list[float] | None = None
+    ik_guess: list[float] | None = None
+
+    @model_validator(mode="after")
+    def _one_start(self) -> StartConfig:
+        if self.q is not None and self.ik_guess is not None:
+            raise ValueError("give either q or ik_guess, not both")
+        return self
+
+
+class TaskConfig(_Strict):
+    """A whole task: what runs when you call ``qpik run TASK.yaml``."""
+
+    name: str = "task"
+    description: str = ""
+    robot: RobotConfig = RobotConfig()
+    reference: Annotated[
+        SeedReferenceConfig | WaypointsReferenceConfig, Field(discriminator="type")
+    ]
+    law: LawConfig = LawConfig()
+    resolver: ResolverConfig = ResolverConfig()
+    start: StartConfig = StartConfig()
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not v or any(c in v for c in "/\\\0"):
+            raise ValueError("must be a non-empty name without slashes")
+        return v
+
+
+def _format_errors(exc: ValidationError) -> str:
+    parts = []
+    for err in exc.errors():
+        # Drop pydantic's union-member tags (e.g. "float", "GainConfig") from the path.
+        loc = [
+            str(p)
+            for p in err["loc"]
+            if not (isinstance(p, str) and (p[:1].isupper() or p in _TYPE_TAGS))
+        ]
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown field"
+        elif err["type"] == "missing":
+            msg = "missing field"
+        parts.append(f"{'.'.join(loc) or 'task'}: {msg}")
+    seen: list[str] = []
+    for p in parts:
+        if p not in seen:
+            seen.append(p)
+    return "; ".join(seen[:3]) + (f" (and {len(seen) - 3} more)" if len(seen) > 3 else "")
+
+
+_TYPE_TAGS = {"float", "list[float]", "list[constrained-float]", "seed", "waypoints", "int", "str"}
+
+
+def parse_task_config(data: Any, source: str = "task") -> TaskConfig:
+    """Validate a task dict.
+
+    Raises:
+        ConfigError: One line naming each offending field.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"{source}: a task must be a mapping of fields, got {type(data).__name__}"
+        )
+    try:
+        return TaskConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(f"{source}: {_format_errors(exc)}") from None
+
+
+def read_task_dict(path: str | Path) -> dict:
+    """Read a task YAML file into a dict (not yet validated)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"task file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "invalid YAML"
+        raise ConfigError(f"{path}: invalid YAML{where}: {problem}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file") from None
+    if data is None:
+        raise ConfigError(f"{path}: the file is empty")
+    return data
+
+
+def load_task_config(path: str | Path) -> TaskConfig:
+    """Read and validate a task YAML file."""
+    return parse_task_config(read_task_dict(path), source=str(path))

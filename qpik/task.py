@@ -1,0 +1,202 @@
+"""From a validated :class:`~qpik.config.TaskConfig` to runnable objects, and running it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import TaskConfig, parse_task_config, read_task_dict
+from .controller import Controller
+from .errors import ConfigError, StartError
+from .ik import solve_pose
+from .laws import LAWS, Gains
+from .loop import run
+from .objectives import OBJECTIVES
+from .reference import Reference, seed_reference, waypoint_reference
+from .resolvers import DampedLeastSquares, InverseResolver, PseudoinverseResolver, Resolver
+from .results import Results
+from .robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
+from .rotations import eul2quat
+
+__all__ = ["Task", "build_task", "load_task", "run_task"]
+
+
+@dataclass
+class Task:
+    """Everything a run needs, built from a config."""
+
+    config: TaskConfig
+    robot: Robot
+    reference: Reference
+    controller: Controller
+    q0: np.ndarray
+
+    def run(self) -> Results:
+        """Run the kinematic loop and return the per-step results."""
+        meta = {
+            "task": self.config.name,
+            "law": self.config.law.name,
+            "resolver": self.config.resolver.name,
+        }
+        if self.config.resolver.nullspace is not None:
+            meta["nullspace"] = self.config.resolver.nullspace.objective
+        return run(self.controller, self.reference, self.q0, meta=meta)
+
+
+def _orientation(o: Any) -> np.ndarray | None:
+    if o.quat is not None:
+        q = np.asarray(o.quat, dtype=float)
+        return q / np.linalg.norm(q)
+    if o.euler_zyx is not None:
+        return eul2quat(np.asarray(o.euler_zyx, dtype=float))
+    return None
+
+
+def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
+    """The task's robot, with its base placed."""
+    rc = cfg.robot
+    base_q = _orientation(rc.base)
+    base_p = np.asarray(rc.base.position, dtype=float)
+    if rc.model in BUILTIN_ROBOTS:
+        spec = BUILTIN_ROBOTS[rc.model]
+        return Robot(
+            builtin_robot_path(rc.model), rc.site or spec.site, base_p, base_q, name=spec.name
+        )
+    path = Path(rc.model)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    if not path.is_file():
+        raise ConfigError(
+            f"robot.model: unknown robot {rc.model!r}: not one of {', '.join(BUILTIN_ROBOTS)} "
+            "and no such MJCF file"
+        )
+    if rc.site is None:
+        raise ConfigError("robot.site: required for a robot model file (the end-effector site)")
+    return Robot(path, rc.site, base_p, base_q)
+
+
+def build_reference(cfg: TaskConfig) -> Reference:
+    """The task's sampled reference."""
+    rc = cfg.reference
+    if rc.type == "seed":
+        return seed_reference(rc.zoffset, rc.tfinal, rc.samples_per_segment, rc.substeps)
+    positions = np.array([w.position for w in rc.waypoints], dtype=float)
+    quats = []
+    last = None
+    for w in rc.waypoints:
+        q = _orientation(w)
+        last = q if q is not None else last
+        quats.append(last)
+    m = len(rc.waypoints)
+    segments = 1 if m == 1 else m - 1 + int(rc.closed)
+    durations = rc.durations if rc.durations is not None else [rc.duration / segments] * segments
+    return waypoint_reference(
+        positions,
+        np.array(quats),
+        np.array(durations),
+        rc.dt,
+        rc.profile,
+        rc.closed,
+        rc.accel_fraction,
+    )
+
+
+def build_resolver(cfg: TaskConfig, robot: Robot) -> Resolver:
+    """The task's resolver (with its nullspace objective, if any)."""
+    rc = cfg.resolver
+    if rc.name == "inverse":
+        return InverseResolver(robot.n)
+    if rc.name == "dls":
+        return DampedLeastSquares(robot.n, damping=rc.damping)
+    objective = None
+    if rc.nullspace is not None:
+        objective = OBJECTIVES[rc.nullspace.objective](robot, rc.nullspace.gain)
+    return PseudoinverseResolver(robot.n, objective=objective, rcond=rc.rcond)
+
+
+def _joint_vector(values: list[float], robot: Robot, field: str) -> np.ndarray:
+    if len(values) != robot.n:
+        raise ConfigError(
+            f"{field}: needs {robot.n} values, one per joint of {robot.name}, got {len(values)}"
+        )
+    return np.asarray(values, dtype=float)
+
+
+def build_start(cfg: TaskConfig, robot: Robot, reference: Reference) -> np.ndarray:
+    """The start joint vector: given, or IK of the first reference pose from a guess."""
+    sc = cfg.start
+    if sc.q is not None:
+        q0 = _joint_vector(sc.q, robot, "start.q")
+        if not robot.within_limits(q0):
+            bad = [
+                n
+                for n, v, lo, hi in zip(
+                    robot.joint_names, q0, robot.q_min, robot.q_max, strict=True
+                )
+                if not lo <= v <= hi
+            ]
+            raise StartError(f"start.q: outside the joint limits of {', '.join(bad)}")
+        return q0
+    guess = (
+        robot.q_home()
+        if sc.ik_guess is None
+        else _joint_vector(sc.ik_guess, robot, "start.ik_guess")
+    )
+    return solve_pose(robot, reference.position[0], reference.quat[0], guess)
+
+
+def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
+    """Robot, reference, controller and start configuration of a task."""
+    robot = build_robot(cfg, base_dir)
+    reference = build_reference(cfg)
+    g = cfg.law.gains()
+    law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation))
+    controller = Controller(robot, law, build_resolver(cfg, robot))
+    q0 = build_start(cfg, robot, reference)
+    return Task(cfg, robot, reference, controller, q0)
+
+
+def load_task(source: str | Path | dict, overrides: dict[str, Any] | None = None) -> Task:
+    """Build a task from a YAML path or a dict, with dotted-key overrides.
+
+    ``overrides`` maps dotted field paths to values, e.g. ``{"law.name": "euler",
+    "resolver.damping": 0.1}``; they are applied before validation, so errors still name
+    the field.
+    """
+    if isinstance(source, dict):
+        data, base_dir, label = _deepcopy(source), None, "task"
+    else:
+        path = Path(source)
+        data, base_dir, label = read_task_dict(path), path.parent, str(path)
+    for key, value in (overrides or {}).items():
+        _set_dotted(data, key, value)
+    cfg = parse_task_config(data, source=label)
+    return build_task(cfg, base_dir)
+
+
+def run_task(source: str | Path | dict, overrides: dict[str, Any] | None = None) -> Results:
+    """Load, build and run a task; returns its :class:`~qpik.results.Results`."""
+    return load_task(source, overrides).run()
+
+
+def _deepcopy(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _deepcopy(v) for k, v in d.items()}
+    if isinstance(d, list):
+        return [_deepcopy(v) for v in d]
+    return d
+
+
+def _set_dotted(data: dict, key: str, value: Any) -> None:
+    node = data
+    parts = key.split(".")
+    for p in parts[:-1]:
+        nxt = node.get(p)
+        if not isinstance(nxt, dict):
+            nxt = {}
+            node[p] = nxt
+        node = nxt
+    node[parts[-1]] = value
