@@ -232,7 +232,7 @@ class Robot:
         ``J_A = blkdiag(I, T(phi)^-1) J`` with ``T`` from
         :func:`qpik.rotations.euler_rate_matrix`; undefined at pitch ``+-pi/2``.
         """
-        p, quat = self.fk(q)
+        _p, quat = self.fk(q)
         J = self.jacobian().copy()
         T = euler_rate_matrix(quat2eul(quat))
         J[3:] = np.linalg.solve(T, J[3:])

@@ -54,7 +54,7 @@ class AngleAxisLaw(Law):
         np.multiply(self._eye3, 0.5 * np.trace(M), out=L)
         L -= 0.5 * (R @ R_d.T)
         rhs = L.T @ sample.angular_velocity + self.gains.orientation * e_o
-        lu, piv, x, info = scipy.linalg.lapack.dgesv(L, rhs)
+        lu, _piv, x, info = scipy.linalg.lapack.dgesv(L, rhs)
         if info > 0 or abs(lu[0, 0] * lu[1, 1] * lu[2, 2]) < self.min_det_l:
             raise SingularConfiguration(
                 "law 'angle_axis': L matrix (Eq. 18) is singular, the orientation error is "

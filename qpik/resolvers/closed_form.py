@@ -34,7 +34,7 @@ class InverseResolver(Resolver):
             )
 
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
-        lu, piv, x, info = scipy.linalg.lapack.dgesv(problem.J, problem.v)
+        _lu, _piv, x, info = scipy.linalg.lapack.dgesv(problem.J, problem.v)
         if info > 0:
             raise SingularConfiguration("resolver 'inverse': the Jacobian is singular")
         self._qd[:] = x
