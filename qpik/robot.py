@@ -136,9 +136,9 @@ class Robot:
         body = int(m.site_bodyid[self.site_id])
         while body > 0:
             for j in range(m.body_jntadr[body], m.body_jntadr[body] + m.body_jntnum[body]):
-                jtype = m.jnt_type[j]
-                if jtype in (mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_BALL):
-                    kind = "free" if jtype == mujoco.mjtJoint.mjJNT_FREE else "ball"
+                jtype = int(m.jnt_type[j])
+                if jtype in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
+                    kind = "free" if jtype == int(mujoco.mjtJoint.mjJNT_FREE) else "ball"
                     raise RobotModelError(
                         f"joint {m.joint(j).name!r} on the chain to site {self.site_name!r} is a "
                         f"{kind} joint; qpik controls hinge and slide joints only"
