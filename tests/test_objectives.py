@@ -1,0 +1,67 @@
+"""Nullspace objectives (Eq. 9-11, joint centering): values, gradients, directions, and
+their effect on a run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import random_q
+
+from qpik import ConditionNumber, JointCentering, Manipulability, load_task
+from qpik.robot import condition_number, manipulability
+
+
+def test_manipulability_is_yoshikawa(sawyer, rng):
+    """w = sqrt(det(J J^T)) (Eq. 9 as corrected) and cond = sigma_max / sigma_min."""
+    q = random_q(sawyer, rng)
+    J = sawyer.jacobian_at(q)
+    assert Manipulability(sawyer).value(q) == pytest.approx(np.sqrt(np.linalg.det(J @ J.T)), rel=1e-10)
+    s = np.linalg.svd(J, compute_uv=False)
+    assert ConditionNumber(sawyer).value(q) == pytest.approx(s[0] / s[-1], rel=1e-10)
+    assert manipulability(J[None])[0] == pytest.approx(np.prod(s))
+    assert condition_number(J[None])[0] == pytest.approx(s[0] / s[-1])
+
+
+@pytest.mark.parametrize("cls", [Manipulability, ConditionNumber, JointCentering])
+def test_gradient_predicts_the_change_of_the_objective(sawyer, rng, cls):
+    """f(q + h d) - f(q) = h grad f . d + O(h^2) along random directions."""
+    obj = cls(sawyer)
+    for _ in range(5):
+        q = random_q(sawyer, rng)
+        g = obj.gradient(q).copy()
+        d = rng.normal(size=7)
+        h = 1e-5
+        assert (obj.value(q + h * d) - obj.value(q - h * d)) / (2 * h) == pytest.approx(g @ d, rel=1e-4, abs=1e-9)
+
+
+def test_velocities_ascend_manipulability_and_descend_the_others(sawyer, rng):
+    """q0_dot = +eta grad w (Eq. 10), -eta grad cond (Eq. 11), -eta grad D."""
+    q = random_q(sawyer, rng)
+    for obj, sign in ((Manipulability(sawyer, 2.0), 1), (ConditionNumber(sawyer, 2.0), -1), (JointCentering(sawyer, 2.0), -1)):
+        f0 = obj.value(q)
+        f1 = obj.value(q + 1e-4 * obj.velocity(q))
+        assert sign * (f1 - f0) > 0
+
+
+def test_joint_centering_is_zero_at_the_centres(sawyer):
+    """D(q) = 0 at the joint-range centres and its gradient vanishes there."""
+    centre = 0.5 * (sawyer.q_min + sawyer.q_max)
+    obj = JointCentering(sawyer)
+    assert obj.value(centre) == 0
+    np.testing.assert_allclose(obj.gradient(centre), 0)
+
+
+def test_nonpositive_gain_is_refused(sawyer):
+    """eta must be positive."""
+    with pytest.raises(ValueError, match="gain"):
+        Manipulability(sawyer, gain=0.0)
+
+
+def test_manipulability_objective_raises_minimum_manipulability_on_the_seed_path():
+    """Sawyer seed task: the Eq. 10 nullspace term raises the path's minimum
+    manipulability, while the task error stays the same and the joints move differently."""
+    with_ns = load_task("tasks/sawyer_seed.yaml").run()
+    without = load_task("tasks/sawyer_seed.yaml", {"resolver.nullspace": None}).run()
+    assert with_ns.manipulability.min() > 1.3 * without.manipulability.min()
+    assert np.abs(with_ns.q - without.q).max() > 0.3  # [rad]
+    assert abs(with_ns.e_pos.max() - without.e_pos.max()) < 0.2 * without.e_pos.max()
