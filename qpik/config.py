@@ -194,29 +194,49 @@ class TaskConfig(_Strict):
         return v
 
 
+def _clean_loc(loc: tuple) -> str:
+    parts = list(loc)
+    # The discriminated reference union puts its tag after "reference".
+    if len(parts) > 1 and parts[0] == "reference" and parts[1] in ("seed", "waypoints"):
+        del parts[1]
+    # Other unions (number | list | model) put the member's type name in the path.
+    keep = [
+        str(p) for p in parts if not (isinstance(p, str) and (p[:1].isupper() or p in _TYPE_TAGS))
+    ]
+    return ".".join(keep) or "task"
+
+
+_TYPE_TAGS = {"float", "int", "str", "constrained-float", "list[float]", "list[constrained-float]"}
+_MISMATCH = ("_type", "_parsing")
+
+
 def _format_errors(exc: ValidationError) -> str:
-    parts = []
-    for err in exc.errors():
-        # Drop pydantic's union-member tags (e.g. "float", "GainConfig") from the path.
-        loc = [
-            str(p)
-            for p in err["loc"]
-            if not (isinstance(p, str) and (p[:1].isupper() or p in _TYPE_TAGS))
-        ]
+    """One line naming each offending field; of a union's alternatives, the one that
+    fits the input's shape."""
+    errors = [(_clean_loc(e["loc"]), e) for e in exc.errors()]
+    messages: list[str] = []
+    for loc, err in errors:
+        if err["type"].endswith(_MISMATCH):
+            # A union member of the wrong shape: skip it when another member says more.
+            others = [
+                e
+                for other, e in errors
+                if e is not err
+                and (other == loc or other.startswith(loc + "."))
+                and not e["type"].endswith(_MISMATCH)
+            ]
+            if others:
+                continue
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
             msg = "unknown field"
         elif err["type"] == "missing":
             msg = "missing field"
-        parts.append(f"{'.'.join(loc) or 'task'}: {msg}")
-    seen: list[str] = []
-    for p in parts:
-        if p not in seen:
-            seen.append(p)
-    return "; ".join(seen[:3]) + (f" (and {len(seen) - 3} more)" if len(seen) > 3 else "")
-
-
-_TYPE_TAGS = {"float", "list[float]", "list[constrained-float]", "seed", "waypoints", "int", "str"}
+        line = f"{loc}: {msg}"
+        if line not in messages:
+            messages.append(line)
+    extra = f" (and {len(messages) - 3} more)" if len(messages) > 3 else ""
+    return "; ".join(messages[:3]) + extra
 
 
 def parse_task_config(data: Any, source: str = "task") -> TaskConfig:

@@ -54,7 +54,9 @@ def test_position_error_decays_at_rate_k(robot, rng, law):
     t = out.t
     for k in (250, 500, 1000):
         expected = e[0] * np.exp(-K * t[k])
-        assert np.linalg.norm(e[k] - expected) < 0.03 * np.linalg.norm(e[0]) * np.exp(-K * t[k]) + 1e-9
+        assert (
+            np.linalg.norm(e[k] - expected) < 0.03 * np.linalg.norm(e[0]) * np.exp(-K * t[k]) + 1e-9
+        )
 
 
 @pytest.mark.parametrize("law", ["euler", "angle_axis"])
@@ -75,7 +77,9 @@ def test_quaternion_orientation_error_follows_eq27(robot, rng):
     obeys theta' = -K sin(theta/2), i.e. tan(theta/4) = tan(theta0/4) exp(-K t / 2)."""
     q0, p_d, quat_d = _offset_start(robot, rng)
     ref = Reference.constant(p_d, quat_d, 1001, DT)
-    out = run(Controller(robot, LAWS["quaternion"](robot, Gains.of(K, K)), _resolver(robot)), ref, q0)
+    out = run(
+        Controller(robot, LAWS["quaternion"](robot, Gains.of(K, K)), _resolver(robot)), ref, q0
+    )
     theta = quat_angle(out.quat, ref.quat)
     expected = 4 * np.arctan(np.tan(theta[0] / 4) * np.exp(-K * out.t / 2))
     np.testing.assert_allclose(theta[::100], expected[::100], rtol=0.03)
@@ -86,7 +90,9 @@ def test_per_axis_gains(ur10, rng):
     q0, p_d, quat_d = _offset_start(ur10, rng)
     kp = np.array([2.0, 4.0, 8.0])
     ref = Reference.constant(p_d, quat_d, 501, DT)
-    out = run(Controller(ur10, LAWS["angle_axis"](ur10, Gains.of(kp, K)), InverseResolver(6)), ref, q0)
+    out = run(
+        Controller(ur10, LAWS["angle_axis"](ur10, Gains.of(kp, K)), InverseResolver(6)), ref, q0
+    )
     e = out.law_error[:, :3]
     np.testing.assert_allclose(e[500], e[0] * np.exp(-kp * 0.5), atol=0.03 * np.abs(e[0]).max())
 
@@ -96,7 +102,9 @@ def test_open_loop_has_no_feedback(ur10, rng):
     the initial error stays (closed loop would remove it)."""
     q0, p_d, quat_d = _offset_start(ur10, rng)
     ref = Reference.constant(p_d, quat_d, 200, DT)
-    out = run(Controller(ur10, LAWS["open_loop"](ur10, Gains.of(K, K)), InverseResolver(6)), ref, q0)
+    out = run(
+        Controller(ur10, LAWS["open_loop"](ur10, Gains.of(K, K)), InverseResolver(6)), ref, q0
+    )
     assert np.abs(out.qd).max() == 0.0
     assert out.e_pos[-1] == pytest.approx(out.e_pos[0])
 
@@ -113,7 +121,10 @@ def _seed_task(robot_name, law, resolver="default"):
 
 
 @pytest.mark.parametrize("law", ["euler", "angle_axis", "quaternion"])
-@pytest.mark.parametrize(("robot_name", "resolver"), [("ur10", "inverse"), ("ur10", "dls"), ("sawyer", "pinv"), ("sawyer", "dls")])
+@pytest.mark.parametrize(
+    ("robot_name", "resolver"),
+    [("ur10", "inverse"), ("ur10", "dls"), ("sawyer", "pinv"), ("sawyer", "dls")],
+)
 def test_every_law_tracks_the_seed_path(robot_name, resolver, law):
     """Each closed-loop law follows the seed's path at the seed's 20 Hz with bounded error
     (the Euler law through the gimbal-lock corners c2 and c4 as well), ending on the path."""
@@ -164,7 +175,13 @@ def test_dls_survives_an_exact_singularity_where_inverse_refuses(ur10):
     ref = Reference.constant(p + [0.0, 0.0, 0.05], quat, 3, DT)
     with pytest.raises(SingularConfiguration, match="singular"):
         run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(K, K)), InverseResolver(6)), ref, q0)
-    out = run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(K, K)), DampedLeastSquares(6, damping=0.05)), ref, q0)
+    out = run(
+        Controller(
+            ur10, LAWS["quaternion"](ur10, Gains.of(K, K)), DampedLeastSquares(6, damping=0.05)
+        ),
+        ref,
+        q0,
+    )
     assert np.isfinite(out.qd).all() and np.abs(out.qd).max() < 10
 
 

@@ -15,7 +15,9 @@ def test_manipulability_is_yoshikawa(sawyer, rng):
     """w = sqrt(det(J J^T)) (Eq. 9 as corrected) and cond = sigma_max / sigma_min."""
     q = random_q(sawyer, rng)
     J = sawyer.jacobian_at(q)
-    assert Manipulability(sawyer).value(q) == pytest.approx(np.sqrt(np.linalg.det(J @ J.T)), rel=1e-10)
+    assert Manipulability(sawyer).value(q) == pytest.approx(
+        np.sqrt(np.linalg.det(J @ J.T)), rel=1e-10
+    )
     s = np.linalg.svd(J, compute_uv=False)
     assert ConditionNumber(sawyer).value(q) == pytest.approx(s[0] / s[-1], rel=1e-10)
     assert manipulability(J[None])[0] == pytest.approx(np.prod(s))
@@ -31,13 +33,19 @@ def test_gradient_predicts_the_change_of_the_objective(sawyer, rng, cls):
         g = obj.gradient(q).copy()
         d = rng.normal(size=7)
         h = 1e-5
-        assert (obj.value(q + h * d) - obj.value(q - h * d)) / (2 * h) == pytest.approx(g @ d, rel=1e-4, abs=1e-9)
+        assert (obj.value(q + h * d) - obj.value(q - h * d)) / (2 * h) == pytest.approx(
+            g @ d, rel=1e-4, abs=1e-9
+        )
 
 
 def test_velocities_ascend_manipulability_and_descend_the_others(sawyer, rng):
     """q0_dot = +eta grad w (Eq. 10), -eta grad cond (Eq. 11), -eta grad D."""
     q = random_q(sawyer, rng)
-    for obj, sign in ((Manipulability(sawyer, 2.0), 1), (ConditionNumber(sawyer, 2.0), -1), (JointCentering(sawyer, 2.0), -1)):
+    for obj, sign in (
+        (Manipulability(sawyer, 2.0), 1),
+        (ConditionNumber(sawyer, 2.0), -1),
+        (JointCentering(sawyer, 2.0), -1),
+    ):
         f0 = obj.value(q)
         f1 = obj.value(q + 1e-4 * obj.velocity(q))
         assert sign * (f1 - f0) > 0

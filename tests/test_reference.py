@@ -31,7 +31,7 @@ def test_seed_corners_at_the_right_samples(zoffset):
     corners = SEED_CORNERS + [0, 0, zoffset]
     quats = eul2quat(SEED_CORNER_EULER_ZYX)
     for n in range(4):
-        for k in ([41 * n] if n == 0 else [41 * n - 1, 41 * n]):
+        for k in [41 * n] if n == 0 else [41 * n - 1, 41 * n]:
             np.testing.assert_allclose(ref.position[k], corners[n], atol=1e-15)
             assert quat_angle(ref.quat[k], quats[n]) < 1e-7
             np.testing.assert_allclose(ref.linear_velocity[k], 0, atol=1e-15)
@@ -47,7 +47,9 @@ def test_seed_position_profile_is_quadratic_and_velocity_triangular():
     qua = np.where(ind <= 0.5, 2 * ind**2, 1 - 2 * (1 - ind) ** 2)
     tri = np.where(ind <= 0.5, 4 * ind / 2.0, (4 - 4 * ind) / 2.0)
     delta = SEED_CORNERS[1] - SEED_CORNERS[0]
-    np.testing.assert_allclose(ref.position[:41], SEED_CORNERS[0] + [0, 0, 1] + np.outer(qua, delta), atol=1e-15)
+    np.testing.assert_allclose(
+        ref.position[:41], SEED_CORNERS[0] + [0, 0, 1] + np.outer(qua, delta), atol=1e-15
+    )
     np.testing.assert_allclose(ref.linear_velocity[:41], np.outer(tri, delta), atol=1e-15)
 
 
@@ -59,7 +61,9 @@ def test_seed_velocities_integrate_to_the_poses():
     for n in range(4):
         seg = slice(41 * n, 41 * n + 41)
         v = ref.linear_velocity[seg]
-        p = ref.position[41 * n] + np.vstack([np.zeros(3), np.cumsum(0.5 * h * (v[1:] + v[:-1]), axis=0)])
+        p = ref.position[41 * n] + np.vstack(
+            [np.zeros(3), np.cumsum(0.5 * h * (v[1:] + v[:-1]), axis=0)]
+        )
         np.testing.assert_allclose(p, ref.position[seg], atol=1e-13)
         q, w = ref.quat[seg], ref.angular_velocity[seg]
         for k in range(40):
@@ -101,13 +105,20 @@ def test_waypoint_velocities_match_finite_differences(profile):
     assert len(ref) == 3001
     v_fd = (ref.position[2:] - ref.position[:-2]) / (2 * ref.dt)
     np.testing.assert_allclose(ref.linear_velocity[1:-1], v_fd, atol=2e-3)
-    w_fd = np.array([quat_log(quat_mul(ref.quat[k + 1], ref.quat[k - 1] * [1, -1, -1, -1])) for k in range(1, 3000)])
+    w_fd = np.array(
+        [
+            quat_log(quat_mul(ref.quat[k + 1], ref.quat[k - 1] * [1, -1, -1, -1]))
+            for k in range(1, 3000)
+        ]
+    )
     np.testing.assert_allclose(ref.angular_velocity[1:-1], w_fd / (2 * ref.dt), atol=5e-3)
 
 
 def test_closed_waypoint_path_returns_to_the_start():
     """closed: the path ends where it started, at rest."""
-    ref = waypoint_reference([[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[1, 0, 0, 0]] * 3, np.ones(3), 0.01, closed=True)
+    ref = waypoint_reference(
+        [[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[1, 0, 0, 0]] * 3, np.ones(3), 0.01, closed=True
+    )
     np.testing.assert_allclose(ref.position[-1], [0, 0, 0], atol=1e-12)
     np.testing.assert_allclose(ref.linear_velocity[-1], 0, atol=1e-12)
 

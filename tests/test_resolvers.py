@@ -55,7 +55,9 @@ def test_nullspace_term_is_eq6_and_invisible_to_the_task(sawyer, rng):
         with_ns = PseudoinverseResolver(7, objective=obj).solve(pb, q).copy()
         J_pinv = np.linalg.pinv(pb.J)
         q0_dot = obj.velocity(q)
-        np.testing.assert_allclose(with_ns, J_pinv @ pb.v + (np.eye(7) - J_pinv @ pb.J) @ q0_dot, atol=1e-9)
+        np.testing.assert_allclose(
+            with_ns, J_pinv @ pb.v + (np.eye(7) - J_pinv @ pb.J) @ q0_dot, atol=1e-9
+        )
         np.testing.assert_allclose(pb.J @ with_ns, pb.J @ plain, atol=1e-9)
         assert np.linalg.norm(with_ns - plain) > 1e-6
 

@@ -23,9 +23,11 @@ from qpik.rotations import (
 )
 
 angles = st.floats(-np.pi, np.pi, allow_nan=False)
-unit_quats = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4).filter(
-    lambda v: np.linalg.norm(v) > 0.1
-).map(lambda v: np.asarray(v) / np.linalg.norm(v))
+unit_quats = (
+    st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4)
+    .filter(lambda v: np.linalg.norm(v) > 0.1)
+    .map(lambda v: np.asarray(v) / np.linalg.norm(v))
+)
 
 
 def _rz(a):
@@ -54,7 +56,9 @@ def test_eul2quat_is_matlab_zyx(z, y, x):
 def test_seed_corner_quaternions():
     """The seed's corners: eul2quat([0 pi 0]) = [0 0 1 0], eul2quat([pi/2 pi/2 0]) = [1/2 -1/2 1/2 1/2]."""
     np.testing.assert_allclose(eul2quat([0, np.pi, 0]), [0, 0, 1, 0], atol=1e-15)
-    np.testing.assert_allclose(eul2quat([np.pi / 2, np.pi / 2, 0]), [0.5, -0.5, 0.5, 0.5], atol=1e-15)
+    np.testing.assert_allclose(
+        eul2quat([np.pi / 2, np.pi / 2, 0]), [0.5, -0.5, 0.5, 0.5], atol=1e-15
+    )
 
 
 @given(unit_quats)
@@ -95,7 +99,11 @@ def test_errors_vanish_at_the_reference(q):
     assert np.abs(angle_axis_error(R, R)).max() < 1e-12
 
 
-@given(unit_quats, st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda a: np.linalg.norm(a) > 0.1), st.floats(1e-4, 1e-2))
+@given(
+    unit_quats,
+    st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda a: np.linalg.norm(a) > 0.1),
+    st.floats(1e-4, 1e-2),
+)
 @settings(max_examples=50)
 def test_quaternion_and_angle_axis_errors_agree_for_small_errors(q_e, axis, angle):
     """For R_d = R(theta, r) R_e: Eq. 25 gives sin(theta/2) r, Eq. 17 gives sin(theta) r,

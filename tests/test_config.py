@@ -1,0 +1,133 @@
+"""Task configs: the shipped tasks validate; bad input gets one line naming the field."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from qpik import ConfigError, StartError, TaskConfig, load_task, load_task_config, parse_task_config
+
+TASKS = sorted(Path(__file__).resolve().parent.parent.joinpath("tasks").glob("*.yaml"))
+SEED = {"type": "seed"}
+
+
+@pytest.mark.parametrize("path", TASKS, ids=lambda p: p.stem)
+def test_shipped_tasks_validate(path):
+    """Every task in tasks/ is a valid config whose name is its file name."""
+    cfg = load_task_config(path)
+    assert cfg.name == path.stem
+
+
+@pytest.mark.parametrize(
+    ("data", "field"),
+    [
+        ({"reference": SEED, "robot": {"model": "ur5"}}, "robot.model"),
+        ({"reference": SEED, "law": {"gain": "high"}}, "law.gain"),
+        ({"reference": SEED, "law": {"gain": -1.0}}, "law.gain"),
+        ({"reference": SEED, "law": {"gain": float("nan")}}, "law.gain"),
+        ({"reference": SEED, "law": {"name": "jacobian_transpose"}}, "law.name"),
+        ({}, "reference"),
+        ({"reference": {"type": "seed", "tfinal": -8.0}}, "reference.tfinal"),
+        (
+            {
+                "reference": {
+                    "type": "waypoints",
+                    "waypoints": [{"position": [0, 0, 1], "quat": [1, 0, 0, 0]}],
+                    "duration": -1,
+                }
+            },
+            "reference.duration",
+        ),
+        (
+            {
+                "reference": {
+                    "type": "waypoints",
+                    "waypoints": [{"position": [0, 0, 1]}],
+                    "duration": 1,
+                }
+            },
+            "reference",
+        ),
+        (
+            {"reference": SEED, "resolver": {"name": "dls", "damping": float("inf")}},
+            "resolver.damping",
+        ),
+        (
+            {
+                "reference": SEED,
+                "resolver": {"name": "dls", "nullspace": {"objective": "manipulability"}},
+            },
+            "resolver",
+        ),
+        ({"reference": SEED, "solver": "daqp"}, "solver"),
+        ({"reference": SEED, "start": {"q": [0, 0], "ik_guess": [0, 0]}}, "start"),
+        ({"reference": SEED, "start": {"q": [0.0] * 5}}, "start.q"),
+    ],
+)
+def test_bad_configs_name_the_field(data, field):
+    """Unknown robot, wrong type, NaN, missing field, negative duration... each a
+    ConfigError of one line that starts with the field."""
+    with pytest.raises(ConfigError) as info:
+        load_task({"name": "bad", **data})
+    message = str(info.value)
+    assert "\n" not in message
+    assert f"{field}:" in message or f"{field} " in message
+
+
+def test_start_outside_limits_is_a_start_error():
+    """start.q outside the joint limits names the joints."""
+    with pytest.raises(StartError, match="elbow_joint"):
+        load_task({"name": "x", "reference": SEED, "start": {"q": [0, 0, 4.0, 0, 0, 0]}})
+
+
+def test_unreachable_first_pose_is_a_start_error():
+    """A first reference pose out of reach: IK does not converge, a clear StartError."""
+    with pytest.raises(StartError, match="out of reach"):
+        load_task({"name": "x", "reference": {"type": "seed", "zoffset": 5.0}})
+
+
+def test_bad_yaml_and_empty_files(tmp_path):
+    """Broken YAML names the line; an empty file and a non-mapping say so."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nreference: {type: seed\n")
+    with pytest.raises(ConfigError, match="invalid YAML at line"):
+        load_task(bad)
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    with pytest.raises(ConfigError, match="empty"):
+        load_task(empty)
+    with pytest.raises(ConfigError, match="mapping"):
+        parse_task_config([1, 2, 3])
+
+
+def test_user_robot_file_relative_to_the_task(tmp_path):
+    """robot.model may be an MJCF path relative to the task file; site then required."""
+    (tmp_path / "arm.xml").write_text(
+        """<mujoco><compiler angle="radian"/><worldbody>
+        <body name="l1"><joint name="j1" axis="0 0 1"/><geom type="capsule" size="0.05" fromto="0 0 0 0.3 0 0"/>
+        <body name="l2" pos="0.3 0 0"><joint name="j2" axis="0 0 1"/><geom type="capsule" size="0.05" fromto="0 0 0 0.3 0 0"/>
+        <site name="tip" pos="0.3 0 0"/></body></body></worldbody></mujoco>"""
+    )
+    task = tmp_path / "task.yaml"
+    task.write_text("name: planar\nrobot: {model: arm.xml}\nreference: {type: seed}\n")
+    with pytest.raises(ConfigError, match="robot.site"):
+        load_task(task)
+    task.write_text(
+        "name: planar\nrobot: {model: arm.xml, site: tip}\nreference: {type: seed}\nstart: {q: [0.1, 0.2]}\n"
+    )
+    assert load_task(task).robot.n == 2
+
+
+def test_overrides_are_validated():
+    """Dotted overrides (as the CLI passes them) go through the same validation."""
+    task = load_task("tasks/ur10_seed.yaml", {"law.name": "euler", "law.gain": 5.0})
+    assert task.controller.law.name == "euler"
+    with pytest.raises(ConfigError, match="resolver.name"):
+        load_task("tasks/ur10_seed.yaml", {"resolver.name": "qr"})
+
+
+def test_json_schema_names_the_fields():
+    """The schema for editors lists the top-level fields."""
+    schema = TaskConfig.model_json_schema()
+    assert {"robot", "reference", "law", "resolver", "start"} <= set(schema["properties"])
