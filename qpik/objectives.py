@@ -42,13 +42,21 @@ class NullspaceObjective(abc.ABC):
         self._h = 1e-6  # [rad] central-difference step
         self._grad = np.zeros(robot.n)
         self._qs = np.zeros(robot.n)
+        self._analytic = robot.serial_hinges
 
     @abc.abstractmethod
     def value(self, q: np.ndarray) -> float:
         """f(q)."""
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        """grad f(q) by central differences (2 n evaluations of f); overwritten next call."""
+        """grad f(q); here by central differences (2 n evaluations of f).
+
+        Returns a buffer that the next call overwrites.
+        """
+        return self.finite_difference_gradient(q)
+
+    def finite_difference_gradient(self, q: np.ndarray) -> np.ndarray:
+        """grad f(q) by central differences with step 1e-6 rad (any joint types)."""
         qs = self._qs
         qs[:] = q
         h = self._h
@@ -76,6 +84,18 @@ class Manipulability(NullspaceObjective):
     def value(self, q: np.ndarray) -> float:
         return float(manipulability(self.robot.jacobian_at(q)))
 
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """``dw/dq_i = w tr((J J^T)^-1 J H_i^T)`` with ``H_i = dJ/dq_i`` (analytic for
+        serial hinge chains, central differences otherwise)."""
+        if not self._analytic:
+            return super().gradient(q)
+        J = self.robot.jacobian_at(q)
+        JJt = J @ J.T
+        A = np.linalg.solve(JJt, J)  # (J J^T)^-1 J
+        w = np.sqrt(max(np.linalg.det(JJt), 0.0))
+        np.multiply(w, self.robot.jacobian_derivative_inner(J, A), out=self._grad)
+        return self._grad
+
 
 class ConditionNumber(NullspaceObjective):
     """Eq. 11: descend ``cond(J) = sigma_max / sigma_min``."""
@@ -86,6 +106,19 @@ class ConditionNumber(NullspaceObjective):
 
     def value(self, q: np.ndarray) -> float:
         return float(condition_number(self.robot.jacobian_at(q)))
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """``d sigma_k / dq_i = u_k^T H_i v_k``, so ``d cond/dq_i = (u_1^T H_i v_1 -
+        cond u_m^T H_i v_m) / sigma_m`` (analytic for serial hinge chains)."""
+        if not self._analytic:
+            return super().gradient(q)
+        J = self.robot.jacobian_at(q)
+        U, s, Vt = np.linalg.svd(J, full_matrices=False)
+        inner = self.robot.jacobian_derivative_inner
+        d_max = inner(J, np.outer(U[:, 0], Vt[0]))
+        d_min = inner(J, np.outer(U[:, -1], Vt[-1]))
+        self._grad[:] = (d_max - (s[0] / s[-1]) * d_min) / s[-1]
+        return self._grad
 
 
 class JointCentering(NullspaceObjective):

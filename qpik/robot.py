@@ -238,12 +238,68 @@ class Robot:
         J[3:] = np.linalg.solve(T, J[3:])
         return J
 
+    @property
+    def serial_hinges(self) -> bool:
+        """Whether the chain is hinge joints only, each moving the next (then
+        :meth:`jacobian_derivative` applies)."""
+        m = self.model
+        if any(int(m.jnt_type[j]) != int(mujoco.mjtJoint.mjJNT_HINGE) for j in self.joint_ids):
+            return False
+        bodies = [int(m.jnt_bodyid[j]) for j in self.joint_ids]
+        for parent, child in zip(bodies, bodies[1:], strict=False):
+            b = child
+            while b > 0 and b != parent:
+                b = int(m.body_parentid[b])
+            if b != parent:
+                return False
+        return True
+
+    @staticmethod
+    def jacobian_derivative(J: np.ndarray) -> np.ndarray:
+        """``H[i] = dJ / dq_i`` (n x 6 x n) of a serial hinge chain, from J alone.
+
+        With ``J_j = [J_v,j; z_j]``: for ``i <= j``, ``dJ_j/dq_i = [z_i x J_v,j; z_i x z_j]``;
+        for ``i > j``, ``dJ_j/dq_i = [z_j x J_v,i; 0]`` (the point moves, the axis does not).
+        """
+        n = J.shape[1]
+        Jv, z = J[:3].T, J[3:].T  # (n, 3)
+        before = np.cross(z[:, None, :], Jv[None, :, :])  # [i, j] = z_i x Jv_j
+        turn = np.cross(z[:, None, :], z[None, :, :])  # [i, j] = z_i x z_j
+        after = np.cross(z[None, :, :], Jv[:, None, :])  # [i, j] = z_j x Jv_i
+        upper = np.triu(np.ones((n, n), dtype=bool))[:, :, None]  # j >= i
+        H = np.empty((n, 6, n))
+        H[:, :3, :] = np.where(upper, before, after).transpose(0, 2, 1)
+        H[:, 3:, :] = np.where(upper, turn, 0.0).transpose(0, 2, 1)
+        return H
+
+    @staticmethod
+    def jacobian_derivative_inner(J: np.ndarray, A: np.ndarray) -> np.ndarray:
+        """``g_i = <A, dJ/dq_i>`` (sum of elementwise products) for all i, in O(n).
+
+        The same formulas as :meth:`jacobian_derivative`, contracted with ``A`` through
+        scalar triple products: ``g_i = z_i . sum_{j >= i} (J_v,j x A_v,j + z_j x A_w,j)
+        + J_v,i . sum_{j < i} (A_v,j x z_j)``.
+        """
+        Jv, z, Av, Aw = J[:3], J[3:], A[:3], A[3:]
+        P = _cross3(Jv, Av) + _cross3(z, Aw)
+        Q = _cross3(Av, z)
+        P_from = np.cumsum(P[:, ::-1], axis=1)[:, ::-1]  # sum over j >= i
+        Q_before = np.cumsum(Q, axis=1) - Q  # sum over j < i
+        return np.einsum("ri,ri->i", z, P_from) + np.einsum("ri,ri->i", Jv, Q_before)
+
     def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
         """Whether ``q`` lies inside the position limits (widened by ``tol``)."""
         return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, site={self.site_name!r}, n={self.n})"
+
+
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Column-wise cross products of two 3 x n arrays (cheaper than np.cross here)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def builtin_robot_path(name: str) -> Path:

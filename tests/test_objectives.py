@@ -73,3 +73,14 @@ def test_manipulability_objective_raises_minimum_manipulability_on_the_seed_path
     assert with_ns.manipulability.min() > 1.3 * without.manipulability.min()
     assert np.abs(with_ns.q - without.q).max() > 0.3  # [rad]
     assert abs(with_ns.e_pos.max() - without.e_pos.max()) < 0.2 * without.e_pos.max()
+
+
+@pytest.mark.parametrize("cls", [Manipulability, ConditionNumber])
+def test_analytic_gradient_equals_finite_differences(robot, rng, cls):
+    """The analytic gradients (from dJ/dq) equal central differences of the value."""
+    obj = cls(robot)
+    for _ in range(5):
+        q = random_q(robot, rng)
+        analytic = obj.gradient(q).copy()
+        fd = obj.finite_difference_gradient(q).copy()
+        np.testing.assert_allclose(analytic, fd, rtol=1e-5, atol=1e-7 * max(1.0, np.abs(fd).max()))

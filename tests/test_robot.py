@@ -196,3 +196,23 @@ def test_user_model_with_extra_joints(tmp_path):
     assert r.q_min[0] == -1 and np.isinf(r.q_min[1])
     p, _ = r.fk(np.array([np.pi / 2, 0.0]))
     np.testing.assert_allclose(p, [0, 0.6, 0], atol=1e-12)
+
+
+def test_jacobian_derivative_matches_finite_differences(robot, rng):
+    """dJ/dq_i of the serial hinge chain, from J alone, against central differences of J;
+    the O(n) contraction <A, dJ/dq_i> equals the full tensor's."""
+    assert robot.serial_hinges
+    for _ in range(5):
+        q = random_q(robot, rng)
+        J = robot.jacobian_at(q)
+        H = robot.jacobian_derivative(J)
+        h = 1e-6
+        for i in range(robot.n):
+            dq = np.zeros(robot.n)
+            dq[i] = h
+            H_fd = (robot.jacobian_at(q + dq) - robot.jacobian_at(q - dq)) / (2 * h)
+            np.testing.assert_allclose(H[i], H_fd, atol=1e-8)
+        A = rng.normal(size=J.shape)
+        np.testing.assert_allclose(
+            robot.jacobian_derivative_inner(J, A), np.einsum("rc,irc->i", A, H), atol=1e-12
+        )
