@@ -189,7 +189,7 @@ def laws() -> None:
     for col in ("name", "seed", "what"):
         table.add_column(col)
     for cls in OBJECTIVES.values():
-        table.add_row(cls.name, cls.equation, (cls.__doc__ or "").strip().splitlines()[0])
+        table.add_row(cls.name, cls.equation, cls.summary)
     console.print(table)
 
 

@@ -32,6 +32,7 @@ class NullspaceObjective(abc.ABC):
 
     name: ClassVar[str]
     equation: ClassVar[str]
+    summary: ClassVar[str]
     sign: ClassVar[float]
 
     def __init__(self, robot: Robot, gain: float = 1.0) -> None:
@@ -79,6 +80,7 @@ class Manipulability(NullspaceObjective):
 
     name = "manipulability"
     equation = "Eq. 9-10"
+    summary = "ascend w = sqrt(det(J J^T))"
     sign = 1.0
 
     def value(self, q: np.ndarray) -> float:
@@ -102,6 +104,7 @@ class ConditionNumber(NullspaceObjective):
 
     name = "condition"
     equation = "Eq. 11"
+    summary = "descend cond(J) = sigma_max / sigma_min"
     sign = -1.0
 
     def value(self, q: np.ndarray) -> float:
@@ -130,6 +133,7 @@ class JointCentering(NullspaceObjective):
 
     name = "joint_centering"
     equation = "Eq. 6 (Siciliano Eq. 3.57)"
+    summary = "descend the distance from the joint-range centres"
     sign = -1.0
 
     def __init__(self, robot: Robot, gain: float = 1.0) -> None:

@@ -6,6 +6,7 @@ world frame; Jacobian rows are ``[linear; angular]`` (geometric Jacobian, Eq. 20
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -246,7 +247,7 @@ class Robot:
         if any(int(m.jnt_type[j]) != int(mujoco.mjtJoint.mjJNT_HINGE) for j in self.joint_ids):
             return False
         bodies = [int(m.jnt_bodyid[j]) for j in self.joint_ids]
-        for parent, child in zip(bodies, bodies[1:], strict=False):
+        for parent, child in itertools.pairwise(bodies):
             b = child
             while b > 0 and b != parent:
                 b = int(m.body_parentid[b])

@@ -1,0 +1,32 @@
+"""The README's promises: its quick-start commands are what CI runs, its task table
+names the shipped tasks."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _quick_start() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"## Quick start.*?```bash\n(.*?)```", text, re.S)
+    assert block, "README has no quick-start block"
+    return [ln for ln in block.group(1).splitlines() if ln.strip()]
+
+
+def test_quick_start_is_two_commands_that_ci_runs():
+    """Two commands, each verbatim a line of .ci/run."""
+    commands = _quick_start()
+    assert len(commands) == 2
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    for command in commands:
+        assert command in ci
+
+
+def test_results_table_names_every_shipped_task():
+    """Each task in tasks/ has a row in the README's results table."""
+    text = (ROOT / "README.md").read_text()
+    for task in (ROOT / "tasks").glob("*.yaml"):
+        assert f"| {task.stem}" in text, task.stem
