@@ -79,9 +79,26 @@ def _summary_table(s: dict) -> Table:
         ("steps outside position limits", str(s["limit_violations"]["position_steps"])),
         ("steps over velocity limits", str(s["limit_violations"]["velocity_steps"])),
     ]
+    qp = s.get("qp")
+    if qp is not None:
+        counts = ", ".join(f"{k} {v}" for k, v in qp["status_counts"].items() if v)
+        rows += [
+            ("QP solver", f"{s['solver']} ({s['backend']}, {s['priority']})"),
+            (
+                "QP vs closed form, max rel. diff (no bound active)",
+                _fmt_opt(qp["max_qd_diff_rel_inactive"]),
+            ),
+            ("steps with no bound active", str(qp["steps_inactive"])),
+            ("QP step status", counts),
+            ("median QP resolver time [us]", _fmt(qp["median_solve_us"], 1, 1)),
+        ]
     for k, v in rows:
         table.add_row(escape(k), v)
     return table
+
+
+def _fmt_opt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2e}"
 
 
 @app.command()
@@ -102,6 +119,18 @@ def run(
     nullspace_gain: Annotated[float | None, typer.Option(help="Nullspace gain eta.")] = None,
     substeps: Annotated[
         int | None, typer.Option(help="Seed path: control steps per seed sample.")
+    ] = None,
+    solver: Annotated[
+        str | None, typer.Option(help="QP solver (qpsolvers name; see qpik solvers).")
+    ] = None,
+    backend: Annotated[
+        str | None, typer.Option(help="QP backend: auto, direct, qpsolvers or mink.")
+    ] = None,
+    priority: Annotated[
+        str | None, typer.Option(help="QP nullspace priority: strict or weighted.")
+    ] = None,
+    limits: Annotated[
+        bool | None, typer.Option("--limits/--no-limits", help="QP: enforce joint limits.")
     ] = None,
     out: Annotated[
         Path | None, typer.Option(help="Output folder (default: runs/<task name>).")
@@ -134,6 +163,11 @@ def run(
         overrides["resolver.nullspace"]["gain"] = nullspace_gain
     if substeps is not None:
         overrides["reference.substeps"] = substeps
+    for key, value in (("solver", solver), ("backend", backend), ("priority", priority)):
+        if value is not None:
+            overrides[f"resolver.{key}"] = value
+    if limits is not None:
+        overrides["resolver.limits"] = {"position": limits, "velocity": limits}
     try:
         t = load_task(path, overrides)
         results = t.run()
@@ -190,6 +224,29 @@ def laws() -> None:
         table.add_column(col)
     for cls in OBJECTIVES.values():
         table.add_row(cls.name, cls.equation, cls.summary)
+    console.print(table)
+
+
+@app.command()
+def solvers() -> None:
+    """List the QP solvers installed here and how qpik calls them."""
+    from .resolvers.qp_backends import (
+        DIRECT_BACKENDS,
+        PIP_PACKAGES,
+        SOLVER_OPTIONS,
+        available_solvers,
+    )
+
+    installed = available_solvers()
+    table = Table(title="QP solvers (resolver.solver)")
+    for col in ("solver", "installed", "backend auto", "qpik's settings"):
+        table.add_column(col)
+    for name in sorted(set(installed) | set(SOLVER_OPTIONS)):
+        here = name in installed
+        how = "direct (workspace kept)" if name in DIRECT_BACKENDS else "qpsolvers"
+        settings = ", ".join(f"{k}={v}" for k, v in SOLVER_OPTIONS.get(name, {}).items()) or "-"
+        status = "yes" if here else f"no: pip install {PIP_PACKAGES.get(name, name)}"
+        table.add_row(name, escape(status), how, escape(settings))
     console.print(table)
 
 

@@ -19,6 +19,7 @@ from .errors import ConfigError
 __all__ = [
     "GainConfig",
     "LawConfig",
+    "LimitsConfig",
     "NullspaceConfig",
     "ResolverConfig",
     "RobotConfig",
@@ -144,19 +145,55 @@ class NullspaceConfig(_Strict):
     gain: PositiveFloat = 1.0
 
 
-class ResolverConfig(_Strict):
-    """How the task problem becomes joint velocities."""
+class LimitsConfig(_Strict):
+    """Joint limits the QP resolver enforces as hard bounds."""
 
-    name: Literal["inverse", "pinv", "dls"] = "pinv"
-    damping: PositiveFloat = 0.05  # lambda of Eq. 12-15 (dls)
+    position: bool = True
+    velocity: bool = True
+    acceleration: PositiveFloat | list[PositiveFloat] | None = None  # [rad/s^2]
+    margin: Annotated[float, Field(ge=0)] = 0.0  # [rad] kept from the position limits
+    velocity_scale: Annotated[float, Field(gt=0, le=1)] = 1.0
+
+
+class ResolverConfig(_Strict):
+    """How the task problem becomes joint velocities: closed form or a QP."""
+
+    name: Literal["inverse", "pinv", "dls", "qp"] = "pinv"
+    damping: Annotated[float, Field(ge=0)] | None = None  # lambda: dls 0.05, qp 0 by default
     rcond: Annotated[float, Field(gt=0, lt=1)] = 1e-10  # pinv cut-off
     nullspace: NullspaceConfig | None = None
+    # QP resolver only:
+    solver: str = "daqp"
+    backend: Literal["auto", "direct", "qpsolvers", "mink"] = "auto"
+    priority: Literal["strict", "weighted"] = "strict"
+    weight: PositiveFloat = 1e-3  # weighted priority: weight of ||q_dot - q0_dot||^2
+    limits: LimitsConfig = LimitsConfig()
+    on_failure: Literal["hold", "fallback", "abort"] = "fallback"
+    solver_options: dict[str, float | int | bool | str] = {}
 
     @model_validator(mode="after")
-    def _nullspace_needs_pinv(self) -> ResolverConfig:
-        if self.nullspace is not None and self.name != "pinv":
-            raise ValueError("nullspace needs resolver 'pinv' (Eq. 6)")
+    def _consistent(self) -> ResolverConfig:
+        if self.nullspace is not None and self.name not in ("pinv", "qp"):
+            raise ValueError("nullspace needs resolver 'pinv' (Eq. 6) or 'qp'")
+        if self.name == "dls" and self.damping == 0:
+            raise ValueError("dls needs damping > 0")
+        if (
+            self.name == "qp"
+            and self.priority == "strict"
+            and self.nullspace is not None
+            and (self.damping or 0) > 0
+        ):
+            raise ValueError(
+                "priority 'strict' needs damping 0 (a damped task has one optimum, leaving "
+                "nothing for the nullspace objective); use priority 'weighted'"
+            )
         return self
+
+    def lambda_(self) -> float:
+        """The damping in force: the given one, or 0.05 (dls) / 0 (qp)."""
+        if self.damping is not None:
+            return self.damping
+        return 0.05 if self.name == "dls" else 0.0
 
 
 class StartConfig(_Strict):

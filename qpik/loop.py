@@ -9,7 +9,8 @@ import numpy as np
 from .controller import Controller
 from .errors import ControlError
 from .reference import Reference
-from .results import Results
+from .resolvers import QPResolver
+from .results import QPRecord, Results
 
 __all__ = ["run"]
 
@@ -22,7 +23,9 @@ def run(
     At step k the robot is at ``q_k``; the controller returns ``q_dot_k`` for sample k,
     and the loop integrates ``q_{k+1} = q_k + q_dot_k dt``. Every per-step quantity is
     written into arrays allocated before the loop; ``step_us`` times the controller call
-    alone (kinematics, law and resolver), not the recording.
+    alone (kinematics, law and resolver), not the recording. For a QP resolver each step
+    also records the closed-form velocity's difference, the active bounds, the status and
+    the solve time (:class:`~qpik.results.QPRecord`).
 
     Raises:
         ControlError: A step failed (singular, non-finite); the message names the step.
@@ -36,6 +39,10 @@ def run(
     err = np.empty((N, 6))
     jac = np.empty((N, 6, n))
     step_ns = np.empty(N, dtype=np.int64)
+    resolver = controller.resolver
+    qp = QPRecord.empty(N) if isinstance(resolver, QPResolver) else None
+    if qp is not None:
+        resolver.reset()
     q = np.array(q0, dtype=float)
     clock = time.perf_counter_ns
     for k in range(N):
@@ -52,6 +59,9 @@ def run(
         quat[k] = robot.quat()
         err[k] = controller.last_problem.error
         jac[k] = robot.jacobian()
+        if qp is not None:
+            # The closed form of the same law at the same state, outside the timed step.
+            qp.record(k, qd, resolver.closed_form(controller.last_problem, q), resolver)
         q += qd * dt
     return Results(
         robot=robot,
@@ -65,4 +75,5 @@ def run(
         step_us=step_ns / 1e3,
         q_final=q,
         meta=dict(meta or {}),
+        qp=qp,
     )

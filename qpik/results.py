@@ -7,6 +7,7 @@ import json
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -14,7 +15,7 @@ from .reference import Reference
 from .robot import Robot, condition_number, manipulability
 from .rotations import quat_angle
 
-__all__ = ["STEP_COLUMNS", "Results"]
+__all__ = ["QP_COLUMNS", "STEP_COLUMNS", "QPRecord", "Results"]
 
 #: The fixed columns of steps.csv, then q_<joint> and qd_<joint> for each joint.
 STEP_COLUMNS = [
@@ -25,6 +26,72 @@ STEP_COLUMNS = [
     "e_pos", "e_ori", "manipulability", "cond", "step_us",
     "ep_x", "ep_y", "ep_z", "eo_1", "eo_2", "eo_3",
 ]  # fmt: skip
+
+#: Columns steps.csv gains for a QP run (after the law error, before the joints).
+QP_COLUMNS = ["qd_diff", "qd_diff_rel", "n_active", "status", "solve_us"]
+
+
+@dataclass
+class QPRecord:
+    """Per-step comparison of a QP resolver with the closed form of the same law.
+
+    ``qd_diff = |q_dot_qp - q_dot_cf|`` [rad/s], ``qd_diff_rel`` that over
+    ``max(|q_dot_cf|, 1e-6 rad/s)`` (a command at rest has no meaningful relative
+    error), ``n_active`` the active bounds, ``status`` a
+    :class:`~qpik.resolvers.QPStatus` value, ``solve_us`` the resolver's own time.
+    """
+
+    rel_floor: ClassVar[float] = 1e-6  # [rad/s]
+
+    qd_diff: np.ndarray
+    qd_diff_rel: np.ndarray
+    n_active: np.ndarray
+    status: np.ndarray
+    solve_us: np.ndarray
+    constrained: np.ndarray
+
+    @classmethod
+    def empty(cls, steps: int) -> QPRecord:
+        return cls(
+            np.empty(steps), np.empty(steps), np.empty(steps, dtype=np.int64),
+            np.empty(steps, dtype=np.int64), np.empty(steps), np.empty(steps, dtype=bool),
+        )  # fmt: skip
+
+    def record(self, k: int, qd: np.ndarray, qd_cf: np.ndarray, resolver) -> None:
+        """Fill row k from the command, its closed-form twin and the resolver's state."""
+        diff = float(np.linalg.norm(qd - qd_cf))
+        norm = float(np.linalg.norm(qd_cf))
+        self.qd_diff[k] = diff
+        self.qd_diff_rel[k] = diff / max(norm, self.rel_floor)
+        self.n_active[k] = resolver.n_active
+        self.status[k] = int(resolver.status)
+        self.solve_us[k] = resolver.solve_ns / 1e3
+        lb, ub = resolver.last_bounds
+        outside = bool(np.any(qd_cf < lb - 1e-9) or np.any(qd_cf > ub + 1e-9))
+        self.constrained[k] = resolver.n_active > 0 or outside or int(resolver.status) >= 2
+
+    def summary(self) -> dict:
+        """Differences where no bound was active and over all steps; steps per status.
+
+        A step counts as unconstrained when no bound is active at the QP's solution and
+        the closed-form velocity lies inside the bounds (then the two must agree); this
+        does not depend on how closely a solver approaches an active bound.
+        """
+        from .resolvers import STATUS_NAMES
+
+        free = ~self.constrained
+        out: dict = {}
+        for label, mask in (("inactive", free), ("all", np.ones_like(free))):
+            for key in ("qd_diff", "qd_diff_rel"):
+                values = getattr(self, key)[mask]
+                out[f"max_{key}_{label}"] = float(values.max()) if values.size else None
+                out[f"median_{key}_{label}"] = float(np.median(values)) if values.size else None
+        out["steps_inactive"] = int(free.sum())
+        out["status_counts"] = {
+            name: int(np.count_nonzero(self.status == code)) for code, name in STATUS_NAMES.items()
+        }
+        out["median_solve_us"] = float(np.median(self.solve_us))
+        return out
 
 
 @dataclass
@@ -48,6 +115,7 @@ class Results:
     step_us: np.ndarray
     q_final: np.ndarray
     meta: dict = field(default_factory=dict)
+    qp: QPRecord | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -106,34 +174,45 @@ class Results:
             "max_joint_speed": float(np.abs(self.qd).max()),
             "median_step_us": float(np.median(self.step_us)),
             "limit_violations": self.limit_violations(),
+            **({"qp": self.qp.summary()} if self.qp is not None else {}),
         }
 
-    def step_table(self) -> tuple[list[str], np.ndarray]:
-        """The steps.csv header and its rows as one float array."""
+    def step_table(self) -> tuple[list[str], list[np.ndarray]]:
+        """The steps.csv header and its columns (the QP's status as names)."""
         ref = self.reference
         names = self.robot.joint_names
-        header = STEP_COLUMNS + [f"q_{j}" for j in names] + [f"qd_{j}" for j in names]
-        rows = np.column_stack(
-            [
-                np.arange(len(self.q)), self.t,
-                ref.position, ref.quat, ref.linear_velocity, ref.angular_velocity,
-                self.position, self.quat,
-                self.e_pos, self.e_ori, self.manipulability, self.cond, self.step_us,
-                self.law_error, self.q, self.qd,
-            ]
-        )  # fmt: skip
-        return header, rows
+        header = list(STEP_COLUMNS)
+        cols = [
+            np.arange(len(self.q)), self.t,
+            *ref.position.T, *ref.quat.T, *ref.linear_velocity.T, *ref.angular_velocity.T,
+            *self.position.T, *self.quat.T,
+            self.e_pos, self.e_ori, self.manipulability, self.cond, self.step_us,
+            *self.law_error.T,
+        ]  # fmt: skip
+        if self.qp is not None:
+            from .resolvers import STATUS_NAMES
+
+            header += QP_COLUMNS
+            status = np.array([STATUS_NAMES[int(s)] for s in self.qp.status])
+            qp = self.qp
+            cols += [qp.qd_diff, qp.qd_diff_rel, qp.n_active, status, qp.solve_us]
+        header += [f"q_{j}" for j in names] + [f"qd_{j}" for j in names]
+        cols += [*self.q.T, *self.qd.T]
+        return header, cols
 
     def write(self, out: Path) -> list[Path]:
         """Write ``summary.json`` and ``steps.csv`` into ``out``; returns the paths."""
         out.mkdir(parents=True, exist_ok=True)
-        header, rows = self.step_table()
+        header, cols = self.step_table()
+        # Shortest round-trip text per float (repr), integers and names as they are.
+        text = [
+            c.astype(str) if c.dtype.kind in "iuU" else list(map(repr, c.tolist())) for c in cols
+        ]
         steps = out / "steps.csv"
         with steps.open("w", newline="") as f:
             writer = csv.writer(f)
             writer.writerow(header)
-            for row in rows:
-                writer.writerow([int(row[0]), *(repr(float(x)) for x in row[1:])])
+            writer.writerows(zip(*text, strict=True))
         summary = out / "summary.json"
         summary.write_text(json.dumps(_json_safe(self.summary()), indent=2, allow_nan=False) + "\n")
         return [summary, steps]

@@ -16,7 +16,14 @@ from .laws import LAWS, Gains
 from .loop import run
 from .objectives import OBJECTIVES
 from .reference import Reference, seed_reference, waypoint_reference
-from .resolvers import DampedLeastSquares, InverseResolver, PseudoinverseResolver, Resolver
+from .resolvers import (
+    DampedLeastSquares,
+    InverseResolver,
+    PseudoinverseResolver,
+    QPLimits,
+    QPResolver,
+    Resolver,
+)
 from .results import Results
 from .robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
 from .rotations import eul2quat
@@ -41,8 +48,11 @@ class Task:
             "law": self.config.law.name,
             "resolver": self.config.resolver.name,
         }
-        if self.config.resolver.nullspace is not None:
-            meta["nullspace"] = self.config.resolver.nullspace.objective
+        rc = self.config.resolver
+        if rc.nullspace is not None:
+            meta["nullspace"] = rc.nullspace.objective
+        if rc.name == "qp":
+            meta.update(solver=rc.solver, backend=rc.backend, priority=rc.priority)
         return run(self.controller, self.reference, self.q0, meta=meta)
 
 
@@ -104,16 +114,35 @@ def build_reference(cfg: TaskConfig) -> Reference:
     )
 
 
-def build_resolver(cfg: TaskConfig, robot: Robot) -> Resolver:
+def build_resolver(cfg: TaskConfig, robot: Robot, dt: float) -> Resolver:
     """The task's resolver (with its nullspace objective, if any)."""
     rc = cfg.resolver
-    if rc.name == "inverse":
-        return InverseResolver(robot.n)
-    if rc.name == "dls":
-        return DampedLeastSquares(robot.n, damping=rc.damping)
     objective = None
     if rc.nullspace is not None:
         objective = OBJECTIVES[rc.nullspace.objective](robot, rc.nullspace.gain)
+    if rc.name == "inverse":
+        return InverseResolver(robot.n)
+    if rc.name == "dls":
+        return DampedLeastSquares(robot.n, damping=rc.lambda_())
+    if rc.name == "qp":
+        lim = rc.limits
+        accel = lim.acceleration
+        if isinstance(accel, list):
+            accel = tuple(_joint_vector(accel, robot, "resolver.limits.acceleration"))
+        limits = QPLimits(lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale)
+        return QPResolver(
+            robot,
+            dt,
+            solver=rc.solver,
+            backend=rc.backend,
+            damping=rc.lambda_(),
+            objective=objective,
+            priority=rc.priority,
+            weight=rc.weight,
+            limits=limits,
+            on_failure=rc.on_failure,
+            solver_options=rc.solver_options,
+        )
     return PseudoinverseResolver(robot.n, objective=objective, rcond=rc.rcond)
 
 
@@ -154,7 +183,7 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     reference = build_reference(cfg)
     g = cfg.law.gains()
     law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation))
-    controller = Controller(robot, law, build_resolver(cfg, robot))
+    controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt))
     q0 = build_start(cfg, robot, reference)
     return Task(cfg, robot, reference, controller, q0)
 

@@ -1,17 +1,25 @@
-"""Resolvers: turn a law's task problem into joint velocities."""
+"""Resolvers: turn a law's task problem into joint velocities (closed form or QP)."""
 
 from .base import Resolver
 from .closed_form import DampedLeastSquares, InverseResolver, PseudoinverseResolver
+from .qp import STATUS_NAMES, QPLimits, QPResolver, QPStatus, check_solver
+from .qp_backends import available_solvers
 
 __all__ = [
     "RESOLVERS",
+    "STATUS_NAMES",
     "DampedLeastSquares",
     "InverseResolver",
     "PseudoinverseResolver",
+    "QPLimits",
+    "QPResolver",
+    "QPStatus",
     "Resolver",
+    "available_solvers",
+    "check_solver",
 ]
 
 #: Resolvers by config name.
 RESOLVERS: dict[str, type[Resolver]] = {
-    r.name: r for r in (InverseResolver, PseudoinverseResolver, DampedLeastSquares)
+    r.name: r for r in (InverseResolver, PseudoinverseResolver, DampedLeastSquares, QPResolver)
 }

@@ -1,0 +1,329 @@
+"""Every law as a velocity QP, solved each control step, with joint limits as hard bounds.
+
+The law gives ``(J, v)``; the QP is over the joint velocity ``x = q_dot``. Three forms,
+each the exact twin of a closed-form resolver where no bound is active:
+
+* **DLS twin** (``damping = lambda > 0``, Eq. 12-15): regularised least squares
+  ``min 1/2 ||J x - v||^2 + 1/2 lambda^2 ||x||^2``; unconstrained optimum
+  ``(J^T J + lambda^2 I)^-1 J^T v`` (Eq. 14).
+* **Pseudoinverse twin** (``damping = 0``; with a nullspace objective in ``strict``
+  priority): lexicographic. The task is an equality, ``J x = v``, and inside its solution
+  set the QP minimises ``1/2 ||x - q0_dot||^2`` (``q0_dot = 0`` without an objective).
+  With no bound active that is ``q0_dot + J^+ (v - J q0_dot) = J^+ v + (I - J^+ J) q0_dot``,
+  Eq. 6 (Eq. 7 for ``q0_dot = 0``; ``J^-1 v`` for a square J) exactly: an equality task,
+  not a tiny regularisation, so the twin is exact to solver precision. When the bounds
+  make ``J x = v`` infeasible, a first stage ``min ||J x - v||^2 + mu ||x - q0_dot||^2``
+  under the bounds finds the nearest achievable task velocity ``v* = J x_1`` and the
+  second stage runs with ``J x = v*`` (strict priority: task first, then the objective).
+* **Weighted nullspace** (``priority: weighted``, the way mink and pink treat posture
+  tasks): one QP ``min 1/2 ||J x - v||^2 + 1/2 lambda^2 ||x||^2 + 1/2 w ||x - q0_dot||^2``;
+  unconstrained optimum ``(J^T J + (lambda^2 + w) I)^-1 (J^T v + w q0_dot)``.
+
+Hard bounds (per joint, intersected): position limits over the step,
+``(q_min + margin - q) / dt <= x <= (q_max - margin - q) / dt``; the model's velocity
+limits ``|x| <= v_max``; optional acceleration limits ``|x - x_prev| <= a_max dt``
+against the previous command. The returned command is clipped into the box (removing the
+solver's last 1e-10 of slack), so a bound is never crossed by rounding.
+
+When the solver finds no solution (infeasible bounds, e.g. a start outside the limits,
+or a solver failure), the step's status records it and a policy applies: ``hold`` (zero
+velocity, status ``failed``), ``fallback`` (the closed-form DLS velocity clipped into the
+box, status ``fallback``), or ``abort`` (a :class:`~qpik.errors.ControlError`). Never NaN.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import ConfigError, ControlError
+from ..laws import Problem
+from ..objectives import NullspaceObjective
+from ..robot import Robot
+from .base import Resolver
+from .qp_backends import PIP_PACKAGES, QPBackend, available_solvers, make_backend
+
+__all__ = ["STATUS_NAMES", "QPLimits", "QPResolver", "QPStatus", "check_solver"]
+
+
+class QPStatus(IntEnum):
+    """Per-step outcome of a QP resolver."""
+
+    OK = 0  # solved, no bound active
+    LIMITED = 1  # solved, at least one bound active
+    FALLBACK = 2  # no QP solution: closed-form DLS clipped into the bounds
+    FAILED = 3  # no QP solution: held (zero velocity)
+
+
+STATUS_NAMES = {s.value: s.name.lower() for s in QPStatus}
+
+
+@dataclass(frozen=True)
+class QPLimits:
+    """Which joint limits are hard QP bounds.
+
+    Attributes:
+        position: Position limits over the step.
+        velocity: The model's velocity limits.
+        acceleration: Acceleration limits [rad/s^2] (one value or one per joint) against
+            the previous command, or None.
+        margin: Distance kept from the position limits [rad].
+        velocity_scale: Fraction of the model's velocity limits to allow, in (0, 1].
+    """
+
+    position: bool = True
+    velocity: bool = True
+    acceleration: float | tuple[float, ...] | None = None
+    margin: float = 0.0
+    velocity_scale: float = 1.0
+
+
+def check_solver(solver: str) -> None:
+    """Raise a one-line ConfigError if qpsolvers does not have ``solver`` installed."""
+    installed = available_solvers()
+    if solver in installed:
+        return
+    if solver in PIP_PACKAGES:
+        raise ConfigError(
+            f"resolver.solver: {solver!r} is not installed here (installed: "
+            f"{', '.join(installed)}); install it with: pip install {PIP_PACKAGES[solver]}"
+        )
+    raise ConfigError(
+        f"resolver.solver: unknown QP solver {solver!r}; installed: {', '.join(installed)}"
+    )
+
+
+@dataclass
+class _Bounds:
+    lb: np.ndarray
+    ub: np.ndarray
+    q_lo: np.ndarray = field(repr=False)
+    q_hi: np.ndarray = field(repr=False)
+    v_max: np.ndarray = field(repr=False)
+    a_step: np.ndarray | None = field(repr=False)
+
+
+class QPResolver(Resolver):
+    """A law's task problem as a QP with hard joint bounds, solved each step.
+
+    Args:
+        robot: The robot (limits, and the nullspace objective's state).
+        dt: Control step [s] (position limits over the step).
+        solver: QP solver, by qpsolvers' name (``daqp``, ``osqp``, ``proxqp``, ...).
+        backend: ``auto`` (a workspace-keeping direct call for daqp, osqp, proxqp, else
+            qpsolvers), ``direct``, ``qpsolvers``, or ``mink`` (the law as mink tasks,
+            solved by ``mink.solve_ik``).
+        damping: lambda; 0 gives the pseudoinverse twin, > 0 the DLS twin.
+        objective: Secondary objective giving ``q0_dot`` (Eq. 6, 10, 11), or None.
+        priority: ``strict`` (lexicographic, Eq. 6 exactly) or ``weighted``.
+        weight: w of the weighted secondary cost.
+        limits: Which bounds to enforce, see :class:`QPLimits`.
+        on_failure: ``hold``, ``fallback`` or ``abort``.
+        fallback_damping: lambda of the fallback's closed-form DLS.
+        solver_options: Solver settings replacing qpik's tuned ones.
+    """
+
+    name = "qp"
+    equations = "Eq. 6-15 as QPs"
+    summary = "velocity QP with hard joint bounds (daqp, osqp, proxqp, ...; mink)"
+
+    #: Weight of ||x - q0_dot||^2 in the strict first stage (only when J x = v is infeasible).
+    stage_one_regularization = 1e-9
+    #: A bound counts as active within this distance [rad/s] (interior-point solvers stop
+    #: about 1e-7 short of an active bound).
+    active_tol = 1e-6
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        solver: str = "daqp",
+        backend: str = "auto",
+        damping: float = 0.0,
+        objective: NullspaceObjective | None = None,
+        priority: str = "strict",
+        weight: float = 1e-3,
+        limits: QPLimits | None = None,
+        on_failure: str = "fallback",
+        fallback_damping: float = 0.05,
+        solver_options: dict[str, Any] | None = None,
+        m: int = 6,
+    ) -> None:
+        super().__init__(robot.n, m)
+        if not np.isfinite(dt) or dt <= 0:
+            raise ConfigError(f"QP resolver: dt must be positive, got {dt}")
+        if damping < 0 or not np.isfinite(damping):
+            raise ConfigError(f"resolver.damping: must be >= 0 for the QP, got {damping}")
+        if priority not in ("strict", "weighted"):
+            raise ConfigError(f"resolver.priority: 'strict' or 'weighted', got {priority!r}")
+        if priority == "strict" and damping > 0 and objective is not None:
+            raise ConfigError(
+                "resolver.priority: 'strict' needs damping 0 (a damped task has one optimum, "
+                "which leaves nothing for the secondary objective); use 'weighted'"
+            )
+        if on_failure not in ("hold", "fallback", "abort"):
+            raise ConfigError(
+                f"resolver.on_failure: 'hold', 'fallback' or 'abort', got {on_failure!r}"
+            )
+        check_solver(solver)
+        self.robot = robot
+        self.dt = float(dt)
+        self.solver = solver
+        self.damping = float(damping)
+        self.objective = objective
+        self.priority = priority
+        self.weight = float(weight)
+        self.limits = limits or QPLimits()
+        self.on_failure = on_failure
+        self.fallback_damping = float(fallback_damping)
+        self.backend_name = backend
+        self._strict = self.damping == 0.0 and (objective is None or priority == "strict")
+        if backend == "mink":
+            from .mink_backend import MinkSolver
+
+            self._mink: MinkSolver | None = MinkSolver(robot, self, solver, solver_options)
+            self.backend: QPBackend | None = None
+        else:
+            self._mink = None
+            self.backend = make_backend(solver, backend, solver_options)
+        self._bounds = self._make_bounds()
+        self._zeros = np.zeros(self.n)
+        self._eye = np.eye(self.n)
+        self._q0 = self._zeros
+        self._prev: np.ndarray | None = None
+        # Per-step diagnostics, read by the loop.
+        self.status = QPStatus.OK
+        self.n_active = 0
+        self.solve_ns = 0
+
+    # ----------------------------------------------------------------- bounds
+    def _make_bounds(self) -> _Bounds:
+        r, lim = self.robot, self.limits
+        n = r.n
+        q_lo = r.q_min + lim.margin if lim.position else np.full(n, -np.inf)
+        q_hi = r.q_max - lim.margin if lim.position else np.full(n, np.inf)
+        v_max = r.v_max * lim.velocity_scale if lim.velocity else np.full(n, np.inf)
+        a_step = None
+        if lim.acceleration is not None:
+            a_step = np.broadcast_to(np.asarray(lim.acceleration, dtype=float), (n,)) * self.dt
+        return _Bounds(np.empty(n), np.empty(n), q_lo, q_hi, v_max, a_step)
+
+    def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The box ``lb <= q_dot <= ub`` [rad/s] at joint position ``q`` (buffers)."""
+        b = self._bounds
+        np.maximum((b.q_lo - q) / self.dt, -b.v_max, out=b.lb)
+        np.minimum((b.q_hi - q) / self.dt, b.v_max, out=b.ub)
+        if b.a_step is not None and self._prev is not None:
+            np.maximum(b.lb, self._prev - b.a_step, out=b.lb)
+            np.minimum(b.ub, self._prev + b.a_step, out=b.ub)
+        return b.lb, b.ub
+
+    @property
+    def last_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box of the last :meth:`solve` (buffers)."""
+        return self._bounds.lb, self._bounds.ub
+
+    def reset(self) -> None:
+        """Forget the previous command (acceleration limits start afresh)."""
+        self._prev = None
+
+    # ------------------------------------------------------------ formulation
+    def _least_squares(self, J, v, q0, reg):
+        """(H, c) of 1/2 ||J x - v||^2 + 1/2 reg ||x - q0||^2 (+ lambda^2 ||x||^2)."""
+        H = J.T @ J
+        H.flat[:: self.n + 1] += self.damping**2 + reg
+        c = -(J.T @ v)
+        if reg:
+            c -= reg * q0
+        return H, c
+
+    def _solve_qp(self, J, v, q0, lb, ub):
+        """The QP's minimiser, and whether the strict task had to be relaxed."""
+        if self._mink is not None:
+            return self._mink.solve(J, v, q0, lb, ub, self._strict)
+        backend = self.backend
+        if not self._strict:
+            H, c = self._least_squares(J, v, q0, self.weight if self.objective else 0.0)
+            return backend.solve(H, c, None, None, lb, ub), False
+        x = backend.solve(self._eye, -q0, J, v, lb, ub)
+        if x is not None:
+            return x, False
+        # J x = v is infeasible under the bounds: nearest achievable task velocity first.
+        H, c = self._least_squares(J, v, q0, self.stage_one_regularization)
+        x1 = backend.solve(H, c, None, None, lb, ub)
+        if x1 is None or self.n <= J.shape[0]:
+            return x1, True
+        x2 = backend.solve(self._eye, -q0, J, J @ x1, lb, ub)
+        return (x2 if x2 is not None else x1), True
+
+    def closed_form(self, problem: Problem, q: np.ndarray) -> np.ndarray:
+        """The same QP's unconstrained optimum (the closed-form law it twins):
+        Eq. 6/7 (strict, damping 0), Eq. 14 (DLS), or the weighted formula. Uses the
+        ``q0_dot`` of the last :meth:`solve`."""
+        J, v, q0 = problem.J, problem.v, self._q0
+        if self._strict:
+            J_pinv = np.linalg.pinv(J, rcond=1e-12)
+            return J_pinv @ v + q0 - J_pinv @ (J @ q0)
+        reg = self.weight if self.objective else 0.0
+        H, c = self._least_squares(J, v, q0, reg)
+        return scipy.linalg.solve(H, -c, assume_a="pos")
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter_ns()
+        lb, ub = self.bounds(q)
+        self._q0 = self.objective.velocity(q).copy() if self.objective is not None else self._zeros
+        feasible_box = bool(np.all(lb <= ub))
+        x, relaxed = (None, False)
+        if feasible_box:
+            x, relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
+        qd = self._qd
+        if x is not None:
+            np.clip(x, lb, ub, out=qd)
+            tol = self.active_tol
+            self.n_active = int(np.count_nonzero((qd <= lb + tol) | (qd >= ub - tol)))
+            self.status = QPStatus.LIMITED if (self.n_active or relaxed) else QPStatus.OK
+        else:
+            self._failure(problem, lb, ub, feasible_box)
+        self.solve_ns = time.perf_counter_ns() - t0
+        if self._prev is None:
+            self._prev = np.empty(self.n)
+        self._prev[:] = qd
+        return qd
+
+    def _failure(
+        self, problem: Problem, lb: np.ndarray, ub: np.ndarray, feasible_box: bool
+    ) -> None:
+        qd = self._qd
+        self.n_active = 0
+        if self.on_failure == "abort":
+            if not feasible_box:
+                bad = [
+                    name
+                    for name, lo, hi in zip(self.robot.joint_names, lb, ub, strict=True)
+                    if lo > hi
+                ]
+                cause = f"the joint bounds are empty for {', '.join(bad)} (outside its limits?)"
+            else:
+                cause = f"solver {self.solver!r} found no solution"
+            raise ControlError(f"resolver 'qp': {cause}")
+        if self.on_failure == "hold":
+            qd[:] = 0.0
+            self.status = QPStatus.FAILED
+            return
+        J = problem.J
+        A = J @ J.T
+        A.flat[:: A.shape[0] + 1] += self.fallback_damping**2
+        qd[:] = J.T @ scipy.linalg.solve(A, problem.v, assume_a="pos")
+        hi = np.maximum(ub, lb)  # an empty box: stay at the nearer edge
+        np.clip(qd, np.minimum(lb, hi), hi, out=qd)
+        self.status = QPStatus.FALLBACK
+
+    def __repr__(self) -> str:
+        mode = "strict" if self._strict else "weighted"
+        return f"QPResolver(solver={self.solver!r}, backend={self.backend_name!r}, {mode}, damping={self.damping})"

@@ -1,0 +1,293 @@
+"""QP solver backends: one uniform call, solvers picked by name.
+
+Every backend solves
+
+    min_x 1/2 x^T H x + c^T x   s.t.   A x = b (optional),   lb <= x <= ub
+
+and returns ``x`` or ``None`` (infeasible, or the solver failed). Two kinds:
+
+* :class:`QpsolversBackend`: through ``qpsolvers.solve_problem``, any solver qpsolvers
+  knows, warm-started with the previous solution where the solver takes one.
+* Direct backends for DAQP, OSQP and ProxQP that keep the solver's workspace across
+  control steps (OSQP ``update``, ProxQP dense ``update``, DAQP called without the
+  wrapper's per-call re-packing).
+
+Each solver is tuned so that it agrees with a closed-form solution to about 1e-10
+relative (OSQP to 1e-8): OSQP with its default tolerances returns IK velocities that are
+badly off, so its tolerances are tightened and its polishing (which prints a line on
+every solve in OSQP 1.1) is left off.
+"""
+
+from __future__ import annotations
+
+import abc
+import ctypes
+import warnings
+from typing import Any, ClassVar
+
+import numpy as np
+
+__all__ = [
+    "DIRECT_BACKENDS",
+    "PIP_PACKAGES",
+    "SOLVER_OPTIONS",
+    "DaqpBackend",
+    "OsqpBackend",
+    "ProxqpBackend",
+    "QPBackend",
+    "QpsolversBackend",
+    "available_solvers",
+    "make_backend",
+]
+
+#: qpik's tuned options per solver (qpsolvers keyword names), for accuracy at IK scale.
+SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
+    "daqp": {},
+    "osqp": {"eps_abs": 1e-11, "eps_rel": 1e-11, "polishing": False, "max_iter": 50000},
+    "proxqp": {"eps_abs": 1e-12, "eps_rel": 0.0, "backend": "dense"},
+    "clarabel": {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12},
+    "piqp": {"eps_abs": 1e-12, "eps_rel": 1e-12},
+    "highs": {
+        "output_flag": False,
+        "primal_feasibility_tolerance": 1e-10,
+        "dual_feasibility_tolerance": 1e-10,
+        "qp_regularization_value": 0.0,
+    },
+    "quadprog": {},
+}
+
+#: pip package that brings each qpsolvers solver.
+PIP_PACKAGES: dict[str, str] = {
+    "clarabel": "clarabel",
+    "copt": "coptpy",
+    "cvxopt": "cvxopt",
+    "daqp": "daqp",
+    "ecos": "ecos",
+    "gurobi": "gurobipy",
+    "highs": "highspy",
+    "hpipm": "hpipm_python",
+    "jaxopt_osqp": "jaxopt",
+    "kvxopt": "kvxopt",
+    "mosek": "mosek",
+    "osqp": "osqp",
+    "piqp": "piqp",
+    "proxqp": "proxsuite",
+    "pyqpmad": "pyqpmad",
+    "qpalm": "qpalm",
+    "qpax": "qpax",
+    "qpoases": "qpoases",
+    "qpswift": "qpswift",
+    "quadprog": "quadprog",
+    "scs": "scs",
+    "sip": "sip-python",
+}
+
+_INF = 1e30  # what DAQP and OSQP read as infinity
+
+
+def available_solvers() -> list[str]:
+    """Solvers that qpsolvers finds installed here."""
+    import qpsolvers
+
+    return sorted(qpsolvers.available_solvers)
+
+
+class QPBackend(abc.ABC):
+    """One solver behind the uniform call :meth:`solve`.
+
+    Args:
+        solver: Solver name (qpsolvers' spelling).
+        options: Solver settings that replace qpik's tuned defaults key by key.
+    """
+
+    kind: ClassVar[str]
+
+    def __init__(self, solver: str, options: dict[str, Any] | None = None) -> None:
+        self.solver = solver
+        self.options = {**SOLVER_OPTIONS.get(solver, {}), **(options or {})}
+
+    @abc.abstractmethod
+    def solve(
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        A: np.ndarray | None,
+        b: np.ndarray | None,
+        lb: np.ndarray,
+        ub: np.ndarray,
+    ) -> np.ndarray | None:
+        """The minimiser, or None when the QP is infeasible or the solver fails."""
+
+
+class QpsolversBackend(QPBackend):
+    """Any qpsolvers solver through ``qpsolvers.solve_problem``, warm-started."""
+
+    kind = "qpsolvers"
+
+    def __init__(self, solver: str, options: dict[str, Any] | None = None) -> None:
+        super().__init__(solver, options)
+        import qpsolvers
+
+        self._qpsolvers = qpsolvers
+        self._sparse = solver in qpsolvers.sparse_solvers and solver not in qpsolvers.dense_solvers
+        self._warm: dict[int, np.ndarray] = {}
+
+    def solve(self, H, c, A, b, lb, ub):
+        P, Aeq = H, A
+        if self._sparse:
+            import scipy.sparse as sp
+
+            P = sp.csc_matrix(H)
+            Aeq = None if A is None else sp.csc_matrix(A)
+        problem = self._qpsolvers.Problem(P, c, A=Aeq, b=b, lb=lb, ub=ub)
+        key = 0 if A is None else A.shape[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                sol = self._qpsolvers.solve_problem(
+                    problem, solver=self.solver, initvals=self._warm.get(key), **self.options
+                )
+            except Exception:  # a solver's own error is a failed step, handled by the policy
+                return None
+        if not sol.found or sol.x is None or not np.isfinite(sol.x).all():
+            return None
+        self._warm[key] = sol.x
+        return sol.x
+
+
+class DaqpBackend(QPBackend):
+    """DAQP (dual active set) called directly: simple bounds first, then equalities."""
+
+    kind = "direct"
+
+    def __init__(self, solver: str = "daqp", options: dict[str, Any] | None = None) -> None:
+        super().__init__("daqp", options)
+        import daqp
+
+        self._daqp = daqp
+        self._buffers: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
+
+    def solve(self, H, c, A, b, lb, ub):
+        n = len(c)
+        m = 0 if A is None else A.shape[0]
+        bufs = self._buffers.get((n, m))
+        if bufs is None:
+            sense = np.zeros(n + m, dtype=ctypes.c_int)
+            sense[n:] = 5  # equality rows (DAQP's ACTIVE + IMMUTABLE)
+            bufs = (np.empty(n + m), np.empty(n + m), sense, np.zeros((0, n)))
+            self._buffers[(n, m)] = bufs
+        upper, lower, sense, no_rows = bufs
+        np.clip(ub, -_INF, _INF, out=upper[:n])
+        np.clip(lb, -_INF, _INF, out=lower[:n])
+        if m:
+            upper[n:] = b
+            lower[n:] = b
+        x, _, flag, _ = self._daqp.solve(
+            H, c, no_rows if A is None else A, upper, lower, sense, **self.options
+        )
+        if flag < 1 or not np.isfinite(x).all():
+            return None
+        return x
+
+
+class OsqpBackend(QPBackend):
+    """OSQP with one persistent workspace per constraint shape, updated each step
+    (``update(Px, q, Ax, l, u)``) and warm-started from the previous solution."""
+
+    kind = "direct"
+
+    def __init__(self, solver: str = "osqp", options: dict[str, Any] | None = None) -> None:
+        super().__init__("osqp", options)
+        import osqp
+        import scipy.sparse as sp
+
+        self._osqp = osqp
+        self._sp = sp
+        self._work: dict[tuple[int, int], tuple[Any, np.ndarray, np.ndarray]] = {}
+
+    def _workspace(self, n: int, m: int, H, c, Ac, l, u):
+        sp = self._sp
+        rows, cols = np.triu_indices(n)
+        order = np.lexsort((rows, cols))  # CSC order: by column, then row
+        rows, cols = rows[order], cols[order]
+        P = sp.csc_matrix((H[rows, cols], (rows, cols)), shape=(n, n))
+        ar, ac = np.nonzero(np.ones((n + m, n)))
+        aorder = np.lexsort((ar, ac))
+        ar, ac = ar[aorder], ac[aorder]
+        A = sp.csc_matrix((Ac[ar, ac], (ar, ac)), shape=(n + m, n))
+        solver = self._osqp.OSQP()
+        settings = {"verbose": False, "warm_starting": True, **self.options}
+        solver.setup(P=P, q=c, A=A, l=l, u=u, **settings)
+        work = (solver, (rows, cols), (ar, ac))
+        self._work[(n, m)] = work
+        return work
+
+    def solve(self, H, c, A, b, lb, ub):
+        n = len(c)
+        m = 0 if A is None else A.shape[0]
+        Ac = np.eye(n) if A is None else np.vstack([np.eye(n), A])
+        l = np.clip(lb, -_INF, _INF) if A is None else np.concatenate([np.clip(lb, -_INF, _INF), b])
+        u = np.clip(ub, -_INF, _INF) if A is None else np.concatenate([np.clip(ub, -_INF, _INF), b])
+        work = self._work.get((n, m))
+        if work is None:
+            solver, _, _ = self._workspace(n, m, H, c, Ac, l, u)
+        else:
+            solver, (pr, pc), (ar, ac) = work
+            solver.update(Px=H[pr, pc], q=c, Ax=Ac[ar, ac], l=l, u=u)
+        res = solver.solve(raise_error=False)
+        if res.info.status != "solved" or res.x is None or not np.isfinite(res.x).all():
+            return None
+        return res.x
+
+
+class ProxqpBackend(QPBackend):
+    """ProxQP dense with box constraints, one persistent workspace per shape, updated
+    each step (``update``) and warm-started."""
+
+    kind = "direct"
+
+    def __init__(self, solver: str = "proxqp", options: dict[str, Any] | None = None) -> None:
+        super().__init__("proxqp", options)
+        import proxsuite
+
+        self._proxqp = proxsuite.proxqp
+        self._work: dict[tuple[int, int], Any] = {}
+
+    def solve(self, H, c, A, b, lb, ub):
+        n = len(c)
+        m = 0 if A is None else A.shape[0]
+        qp = self._work.get((n, m))
+        lbox, ubox = np.clip(lb, -_INF, _INF), np.clip(ub, -_INF, _INF)
+        if qp is None:
+            qp = self._proxqp.dense.QP(n, m, 0, True)
+            qp.settings.verbose = False
+            qp.settings.eps_abs = self.options.get("eps_abs", 1e-12)
+            qp.settings.eps_rel = self.options.get("eps_rel", 0.0)
+            qp.settings.initial_guess = self._proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            qp.init(H, c, A, b, None, None, None, lbox, ubox)
+            self._work[(n, m)] = qp
+        else:
+            qp.update(H=H, g=c, A=A, b=b, l_box=lbox, u_box=ubox)
+        qp.solve()
+        if qp.results.info.status != self._proxqp.QPSolverOutput.PROXQP_SOLVED:
+            return None
+        x = qp.results.x
+        return x.copy() if np.isfinite(x).all() else None
+
+
+#: Solvers with a direct, workspace-keeping backend.
+DIRECT_BACKENDS: dict[str, type[QPBackend]] = {
+    "daqp": DaqpBackend,
+    "osqp": OsqpBackend,
+    "proxqp": ProxqpBackend,
+}
+
+
+def make_backend(
+    solver: str, backend: str = "auto", options: dict[str, Any] | None = None
+) -> QPBackend:
+    """A backend for ``solver``: ``direct`` (daqp, osqp, proxqp), ``qpsolvers`` (any), or
+    ``auto`` (direct where there is one)."""
+    if backend == "direct" or (backend == "auto" and solver in DIRECT_BACKENDS):
+        return DIRECT_BACKENDS[solver](solver, options)
+    return QpsolversBackend(solver, options)
