@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from qpik.cli import app
-from qpik.results import STEP_COLUMNS
+from qpik.results import QP_COLUMNS, STEP_COLUMNS
 
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = sorted((ROOT / "tasks").glob("*.yaml"))
@@ -31,8 +31,14 @@ def test_each_shipped_task_runs(path, tmp_path):
         rows = list(csv.reader(f))
     header = rows[0]
     assert header[: len(STEP_COLUMNS)] == STEP_COLUMNS
+    rest = header[len(STEP_COLUMNS) :]
+    if "qp" in summary:  # a QP run: the comparison columns, then the joints
+        assert rest[: len(QP_COLUMNS)] == QP_COLUMNS
+        rest = rest[len(QP_COLUMNS) :]
+        status = [row[header.index("status")] for row in rows[1:]]
+        assert set(status) <= {"ok", "limited", "fallback", "failed"}
     joints = [h[2:] for h in header if h.startswith("q_")]
-    assert header[len(STEP_COLUMNS) :] == [f"q_{j}" for j in joints] + [f"qd_{j}" for j in joints]
+    assert rest == [f"q_{j}" for j in joints] + [f"qd_{j}" for j in joints]
     assert len(rows) - 1 == summary["steps"]
     assert (out / "figure3.png").stat().st_size > 10_000
     assert (out / "figure4.png").stat().st_size > 10_000

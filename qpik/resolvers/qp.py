@@ -22,7 +22,9 @@ each the exact twin of a closed-form resolver where no bound is active:
 Hard bounds (per joint, intersected): position limits over the step,
 ``(q_min + margin - q) / dt <= x <= (q_max - margin - q) / dt``; the model's velocity
 limits ``|x| <= v_max``; optional acceleration limits ``|x - x_prev| <= a_max dt``
-against the previous command. The returned command is clipped into the box (removing the
+against the previous command (a run starts at rest), which also cap the speed toward a
+position limit to what braking at ``a_max`` can stop in time; where acceleration bounds
+still conflict with the position or velocity limits, those win. The returned command is clipped into the box (removing the
 solver's last 1e-10 of slack), so a bound is never crossed by rounding.
 
 When the solver finds no solution (infeasible bounds, e.g. a start outside the limits,
@@ -195,7 +197,7 @@ class QPResolver(Resolver):
         self._zeros = np.zeros(self.n)
         self._eye = np.eye(self.n)
         self._q0 = self._zeros
-        self._prev: np.ndarray | None = None
+        self._prev: np.ndarray | None = None  # None: no previous command, no accel bound
         # Per-step diagnostics, read by the loop.
         self.status = QPStatus.OK
         self.n_active = 0
@@ -215,12 +217,24 @@ class QPResolver(Resolver):
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box ``lb <= q_dot <= ub`` [rad/s] at joint position ``q`` (buffers)."""
-        b = self._bounds
-        np.maximum((b.q_lo - q) / self.dt, -b.v_max, out=b.lb)
-        np.minimum((b.q_hi - q) / self.dt, b.v_max, out=b.ub)
+        b, dt = self._bounds, self.dt
+        np.maximum((b.q_lo - q) / dt, -b.v_max, out=b.lb)
+        np.minimum((b.q_hi - q) / dt, b.v_max, out=b.ub)
         if b.a_step is not None and self._prev is not None:
-            np.maximum(b.lb, self._prev - b.a_step, out=b.lb)
-            np.minimum(b.ub, self._prev + b.a_step, out=b.ub)
+            # Braking distance: no faster toward a limit than what decelerating at a_max
+            # can stop in time in whole steps, v <= a dt (sqrt(1/4 + 2 d' / (a dt^2)) - 1/2)
+            # with d' = d - a dt^2 / 8 (the worst case of the last, partial step).
+            a_dt = b.a_step
+            to_hi = np.maximum(b.q_hi - q - a_dt * dt / 8.0, 0.0)
+            to_lo = np.maximum(q - b.q_lo - a_dt * dt / 8.0, 0.0)
+            np.minimum(b.ub, a_dt * (np.sqrt(0.25 + 2.0 * to_hi / (a_dt * dt)) - 0.5), out=b.ub)
+            np.maximum(b.lb, -a_dt * (np.sqrt(0.25 + 2.0 * to_lo / (a_dt * dt)) - 0.5), out=b.lb)
+            # Acceleration bounds, clipped into the position/velocity box: where they
+            # conflict, the position and velocity limits win.
+            lo = np.clip(self._prev - a_dt, b.lb, b.ub)
+            hi = np.clip(self._prev + a_dt, b.lb, b.ub)
+            b.lb[:] = lo
+            b.ub[:] = hi
         return b.lb, b.ub
 
     @property
@@ -229,8 +243,8 @@ class QPResolver(Resolver):
         return self._bounds.lb, self._bounds.ub
 
     def reset(self) -> None:
-        """Forget the previous command (acceleration limits start afresh)."""
-        self._prev = None
+        """Start a run at rest: the previous command (for acceleration limits) is zero."""
+        self._prev = np.zeros(self.n)
 
     # ------------------------------------------------------------ formulation
     def _least_squares(self, J, v, q0, reg):

@@ -43,8 +43,17 @@ __all__ = [
 #: qpik's tuned options per solver (qpsolvers keyword names), for accuracy at IK scale.
 SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
     "daqp": {},
-    "osqp": {"eps_abs": 1e-11, "eps_rel": 1e-11, "polishing": False, "max_iter": 50000},
-    "proxqp": {"eps_abs": 1e-12, "eps_rel": 0.0, "backend": "dense"},
+    "osqp": {"eps_abs": 1e-11, "eps_rel": 1e-11, "polishing": False, "max_iter": 20000},
+    # max_iter, max_iter_in: a feasible IK QP takes 2 to 5 iterations; on an infeasible
+    # one ProxQP's defaults (10,000 outer, 1,500 inner) ran for up to 0.3 s per step.
+    "proxqp": {
+        "eps_abs": 1e-12,
+        "eps_rel": 0.0,
+        "backend": "dense",
+        "compute_preconditioner": False,
+        "max_iter": 200,
+        "max_iter_in": 100,
+    },
     "clarabel": {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12},
     "piqp": {"eps_abs": 1e-12, "eps_rel": 1e-12},
     "highs": {
@@ -263,11 +272,15 @@ class ProxqpBackend(QPBackend):
             qp.settings.verbose = False
             qp.settings.eps_abs = self.options.get("eps_abs", 1e-12)
             qp.settings.eps_rel = self.options.get("eps_rel", 0.0)
+            qp.settings.max_iter = self.options.get("max_iter", 200)
+            qp.settings.max_iter_in = self.options.get("max_iter_in", 100)
             qp.settings.initial_guess = self._proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.init(H, c, A, b, None, None, None, lbox, ubox)
+            # Ruiz equilibration costs accuracy on these small dense problems (measured:
+            # 2e-8 relative with it, 8e-12 without, at cond(H) ~ 3e4).
+            qp.init(H, c, A, b, None, None, None, lbox, ubox, compute_preconditioner=False)
             self._work[(n, m)] = qp
         else:
-            qp.update(H=H, g=c, A=A, b=b, l_box=lbox, u_box=ubox)
+            qp.update(H=H, g=c, A=A, b=b, l_box=lbox, u_box=ubox, update_preconditioner=False)
         qp.solve()
         if qp.results.info.status != self._proxqp.QPSolverOutput.PROXQP_SOLVED:
             return None

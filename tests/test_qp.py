@@ -1,0 +1,304 @@
+"""QP resolvers: each the twin of its closed form where no bound binds, safe where one
+does; backends agree; infeasible and failed steps follow the policy, never NaN."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import make_robot, random_q
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from qpik import (
+    LAWS,
+    ConfigError,
+    ControlError,
+    Controller,
+    DampedLeastSquares,
+    Gains,
+    InverseResolver,
+    Manipulability,
+    Problem,
+    PseudoinverseResolver,
+    Reference,
+    load_task,
+    run,
+)
+from qpik.resolvers import QPLimits, QPResolver, QPStatus, available_solvers
+
+DT = 0.01  # [s]
+#: HiGHS is left out: its QP solver returned results up to 1e-3 relative off the closed
+#: form on these problems (see README), so qpik does not claim it as a twin.
+SOLVERS = [
+    s
+    for s in ("daqp", "osqp", "proxqp", "clarabel", "piqp", "quadprog")
+    if s in available_solvers()
+]
+#: Agreement with the closed form where no bound is active (relative): active-set and
+#: interior-point solvers to 1e-8, OSQP (ADMM) to its configured tolerance; PIQP's
+#: proximal interior point stalls near 4e-8 whatever its settings (measured).
+TOLERANCE = {"osqp": 1e-6, "piqp": 1e-7}
+ROBOTS = {"ur10": make_robot("ur10"), "sawyer": make_robot("sawyer")}
+
+unit = st.floats(-1.0, 1.0, allow_nan=False)
+seeds = st.integers(0, 2**32 - 1)
+
+
+def _state(robot, seed, v_scale=0.05):
+    rng = np.random.default_rng(seed)
+    q = random_q(robot, rng)
+    robot.update(q)
+    J = robot.jacobian().copy()
+    v = rng.normal(size=6) * v_scale
+    return q, Problem(J, v, np.zeros(6))
+
+
+def _inside(x, resolver, q):
+    lb, ub = resolver.bounds(q)
+    return bool(np.all(x > lb + 1e-6) and np.all(x < ub - 1e-6))
+
+
+def _rel(a, b):
+    return np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-12)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("robot_name", ["ur10", "sawyer"])
+@settings(
+    max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(seed=seeds)
+def test_pinv_twin_equals_the_closed_form(solver, robot_name, seed):
+    """damping 0: the QP equals J^-1 v (UR10) or J^+ v (Sawyer), Eq. 4 and 7."""
+    robot = ROBOTS[robot_name]
+    q, pb = _state(robot, seed)
+    cf = (
+        (InverseResolver(6) if robot.n == 6 else PseudoinverseResolver(robot.n)).solve(pb, q).copy()
+    )
+    qp = QPResolver(robot, DT, solver=solver)
+    assume(_inside(cf, qp, q))
+    x = qp.solve(pb, q)
+    assert qp.status == QPStatus.OK and qp.n_active == 0
+    assert _rel(x, cf) < TOLERANCE.get(solver, 1e-8)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("robot_name", ["ur10", "sawyer"])
+@settings(max_examples=20, deadline=None)
+@given(seed=seeds, damping=st.floats(0.01, 0.5))
+def test_dls_twin_equals_eq15(solver, robot_name, seed, damping):
+    """damping lambda > 0: the QP equals (J^T J + lambda^2 I)^-1 J^T v, Eq. 14-15."""
+    robot = ROBOTS[robot_name]
+    q, pb = _state(robot, seed)
+    cf = DampedLeastSquares(robot.n, damping=damping).solve(pb, q).copy()
+    qp = QPResolver(robot, DT, solver=solver, damping=damping)
+    assume(_inside(cf, qp, q))
+    assert _rel(qp.solve(pb, q), cf) < TOLERANCE.get(solver, 1e-8)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@settings(max_examples=20, deadline=None)
+@given(seed=seeds)
+def test_strict_nullspace_equals_eq6(solver, seed):
+    """Strict priority with the manipulability objective equals Eq. 6 on the Sawyer:
+    J^+ v + (I - J^+ J) eta grad w."""
+    robot = ROBOTS["sawyer"]
+    q, pb = _state(robot, seed)
+    objective = Manipulability(robot, gain=5.0)
+    cf = PseudoinverseResolver(7, objective=objective).solve(pb, q).copy()
+    qp = QPResolver(robot, DT, solver=solver, objective=objective, priority="strict")
+    assume(_inside(cf, qp, q))
+    assert _rel(qp.solve(pb, q), cf) < TOLERANCE.get(solver, 1e-8)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@settings(max_examples=15, deadline=None)
+@given(seed=seeds, weight=st.floats(1e-4, 1e-1))
+def test_weighted_nullspace_equals_its_closed_form(solver, seed, weight):
+    """Weighted priority: one QP, equal to (J^T J + w I)^-1 (J^T v + w q0_dot)."""
+    robot = ROBOTS["sawyer"]
+    q, pb = _state(robot, seed)
+    objective = Manipulability(robot, gain=5.0)
+    qp = QPResolver(
+        robot, DT, solver=solver, objective=objective, priority="weighted", weight=weight
+    )
+    x = qp.solve(pb, q).copy()
+    q0 = objective.velocity(q)
+    cf = np.linalg.solve(pb.J.T @ pb.J + weight * np.eye(7), pb.J.T @ pb.v + weight * q0)
+    assume(_inside(cf, qp, q))
+    assert _rel(x, cf) < TOLERANCE.get(solver, 1e-8)
+    np.testing.assert_allclose(qp.closed_form(pb, q), cf, rtol=1e-10, atol=1e-13)
+
+
+def _limit_run(robot, resolver, seed, steps=150):
+    """A constant target whose nearest IK solution lies past a joint limit: start a
+    little inside the limit, aim at the pose of a configuration beyond it."""
+    rng = np.random.default_rng(seed)
+    q0 = random_q(robot, rng) * 0.5
+    j = int(rng.integers(robot.n))
+    upper = bool(rng.integers(2))
+    edge = robot.q_max[j] if upper else robot.q_min[j]
+    edge = edge if np.isfinite(edge) else (np.pi if upper else -np.pi)
+    q0[j] = edge - 0.15 if upper else edge + 0.15
+    q_target = q0.copy()
+    q_target[j] = edge + 0.6 if upper else edge - 0.6
+    p, quat = robot.fk(q_target)
+    ref = Reference.constant(p, quat, steps, DT)
+    law = LAWS["quaternion"](robot, Gains.of(20.0, 20.0))
+    return run(Controller(robot, law, resolver), ref, q0)
+
+
+@pytest.mark.parametrize("robot_name", ["ur10", "sawyer"])
+@pytest.mark.parametrize("solver", [s for s in ("daqp", "osqp", "proxqp") if s in SOLVERS])
+def test_limits_are_never_crossed_where_the_closed_form_crosses(robot_name, solver):
+    """Over many runs aimed past a limit: with the QP no joint leaves its position
+    limits and no command exceeds its velocity limit (to 1e-9); the closed form on the
+    same runs does cross, so the test can fail."""
+    robot = ROBOTS[robot_name]
+    crossed = 0
+    for seed in range(12):
+        closed = _limit_run(
+            robot, InverseResolver(6) if robot.n == 6 else PseudoinverseResolver(robot.n), seed
+        )
+        crossed += closed.limit_violations()["position_steps"] > 0
+        out = _limit_run(robot, QPResolver(robot, DT, solver=solver), seed)
+        q_all = np.vstack([out.q, out.q_final])
+        assert np.all(q_all <= robot.q_max + 1e-9) and np.all(q_all >= robot.q_min - 1e-9)
+        assert np.all(np.abs(out.qd) <= robot.v_max + 1e-9)
+        assert np.isfinite(out.qd).all()
+        assert (out.qp.status == QPStatus.LIMITED).any()
+    assert crossed >= 6
+
+
+def test_acceleration_limits_bound_the_change_of_command(ur10):
+    """|q_dot_k - q_dot_{k-1}| <= a_max dt at every step, from rest at the start."""
+    a_max = 20.0  # [rad/s^2]
+    qp = QPResolver(ur10, DT, limits=QPLimits(acceleration=a_max))
+    out = _limit_run(ur10, qp, seed=3)
+    assert np.all(out.qp.status <= QPStatus.LIMITED)
+    steps = np.abs(np.diff(np.vstack([np.zeros(6), out.qd]), axis=0))
+    assert steps.max() <= a_max * DT + 1e-9
+    free = _limit_run(ur10, QPResolver(ur10, DT), seed=3)
+    assert np.abs(np.diff(free.qd, axis=0)).max() > a_max * DT  # the bound does something
+
+
+@pytest.mark.parametrize(
+    "task", ["tasks/ur10_elbow_limit_qp.yaml", "tasks/sawyer_seed_qp.yaml"], ids=["ur10", "sawyer"]
+)
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"resolver.damping": 0.05, "resolver.priority": "weighted"},
+        {"resolver.priority": "weighted"},
+    ],
+    ids=["strict", "dls", "weighted"],
+)
+def test_mink_backend_agrees_with_qpsolvers_backend(task, overrides):
+    """The same QP solved through mink.solve_ik (the law as mink tasks, mink's limits)
+    and through qpsolvers: the same commands at every step, bounds active or not."""
+    if "ur10" in task and overrides.get("resolver.priority") == "weighted":
+        overrides = {
+            **overrides,
+            "resolver.nullspace": {"objective": "manipulability", "gain": 1.0},
+        }
+    direct = load_task(task, {**overrides, "resolver.backend": "qpsolvers"}).run()
+    via_mink = load_task(task, {**overrides, "resolver.backend": "mink"}).run()
+    assert (direct.qp.status == QPStatus.LIMITED).any()
+    np.testing.assert_allclose(via_mink.qd, direct.qd, atol=1e-7)
+    np.testing.assert_array_equal(via_mink.qp.status, direct.qp.status)
+
+
+def test_direct_and_qpsolvers_backends_agree():
+    """DAQP called directly and through qpsolvers give the same run."""
+    a = load_task("tasks/ur10_elbow_limit_qp.yaml", {"resolver.backend": "direct"}).run()
+    b = load_task("tasks/ur10_elbow_limit_qp.yaml", {"resolver.backend": "qpsolvers"}).run()
+    np.testing.assert_allclose(a.qd, b.qd, atol=1e-10)
+
+
+def _outside_start(robot):
+    """A start 0.5 rad past the UR10 elbow's upper limit: farther than one step at the
+    velocity limit can recover, so the bounds are empty."""
+    q0 = np.array([-0.73, -2.17, -2.21, 2.81, -1.57, -2.30])
+    q0[2] = robot.q_max[2] + 0.5
+    p, quat = robot.fk(q0)
+    return q0, Reference.constant(p, quat, 5, DT)
+
+
+@pytest.mark.parametrize(
+    ("policy", "status"), [("hold", QPStatus.FAILED), ("fallback", QPStatus.FALLBACK)]
+)
+def test_infeasible_start_follows_the_policy(ur10, policy, status):
+    """Outside the limits: hold commands zero, fallback the clipped closed-form DLS
+    velocity; the status says which, and no NaN."""
+    q0, ref = _outside_start(ur10)
+    qp = QPResolver(ur10, DT, on_failure=policy)
+    out = run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    assert np.all(out.qp.status == status)
+    assert np.isfinite(out.qd).all()
+    if policy == "hold":
+        assert np.all(out.qd == 0)
+    else:
+        assert out.qd[0, 2] < 0  # moving back toward the range
+        assert np.all(np.abs(out.qd) <= ur10.v_max + 1e-12)
+
+
+def test_infeasible_start_abort_names_the_joint(ur10):
+    """abort: a ControlError naming the step and the joint whose bounds are empty."""
+    q0, ref = _outside_start(ur10)
+    qp = QPResolver(ur10, DT, on_failure="abort")
+    with pytest.raises(ControlError, match=r"step 0.*elbow_joint"):
+        run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+
+
+def test_slightly_outside_start_recovers(ur10):
+    """Just outside a limit (less than one step at the velocity limit): the QP is feasible
+    and drives the joint back inside."""
+    q0, ref = _outside_start(ur10)
+    q0[2] = ur10.q_max[2] + 0.01
+    qp = QPResolver(ur10, DT)
+    out = run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    assert out.q_final[2] <= ur10.q_max[2]
+    assert np.all(out.qp.status <= QPStatus.LIMITED)
+
+
+def test_solver_failure_falls_back_without_nan(sawyer, rng, monkeypatch):
+    """A solver that fails every step: fallback status, finite commands inside the box."""
+    qp = QPResolver(sawyer, DT, solver="daqp")
+    monkeypatch.setattr(qp.backend, "solve", lambda *args: None)
+    q, pb = _state(sawyer, 7, v_scale=1.0)
+    x = qp.solve(pb, q)
+    lb, ub = qp.bounds(q)
+    assert qp.status == QPStatus.FALLBACK
+    assert np.isfinite(x).all() and np.all(x >= lb) and np.all(x <= ub)
+
+
+def test_unknown_and_missing_solvers_are_config_errors(ur10):
+    """A solver qpsolvers does not know, or one not installed, is a one-line error that
+    says how to install it."""
+    with pytest.raises(ConfigError, match="unknown QP solver"):
+        QPResolver(ur10, DT, solver="nope")
+    if "gurobi" not in available_solvers():
+        with pytest.raises(ConfigError, match="pip install gurobipy"):
+            QPResolver(ur10, DT, solver="gurobi")
+
+
+def test_strict_priority_with_damping_and_nullspace_is_refused():
+    """A damped task leaves nothing for a strict secondary objective: refused, with the
+    way out named."""
+    with pytest.raises(ConfigError, match="weighted"):
+        load_task(
+            "tasks/sawyer_seed_qp.yaml",
+            {"resolver.damping": 0.1, "resolver.priority": "strict"},
+        )
+
+
+def test_summary_reports_the_comparison():
+    """summary.json's qp block: differences over unconstrained and all steps, status counts."""
+    s = load_task("tasks/ur10_seed_qp.yaml").run().summary()
+    qp = s["qp"]
+    assert qp["max_qd_diff_rel_inactive"] < 1e-8
+    assert qp["max_qd_diff_all"] > 1e-3  # where the velocity limits bind it differs
+    assert sum(qp["status_counts"].values()) == s["steps"]
+    assert qp["status_counts"]["limited"] > 0
+    assert s["limit_violations"]["velocity_steps"] == 0
