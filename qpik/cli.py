@@ -136,11 +136,14 @@ def run(
         Path | None, typer.Option(help="Output folder (default: runs/<task name>).")
     ] = None,
     plots: Annotated[bool, typer.Option(help="Write the seed's Figures 3 and 4 as PNG.")] = True,
+    rerun: Annotated[bool, typer.Option(help="Write the Rerun recording run.rrd.")] = True,
+    spawn: Annotated[bool, typer.Option(help="Open the Rerun viewer on the run.")] = False,
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
     ] = False,
 ) -> None:
-    """Run a task: print the summary table, write summary.json, steps.csv, figure3/4.png."""
+    """Run a task: print the summary table; write summary.json, steps.csv, figure3/4.png
+    and run.rrd (open it with `rerun DIR/run.rrd`)."""
     from .task import load_task
 
     path = _resolve_task(task)
@@ -149,7 +152,7 @@ def run(
         overrides["law.name"] = law
     if resolver is not None:
         overrides["resolver.name"] = resolver
-        if resolver != "pinv" and nullspace is None:
+        if resolver not in ("pinv", "qp") and nullspace is None:
             overrides["resolver.nullspace"] = None
     if gain is not None:
         overrides["law.gain"] = gain
@@ -177,6 +180,12 @@ def run(
             from .plots import write_figures
 
             written += write_figures(results, out_dir)
+        if rerun or spawn:
+            from .recording import write_recording
+
+            rrd = out_dir / "run.rrd" if rerun else None
+            write_recording({_label(t.config.name): results}, rrd, spawn=spawn)
+            written += [rrd] if rrd else []
     except QpikError as exc:
         _fail(str(exc))
         return
@@ -188,6 +197,130 @@ def run(
         return
     console.print(_summary_table(results.summary()))
     console.print(f"wrote {', '.join(str(p) for p in written)}")
+
+
+def _label(text: str) -> str:
+    """An entity-path-safe run label."""
+    return "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in text) or "run"
+
+
+_RESOLVER_SPECS = ("inverse", "pinv", "dls", "qp", "mink")
+
+
+def _compare_overrides(spec: str, task_damping: float | None = None) -> tuple[str, dict]:
+    """``[LAW/]RESOLVER[:SOLVER]`` -> (label, overrides). RESOLVER is inverse, pinv, dls,
+    qp (qpik's backends) or mink (the QP through mink.solve_ik). dls keeps the task's
+    damping when it has one (> 0), else uses its default."""
+    law, _, rest = spec.rpartition("/")
+    resolver, _, solver = rest.partition(":")
+    if resolver not in _RESOLVER_SPECS:
+        _fail(f"--resolvers: {spec!r}: the resolver must be one of {', '.join(_RESOLVER_SPECS)}")
+    if solver and resolver not in ("qp", "mink"):
+        _fail(f"--resolvers: {spec!r}: only qp and mink take a solver")
+    overrides: dict = {"resolver.name": "qp" if resolver == "mink" else resolver}
+    if resolver not in ("pinv", "qp", "mink"):
+        overrides["resolver.nullspace"] = None
+    if resolver == "dls" and not task_damping:
+        overrides["resolver.damping"] = None
+    if resolver in ("qp", "mink"):
+        overrides["resolver.solver"] = solver or "daqp"
+        overrides["resolver.backend"] = "mink" if resolver == "mink" else "auto"
+    if law:
+        overrides["law.name"] = law
+    label = _label(
+        "_".join(
+            p
+            for p in (law, resolver, solver or ("daqp" if resolver in ("qp", "mink") else ""))
+            if p
+        )
+    )
+    return label, overrides
+
+
+@app.command()
+def compare(
+    task: Annotated[str | None, typer.Argument(help="Task YAML file or shipped task name.")] = None,
+    resolvers: Annotated[
+        str,
+        typer.Option(
+            help="Comma-separated [LAW/]RESOLVER[:SOLVER], RESOLVER one of inverse, pinv, dls, "
+            "qp, mink; e.g. dls,qp:daqp,qp:osqp,mink:daqp,euler/qp:daqp."
+        ),
+    ] = "dls,qp:daqp",
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder (default: runs/<task name>_compare).")
+    ] = None,
+    spawn: Annotated[bool, typer.Option(help="Open the Rerun viewer on the comparison.")] = False,
+) -> None:
+    """Run one task with several laws/resolvers/solvers: one comparison table
+    (compare.csv, compare.json) and one Rerun recording (compare.rrd), a ghost arm and
+    error curves per run."""
+    from .config import read_task_dict
+    from .recording import write_recording
+    from .task import load_task
+
+    path = _resolve_task(task)
+    specs = [s.strip() for s in resolvers.split(",") if s.strip()]
+    if not specs:
+        _fail("--resolvers: give at least one RESOLVER")
+    runs: dict = {}
+    try:
+        raw = read_task_dict(path).get("resolver")
+        task_damping = raw.get("damping") if isinstance(raw, dict) else None
+        for spec in specs:
+            label, overrides = _compare_overrides(spec, task_damping)
+            if label in runs:
+                _fail(f"--resolvers: {spec!r} appears twice")
+            runs[label] = load_task(path, overrides).run()
+        name = next(iter(runs.values())).meta["task"]
+        out_dir = out if out is not None else Path("runs") / f"{name}_compare"
+        rows = [_compare_row(label, r.summary()) for label, r in runs.items()]
+        written = _write_compare(rows, out_dir)
+        write_recording(runs, out_dir / "compare.rrd", spawn=spawn)
+        written.append(out_dir / "compare.rrd")
+    except QpikError as exc:
+        _fail(str(exc))
+        return
+    except OSError as exc:
+        _fail(f"cannot write results: {exc.strerror}: {exc.filename}")
+        return
+    table = Table(title=f"{name}: comparison")
+    for col in rows[0]:
+        table.add_column(escape(col), justify="left" if col == "run" else "right")
+    for row in rows:
+        table.add_row(*(escape(str(v)) for v in row.values()))
+    console.print(table)
+    console.print(f"wrote {', '.join(str(p) for p in written)}")
+
+
+def _compare_row(label: str, s: dict) -> dict:
+    qp = s.get("qp") or {}
+    rel = qp.get("max_qd_diff_rel_inactive")
+    return {
+        "run": label,
+        "max e_pos [mm]": round(s["max_e_pos"] * 1e3, 3),
+        "RMS e_pos [mm]": round(s["rms_e_pos"] * 1e3, 3),
+        "max e_ori [deg]": round(math.degrees(s["max_e_ori"]), 3),
+        "min manipulability": round(s["min_manipulability"], 5),
+        "max speed [rad/s]": round(s["max_joint_speed"], 3),
+        "steps over limits": s["limit_violations"]["position_steps"]
+        + s["limit_violations"]["velocity_steps"],
+        "median step [us]": round(s["median_step_us"], 1),
+        "QP vs closed form (rel)": "-" if rel is None else f"{rel:.1e}",
+    }
+
+
+def _write_compare(rows: list[dict], out_dir: Path) -> list[Path]:
+    import csv
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_path, json_path = out_dir / "compare.csv", out_dir / "compare.json"
+    with csv_path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    json_path.write_text(json.dumps(rows, indent=2) + "\n")
+    return [csv_path, json_path]
 
 
 @app.command()

@@ -1,0 +1,273 @@
+"""Rerun recordings of runs: the arm, the paths and frames, the seed's plots, on a timeline.
+
+A sink: it reads :class:`~qpik.results.Results` after the run and never touches the
+control loop. Per-step data goes out as whole columns with ``send_columns`` (one call per
+entity), static data once, so a 10,000-step run logs in a fraction of a second.
+
+Entity tree (``RUN`` is the run's label; one tree per run in a comparison)::
+
+    /reference/path            LineStrips3D, static: the reference positions
+    /reference/frame           Transform3D per step + axes: the reference pose
+    /RUN/robot/BODY            Transform3D per step: each body's world pose
+    /RUN/robot/BODY/geom_I     the body's geoms (capsule, cylinder, box, sphere, ellipsoid,
+                               mesh), static, in the body frame
+    /RUN/ee                    Transform3D per step + axes: the end-effector pose
+    /RUN/ee_path               LineStrips3D, static: the actual end-effector path
+    /RUN/manipulability_ellipsoid  Ellipsoids3D per step: translational manipulability
+                               ellipsoid (axes: singular values of J_p, scaled by
+                               ELLIPSOID_SCALE), at the end effector
+    /RUN/plots/...             Scalars per step: e_pos, e_ori, q/JOINT, qd/JOINT,
+                               manipulability, cond, step_us (+ qp/qd_diff, qp/qd_diff_rel,
+                               qp/n_active, qp/status, qp/solve_us for QP runs)
+
+Timelines: ``step`` (sequence) and ``time`` (duration, s). Quaternions are converted to
+Rerun's ``[x, y, z, w]`` here and nowhere else.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .results import Results
+
+__all__ = ["ELLIPSOID_SCALE", "write_recording"]
+
+#: Scale of the manipulability ellipsoid's semi-axes (singular values of J_p, in m/rad)
+#: for display at the arm's size.
+ELLIPSOID_SCALE = 0.25
+
+_RUN_COLORS = [
+    (70, 130, 220),
+    (230, 120, 40),
+    (60, 170, 90),
+    (200, 60, 160),
+    (150, 110, 60),
+    (90, 90, 90),
+]
+
+
+def _xyzw(wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo/qpik ``[w, x, y, z]`` -> Rerun ``[x, y, z, w]`` (stacks)."""
+    return np.concatenate([wxyz[..., 1:], wxyz[..., :1]], axis=-1)
+
+
+def _mat_to_xyzw(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_quat()  # scipy is already [x, y, z, w]
+
+
+def _body_poses(results: Results) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """World position and ``[w, x, y, z]`` of every body with geometry, per step."""
+    model = results.robot.model
+    data = mujoco.MjData(model)
+    bodies = sorted({int(model.geom_bodyid[g]) for g in range(model.ngeom)} - {0})
+    N = len(results.q)
+    pos = np.empty((N, len(bodies), 3))
+    quat = np.empty((N, len(bodies), 4))
+    idx = results.robot.qpos_idx
+    for k in range(N):
+        data.qpos[idx] = results.q[k]
+        mujoco.mj_kinematics(model, data)
+        pos[k] = data.xpos[bodies]
+        quat[k] = data.xquat[bodies]
+    return bodies, pos, quat
+
+
+def _geom_archetype(model: mujoco.MjModel, g: int, rgba: np.ndarray):
+    import rerun as rr
+
+    size = model.geom_size[g]
+    color = [tuple(int(c) for c in np.clip(rgba * 255, 0, 255))]
+    gtype = int(model.geom_type[g])
+    T = mujoco.mjtGeom
+    if gtype == int(T.mjGEOM_CAPSULE):
+        # Rerun's capsule starts at its base; MuJoCo's is centred on its frame.
+        return rr.Capsules3D(
+            lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=color
+        )
+    if gtype == int(T.mjGEOM_CYLINDER):
+        return rr.Cylinders3D(
+            lengths=[2 * size[1]], radii=[size[0]], centers=[[0, 0, 0]], colors=color
+        )
+    if gtype == int(T.mjGEOM_BOX):
+        return rr.Boxes3D(half_sizes=[size], colors=color, fill_mode="solid")
+    if gtype == int(T.mjGEOM_SPHERE):
+        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=color, fill_mode="solid")
+    if gtype == int(T.mjGEOM_ELLIPSOID):
+        return rr.Ellipsoids3D(half_sizes=[size], colors=color, fill_mode="solid")
+    if gtype == int(T.mjGEOM_MESH):
+        mesh = int(model.geom_dataid[g])
+        va, vn = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        fa, fn = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
+        return rr.Mesh3D(
+            vertex_positions=model.mesh_vert[va : va + vn],
+            triangle_indices=model.mesh_face[fa : fa + fn],
+            albedo_factor=color[0],
+        )
+    return None  # planes, height fields: not part of an arm
+
+
+def _log_run(rec, label: str, results: Results, color_index: int, ghost: bool) -> None:
+    import rerun as rr
+
+    N = len(results.q)
+    steps = np.arange(N)
+    times = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("time", duration=results.t)]
+    model = results.robot.model
+    tint = np.array([*_RUN_COLORS[color_index % len(_RUN_COLORS)], 255]) / 255.0
+
+    # The arm: static geoms in body frames, body poses per step.
+    bodies, pos, quat = _body_poses(results)
+    for b_i, body in enumerate(bodies):
+        name = model.body(body).name or f"body{body}"
+        path = f"{label}/robot/{name}"
+        rec.send_columns(
+            path,
+            indexes=times,
+            columns=rr.Transform3D.columns(translation=pos[:, b_i], quaternion=_xyzw(quat[:, b_i])),
+        )
+        for g in range(model.ngeom):
+            if int(model.geom_bodyid[g]) != body:
+                continue
+            rgba = model.geom_rgba[g].copy()
+            if ghost:
+                rgba = np.array([*(0.5 * rgba[:3] + 0.5 * tint[:3]), 0.45])
+            arch = _geom_archetype(model, g, rgba)
+            if arch is None:
+                continue
+            gpath = f"{path}/geom_{g}"
+            rec.log(
+                gpath,
+                rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])),
+                static=True,
+            )
+            rec.log(gpath, arch, static=True)
+
+    # End effector: frame, path, manipulability ellipsoid.
+    rec.send_columns(
+        f"{label}/ee",
+        indexes=times,
+        columns=rr.Transform3D.columns(
+            translation=results.position, quaternion=_xyzw(results.quat)
+        ),
+    )
+    rec.log(f"{label}/ee", rr.TransformAxes3D(0.1), static=True)
+    color = tuple(int(255 * c) for c in tint[:3])
+    rec.log(f"{label}/ee_path", rr.LineStrips3D([results.position], colors=[color]), static=True)
+    U, s, _ = np.linalg.svd(results.jacobian[:, :3, :])
+    U = U * np.where(np.linalg.det(U) < 0, -1.0, 1.0)[:, None, None]  # a proper rotation
+    rec.send_columns(
+        f"{label}/manipulability_ellipsoid",
+        indexes=times,
+        columns=rr.Ellipsoids3D.columns(
+            centers=results.position, half_sizes=ELLIPSOID_SCALE * s, quaternions=_mat_to_xyzw(U)
+        ),
+    )
+    rec.log(
+        f"{label}/manipulability_ellipsoid",
+        rr.Ellipsoids3D.from_fields(colors=[(*color, 90)], fill_mode="solid"),
+        static=True,
+    )
+
+    # Scalar series: the seed's Figures 3 and 4.
+    series = {
+        "e_pos": results.e_pos,
+        "e_ori": results.e_ori,
+        "manipulability": results.manipulability,
+        "cond": np.where(np.isfinite(results.cond), results.cond, np.nan),
+        "step_us": results.step_us,
+    }
+    for i, joint in enumerate(results.robot.joint_names):
+        series[f"q/{joint}"] = results.q[:, i]
+        series[f"qd/{joint}"] = results.qd[:, i]
+    if results.qp is not None:
+        qp = results.qp
+        series.update(
+            {
+                "qp/qd_diff": qp.qd_diff,
+                "qp/qd_diff_rel": qp.qd_diff_rel,
+                "qp/n_active": qp.n_active.astype(float),
+                "qp/status": qp.status.astype(float),
+                "qp/solve_us": qp.solve_us,
+            }
+        )
+    for name, values in series.items():
+        rec.send_columns(
+            f"{label}/plots/{name}", indexes=times, columns=rr.Scalars.columns(scalars=values)
+        )
+    for name in ("e_pos", "e_ori"):
+        rec.log(f"{label}/plots/{name}", rr.SeriesLines(colors=[color], names=[label]), static=True)
+
+
+def _blueprint(labels: list[str], joints: list[str]):
+    import rerun.blueprint as rrb
+
+    def plots(title: str, key: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(
+            name=title, origin="/", contents=[f"/{lb}/plots/{key}" for lb in labels]
+        )
+
+    first = labels[0]
+    figure3 = rrb.Vertical(
+        plots("position error [m] (Fig. 3)", "e_pos"),
+        plots("orientation error [rad] (Fig. 3)", "e_ori"),
+        name="Figure 3",
+    )
+    figure4 = rrb.Vertical(
+        rrb.TimeSeriesView(name=f"joints [rad] ({first}, Fig. 4)", origin=f"/{first}/plots/q"),
+        plots("manipulability (Fig. 4)", "manipulability"),
+        plots("cond(J) (Fig. 4)", "cond"),
+        name="Figure 4",
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(name="arm", origin="/"),
+            rrb.Tabs(figure3, figure4),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=False,
+    )
+
+
+def write_recording(
+    runs: dict[str, Results], path: Path | None, spawn: bool = False, application_id: str = "qpik"
+) -> Path | None:
+    """Write the runs (label -> results) into one ``.rrd`` file; optionally open the viewer.
+
+    The first run's arm is drawn in its own colours, every further run as a translucent
+    "ghost" arm in its run colour; error curves of all runs share the plots.
+    """
+    import rerun as rr
+
+    if not runs:
+        raise ValueError("no runs to record")
+    rec = rr.RecordingStream(application_id)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        rec.save(path)
+    if spawn:
+        rec.spawn(connect=True)
+    first = next(iter(runs.values()))
+    ref = first.reference
+    rec.log(
+        "reference/path", rr.LineStrips3D([ref.position], colors=[(120, 120, 120)]), static=True
+    )
+    times = [
+        rr.TimeColumn("step", sequence=np.arange(len(ref))),
+        rr.TimeColumn("time", duration=ref.t),
+    ]
+    rec.send_columns(
+        "reference/frame",
+        indexes=times,
+        columns=rr.Transform3D.columns(translation=ref.position, quaternion=_xyzw(ref.quat)),
+    )
+    rec.log("reference/frame", rr.TransformAxes3D(0.15), static=True)
+    for i, (label, results) in enumerate(runs.items()):
+        _log_run(rec, label, results, i, ghost=i > 0)
+    rec.send_blueprint(_blueprint(list(runs), first.robot.joint_names))
+    rec.flush()
+    return path

@@ -1,0 +1,182 @@
+"""Rerun recordings, read back from the .rrd: entities, one row per step, conventions."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+import pytest
+import rerun as rr
+import rerun.chunk
+from typer.testing import CliRunner
+
+from qpik import load_task
+from qpik.cli import app
+from qpik.recording import ELLIPSOID_SCALE, write_recording
+
+runner = CliRunner()
+
+
+@pytest.fixture(autouse=True)
+def strict_rerun():
+    """A wrong Rerun call fails the test instead of warning."""
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(False)
+
+
+def _read(path):
+    """Per entity: rows on the timelines, static rows, and component columns."""
+    rows, static, columns = defaultdict(int), defaultdict(int), defaultdict(set)
+    chunks = defaultdict(list)
+    for chunk in rerun.chunk.RrdReader(path).store().stream():
+        entity = chunk.entity_path
+        if chunk.is_static:
+            static[entity] += chunk.num_rows
+        else:
+            rows[entity] += chunk.num_rows
+            chunks[entity].append(chunk)
+        columns[entity] |= set(chunk.to_record_batch().schema.names)
+    return rows, static, columns, chunks
+
+
+def _column(chunks, name):
+    return np.concatenate(
+        [np.array(c.to_record_batch().column(name).to_pylist())[:, 0] for c in chunks]
+    )
+
+
+@pytest.fixture(scope="module")
+def seed_run():
+    return load_task("tasks/ur10_seed.yaml").run()
+
+
+def test_one_row_per_step_on_every_timed_entity(seed_run, tmp_path):
+    """Scalars, body transforms, end-effector frame and ellipsoid: one row per step; the
+    timelines are step and time."""
+    path = write_recording({"run": seed_run}, tmp_path / "run.rrd")
+    rows, static, columns, _ = _read(path)
+    N = len(seed_run.q)
+    joints = seed_run.robot.joint_names
+    scalars = ["e_pos", "e_ori", "manipulability", "cond", "step_us"]
+    scalars += [f"q/{j}" for j in joints] + [f"qd/{j}" for j in joints]
+    for name in scalars:
+        assert rows[f"/run/plots/{name}"] == N, name
+        assert "Scalars:scalars" in columns[f"/run/plots/{name}"]
+    bodies = [
+        "base_link",
+        "shoulder_link",
+        "upper_arm_link",
+        "forearm_link",
+        "wrist_1_link",
+        "wrist_2_link",
+        "wrist_3_link",
+    ]
+    for body in bodies:
+        assert rows[f"/run/robot/{body}"] == N, body
+    for entity in ("/run/ee", "/run/manipulability_ellipsoid", "/reference/frame"):
+        assert rows[entity] == N
+        assert {"step", "time"} <= columns[entity]
+    assert static["/reference/path"] == 1 and static["/run/ee_path"] == 1
+
+
+def test_every_geom_is_logged_with_its_shape(seed_run, tmp_path):
+    """Each geom of the model appears once, as the Rerun archetype of its MuJoCo type."""
+    path = write_recording({"run": seed_run}, tmp_path / "run.rrd")
+    _, static, columns, _ = _read(path)
+    model = seed_run.robot.model
+    expected = {"capsule": "Capsules3D:lengths", "cylinder": "Cylinders3D:lengths"}
+    shapes = set()
+    for g in range(model.ngeom):
+        body = model.body(int(model.geom_bodyid[g])).name
+        if body == "world":
+            continue  # the floor plane
+        kind = {3: "capsule", 5: "cylinder"}[int(model.geom_type[g])]
+        entity = f"/run/robot/{body}/geom_{g}"
+        assert expected[kind] in columns[entity], entity
+        assert static[entity] == 2  # its pose in the body frame, and its shape, once each
+        shapes.add(kind)
+    assert shapes == {"capsule", "cylinder"}
+
+
+def test_poses_are_converted_to_xyzw(seed_run, tmp_path):
+    """The end-effector frame's quaternion is qpik's [w, x, y, z] reordered to Rerun's
+    [x, y, z, w]; translations are the recorded positions."""
+    path = write_recording({"run": seed_run}, tmp_path / "run.rrd")
+    _, _, _, chunks = _read(path)
+    quat = _column(chunks["/run/ee"], "Transform3D:quaternion")
+    np.testing.assert_allclose(quat, seed_run.quat[:, [1, 2, 3, 0]], atol=1e-7)
+    trans = _column(chunks["/run/ee"], "Transform3D:translation")
+    np.testing.assert_allclose(trans, seed_run.position, atol=1e-6)
+
+
+def test_manipulability_ellipsoid_axes_are_singular_values(seed_run, tmp_path):
+    """The ellipsoid's semi-axes are the singular values of J_p (scaled)."""
+    path = write_recording({"run": seed_run}, tmp_path / "run.rrd")
+    _, _, _, chunks = _read(path)
+    half = _column(chunks["/run/manipulability_ellipsoid"], "Ellipsoids3D:half_sizes")
+    s = np.linalg.svd(seed_run.jacobian[:, :3, :], compute_uv=False)
+    np.testing.assert_allclose(half, ELLIPSOID_SCALE * s, rtol=1e-6)
+
+
+def test_qp_runs_log_the_comparison(tmp_path):
+    """A QP run adds its per-step comparison with the closed form."""
+    results = load_task("tasks/ur10_seed_qp.yaml").run()
+    rows, _, _, _ = _read(write_recording({"qp": results}, tmp_path / "qp.rrd"))
+    for name in ("qd_diff", "qd_diff_rel", "n_active", "status", "solve_us"):
+        assert rows[f"/qp/plots/qp/{name}"] == len(results.q)
+
+
+def test_run_writes_run_rrd_unless_told_not_to(tmp_path):
+    """qpik run writes DIR/run.rrd by default; --no-rerun writes none."""
+    out = tmp_path / "a"
+    assert runner.invoke(app, ["run", "ur10_seed", "--out", str(out), "--no-plots"]).exit_code == 0
+    rows, _, _, _ = _read(out / "run.rrd")
+    assert rows["/ur10_seed/plots/e_pos"] == 164
+    out_b = tmp_path / "b"
+    assert (
+        runner.invoke(
+            app, ["run", "ur10_seed", "--out", str(out_b), "--no-rerun", "--no-plots"]
+        ).exit_code
+        == 0
+    )
+    assert not (out_b / "run.rrd").exists()
+
+
+def test_compare_has_one_entity_tree_per_run(tmp_path):
+    """qpik compare: one recording with a tree per run, and one comparison table."""
+    out = tmp_path / "cmp"
+    result = runner.invoke(
+        app,
+        [
+            "compare",
+            "ur10_seed",
+            "--resolvers",
+            "dls,qp:daqp,mink:daqp,euler/inverse",
+            "--out",
+            str(out),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    rows, _, _, _ = _read(out / "compare.rrd")
+    labels = ["dls", "qp_daqp", "mink_daqp", "euler_inverse"]
+    roots = {e.split("/")[1] for e in rows}
+    assert set(labels) <= roots
+    for label in labels:
+        assert rows[f"/{label}/plots/e_pos"] == 164
+        assert rows[f"/{label}/robot/wrist_3_link"] == 164
+    import json
+
+    table = json.loads((out / "compare.json").read_text())
+    assert [row["run"] for row in table] == labels
+
+
+@pytest.mark.parametrize("bad", ["magic", "dls:daqp", "qp:nope"])
+def test_compare_rejects_bad_specs(bad, tmp_path):
+    """An unknown resolver, a solver on a closed form, an unknown solver: exit 2."""
+    result = runner.invoke(
+        app, ["compare", "ur10_seed", "--resolvers", bad, "--out", str(tmp_path)]
+    )
+    assert result.exit_code == 2
+    lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:")
