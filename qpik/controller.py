@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import NonFiniteCommand
@@ -43,7 +45,7 @@ class Controller:
         problem = self.law.problem(sample)
         self.last_problem = problem
         qd = self.resolver.solve(problem, q)
-        if not np.isfinite(qd).all():
+        if not math.isfinite(qd @ qd):  # NaN and inf propagate into the dot product
             raise NonFiniteCommand(
                 f"{self.law.name}/{self.resolver.name} produced a non-finite joint velocity "
                 "(singular Jacobian or non-finite reference)"

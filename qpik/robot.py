@@ -128,9 +128,17 @@ class Robot:
         self._jacr = self._jac[3:]
         self._contiguous = bool(np.array_equal(self.dof_idx, np.arange(self.n)) and m.nv == self.n)
         self._quat = np.zeros(4)
+        # Views into MuJoCo's arrays (fixed buffers), made once for the per-step path.
+        self._qpos = self.data.qpos[: self.n] if self._qpos_contiguous() else None
+        self._site_xpos = self.data.site_xpos[self.site_id]
+        self._site_xmat = self.data.site_xmat[self.site_id]
+        self._rotation = self._site_xmat.reshape(3, 3)
         self.update(self.q_home())
 
     # ------------------------------------------------------------------ set-up
+    def _qpos_contiguous(self) -> bool:
+        return bool(np.array_equal(self.qpos_idx, np.arange(self.n)))
+
     def _chain_joints(self) -> list[int]:
         m = self.model
         joints: list[int] = []
@@ -180,26 +188,29 @@ class Robot:
 
     def update(self, q: np.ndarray) -> None:
         """Set the joint vector and compute forward kinematics (site pose, Jacobian inputs)."""
-        self.data.qpos[self.qpos_idx] = q
+        if self._qpos is not None:
+            self._qpos[:] = q
+        else:
+            self.data.qpos[self.qpos_idx] = q
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)  # mj_jacSite needs it, or returns zeros
 
     @property
     def position(self) -> np.ndarray:
         """End-effector position [m] at the last :meth:`update` (a live view)."""
-        return self.data.site_xpos[self.site_id]
+        return self._site_xpos
 
     @property
     def rotation(self) -> np.ndarray:
         """End-effector rotation matrix at the last :meth:`update` (a live 3x3 view)."""
-        return self.data.site_xmat[self.site_id].reshape(3, 3)
+        return self._rotation
 
     def quat(self) -> np.ndarray:
         """End-effector unit quaternion ``[w, x, y, z]`` at the last :meth:`update`.
 
         Returns a buffer that the next call overwrites.
         """
-        mujoco.mju_mat2Quat(self._quat, self.data.site_xmat[self.site_id])
+        mujoco.mju_mat2Quat(self._quat, self._site_xmat)
         return self._quat
 
     def jacobian(self) -> np.ndarray:

@@ -74,7 +74,7 @@ class EulerLaw(Law):
         self._position_part(sample)
         mujoco.mju_quat2Mat(self._Rd, sample.quat)
         zd, yd, xd = euler_zyx_of_matrix(self._Rd)
-        ze, ye, xe = euler_zyx_of_matrix(self.robot.data.site_xmat[self.robot.site_id])
+        ze, ye, xe = euler_zyx_of_matrix(self.robot._site_xmat)
         ez, ey, ex = wrap_angle(zd - ze), wrap_angle(yd - ye), wrap_angle(xd - xe)
         # The same rotation has a second ZYX triple (z + pi, pi - y, x + pi): use the one
         # nearer phi_d, or the error jumps by 2 pi where the arm passes pitch +-pi/2.

@@ -194,6 +194,11 @@ class QPResolver(Resolver):
             self._mink = None
             self.backend = make_backend(solver, backend, solver_options)
         self._bounds = self._make_bounds()
+        self._inv_dt = 1.0 / self.dt
+        self._neg_v_max = -self._bounds.v_max
+        self._gap = np.empty(self.n)
+        self._gap2 = np.empty(self.n)
+        self._neg_q0 = np.zeros(self.n)
         self._zeros = np.zeros(self.n)
         self._eye = np.eye(self.n)
         self._q0 = self._zeros
@@ -218,8 +223,12 @@ class QPResolver(Resolver):
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box ``lb <= q_dot <= ub`` [rad/s] at joint position ``q`` (buffers)."""
         b, dt = self._bounds, self.dt
-        np.maximum((b.q_lo - q) / dt, -b.v_max, out=b.lb)
-        np.minimum((b.q_hi - q) / dt, b.v_max, out=b.ub)
+        np.subtract(b.q_lo, q, out=b.lb)
+        b.lb *= self._inv_dt
+        np.maximum(b.lb, self._neg_v_max, out=b.lb)
+        np.subtract(b.q_hi, q, out=b.ub)
+        b.ub *= self._inv_dt
+        np.minimum(b.ub, b.v_max, out=b.ub)
         if b.a_step is not None and self._prev is not None:
             # Braking distance: no faster toward a limit than what decelerating at a_max
             # can stop in time in whole steps, v <= a dt (sqrt(1/4 + 2 d' / (a dt^2)) - 1/2)
@@ -264,7 +273,9 @@ class QPResolver(Resolver):
         if not self._strict:
             H, c = self._least_squares(J, v, q0, self.weight if self.objective else 0.0)
             return backend.solve(H, c, None, None, lb, ub), False
-        x = backend.solve(self._eye, -q0, J, v, lb, ub)
+        neg_q0 = self._neg_q0
+        np.negative(q0, out=neg_q0)
+        x = backend.solve(self._eye, neg_q0, J, v, lb, ub)
         if x is not None:
             return x, False
         # J x = v is infeasible under the bounds: nearest achievable task velocity first.
@@ -272,7 +283,7 @@ class QPResolver(Resolver):
         x1 = backend.solve(H, c, None, None, lb, ub)
         if x1 is None or self.n <= J.shape[0]:
             return x1, True
-        x2 = backend.solve(self._eye, -q0, J, J @ x1, lb, ub)
+        x2 = backend.solve(self._eye, neg_q0, J, J @ x1, lb, ub)
         return (x2 if x2 is not None else x1), True
 
     def closed_form(self, problem: Problem, q: np.ndarray) -> np.ndarray:
@@ -291,16 +302,23 @@ class QPResolver(Resolver):
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter_ns()
         lb, ub = self.bounds(q)
-        self._q0 = self.objective.velocity(q).copy() if self.objective is not None else self._zeros
-        feasible_box = bool(np.all(lb <= ub))
+        if self.objective is not None:
+            self._q0 = self.objective.velocity(q).copy()
+        gap = self._gap
+        np.subtract(ub, lb, out=gap)
+        feasible_box = bool(gap.min() >= 0.0)
         x, relaxed = (None, False)
         if feasible_box:
             x, relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
         qd = self._qd
         if x is not None:
-            np.clip(x, lb, ub, out=qd)
-            tol = self.active_tol
-            self.n_active = int(np.count_nonzero((qd <= lb + tol) | (qd >= ub - tol)))
+            # Into the box (the solver's last ~1e-10 of slack), then count active bounds.
+            np.maximum(x, lb, out=qd)
+            np.minimum(qd, ub, out=qd)
+            np.subtract(qd, lb, out=gap)
+            np.subtract(ub, qd, out=self._gap2)
+            np.minimum(gap, self._gap2, out=gap)
+            self.n_active = int(np.count_nonzero(gap <= self.active_tol))
             self.status = QPStatus.LIMITED if (self.n_active or relaxed) else QPStatus.OK
         else:
             self._failure(problem, lb, ub, feasible_box)

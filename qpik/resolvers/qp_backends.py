@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import abc
 import ctypes
+import math
 import warnings
 from typing import Any, ClassVar
 
@@ -186,15 +187,15 @@ class DaqpBackend(QPBackend):
             bufs = (np.empty(n + m), np.empty(n + m), sense, np.zeros((0, n)))
             self._buffers[(n, m)] = bufs
         upper, lower, sense, no_rows = bufs
-        np.clip(ub, -_INF, _INF, out=upper[:n])
-        np.clip(lb, -_INF, _INF, out=lower[:n])
+        np.minimum(ub, _INF, out=upper[:n])
+        np.maximum(lb, -_INF, out=lower[:n])
         if m:
             upper[n:] = b
             lower[n:] = b
         x, _, flag, _ = self._daqp.solve(
             H, c, no_rows if A is None else A, upper, lower, sense, **self.options
         )
-        if flag < 1 or not np.isfinite(x).all():
+        if flag < 1 or not math.isfinite(x @ x):
             return None
         return x
 
@@ -235,8 +236,9 @@ class OsqpBackend(QPBackend):
         n = len(c)
         m = 0 if A is None else A.shape[0]
         Ac = np.eye(n) if A is None else np.vstack([np.eye(n), A])
-        l = np.clip(lb, -_INF, _INF) if A is None else np.concatenate([np.clip(lb, -_INF, _INF), b])
-        u = np.clip(ub, -_INF, _INF) if A is None else np.concatenate([np.clip(ub, -_INF, _INF), b])
+        lbc, ubc = np.maximum(lb, -_INF), np.minimum(ub, _INF)
+        l = lbc if A is None else np.concatenate([lbc, b])
+        u = ubc if A is None else np.concatenate([ubc, b])
         work = self._work.get((n, m))
         if work is None:
             solver, _, _ = self._workspace(n, m, H, c, Ac, l, u)
@@ -266,7 +268,7 @@ class ProxqpBackend(QPBackend):
         n = len(c)
         m = 0 if A is None else A.shape[0]
         qp = self._work.get((n, m))
-        lbox, ubox = np.clip(lb, -_INF, _INF), np.clip(ub, -_INF, _INF)
+        lbox, ubox = np.maximum(lb, -_INF), np.minimum(ub, _INF)
         if qp is None:
             qp = self._proxqp.dense.QP(n, m, 0, True)
             qp.settings.verbose = False
