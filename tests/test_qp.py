@@ -36,8 +36,8 @@ SOLVERS = [
 ]
 #: Agreement with the closed form where no bound is active (relative): active-set and
 #: interior-point solvers to 1e-8, OSQP (ADMM) to its configured tolerance; PIQP's
-#: proximal interior point stalls near 4e-8 whatever its settings (measured).
-TOLERANCE = {"osqp": 1e-6, "piqp": 1e-7}
+#: proximal interior point stalls between 4e-8 and 2e-7 whatever its settings (measured).
+TOLERANCE = {"osqp": 1e-6, "piqp": 1e-6}
 ROBOTS = {"ur10": make_robot("ur10"), "sawyer": make_robot("sawyer")}
 
 unit = st.floats(-1.0, 1.0, allow_nan=False)
