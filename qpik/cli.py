@@ -324,6 +324,71 @@ def _write_compare(rows: list[dict], out_dir: Path) -> list[Path]:
 
 
 @app.command()
+def bench(
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("benchmarks/latest"),
+    quick: Annotated[bool, typer.Option(help="A smoke run in under a minute.")] = False,
+    steps: Annotated[int | None, typer.Option(help="Control steps per case.")] = None,
+    sweep: Annotated[bool, typer.Option(help="Run the parallel accuracy sweep.")] = True,
+    jobs: Annotated[int, typer.Option(help="joblib workers for the sweep (-1: all cores).")] = -1,
+    joblib_backend: Annotated[
+        str, typer.Option(help="joblib backend for the sweep: loky, dask or ray (installed).")
+    ] = "loky",
+    report: Annotated[Path | None, typer.Option(help="Also copy report.md here.")] = None,
+) -> None:
+    """Benchmark closed form against QP solvers and mink: latency, accuracy, safety,
+    agreement, scaling; writes CSV, Markdown, plots and report.md."""
+    import shlex
+    import sys as _sys
+    from dataclasses import replace
+
+    from rich.progress import Progress
+
+    from .bench import BenchConfig, run_bench
+
+    config = BenchConfig.quick() if quick else BenchConfig()
+    if steps is not None:
+        if steps < 10:
+            _fail("--steps: at least 10")
+        config = replace(config, steps=steps, warmup=min(config.warmup, steps // 5))
+    config = replace(config, jobs=jobs, joblib_backend=joblib_backend)
+    command = "qpik " + " ".join(shlex.quote(a) for a in _sys.argv[1:])
+    with Progress(console=console, transient=True) as bar:
+        tasks: dict = {}
+
+        def progress(stage: str, k: int, n: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=n)
+            bar.update(tasks[stage], completed=k)
+
+        try:
+            result = run_bench(out, config, command, sweep=sweep, progress=progress)
+        except QpikError as exc:
+            _fail(str(exc))
+            return
+    table = Table(title="latency (median us), accuracy, safety")
+    cols = [
+        "case",
+        "step_median_us",
+        "ratio_to_dls",
+        "solve_median_us",
+        "max_e_pos_mm",
+        "velocity_violation_steps",
+        "qp_rel_diff_max",
+        "status",
+    ]
+    for col in cols:
+        table.add_column(col, justify="left" if col in ("case", "status") else "right")
+    from .bench import _fmt
+
+    for row in result["latency"]:
+        table.add_row(*(escape(_fmt(row.get(c))) for c in cols))
+    console.print(table)
+    if report is not None:
+        report.write_text(result["report"].read_text())
+    console.print(f"wrote {out}/: latency.csv, sweep.csv, report.md, results.json, plots")
+
+
+@app.command()
 def robots() -> None:
     """List the shipped robots."""
     from .robot import Robot, builtin_robot_path

@@ -1,0 +1,93 @@
+"""The benchmark harness on a tiny sweep: it runs, every row is filled, a broken case is a
+failure row rather than a crash. (No test asserts a time.)"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from qpik.bench import BenchConfig, Case, _Runner, _seed_task, run_latency, run_sweep, sweep_combos
+
+TINY = replace(BenchConfig.quick(), steps=60, warmup=10, jobs=1)
+
+
+def test_latency_rows_are_filled_and_broken_cases_are_rows():
+    """Closed form, QP, the mink baseline and a chain all give full rows; an unknown
+    solver gives a failure row."""
+    cases = [
+        Case("ur10 dls", "ur10", resolver={"name": "dls", "damping": 0.05}),
+        Case("ur10 qp daqp", "ur10", resolver={"name": "qp", "solver": "daqp"}),
+        Case("ur10 mink.solve_ik baseline", "ur10", baseline=True),
+        Case("chain12 qp daqp", "chain12", resolver={"name": "qp"}, group="scaling"),
+        Case("ur10 broken", "ur10", resolver={"name": "qp", "solver": "no_such_solver"}),
+    ]
+    rows = {r["case"]: r for r in run_latency(cases, TINY)}
+    assert set(rows) == {c.label for c in cases}
+    for label in ("ur10 dls", "ur10 qp daqp", "ur10 mink.solve_ik baseline", "chain12 qp daqp"):
+        row = rows[label]
+        assert row["status"] == "ok"
+        for key in (
+            "step_median_us",
+            "step_p99_us",
+            "solve_median_us",
+            "max_e_pos_mm",
+            "max_joint_speed",
+        ):
+            assert np.isfinite(row[key]) and row[key] >= 0, (label, key)
+    assert rows["ur10 qp daqp"]["qp_rel_diff_max"] < 1e-8
+    assert rows["ur10 dls"]["ratio_to_dls"] == 1.0
+    assert (
+        rows["ur10 broken"]["status"].startswith("failed: ")
+        and "no_such_solver" in rows["ur10 broken"]["status"]
+    )
+
+
+def test_a_case_failing_mid_run_is_a_failure_row(monkeypatch):
+    """A resolver that raises during the run: the case ends as a failure row naming the step."""
+    cases = [
+        Case("ur10 dls", "ur10", resolver={"name": "dls"}),
+        Case("ur10 bad", "ur10", resolver={"name": "pinv"}),
+    ]
+    original = _Runner.step
+
+    def step(self, k):
+        if self.case.label == "ur10 bad" and k == 5:
+            raise RuntimeError("boom")
+        original(self, k)
+
+    monkeypatch.setattr(_Runner, "step", step)
+    rows = {r["case"]: r for r in run_latency(cases, TINY)}
+    assert rows["ur10 bad"]["status"] == "failed: step 5: boom"
+    assert rows["ur10 dls"]["status"] == "ok"
+
+
+def test_benchmark_step_is_the_controller_step():
+    """The harness's inlined step computes what Controller.step computes."""
+    from qpik.config import parse_task_config
+    from qpik.task import build_task
+
+    case = Case("ur10 qp daqp", "ur10", resolver={"name": "qp"})
+    task = _seed_task("ur10", 40)
+    runner = _Runner(case, task, 40)
+    for k in range(40):
+        runner.step(k)
+    t = build_task(parse_task_config({**task, "resolver": {"name": "qp"}}))
+    q = t.q0.copy()
+    for k in range(40):
+        qd = t.controller.step(q, t.reference.sample(k))
+        np.testing.assert_allclose(runner.qd_log[k], qd, atol=1e-12)
+        q += qd * t.reference.dt
+
+
+def test_sweep_runs_in_parallel_and_reports_failures():
+    """A few sweep combinations through joblib (2 workers): rows filled, a bad one fails."""
+    combos = [
+        c for c in sweep_combos(1) if c["law"] == "quaternion" and c["task"] == "ur10_seed.yaml"
+    ]
+    bad = {**combos[0], "resolver": "broken", "resolver_cfg": {"name": "qp", "solver": "nope"}}
+    rows = run_sweep(replace(TINY, jobs=2), combos + [bad])
+    assert len(rows) == len(combos) + 1
+    ok = [r for r in rows if r["resolver"] != "broken"]
+    assert all(r["status"] == "ok" and np.isfinite(r["max_e_pos_mm"]) for r in ok)
+    assert next(r for r in rows if r["resolver"] == "broken")["status"].startswith("failed")
