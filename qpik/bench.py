@@ -1,7 +1,10 @@
 """The benchmark harness behind ``qpik bench``: latency, accuracy, safety, agreement, scaling.
 
-Latency is measured in one process, all cases interleaved step by step (step k of every
-case, then step k + 1), so that machine drift hits every case alike; medians and tails
+Latency is measured in one process, all cases interleaved round robin in blocks of steps
+(a block of case 1, then of case 2, ..., then the next block of case 1), so that machine
+drift hits every case alike while each case runs warm within its block, as a servo loop
+running one controller does (step-by-step interleaving of 60 cases measured every case
+2 to 4 times slower, from caches alone); medians and tails
 over the steps after a warm-up; ratios to the closed-form DLS step of the same robot
 measured in the same loop. A case's step replicates :meth:`qpik.Controller.step`
 (kinematics, law, resolver, finiteness check) plus the Euler integration; the "solve"
@@ -63,6 +66,7 @@ class BenchConfig:
     sweep_starts: int = 3  # random starts per sweep combination
     jobs: int = -1  # joblib workers for the sweep
     joblib_backend: str = "loky"
+    block: int = 100  # steps of one case before the next case's (round robin)
 
     @classmethod
     def quick(cls) -> BenchConfig:
@@ -388,15 +392,18 @@ def run_latency(
                 }
             )
     steps = max((r.N for r in runners), default=0)
-    for k in range(steps):
+    block = max(1, config.block)
+    for start in range(0, steps, block):
         for r in runners:
-            if r.failed is None and k < r.N:
+            for k in range(start, min(start + block, r.N)):
+                if r.failed is not None:
+                    break
                 try:
                     r.step(k)
                 except Exception as exc:
                     r.failed = f"step {k}: {exc}"
-        if progress is not None and (k % 100 == 0 or k == steps - 1):
-            progress(k + 1, steps)
+        if progress is not None:
+            progress(min(start + block, steps), steps)
     rows = []
     for r in runners:
         warmup = min(config.warmup, max(0, r.N - 1))
@@ -751,7 +758,9 @@ def _report(latency, sweep, parts, info, command, config) -> str:
         "",
         f"{config.steps} control steps per case (the seed path at about 1 kHz, dt = 0.996 ms; "
         f"synthetic chains: a 0.05 m square at 1 kHz), the first {config.warmup} left out of the "
-        "latency statistics; all cases interleaved step by step in one process. `step` is the "
+        "latency statistics; all cases interleaved in one process, round robin in blocks of "
+        f"{config.block} steps (so that drift hits every case alike while each case's data stays "
+        "in cache for its block, as in a servo loop running one controller). `step` is the "
         "whole control step (kinematics, law, resolver, finiteness check, integration), `solve` "
         "the resolver alone; `ratio_to_dls` divides by the closed-form DLS step of the same robot "
         "from the same loop. Accuracy and safety are over all steps of the same runs. "

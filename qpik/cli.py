@@ -384,7 +384,13 @@ def bench(
         table.add_row(*(escape(_fmt(row.get(c))) for c in cols))
     console.print(table)
     if report is not None:
-        report.write_text(result["report"].read_text())
+        import os
+
+        text = result["report"].read_text()
+        for plot in result["plots"]:  # keep the images' links valid from the copy's folder
+            rel = os.path.relpath(plot.resolve(), report.resolve().parent)
+            text = text.replace(f"]({plot.name})", f"]({rel})")
+        report.write_text(text)
     console.print(f"wrote {out}/: latency.csv, sweep.csv, report.md, results.json, plots")
 
 
