@@ -91,3 +91,13 @@ def test_dls_rejects_bad_damping(damping):
     """lambda must be positive and finite."""
     with pytest.raises(ConfigError, match="resolver.damping"):
         DampedLeastSquares(6, damping=damping)
+
+
+def test_pinv_takes_the_svd_path_at_a_singularity(ur10):
+    """At q = 0 (UR10 singular) the Cholesky path is refused and the SVD pseudoinverse
+    gives the minimum-norm least-squares velocity, finite."""
+    ur10.update(np.zeros(6))
+    J = ur10.jacobian().copy()
+    v = np.array([0.1, 0.0, 0.05, 0.0, 0.2, 0.0])
+    qd = PseudoinverseResolver(6).solve(Problem(J, v, np.zeros(6)), np.zeros(6))
+    np.testing.assert_allclose(qd, np.linalg.pinv(J, rcond=1e-10) @ v, atol=1e-9)

@@ -44,9 +44,11 @@ class InverseResolver(Resolver):
 class PseudoinverseResolver(Resolver):
     """Eq. 6: ``q_dot = J^+ v + (I - J^+ J) q0_dot`` (Eq. 7 without an objective).
 
-    ``J^+`` is the Moore-Penrose pseudoinverse by SVD; singular values below
-    ``rcond * sigma_max`` are treated as zero, so a rank-deficient J still gives the
-    least-squares, minimum-norm velocity. ``q0_dot`` comes from a
+    Where J has full row rank and is well conditioned, ``J^+ v = J^T (J J^T)^-1 v`` by one
+    Cholesky solve; near a singularity (Cholesky pivots below
+    :attr:`cholesky_min_ratio` of the largest) the SVD pseudoinverse takes over, with
+    singular values below ``rcond * sigma_max`` treated as zero, so a rank-deficient J
+    still gives the least-squares, minimum-norm velocity. ``q0_dot`` comes from a
     :class:`~qpik.objectives.NullspaceObjective` (Eq. 10, 11 or joint centering).
     """
 
@@ -66,12 +68,29 @@ class PseudoinverseResolver(Resolver):
         self.rcond = rcond
         self._eye = np.eye(n)
 
+    #: Below this ratio of the smallest to the largest Cholesky pivot of J J^T (the pivots
+    #: scale like J's singular values, so about 1 / cond(J)), the SVD path is taken.
+    cholesky_min_ratio = 1e-5
+
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
-        J_pinv = np.linalg.pinv(problem.J, rcond=self.rcond)
-        qd = J_pinv @ problem.v
-        if self.objective is not None:
-            q0_dot = self.objective.velocity(q)
-            qd += q0_dot - J_pinv @ (problem.J @ q0_dot)
+        J, v = problem.J, problem.v
+        q0_dot = self.objective.velocity(q) if self.objective is not None else None
+        # Full row rank and well conditioned: J^+ = J^T (J J^T)^-1, one Cholesky solve
+        # for both right-hand sides (v, and J q0_dot for the nullspace projection).
+        rhs = v if q0_dot is None else np.column_stack([v, J @ q0_dot])
+        c, y, info = scipy.linalg.lapack.dposv(J @ J.T, rhs)
+        d = np.abs(np.diag(c))
+        if info == 0 and d.min() > self.cholesky_min_ratio * d.max():
+            if q0_dot is None:
+                self._qd[:] = J.T @ y
+            else:
+                self._qd[:] = J.T @ (y[:, 0] - y[:, 1]) + q0_dot
+            return self._qd
+        # Rank deficient or near it: the SVD pseudoinverse with the rcond cut-off.
+        J_pinv = np.linalg.pinv(J, rcond=self.rcond)
+        qd = J_pinv @ v
+        if q0_dot is not None:
+            qd += q0_dot - J_pinv @ (J @ q0_dot)
         self._qd[:] = qd
         return self._qd
 
