@@ -411,24 +411,24 @@ def robots() -> None:
 @app.command()
 def laws() -> None:
     """List the IK laws, resolvers and nullspace objectives, with the seed's equations."""
-    table = Table(title="laws (law.name)")
-    for col in ("name", "seed", "what"):
-        table.add_column(col)
-    for cls in LAWS.values():
-        table.add_row(cls.name, cls.equations, cls.summary)
-    console.print(table)
-    table = Table(title="resolvers (resolver.name)")
-    for col in ("name", "seed", "what"):
-        table.add_column(col)
-    for cls in RESOLVERS.values():
-        table.add_row(cls.name, cls.equations, cls.summary)
-    console.print(table)
-    table = Table(title="nullspace objectives (resolver.nullspace.objective)")
-    for col in ("name", "seed", "what"):
-        table.add_column(col)
-    for cls in OBJECTIVES.values():
-        table.add_row(cls.name, cls.equation, cls.summary)
-    console.print(table)
+    catalogues = (
+        ("laws (law.name)", [(c.name, c.equations, c.summary) for c in LAWS.values()]),
+        (
+            "resolvers (resolver.name)",
+            [(c.name, c.equations, c.summary) for c in RESOLVERS.values()],
+        ),
+        (
+            "nullspace objectives (resolver.nullspace.objective)",
+            [(c.name, c.equation, c.summary) for c in OBJECTIVES.values()],
+        ),
+    )
+    for title, rows in catalogues:
+        table = Table(title=title)
+        for col in ("name", "seed", "what"):
+            table.add_column(col)
+        for row in rows:
+            table.add_row(*row)
+        console.print(table)
 
 
 @app.command()

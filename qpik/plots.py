@@ -23,6 +23,21 @@ def _title(results: Results) -> str:
     return f"{m.get('task', '')}: {results.robot.name}, law {m.get('law', '?')}, resolver {m.get('resolver', '?')}"
 
 
+def _finish(fig, ax, results: Results, path: Path) -> Path:
+    """Grid, legends where there are labels, time axis, title; save and close."""
+    for a in ax.flat:
+        a.grid(alpha=0.3)
+        if a.get_legend_handles_labels()[0] and a.get_legend() is None:
+            a.legend(fontsize=7, ncol=2)
+    for a in ax[1]:
+        a.set_xlabel("t [s]")
+    fig.suptitle(_title(results))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def figure3(results: Results, path: Path) -> Path:
     """Figure 3: reference and actual position and orientation; position and
     orientation error."""
@@ -46,17 +61,7 @@ def figure3(results: Results, path: Path) -> Path:
     ax[1, 0].set_ylabel("position error [mm]")
     ax[1, 1].plot(t, np.degrees(results.e_ori), "k")
     ax[1, 1].set_ylabel("orientation error angle [deg]")
-    for a in ax.flat:
-        a.grid(alpha=0.3)
-        if a.get_legend_handles_labels()[0]:
-            a.legend(fontsize=7, ncol=2)
-    for a in ax[1]:
-        a.set_xlabel("t [s]")
-    fig.suptitle(_title(results))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, results, path)
 
 
 def figure4(results: Results, path: Path) -> Path:
@@ -68,20 +73,11 @@ def figure4(results: Results, path: Path) -> Path:
         ax[0, 1].plot(t, results.qd[:, i], label=name)
     ax[0, 0].set_ylabel("joint position [rad]")
     ax[0, 1].set_ylabel("joint velocity [rad/s]")
-    ax[0, 0].legend(fontsize=7, ncol=2)
     ax[1, 0].plot(t, results.manipulability, "k")
     ax[1, 0].set_ylabel("manipulability sqrt(det(J J^T))")
     ax[1, 1].semilogy(t, results.cond, "k")
     ax[1, 1].set_ylabel("cond(J)")
-    for a in ax.flat:
-        a.grid(alpha=0.3)
-    for a in ax[1]:
-        a.set_xlabel("t [s]")
-    fig.suptitle(_title(results))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, results, path)
 
 
 def write_figures(results: Results, out: Path) -> list[Path]:
