@@ -29,17 +29,20 @@ class QuaternionLaw(Law):
         super().__init__(robot, gains)
         self._qinv = np.zeros(4)
         self._dq = np.zeros(4)
+        self._dq_vec = self._dq[1:]
+        self._e_p, self._e_o = self._e[:3], self._e[3:]
+        self._k = np.concatenate([gains.position, gains.orientation])  # K, diagonal
 
     def problem(self, sample: Sample) -> Problem:
-        self._position_part(sample)
-        mujoco.mju_negQuat(self._qinv, self.robot.quat())
+        robot = self.robot
+        np.subtract(sample.position, robot.position, out=self._e_p)
+        mujoco.mju_negQuat(self._qinv, robot.quat())
         mujoco.mju_mulQuat(self._dq, sample.quat, self._qinv)
-        e_o = self._e[3:]
         if self._dq[0] >= 0.0:
-            e_o[:] = self._dq[1:]
+            self._e_o[:] = self._dq_vec
         else:
-            np.negative(self._dq[1:], out=e_o)
-        v_o = self._v[3:]
-        np.multiply(self.gains.orientation, e_o, out=v_o)
-        v_o += sample.angular_velocity
-        return Problem(self.robot.jacobian(), self._v, self._e)
+            np.negative(self._dq_vec, out=self._e_o)
+        v = self._v
+        np.multiply(self._k, self._e, out=v)  # v = x_d' + K e, in two vector operations
+        v += sample.twist
+        return Problem(robot.jacobian(), v, self._e)

@@ -45,6 +45,7 @@ class Sample(NamedTuple):
     quat: np.ndarray  # [w, x, y, z] (4,)
     linear_velocity: np.ndarray  # [m/s] (3,)
     angular_velocity: np.ndarray  # [rad/s] (3,)
+    twist: np.ndarray  # [p_dot; omega] (6,): the two above, contiguous
 
 
 class Reference:
@@ -74,17 +75,25 @@ class Reference:
             if q[k] @ q[k - 1] < 0.0:
                 q[k] = -q[k]
         self.quat = q
-        self.linear_velocity = np.ascontiguousarray(linear_velocity, dtype=float)
-        self.angular_velocity = np.ascontiguousarray(angular_velocity, dtype=float)
+        # One (N, 6) array [p_dot; omega]; the linear and angular parts are views of it.
+        self._twist = np.hstack(
+            [np.asarray(linear_velocity, dtype=float), np.asarray(angular_velocity, dtype=float)]
+        )
+        self.linear_velocity = self._twist[:, :3]
+        self.angular_velocity = self._twist[:, 3:]
         self.path = path
         n = len(self.position)
-        for name in ("quat", "linear_velocity", "angular_velocity"):
+        for name in ("quat", "linear_velocity"):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"reference {name} has {len(getattr(self, name))} rows, not {n}")
         self.t = np.arange(n) * self.dt
         self._samples = [
             Sample(
-                self.position[k], self.quat[k], self.linear_velocity[k], self.angular_velocity[k]
+                self.position[k],
+                self.quat[k],
+                self.linear_velocity[k],
+                self.angular_velocity[k],
+                self._twist[k],
             )
             for k in range(n)
         ]
@@ -98,8 +107,8 @@ class Reference:
 
     @property
     def twist(self) -> np.ndarray:
-        """Reference task velocities ``[p_dot; omega]`` (N, 6)."""
-        return np.hstack([self.linear_velocity, self.angular_velocity])
+        """Reference task velocities ``[p_dot; omega]`` (N, 6) (the array itself)."""
+        return self._twist
 
     @classmethod
     def constant(cls, position: np.ndarray, quat: np.ndarray, steps: int, dt: float) -> Reference:

@@ -304,28 +304,30 @@ class QPResolver(Resolver):
         lb, ub = self.bounds(q)
         if self.objective is not None:
             self._q0 = self.objective.velocity(q).copy()
-        gap = self._gap
-        np.subtract(ub, lb, out=gap)
-        feasible_box = bool(gap.min() >= 0.0)
-        x, relaxed = (None, False)
-        if feasible_box:
-            x, relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
+        # An empty box (lb > ub) makes the QP infeasible: the solver says so, and the
+        # failure path tells the cause.
+        x, relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
         qd = self._qd
         if x is not None:
             # Into the box (the solver's last ~1e-10 of slack), then count active bounds.
             np.maximum(x, lb, out=qd)
             np.minimum(qd, ub, out=qd)
-            np.subtract(qd, lb, out=gap)
-            np.subtract(ub, qd, out=self._gap2)
-            np.minimum(gap, self._gap2, out=gap)
-            self.n_active = int(np.count_nonzero(gap <= self.active_tol))
-            self.status = QPStatus.LIMITED if (self.n_active or relaxed) else QPStatus.OK
+            active = None if self.backend is None else self.backend.last_active
+            if active is None:
+                gap = self._gap
+                np.subtract(qd, lb, out=gap)
+                np.subtract(ub, qd, out=self._gap2)
+                np.minimum(gap, self._gap2, out=gap)
+                active = int(np.count_nonzero(gap <= self.active_tol))
+            self.n_active = active
+            self.status = QPStatus.LIMITED if (active or relaxed) else QPStatus.OK
         else:
-            self._failure(problem, lb, ub, feasible_box)
+            self._failure(problem, lb, ub, bool(np.all(lb <= ub)))
         self.solve_ns = time.perf_counter_ns() - t0
-        if self._prev is None:
-            self._prev = np.empty(self.n)
-        self._prev[:] = qd
+        if self._bounds.a_step is not None:
+            if self._prev is None:
+                self._prev = np.empty(self.n)
+            self._prev[:] = qd
         return qd
 
     def _failure(

@@ -111,6 +111,8 @@ class QPBackend(abc.ABC):
     """
 
     kind: ClassVar[str]
+    #: Active simple bounds at the last solution, where the solver reports them (else None).
+    last_active: int | None = None
 
     def __init__(self, solver: str, options: dict[str, Any] | None = None) -> None:
         self.solver = solver
@@ -166,7 +168,10 @@ class QpsolversBackend(QPBackend):
 
 
 class DaqpBackend(QPBackend):
-    """DAQP (dual active set) called directly: simple bounds first, then equalities."""
+    """DAQP (dual active set) through a persistent ``daqp.Model`` per constraint shape
+    (set up once, then ``update`` + ``solve``: about 3 us against 4 for ``daqp.solve``).
+    Simple bounds come first, then the equality rows. Reports the active bounds from
+    DAQP's multipliers."""
 
     kind = "direct"
 
@@ -175,28 +180,53 @@ class DaqpBackend(QPBackend):
         import daqp
 
         self._daqp = daqp
-        self._buffers: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
+        self._work: dict[tuple[int, int], tuple[Any, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.last_active: int | None = None
 
     def solve(self, H, c, A, b, lb, ub):
         n = len(c)
         m = 0 if A is None else A.shape[0]
-        bufs = self._buffers.get((n, m))
-        if bufs is None:
+        work = self._work.get((n, m))
+        if work is None:
+            upper, lower = np.empty(n + m), np.empty(n + m)
             sense = np.zeros(n + m, dtype=ctypes.c_int)
             sense[n:] = 5  # equality rows (DAQP's ACTIVE + IMMUTABLE)
-            bufs = (np.empty(n + m), np.empty(n + m), sense, np.zeros((0, n)))
-            self._buffers[(n, m)] = bufs
-        upper, lower, sense, no_rows = bufs
+            no_rows = np.zeros((0, n))
+            work = (None, upper, lower, sense, no_rows)
+        model, upper, lower, sense, no_rows = work
         np.minimum(ub, _INF, out=upper[:n])
         np.maximum(lb, -_INF, out=lower[:n])
         if m:
             upper[n:] = b
             lower[n:] = b
-        x, _, flag, _ = self._daqp.solve(
-            H, c, no_rows if A is None else A, upper, lower, sense, **self.options
-        )
-        if flag < 1 or not math.isfinite(x @ x):
+        rows = no_rows if A is None else A
+        if model is None:
+            model = self._daqp.Model()
+            try:
+                flag, _ = model.setup(H, c, rows, upper, lower, sense)
+            except (RuntimeError, ValueError):
+                flag = -1
+            if flag < 0:  # e.g. empty bounds: infeasible from the start; set up again next time
+                self.last_active = None
+                return None
+            if self.options:
+                model.settings = {**model.settings, **self.options}
+            self._work[(n, m)] = (model, upper, lower, sense, no_rows)
+        else:
+            if m:
+                model.update(H=H, f=c, A=A, bupper=upper, blower=lower)
+            else:  # DAQP's update cannot take an empty A
+                model.update(H=H, f=c, bupper=upper, blower=lower)
+        try:
+            x, _, flag, info = model.solve()
+        except RuntimeError:  # the set-up failed on these data
+            self._work.pop((n, m), None)
+            self.last_active = None
             return None
+        if flag < 1 or not math.isfinite(x @ x):
+            self.last_active = None
+            return None
+        self.last_active = int(np.count_nonzero(info["lam"][:n]))
         return x
 
 
