@@ -195,6 +195,14 @@ class QPResolver(Resolver):
             self.backend = make_backend(solver, backend, solver_options)
         self._bounds = self._make_bounds()
         self._inv_dt = 1.0 / self.dt
+        bnd = self._bounds
+        self._box = np.empty((2, self.n))
+        bnd.lb, bnd.ub = self._box[0], self._box[1]
+        self._q_dt = np.empty(self.n)
+        with np.errstate(invalid="ignore"):
+            self._q_lohi_dt = np.vstack([bnd.q_lo, bnd.q_hi]) * self._inv_dt
+        self._box_floor = np.vstack([-bnd.v_max, np.full(self.n, -np.inf)])
+        self._box_ceil = np.vstack([np.full(self.n, np.inf), bnd.v_max])
         self._neg_v_max = -self._bounds.v_max
         self._gap = np.empty(self.n)
         self._gap2 = np.empty(self.n)
@@ -223,12 +231,13 @@ class QPResolver(Resolver):
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box ``lb <= q_dot <= ub`` [rad/s] at joint position ``q`` (buffers)."""
         b, dt = self._bounds, self.dt
-        np.subtract(b.q_lo, q, out=b.lb)
-        b.lb *= self._inv_dt
-        np.maximum(b.lb, self._neg_v_max, out=b.lb)
-        np.subtract(b.q_hi, q, out=b.ub)
-        b.ub *= self._inv_dt
-        np.minimum(b.ub, b.v_max, out=b.ub)
+        # Both rows at once: [lb; ub] = clip([q_lo; q_hi] / dt - q / dt, [-v_max; -inf],
+        # [+inf; v_max]) (b.lb and b.ub are the rows of self._box).
+        box = self._box
+        np.multiply(q, self._inv_dt, out=self._q_dt)
+        np.subtract(self._q_lohi_dt, self._q_dt, out=box)
+        np.maximum(box, self._box_floor, out=box)
+        np.minimum(box, self._box_ceil, out=box)
         if b.a_step is not None and self._prev is not None:
             # Braking distance: no faster toward a limit than what decelerating at a_max
             # can stop in time in whole steps, v <= a dt (sqrt(1/4 + 2 d' / (a dt^2)) - 1/2)
@@ -273,8 +282,9 @@ class QPResolver(Resolver):
         if not self._strict:
             H, c = self._least_squares(J, v, q0, self.weight if self.objective else 0.0)
             return backend.solve(H, c, None, None, lb, ub), False
-        neg_q0 = self._neg_q0
-        np.negative(q0, out=neg_q0)
+        neg_q0 = self._neg_q0  # stays zero without an objective
+        if self.objective is not None:
+            np.negative(q0, out=neg_q0)
         x = backend.solve(self._eye, neg_q0, J, v, lb, ub)
         if x is not None:
             return x, False

@@ -180,7 +180,8 @@ class DaqpBackend(QPBackend):
         import daqp
 
         self._daqp = daqp
-        self._work: dict[tuple[int, int], tuple[Any, np.ndarray, np.ndarray, np.ndarray]] = {}
+        # Per (variables, equality rows): model, views of its bound arrays, the last H.
+        self._work: dict[tuple[int, int], tuple] = {}
         self.last_active: int | None = None
 
     def solve(self, H, c, A, b, lb, ub):
@@ -188,39 +189,46 @@ class DaqpBackend(QPBackend):
         m = 0 if A is None else A.shape[0]
         work = self._work.get((n, m))
         if work is None:
-            upper, lower = np.empty(n + m), np.empty(n + m)
-            sense = np.zeros(n + m, dtype=ctypes.c_int)
-            sense[n:] = 5  # equality rows (DAQP's ACTIVE + IMMUTABLE)
-            no_rows = np.zeros((0, n))
-            work = (None, upper, lower, sense, no_rows)
-        model, upper, lower, sense, no_rows = work
-        np.minimum(ub, _INF, out=upper[:n])
-        np.maximum(lb, -_INF, out=lower[:n])
+            return self._setup(n, m, H, c, A, b, lb, ub)
+        model, upper_box, lower_box, upper_eq, lower_eq, last, upper, lower = work
+        upper_box[:] = ub  # DAQP reads +-inf as unbounded
+        lower_box[:] = lb
         if m:
-            upper[n:] = b
-            lower[n:] = b
-        rows = no_rows if A is None else A
-        if model is None:
-            model = self._daqp.Model()
-            try:
-                flag, _ = model.setup(H, c, rows, upper, lower, sense)
-            except (RuntimeError, ValueError):
-                flag = -1
-            if flag < 0:  # e.g. empty bounds: infeasible from the start; set up again next time
-                self.last_active = None
-                return None
-            if self.options:
-                model.settings = {**model.settings, **self.options}
-            self._work[(n, m)] = (model, upper, lower, sense, no_rows)
-        else:
-            if m:
+            upper_eq[:] = b
+            lower_eq[:] = b
+            if H is last[0]:  # the same (constant) Hessian object: leave it
+                model.update(f=c, A=A, bupper=upper, blower=lower)
+            else:
                 model.update(H=H, f=c, A=A, bupper=upper, blower=lower)
-            else:  # DAQP's update cannot take an empty A
-                model.update(H=H, f=c, bupper=upper, blower=lower)
+        else:  # DAQP's update cannot take an empty A
+            model.update(H=H, f=c, bupper=upper, blower=lower)
+        last[0] = H
+        return self._result(model, n)
+
+    def _setup(self, n, m, H, c, A, b, lb, ub):
+        upper, lower = np.empty(n + m), np.empty(n + m)
+        upper[:n], lower[:n] = ub, lb
+        if m:
+            upper[n:], lower[n:] = b, b
+        sense = np.zeros(n + m, dtype=ctypes.c_int)
+        sense[n:] = 5  # equality rows (DAQP's ACTIVE + IMMUTABLE)
+        model = self._daqp.Model()
+        try:
+            flag, _ = model.setup(H, c, np.zeros((0, n)) if A is None else A, upper, lower, sense)
+        except (RuntimeError, ValueError):
+            flag = -1
+        if flag < 0:  # e.g. empty bounds: infeasible from the start; set up again next time
+            self.last_active = None
+            return None
+        if self.options:
+            model.settings = {**model.settings, **self.options}
+        self._work[(n, m)] = (model, upper[:n], lower[:n], upper[n:], lower[n:], [H], upper, lower)
+        return self._result(model, n)
+
+    def _result(self, model, n: int) -> np.ndarray | None:
         try:
             x, _, flag, info = model.solve()
         except RuntimeError:  # the set-up failed on these data
-            self._work.pop((n, m), None)
             self.last_active = None
             return None
         if flag < 1 or not math.isfinite(x @ x):
