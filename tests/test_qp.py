@@ -27,17 +27,15 @@ from qpik import (
 from qpik.resolvers import QPLimits, QPResolver, QPStatus, available_solvers
 
 DT = 0.01  # [s]
-#: HiGHS is left out: its QP solver returned results up to 1e-3 relative off the closed
-#: form on these problems (see README), so qpik does not claim it as a twin.
+#: HiGHS and PIQP are left out: on these problems HiGHS returned results up to 1e-3, and
+#: PIQP up to 1e-5 close to (inactive) bounds, relative off the closed form (see README),
+#: so qpik does not claim them as twins.
 SOLVERS = [
-    s
-    for s in ("daqp", "osqp", "proxqp", "clarabel", "piqp", "quadprog")
-    if s in available_solvers()
+    s for s in ("daqp", "osqp", "proxqp", "clarabel", "quadprog") if s in available_solvers()
 ]
 #: Agreement with the closed form where no bound is active (relative): active-set and
-#: interior-point solvers to 1e-8, OSQP (ADMM) to its configured tolerance; PIQP's
-#: proximal interior point stalls between 4e-8 and 2e-7 whatever its settings (measured).
-TOLERANCE = {"osqp": 1e-6, "piqp": 1e-6}
+#: interior-point solvers to 1e-8, OSQP (ADMM) to its configured tolerance.
+TOLERANCE = {"osqp": 1e-6}
 ROBOTS = {"ur10": make_robot("ur10"), "sawyer": make_robot("sawyer")}
 
 unit = st.floats(-1.0, 1.0, allow_nan=False)
