@@ -132,6 +132,9 @@ def run(
     limits: Annotated[
         bool | None, typer.Option("--limits/--no-limits", help="QP: enforce joint limits.")
     ] = None,
+    sim: Annotated[
+        str | None, typer.Option(help="Simulation: kinematic or physics (MuJoCo, servos).")
+    ] = None,
     out: Annotated[
         Path | None, typer.Option(help="Output folder (default: runs/<task name>).")
     ] = None,
@@ -171,6 +174,8 @@ def run(
             overrides[f"resolver.{key}"] = value
     if limits is not None:
         overrides["resolver.limits"] = {"position": limits, "velocity": limits}
+    if sim is not None:
+        overrides["simulation.type"] = sim
     try:
         t = load_task(path, overrides)
         results = t.run()

@@ -21,9 +21,11 @@ __all__ = [
     "LawConfig",
     "LimitsConfig",
     "NullspaceConfig",
+    "PulseConfig",
     "ResolverConfig",
     "RobotConfig",
     "SeedReferenceConfig",
+    "SimulationConfig",
     "StartConfig",
     "TaskConfig",
     "WaypointConfig",
@@ -196,6 +198,31 @@ class ResolverConfig(_Strict):
         return 0.05 if self.name == "dls" else 0.0
 
 
+class PulseConfig(_Strict):
+    """An external force on the tool's body for a while."""
+
+    force: Vec3  # [N], world frame
+    start: Annotated[float, Field(ge=0)] = 0.0  # [s]
+    duration: Annotated[float, Field(gt=0)] = 0.1  # [s]
+
+
+class SimulationConfig(_Strict):
+    """``kinematic`` (q += q_dot dt) or ``physics`` (MuJoCo, velocity servos)."""
+
+    type: Literal["kinematic", "physics"] = "kinematic"
+    timestep: PositiveFloat = 0.001  # [s] physics step
+    kv: PositiveFloat | list[PositiveFloat] = 200.0  # [N m s/rad] servo gains
+    damping: Annotated[float, Field(ge=0)] = 0.5  # [N m s/rad]
+    frictionloss: Annotated[float, Field(ge=0)] = 0.0  # [N m]
+    armature: Annotated[float, Field(ge=0)] = 0.05  # [kg m^2]
+    gravity: bool = True
+    payload: Annotated[float, Field(ge=0)] = 0.0  # [kg] at the tool
+    noise: Annotated[float, Field(ge=0)] = 0.0  # [rad] measurement noise std
+    latency: Annotated[int, Field(ge=0)] = 0  # [control steps]
+    pulse: PulseConfig | None = None
+    seed: int = 0
+
+
 class StartConfig(_Strict):
     """Start at ``q`` [rad], or at the IK solution of the first reference pose found
     from ``ik_guess`` (which picks the arm's branch; default: the model's qpos0)."""
@@ -222,6 +249,7 @@ class TaskConfig(_Strict):
     law: LawConfig = LawConfig()
     resolver: ResolverConfig = ResolverConfig()
     start: StartConfig = StartConfig()
+    simulation: SimulationConfig = SimulationConfig()
 
     @field_validator("name")
     @classmethod

@@ -7,7 +7,7 @@ import json
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -116,6 +116,7 @@ class Results:
     q_final: np.ndarray
     meta: dict = field(default_factory=dict)
     qp: QPRecord | None = None
+    physics: Any = None  # a qpik.physics.PhysicsRecord for physics runs
 
     @property
     def t(self) -> np.ndarray:
@@ -175,6 +176,7 @@ class Results:
             "median_step_us": float(np.median(self.step_us)),
             "limit_violations": self.limit_violations(),
             **({"qp": self.qp.summary()} if self.qp is not None else {}),
+            **({"physics": self.physics.summary(self.qd)} if self.physics is not None else {}),
         }
 
     def step_table(self) -> tuple[list[str], list[np.ndarray]]:
@@ -198,6 +200,11 @@ class Results:
             cols += [qp.qd_diff, qp.qd_diff_rel, qp.n_active, status, qp.solve_us]
         header += [f"q_{j}" for j in names] + [f"qd_{j}" for j in names]
         cols += [*self.q.T, *self.qd.T]
+        if self.physics is not None:  # measured velocity and servo torque next to the command
+            header += [f"qv_{j}" for j in names] + [f"tau_{j}" for j in names]
+            header += [f"qm_{j}" for j in names]
+            cols += [*self.physics.qvel.T, *self.physics.actuator_force.T]
+            cols += [*self.physics.q_measured.T]
         return header, cols
 
     def write(self, out: Path) -> list[Path]:

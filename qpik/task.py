@@ -53,6 +53,13 @@ class Task:
             meta["nullspace"] = rc.nullspace.objective
         if rc.name == "qp":
             meta.update(solver=rc.solver, backend=rc.backend, priority=rc.priority)
+        sim = self.config.simulation
+        if sim.type == "physics":
+            from .physics import simulate
+
+            return simulate(
+                self.controller, self.reference, self.q0, physics_params(sim, self.robot), meta
+            )
         return run(self.controller, self.reference, self.q0, meta=meta)
 
 
@@ -144,6 +151,31 @@ def build_resolver(cfg: TaskConfig, robot: Robot, dt: float) -> Resolver:
             solver_options=rc.solver_options,
         )
     return PseudoinverseResolver(robot.n, objective=objective, rcond=rc.rcond)
+
+
+def physics_params(sim, robot: Robot):
+    """The config's physics parameters (gains per joint checked against the robot)."""
+    from .physics import PhysicsParams
+
+    kv = sim.kv
+    if isinstance(kv, list):
+        kv = tuple(_joint_vector(kv, robot, "simulation.kv"))
+    pulse = sim.pulse
+    return PhysicsParams(
+        timestep=sim.timestep,
+        kv=kv,
+        damping=sim.damping,
+        frictionloss=sim.frictionloss,
+        armature=sim.armature,
+        gravity=sim.gravity,
+        payload=sim.payload,
+        noise=sim.noise,
+        latency=sim.latency,
+        pulse_force=tuple(pulse.force) if pulse else (0.0, 0.0, 0.0),
+        pulse_start=pulse.start if pulse else 0.0,
+        pulse_duration=pulse.duration if pulse else 0.0,
+        seed=sim.seed,
+    )
 
 
 def _joint_vector(values: list[float], robot: Robot, field: str) -> np.ndarray:

@@ -38,7 +38,10 @@ def test_each_shipped_task_runs(path, tmp_path):
         status = [row[header.index("status")] for row in rows[1:]]
         assert set(status) <= {"ok", "limited", "fallback", "failed"}
     joints = [h[2:] for h in header if h.startswith("q_")]
-    assert rest == [f"q_{j}" for j in joints] + [f"qd_{j}" for j in joints]
+    expected = [f"q_{j}" for j in joints] + [f"qd_{j}" for j in joints]
+    if "physics" in summary:  # measured velocity, servo torque, measured position
+        expected += [f"{p}_{j}" for p in ("qv", "tau", "qm") for j in joints]
+    assert rest == expected
     assert len(rows) - 1 == summary["steps"]
     assert (out / "figure3.png").stat().st_size > 10_000
     assert (out / "figure4.png").stat().st_size > 10_000
