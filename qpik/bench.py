@@ -512,7 +512,10 @@ def _sweep_job(combo: dict) -> dict:
 def sweep_combos(starts: int, seed: int = 0) -> list[dict]:
     """Robots x laws x resolvers x tasks x random starts (perturbed shipped guesses)."""
     rng = np.random.default_rng(seed)
-    tasks = {"ur10": ["ur10_seed.yaml", "ur10_elbow_limit_qp.yaml"], "sawyer": ["sawyer_seed.yaml"]}
+    tasks = {
+        "ur10": ["ur10_seed.yaml", "ur10_elbow_limit_qp.yaml", "ur10_physics_qp.yaml"],
+        "sawyer": ["sawyer_seed.yaml"],
+    }
     resolvers = {
         "closed form": {"name": "pinv"},
         "dls": {"name": "dls", "damping": 0.05},

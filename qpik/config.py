@@ -206,6 +206,42 @@ class PulseConfig(_Strict):
     duration: Annotated[float, Field(gt=0)] = 0.1  # [s]
 
 
+class ControllerSpec(_Strict):
+    """A named controller for a switching script."""
+
+    name: Annotated[str, Field(min_length=1)]
+    type: Literal["ik", "joint_trajectory"]
+    # joint_trajectory: "start" (the IK task's start), "hold" (where it starts), or joints
+    target: Literal["start", "hold"] | list[float] = "hold"
+    duration: PositiveFloat = 1.0  # [s] to reach the target
+    gain: PositiveFloat = 10.0  # [1/s] position feedback kp (ki = kp^2 / 4)
+    bumpless: Annotated[float, Field(ge=0)] = 0.05  # [s] ik: blend-out of the last command
+
+
+class SwitchSpec(_Strict):
+    """Start/stop controllers at a time, as ros_control's switch_controller."""
+
+    at: Annotated[float, Field(ge=0)]  # [s]
+    start: list[str] = []
+    stop: list[str] = []
+    strictness: Literal["strict", "best_effort"] = "strict"
+
+
+class ScriptConfig(_Strict):
+    """Controllers and the switches between them, for a physics run of ``duration``."""
+
+    duration: PositiveFloat  # [s]
+    controllers: Annotated[list[ControllerSpec], Field(min_length=1)]
+    switches: list[SwitchSpec] = []
+
+    @model_validator(mode="after")
+    def _unique(self) -> ScriptConfig:
+        names = [c.name for c in self.controllers]
+        if len(set(names)) != len(names):
+            raise ValueError("controller names must be unique")
+        return self
+
+
 class SimulationConfig(_Strict):
     """``kinematic`` (q += q_dot dt) or ``physics`` (MuJoCo, velocity servos)."""
 
@@ -221,6 +257,14 @@ class SimulationConfig(_Strict):
     latency: Annotated[int, Field(ge=0)] = 0  # [control steps]
     pulse: PulseConfig | None = None
     seed: int = 0
+    initial_q: list[float] | None = None  # [rad] where a scripted run starts (default qpos0)
+    script: ScriptConfig | None = None
+
+    @model_validator(mode="after")
+    def _script_needs_physics(self) -> SimulationConfig:
+        if self.script is not None and self.type != "physics":
+            raise ValueError("a switching script needs type 'physics'")
+        return self
 
 
 class StartConfig(_Strict):

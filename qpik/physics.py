@@ -26,6 +26,7 @@ from .reference import Reference
 from .resolvers import QPResolver
 from .results import QPRecord, Results
 from .robot import Robot
+from .switching import ControllerManager, IKVelocityController
 
 __all__ = ["PhysicsParams", "PhysicsRecord", "build_physics_model", "simulate"]
 
@@ -135,16 +136,32 @@ class PhysicsRecord:
     qvel: np.ndarray  # [rad/s] joint velocities measured in the simulation
     actuator_force: np.ndarray  # [N m] servo torques
     params: PhysicsParams = field(repr=False, default_factory=PhysicsParams)
+    controllers: list[str] | None = None  # with a switching script: the controller names
+    active: np.ndarray | None = None  # index into controllers per step (-1: none)
+    events: list = field(default_factory=list)  # SwitchEvent per request
 
     def summary(self, qd_command: np.ndarray) -> dict:
         track = np.abs(self.qvel - qd_command)
-        return {
+        out = {
             "max_velocity_tracking_error": float(track.max()),
             "median_velocity_tracking_error": float(np.median(track)),
             "max_actuator_force": float(np.abs(self.actuator_force).max()),
             "timestep": self.params.timestep,
             "latency_steps": self.params.latency,
         }
+        if self.controllers is not None:
+            out["switches"] = [
+                {
+                    "step": e.step,
+                    "t": e.t,
+                    "started": e.started,
+                    "stopped": e.stopped,
+                    "ok": e.ok,
+                    "message": e.message,
+                }
+                for e in self.events
+            ]
+        return out
 
 
 def simulate(
@@ -153,11 +170,15 @@ def simulate(
     q0: np.ndarray,
     params: PhysicsParams,
     meta: dict | None = None,
+    manager: ControllerManager | None = None,
 ) -> Results:
     """Close the IK loop through the simulated servos; one row per control step.
 
     Results hold the *true* joint positions and end-effector poses (from the
-    simulation), the commanded velocities, and a :class:`PhysicsRecord`.
+    simulation), the commanded velocities, and a :class:`PhysicsRecord`. With a
+    ``manager`` the command comes from its active controller (switching by its script);
+    ``reference`` then spans the whole script (for the errors) and ``q0`` is where the
+    arm starts.
     """
     robot = controller.robot
     model = build_physics_model(robot, params)
@@ -190,7 +211,8 @@ def simulate(
     jac = np.empty((N, 6, n))
     step_ns = np.empty(N, dtype=np.int64)
     resolver = controller.resolver
-    qp = QPRecord.empty(N) if isinstance(resolver, QPResolver) else None
+    qp = QPRecord.empty(N) if isinstance(resolver, QPResolver) and manager is None else None
+    active = np.full(N, -1, dtype=np.int64)
     if qp is not None:
         resolver.reset()
     clock = time.perf_counter_ns
@@ -201,12 +223,22 @@ def simulate(
         q_meas[k] = measured
         t0 = clock()
         try:
-            qd = controller.step(measured, reference.sample(k))
+            if manager is None:
+                qd = controller.step(measured, reference.sample(k))
+            else:
+                qd = manager.step(measured, qvel[k], k, k * dt)
         except ControlError as exc:
             raise type(exc)(str(exc), step=k, t=k * dt) from None
         step_ns[k] = clock() - t0
         qd_log[k] = qd
-        err[k] = controller.last_problem.error
+        if manager is None:
+            err[k] = controller.last_problem.error
+        else:
+            active[k] = manager.active_index()
+            ik = isinstance(manager.active, IKVelocityController)
+            err[k] = (
+                controller.last_problem.error if ik and controller.last_problem is not None else 0.0
+            )
         if qp is not None:
             qp.record(k, qd, resolver.closed_form(controller.last_problem, measured), resolver)
         # The pose the arm really has (the controller saw the noisy one).
@@ -238,6 +270,10 @@ def simulate(
                 t=t,
             )
     physics = PhysicsRecord(q_meas, qvel, tau, params)
+    if manager is not None:
+        physics.controllers = manager.names
+        physics.active = active
+        physics.events = manager.events
     results = Results(
         robot=robot,
         reference=reference,

@@ -18,7 +18,10 @@ Entity tree (``RUN`` is the run's label; one tree per run in a comparison)::
                                ELLIPSOID_SCALE), at the end effector
     /RUN/plots/...             Scalars per step: e_pos, e_ori, q/JOINT, qd/JOINT,
                                manipulability, cond, step_us (+ qp/qd_diff, qp/qd_diff_rel,
-                               qp/n_active, qp/status, qp/solve_us for QP runs)
+                               qp/n_active, qp/status, qp/solve_us for QP runs; physics/qv,
+                               physics/tau per joint and physics/active_controller for
+                               physics runs)
+    /RUN/switches              TextLog: each controller switch of a scripted physics run
 
 Timelines: ``step`` (sequence) and ``time`` (duration, s). Quaternions are converted to
 Rerun's ``[x, y, z, w]`` here and nowhere else.
@@ -195,6 +198,20 @@ def _log_run(rec, label: str, results: Results, color_index: int, ghost: bool) -
                 "qp/solve_us": qp.solve_us,
             }
         )
+    if results.physics is not None:  # what the simulation measured
+        ph = results.physics
+        for i, joint in enumerate(results.robot.joint_names):
+            series[f"physics/qv/{joint}"] = ph.qvel[:, i]
+            series[f"physics/tau/{joint}"] = ph.actuator_force[:, i]
+        if ph.controllers is not None:
+            series["physics/active_controller"] = ph.active.astype(float)
+            for event in ph.events:
+                rec.set_time("step", sequence=event.step)
+                rec.set_time("time", duration=event.t)
+                text = f"switch: start {event.started}, stop {event.stopped}"
+                text += f"{'' if event.ok else ' REJECTED'} {event.message}".rstrip()
+                rec.log(f"{label}/switches", rr.TextLog(text, level="INFO" if event.ok else "WARN"))
+            rec.reset_time()
     for name, values in series.items():
         rec.send_columns(
             f"{label}/plots/{name}", indexes=times, columns=rr.Scalars.columns(scalars=values)

@@ -205,6 +205,10 @@ class Results:
             header += [f"qm_{j}" for j in names]
             cols += [*self.physics.qvel.T, *self.physics.actuator_force.T]
             cols += [*self.physics.q_measured.T]
+            if self.physics.controllers is not None:
+                header.append("controller")
+                labels = [*self.physics.controllers, "none"]
+                cols.append(np.array([labels[i] for i in self.physics.active]))
         return header, cols
 
     def write(self, out: Path) -> list[Path]:

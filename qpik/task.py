@@ -57,9 +57,14 @@ class Task:
         if sim.type == "physics":
             from .physics import simulate
 
-            return simulate(
-                self.controller, self.reference, self.q0, physics_params(sim, self.robot), meta
-            )
+            params = physics_params(sim, self.robot)
+            if sim.script is not None:
+                manager, reference, q_initial = build_script(self, sim)
+                meta["script"] = [c.name for c in sim.script.controllers]
+                return simulate(
+                    self.controller, reference, q_initial, params, meta, manager=manager
+                )
+            return simulate(self.controller, self.reference, self.q0, params, meta)
         return run(self.controller, self.reference, self.q0, meta=meta)
 
 
@@ -151,6 +156,51 @@ def build_resolver(cfg: TaskConfig, robot: Robot, dt: float) -> Resolver:
             solver_options=rc.solver_options,
         )
     return PseudoinverseResolver(robot.n, objective=objective, rcond=rc.rcond)
+
+
+def build_script(task: Task, sim):
+    """The controllers, the run-long reference (the IK reference from when the first IK
+    controller starts, its first and last samples before and after) and the start."""
+    from .switching import (
+        ControllerManager,
+        IKVelocityController,
+        JointTrajectoryController,
+        SwitchRequest,
+    )
+
+    script, robot, ref = sim.script, task.robot, task.reference
+    controllers = []
+    for spec in script.controllers:
+        if spec.type == "ik":
+            controllers.append(IKVelocityController(spec.name, task.controller, ref, spec.bumpless))
+            continue
+        if spec.target == "start":
+            target = task.q0
+        elif spec.target == "hold":
+            target = None
+        else:
+            target = _joint_vector(
+                spec.target, robot, f"simulation.script.controllers.{spec.name}.target"
+            )
+        controllers.append(
+            JointTrajectoryController(spec.name, robot, target, spec.duration, spec.gain)
+        )
+    requests = [
+        SwitchRequest(s.at, tuple(s.start), tuple(s.stop), s.strictness) for s in script.switches
+    ]
+    ik_names = {s.name for s in script.controllers if s.type == "ik"}
+    starts = [s.at for s in script.switches if ik_names & set(s.start)]
+    k_ik = round((min(starts) if starts else script.duration) / ref.dt)
+    steps = round(script.duration / ref.dt) + 1
+    idx = np.clip(np.arange(steps) - k_ik, 0, len(ref) - 1)
+    twist = ref.twist[idx].copy()
+    twist[(np.arange(steps) < k_ik) | (np.arange(steps) - k_ik >= len(ref))] = 0.0
+    run_ref = Reference(ref.dt, ref.position[idx], ref.quat[idx], twist[:, :3], twist[:, 3:])
+    if sim.initial_q is not None:
+        q_initial = _joint_vector(sim.initial_q, robot, "simulation.initial_q")
+    else:
+        q_initial = robot.q_home()
+    return ControllerManager(controllers, requests), run_ref, q_initial
 
 
 def physics_params(sim, robot: Robot):

@@ -180,3 +180,16 @@ def test_compare_rejects_bad_specs(bad, tmp_path):
     assert result.exit_code == 2
     lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:")
+
+
+def test_physics_runs_log_measurements_and_switches(tmp_path):
+    """A scripted physics run logs measured velocity and torque per joint, the active
+    controller per step, and one text entry per switch request."""
+    results = load_task("tasks/ur10_physics_switching.yaml").run()
+    rows, _, _, _ = _read(write_recording({"sw": results}, tmp_path / "sw.rrd"))
+    N = len(results.q)
+    for joint in results.robot.joint_names:
+        assert rows[f"/sw/plots/physics/qv/{joint}"] == N
+        assert rows[f"/sw/plots/physics/tau/{joint}"] == N
+    assert rows["/sw/plots/physics/active_controller"] == N
+    assert rows["/sw/switches"] == len(results.physics.events) == 4
