@@ -41,6 +41,8 @@ def test_each_shipped_task_runs(path, tmp_path):
     expected = [f"q_{j}" for j in joints] + [f"qd_{j}" for j in joints]
     if "physics" in summary:  # measured velocity, servo torque, measured position
         expected += [f"{p}_{j}" for p in ("qv", "tau", "qm") for j in joints]
+        if "switches" in summary["physics"]:
+            expected.append("controller")
     assert rest == expected
     assert len(rows) - 1 == summary["steps"]
     assert (out / "figure3.png").stat().st_size > 10_000
