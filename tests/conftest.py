@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from qpik import BUILTIN_ROBOTS, Robot, builtin_robot_path
+
+# Property tests draw the same examples on every run (CI included): a failure reproduces.
+settings.register_profile("qpik", derandomize=True, deadline=None)
+settings.load_profile("qpik")
 
 
 def make_robot(name: str, **kwargs) -> Robot:

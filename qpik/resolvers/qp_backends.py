@@ -48,7 +48,7 @@ SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
     # max_iter, max_iter_in: a feasible IK QP takes 2 to 5 iterations; on an infeasible
     # one ProxQP's defaults (10,000 outer, 1,500 inner) ran for up to 0.3 s per step.
     "proxqp": {
-        "eps_abs": 1e-14,
+        "eps_abs": 1e-13,
         "eps_rel": 0.0,
         "backend": "dense",
         "compute_preconditioner": False,
@@ -310,7 +310,7 @@ class ProxqpBackend(QPBackend):
         if qp is None:
             qp = self._proxqp.dense.QP(n, m, 0, True)
             qp.settings.verbose = False
-            qp.settings.eps_abs = self.options.get("eps_abs", 1e-14)
+            qp.settings.eps_abs = self.options.get("eps_abs", 1e-13)
             qp.settings.eps_rel = self.options.get("eps_rel", 0.0)
             qp.settings.max_iter = self.options.get("max_iter", 200)
             qp.settings.max_iter_in = self.options.get("max_iter_in", 100)
