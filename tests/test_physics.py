@@ -155,3 +155,15 @@ def test_cli_sim_physics_writes_measured_columns(tmp_path):
     header = (out / "steps.csv").read_text().splitlines()[0].split(",")
     for prefix in ("qv_", "tau_", "qm_"):
         assert f"{prefix}elbow_joint" in header
+
+
+def test_seed_edge_in_physics_qp_slows_down_where_the_closed_form_overdrives():
+    """The seed path in MuJoCo: on edge c1 -> c2 J^-1 commands far beyond the servos'
+    range and leaves the path; the QP keeps every command within the velocity limits and
+    stays within 150 mm, back on the path at the end."""
+    qp = load_task("tasks/ur10_seed_physics_qp.yaml").run()
+    closed = load_task("tasks/ur10_seed_physics_qp.yaml", {"resolver.name": "inverse"}).run()
+    assert np.all(np.abs(qp.qd) <= qp.robot.v_max + 1e-12)
+    assert qp.e_pos.max() < 0.15 and qp.e_pos[-1] < 0.02
+    assert np.abs(closed.qd).max() > 10 * qp.robot.v_max.max()
+    assert closed.e_pos.max() > 3 * qp.e_pos.max()
