@@ -10,7 +10,7 @@ from .controller import Controller
 from .errors import ControlError
 from .reference import Reference
 from .resolvers import QPResolver
-from .results import QPRecord, Results
+from .results import Results, StepLog
 
 __all__ = ["run"]
 
@@ -31,17 +31,10 @@ def run(
         ControlError: A step failed (singular, non-finite); the message names the step.
     """
     robot = controller.robot
-    N, n, dt = len(reference), robot.n, reference.dt
-    q_log = np.empty((N, n))
-    qd_log = np.empty((N, n))
-    pos = np.empty((N, 3))
-    quat = np.empty((N, 4))
-    err = np.empty((N, 6))
-    jac = np.empty((N, 6, n))
-    step_ns = np.empty(N, dtype=np.int64)
+    N, dt = len(reference), reference.dt
     resolver = controller.resolver
-    qp = QPRecord.empty(N) if isinstance(resolver, QPResolver) else None
-    if qp is not None:
+    log = StepLog(N, robot.n, qp=isinstance(resolver, QPResolver))
+    if log.qp is not None:
         resolver.reset()
     q = np.array(q0, dtype=float)
     clock = time.perf_counter_ns
@@ -52,28 +45,10 @@ def run(
             qd = controller.step(q, sample)
         except ControlError as exc:
             raise type(exc)(str(exc), step=k, t=k * dt) from None
-        step_ns[k] = clock() - t0
-        q_log[k] = q
-        qd_log[k] = qd
-        pos[k] = robot.position
-        quat[k] = robot.quat()
-        err[k] = controller.last_problem.error
-        jac[k] = robot.jacobian()
-        if qp is not None:
+        log.step_ns[k] = clock() - t0
+        log.record(k, q, qd, robot, controller.last_problem.error)
+        if log.qp is not None:
             # The closed form of the same law at the same state, outside the timed step.
-            qp.record(k, qd, resolver.closed_form(controller.last_problem, q), resolver)
+            log.qp.record(k, qd, resolver.closed_form(controller.last_problem, q), resolver)
         q += qd * dt
-    return Results(
-        robot=robot,
-        reference=reference,
-        q=q_log,
-        qd=qd_log,
-        position=pos,
-        quat=quat,
-        law_error=err,
-        jacobian=jac,
-        step_us=step_ns / 1e3,
-        q_final=q,
-        meta=dict(meta or {}),
-        qp=qp,
-    )
+    return log.results(robot, reference, q, dict(meta or {}))

@@ -24,7 +24,7 @@ from .controller import Controller
 from .errors import ConfigError, ControlError, RobotModelError
 from .reference import Reference
 from .resolvers import QPResolver
-from .results import QPRecord, Results
+from .results import Results, StepLog
 from .robot import Robot
 from .switching import ControllerManager, IKVelocityController
 
@@ -205,21 +205,17 @@ def simulate(
     force = np.asarray(params.pulse_force, dtype=float)
     pending: deque[np.ndarray] = deque([np.zeros(n)] * params.latency)
 
-    q_true, q_meas = np.empty((N, n)), np.empty((N, n))
-    qd_log, qvel, tau = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
-    pos, quat, err = np.empty((N, 3)), np.empty((N, 4)), np.empty((N, 6))
-    jac = np.empty((N, 6, n))
-    step_ns = np.empty(N, dtype=np.int64)
     resolver = controller.resolver
-    qp = QPRecord.empty(N) if isinstance(resolver, QPResolver) and manager is None else None
-    active = np.full(N, -1, dtype=np.int64)
-    if qp is not None:
+    log = StepLog(N, n, qp=isinstance(resolver, QPResolver) and manager is None)
+    if log.qp is not None:
         resolver.reset()
+    q_meas, qvel, tau = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
+    active = np.full(N, -1, dtype=np.int64)
     clock = time.perf_counter_ns
     for k in range(N):
-        q_true[k] = data.qpos[idx]
+        q_true = data.qpos[idx]
         qvel[k] = data.qvel[dof]
-        measured = q_true[k] + (rng.normal(scale=params.noise, size=n) if params.noise else 0.0)
+        measured = q_true + (rng.normal(scale=params.noise, size=n) if params.noise else 0.0)
         q_meas[k] = measured
         t0 = clock()
         try:
@@ -229,34 +225,30 @@ def simulate(
                 qd = manager.step(measured, qvel[k], k, k * dt)
         except ControlError as exc:
             raise type(exc)(str(exc), step=k, t=k * dt) from None
-        step_ns[k] = clock() - t0
-        qd_log[k] = qd
+        log.step_ns[k] = clock() - t0
         if manager is None:
-            err[k] = controller.last_problem.error
+            error = controller.last_problem.error
         else:
             active[k] = manager.active_index()
-            ik = isinstance(manager.active, IKVelocityController)
-            err[k] = (
-                controller.last_problem.error if ik and controller.last_problem is not None else 0.0
+            ik = (
+                isinstance(manager.active, IKVelocityController)
+                and controller.last_problem is not None
             )
-        if qp is not None:
-            qp.record(k, qd, resolver.closed_form(controller.last_problem, measured), resolver)
-        # The pose the arm really has (the controller saw the noisy one).
-        robot.update(q_true[k])
-        pos[k] = robot.position
-        quat[k] = robot.quat()
-        jac[k] = robot.jacobian()
+            error = controller.last_problem.error if ik else np.zeros(6)
+        if log.qp is not None:
+            log.qp.record(k, qd, resolver.closed_form(controller.last_problem, measured), resolver)
+        # Record the pose the arm really has (the controller saw the noisy one).
+        robot.update(q_true)
+        log.record(k, q_true, qd, robot, error)
         pending.append(qd.copy())
         data.ctrl[:n] = pending.popleft()
         t = k * dt
         for _ in range(substeps):
-            if (
+            pushing = (
                 params.pulse_duration > 0
                 and params.pulse_start <= data.time < params.pulse_start + params.pulse_duration
-            ):
-                data.xfrc_applied[tool_body, :3] = force
-            else:
-                data.xfrc_applied[tool_body, :3] = 0.0
+            )
+            data.xfrc_applied[tool_body, :3] = force if pushing else 0.0
             mujoco.mj_step(model, data)
         tau[k] = data.actuator_force[:n]
         if (
@@ -274,19 +266,5 @@ def simulate(
         physics.controllers = manager.names
         physics.active = active
         physics.events = manager.events
-    results = Results(
-        robot=robot,
-        reference=reference,
-        q=q_true,
-        qd=qd_log,
-        position=pos,
-        quat=quat,
-        law_error=err,
-        jacobian=jac,
-        step_us=step_ns / 1e3,
-        q_final=data.qpos[idx].copy(),
-        meta={**(meta or {}), "simulation": "physics"},
-        qp=qp,
-    )
-    results.physics = physics
-    return results
+    meta = {**(meta or {}), "simulation": "physics"}
+    return log.results(robot, reference, data.qpos[idx].copy(), meta, physics=physics)

@@ -15,7 +15,7 @@ from .reference import Reference
 from .robot import Robot, condition_number, manipulability
 from .rotations import quat_angle
 
-__all__ = ["QP_COLUMNS", "STEP_COLUMNS", "QPRecord", "Results"]
+__all__ = ["QP_COLUMNS", "STEP_COLUMNS", "QPRecord", "Results", "StepLog"]
 
 #: The fixed columns of steps.csv, then q_<joint> and qd_<joint> for each joint.
 STEP_COLUMNS = [
@@ -227,6 +227,58 @@ class Results:
         summary = out / "summary.json"
         summary.write_text(json.dumps(_json_safe(self.summary()), indent=2, allow_nan=False) + "\n")
         return [summary, steps]
+
+
+class StepLog:
+    """Per-step arrays of a run, allocated once; :meth:`record` fills row k from the
+    controller and robot state after the step; :meth:`results` wraps them up. Shared by
+    the kinematic loop and the physics loop."""
+
+    def __init__(self, steps: int, n: int, qp: bool) -> None:
+        self.q = np.empty((steps, n))
+        self.qd = np.empty((steps, n))
+        self.position = np.empty((steps, 3))
+        self.quat = np.empty((steps, 4))
+        self.law_error = np.empty((steps, 6))
+        self.jacobian = np.empty((steps, 6, n))
+        self.step_ns = np.empty(steps, dtype=np.int64)
+        self.qp = QPRecord.empty(steps) if qp else None
+
+    def record(
+        self, k: int, q: np.ndarray, qd: np.ndarray, robot: Robot, error: np.ndarray
+    ) -> None:
+        """Row k: joints, command, the robot's current end-effector pose and Jacobian
+        (update the robot to the state to record first), the law's error."""
+        self.q[k] = q
+        self.qd[k] = qd
+        self.position[k] = robot.position
+        self.quat[k] = robot.quat()
+        self.law_error[k] = error
+        self.jacobian[k] = robot.jacobian()
+
+    def results(
+        self,
+        robot: Robot,
+        reference: Reference,
+        q_final: np.ndarray,
+        meta: dict,
+        physics: Any = None,
+    ) -> Results:
+        return Results(
+            robot=robot,
+            reference=reference,
+            q=self.q,
+            qd=self.qd,
+            position=self.position,
+            quat=self.quat,
+            law_error=self.law_error,
+            jacobian=self.jacobian,
+            step_us=self.step_ns / 1e3,
+            q_final=q_final,
+            meta=meta,
+            qp=self.qp,
+            physics=physics,
+        )
 
 
 def _json_safe(value):
