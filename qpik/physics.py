@@ -8,11 +8,14 @@ physics steps at its own ``timestep``; the controller runs every control step on
 *measured* joint positions (with optional noise) and its command reaches the servos
 ``latency`` control steps later. An external force pulse can push the tool.
 
-The controller is the same :class:`~qpik.controller.Controller` the kinematic loop drives.
+The physics step is the largest that divides the control step and is at most
+``timestep``. The controller is the same :class:`~qpik.controller.Controller` the
+kinematic loop drives.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -136,6 +139,7 @@ class PhysicsRecord:
     qvel: np.ndarray  # [rad/s] joint velocities measured in the simulation
     actuator_force: np.ndarray  # [N m] servo torques
     params: PhysicsParams = field(repr=False, default_factory=PhysicsParams)
+    timestep: float = 0.0  # [s] the physics step used (divides the control step)
     controllers: list[str] | None = None  # with a switching script: the controller names
     active: np.ndarray | None = None  # index into controllers per step (-1: none)
     events: list = field(default_factory=list)  # SwitchEvent per request
@@ -146,7 +150,7 @@ class PhysicsRecord:
             "max_velocity_tracking_error": float(track.max()),
             "median_velocity_tracking_error": float(np.median(track)),
             "max_actuator_force": float(np.abs(self.actuator_force).max()),
-            "timestep": self.params.timestep,
+            "timestep": self.timestep,
             "latency_steps": self.params.latency,
         }
         if self.controllers is not None:
@@ -193,12 +197,9 @@ def simulate(
     data.qpos[idx] = q0
     mujoco.mj_forward(model, data)
     dt = reference.dt
-    substeps = max(1, round(dt / params.timestep))
-    if abs(substeps * params.timestep - dt) > 1e-9 * max(1.0, dt):
-        raise ConfigError(
-            f"simulation.timestep: the control step {dt:.6g} s is not a whole number of "
-            f"physics steps of {params.timestep:.6g} s"
-        )
+    # The largest physics step that divides the control step and is at most `timestep`.
+    substeps = max(1, math.ceil(dt / params.timestep - 1e-9))
+    model.opt.timestep = dt / substeps
     N, n = len(reference), robot.n
     rng = np.random.default_rng(params.seed)
     tool_body = int(robot.model.site_bodyid[robot.site_id])
@@ -261,7 +262,7 @@ def simulate(
                 step=k,
                 t=t,
             )
-    physics = PhysicsRecord(q_meas, qvel, tau, params)
+    physics = PhysicsRecord(q_meas, qvel, tau, params, timestep=float(model.opt.timestep))
     if manager is not None:
         physics.controllers = manager.names
         physics.active = active

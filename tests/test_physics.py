@@ -118,11 +118,10 @@ def test_no_nan_under_disturbances(disturbance):
         ({"simulation.timestep": 0.0}, "simulation.timestep"),
         ({"simulation.kv": -5.0}, "simulation.kv"),
         ({"simulation.latency": -1}, "simulation.latency"),
-        ({"simulation.timestep": 0.0007}, "simulation.timestep"),
     ],
 )
 def test_bad_physics_parameters_are_one_line_errors(override, field):
-    """Negative mass, zero timestep, a timestep that does not divide the control step..."""
+    """Negative mass, zero timestep, negative gains or latency."""
     with pytest.raises(ConfigError, match=field) as info:
         load_task(TASK, override).run()
     assert "\n" not in str(info.value)
@@ -167,3 +166,13 @@ def test_seed_edge_in_physics_qp_slows_down_where_the_closed_form_overdrives():
     assert qp.e_pos.max() < 0.15 and qp.e_pos[-1] < 0.02
     assert np.abs(closed.qd).max() > 10 * qp.robot.v_max.max()
     assert closed.e_pos.max() > 3 * qp.e_pos.max()
+
+
+def test_physics_step_divides_the_control_step():
+    """A requested physics step that does not divide the control step becomes the largest
+    one that does and is no longer (the seed's 48.8 ms control step: 49 steps of 0.996 ms)."""
+    r = load_task("tasks/ur10_seed.yaml", {"simulation.type": "physics"}).run()
+    dt = r.reference.dt
+    ts = r.physics.timestep
+    assert ts <= 0.001 and abs(dt / ts - round(dt / ts)) < 1e-9
+    assert round(dt / ts) == 49
