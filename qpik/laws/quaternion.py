@@ -32,6 +32,7 @@ class QuaternionLaw(Law):
         self._dq_vec = self._dq[1:]
         self._e_p, self._e_o = self._e[:3], self._e[3:]
         self._k = np.concatenate([gains.position, gains.orientation])  # K, diagonal
+        self._problem: Problem | None = None  # reused while J is the robot's own buffer
 
     def problem(self, sample: Sample) -> Problem:
         robot = self.robot
@@ -45,4 +46,8 @@ class QuaternionLaw(Law):
         v = self._v
         np.multiply(self._k, self._e, out=v)  # v = x_d' + K e, in two vector operations
         v += sample.twist
-        return Problem(robot.jacobian(), v, self._e)
+        J = robot.jacobian()
+        problem = self._problem
+        if problem is None or problem.J is not J:
+            problem = self._problem = Problem(J, v, self._e)
+        return problem

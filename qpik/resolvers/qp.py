@@ -50,6 +50,9 @@ from ..robot import Robot
 from .base import Resolver
 from .qp_backends import PIP_PACKAGES, QPBackend, available_solvers, make_backend
 
+#: numpy's clip ufunc itself (np.clip adds a Python wrapper of about a microsecond).
+_clip = getattr(np, "_core", getattr(np, "core", None)).umath.clip
+
 __all__ = ["STATUS_NAMES", "QPLimits", "QPResolver", "QPStatus", "check_solver"]
 
 
@@ -236,8 +239,7 @@ class QPResolver(Resolver):
         box = self._box
         np.multiply(q, self._inv_dt, out=self._q_dt)
         np.subtract(self._q_lohi_dt, self._q_dt, out=box)
-        np.maximum(box, self._box_floor, out=box)
-        np.minimum(box, self._box_ceil, out=box)
+        _clip(box, self._box_floor, self._box_ceil, out=box)
         if b.a_step is not None and self._prev is not None:
             # Braking distance: no faster toward a limit than what decelerating at a_max
             # can stop in time in whole steps, v <= a dt (sqrt(1/4 + 2 d' / (a dt^2)) - 1/2)
@@ -320,8 +322,7 @@ class QPResolver(Resolver):
         qd = self._qd
         if x is not None:
             # Into the box (the solver's last ~1e-10 of slack), then count active bounds.
-            np.maximum(x, lb, out=qd)
-            np.minimum(qd, ub, out=qd)
+            _clip(x, lb, ub, out=qd)
             active = None if self.backend is None else self.backend.last_active
             if active is None:
                 gap = self._gap
