@@ -35,10 +35,9 @@ import numpy as np
 from .config import parse_task_config, read_task_dict
 from .errors import NonFiniteCommand
 from .paths import data_dir
+from .reference import Reference
 from .resolvers import QPResolver
-from .results import QPRecord
-from .robot import condition_number
-from .rotations import quat_angle
+from .results import Results, StepLog
 from .task import build_task
 
 __all__ = ["BenchConfig", "Case", "default_cases", "run_bench", "run_latency", "run_sweep"]
@@ -199,7 +198,8 @@ def _chain_task(n: int, folder: Path) -> dict:
 
 # ------------------------------------------------------------------------- runners
 class _Runner:
-    """One case's state; ``step(k)`` returns (whole step, solve) in ns."""
+    """One case's state; ``step(k)`` times one step (whole, and the resolver alone) and
+    records it in a :class:`~qpik.results.StepLog`."""
 
     def __init__(self, case: Case, task: dict, steps: int) -> None:
         self.case = case
@@ -210,21 +210,20 @@ class _Runner:
         self.law, self.resolver = t.controller.law, t.controller.resolver
         self.q = t.q0.copy()
         self.N = min(steps, len(self.reference))
-        n = self.robot.n
-        self.q_log = np.empty((self.N, n))
-        self.qd_log = np.empty((self.N, n))
-        self.pos = np.empty((self.N, 3))
-        self.quat = np.empty((self.N, 4))
-        self.jac = np.empty((self.N, 6, n))
-        self.whole = np.zeros(self.N, dtype=np.int64)
+        if len(self.reference) > self.N:  # the recorded stretch, so Results line up with it
+            ref = self.reference
+            self.reference = Reference(
+                ref.dt, ref.position[: self.N], ref.quat[: self.N],
+                ref.linear_velocity[: self.N], ref.angular_velocity[: self.N],
+            )  # fmt: skip
+        self.log = StepLog(self.N, self.robot.n, qp=isinstance(self.resolver, QPResolver))
         self.solve = np.zeros(self.N, dtype=np.int64)
-        self.qp = QPRecord.empty(self.N) if isinstance(self.resolver, QPResolver) else None
-        if self.qp is not None:
+        if self.log.qp is not None:
             self.resolver.reset()
 
     def step(self, k: int) -> None:
         robot, q = self.robot, self.q
-        self.q_log[k] = q
+        q_k = q.copy()
         sample = self.reference.sample(k)
         clock = time.perf_counter_ns
         t0 = clock()
@@ -237,14 +236,16 @@ class _Runner:
             raise NonFiniteCommand("non-finite joint velocity")
         q += qd * self.reference.dt
         t3 = clock()
-        self.whole[k] = t3 - t0
+        log = self.log
+        log.step_ns[k] = t3 - t0
         self.solve[k] = t2 - t1
-        self.qd_log[k] = qd
-        self.pos[k] = robot.position
-        self.quat[k] = robot.quat()
-        self.jac[k] = robot.jacobian()
-        if self.qp is not None:
-            self.qp.record(k, qd, self.resolver.closed_form(problem, self.q_log[k]), self.resolver)
+        log.record(k, q_k, qd, robot, problem.error)
+        if log.qp is not None:
+            log.qp.record(k, qd, self.resolver.closed_form(problem, q_k), self.resolver)
+
+    def results(self) -> Results:
+        """What was recorded, as a run's Results (accuracy and safety come from there)."""
+        return self.log.results(self.robot, self.reference, self.q, {})
 
 
 class _MinkBaseline(_Runner):
@@ -258,13 +259,15 @@ class _MinkBaseline(_Runner):
         self._mink = mink
         model = self.robot.model
         self.configuration = mink.Configuration(model, q=self._full_q(self.q))
+        # As mink's own arm examples set them up.
         self.frame = mink.FrameTask(
-            self.robot.site_name, "site", position_cost=1.0, orientation_cost=1.0
+            self.robot.site_name, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1.0
         )
-        self.posture = mink.PostureTask(model, cost=1e-3)
+        self.posture = mink.PostureTask(model, cost=1e-2)
         self.posture.set_target(self.configuration.q.copy())
         self.limits = [mink.ConfigurationLimit(model)]
-        self.qp = None
+        self.log.qp = None
+        self._no_error = np.zeros(6)
 
     def _full_q(self, q: np.ndarray) -> np.ndarray:
         full = self.robot.model.qpos0.copy()
@@ -274,25 +277,28 @@ class _MinkBaseline(_Runner):
     def step(self, k: int) -> None:
         mink, conf = self._mink, self.configuration
         sample = self.reference.sample(k)
-        self.q_log[k] = conf.q[self.robot.qpos_idx]
+        q_k = conf.q[self.robot.qpos_idx]
         clock = time.perf_counter_ns
         t0 = clock()
         target = mink.SE3.from_rotation_and_translation(mink.SO3(sample.quat), sample.position)
         self.frame.set_target(target)
         t1 = clock()
         v = mink.solve_ik(
-            conf, [self.frame, self.posture], self.reference.dt, "daqp", limits=self.limits
+            conf,
+            [self.frame, self.posture],
+            self.reference.dt,
+            "daqp",
+            damping=1e-3,
+            limits=self.limits,
         )
         t2 = clock()
         conf.integrate_inplace(v, self.reference.dt)
         t3 = clock()
-        self.whole[k] = t3 - t0
+        self.log.step_ns[k] = t3 - t0
         self.solve[k] = t2 - t1
-        self.qd_log[k] = v[self.robot.dof_idx]
-        self.robot.update(self.q_log[k])
-        self.pos[k] = self.robot.position
-        self.quat[k] = self.robot.quat()
-        self.jac[k] = self.robot.jacobian()
+        self.robot.update(q_k)
+        self.log.record(k, q_k, v[self.robot.dof_idx], self.robot, self._no_error)
+        self.q = conf.q[self.robot.qpos_idx]
 
 
 def _make_runner(case: Case, tasks: dict[str, dict], steps: int) -> _Runner:
@@ -316,7 +322,7 @@ def _row(r: _Runner, warmup: int) -> dict[str, Any]:
         row["status"] = f"failed: {r.failed}"
         return row
     sl = slice(warmup, r.N)
-    whole, solve = _stats(r.whole[sl]), _stats(r.solve[sl])
+    whole, solve = _stats(r.log.step_ns[sl]), _stats(r.solve[sl])
     row.update(
         status="ok",
         step_median_us=whole["median"],
@@ -326,35 +332,32 @@ def _row(r: _Runner, warmup: int) -> dict[str, Any]:
     row.update(
         solve_median_us=solve["median"], solve_p95_us=solve["p95"], solve_p99_us=solve["p99"]
     )
-    ref = r.reference
-    e_pos = np.linalg.norm(ref.position[: r.N] - r.pos, axis=1)
-    e_ori = quat_angle(ref.quat[: r.N], r.quat)
-    cond = condition_number(r.jac)
+    res = r.results()
+    s = res.summary()
+    cond = res.cond
     high = cond >= np.percentile(cond, 95)
-    rb = r.robot
-    over = np.maximum(r.q_log - rb.q_max, rb.q_min - r.q_log)
-    speed_over = np.abs(r.qd_log) - rb.v_max
+    lv = s["limit_violations"]
     row.update(
-        max_e_pos_mm=1e3 * float(e_pos.max()),
-        rms_e_pos_mm=1e3 * float(np.sqrt(np.mean(e_pos**2))),
-        max_e_ori_deg=math.degrees(float(e_ori.max())),
-        rms_e_ori_deg=math.degrees(float(np.sqrt(np.mean(e_ori**2)))),
+        max_e_pos_mm=1e3 * s["max_e_pos"],
+        rms_e_pos_mm=1e3 * s["rms_e_pos"],
+        max_e_ori_deg=math.degrees(s["max_e_ori"]),
+        rms_e_ori_deg=math.degrees(s["rms_e_ori"]),
         max_cond=float(np.nanmax(np.where(np.isfinite(cond), cond, np.nan))),
-        e_pos_near_singularity_mm=1e3 * float(e_pos[high].max()),
-        max_joint_speed=float(np.abs(r.qd_log).max()),
-        position_violation_steps=int(np.any(over > 1e-9, axis=1).sum()),
-        position_violation_worst=float(max(0.0, over.max())),
-        velocity_violation_steps=int(np.any(speed_over > 1e-9, axis=1).sum()),
-        velocity_violation_worst=float(max(0.0, speed_over.max())),
+        e_pos_near_singularity_mm=1e3 * float(res.e_pos[high].max()),
+        max_joint_speed=s["max_joint_speed"],
+        position_violation_steps=lv["position_steps"],
+        position_violation_worst=lv["position_worst"],
+        velocity_violation_steps=lv["velocity_steps"],
+        velocity_violation_worst=lv["velocity_worst"],
     )
-    if r.qp is not None:
-        s = r.qp.summary()
+    if "qp" in s:
+        qp = s["qp"]
         row.update(
-            qp_rel_diff_median=s["median_qd_diff_rel_inactive"],
-            qp_rel_diff_max=s["max_qd_diff_rel_inactive"],
-            qp_fallback_steps=s["status_counts"]["fallback"],
-            qp_failed_steps=s["status_counts"]["failed"],
-            qp_limited_steps=s["status_counts"]["limited"],
+            qp_rel_diff_median=qp["median_qd_diff_rel_inactive"],
+            qp_rel_diff_max=qp["max_qd_diff_rel_inactive"],
+            qp_fallback_steps=qp["status_counts"]["fallback"],
+            qp_failed_steps=qp["status_counts"]["failed"],
+            qp_limited_steps=qp["status_counts"]["limited"],
         )
     return row
 
@@ -409,7 +412,7 @@ def run_latency(
         warmup = min(config.warmup, max(0, r.N - 1))
         rows.append(_row(r, warmup))
         if raw is not None and r.failed is None:
-            raw[r.case.label] = r.whole[warmup : r.N].astype(float)
+            raw[r.case.label] = r.log.step_ns[warmup : r.N].astype(float)
     rows += broken
     # Ratios to the closed-form DLS step of the same robot, from the same loop.
     dls = {

@@ -76,7 +76,7 @@ def test_benchmark_step_is_the_controller_step():
     q = t.q0.copy()
     for k in range(40):
         qd = t.controller.step(q, t.reference.sample(k))
-        np.testing.assert_allclose(runner.qd_log[k], qd, atol=1e-12)
+        np.testing.assert_allclose(runner.log.qd[k], qd, atol=1e-12)
         q += qd * t.reference.dt
 
 

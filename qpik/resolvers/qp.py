@@ -206,7 +206,6 @@ class QPResolver(Resolver):
             self._q_lohi_dt = np.vstack([bnd.q_lo, bnd.q_hi]) * self._inv_dt
         self._box_floor = np.vstack([-bnd.v_max, np.full(self.n, -np.inf)])
         self._box_ceil = np.vstack([np.full(self.n, np.inf), bnd.v_max])
-        self._neg_v_max = -self._bounds.v_max
         self._gap = np.empty(self.n)
         self._gap2 = np.empty(self.n)
         self._neg_q0 = np.zeros(self.n)
