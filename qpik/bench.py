@@ -218,6 +218,7 @@ class _Runner:
             )  # fmt: skip
         self.log = StepLog(self.N, self.robot.n, qp=isinstance(self.resolver, QPResolver))
         self.solve = np.zeros(self.N, dtype=np.int64)
+        self._check_finite = not self.resolver.checks_finite
         if self.log.qp is not None:
             self.resolver.reset()
 
@@ -232,7 +233,8 @@ class _Runner:
         t1 = clock()
         qd = self.resolver.solve(problem, q)
         t2 = clock()
-        if not math.isfinite(qd @ qd):
+        # As Controller.step: a QP resolver checks its own command.
+        if self._check_finite and not math.isfinite(qd @ qd):
             raise NonFiniteCommand("non-finite joint velocity")
         q += qd * self.reference.dt
         t3 = clock()
@@ -241,7 +243,7 @@ class _Runner:
         self.solve[k] = t2 - t1
         log.record(k, q_k, qd, robot, problem.error)
         if log.qp is not None:
-            log.qp.record(k, qd, self.resolver.closed_form(problem, q_k), self.resolver)
+            log.qp.record(k, qd, problem, self.resolver)
 
     def results(self) -> Results:
         """What was recorded, as a run's Results (accuracy and safety come from there)."""

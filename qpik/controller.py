@@ -33,6 +33,7 @@ class Controller:
         self.law = law
         self.resolver = resolver
         self.last_problem: Problem | None = None
+        self._check_finite = not resolver.checks_finite
 
     def step(self, q: np.ndarray, sample: Sample) -> np.ndarray:
         """Joint velocity command [rad/s] at measured joints ``q`` for a reference sample.
@@ -45,7 +46,8 @@ class Controller:
         problem = self.law.problem(sample)
         self.last_problem = problem
         qd = self.resolver.solve(problem, q)
-        if not math.isfinite(qd @ qd):  # NaN and inf propagate into the dot product
+        # NaN and inf propagate into the dot product (a QP resolver checks its own).
+        if self._check_finite and not math.isfinite(qd @ qd):
             raise NonFiniteCommand(
                 f"{self.law.name}/{self.resolver.name} produced a non-finite joint velocity "
                 "(singular Jacobian or non-finite reference)"

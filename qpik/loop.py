@@ -49,6 +49,6 @@ def run(
         log.record(k, q, qd, robot, controller.last_problem.error)
         if log.qp is not None:
             # The closed form of the same law at the same state, outside the timed step.
-            log.qp.record(k, qd, resolver.closed_form(controller.last_problem, q), resolver)
+            log.qp.record(k, qd, controller.last_problem, resolver)
         q += qd * dt
     return log.results(robot, reference, q, dict(meta or {}))

@@ -237,7 +237,7 @@ def simulate(
             )
             error = controller.last_problem.error if ik else np.zeros(6)
         if log.qp is not None:
-            log.qp.record(k, qd, resolver.closed_form(controller.last_problem, measured), resolver)
+            log.qp.record(k, qd, controller.last_problem, resolver)
         # Record the pose the arm really has (the controller saw the noisy one).
         robot.update(q_true)
         log.record(k, q_true, qd, robot, error)

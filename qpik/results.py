@@ -39,36 +39,67 @@ class QPRecord:
     ``max(|q_dot_cf|, 1e-6 rad/s)`` (a command at rest has no meaningful relative
     error), ``n_active`` the active bounds, ``status`` a
     :class:`~qpik.resolvers.QPStatus` value, ``solve_us`` the resolver's own time.
+
+    Each step stores what the comparison needs (J, v, q0_dot, the bounds, the command);
+    the closed forms are computed for all steps at once when first read, after the run,
+    so that the loop's timed steps do not share the processor's caches with an SVD per
+    step (measured: that made the QP step about 3.5 us slower).
     """
 
     rel_floor: ClassVar[float] = 1e-6  # [rad/s]
 
-    qd_diff: np.ndarray
-    qd_diff_rel: np.ndarray
     n_active: np.ndarray
     status: np.ndarray
     solve_us: np.ndarray
-    constrained: np.ndarray
+    J: np.ndarray = field(repr=False)
+    v: np.ndarray = field(repr=False)
+    q0: np.ndarray = field(repr=False)
+    qd: np.ndarray = field(repr=False)
+    lb: np.ndarray = field(repr=False)
+    ub: np.ndarray = field(repr=False)
+    closed_form: Any = field(default=None, repr=False)  # resolver.closed_form_batch
 
     @classmethod
-    def empty(cls, steps: int) -> QPRecord:
+    def empty(cls, steps: int, n: int, m: int = 6) -> QPRecord:
         return cls(
-            np.empty(steps), np.empty(steps), np.empty(steps, dtype=np.int64),
-            np.empty(steps, dtype=np.int64), np.empty(steps), np.empty(steps, dtype=bool),
+            np.zeros(steps, dtype=np.int64), np.zeros(steps, dtype=np.int64),
+            np.zeros(steps), np.zeros((steps, m, n)), np.zeros((steps, m)),
+            np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n)),
+            np.zeros((steps, n)),
         )  # fmt: skip
 
-    def record(self, k: int, qd: np.ndarray, qd_cf: np.ndarray, resolver) -> None:
-        """Fill row k from the command, its closed-form twin and the resolver's state."""
-        diff = float(np.linalg.norm(qd - qd_cf))
-        norm = float(np.linalg.norm(qd_cf))
-        self.qd_diff[k] = diff
-        self.qd_diff_rel[k] = diff / max(norm, self.rel_floor)
+    def record(self, k: int, qd: np.ndarray, problem, resolver) -> None:
+        """Row k from the command, the law's problem and the resolver's state."""
+        self.J[k] = problem.J
+        self.v[k] = problem.v
+        self.q0[k] = resolver.last_q0
+        self.qd[k] = qd
+        self.lb[k], self.ub[k] = resolver.last_bounds
         self.n_active[k] = resolver.n_active
         self.status[k] = int(resolver.status)
         self.solve_us[k] = resolver.solve_ns / 1e3
-        lb, ub = resolver.last_bounds
-        outside = bool(np.any(qd_cf < lb - 1e-9) or np.any(qd_cf > ub + 1e-9))
-        self.constrained[k] = resolver.n_active > 0 or outside or int(resolver.status) >= 2
+        self.closed_form = resolver.closed_form_batch
+
+    @cached_property
+    def qd_closed_form(self) -> np.ndarray:
+        """The closed-form velocity of the same law at each step (N, n) [rad/s]."""
+        return self.closed_form(self.J, self.v, self.q0)
+
+    @cached_property
+    def qd_diff(self) -> np.ndarray:
+        return np.linalg.norm(self.qd - self.qd_closed_form, axis=1)
+
+    @cached_property
+    def qd_diff_rel(self) -> np.ndarray:
+        norm = np.linalg.norm(self.qd_closed_form, axis=1)
+        return self.qd_diff / np.maximum(norm, self.rel_floor)
+
+    @cached_property
+    def constrained(self) -> np.ndarray:
+        """Steps with an active bound, a closed form outside the bounds, or no QP solution."""
+        cf = self.qd_closed_form
+        outside = np.any((cf < self.lb - 1e-9) | (cf > self.ub + 1e-9), axis=1)
+        return (self.n_active > 0) | outside | (self.status >= 2)
 
     def summary(self) -> dict:
         """Differences where no bound was active and over all steps; steps per status.
@@ -242,7 +273,7 @@ class StepLog:
         self.law_error = np.empty((steps, 6))
         self.jacobian = np.empty((steps, 6, n))
         self.step_ns = np.empty(steps, dtype=np.int64)
-        self.qp = QPRecord.empty(steps) if qp else None
+        self.qp = QPRecord.empty(steps, n) if qp else None
 
     def record(
         self, k: int, q: np.ndarray, qd: np.ndarray, robot: Robot, error: np.ndarray

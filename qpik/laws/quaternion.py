@@ -27,7 +27,7 @@ class QuaternionLaw(Law):
 
     def __init__(self, robot, gains) -> None:
         super().__init__(robot, gains)
-        self._qinv = np.zeros(4)
+        self._quat = np.zeros(4)
         self._dq = np.zeros(4)
         self._dq_vec = self._dq[1:]
         self._e_p, self._e_o = self._e[:3], self._e[3:]
@@ -37,12 +37,11 @@ class QuaternionLaw(Law):
     def problem(self, sample: Sample) -> Problem:
         robot = self.robot
         np.subtract(sample.position, robot.position, out=self._e_p)
-        mujoco.mju_negQuat(self._qinv, robot.quat())
-        mujoco.mju_mulQuat(self._dq, sample.quat, self._qinv)
-        if self._dq[0] >= 0.0:
-            self._e_o[:] = self._dq_vec
-        else:
-            np.negative(self._dq_vec, out=self._e_o)
+        # Delta Q = Q_d * Q_e^-1 is the inverse of Q_e * Q_d^-1 (same scalar part, negated
+        # vector part): one quaternion product, with the reference's precomputed Q_d^-1.
+        mujoco.mju_mulQuat(self._dq, robot.quat(), sample.quat_conjugate)
+        # e_o = Delta eps with Delta eta >= 0: -vec(Q_e Q_d^-1), or its negative.
+        np.multiply(self._dq_vec, -1.0 if self._dq[0] >= 0.0 else 1.0, out=self._e_o)
         v = self._v
         np.multiply(self._k, self._e, out=v)  # v = x_d' + K e, in two vector operations
         v += sample.twist

@@ -46,6 +46,7 @@ class Sample(NamedTuple):
     linear_velocity: np.ndarray  # [m/s] (3,)
     angular_velocity: np.ndarray  # [rad/s] (3,)
     twist: np.ndarray  # [p_dot; omega] (6,): the two above, contiguous
+    quat_conjugate: np.ndarray  # [w, -x, -y, -z] (4,): the inverse of ``quat``
 
 
 class Reference:
@@ -75,6 +76,7 @@ class Reference:
             if q[k] @ q[k - 1] < 0.0:
                 q[k] = -q[k]
         self.quat = q
+        self._quat_conjugate = q * np.array([1.0, -1.0, -1.0, -1.0])
         # One (N, 6) array [p_dot; omega]; the linear and angular parts are views of it.
         self._twist = np.hstack(
             [np.asarray(linear_velocity, dtype=float), np.asarray(angular_velocity, dtype=float)]
@@ -94,6 +96,7 @@ class Reference:
                 self.linear_velocity[k],
                 self.angular_velocity[k],
                 self._twist[k],
+                self._quat_conjugate[k],
             )
             for k in range(n)
         ]

@@ -24,6 +24,8 @@ class Resolver(abc.ABC):
     name: ClassVar[str]
     equations: ClassVar[str]
     summary: ClassVar[str]
+    #: Whether :meth:`solve` itself guarantees a finite command (else the controller checks).
+    checks_finite: ClassVar[bool] = False
 
     def __init__(self, n: int, m: int = 6) -> None:
         self.n = n

@@ -35,6 +35,7 @@ box, status ``fallback``), or ``abort`` (a :class:`~qpik.errors.ControlError`). 
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -43,7 +44,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ..errors import ConfigError, ControlError
+from ..errors import ConfigError, ControlError, NonFiniteCommand
 from ..laws import Problem
 from ..objectives import NullspaceObjective
 from ..robot import Robot
@@ -134,6 +135,8 @@ class QPResolver(Resolver):
     """
 
     name = "qp"
+    #: Every command is checked finite here (a non-finite one takes the failure path).
+    checks_finite = True
     equations = "Eq. 6-15 as QPs"
     summary = "velocity QP with hard joint bounds (daqp, osqp, proxqp, ...; mink)"
 
@@ -199,8 +202,15 @@ class QPResolver(Resolver):
         self._bounds = self._make_bounds()
         self._inv_dt = 1.0 / self.dt
         bnd = self._bounds
-        self._box = np.empty((2, self.n))
-        bnd.lb, bnd.ub = self._box[0], self._box[1]
+        # The box [lb; ub] (2, n): the solver's own bound arrays where it offers them (the
+        # bounds are then computed straight into the solver's input, no copy).
+        task_rows = m if self._strict else 0
+        buffers = None if self.backend is None else self.backend.bound_buffers(self.n, task_rows)
+        if buffers is None:
+            self._box = np.empty((2, self.n))
+            bnd.lb, bnd.ub = self._box[0], self._box[1]
+        else:
+            self._box, bnd.lb, bnd.ub = buffers
         self._q_dt = np.empty(self.n)
         with np.errstate(invalid="ignore"):
             self._q_lohi_dt = np.vstack([bnd.q_lo, bnd.q_hi]) * self._inv_dt
@@ -213,10 +223,33 @@ class QPResolver(Resolver):
         self._eye = np.eye(self.n)
         self._q0 = self._zeros
         self._prev: np.ndarray | None = None  # None: no previous command, no accel bound
-        # Per-step diagnostics, read by the loop.
-        self.status = QPStatus.OK
-        self.n_active = 0
+        # Per-step outcome; the diagnostics (status, n_active) are derived from it when
+        # read, outside the control step.
+        self._solved = False  # the last command is the QP's solution
+        self._relaxed = False  # ... of the strict task relaxed to its nearest feasible one
+        self._failure_status = QPStatus.OK
         self.solve_ns = 0
+
+    @property
+    def n_active(self) -> int:
+        """Bounds active at the last command (0 after a failed solve)."""
+        if not self._solved:
+            return 0
+        active = None if self.backend is None else self.backend.last_active
+        if active is None:
+            gap = self._gap
+            np.subtract(self._qd, self._bounds.lb, out=gap)
+            np.subtract(self._bounds.ub, self._qd, out=self._gap2)
+            np.minimum(gap, self._gap2, out=gap)
+            active = int(np.count_nonzero(gap <= self.active_tol))
+        return active
+
+    @property
+    def status(self) -> QPStatus:
+        """Outcome of the last :meth:`solve`, see :class:`QPStatus`."""
+        if not self._solved:
+            return self._failure_status
+        return QPStatus.LIMITED if (self._relaxed or self.n_active) else QPStatus.OK
 
     # ----------------------------------------------------------------- bounds
     def _make_bounds(self) -> _Bounds:
@@ -301,13 +334,25 @@ class QPResolver(Resolver):
         """The same QP's unconstrained optimum (the closed-form law it twins):
         Eq. 6/7 (strict, damping 0), Eq. 14 (DLS), or the weighted formula. Uses the
         ``q0_dot`` of the last :meth:`solve`."""
-        J, v, q0 = problem.J, problem.v, self._q0
-        if self._strict:
+        return self.closed_form_batch(problem.J[None], problem.v[None], self._q0[None])[0]
+
+    def closed_form_batch(self, J: np.ndarray, v: np.ndarray, q0: np.ndarray) -> np.ndarray:
+        """:meth:`closed_form` for a stack of steps: J (N, m, n), v (N, m), q0_dot (N, n)."""
+        if self._strict:  # J^+ v + (I - J^+ J) q0_dot, Eq. 6
             J_pinv = np.linalg.pinv(J, rcond=1e-12)
-            return J_pinv @ v + q0 - J_pinv @ (J @ q0)
+            Jq0 = np.einsum("kij,kj->ki", J, q0)
+            return np.einsum("kij,kj->ki", J_pinv, v - Jq0) + q0
+        # (J^T J + (lambda^2 + w) I)^-1 (J^T v + w q0_dot)
         reg = self.weight if self.objective else 0.0
-        H, c = self._least_squares(J, v, q0, reg)
-        return scipy.linalg.solve(H, -c, assume_a="pos")
+        H = np.einsum("kji,kjl->kil", J, J)
+        H[:, range(self.n), range(self.n)] += self.damping**2 + reg
+        rhs = np.einsum("kji,kj->ki", J, v) + reg * q0
+        return np.linalg.solve(H, rhs[..., None])[..., 0]
+
+    @property
+    def last_q0(self) -> np.ndarray:
+        """``q0_dot`` of the last :meth:`solve` (zeros without an objective)."""
+        return self._q0
 
     # ------------------------------------------------------------------ solve
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
@@ -317,21 +362,16 @@ class QPResolver(Resolver):
             self._q0 = self.objective.velocity(q).copy()
         # An empty box (lb > ub) makes the QP infeasible: the solver says so, and the
         # failure path tells the cause.
-        x, relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
+        x, self._relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
         qd = self._qd
         if x is not None:
-            # Into the box (the solver's last ~1e-10 of slack), then count active bounds.
+            # Into the box (the solver's last ~1e-10 of slack); NaN and inf propagate into
+            # the dot product (a non-finite solution is a failed solve).
             _clip(x, lb, ub, out=qd)
-            active = None if self.backend is None else self.backend.last_active
-            if active is None:
-                gap = self._gap
-                np.subtract(qd, lb, out=gap)
-                np.subtract(ub, qd, out=self._gap2)
-                np.minimum(gap, self._gap2, out=gap)
-                active = int(np.count_nonzero(gap <= self.active_tol))
-            self.n_active = active
-            self.status = QPStatus.LIMITED if (active or relaxed) else QPStatus.OK
+            self._solved = math.isfinite(qd @ qd)
         else:
+            self._solved = False
+        if not self._solved:
             self._failure(problem, lb, ub, bool(np.all(lb <= ub)))
         self.solve_ns = time.perf_counter_ns() - t0
         if self._bounds.a_step is not None:
@@ -344,7 +384,6 @@ class QPResolver(Resolver):
         self, problem: Problem, lb: np.ndarray, ub: np.ndarray, feasible_box: bool
     ) -> None:
         qd = self._qd
-        self.n_active = 0
         if self.on_failure == "abort":
             if not feasible_box:
                 bad = [
@@ -358,15 +397,23 @@ class QPResolver(Resolver):
             raise ControlError(f"resolver 'qp': {cause}")
         if self.on_failure == "hold":
             qd[:] = 0.0
-            self.status = QPStatus.FAILED
+            self._failure_status = QPStatus.FAILED
             return
         J = problem.J
         A = J @ J.T
         A.flat[:: A.shape[0] + 1] += self.fallback_damping**2
-        qd[:] = J.T @ scipy.linalg.solve(A, problem.v, assume_a="pos")
+        try:
+            qd[:] = J.T @ scipy.linalg.solve(A, problem.v, assume_a="pos", check_finite=False)
+        except (np.linalg.LinAlgError, ValueError):  # J J^T + mu^2 I is PD for a finite J
+            qd[:] = np.nan
+        if not math.isfinite(qd @ qd):
+            raise NonFiniteCommand(
+                "resolver 'qp': no QP solution, and the fallback velocity is not finite "
+                "(non-finite Jacobian or reference)"
+            )
         hi = np.maximum(ub, lb)  # an empty box: stay at the nearer edge
         np.clip(qd, np.minimum(lb, hi), hi, out=qd)
-        self.status = QPStatus.FALLBACK
+        self._failure_status = QPStatus.FALLBACK
 
     def __repr__(self) -> str:
         mode = "strict" if self._strict else "weighted"

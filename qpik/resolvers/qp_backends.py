@@ -118,6 +118,12 @@ class QPBackend(abc.ABC):
         self.solver = solver
         self.options = {**SOLVER_OPTIONS.get(solver, {}), **(options or {})}
 
+    def bound_buffers(self, n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(box, lb, ub)``: a (2, n) array and its rows that :meth:`solve` reads in place
+        (no copy) when given them as ``lb``, ``ub`` for ``n`` variables and ``m`` equality
+        rows; None where the backend copies anyway."""
+        return None
+
     @abc.abstractmethod
     def solve(
         self,
@@ -168,10 +174,21 @@ class QpsolversBackend(QPBackend):
 
 
 class DaqpBackend(QPBackend):
-    """DAQP (dual active set) through a persistent ``daqp.Model`` per constraint shape
-    (set up once, then ``update`` + ``solve``: about 3 us against 4 for ``daqp.solve``).
-    Simple bounds come first, then the equality rows. Reports the active bounds from
-    DAQP's multipliers."""
+    """DAQP (dual active set), one persistent workspace per constraint shape, warm-started
+    from the previous working set. Simple bounds come first, then the equality rows;
+    the active bounds are read from DAQP's multipliers.
+
+    Where :func:`qpik.resolvers.daqp_c.available` holds (DAQP 0.11, no solver options
+    given), the workspace is driven through DAQP's C API (two C calls a step, about
+    1.4 us on UR10); otherwise through ``daqp.Model`` (``update`` + ``solve``, about
+    4.6 us). Both return the same solution.
+
+    On the C path, :meth:`solve` returns a buffer that the next solve of the same shape
+    overwrites; an ``H`` passed as the same object as in the previous call is taken as
+    unchanged (its factorisation is kept); ``c`` and ``A`` are read in place when they are
+    the same objects as before (no copy), and ``lb``, ``ub`` when they are the rows that
+    :meth:`bound_buffers` handed out.
+    """
 
     kind = "direct"
 
@@ -179,12 +196,84 @@ class DaqpBackend(QPBackend):
         super().__init__("daqp", options)
         import daqp
 
+        from . import daqp_c
+
         self._daqp = daqp
-        # Per (variables, equality rows): model, views of its bound arrays, the last H.
+        self._c = daqp_c
+        self._lib = None if self.options else daqp_c.available()
+        # C path: per (variables, equality rows) a daqp_c.Workspace and the caller's
+        # arrays it reads; Model path: model, views of its bound arrays, the last H.
+        self._cwork: dict[tuple[int, int], list] = {}
         self._work: dict[tuple[int, int], tuple] = {}
-        self.last_active: int | None = None
+        self._last_lam: np.ndarray | None = None
+
+    @property
+    def path(self) -> str:
+        """``c-api`` or ``daqp.Model``: how DAQP is called here."""
+        return "c-api" if self._lib is not None else "daqp.Model"
+
+    @property
+    def last_active(self) -> int | None:  # type: ignore[override]
+        """Active simple bounds at the last solution (from DAQP's multipliers)."""
+        lam = self._last_lam
+        return None if lam is None else int(np.count_nonzero(lam))
+
+    def bound_buffers(self, n: int, m: int):
+        if self._lib is None:
+            return None
+        slot = self._slot(n, m)
+        return slot[0].box, slot[1], slot[2]
+
+    def _slot(self, n: int, m: int) -> list:
+        slot = self._cwork.get((n, m))
+        if slot is None:
+            w = self._c.Workspace(self._lib, n, m)
+            # [workspace, lb view, ub view, H source, f source, A source]
+            slot = [w, w.box[0], w.box[1], None, None, None]
+            self._cwork[(n, m)] = slot
+        return slot
 
     def solve(self, H, c, A, b, lb, ub):
+        if self._lib is None:
+            return self._solve_model(H, c, A, b, lb, ub)
+        n = len(c)
+        m = 0 if A is None else A.shape[0]
+        slot = self._cwork.get((n, m)) or self._slot(n, m)
+        w = slot[0]
+        mask = self._c.UPDATE_COST_LINEAR | self._c.UPDATE_BOUNDS
+        if H is not slot[3]:
+            np.copyto(w.H, H)
+            slot[3] = H
+            mask |= self._c.UPDATE_HESSIAN
+        if c is not slot[4]:
+            slot[4] = self._point(w, "f", c)
+        if m:
+            mask |= self._c.UPDATE_M
+            if A is not slot[5]:
+                slot[5] = self._point(w, "A", A)
+            w.eq[:] = b
+        if lb is not slot[1]:
+            slot[1][:] = lb
+        if ub is not slot[2]:
+            slot[2][:] = ub
+        if not w.solve(mask):
+            self._last_lam = None
+            return None
+        self._last_lam = w.lam[:n]
+        return w.x
+
+    @staticmethod
+    def _point(w, name: str, array: np.ndarray):
+        """Read ``array`` in place from now on (or copy it, if it is not C float64)."""
+        if array.dtype == np.float64 and array.flags.c_contiguous:
+            w.use(name, array)
+            return array
+        getattr(w, name)[:] = array
+        w.use(name, getattr(w, name))
+        return None  # copied: copy again next time
+
+    # ----------------------------------------------------------- daqp.Model path
+    def _solve_model(self, H, c, A, b, lb, ub):
         n = len(c)
         m = 0 if A is None else A.shape[0]
         work = self._work.get((n, m))
@@ -218,7 +307,7 @@ class DaqpBackend(QPBackend):
         except (RuntimeError, ValueError):
             flag = -1
         if flag < 0:  # e.g. empty bounds: infeasible from the start; set up again next time
-            self.last_active = None
+            self._last_lam = None
             return None
         if self.options:
             model.settings = {**model.settings, **self.options}
@@ -229,12 +318,12 @@ class DaqpBackend(QPBackend):
         try:
             x, _, flag, info = model.solve()
         except RuntimeError:  # the set-up failed on these data
-            self.last_active = None
+            self._last_lam = None
             return None
         if flag < 1 or not math.isfinite(x @ x):
-            self.last_active = None
+            self._last_lam = None
             return None
-        self.last_active = int(np.count_nonzero(info["lam"][:n]))
+        self._last_lam = info["lam"][:n]
         return x
 
 
