@@ -41,7 +41,10 @@ class QuaternionLaw(Law):
         # vector part): one quaternion product, with the reference's precomputed Q_d^-1.
         mujoco.mju_mulQuat(self._dq, robot.quat(), sample.quat_conjugate)
         # e_o = Delta eps with Delta eta >= 0: -vec(Q_e Q_d^-1), or its negative.
-        np.multiply(self._dq_vec, -1.0 if self._dq[0] >= 0.0 else 1.0, out=self._e_o)
+        if self._dq[0] >= 0.0:
+            np.negative(self._dq_vec, out=self._e_o)
+        else:
+            np.copyto(self._e_o, self._dq_vec)
         v = self._v
         np.multiply(self._k, self._e, out=v)  # v = x_d' + K e, in two vector operations
         v += sample.twist

@@ -125,6 +125,7 @@ class Workspace:
         self._problem_ref = ctypes.byref(self._problem)
         self._result_ref = ctypes.byref(self._result)
         self._work = ctypes.create_string_buffer(_WORKSPACE_BYTES)
+        self._update, self._solve = lib.daqp_update_ldp, lib.daqp_solve
         self._ready = False
 
     def use(self, name: str, array: np.ndarray) -> None:
@@ -141,16 +142,16 @@ class Workspace:
         The first call sets DAQP up (and so reads everything). Returns whether DAQP found
         the optimum (exit flag >= 1); the solution is then in :attr:`x`.
         """
-        lib = self._lib
-        if not self._ready:
-            if lib.setup_daqp(self._problem_ref, self._work, None) < 0:
-                # setup_daqp has freed what it allocated; set up again next time.
-                ctypes.memset(self._work, 0, _WORKSPACE_BYTES)
+        if self._ready:
+            if self._update(mask, self._work, self._problem_ref) < 0:
                 return False
-            self._ready = True
-        elif lib.daqp_update_ldp(mask, self._work, self._problem_ref) < 0:
+        elif self._lib.setup_daqp(self._problem_ref, self._work, None) < 0:
+            # setup_daqp has freed what it allocated; set up again next time.
+            ctypes.memset(self._work, 0, _WORKSPACE_BYTES)
             return False
-        lib.daqp_solve(self._result_ref, self._work)
+        else:
+            self._ready = True
+        self._solve(self._result_ref, self._work)
         return self._result.exitflag >= 1
 
     def __del__(self) -> None:

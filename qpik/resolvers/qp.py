@@ -51,6 +51,8 @@ from ..robot import Robot
 from .base import Resolver
 from .qp_backends import PIP_PACKAGES, QPBackend, available_solvers, make_backend
 
+_clock = time.perf_counter_ns
+
 #: numpy's clip ufunc itself (np.clip adds a Python wrapper of about a microsecond).
 _clip = getattr(np, "_core", getattr(np, "core", None)).umath.clip
 
@@ -211,11 +213,11 @@ class QPResolver(Resolver):
             bnd.lb, bnd.ub = self._box[0], self._box[1]
         else:
             self._box, bnd.lb, bnd.ub = buffers
-        self._q_dt = np.empty(self.n)
-        with np.errstate(invalid="ignore"):
-            self._q_lohi_dt = np.vstack([bnd.q_lo, bnd.q_hi]) * self._inv_dt
-        self._box_floor = np.vstack([-bnd.v_max, np.full(self.n, -np.inf)])
-        self._box_ceil = np.vstack([np.full(self.n, np.inf), bnd.v_max])
+        # The box in joint displacement over the step [rad], before the scaling by 1/dt.
+        self._step_box = np.empty((2, self.n))
+        self._q_lohi = np.vstack([bnd.q_lo, bnd.q_hi])
+        self._step_floor = np.vstack([-bnd.v_max, np.full(self.n, -np.inf)]) * self.dt
+        self._step_ceil = np.vstack([np.full(self.n, np.inf), bnd.v_max]) * self.dt
         self._gap = np.empty(self.n)
         self._gap2 = np.empty(self.n)
         self._neg_q0 = np.zeros(self.n)
@@ -265,14 +267,16 @@ class QPResolver(Resolver):
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box ``lb <= q_dot <= ub`` [rad/s] at joint position ``q`` (buffers)."""
-        b, dt = self._bounds, self.dt
-        # Both rows at once: [lb; ub] = clip([q_lo; q_hi] / dt - q / dt, [-v_max; -inf],
-        # [+inf; v_max]) (b.lb and b.ub are the rows of self._box).
-        box = self._box
-        np.multiply(q, self._inv_dt, out=self._q_dt)
-        np.subtract(self._q_lohi_dt, self._q_dt, out=box)
-        _clip(box, self._box_floor, self._box_ceil, out=box)
+        # Both rows at once, in three vector operations: [lb; ub] = clip([q_lo; q_hi] - q,
+        # [-v_max; -inf] dt, [+inf; v_max] dt) / dt (b.lb and b.ub are the rows of
+        # self._box, which may be the solver's own input arrays).
+        step_box = self._step_box
+        np.subtract(self._q_lohi, q, out=step_box)
+        _clip(step_box, self._step_floor, self._step_ceil, out=step_box)
+        np.multiply(step_box, self._inv_dt, out=self._box)
+        b = self._bounds
         if b.a_step is not None and self._prev is not None:
+            dt = self.dt
             # Braking distance: no faster toward a limit than what decelerating at a_max
             # can stop in time in whole steps, v <= a dt (sqrt(1/4 + 2 d' / (a dt^2)) - 1/2)
             # with d' = d - a dt^2 / 8 (the worst case of the last, partial step).
@@ -356,7 +360,7 @@ class QPResolver(Resolver):
 
     # ------------------------------------------------------------------ solve
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
-        t0 = time.perf_counter_ns()
+        t0 = _clock()
         lb, ub = self.bounds(q)
         if self.objective is not None:
             self._q0 = self.objective.velocity(q).copy()
@@ -368,12 +372,12 @@ class QPResolver(Resolver):
             # Into the box (the solver's last ~1e-10 of slack); NaN and inf propagate into
             # the dot product (a non-finite solution is a failed solve).
             _clip(x, lb, ub, out=qd)
-            self._solved = math.isfinite(qd @ qd)
+            self._solved = math.isfinite(qd.dot(qd))
         else:
             self._solved = False
         if not self._solved:
             self._failure(problem, lb, ub, bool(np.all(lb <= ub)))
-        self.solve_ns = time.perf_counter_ns() - t0
+        self.solve_ns = _clock() - t0
         if self._bounds.a_step is not None:
             if self._prev is None:
                 self._prev = np.empty(self.n)

@@ -28,6 +28,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from . import daqp_c as _daqp_c
+
 __all__ = [
     "DIRECT_BACKENDS",
     "PIP_PACKAGES",
@@ -93,6 +95,9 @@ PIP_PACKAGES: dict[str, str] = {
 }
 
 _INF = 1e30  # what DAQP and OSQP read as infinity
+# What changes every step: the linear cost and the bounds; with equality rows, their A.
+_MASK_BOX = _daqp_c.UPDATE_COST_LINEAR | _daqp_c.UPDATE_BOUNDS
+_MASK_EQUALITY = _MASK_BOX | _daqp_c.UPDATE_M
 
 
 def available_solvers() -> list[str]:
@@ -196,11 +201,8 @@ class DaqpBackend(QPBackend):
         super().__init__("daqp", options)
         import daqp
 
-        from . import daqp_c
-
         self._daqp = daqp
-        self._c = daqp_c
-        self._lib = None if self.options else daqp_c.available()
+        self._lib = None if self.options else _daqp_c.available()
         # C path: per (variables, equality rows) a daqp_c.Workspace and the caller's
         # arrays it reads; Model path: model, views of its bound arrays, the last H.
         self._cwork: dict[tuple[int, int], list] = {}
@@ -227,9 +229,9 @@ class DaqpBackend(QPBackend):
     def _slot(self, n: int, m: int) -> list:
         slot = self._cwork.get((n, m))
         if slot is None:
-            w = self._c.Workspace(self._lib, n, m)
-            # [workspace, lb view, ub view, H source, f source, A source]
-            slot = [w, w.box[0], w.box[1], None, None, None]
+            w = _daqp_c.Workspace(self._lib, n, m)
+            # [workspace, lb view, ub view, H source, f source, A source, lam of the bounds]
+            slot = [w, w.box[0], w.box[1], None, None, None, w.lam[:n]]
             self._cwork[(n, m)] = slot
         return slot
 
@@ -237,30 +239,31 @@ class DaqpBackend(QPBackend):
         if self._lib is None:
             return self._solve_model(H, c, A, b, lb, ub)
         n = len(c)
-        m = 0 if A is None else A.shape[0]
+        m = 0 if A is None else len(A)
         slot = self._cwork.get((n, m)) or self._slot(n, m)
         w = slot[0]
-        mask = self._c.UPDATE_COST_LINEAR | self._c.UPDATE_BOUNDS
-        if H is not slot[3]:
-            np.copyto(w.H, H)
-            slot[3] = H
-            mask |= self._c.UPDATE_HESSIAN
-        if c is not slot[4]:
-            slot[4] = self._point(w, "f", c)
         if m:
-            mask |= self._c.UPDATE_M
+            mask = _MASK_EQUALITY
             if A is not slot[5]:
                 slot[5] = self._point(w, "A", A)
             w.eq[:] = b
+        else:
+            mask = _MASK_BOX
+        if H is not slot[3]:
+            np.copyto(w.H, H)
+            slot[3] = H
+            mask |= _daqp_c.UPDATE_HESSIAN
+        if c is not slot[4]:
+            slot[4] = self._point(w, "f", c)
         if lb is not slot[1]:
             slot[1][:] = lb
         if ub is not slot[2]:
             slot[2][:] = ub
-        if not w.solve(mask):
-            self._last_lam = None
-            return None
-        self._last_lam = w.lam[:n]
-        return w.x
+        if w.solve(mask):
+            self._last_lam = slot[6]
+            return w.x
+        self._last_lam = None
+        return None
 
     @staticmethod
     def _point(w, name: str, array: np.ndarray):
