@@ -28,6 +28,7 @@ __all__ = [
     "quat_angle",
     "quat_conj",
     "quat_error",
+    "quat_error_matrix",
     "quat_log",
     "quat_mul",
     "skew",
@@ -148,6 +149,29 @@ def quat_error(q_d: np.ndarray, q_e: np.ndarray) -> np.ndarray:
     dq = quat_mul(q_d, quat_conj(q_e))
     sign = np.where(dq[..., :1] < 0.0, -1.0, 1.0)
     return (sign * dq)[..., 1:]
+
+
+def quat_error_matrix(q_d: np.ndarray) -> np.ndarray:
+    """The 4 x 4 matrix E of ``q_d`` with ``E @ q_e = [Delta eps; -Delta eta]`` for
+    ``Delta Q = Q_d * Q_e^-1`` (Eq. 24-25): the quaternion error as one product.
+
+    ``Q_e * Q_d^-1 = R(Q_d^-1) Q_e`` is ``Delta Q^-1 = [Delta eta; -Delta eps]``, with
+    ``R(p)`` the matrix of right multiplication by ``p``; E reorders and negates it,
+    ``E = -P R(Q_d^-1)`` with ``P`` moving the scalar part last. Stacks ``(..., 4)`` give
+    ``(..., 4, 4)``. The sign convention (``Delta eta >= 0``) is left to the caller.
+    """
+    p = quat_conj(q_d)
+    p0, p1, p2, p3 = np.moveaxis(p, -1, 0)
+    R = np.stack(
+        [
+            np.stack([p0, -p1, -p2, -p3], axis=-1),
+            np.stack([p1, p0, p3, -p2], axis=-1),
+            np.stack([p2, -p3, p0, p1], axis=-1),
+            np.stack([p3, p2, -p1, p0], axis=-1),
+        ],
+        axis=-2,
+    )  # q * p = R @ q
+    return -np.concatenate([R[..., 1:, :], R[..., :1, :]], axis=-2)
 
 
 def quat_log(q: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from qpik import (
     Reference,
     run,
 )
-from qpik.rotations import quat_angle, quat_mul
+from qpik.rotations import quat_angle, quat_conj, quat_mul
 
 K = 4.0  # [1/s]
 DT = 1e-3  # [s]
@@ -208,3 +208,21 @@ def test_laws_see_the_state_they_are_given(rng):
     robot.update(q_b)
     qd = ctrl.step(q_a, ref.sample(0))
     np.testing.assert_allclose(qd, 0, atol=1e-12)
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_quaternion_law_error_is_eq25_on_the_shorter_rotation(robot, rng, flip):
+    """The law's e_o (one 4 x 4 product per step) equals Eq. 25's Delta eps computed by
+    Hamilton products, with Delta eta >= 0 whichever sign the reference quaternion has."""
+    law = LAWS["quaternion"](robot, Gains.of(K, K))
+    for _ in range(20):
+        q = random_q(robot, rng)
+        robot.update(q)
+        quat_d = rng.normal(size=4)
+        quat_d /= np.linalg.norm(quat_d)
+        ref = Reference.constant(rng.normal(size=3), -quat_d if flip else quat_d, 1, DT)
+        e = law.problem(ref.sample(0)).error
+        delta = quat_mul(quat_d, quat_conj(robot.quat()))
+        expected = delta[1:] if delta[0] >= 0.0 else -delta[1:]
+        np.testing.assert_allclose(e[3:], expected, atol=1e-14)
+        np.testing.assert_allclose(e[:3], ref.position[0] - robot.position, atol=1e-14)

@@ -15,7 +15,9 @@ from qpik.rotations import (
     quat2eul,
     quat2mat,
     quat_angle,
+    quat_conj,
     quat_error,
+    quat_error_matrix,
     quat_log,
     quat_mul,
     skew,
@@ -124,6 +126,18 @@ def test_quaternion_error_is_eq25_formula():
     eta_d, eps_d, eta_e, eps_e = q_d[0], q_d[1:], q_e[0], q_e[1:]
     expected = eta_e * eps_d - eta_d * eps_e - skew(eps_d) @ eps_e
     np.testing.assert_allclose(quat_error(q_d, q_e), expected, atol=1e-15)
+
+
+@given(unit_quats, unit_quats)
+@settings(max_examples=50)
+def test_quat_error_matrix_is_the_error_product(q_d, q_e):
+    """E(q_d) @ q_e = [Delta eps; -Delta eta] for Delta Q = Q_d * Q_e^-1, also in stacks."""
+    delta = quat_mul(q_d, quat_conj(q_e))
+    expected = np.concatenate([delta[1:], [-delta[0]]])
+    np.testing.assert_allclose(quat_error_matrix(q_d) @ q_e, expected, atol=1e-15)
+    stack = quat_error_matrix(np.stack([q_d, q_e]))
+    np.testing.assert_allclose(stack[0] @ q_e, expected, atol=1e-15)
+    np.testing.assert_allclose(stack[1] @ q_e, [0, 0, 0, -1], atol=1e-15)
 
 
 @given(unit_quats, unit_quats)
