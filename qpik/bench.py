@@ -37,6 +37,7 @@ from .errors import NonFiniteCommand
 from .paths import data_dir
 from .reference import Reference
 from .resolvers import QPResolver
+from .resolvers.qp import _clip
 from .results import Results, StepLog
 from .task import build_task
 
@@ -450,6 +451,7 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
     robot.update(q)
     pb = law.problem(s)
     m, d = robot.model, robot.data
+    err = np.empty(4)
     parts: dict[str, Callable[[], Any]] = {
         "whole controller step": lambda: t.controller.step(q, s),
         "robot.update (qpos, mj_kinematics, mj_comPos)": lambda: robot.update(q),
@@ -458,6 +460,9 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         "law.problem (quaternion error, v)": lambda: law.problem(s),
         "  mj_jacSite (robot.jacobian)": lambda: robot.jacobian(),
         "  mju_mat2Quat (robot.quat)": lambda: robot.quat(),
+        "  quaternion error (4 x 4 product)": lambda: np.dot(
+            s.quat_error_matrix, robot.quat(), out=err
+        ),
         f"resolver.solve ({label})": lambda: res.solve(pb, q),
     }
     if isinstance(res, QPResolver):
@@ -466,8 +471,22 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         sense = np.zeros(12, dtype=ctypes.c_int)
         sense[6:] = 5
         eye, zero = np.eye(6), np.zeros(6)
-        parts["  bounds (position, velocity)"] = lambda: res.bounds(q)
-        parts["  daqp.solve alone (equality task + box)"] = lambda: daqp.solve(
+        model = daqp.Model()
+        model.setup(eye, zero, pb.J.copy(), up.copy(), lo.copy(), sense)
+        backend, qd = res.backend, np.empty(6)
+        path = getattr(backend, "path", backend.kind)
+        parts["  bounds (position, velocity: 3 vector operations)"] = lambda: res.bounds(q)
+        parts[f"  backend.solve ({path}: update + solve)"] = lambda: backend.solve(
+            res._eye, res._neg_q0, pb.J, pb.v, lb, ub
+        )
+        parts["  clip into the box + finiteness check"] = lambda: math.isfinite(
+            _clip(pb.v, lb, ub, out=qd).dot(qd)
+        )
+        parts["  for comparison: daqp.Model update + solve (same QP)"] = lambda: (
+            model.update(A=pb.J, bupper=up, blower=lo),
+            model.solve(),
+        )
+        parts["  for comparison: daqp.solve (one call, same QP)"] = lambda: daqp.solve(
             eye, zero, pb.J, up, lo, sense
         )
     out = []
@@ -684,6 +703,44 @@ def _plots(latency: list[dict], runners_ns: dict[str, np.ndarray], out: Path) ->
     return written
 
 
+def targets(latency: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Issue 5's goals against the measured rows: one row per goal, with the measured
+    value and whether it is met (None where the run lacks the cases)."""
+    rows = {r["case"]: r for r in latency if r.get("status") == "ok"}
+
+    def value(case: str, key: str) -> float | None:
+        return rows[case].get(key) if case in rows else None
+
+    qp, cf = value("ur10 qp daqp", "step_median_us"), value("ur10 inverse", "step_median_us")
+    mink = value("ur10 mink.solve_ik baseline", "step_median_us")
+    via = value("ur10 qp daqp via qpsolvers", "step_median_us")
+    out: list[dict[str, Any]] = []
+
+    def goal(name: str, measured: float | None, target: str, met: bool | None) -> None:
+        out.append({"goal": name, "measured": measured, "target": target, "met": met})
+
+    goal("UR10 QP step, DAQP direct, median [us]", qp, "<= 12", None if qp is None else qp <= 12)
+    ratio = None if qp is None or mink is None else mink / qp
+    goal("mink.solve_ik step / QP step", ratio, ">= 6", None if ratio is None else ratio >= 6)
+    goal("UR10 closed-form step (J^-1), median [us]", cf, "<= 8", None if cf is None else cf <= 8)
+    rel = value("ur10 qp daqp", "qp_rel_diff_max")
+    goal("UR10 QP vs closed form, max relative difference", rel, "<= 1e-11",
+         None if rel is None else rel <= 1e-11)  # fmt: skip
+    for solver in ("osqp", "proxqp"):
+        worst = [value(f"{r} qp {solver}", "qp_rel_diff_max") for r in ("ur10", "sawyer")]
+        worst = [w for w in worst if w is not None]
+        top = max(worst) if worst else None
+        goal(f"{solver} vs closed form, max relative difference (both robots)", top, "<= 1e-6",
+             None if top is None else top <= 1e-6)  # fmt: skip
+    overhead = None if via is None or qp is None else via - qp
+    goal("qpsolvers path over the direct DAQP call [us per step]", overhead, "reported", None)
+    return out
+
+
+def _met(met: bool | None) -> str:
+    return "-" if met is None else ("yes" if met else "NO")
+
+
 def _joints(robot: str) -> int:
     return {"ur10": 6, "sawyer": 7}.get(robot) or int(robot[5:])
 
@@ -705,6 +762,7 @@ def run_bench(
     raw: dict[str, np.ndarray] = {}  # step times for the box plot
     latency_rows = run_latency(cases, config, progress=prog("latency"), raw=raw)
     parts = breakdown()
+    goals = targets(latency_rows)
     sweep_rows = run_sweep(config) if sweep else []
     _write_csv(
         latency_rows,
@@ -727,11 +785,17 @@ def run_bench(
         _write_csv(sweep_rows, SWEEP_COLUMNS + ["guess"], out / "sweep.csv")
     plots = _plots(latency_rows, raw, out)
     info = machine_info()
-    report = _report(latency_rows, sweep_rows, parts, info, command, config)
+    report = _report(latency_rows, sweep_rows, parts, info, command, config, goals)
     (out / "report.md").write_text(report)
     (out / "results.json").write_text(
         json.dumps(
-            {"machine": info, "latency": latency_rows, "breakdown": parts, "sweep": sweep_rows},
+            {
+                "machine": info,
+                "targets": goals,
+                "latency": latency_rows,
+                "breakdown": parts,
+                "sweep": sweep_rows,
+            },
             indent=1,
             default=str,
         )
@@ -740,12 +804,13 @@ def run_bench(
         "latency": latency_rows,
         "sweep": sweep_rows,
         "breakdown": parts,
+        "targets": goals,
         "plots": plots,
         "report": out / "report.md",
     }
 
 
-def _report(latency, sweep, parts, info, command, config) -> str:
+def _report(latency, sweep, parts, info, command, config, goals=()) -> str:
     main = [r for r in latency if r["group"] == "main"]
     cons = [r for r in latency if r["group"] == "constraints"]
     scal = [
@@ -774,6 +839,12 @@ def _report(latency, sweep, parts, info, command, config) -> str:
         "from the same loop. Accuracy and safety are over all steps of the same runs. "
         "`qp_rel_diff_*`: QP vs closed form of the same law, over steps where no bound is active.",
         "",
+        "## Targets (issue 5), from the rows below",
+        "",
+        markdown_table(
+            [{**g, "met": _met(g["met"])} for g in goals], ["goal", "measured", "target", "met"]
+        ),
+        "",
         "## Latency, accuracy, safety, agreement",
         "",
         markdown_table(main, LATENCY_COLUMNS),
@@ -796,6 +867,14 @@ def _report(latency, sweep, parts, info, command, config) -> str:
         "## Where the time goes (UR10, one step, median of 5000 calls per part)",
         "",
         markdown_table(parts, ["resolver", "part", "median_us"]),
+        "",
+        "Parts are timed alone, back to back, so they run warmer than inside the interleaved "
+        "loop above and do not add up to it exactly. A step is a chain of about 20 calls from "
+        "Python into compiled code (MuJoCo, numpy, DAQP's C API), each 0.3 to 0.7 us of call "
+        "overhead around nanoseconds of arithmetic on these 6-vectors: the QP's own work in "
+        "DAQP is a fraction of its line. The next gain is fewer calls rather than faster "
+        "ones: the law's and the bounds' vector operations (about ten numpy calls) fused into "
+        "one compiled kernel, leaving the MuJoCo and DAQP calls.",
         "",
     ]
     if sweep:

@@ -388,6 +388,13 @@ def bench(
     for row in result["latency"]:
         table.add_row(*(escape(_fmt(row.get(c))) for c in cols))
     console.print(table)
+    goals = Table(title="targets")
+    for col in ("goal", "measured", "target", "met"):
+        goals.add_column(col, justify="right" if col == "measured" else "left")
+    for g in result["targets"]:
+        met = "-" if g["met"] is None else ("yes" if g["met"] else "NO")
+        goals.add_row(escape(g["goal"]), _fmt(g["measured"]), escape(g["target"]), met)
+    console.print(goals)
     if report is not None:
         import os
 

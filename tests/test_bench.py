@@ -7,7 +7,16 @@ from dataclasses import replace
 
 import numpy as np
 
-from qpik.bench import BenchConfig, Case, _Runner, _seed_task, run_latency, run_sweep, sweep_combos
+from qpik.bench import (
+    BenchConfig,
+    Case,
+    _Runner,
+    _seed_task,
+    run_latency,
+    run_sweep,
+    sweep_combos,
+    targets,
+)
 
 TINY = replace(BenchConfig.quick(), steps=60, warmup=10, jobs=1)
 
@@ -91,3 +100,29 @@ def test_sweep_runs_in_parallel_and_reports_failures():
     ok = [r for r in rows if r["resolver"] != "broken"]
     assert all(r["status"] == "ok" and np.isfinite(r["max_e_pos_mm"]) for r in ok)
     assert next(r for r in rows if r["resolver"] == "broken")["status"].startswith("failed")
+
+
+def test_targets_are_judged_from_the_rows():
+    """The targets table reads the goals off the latency rows: met, missed, or unknown
+    (None) when the run lacks a case; the mink ratio is baseline over QP."""
+
+    def row(case, **values):
+        return {"case": case, "status": "ok", **values}
+
+    rows = [
+        row("ur10 qp daqp", step_median_us=10.0, qp_rel_diff_max=1e-14),
+        row("ur10 mink.solve_ik baseline", step_median_us=55.0),
+        row("ur10 inverse", step_median_us=9.0),
+        row("ur10 qp osqp", qp_rel_diff_max=1e-9),
+        row("sawyer qp osqp", qp_rel_diff_max=1e-5),
+        row("ur10 qp daqp via qpsolvers", step_median_us=25.0),
+    ]
+    goals = {g["goal"].split(",")[0].split(" (")[0]: g for g in targets(rows)}
+    assert goals["UR10 QP step"]["met"] is True
+    assert goals["mink.solve_ik step / QP step"]["measured"] == 5.5
+    assert goals["mink.solve_ik step / QP step"]["met"] is False
+    assert goals["UR10 closed-form step"]["met"] is False
+    assert goals["osqp vs closed form"]["measured"] == 1e-5  # the worse robot counts
+    assert goals["osqp vs closed form"]["met"] is False
+    assert goals["proxqp vs closed form"]["met"] is None  # not in this run
+    assert goals["qpsolvers path over the direct DAQP call [us per step]"]["measured"] == 15.0

@@ -184,7 +184,7 @@ class DaqpBackend(QPBackend):
     the active bounds are read from DAQP's multipliers.
 
     Where :func:`qpik.resolvers.daqp_c.available` holds (DAQP 0.11, no solver options
-    given), the workspace is driven through DAQP's C API (two C calls a step, about
+    given, ``c_api`` left True), the workspace is driven through DAQP's C API (two C calls a step, about
     1.4 us on UR10); otherwise through ``daqp.Model`` (``update`` + ``solve``, about
     4.6 us). Both return the same solution.
 
@@ -197,12 +197,14 @@ class DaqpBackend(QPBackend):
 
     kind = "direct"
 
-    def __init__(self, solver: str = "daqp", options: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, solver: str = "daqp", options: dict[str, Any] | None = None, c_api: bool = True
+    ) -> None:
         super().__init__("daqp", options)
         import daqp
 
         self._daqp = daqp
-        self._lib = None if self.options else _daqp_c.available()
+        self._lib = _daqp_c.available() if c_api and not self.options else None
         # C path: per (variables, equality rows) a daqp_c.Workspace and the caller's
         # arrays it reads; Model path: model, views of its bound arrays, the last H.
         self._cwork: dict[tuple[int, int], list] = {}
