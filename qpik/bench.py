@@ -34,10 +34,10 @@ import numpy as np
 
 from .config import parse_task_config, read_task_dict
 from .errors import NonFiniteCommand
+from .kernels import clip_finite, quaternion_task
 from .paths import data_dir
 from .reference import Reference
 from .resolvers import QPResolver
-from .resolvers.qp import _clip
 from .results import Results, StepLog
 from .task import build_task
 
@@ -451,7 +451,7 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
     robot.update(q)
     pb = law.problem(s)
     m, d = robot.model, robot.data
-    err = np.empty(4)
+    err, v, quat, k = np.empty(7), np.empty(6), robot.quat().copy(), np.ones(6)
     parts: dict[str, Callable[[], Any]] = {
         "whole controller step": lambda: t.controller.step(q, s),
         "robot.update (qpos, mj_kinematics, mj_comPos)": lambda: robot.update(q),
@@ -460,8 +460,8 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         "law.problem (quaternion error, v)": lambda: law.problem(s),
         "  mj_jacSite (robot.jacobian)": lambda: robot.jacobian(),
         "  mju_mat2Quat (robot.quat)": lambda: robot.quat(),
-        "  quaternion error (4 x 4 product)": lambda: np.dot(
-            s.quat_error_matrix, robot.quat(), out=err
+        "  errors and v (quaternion_task kernel)": lambda: quaternion_task(
+            s.position, robot.position, s.quat_error_matrix, quat, k, s.twist, err, v
         ),
         f"resolver.solve ({label})": lambda: res.solve(pb, q),
     }
@@ -475,12 +475,12 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         model.setup(eye, zero, pb.J.copy(), up.copy(), lo.copy(), sense)
         backend, qd = res.backend, np.empty(6)
         path = getattr(backend, "path", backend.kind)
-        parts["  bounds (position, velocity: 3 vector operations)"] = lambda: res.bounds(q)
+        parts["  bounds (position, velocity: velocity_box kernel)"] = lambda: res.bounds(q)
         parts[f"  backend.solve ({path}: update + solve)"] = lambda: backend.solve(
             res._eye, res._neg_q0, pb.J, pb.v, lb, ub
         )
-        parts["  clip into the box + finiteness check"] = lambda: math.isfinite(
-            _clip(pb.v, lb, ub, out=qd).dot(qd)
+        parts["  clip into the box + finiteness check (kernel)"] = lambda: clip_finite(
+            pb.v, lb, ub, qd
         )
         parts["  for comparison: daqp.Model update + solve (same QP)"] = lambda: (
             model.update(A=pb.J, bupper=up, blower=lo),

@@ -45,6 +45,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ConfigError, ControlError, NonFiniteCommand
+from ..kernels import clip_finite, velocity_box
 from ..laws import Problem
 from ..objectives import NullspaceObjective
 from ..robot import Robot
@@ -53,8 +54,6 @@ from .qp_backends import PIP_PACKAGES, QPBackend, available_solvers, make_backen
 
 _clock = time.perf_counter_ns
 
-#: numpy's clip ufunc itself (np.clip adds a Python wrapper of about a microsecond).
-_clip = getattr(np, "_core", getattr(np, "core", None)).umath.clip
 
 __all__ = ["STATUS_NAMES", "QPLimits", "QPResolver", "QPStatus", "check_solver"]
 
@@ -214,7 +213,6 @@ class QPResolver(Resolver):
         else:
             self._box, bnd.lb, bnd.ub = buffers
         # The box in joint displacement over the step [rad], before the scaling by 1/dt.
-        self._step_box = np.empty((2, self.n))
         self._q_lohi = np.vstack([bnd.q_lo, bnd.q_hi])
         self._step_floor = np.vstack([-bnd.v_max, np.full(self.n, -np.inf)]) * self.dt
         self._step_ceil = np.vstack([np.full(self.n, np.inf), bnd.v_max]) * self.dt
@@ -231,6 +229,9 @@ class QPResolver(Resolver):
         self._relaxed = False  # ... of the strict task relaxed to its nearest feasible one
         self._failure_status = QPStatus.OK
         self.solve_ns = 0
+        # Compile (or load) the kernels now, not in the first control step.
+        self.bounds(robot.q_home())
+        clip_finite(self._qd, self._bounds.lb, self._bounds.ub, np.empty(self.n))
 
     @property
     def n_active(self) -> int:
@@ -267,13 +268,10 @@ class QPResolver(Resolver):
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box ``lb <= q_dot <= ub`` [rad/s] at joint position ``q`` (buffers)."""
-        # Both rows at once, in three vector operations: [lb; ub] = clip([q_lo; q_hi] - q,
+        # Both rows at once, in one compiled call: [lb; ub] = clip([q_lo; q_hi] - q,
         # [-v_max; -inf] dt, [+inf; v_max] dt) / dt (b.lb and b.ub are the rows of
         # self._box, which may be the solver's own input arrays).
-        step_box = self._step_box
-        np.subtract(self._q_lohi, q, out=step_box)
-        _clip(step_box, self._step_floor, self._step_ceil, out=step_box)
-        np.multiply(step_box, self._inv_dt, out=self._box)
+        velocity_box(q, self._q_lohi, self._step_floor, self._step_ceil, self._inv_dt, self._box)
         b = self._bounds
         if b.a_step is not None and self._prev is not None:
             dt = self.dt
@@ -369,10 +367,9 @@ class QPResolver(Resolver):
         x, self._relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
         qd = self._qd
         if x is not None:
-            # Into the box (the solver's last ~1e-10 of slack); NaN and inf propagate into
-            # the dot product (a non-finite solution is a failed solve).
-            _clip(x, lb, ub, out=qd)
-            self._solved = math.isfinite(qd.dot(qd))
+            # Into the box (the solver's last ~1e-10 of slack); a non-finite solution is a
+            # failed solve.
+            self._solved = clip_finite(x, lb, ub, qd)
         else:
             self._solved = False
         if not self._solved:

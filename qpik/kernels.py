@@ -1,0 +1,107 @@
+"""Compiled per-step kernels: the vector arithmetic of one control step, fused.
+
+On 6-vectors, a numpy call costs 0.3 to 0.5 us of call overhead around a few
+nanoseconds of arithmetic, so a step's time is set by how many calls it makes, not by
+what they compute. Each kernel here replaces a run of numpy calls by one call into
+machine code compiled by numba (about 0.2 us of dispatch plus the arithmetic). They do
+only arithmetic on caller-owned buffers: MuJoCo's kinematics and the QP solver stay
+outside, called directly.
+
+Each kernel is compiled for the argument types of its first call and cached on disk
+(``cache=True``); the classes that use them call them once at construction, so no
+control step pays for compilation. ``tests/test_kernels.py`` checks each against the
+numpy expression it replaces.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["clip_finite", "quaternion_task", "velocity_box"]
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def quaternion_task(
+    p_d: np.ndarray,
+    p: np.ndarray,
+    E: np.ndarray,
+    quat: np.ndarray,
+    k: np.ndarray,
+    twist: np.ndarray,
+    e: np.ndarray,
+    v: np.ndarray,
+) -> None:
+    """The quaternion law's error and task velocity (Eq. 24-26), into ``e`` and ``v``.
+
+    ``e[:3] = p_d - p``; ``[e[3:6]; e[6]] = E @ quat = [Delta eps; -Delta eta]``
+    (:func:`qpik.rotations.quat_error_matrix`), negated when ``Delta eta < 0`` so that
+    the error is the shorter rotation's; ``v = K e[:6] + [p_d'; omega_d]``.
+
+    Args:
+        p_d: Reference position (3,) [m]. p: End-effector position (3,) [m].
+        E: The reference's quaternion error matrix (4, 4). quat: End-effector
+            orientation ``[w, x, y, z]`` (4,).
+        k: Diagonal of K (6,) [1/s]. twist: Reference twist ``[p_d'; omega_d]`` (6,).
+        e: Output (7,): ``[e_p; e_o; -Delta eta]``. v: Output (6,).
+    """
+    for i in range(3):
+        e[i] = p_d[i] - p[i]
+    for i in range(4):
+        s = 0.0
+        for j in range(4):
+            s += E[i, j] * quat[j]
+        e[3 + i] = s
+    if e[6] > 0.0:  # Delta eta < 0: -Delta Q is the same rotation, the shorter way
+        for i in range(3, 7):
+            e[i] = -e[i]
+    for i in range(6):
+        v[i] = k[i] * e[i] + twist[i]
+
+
+@_jit
+def velocity_box(
+    q: np.ndarray,
+    q_limits: np.ndarray,
+    floor: np.ndarray,
+    ceil: np.ndarray,
+    inv_dt: float,
+    box: np.ndarray,
+) -> None:
+    """Joint-velocity bounds over one step: ``box = clip(q_limits - q, floor, ceil) / dt``.
+
+    Row 0 of ``q_limits`` holds ``q_min + margin``, row 1 ``q_max - margin`` [rad];
+    ``floor`` and ``ceil`` hold ``[-v_max; -inf] dt`` and ``[+inf; v_max] dt`` [rad], so
+    that row 0 of ``box`` is ``max((q_min - q) / dt, -v_max)`` and row 1
+    ``min((q_max - q) / dt, v_max)`` [rad/s] (clip as numpy's: maximum, then minimum).
+    """
+    n = q.shape[0]
+    for r in range(2):
+        for i in range(n):
+            d = q_limits[r, i] - q[i]
+            if d < floor[r, i]:
+                d = floor[r, i]
+            if d > ceil[r, i]:
+                d = ceil[r, i]
+            box[r, i] = d * inv_dt
+
+
+@_jit
+def clip_finite(x: np.ndarray, lb: np.ndarray, ub: np.ndarray, out: np.ndarray) -> bool:
+    """``out = clip(x, lb, ub)`` (numpy's order: maximum, then minimum); returns whether
+    every entry is finite (NaN passes through the clip, and then returns False)."""
+    finite = True
+    for i in range(x.shape[0]):
+        value = x[i]
+        if value < lb[i]:
+            value = lb[i]
+        if value > ub[i]:
+            value = ub[i]
+        out[i] = value
+        if not math.isfinite(value):
+            finite = False
+    return finite

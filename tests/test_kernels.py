@@ -1,0 +1,70 @@
+"""Compiled kernels against the numpy expressions they replace (qpik.kernels)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qpik.kernels import clip_finite, quaternion_task, velocity_box
+from qpik.rotations import quat_conj, quat_error_matrix, quat_mul
+
+
+def _unit(rng, size):
+    v = rng.normal(size=size)
+    return v / np.linalg.norm(v)
+
+
+@pytest.mark.parametrize("trial", range(40))
+def test_quaternion_task_is_eq24_to_26(rng, trial):
+    """e = [p_d - p; Delta eps] with Delta eta >= 0, v = K e + twist, and slot 6 holds
+    -|Delta eta|, for random poses of both signs of Delta eta."""
+    p_d, p, twist = rng.normal(size=3), rng.normal(size=3), rng.normal(size=6)
+    q_d, q_e = _unit(rng, 4), _unit(rng, 4)
+    k = rng.uniform(0.5, 20.0, 6)
+    e, v = np.full(7, np.nan), np.full(6, np.nan)
+    quaternion_task(p_d, p, quat_error_matrix(q_d), q_e, k, twist, e, v)
+    delta = quat_mul(q_d, quat_conj(q_e))
+    sign = 1.0 if delta[0] >= 0.0 else -1.0
+    expected = np.concatenate([p_d - p, sign * delta[1:]])
+    np.testing.assert_allclose(e[:6], expected, atol=1e-15)
+    assert e[6] == pytest.approx(-abs(delta[0]), abs=1e-15)
+    np.testing.assert_allclose(v, k * expected + twist, atol=1e-14)
+
+
+def test_velocity_box_is_the_numpy_clip(rng):
+    """box = clip([q_lo; q_hi] - q, [-v dt; -inf], [inf; v dt]) / dt, with unlimited
+    joints (infinite limits) and a q outside its range (an empty box stays empty), into a
+    strided view."""
+    n, dt = 7, 1e-3
+    q_lim = np.vstack([np.full(n, -2.0), np.full(n, 2.0)])
+    q_lim[:, 3] = [-np.inf, np.inf]
+    v_max = rng.uniform(1.0, 3.0, n)
+    v_max[3] = v_max[5] = np.inf
+    floor = np.vstack([-v_max, np.full(n, -np.inf)]) * dt
+    ceil = np.vstack([np.full(n, np.inf), v_max]) * dt
+    q = rng.uniform(-2.0, 2.0, n)
+    q[0] = 1.9999  # near the upper limit: the position bound binds
+    q[1] = 2.5  # past it: ub < 0 < lb is impossible to meet
+    box = np.zeros((2, 2 * n))[:, :n]  # a strided view, as DAQP's bound arrays are
+    velocity_box(q, q_lim, floor, ceil, 1.0 / dt, box)
+    expected = np.clip(q_lim - q, floor, ceil) / dt
+    np.testing.assert_allclose(box, expected, rtol=1e-15)
+    assert box[1, 0] == pytest.approx(0.1) and box[1, 1] < box[0, 1]
+    assert box[0, 3] == -np.inf and box[1, 3] == np.inf  # no limit at all
+    assert box[1, 5] == pytest.approx((2.0 - q[5]) / dt)  # position limit only
+
+
+def test_clip_finite_clips_and_reports_non_finite(rng):
+    """Inside the box unchanged, outside clipped to the nearer edge; NaN or inf makes it
+    return False (and NaN stays NaN, never a clipped number that looks valid)."""
+    lb, ub = -np.ones(6), np.ones(6)
+    x = np.array([0.3, -2.0, 5.0, 1.0, -1.0, 0.0])
+    out = np.empty(6)
+    assert clip_finite(x, lb, ub, out)
+    np.testing.assert_array_equal(out, np.clip(x, lb, ub))
+    x[4] = np.nan
+    assert not clip_finite(x, lb, ub, out)
+    assert np.isnan(out[4])
+    x[4] = np.inf
+    assert clip_finite(x, lb, ub, out)  # inf is clipped into a finite box
+    assert not clip_finite(x, lb, np.full(6, np.inf), out)
