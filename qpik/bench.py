@@ -599,6 +599,7 @@ def machine_info() -> dict[str, str]:
         "qpik",
         "numpy",
         "scipy",
+        "numba",
         "mujoco",
         "mink",
         "qpsolvers",
@@ -869,12 +870,16 @@ def _report(latency, sweep, parts, info, command, config, goals=()) -> str:
         markdown_table(parts, ["resolver", "part", "median_us"]),
         "",
         "Parts are timed alone, back to back, so they run warmer than inside the interleaved "
-        "loop above and do not add up to it exactly. A step is a chain of about 20 calls from "
-        "Python into compiled code (MuJoCo, numpy, DAQP's C API), each 0.3 to 0.7 us of call "
-        "overhead around nanoseconds of arithmetic on these 6-vectors: the QP's own work in "
-        "DAQP is a fraction of its line. The next gain is fewer calls rather than faster "
-        "ones: the law's and the bounds' vector operations (about ten numpy calls) fused into "
-        "one compiled kernel, leaving the MuJoCo and DAQP calls.",
+        "loop above and do not add up to it exactly. The QP step is about a dozen calls from "
+        "Python into compiled code: three into MuJoCo for the kinematics, two for the "
+        "orientation and the Jacobian, three numba kernels (the law's errors and v, the "
+        "bounds, the clip into the bounds), two into DAQP's C library and the integration. "
+        "Each costs 0.2 to 0.7 us, mostly call overhead around little arithmetic on these "
+        "6-vectors; the daqp package's own wrapper would add about 1.5 us (daqp.Model) to "
+        "2.5 us (daqp.solve) per step. Where the next microseconds are: the closed-form "
+        "resolvers still make four to six scipy and numpy calls (the DLS step is slower than "
+        "the QP step), and a step that called MuJoCo's and DAQP's C functions from one "
+        "compiled kernel would be one call from Python instead of about twelve.",
         "",
     ]
     if sweep:

@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 
-from qpik.kernels import clip_finite, quaternion_task, velocity_box
+from qpik.kernels import (
+    clip_finite,
+    dls_velocity,
+    pinv_velocity,
+    quaternion_task,
+    velocity_box,
+)
 from qpik.rotations import quat_conj, quat_error_matrix, quat_mul
 
 
@@ -68,3 +76,35 @@ def test_clip_finite_clips_and_reports_non_finite(rng):
     x[4] = np.inf
     assert clip_finite(x, lb, ub, out)  # inf is clipped into a finite box
     assert not clip_finite(x, lb, np.full(6, np.inf), out)
+
+
+@pytest.mark.parametrize("shape", [(6, 6), (6, 7), (6, 12)])
+def test_dls_velocity_is_eq15(rng, shape):
+    """qd = (J^T J + lambda^2 I)^-1 J^T v (Eq. 15, the n x n form), also at an exactly
+    singular J, where the damping keeps it finite."""
+    J = rng.normal(size=shape)
+    v = rng.normal(size=6)
+    for jac in (J, np.vstack([J[:5], J[:1]])):  # the second has two equal rows
+        qd = np.empty(shape[1])
+        dls_velocity(jac, v, 0.05**2, qd)
+        expected = np.linalg.solve(jac.T @ jac + 0.05**2 * np.eye(shape[1]), jac.T @ v)
+        np.testing.assert_allclose(qd, expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("shape", [(6, 6), (6, 7)])
+def test_pinv_velocity_is_eq6_and_refuses_ill_conditioned_or_singular(rng, shape):
+    """qd = J^+ v + (I - J^+ J) q0 (Eq. 6) for a well-conditioned J; False below the
+    pivot ratio, and False or LinAlgError at an exactly singular J (either sends the
+    caller to its SVD path)."""
+    J, v, q0 = rng.normal(size=shape), rng.normal(size=6), rng.normal(size=shape[1])
+    qd = np.empty(shape[1])
+    assert pinv_velocity(J, v, q0, 1e-5, qd)
+    Jp = np.linalg.pinv(J)
+    np.testing.assert_allclose(qd, Jp @ v + (np.eye(shape[1]) - Jp @ J) @ q0, atol=1e-11)
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    s[-1] = 1e-7 * s[0]  # cond 1e7: pivots below 1e-5 of the largest
+    assert not pinv_velocity(U * s @ Vt, v, q0, 1e-5, qd)
+    singular = np.vstack([J[:5], J[:1]])  # two equal rows
+    # Rounding decides whether the factorisation fails or its last pivot is tiny.
+    with contextlib.suppress(np.linalg.LinAlgError):
+        assert not pinv_velocity(singular, v, q0, 1e-5, qd)

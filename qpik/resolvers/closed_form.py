@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import scipy.linalg
 
 from ..errors import ConfigError, SingularConfiguration
+from ..kernels import dls_velocity, pinv_velocity
 from ..laws import Problem
 from ..objectives import NullspaceObjective
 from .base import Resolver
@@ -37,15 +40,14 @@ class InverseResolver(Resolver):
         _lu, _piv, x, info = scipy.linalg.lapack.dgesv(problem.J, problem.v)
         if info > 0:
             raise SingularConfiguration("resolver 'inverse': the Jacobian is singular")
-        self._qd[:] = x
-        return self._qd
+        return x  # LAPACK's fresh output array (no copy into a buffer)
 
 
 class PseudoinverseResolver(Resolver):
     """Eq. 6: ``q_dot = J^+ v + (I - J^+ J) q0_dot`` (Eq. 7 without an objective).
 
     Where J has full row rank and is well conditioned, ``J^+ v = J^T (J J^T)^-1 v`` by one
-    Cholesky solve; near a singularity (Cholesky pivots below
+    Cholesky solve (in one compiled call, :func:`~qpik.kernels.pinv_velocity`); near a singularity (Cholesky pivots below
     :attr:`cholesky_min_ratio` of the largest) the SVD pseudoinverse takes over, with
     singular values below ``rcond * sigma_max`` treated as zero, so a rank-deficient J
     still gives the least-squares, minimum-norm velocity. ``q0_dot`` comes from a
@@ -66,7 +68,11 @@ class PseudoinverseResolver(Resolver):
         super().__init__(n, m)
         self.objective = objective
         self.rcond = rcond
-        self._eye = np.eye(n)
+        self._zeros = np.zeros(n)
+        # Compile (or load) the kernel now, not in the first control step (with fewer
+        # joints than task rows, J J^T is singular and the warm-up call raises).
+        with contextlib.suppress(np.linalg.LinAlgError):
+            pinv_velocity(np.eye(m, n), np.zeros(m), self._zeros, self.cholesky_min_ratio, self._qd)
 
     #: Below this ratio of the smallest to the largest Cholesky pivot of J J^T (the pivots
     #: scale like J's singular values, so about 1 / cond(J)), the SVD path is taken.
@@ -74,24 +80,17 @@ class PseudoinverseResolver(Resolver):
 
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         J, v = problem.J, problem.v
-        q0_dot = self.objective.velocity(q) if self.objective is not None else None
-        # Full row rank and well conditioned: J^+ = J^T (J J^T)^-1, one Cholesky solve
-        # for both right-hand sides (v, and J q0_dot for the nullspace projection).
-        rhs = v if q0_dot is None else np.column_stack([v, J @ q0_dot])
-        c, y, info = scipy.linalg.lapack.dposv(J @ J.T, rhs)
-        d = np.abs(np.diag(c))
-        if info == 0 and d.min() > self.cholesky_min_ratio * d.max():
-            if q0_dot is None:
-                self._qd[:] = J.T @ y
-            else:
-                self._qd[:] = J.T @ (y[:, 0] - y[:, 1]) + q0_dot
-            return self._qd
+        q0_dot = self.objective.velocity(q) if self.objective is not None else self._zeros
+        # Full row rank and well conditioned: J^+ = J^T (J J^T)^-1, one Cholesky
+        # factorisation for v - J q0_dot (qpik.kernels.pinv_velocity).
+        try:
+            if pinv_velocity(J, v, q0_dot, self.cholesky_min_ratio, self._qd):
+                return self._qd
+        except np.linalg.LinAlgError:  # J J^T not positive definite: rank deficient
+            pass
         # Rank deficient or near it: the SVD pseudoinverse with the rcond cut-off.
         J_pinv = np.linalg.pinv(J, rcond=self.rcond)
-        qd = J_pinv @ v
-        if q0_dot is not None:
-            qd += q0_dot - J_pinv @ (J @ q0_dot)
-        self._qd[:] = qd
+        self._qd[:] = J_pinv @ (v - J @ q0_dot) + q0_dot
         return self._qd
 
 
@@ -99,7 +98,8 @@ class DampedLeastSquares(Resolver):
     """Eq. 15: ``q_dot = (J^T J + lambda^2 I)^-1 J^T v``, the minimiser of Eq. 12.
 
     Evaluated as the equal ``J^T (J J^T + lambda^2 I)^-1 v`` (an m x m Cholesky solve,
-    m = 6 <= n), always well defined for ``lambda > 0``.
+    m = 6 <= n, in one compiled call, :func:`~qpik.kernels.dls_velocity`), always well
+    defined for ``lambda > 0``.
     """
 
     name = "dls"
@@ -112,15 +112,14 @@ class DampedLeastSquares(Resolver):
             raise ConfigError(f"resolver.damping: must be positive, got {damping}")
         self.damping = float(damping)
         self._lam2 = self.damping**2
+        # Compile (or load) the kernel now, not in the first control step.
+        dls_velocity(np.eye(m, n), np.zeros(m), self._lam2, self._qd)
 
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
-        J = problem.J
-        A = J @ J.T
-        A.flat[:: A.shape[0] + 1] += self._lam2
-        _, y, info = scipy.linalg.lapack.dposv(A, problem.v)
-        if info != 0:  # not positive definite: only with a non-finite J
+        try:
+            dls_velocity(problem.J, problem.v, self._lam2, self._qd)  # qpik.kernels
+        except np.linalg.LinAlgError:  # not positive definite: only with a non-finite J
             raise SingularConfiguration(
                 "resolver 'dls': J J^T + lambda^2 I is not positive definite"
-            )
-        self._qd[:] = J.T @ y
+            ) from None
         return self._qd
