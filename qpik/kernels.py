@@ -20,7 +20,14 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["clip_finite", "dls_velocity", "pinv_velocity", "quaternion_task", "velocity_box"]
+__all__ = [
+    "acceleration_box",
+    "clip_finite",
+    "dls_velocity",
+    "pinv_velocity",
+    "quaternion_task",
+    "velocity_box",
+]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -88,6 +95,37 @@ def velocity_box(
             if d > ceil[r, i]:
                 d = ceil[r, i]
             box[r, i] = d * inv_dt
+
+
+@_jit
+def acceleration_box(
+    q: np.ndarray,
+    q_lo: np.ndarray,
+    q_hi: np.ndarray,
+    a_dt: np.ndarray,
+    dt: float,
+    prev: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+) -> None:
+    """Narrow the velocity box ``[lb, ub]`` in place by acceleration limits.
+
+    Braking distance first: no faster toward a limit than what decelerating at
+    ``a_max = a_dt / dt`` can stop in time in whole steps,
+    ``v <= a dt (sqrt(1/4 + 2 d' / (a dt^2)) - 1/2)`` with ``d' = d - a dt^2 / 8`` (the
+    worst case of the last, partial step) and ``d`` the distance to the limit. Then the
+    change from the previous command, ``|qd - prev| <= a_dt``, clipped into that box:
+    where the two conflict, the position and velocity limits win.
+    """
+    for i in range(q.shape[0]):
+        a = a_dt[i]
+        to_hi = max(q_hi[i] - q[i] - a * dt / 8.0, 0.0)
+        to_lo = max(q[i] - q_lo[i] - a * dt / 8.0, 0.0)
+        hi = min(ub[i], a * (math.sqrt(0.25 + 2.0 * to_hi / (a * dt)) - 0.5))
+        lo = max(lb[i], -a * (math.sqrt(0.25 + 2.0 * to_lo / (a * dt)) - 0.5))
+        # Both ends of the acceleration window, each clipped into [lo, hi] (as np.clip).
+        ub[i] = min(max(prev[i] + a, lo), hi)
+        lb[i] = min(max(prev[i] - a, lo), hi)
 
 
 @_jit

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from qpik.kernels import (
+    acceleration_box,
     clip_finite,
     dls_velocity,
     pinv_velocity,
@@ -108,3 +109,29 @@ def test_pinv_velocity_is_eq6_and_refuses_ill_conditioned_or_singular(rng, shape
     # Rounding decides whether the factorisation fails or its last pivot is tiny.
     with contextlib.suppress(np.linalg.LinAlgError):
         assert not pinv_velocity(singular, v, q0, 1e-5, qd)
+
+
+def test_acceleration_box_is_braking_then_the_clipped_window(rng):
+    """The kernel equals the numpy formulation: braking-distance caps toward each position
+    limit, then [prev - a dt, prev + a dt] clipped into the box, for joints near, far from
+    and without limits."""
+    n, dt = 7, 1e-3
+    q_lo, q_hi = np.full(n, -1.0), np.full(n, 1.0)
+    q_lo[6], q_hi[6] = -np.inf, np.inf
+    q = rng.uniform(-1.0, 1.0, n)
+    q[0], q[1] = 0.9999, -0.99995  # within braking distance of a limit
+    a_dt = rng.uniform(5.0, 50.0, n) * dt
+    a_dt[:2] = 10.0 * dt  # 10 rad/s^2 for the two joints near their limits
+    prev = rng.uniform(-2.0, 2.0, n)
+    lb, ub = np.full(n, -2.0), np.full(n, 2.0)
+    lb_k, ub_k = lb.copy(), ub.copy()
+    acceleration_box(q, q_lo, q_hi, a_dt, dt, prev, lb_k, ub_k)
+    to_hi = np.maximum(q_hi - q - a_dt * dt / 8.0, 0.0)
+    to_lo = np.maximum(q - q_lo - a_dt * dt / 8.0, 0.0)
+    hi = np.minimum(ub, a_dt * (np.sqrt(0.25 + 2.0 * to_hi / (a_dt * dt)) - 0.5))
+    lo = np.maximum(lb, -a_dt * (np.sqrt(0.25 + 2.0 * to_lo / (a_dt * dt)) - 0.5))
+    np.testing.assert_allclose(lb_k, np.clip(prev - a_dt, lo, hi), rtol=1e-14)
+    np.testing.assert_allclose(ub_k, np.clip(prev + a_dt, lo, hi), rtol=1e-14)
+    # Braking caps near the limits: 1e-4 rad to go at 10 rad/s^2 allows 0.04 rad/s, 5e-5
+    # rad allows 0.027 rad/s (whole steps of 1 ms).
+    assert ub_k[0] <= 0.0401 and lb_k[1] >= -0.0271

@@ -45,7 +45,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ConfigError, ControlError, NonFiniteCommand
-from ..kernels import clip_finite, velocity_box
+from ..kernels import acceleration_box, clip_finite, velocity_box
 from ..laws import Problem
 from ..objectives import NullspaceObjective
 from ..robot import Robot
@@ -230,8 +230,13 @@ class QPResolver(Resolver):
         self._failure_status = QPStatus.OK
         self.solve_ns = 0
         # Compile (or load) the kernels now, not in the first control step.
-        self.bounds(robot.q_home())
-        clip_finite(self._qd, self._bounds.lb, self._bounds.ub, np.empty(self.n))
+        lb, ub = self.bounds(robot.q_home())
+        clip_finite(self._qd, lb, ub, np.empty(self.n))
+        b = self._bounds
+        if b.a_step is not None:
+            acceleration_box(
+                robot.q_home(), b.q_lo, b.q_hi, b.a_step, self.dt, self._qd, lb.copy(), ub.copy()
+            )
 
     @property
     def n_active(self) -> int:
@@ -264,6 +269,7 @@ class QPResolver(Resolver):
         a_step = None
         if lim.acceleration is not None:
             a_step = np.broadcast_to(np.asarray(lim.acceleration, dtype=float), (n,)) * self.dt
+            a_step = np.ascontiguousarray(a_step)
         return _Bounds(np.empty(n), np.empty(n), q_lo, q_hi, v_max, a_step)
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -274,21 +280,9 @@ class QPResolver(Resolver):
         velocity_box(q, self._q_lohi, self._step_floor, self._step_ceil, self._inv_dt, self._box)
         b = self._bounds
         if b.a_step is not None and self._prev is not None:
-            dt = self.dt
-            # Braking distance: no faster toward a limit than what decelerating at a_max
-            # can stop in time in whole steps, v <= a dt (sqrt(1/4 + 2 d' / (a dt^2)) - 1/2)
-            # with d' = d - a dt^2 / 8 (the worst case of the last, partial step).
-            a_dt = b.a_step
-            to_hi = np.maximum(b.q_hi - q - a_dt * dt / 8.0, 0.0)
-            to_lo = np.maximum(q - b.q_lo - a_dt * dt / 8.0, 0.0)
-            np.minimum(b.ub, a_dt * (np.sqrt(0.25 + 2.0 * to_hi / (a_dt * dt)) - 0.5), out=b.ub)
-            np.maximum(b.lb, -a_dt * (np.sqrt(0.25 + 2.0 * to_lo / (a_dt * dt)) - 0.5), out=b.lb)
-            # Acceleration bounds, clipped into the position/velocity box: where they
-            # conflict, the position and velocity limits win.
-            lo = np.clip(self._prev - a_dt, b.lb, b.ub)
-            hi = np.clip(self._prev + a_dt, b.lb, b.ub)
-            b.lb[:] = lo
-            b.ub[:] = hi
+            # Braking distance to the position limits, then |q_dot - prev| <= a_max dt
+            # clipped into the box (qpik.kernels.acceleration_box).
+            acceleration_box(q, b.q_lo, b.q_hi, b.a_step, self.dt, self._prev, b.lb, b.ub)
         return b.lb, b.ub
 
     @property
