@@ -205,6 +205,11 @@ class Robot:
         """End-effector rotation matrix at the last :meth:`update` (a live 3x3 view)."""
         return self._rotation
 
+    @property
+    def rotation_flat(self) -> np.ndarray:
+        """The same rotation, row-major as 9 values (MuJoCo's own array, a live view)."""
+        return self._site_xmat
+
     def quat(self) -> np.ndarray:
         """End-effector unit quaternion ``[w, x, y, z]`` at the last :meth:`update`.
 

@@ -9,13 +9,24 @@ import pytest
 
 from qpik.kernels import (
     acceleration_box,
+    angle_axis_task,
     clip_finite,
     dls_velocity,
+    euler_task,
     pinv_velocity,
     quaternion_task,
     velocity_box,
 )
-from qpik.rotations import quat_conj, quat_error_matrix, quat_mul
+from qpik.rotations import (
+    angle_axis_error,
+    euler_rate_matrix,
+    l_matrix,
+    quat2eul,
+    quat2mat,
+    quat_conj,
+    quat_error_matrix,
+    quat_mul,
+)
 
 
 def _unit(rng, size):
@@ -135,3 +146,55 @@ def test_acceleration_box_is_braking_then_the_clipped_window(rng):
     # Braking caps near the limits: 1e-4 rad to go at 10 rad/s^2 allows 0.04 rad/s, 5e-5
     # rad allows 0.027 rad/s (whole steps of 1 ms).
     assert ub_k[0] <= 0.0401 and lb_k[1] >= -0.0271
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+@pytest.mark.parametrize("trial", range(30))
+def test_euler_task_is_eq4_and_5(rng, trial):
+    """e_o = phi_d - phi_e wrapped (Eq. 5), phi_e the ZYX triple nearer phi_d, and
+    v_o = T(phi_e)(T(phi_d)^-1 omega_d + K_o e_o) (Eq. 4 with J_A = blkdiag(I, T^-1) J),
+    from qpik.rotations' numpy functions, away from the representation singularity."""
+    while True:  # a pose pair away from pitch +-pi/2
+        q_d, q_e = _unit(rng, 4), _unit(rng, 4)
+        phi_d, phi_e = quat2eul(q_d), quat2eul(q_e)
+        if min(abs(np.cos(phi_d[1])), abs(np.cos(phi_e[1]))) > 0.05:
+            break
+    p_d, p, twist, k = rng.normal(size=3), rng.normal(size=3), rng.normal(size=6), np.full(6, 3.0)
+    e, v = np.empty(6), np.empty(6)
+    euler_task(p_d, p, q_d, quat2mat(q_e).ravel(), k, twist, 1e-4, e, v)
+    other = np.array([phi_e[0] + np.pi, np.pi - phi_e[1], phi_e[2] + np.pi])
+    errors = [_wrap(phi_d - phi_e), _wrap(phi_d - other)]
+    best = int(np.argmin([x @ x for x in errors]))
+    phi = [phi_e, other][best]
+    np.testing.assert_allclose(e[3:], errors[best], atol=1e-12)
+    rates = np.linalg.solve(euler_rate_matrix(phi_d), twist[3:])
+    np.testing.assert_allclose(
+        v[3:], euler_rate_matrix(phi) @ (rates + 3.0 * errors[best]), rtol=1e-6, atol=1e-9
+    )
+    np.testing.assert_allclose(v[:3], 3.0 * (p_d - p) + twist[:3], atol=1e-14)
+
+
+@pytest.mark.parametrize("trial", range(30))
+def test_angle_axis_task_is_eq17_18_23(rng, trial):
+    """e_o = r sin(theta) (Eq. 17), v_o = L^-1 (L^T omega_d + K_o e_o) (Eq. 23) with L of
+    Eq. 18, from qpik.rotations; False beyond 90 degrees of error (L singular)."""
+    q_e = _unit(rng, 4)
+    axis = _unit(rng, 3)
+    angle = rng.uniform(0.0, 1.4)  # below 90 degrees
+    q_d = quat_mul(np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis]), q_e)
+    R_d, R = quat2mat(q_d), quat2mat(q_e)
+    p_d, p, twist, k = rng.normal(size=3), rng.normal(size=3), rng.normal(size=6), np.full(6, 2.0)
+    e, v = np.empty(6), np.empty(6)
+    assert angle_axis_task(p_d, p, q_d, R.ravel(), k, twist, 1e-9, e, v)
+    e_o = angle_axis_error(R_d, R)
+    np.testing.assert_allclose(e[3:], e_o, atol=1e-14)
+    np.testing.assert_allclose(e[3:], np.sin(angle) * axis, atol=1e-12)
+    L = l_matrix(R_d, R)
+    np.testing.assert_allclose(
+        v[3:], np.linalg.solve(L, L.T @ twist[3:] + 2.0 * e_o), rtol=1e-9, atol=1e-12
+    )
+    half_turn = quat_mul(np.array([0.0, *axis]), q_e)  # 180 degrees: L is singular
+    assert not angle_axis_task(p_d, p, half_turn, R.ravel(), k, twist, 1e-9, e, v)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
-import scipy.linalg
 
 from ..errors import SingularConfiguration
+from ..kernels import angle_axis_task
 from ..reference import Sample
 from .base import Law, Problem
 
@@ -36,29 +35,23 @@ class AngleAxisLaw(Law):
 
     def __init__(self, robot, gains) -> None:
         super().__init__(robot, gains)
-        self._Rd = np.zeros(9)
-        self._L = np.zeros((3, 3))
-        self._eye3 = np.eye(3)
+        self._k = np.concatenate([gains.position, gains.orientation])  # K, diagonal
+        # Compile (or load) the kernel now, not in the first control step.
+        angle_axis_task(
+            np.zeros(3), robot.position, np.array([1.0, 0, 0, 0]), robot.rotation_flat,
+            self._k, np.zeros(6), self.min_det_l, np.zeros(6), np.zeros(6),
+        )  # fmt: skip
 
     def problem(self, sample: Sample) -> Problem:
-        self._position_part(sample)
-        mujoco.mju_quat2Mat(self._Rd, sample.quat)
-        R_d = self._Rd.reshape(3, 3)
-        R = self.robot.rotation
-        M = R_d @ R.T  # R(theta, r)
-        e_o = self._e[3:]
-        e_o[0] = 0.5 * (M[2, 1] - M[1, 2])
-        e_o[1] = 0.5 * (M[0, 2] - M[2, 0])
-        e_o[2] = 0.5 * (M[1, 0] - M[0, 1])
-        L = self._L
-        np.multiply(self._eye3, 0.5 * np.trace(M), out=L)
-        L -= 0.5 * (R @ R_d.T)
-        rhs = L.T @ sample.angular_velocity + self.gains.orientation * e_o
-        lu, _piv, x, info = scipy.linalg.lapack.dgesv(L, rhs)
-        if info > 0 or abs(lu[0, 0] * lu[1, 1] * lu[2, 2]) < self.min_det_l:
+        robot = self.robot
+        # e = [p_d - p; r sin(theta)], L (Eq. 18) and v_o = L^-1 (L^T omega_d + K_o e_o)
+        # (Eq. 23): one compiled call (qpik.kernels.angle_axis_task, with the formulas).
+        if not angle_axis_task(
+            sample.position, robot.position, sample.quat, robot.rotation_flat, self._k,
+            sample.twist, self.min_det_l, self._e, self._v,
+        ):  # fmt: skip
             raise SingularConfiguration(
                 "law 'angle_axis': L matrix (Eq. 18) is singular, the orientation error is "
                 "90 degrees or more; start closer to the reference or use law 'quaternion'"
             )
-        self._v[3:] = x
-        return Problem(self.robot.jacobian(), self._v, self._e)
+        return Problem(robot.jacobian(), self._v, self._e)
