@@ -27,6 +27,7 @@ __all__ = [
     "dls_velocity",
     "euler_task",
     "euler_zyx_of_matrix",
+    "least_squares_qp",
     "pinv_velocity",
     "quaternion_task",
     "velocity_box",
@@ -346,3 +347,18 @@ def angle_axis_task(
     for i in range(3):
         v[3 + i] = x[i]
     return True
+
+
+@_jit
+def least_squares_qp(
+    J: np.ndarray, v: np.ndarray, q0: np.ndarray, diagonal: float, reg: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cost ``(H, c)`` of ``1/2 ||J x - v||^2 + 1/2 lambda^2 ||x||^2 + 1/2 w ||x - q0||^2``
+    (Eq. 12 with a secondary objective): ``H = J^T J + (lambda^2 + w) I`` (``diagonal``),
+    ``c = -J^T v - w q0`` (``reg = w``). Fresh arrays (a QP backend takes a new H object
+    as a new Hessian)."""
+    H = J.T @ J
+    for i in range(H.shape[0]):
+        H[i, i] += diagonal
+    c = -(J.T @ v) - reg * q0
+    return H, c

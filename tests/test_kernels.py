@@ -13,6 +13,7 @@ from qpik.kernels import (
     clip_finite,
     dls_velocity,
     euler_task,
+    least_squares_qp,
     pinv_velocity,
     quaternion_task,
     velocity_box,
@@ -198,3 +199,20 @@ def test_angle_axis_task_is_eq17_18_23(rng, trial):
     )
     half_turn = quat_mul(np.array([0.0, *axis]), q_e)  # 180 degrees: L is singular
     assert not angle_axis_task(p_d, p, half_turn, R.ravel(), k, twist, 1e-9, e, v)
+
+
+def test_least_squares_qp_is_the_regularised_cost(rng):
+    """H = J^T J + (lambda^2 + w) I and c = -J^T v - w q0: the gradient H x + c of the
+    cost of Eq. 12 plus w/2 ||x - q0||^2, checked at a random x; new arrays each call."""
+    J, v, q0, x = (
+        rng.normal(size=(6, 7)),
+        rng.normal(size=6),
+        rng.normal(size=7),
+        rng.normal(size=7),
+    )
+    lam2, w = 0.05**2, 1e-3
+    H, c = least_squares_qp(J, v, q0, lam2 + w, w)
+    gradient = J.T @ (J @ x - v) + lam2 * x + w * (x - q0)
+    np.testing.assert_allclose(H @ x + c, gradient, atol=1e-12)
+    H2, _ = least_squares_qp(J, v, q0, lam2 + w, w)
+    assert H2 is not H

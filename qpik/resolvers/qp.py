@@ -45,7 +45,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ConfigError, ControlError, NonFiniteCommand
-from ..kernels import acceleration_box, clip_finite, velocity_box
+from ..kernels import acceleration_box, clip_finite, least_squares_qp, velocity_box
 from ..laws import Problem
 from ..objectives import NullspaceObjective
 from ..robot import Robot
@@ -232,6 +232,7 @@ class QPResolver(Resolver):
         # Compile (or load) the kernels now, not in the first control step.
         lb, ub = self.bounds(robot.q_home())
         clip_finite(self._qd, lb, ub, np.empty(self.n))
+        least_squares_qp(np.eye(m, self.n), np.zeros(m), self._zeros, 1.0, 0.0)
         b = self._bounds
         if b.a_step is not None:
             acceleration_box(
@@ -296,13 +297,9 @@ class QPResolver(Resolver):
 
     # ------------------------------------------------------------ formulation
     def _least_squares(self, J, v, q0, reg):
-        """(H, c) of 1/2 ||J x - v||^2 + 1/2 reg ||x - q0||^2 (+ lambda^2 ||x||^2)."""
-        H = J.T @ J
-        H.flat[:: self.n + 1] += self.damping**2 + reg
-        c = -(J.T @ v)
-        if reg:
-            c -= reg * q0
-        return H, c
+        """(H, c) of 1/2 ||J x - v||^2 + 1/2 reg ||x - q0||^2 (+ lambda^2 ||x||^2), in one
+        compiled call (qpik.kernels.least_squares_qp)."""
+        return least_squares_qp(J, v, q0, self.damping**2 + reg, reg)
 
     def _solve_qp(self, J, v, q0, lb, ub):
         """The QP's minimiser, and whether the strict task had to be relaxed."""
