@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
+from ..kernels import quaternion_task
 from ..reference import Sample
 from .base import Law, Problem
 
@@ -24,15 +24,19 @@ class OpenLoopLaw(Law):
 
     def __init__(self, robot, gains) -> None:
         super().__init__(robot, gains)
-        self._qinv = np.zeros(4)
-        self._dq = np.zeros(4)
+        self._buffer = np.zeros(7)  # [e_p; e_o; -Delta eta], as the quaternion law's
+        self._e = self._buffer[:6]
+        self._no_gain = np.zeros(6)
+        quaternion_task(
+            np.zeros(3), robot.position, np.eye(4), robot.quat(), self._no_gain, np.zeros(6),
+            self._buffer, self._v,
+        )  # fmt: skip
 
     def problem(self, sample: Sample) -> Problem:
         robot = self.robot
-        np.subtract(sample.position, robot.position, out=self._e[:3])
-        mujoco.mju_negQuat(self._qinv, robot.quat())
-        mujoco.mju_mulQuat(self._dq, sample.quat, self._qinv)
-        self._e[3:] = self._dq[1:] if self._dq[0] >= 0.0 else -self._dq[1:]
-        self._v[:3] = sample.linear_velocity
-        self._v[3:] = sample.angular_velocity
+        # The quaternion law's kernel with K = 0: e as Eq. 25, v = x_d' (no feedback).
+        quaternion_task(
+            sample.position, robot.position, sample.quat_error_matrix, robot.quat(),
+            self._no_gain, sample.twist, self._buffer, self._v,
+        )  # fmt: skip
         return Problem(robot.jacobian(), self._v, self._e)
