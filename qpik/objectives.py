@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import abc
+import contextlib
 from typing import ClassVar
 
 import numpy as np
 
+from .kernels import manipulability_gradient
 from .robot import Robot, condition_number, manipulability
 
 __all__ = [
@@ -44,6 +46,8 @@ class NullspaceObjective(abc.ABC):
         self._grad = np.zeros(robot.n)
         self._qs = np.zeros(robot.n)
         self._analytic = robot.serial_hinges
+        if self._analytic:  # compile (or load) dJ/dq's kernel now, not in the first step
+            robot.jacobian_derivative_inner(np.zeros((6, robot.n)), np.zeros((6, robot.n)))
 
     @abc.abstractmethod
     def value(self, q: np.ndarray) -> float:
@@ -83,6 +87,12 @@ class Manipulability(NullspaceObjective):
     summary = "ascend w = sqrt(det(J J^T))"
     sign = 1.0
 
+    def __init__(self, robot: Robot, gain: float = 1.0) -> None:
+        super().__init__(robot, gain)
+        if self._analytic:  # compile (or load) the kernel now, not in the first step
+            with contextlib.suppress(np.linalg.LinAlgError):  # a singular home pose
+                self.gradient(robot.q_home())
+
     def value(self, q: np.ndarray) -> float:
         return float(manipulability(self.robot.jacobian_at(q)))
 
@@ -91,11 +101,8 @@ class Manipulability(NullspaceObjective):
         serial hinge chains, central differences otherwise)."""
         if not self._analytic:
             return super().gradient(q)
-        J = self.robot.jacobian_at(q)
-        JJt = J @ J.T
-        A = np.linalg.solve(JJt, J)  # (J J^T)^-1 J
-        w = np.sqrt(max(np.linalg.det(JJt), 0.0))
-        np.multiply(w, self.robot.jacobian_derivative_inner(J, A), out=self._grad)
+        # One compiled call (qpik.kernels.manipulability_gradient) on J at q.
+        manipulability_gradient(self.robot.jacobian_at(q), self._grad)
         return self._grad
 
 

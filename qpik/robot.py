@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from .errors import RobotModelError
+from .kernels import jacobian_derivative_inner as _jacobian_derivative_inner
 from .paths import data_dir
 from .rotations import euler_rate_matrix, quat2eul, quat_mul
 
@@ -295,14 +296,12 @@ class Robot:
 
         The same formulas as :meth:`jacobian_derivative`, contracted with ``A`` through
         scalar triple products: ``g_i = z_i . sum_{j >= i} (J_v,j x A_v,j + z_j x A_w,j)
-        + J_v,i . sum_{j < i} (A_v,j x z_j)``.
+        + J_v,i . sum_{j < i} (A_v,j x z_j)`` (one compiled call,
+        :func:`qpik.kernels.jacobian_derivative_inner`).
         """
-        Jv, z, Av, Aw = J[:3], J[3:], A[:3], A[3:]
-        P = _cross3(Jv, Av) + _cross3(z, Aw)
-        Q = _cross3(Av, z)
-        P_from = np.cumsum(P[:, ::-1], axis=1)[:, ::-1]  # sum over j >= i
-        Q_before = np.cumsum(Q, axis=1) - Q  # sum over j < i
-        return np.einsum("ri,ri->i", z, P_from) + np.einsum("ri,ri->i", Jv, Q_before)
+        g = np.empty(J.shape[1])
+        _jacobian_derivative_inner(np.ascontiguousarray(J), np.ascontiguousarray(A), g)
+        return g
 
     def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
         """Whether ``q`` lies inside the position limits (widened by ``tol``)."""
@@ -310,13 +309,6 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, site={self.site_name!r}, n={self.n})"
-
-
-def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Column-wise cross products of two 3 x n arrays (cheaper than np.cross here)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
 
 
 def builtin_robot_path(name: str) -> Path:
