@@ -876,11 +876,11 @@ def _report(latency, sweep, parts, info, command, config, goals=()) -> str:
         "bounds, the clip into the bounds), two into DAQP's C library and the integration. "
         "Each costs 0.2 to 0.7 us, mostly call overhead around little arithmetic on these "
         "6-vectors; the daqp package's own wrapper would add about 1.5 us (daqp.Model) to "
-        "2.5 us (daqp.solve) per step. Where the next microseconds are: the Euler and "
-        "angle-axis laws and the QP's DLS twin (its H = J^T J + lambda^2 I) still make five "
-        "to ten numpy calls each that a kernel would fuse, and a step that called MuJoCo's "
-        "and DAQP's C functions from one compiled kernel would be one call from Python "
-        "instead of about twelve.",
+        "2.5 us (daqp.solve) per step. Where the next microseconds are: in those calls "
+        "themselves (a step that called MuJoCo's and DAQP's C functions from one compiled "
+        "kernel would be one call from Python instead of about twelve), and, for the "
+        "nullspace objectives, in their gradient's second forward kinematics on scratch data "
+        "(Robot.jacobian_at) at the q the control step has just computed.",
         "",
     ]
     if sweep:
