@@ -460,6 +460,10 @@ def solvers() -> None:
     for name in sorted(set(installed) | set(SOLVER_OPTIONS)):
         here = name in installed
         how = "direct (workspace kept)" if name in DIRECT_BACKENDS else "qpsolvers"
+        if name == "daqp" and here:
+            from .resolvers.daqp_c import available as c_api
+
+            how = "direct (C API, workspace kept)" if c_api() else "direct (daqp.Model)"
         settings = ", ".join(f"{k}={v}" for k, v in SOLVER_OPTIONS.get(name, {}).items()) or "-"
         status = "yes" if here else f"no: pip install {PIP_PACKAGES.get(name, name)}"
         table.add_row(name, escape(status), how, escape(settings))

@@ -105,10 +105,11 @@ def test_no_traceback_from_the_real_entry_point(tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("command", "expected"), [("robots", "sawyer"), ("laws", "Eq. 24-27"), ("tasks", "ur10_seed")]
+    ("command", "expected"),
+    [("robots", "sawyer"), ("laws", "Eq. 24-27"), ("tasks", "ur10_seed"), ("solvers", "C API")],
 )
 def test_listings(command, expected):
-    """qpik robots / laws / tasks list what exists."""
+    """qpik robots / laws / tasks / solvers list what exists (DAQP's path included)."""
     result = runner.invoke(app, [command])
     assert result.exit_code == 0 and expected in result.output
 
