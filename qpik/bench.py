@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from .config import parse_task_config, read_task_dict
-from .errors import NonFiniteCommand
+from .errors import ConfigError, NonFiniteCommand
 from .kernels import clip_finite, quaternion_task
 from .paths import data_dir
 from .reference import Reference
@@ -41,7 +41,18 @@ from .resolvers import QPResolver
 from .results import Results, StepLog
 from .task import build_task
 
-__all__ = ["BenchConfig", "Case", "default_cases", "run_bench", "run_latency", "run_sweep"]
+__all__ = [
+    "JOBLIB_BACKENDS",
+    "BenchConfig",
+    "Case",
+    "check_joblib_backend",
+    "cluster",
+    "default_cases",
+    "run_bench",
+    "run_latency",
+    "run_sweep",
+    "targets",
+]
 
 
 @dataclass(frozen=True)
@@ -65,7 +76,8 @@ class BenchConfig:
     chains: tuple[int, ...] = (12, 24, 48)
     sweep_starts: int = 3  # random starts per sweep combination
     jobs: int = -1  # joblib workers for the sweep
-    joblib_backend: str = "loky"
+    joblib_backend: str = "loky"  # one of JOBLIB_BACKENDS
+    scheduler: str | None = None  # dask scheduler / ray cluster address (None: local)
     block: int = 100  # steps of one case before the next case's (round robin)
 
     @classmethod
@@ -568,12 +580,85 @@ def sweep_combos(starts: int, seed: int = 0) -> list[dict]:
     return combos
 
 
+#: joblib backends the sweep runs on: joblib's own, and the cluster ones.
+JOBLIB_BACKENDS = ("loky", "multiprocessing", "threading", "sequential", "dask", "ray")
+_CLUSTER_PACKAGES = {"dask": ("distributed", "dask[distributed]"), "ray": ("ray", "ray")}
+
+
+def check_joblib_backend(backend: str, scheduler: str | None = None) -> None:
+    """Raise a one-line ConfigError for an unknown backend, a cluster backend whose
+    package is missing, or a scheduler address given to a local backend."""
+    import importlib.util
+
+    if backend not in JOBLIB_BACKENDS:
+        raise ConfigError(
+            f"--joblib-backend: {backend!r} is not one of {', '.join(JOBLIB_BACKENDS)}"
+        )
+    if backend in _CLUSTER_PACKAGES:
+        module, pip_name = _CLUSTER_PACKAGES[backend]
+        if importlib.util.find_spec(module) is None:
+            raise ConfigError(
+                f"--joblib-backend: {backend!r} needs {module}, which is not installed here; "
+                f"install it with: pip install '{pip_name}'"
+            )
+    elif scheduler is not None:
+        raise ConfigError(f"--scheduler: only for the dask or ray backend, not {backend!r}")
+
+
+@contextlib.contextmanager
+def cluster(backend: str, scheduler: str | None = None):
+    """Connect the sweep to a cluster for the ``dask`` and ``ray`` joblib backends.
+
+    dask: the default ``distributed.Client`` if the caller made one, else a client of the
+    scheduler at ``scheduler`` (e.g. ``tcp://10.0.0.5:8786``), else a local cluster. ray:
+    ``ray.init(address=scheduler)`` unless ray is already initialised (``None``: a local
+    one), with ray's joblib backend registered. Other backends need nothing.
+    """
+    check_joblib_backend(backend, scheduler)
+    if backend == "dask":
+        from distributed import Client, get_client
+
+        try:
+            get_client()
+            yield
+            return
+        except ValueError:  # no client yet: make one
+            pass
+        try:
+            client = Client(scheduler, timeout="10s") if scheduler else Client()
+        except OSError as exc:
+            raise ConfigError(
+                f"--scheduler: cannot reach the dask scheduler at {scheduler}: {exc}"
+            ) from None
+        with client:
+            yield
+    elif backend == "ray":
+        import ray
+        from ray.util.joblib import register_ray
+
+        register_ray()
+        if not ray.is_initialized():
+            try:
+                ray.init(address=scheduler)
+            except ConnectionError as exc:
+                raise ConfigError(
+                    f"--scheduler: cannot reach the ray cluster at {scheduler}: {exc}"
+                ) from None
+        yield
+    else:
+        yield
+
+
 def run_sweep(config: BenchConfig, combos: list[dict] | None = None) -> list[dict]:
-    """Run the accuracy/safety sweep in parallel with joblib."""
+    """Run the accuracy/safety sweep in parallel with joblib, on ``config.joblib_backend``
+    (see :func:`cluster` for dask and ray)."""
     from joblib import Parallel, delayed, parallel_backend
 
     combos = combos if combos is not None else sweep_combos(config.sweep_starts)
-    with parallel_backend(config.joblib_backend, n_jobs=config.jobs):
+    with (
+        cluster(config.joblib_backend, config.scheduler),
+        parallel_backend(config.joblib_backend, n_jobs=config.jobs),
+    ):
         return Parallel()(delayed(_sweep_job)(c) for c in combos)
 
 
@@ -753,7 +838,16 @@ def run_bench(
     sweep: bool = True,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict[str, Any]:
-    """The whole benchmark; writes CSV, Markdown, plots and ``report.md`` into ``out``."""
+    """The whole benchmark; writes CSV, Markdown, plots and ``report.md`` into ``out``.
+
+    With the sweep on a cluster backend, the cluster is connected first, so that a bad
+    backend or an unreachable scheduler is an error before the minute of latency runs.
+    """
+    with cluster(config.joblib_backend, config.scheduler) if sweep else contextlib.nullcontext():
+        return _run_bench(out, config, command, sweep, progress)
+
+
+def _run_bench(out, config, command, sweep, progress) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     cases = default_cases(quick=config.steps < 4000) + scaling_cases(config.chains)
 

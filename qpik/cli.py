@@ -336,8 +336,19 @@ def bench(
     sweep: Annotated[bool, typer.Option(help="Run the parallel accuracy sweep.")] = True,
     jobs: Annotated[int, typer.Option(help="joblib workers for the sweep (-1: all cores).")] = -1,
     joblib_backend: Annotated[
-        str, typer.Option(help="joblib backend for the sweep: loky, dask or ray (installed).")
+        str,
+        typer.Option(
+            help="joblib backend for the sweep: loky (local processes), threading, "
+            "sequential, dask or ray (a cluster; pip install 'dask[distributed]' or ray)."
+        ),
     ] = "loky",
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="dask scheduler or ray cluster address for the sweep, e.g. "
+            "tcp://10.0.0.5:8786 (default: a local cluster)."
+        ),
+    ] = None,
     report: Annotated[Path | None, typer.Option(help="Also copy report.md here.")] = None,
 ) -> None:
     """Benchmark closed form against QP solvers and mink: latency, accuracy, safety,
@@ -355,7 +366,7 @@ def bench(
         if steps < 10:
             _fail("--steps: at least 10")
         config = replace(config, steps=steps, warmup=min(config.warmup, steps // 5))
-    config = replace(config, jobs=jobs, joblib_backend=joblib_backend)
+    config = replace(config, jobs=jobs, joblib_backend=joblib_backend, scheduler=scheduler)
     command = "qpik " + " ".join(shlex.quote(a) for a in _sys.argv[1:])
     with Progress(console=console, transient=True) as bar:
         tasks: dict = {}

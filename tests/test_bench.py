@@ -6,12 +6,15 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
+from qpik import ConfigError
 from qpik.bench import (
     BenchConfig,
     Case,
     _Runner,
     _seed_task,
+    check_joblib_backend,
     run_latency,
     run_sweep,
     sweep_combos,
@@ -126,3 +129,37 @@ def test_targets_are_judged_from_the_rows():
     assert goals["osqp vs closed form"]["met"] is False
     assert goals["proxqp vs closed form"]["met"] is None  # not in this run
     assert goals["qpsolvers path over the direct DAQP call [us per step]"]["measured"] == 15.0
+
+
+def test_sweep_runs_on_a_dask_cluster_given_by_its_address():
+    """--joblib-backend dask --scheduler ADDRESS: the sweep's jobs run on that cluster's
+    workers (its scheduler saw them) and give the same rows as the local run."""
+    from distributed import LocalCluster
+
+    combos = [
+        c for c in sweep_combos(1) if c["law"] == "quaternion" and c["task"] == "ur10_seed.yaml"
+    ][:2]
+    local = run_sweep(replace(TINY, jobs=1, joblib_backend="sequential"), combos)
+    with LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as lc:
+        config = replace(TINY, jobs=2, joblib_backend="dask", scheduler=lc.scheduler_address)
+        rows = run_sweep(config, combos)
+        ran_there = [name for name in lc.scheduler.task_prefixes if "_sweep_job" in name]
+    assert ran_there
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    for a, b in zip(rows, local, strict=True):
+        assert a["max_e_pos_mm"] == b["max_e_pos_mm"]
+
+
+@pytest.mark.parametrize(
+    ("backend", "scheduler", "message"),
+    [
+        ("nope", None, "is not one of"),
+        ("loky", "tcp://10.0.0.5:8786", "only for the dask or ray backend"),
+    ],
+)
+def test_bad_joblib_backends_are_one_line_errors(backend, scheduler, message):
+    """An unknown backend, or a scheduler address for a local backend: ConfigError."""
+    with pytest.raises(ConfigError, match=message):
+        check_joblib_backend(backend, scheduler)
