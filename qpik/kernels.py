@@ -3,13 +3,15 @@
 On 6-vectors, a numpy call costs 0.3 to 0.5 us of call overhead around a few
 nanoseconds of arithmetic, so a step's time is set by how many calls it makes, not by
 what they compute. Each kernel here replaces a run of numpy calls by one call into
-machine code compiled by numba (about 0.2 us of dispatch plus the arithmetic). They do
-only arithmetic on caller-owned buffers: MuJoCo's kinematics and the QP solver stay
-outside, called directly.
+machine code compiled by numba (about 0.2 us of dispatch plus the arithmetic). They
+write into caller-owned buffers (the linear-algebra ones use LAPACK through numba, with
+small temporaries inside the compiled code; :func:`least_squares_qp` returns fresh
+arrays on purpose). MuJoCo's kinematics and the QP solver stay outside, called directly.
 
 Each kernel is compiled for the argument types of its first call and cached on disk
-(``cache=True``); the classes that use them call them once at construction, so no
-control step pays for compilation. ``tests/test_kernels.py`` checks each against the
+(``cache=True``: next to this file, or in the user's cache folder where that is not
+writable); the classes that use them call them once at construction, so no control step
+pays for compilation. ``tests/test_kernels.py`` checks each against the formulas or the
 numpy expression it replaces.
 """
 

@@ -7,7 +7,8 @@ DAQP workspace per problem shape and drives it with two C calls per step,
 ``daqp_update_ldp(mask, work, qp)`` and ``daqp_solve(result, work)``, on arrays allocated
 once: the problem struct points into them, and DAQP writes ``x`` and the multipliers into
 them. Measured on UR10's 6 x 6 equality task with a 6-joint box: about 1.4 us for both
-calls, against 4.6 for ``Model.update`` + ``Model.solve``.
+calls, against 4.6 for ``Model.update`` + ``Model.solve`` (``qpik bench``'s breakdown
+has the latest figures).
 
 The struct layouts (``DAQPProblem``, ``DAQPResult``) are those of DAQP 0.11 (the
 ``daqp`` package's own ``csrc/include/types.h`` and ``api.h``); the workspace is opaque
