@@ -163,6 +163,8 @@ def _log_run(rec, label: str, results: Results, color_index: int, ghost: bool) -
     rec.log(f"{label}/ee_path", rr.LineStrips3D([results.position], colors=[color]), static=True)
     U, s, _ = np.linalg.svd(results.jacobian[:, :3, :])
     U = U * np.where(np.linalg.det(U) < 0, -1.0, 1.0)[:, None, None]  # a proper rotation
+    if s.shape[1] < 3:  # fewer than 3 joints: a flat ellipsoid (zero along the missing axes)
+        s = np.pad(s, ((0, 0), (0, 3 - s.shape[1])))
     rec.send_columns(
         f"{label}/manipulability_ellipsoid",
         indexes=times,

@@ -119,6 +119,32 @@ def test_manipulability_ellipsoid_axes_are_singular_values(seed_run, tmp_path):
     np.testing.assert_allclose(half, ELLIPSOID_SCALE * s, rtol=1e-6)
 
 
+def test_a_two_joint_arm_gets_a_flat_ellipsoid(tmp_path):
+    """With fewer than three joints J_p has two singular values: the ellipsoid is flat
+    (a zero third semi-axis), and the recording is written without a Rerun error."""
+    (tmp_path / "arm.xml").write_text(
+        """<mujoco><compiler angle="radian"/><worldbody>
+        <body name="l1"><joint name="j1" axis="0 0 1" range="-2 2"/>
+        <geom type="capsule" size="0.05" fromto="0 0 0 0.3 0 0"/>
+        <body name="l2" pos="0.3 0 0"><joint name="j2" axis="0 0 1" range="-2 2"/>
+        <geom type="capsule" size="0.05" fromto="0 0 0 0.3 0 0"/>
+        <site name="tip" pos="0.3 0 0"/></body></body></worldbody></mujoco>"""
+    )
+    task = tmp_path / "task.yaml"
+    task.write_text(
+        "name: planar\nrobot: {model: arm.xml, site: tip}\nreference: {type: seed}\n"
+        "start: {q: [0.1, 0.2]}\nresolver: {name: dls}\n"
+    )
+    results = load_task(task).run()
+    path = write_recording({"run": results}, tmp_path / "run.rrd")  # strict mode: no error
+    _, _, _, chunks = _read(path)
+    half = _column(chunks["/run/manipulability_ellipsoid"], "Ellipsoids3D:half_sizes")
+    s = np.linalg.svd(results.jacobian[:, :3, :], compute_uv=False)
+    assert half.shape == (len(results.q), 3)
+    np.testing.assert_allclose(half[:, :2], ELLIPSOID_SCALE * s, rtol=1e-6)
+    np.testing.assert_array_equal(half[:, 2], 0.0)
+
+
 def test_qp_runs_log_the_comparison(tmp_path):
     """A QP run adds its per-step comparison with the closed form."""
     results = load_task("tasks/ur10_seed_qp.yaml").run()
