@@ -53,10 +53,12 @@ class NullspaceObjective(abc.ABC):
     def value(self, q: np.ndarray) -> float:
         """f(q)."""
 
-    def gradient(self, q: np.ndarray) -> np.ndarray:
+    def gradient(self, q: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
         """grad f(q); here by central differences (2 n evaluations of f).
 
-        Returns a buffer that the next call overwrites.
+        ``J``, if given, is the geometric Jacobian at ``q`` (the control step's own), which
+        the analytic gradients then use instead of computing it again. Returns a buffer
+        that the next call overwrites.
         """
         return self.finite_difference_gradient(q)
 
@@ -74,9 +76,10 @@ class NullspaceObjective(abc.ABC):
             self._grad[i] = (f_plus - f_minus) / (2.0 * h)
         return self._grad
 
-    def velocity(self, q: np.ndarray) -> np.ndarray:
-        """The nullspace velocity ``q0_dot = sign * eta * grad f(q)`` [rad/s]."""
-        return (self.sign * self.gain) * self.gradient(q)
+    def velocity(self, q: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
+        """The nullspace velocity ``q0_dot = sign * eta * grad f(q)`` [rad/s] (``J``: the
+        geometric Jacobian at ``q``, if the caller has it; see :meth:`gradient`)."""
+        return (self.sign * self.gain) * self.gradient(q, J)
 
 
 class Manipulability(NullspaceObjective):
@@ -96,13 +99,13 @@ class Manipulability(NullspaceObjective):
     def value(self, q: np.ndarray) -> float:
         return float(manipulability(self.robot.jacobian_at(q)))
 
-    def gradient(self, q: np.ndarray) -> np.ndarray:
+    def gradient(self, q: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
         """``dw/dq_i = w tr((J J^T)^-1 J H_i^T)`` with ``H_i = dJ/dq_i`` (analytic for
         serial hinge chains, central differences otherwise)."""
         if not self._analytic:
             return super().gradient(q)
         # One compiled call (qpik.kernels.manipulability_gradient) on J at q.
-        manipulability_gradient(self.robot.jacobian_at(q), self._grad)
+        manipulability_gradient(self.robot.jacobian_at(q) if J is None else J, self._grad)
         return self._grad
 
 
@@ -117,12 +120,13 @@ class ConditionNumber(NullspaceObjective):
     def value(self, q: np.ndarray) -> float:
         return float(condition_number(self.robot.jacobian_at(q)))
 
-    def gradient(self, q: np.ndarray) -> np.ndarray:
+    def gradient(self, q: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
         """``d sigma_k / dq_i = u_k^T H_i v_k``, so ``d cond/dq_i = (u_1^T H_i v_1 -
         cond u_m^T H_i v_m) / sigma_m`` (analytic for serial hinge chains)."""
         if not self._analytic:
             return super().gradient(q)
-        J = self.robot.jacobian_at(q)
+        if J is None:
+            J = self.robot.jacobian_at(q)
         U, s, Vt = np.linalg.svd(J, full_matrices=False)
         inner = self.robot.jacobian_derivative_inner
         d_max = inner(J, np.outer(U[:, 0], Vt[0]))
@@ -154,7 +158,7 @@ class JointCentering(NullspaceObjective):
         d = q - self._centre
         return float(0.5 * np.sum(self._w * d * d))
 
-    def gradient(self, q: np.ndarray) -> np.ndarray:
+    def gradient(self, q: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
         np.multiply(self._w, q - self._centre, out=self._grad)
         return self._grad
 

@@ -76,6 +76,18 @@ def test_manipulability_objective_raises_minimum_manipulability_on_the_seed_path
 
 
 @pytest.mark.parametrize("cls", [Manipulability, ConditionNumber])
+def test_gradient_from_the_control_steps_jacobian_is_the_same(robot, rng, cls):
+    """Given the robot's own J at q (as the resolvers pass the problem's), the gradient
+    equals the one computed from the kinematics at q on scratch data."""
+    obj = cls(robot)
+    for _ in range(5):
+        q = random_q(robot, rng)
+        robot.update(q)
+        from_step = obj.gradient(q, robot.jacobian()).copy()
+        np.testing.assert_allclose(from_step, obj.gradient(q), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("cls", [Manipulability, ConditionNumber])
 def test_analytic_gradient_equals_finite_differences(robot, rng, cls):
     """The analytic gradients (from dJ/dq) equal central differences of the value."""
     obj = cls(robot)

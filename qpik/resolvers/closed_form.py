@@ -80,7 +80,8 @@ class PseudoinverseResolver(Resolver):
 
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         J, v = problem.J, problem.v
-        q0_dot = self.objective.velocity(q) if self.objective is not None else self._zeros
+        # The objective's gradient reads J at q from the problem (no second kinematics).
+        q0_dot = self.objective.velocity(q, J) if self.objective is not None else self._zeros
         # Full row rank and well conditioned: J^+ = J^T (J J^T)^-1, one Cholesky
         # factorisation for v - J q0_dot (qpik.kernels.pinv_velocity).
         try:

@@ -352,7 +352,8 @@ class QPResolver(Resolver):
         t0 = _clock()
         lb, ub = self.bounds(q)
         if self.objective is not None:
-            self._q0 = self.objective.velocity(q).copy()
+            # J at q from the problem: no second forward kinematics for the gradient.
+            self._q0 = self.objective.velocity(q, problem.J).copy()
         # An empty box (lb > ub) makes the QP infeasible: the solver says so, and the
         # failure path tells the cause.
         x, self._relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
