@@ -972,9 +972,9 @@ def _report(latency, sweep, parts, info, command, config, goals=()) -> str:
         "6-vectors; the daqp package's own wrapper would add about 1.5 us (daqp.Model) to "
         "2.5 us (daqp.solve) per step. Where the next microseconds are: in those calls "
         "themselves (a step that called MuJoCo's and DAQP's C functions from one compiled "
-        "kernel would be one call from Python instead of about twelve), and, for the "
-        "nullspace objectives, in their gradient's second forward kinematics on scratch data "
-        "(Robot.jacobian_at) at the q the control step has just computed.",
+        "kernel would be one call from Python instead of about twelve), and, for the QP's "
+        "DLS twin and weighted nullspace, in the Hessian J^T J + (lambda^2 + w) I that DAQP "
+        "refactors every step (the equality-task twin keeps H = I).",
         "",
     ]
     if sweep:
