@@ -42,6 +42,14 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
+def _position_task(p_d, p, k, twist, e, v) -> None:
+    """The position part of every law: ``e_p = p_d - p``, ``v_p = p_d' + K_p e_p``."""
+    for i in range(3):
+        e[i] = p_d[i] - p[i]
+        v[i] = k[i] * e[i] + twist[i]
+
+
+@_jit
 def quaternion_task(
     p_d: np.ndarray,
     p: np.ndarray,
@@ -65,8 +73,7 @@ def quaternion_task(
         k: Diagonal of K (6,) [1/s]. twist: Reference twist ``[p_d'; omega_d]`` (6,).
         e: Output (7,): ``[e_p; e_o; -Delta eta]``. v: Output (6,).
     """
-    for i in range(3):
-        e[i] = p_d[i] - p[i]
+    _position_task(p_d, p, k, twist, e, v)
     for i in range(4):
         s = 0.0
         for j in range(4):
@@ -75,7 +82,7 @@ def quaternion_task(
     if e[6] > 0.0:  # Delta eta < 0: -Delta Q is the same rotation, the shorter way
         for i in range(3, 7):
             e[i] = -e[i]
-    for i in range(6):
+    for i in range(3, 6):
         v[i] = k[i] * e[i] + twist[i]
 
 
@@ -245,13 +252,6 @@ def _quat_to_matrix(q: np.ndarray, R: np.ndarray) -> None:
     R[6] = 2.0 * (x * z - w * y)
     R[7] = 2.0 * (y * z + w * x)
     R[8] = w * w - x * x - y * y + z * z
-
-
-@_jit
-def _position_task(p_d, p, k, twist, e, v) -> None:
-    for i in range(3):
-        e[i] = p_d[i] - p[i]
-        v[i] = k[i] * e[i] + twist[i]
 
 
 @_jit

@@ -63,14 +63,8 @@ class Law(abc.ABC):
         self.gains = gains
         self._v = np.zeros(6)
         self._e = np.zeros(6)
+        self._k = np.concatenate([gains.position, gains.orientation])  # K's diagonal [1/s]
 
     @abc.abstractmethod
     def problem(self, sample: Sample) -> Problem:
         """The task problem at the robot's current state for reference ``sample``."""
-
-    def _position_part(self, sample: Sample) -> None:
-        """``e_p = p_d - p`` and ``v_p = p_d' + K_p e_p`` (shared by every law)."""
-        e_p = self._e[:3]
-        np.subtract(sample.position, self.robot.position, out=e_p)
-        np.multiply(self.gains.position, e_p, out=self._v[:3])
-        self._v[:3] += sample.linear_velocity

@@ -44,7 +44,6 @@ class EulerLaw(Law):
 
     def __init__(self, robot, gains) -> None:
         super().__init__(robot, gains)
-        self._k = np.concatenate([gains.position, gains.orientation])  # K, diagonal
         # Compile (or load) the kernel now, not in the first control step.
         euler_task(
             np.zeros(3), robot.position, np.array([1.0, 0, 0, 0]), robot.rotation_flat,

@@ -32,7 +32,6 @@ class QuaternionLaw(Law):
         # [e_p; e_o; -Delta eta]: the error quaternion's scalar part rides along in slot 6.
         self._buffer = np.zeros(7)
         self._e = self._buffer[:6]
-        self._k = np.concatenate([gains.position, gains.orientation])  # K, diagonal
         self._problem: Problem | None = None  # reused while J is the robot's own buffer
         # Compile (or load) the kernel now, not in the first control step.
         quaternion_task(

@@ -42,10 +42,15 @@ from enum import IntEnum
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import ConfigError, ControlError, NonFiniteCommand
-from ..kernels import acceleration_box, clip_finite, least_squares_qp, velocity_box
+from ..kernels import (
+    acceleration_box,
+    clip_finite,
+    dls_velocity,
+    least_squares_qp,
+    velocity_box,
+)
 from ..laws import Problem
 from ..objectives import NullspaceObjective
 from ..robot import Robot
@@ -233,6 +238,8 @@ class QPResolver(Resolver):
         lb, ub = self.bounds(robot.q_home())
         clip_finite(self._qd, lb, ub, np.empty(self.n))
         least_squares_qp(np.eye(m, self.n), np.zeros(m), self._zeros, 1.0, 0.0)
+        if self.on_failure == "fallback":
+            dls_velocity(np.eye(m, self.n), np.zeros(m), 1.0, np.empty(self.n))
         b = self._bounds
         if b.a_step is not None:
             acceleration_box(
@@ -392,12 +399,9 @@ class QPResolver(Resolver):
             qd[:] = 0.0
             self._failure_status = QPStatus.FAILED
             return
-        J = problem.J
-        A = J @ J.T
-        A.flat[:: A.shape[0] + 1] += self.fallback_damping**2
-        try:
-            qd[:] = J.T @ scipy.linalg.solve(A, problem.v, assume_a="pos", check_finite=False)
-        except (np.linalg.LinAlgError, ValueError):  # J J^T + mu^2 I is PD for a finite J
+        try:  # the closed-form DLS of Eq. 15 (as resolver 'dls')
+            dls_velocity(problem.J, problem.v, self.fallback_damping**2, qd)
+        except np.linalg.LinAlgError:  # J J^T + mu^2 I is PD for a finite J
             qd[:] = np.nan
         if not math.isfinite(qd @ qd):
             raise NonFiniteCommand(
