@@ -620,10 +620,12 @@ def cluster(backend: str, scheduler: str | None = None):
 
         try:
             get_client()
+            ready = True
+        except ValueError:  # no client yet: make one
+            ready = False
+        if ready:
             yield
             return
-        except ValueError:  # no client yet: make one
-            pass
         try:
             client = Client(scheduler, timeout="10s") if scheduler else Client()
         except OSError as exc:

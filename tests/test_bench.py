@@ -15,6 +15,7 @@ from qpik.bench import (
     _Runner,
     _seed_task,
     check_joblib_backend,
+    cluster,
     run_latency,
     run_sweep,
     sweep_combos,
@@ -163,3 +164,16 @@ def test_bad_joblib_backends_are_one_line_errors(backend, scheduler, message):
     """An unknown backend, or a scheduler address for a local backend: ConfigError."""
     with pytest.raises(ConfigError, match=message):
         check_joblib_backend(backend, scheduler)
+
+
+def test_errors_inside_a_callers_dask_client_pass_through():
+    """With a dask client the caller made, cluster() uses it, and an error raised inside
+    the sweep reaches the caller as itself."""
+    from distributed import Client
+
+    with (
+        Client(processes=False, dashboard_address=None),
+        pytest.raises(ValueError, match="x"),
+        cluster("dask"),
+    ):
+        raise ValueError("x")

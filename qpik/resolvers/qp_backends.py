@@ -184,9 +184,9 @@ class DaqpBackend(QPBackend):
     the active bounds are read from DAQP's multipliers.
 
     Where :func:`qpik.resolvers.daqp_c.available` holds (DAQP 0.11, no solver options
-    given, ``c_api`` left True), the workspace is driven through DAQP's C API (two C calls a step, about
-    1.4 us on UR10); otherwise through ``daqp.Model`` (``update`` + ``solve``, about
-    4.6 us). Both return the same solution.
+    given, ``c_api`` left True), the workspace is driven through DAQP's C API (two C
+    calls a step, about 1.4 us on UR10); otherwise through ``daqp.Model`` (``update`` +
+    ``solve``, about 4.6 us). Both return the same solution.
 
     On the C path, :meth:`solve` returns a buffer that the next solve of the same shape
     overwrites; an ``H`` passed as the same object as in the previous call is taken as
