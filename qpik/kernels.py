@@ -94,23 +94,36 @@ def velocity_box(
     ceil: np.ndarray,
     inv_dt: float,
     box: np.ndarray,
-) -> None:
+) -> bool:
     """Joint-velocity bounds over one step: ``box = clip(q_limits - q, floor, ceil) / dt``.
 
     Row 0 of ``q_limits`` holds ``q_min + margin``, row 1 ``q_max - margin`` [rad];
-    ``floor`` and ``ceil`` hold ``[-v_max; -inf] dt`` and ``[+inf; v_max] dt`` [rad], so
-    that row 0 of ``box`` is ``max((q_min - q) / dt, -v_max)`` and row 1
-    ``min((q_max - q) / dt, v_max)`` [rad/s] (clip as numpy's: maximum, then minimum).
+    ``floor`` and ``ceil`` hold ``-v_max dt`` and ``+v_max dt`` in both rows [rad], so
+    that row 0 of ``box`` is ``clip((q_min - q) / dt, -v_max, v_max)`` and row 1
+    ``clip((q_max - q) / dt, -v_max, v_max)`` [rad/s] (clip as numpy's: maximum, then
+    minimum). Both ends lie inside the velocity limits, and the box is never empty while
+    ``q_min + margin <= q_max - margin``.
+
+    Returns:
+        Whether a position bound had to give way to the velocity limits: a joint so far
+        outside its range (start outside, noise at a limit) that it cannot get back in one
+        step at its velocity limit. It then moves back at no more than that limit.
     """
     n = q.shape[0]
+    overridden = False
     for r in range(2):
         for i in range(n):
             d = q_limits[r, i] - q[i]
             if d < floor[r, i]:
                 d = floor[r, i]
+                if r == 1:  # q above q_max by more than v_max dt
+                    overridden = True
             if d > ceil[r, i]:
                 d = ceil[r, i]
+                if r == 0:  # q below q_min by more than v_max dt
+                    overridden = True
             box[r, i] = d * inv_dt
+    return overridden
 
 
 @_jit

@@ -53,26 +53,37 @@ def test_quaternion_task_is_eq24_to_26(rng, trial):
 
 
 def test_velocity_box_is_the_numpy_clip(rng):
-    """box = clip([q_lo; q_hi] - q, [-v dt; -inf], [inf; v dt]) / dt, with unlimited
-    joints (infinite limits) and a q outside its range (an empty box stays empty), into a
-    strided view."""
+    """box = clip([q_lo; q_hi] - q, -v dt, v dt) / dt, with unlimited joints (infinite
+    limits) and joints outside their range (the box stays inside the velocity limits and
+    is not empty, and the kernel says a position bound gave way), into a strided view."""
     n, dt = 7, 1e-3
     q_lim = np.vstack([np.full(n, -2.0), np.full(n, 2.0)])
     q_lim[:, 3] = [-np.inf, np.inf]
     v_max = rng.uniform(1.0, 3.0, n)
     v_max[3] = v_max[5] = np.inf
-    floor = np.vstack([-v_max, np.full(n, -np.inf)]) * dt
-    ceil = np.vstack([np.full(n, np.inf), v_max]) * dt
-    q = rng.uniform(-2.0, 2.0, n)
+    floor = np.vstack([-v_max, -v_max]) * dt
+    ceil = np.vstack([v_max, v_max]) * dt
+    q = rng.uniform(-1.9, 1.9, n)
     q[0] = 1.9999  # near the upper limit: the position bound binds
-    q[1] = 2.5  # past it: ub < 0 < lb is impossible to meet
     box = np.zeros((2, 2 * n))[:, :n]  # a strided view, as DAQP's bound arrays are
-    velocity_box(q, q_lim, floor, ceil, 1.0 / dt, box)
+    assert not velocity_box(q, q_lim, floor, ceil, 1.0 / dt, box)
     expected = np.clip(q_lim - q, floor, ceil) / dt
     np.testing.assert_allclose(box, expected, rtol=1e-15)
-    assert box[1, 0] == pytest.approx(0.1) and box[1, 1] < box[0, 1]
+    assert box[1, 0] == pytest.approx(0.1)
     assert box[0, 3] == -np.inf and box[1, 3] == np.inf  # no limit at all
     assert box[1, 5] == pytest.approx((2.0 - q[5]) / dt)  # position limit only
+    # Past a limit by less than one step at v_max: feasible, the position bound holds.
+    q[1] = 2.0 + 0.5 * v_max[1] * dt
+    assert not velocity_box(q, q_lim, floor, ceil, 1.0 / dt, box)
+    assert box[1, 1] == pytest.approx(-0.5 * v_max[1]) and box[0, 1] == -v_max[1]
+    # Past it by more: both ends at -v_max (back at the limit), the kernel reports it.
+    for i, side in ((1, 1.0), (2, -1.0)):
+        q[i] = side * (2.5 + v_max[i] * dt)
+        assert velocity_box(q, q_lim, floor, ceil, 1.0 / dt, box)
+        np.testing.assert_allclose(box[:, i], -side * v_max[i], rtol=1e-15)
+        q[i] = 0.0
+    assert np.all(box[0] <= box[1])
+    assert np.all(np.abs(box[:, np.isfinite(v_max)]) <= v_max[np.isfinite(v_max)] + 1e-12)
 
 
 def test_clip_finite_clips_and_reports_non_finite(rng):

@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 from qpik import (
     LAWS,
     ConfigError,
-    ControlError,
     Controller,
     DampedLeastSquares,
     Gains,
@@ -227,30 +226,41 @@ def _outside_start(robot):
     return q0, Reference.constant(p, quat, 5, DT)
 
 
-@pytest.mark.parametrize(
-    ("policy", "status"), [("hold", QPStatus.FAILED), ("fallback", QPStatus.FALLBACK)]
-)
-def test_infeasible_start_follows_the_policy(ur10, policy, status):
-    """Outside the limits: hold commands zero, fallback the clipped closed-form DLS
-    velocity; the status says which, and no NaN."""
+@pytest.mark.parametrize("policy", ["hold", "fallback", "abort"])
+def test_start_outside_the_limits_moves_back_at_the_velocity_limit(ur10, policy):
+    """0.5 rad past the elbow's upper limit (more than one step at v_max): the velocity
+    limit wins over the position bound, whatever the failure policy. The elbow moves back
+    at exactly -v_max, no joint is commanded over its limit, the status says
+    ``recovering``, and once back in range the QP holds the limits again."""
     q0, ref = _outside_start(ur10)
+    ref = Reference.constant(*ur10.fk(q0), 40, DT)
     qp = QPResolver(ur10, DT, on_failure=policy)
     out = run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
-    assert np.all(out.qp.status == status)
-    assert np.isfinite(out.qd).all()
-    if policy == "hold":
-        assert np.all(out.qd == 0)
-    else:
-        assert out.qd[0, 2] < 0  # moving back toward the range
-        assert np.all(np.abs(out.qd) <= ur10.v_max + 1e-12)
+    v = ur10.v_max
+    assert np.all(np.abs(out.qd) <= v + 1e-12)
+    back = int(np.ceil(0.5 / (v[2] * DT)))  # steps at v_max to the range
+    np.testing.assert_allclose(out.qd[: back - 1, 2], -v[2], rtol=1e-12)
+    assert np.all(out.qp.status[: back - 1] == QPStatus.RECOVERING)
+    assert np.all(out.qp.status[back:] <= QPStatus.LIMITED)
+    assert np.all(out.q[back:, 2] <= ur10.q_max[2] + 1e-12)
+    assert out.summary()["qp"]["status_counts"]["recovering"] == back - 1
 
 
-def test_infeasible_start_abort_names_the_joint(ur10):
-    """abort: a ControlError naming the step and the joint whose bounds are empty."""
+@pytest.mark.parametrize("policy", ["hold", "fallback"])
+def test_failure_policy_commands_stay_in_the_velocity_limits(ur10, policy, monkeypatch):
+    """A solver that fails on every step, with the start past a limit: hold and fallback
+    both command inside the (velocity-capped) box, finite, with their own status."""
     q0, ref = _outside_start(ur10)
-    qp = QPResolver(ur10, DT, on_failure="abort")
-    with pytest.raises(ControlError, match=r"step 0.*elbow_joint"):
-        run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    qp = QPResolver(ur10, DT, on_failure=policy)
+    monkeypatch.setattr(qp.backend, "solve", lambda *args: None)
+    out = run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    assert np.isfinite(out.qd).all()
+    assert np.all(np.abs(out.qd) <= ur10.v_max + 1e-12)
+    expected = QPStatus.FAILED if policy == "hold" else QPStatus.FALLBACK
+    assert np.all(out.qp.status == expected)
+    # Hold: the command nearest zero in the box, here the elbow moving back at v_max.
+    if policy == "hold":
+        assert out.qd[0, 2] == -ur10.v_max[2] and np.all(out.qd[0, [0, 1, 3, 4, 5]] == 0)
 
 
 def test_slightly_outside_start_recovers(ur10):

@@ -21,7 +21,10 @@ each the exact twin of a closed-form resolver where no bound is active:
 
 Hard bounds (per joint, intersected): position limits over the step,
 ``(q_min + margin - q) / dt <= x <= (q_max - margin - q) / dt``; the model's velocity
-limits ``|x| <= v_max``; optional acceleration limits ``|x - x_prev| <= a_max dt``
+limits ``|x| <= v_max``, which always win: each end of the box is clipped into
+``[-v_max, v_max]``, so where a joint lies so far outside its range (a start outside,
+measurement noise at a limit) that one step at ``v_max`` cannot bring it back, it moves
+back at ``v_max`` and the step's status is ``recovering``; optional acceleration limits ``|x - x_prev| <= a_max dt``
 against the previous command (a run starts at rest), which also cap the speed toward a
 position limit to what braking at ``a_max`` can stop in time; where acceleration bounds
 still conflict with the position or velocity limits, those win. The returned command is clipped into the box (removing the
@@ -29,7 +32,8 @@ solver's last 1e-10 of slack), so a bound is never crossed by rounding.
 
 When the solver finds no solution (infeasible bounds, e.g. a start outside the limits,
 or a solver failure), the step's status records it and a policy applies: ``hold`` (zero
-velocity, status ``failed``), ``fallback`` (the closed-form DLS velocity clipped into the
+velocity, or the command nearest zero inside the bounds where acceleration limits or a
+joint moving back into its range exclude zero; status ``failed``), ``fallback`` (the closed-form DLS velocity clipped into the
 box, status ``fallback``), or ``abort`` (a :class:`~qpik.errors.ControlError`). Never NaN.
 """
 
@@ -69,7 +73,8 @@ class QPStatus(IntEnum):
     OK = 0  # solved, no bound active
     LIMITED = 1  # solved, at least one bound active
     FALLBACK = 2  # no QP solution: closed-form DLS clipped into the bounds
-    FAILED = 3  # no QP solution: held (zero velocity)
+    FAILED = 3  # no QP solution: held (the command nearest zero inside the bounds)
+    RECOVERING = 4  # a joint outside its range moves back at its velocity limit
 
 
 STATUS_NAMES = {s.value: s.name.lower() for s in QPStatus}
@@ -219,8 +224,10 @@ class QPResolver(Resolver):
             self._box, bnd.lb, bnd.ub = buffers
         # The box in joint displacement over the step [rad], before the scaling by 1/dt.
         self._q_lohi = np.vstack([bnd.q_lo, bnd.q_hi])
-        self._step_floor = np.vstack([-bnd.v_max, np.full(self.n, -np.inf)]) * self.dt
-        self._step_ceil = np.vstack([np.full(self.n, np.inf), bnd.v_max]) * self.dt
+        # Both ends of the box inside the velocity limits: they win over the position limits.
+        self._step_floor = np.vstack([-bnd.v_max, -bnd.v_max]) * self.dt
+        self._step_ceil = np.vstack([bnd.v_max, bnd.v_max]) * self.dt
+        self._recovering = False  # a position bound gave way to the velocity limits
         self._gap = np.empty(self.n)
         self._gap2 = np.empty(self.n)
         self._neg_q0 = np.zeros(self.n)
@@ -265,6 +272,8 @@ class QPResolver(Resolver):
         """Outcome of the last :meth:`solve`, see :class:`QPStatus`."""
         if not self._solved:
             return self._failure_status
+        if self._recovering:
+            return QPStatus.RECOVERING
         return QPStatus.LIMITED if (self._relaxed or self.n_active) else QPStatus.OK
 
     # ----------------------------------------------------------------- bounds
@@ -273,6 +282,14 @@ class QPResolver(Resolver):
         n = r.n
         q_lo = r.q_min + lim.margin if lim.position else np.full(n, -np.inf)
         q_hi = r.q_max - lim.margin if lim.position else np.full(n, np.inf)
+        if lim.margin < 0 or not math.isfinite(lim.margin):
+            raise ConfigError(f"resolver.limits.margin: must be >= 0 [rad], got {lim.margin}")
+        for name, lo, hi, a, b in zip(r.joint_names, q_lo, q_hi, r.q_min, r.q_max, strict=True):
+            if lo >= hi:
+                raise ConfigError(
+                    f"resolver.limits.margin: {lim.margin:g} rad leaves no room in the range "
+                    f"of joint {name} [{a:.4g}, {b:.4g}] rad (at most {(b - a) / 2:.4g})"
+                )
         v_max = r.v_max * lim.velocity_scale if lim.velocity else np.full(n, np.inf)
         a_step = None
         if lim.acceleration is not None:
@@ -283,9 +300,11 @@ class QPResolver(Resolver):
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box ``lb <= q_dot <= ub`` [rad/s] at joint position ``q`` (buffers)."""
         # Both rows at once, in one compiled call: [lb; ub] = clip([q_lo; q_hi] - q,
-        # [-v_max; -inf] dt, [+inf; v_max] dt) / dt (b.lb and b.ub are the rows of
+        # -v_max dt, v_max dt) / dt (b.lb and b.ub are the rows of
         # self._box, which may be the solver's own input arrays).
-        velocity_box(q, self._q_lohi, self._step_floor, self._step_ceil, self._inv_dt, self._box)
+        self._recovering = velocity_box(
+            q, self._q_lohi, self._step_floor, self._step_ceil, self._inv_dt, self._box
+        )
         b = self._bounds
         if b.a_step is not None and self._prev is not None:
             # Braking distance to the position limits, then |q_dot - prev| <= a_max dt
@@ -361,8 +380,6 @@ class QPResolver(Resolver):
         if self.objective is not None:
             # J at q from the problem: no second forward kinematics for the gradient.
             self._q0 = self.objective.velocity(q, problem.J).copy()
-        # An empty box (lb > ub) makes the QP infeasible: the solver says so, and the
-        # failure path tells the cause.
         x, self._relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
         qd = self._qd
         if x is not None:
@@ -372,7 +389,7 @@ class QPResolver(Resolver):
         else:
             self._solved = False
         if not self._solved:
-            self._failure(problem, lb, ub, bool(np.all(lb <= ub)))
+            self._failure(problem, lb, ub)
         self.solve_ns = _clock() - t0
         if self._bounds.a_step is not None:
             if self._prev is None:
@@ -380,37 +397,26 @@ class QPResolver(Resolver):
             self._prev[:] = qd
         return qd
 
-    def _failure(
-        self, problem: Problem, lb: np.ndarray, ub: np.ndarray, feasible_box: bool
-    ) -> None:
+    def _failure(self, problem: Problem, lb: np.ndarray, ub: np.ndarray) -> None:
+        """The failure policy's command, inside the box ``[lb, ub]`` (never empty: both
+        ends lie in the velocity limits and ``q_min + margin < q_max - margin``)."""
         qd = self._qd
         if self.on_failure == "abort":
-            if not feasible_box:
-                bad = [
-                    name
-                    for name, lo, hi in zip(self.robot.joint_names, lb, ub, strict=True)
-                    if lo > hi
-                ]
-                cause = f"the joint bounds are empty for {', '.join(bad)} (outside its limits?)"
-            else:
-                cause = f"solver {self.solver!r} found no solution"
-            raise ControlError(f"resolver 'qp': {cause}")
-        if self.on_failure == "hold":
+            raise ControlError(f"resolver 'qp': solver {self.solver!r} found no solution")
+        if self.on_failure == "hold":  # zero, or the nearest command to it in the bounds
             qd[:] = 0.0
             self._failure_status = QPStatus.FAILED
-            return
-        try:  # the closed-form DLS of Eq. 15 (as resolver 'dls')
-            dls_velocity(problem.J, problem.v, self.fallback_damping**2, qd)
-        except np.linalg.LinAlgError:  # J J^T + mu^2 I is PD for a finite J
-            qd[:] = np.nan
-        if not math.isfinite(qd @ qd):
+        else:
+            try:  # the closed-form DLS of Eq. 15 (as resolver 'dls')
+                dls_velocity(problem.J, problem.v, self.fallback_damping**2, qd)
+            except np.linalg.LinAlgError:  # J J^T + mu^2 I is PD for a finite J
+                qd[:] = np.nan
+            self._failure_status = QPStatus.FALLBACK
+        if not clip_finite(qd, lb, ub, qd):
             raise NonFiniteCommand(
-                "resolver 'qp': no QP solution, and the fallback velocity is not finite "
-                "(non-finite Jacobian or reference)"
+                f"resolver 'qp': no QP solution, and the {self.on_failure} velocity is not "
+                "finite (non-finite joints, Jacobian or reference)"
             )
-        hi = np.maximum(ub, lb)  # an empty box: stay at the nearer edge
-        np.clip(qd, np.minimum(lb, hi), hi, out=qd)
-        self._failure_status = QPStatus.FALLBACK
 
     def __repr__(self) -> str:
         mode = "strict" if self._strict else "weighted"
