@@ -15,9 +15,8 @@ Quick use::
     print(results.summary()["max_e_pos"])
 """
 
-from .config import TaskConfig, load_task_config, parse_task_config
-from .controller import Controller
-from .errors import (
+from qpik.config import TaskConfig, load_task_config, parse_task_config
+from qpik.errors import (
     ConfigError,
     ControlError,
     NonFiniteCommand,
@@ -26,20 +25,21 @@ from .errors import (
     SingularConfiguration,
     StartError,
 )
-from .laws import LAWS, AngleAxisLaw, EulerLaw, Gains, Law, OpenLoopLaw, Problem, QuaternionLaw
-from .loop import run
-from .objectives import OBJECTIVES, ConditionNumber, JointCentering, Manipulability
-from .reference import Reference, Sample, seed_reference, waypoint_reference
-from .resolvers import (
+from qpik.laws import LAWS, AngleAxisLaw, EulerLaw, Gains, Law, OpenLoopLaw, Problem, QuaternionLaw
+from qpik.model.objectives import OBJECTIVES, ConditionNumber, JointCentering, Manipulability
+from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
+from qpik.record.results import Results
+from qpik.reference import Reference, Sample, seed_reference, waypoint_reference
+from qpik.resolvers import (
     RESOLVERS,
     DampedLeastSquares,
     InverseResolver,
     PseudoinverseResolver,
     Resolver,
 )
-from .results import Results
-from .robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
-from .task import Task, build_task, load_task, run_task
+from qpik.run.controller import Controller
+from qpik.run.kinematic import run
+from qpik.task import Task, build_task, load_task, run_task
 
 __version__ = "0.1.0"
 

@@ -8,15 +8,15 @@ from typing import Any
 
 import numpy as np
 
-from .config import TaskConfig, parse_task_config, read_task_dict
-from .controller import Controller
-from .errors import ConfigError, StartError
-from .ik import solve_pose
-from .laws import LAWS, Gains
-from .loop import run
-from .objectives import OBJECTIVES
-from .reference import Reference, seed_reference, waypoint_reference
-from .resolvers import (
+from qpik.config import TaskConfig, parse_task_config, read_task_dict
+from qpik.errors import ConfigError, StartError
+from qpik.laws import LAWS, Gains
+from qpik.model.objectives import OBJECTIVES
+from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
+from qpik.model.rotations import eul2quat
+from qpik.record.results import Results
+from qpik.reference import Reference, seed_reference, waypoint_reference
+from qpik.resolvers import (
     DampedLeastSquares,
     InverseResolver,
     PseudoinverseResolver,
@@ -24,9 +24,9 @@ from .resolvers import (
     QPResolver,
     Resolver,
 )
-from .results import Results
-from .robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
-from .rotations import eul2quat
+from qpik.run.controller import Controller
+from qpik.run.kinematic import run
+from qpik.run.start import solve_pose
 
 __all__ = ["Task", "build_task", "load_task", "run_task"]
 
@@ -55,7 +55,7 @@ class Task:
             meta.update(solver=rc.solver, backend=rc.backend, priority=rc.priority)
         sim = self.config.simulation
         if sim.type == "physics":
-            from .physics import simulate
+            from qpik.run.physics import simulate
 
             params = physics_params(sim, self.robot)
             if sim.script is not None:
@@ -161,7 +161,7 @@ def build_resolver(cfg: TaskConfig, robot: Robot, dt: float) -> Resolver:
 def build_script(task: Task, sim):
     """The controllers, the run-long reference (the IK reference from when the first IK
     controller starts, its first and last samples before and after) and the start."""
-    from .switching import (
+    from qpik.run.switching import (
         ControllerManager,
         IKVelocityController,
         JointTrajectoryController,
@@ -205,7 +205,7 @@ def build_script(task: Task, sim):
 
 def physics_params(sim, robot: Robot):
     """The config's physics parameters (gains per joint checked against the robot)."""
-    from .physics import PhysicsParams
+    from qpik.run.physics import PhysicsParams
 
     kv = sim.kv
     if isinstance(kv, list):
@@ -289,7 +289,7 @@ def load_task(source: str | Path | dict, overrides: dict[str, Any] | None = None
 
 
 def run_task(source: str | Path | dict, overrides: dict[str, Any] | None = None) -> Results:
-    """Load, build and run a task; returns its :class:`~qpik.results.Results`."""
+    """Load, build and run a task; returns its :class:`~qpik.record.results.Results`."""
     return load_task(source, overrides).run()
 
 

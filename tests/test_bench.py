@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from qpik import ConfigError
-from qpik.bench import (
+from qpik.bench.harness import (
     BenchConfig,
     Case,
     _Runner,

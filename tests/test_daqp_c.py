@@ -1,4 +1,4 @@
-"""DAQP through its C API (qpik.resolvers.daqp_c) against the daqp.Model wrapper: the
+"""DAQP through its C API (qpik.resolvers.qp.backends.daqp_c) against the daqp.Model wrapper: the
 same solutions and active sets, in-place reads, infeasible steps and recovery."""
 
 from __future__ import annotations
@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qpik.resolvers import daqp_c
-from qpik.resolvers.qp_backends import DaqpBackend
+from qpik.resolvers.qp.backends import daqp_c
+from qpik.resolvers.qp.backends.registry import DaqpBackend
 
 N, M = 7, 6
 

@@ -7,18 +7,8 @@ import contextlib
 import numpy as np
 import pytest
 
-from qpik.kernels import (
-    acceleration_box,
-    angle_axis_task,
-    clip_finite,
-    dls_velocity,
-    euler_task,
-    least_squares_qp,
-    pinv_velocity,
-    quaternion_task,
-    velocity_box,
-)
-from qpik.rotations import (
+from qpik.laws._kernels import angle_axis_task, euler_task, quaternion_task
+from qpik.model.rotations import (
     angle_axis_error,
     euler_rate_matrix,
     l_matrix,
@@ -28,6 +18,8 @@ from qpik.rotations import (
     quat_error_matrix,
     quat_mul,
 )
+from qpik.resolvers._kernels import dls_velocity, pinv_velocity
+from qpik.resolvers.qp._kernels import acceleration_box, clip_finite, least_squares_qp, velocity_box
 
 
 def _unit(rng, size):
@@ -168,7 +160,7 @@ def _wrap(a):
 def test_euler_task_is_eq4_and_5(rng, trial):
     """e_o = phi_d - phi_e wrapped (Eq. 5), phi_e the ZYX triple nearer phi_d, and
     v_o = T(phi_e)(T(phi_d)^-1 omega_d + K_o e_o) (Eq. 4 with J_A = blkdiag(I, T^-1) J),
-    from qpik.rotations' numpy functions, away from the representation singularity."""
+    from qpik.model.rotations' numpy functions, away from the representation singularity."""
     while True:  # a pose pair away from pitch +-pi/2
         q_d, q_e = _unit(rng, 4), _unit(rng, 4)
         phi_d, phi_e = quat2eul(q_d), quat2eul(q_e)
@@ -192,7 +184,7 @@ def test_euler_task_is_eq4_and_5(rng, trial):
 @pytest.mark.parametrize("trial", range(30))
 def test_angle_axis_task_is_eq17_18_23(rng, trial):
     """e_o = r sin(theta) (Eq. 17), v_o = L^-1 (L^T omega_d + K_o e_o) (Eq. 23) with L of
-    Eq. 18, from qpik.rotations; False beyond 90 degrees of error (L singular)."""
+    Eq. 18, from qpik.model.rotations; False beyond 90 degrees of error (L singular)."""
     q_e = _unit(rng, 4)
     axis = _unit(rng, 3)
     angle = rng.uniform(0.0, 1.4)  # below 90 degrees

@@ -17,7 +17,7 @@ from qpik import (
     Reference,
     run,
 )
-from qpik.rotations import quat_angle, quat_conj, quat_mul
+from qpik.model.rotations import quat_angle, quat_conj, quat_mul
 
 K = 4.0  # [1/s]
 DT = 1e-3  # [s]

@@ -8,7 +8,7 @@ import pytest
 from conftest import random_q
 
 from qpik import ConditionNumber, JointCentering, Manipulability, load_task
-from qpik.robot import condition_number, manipulability
+from qpik.model.robot import condition_number, manipulability
 
 
 def test_manipulability_is_yoshikawa(sawyer, rng):

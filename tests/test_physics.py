@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from qpik import ConfigError, load_task
 from qpik.cli import app
-from qpik.physics import PhysicsParams, build_physics_model
+from qpik.run.physics import PhysicsParams, build_physics_model
 
 TASK = "tasks/ur10_physics_qp.yaml"
 

@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 from qpik import LAWS, ConfigError, ControlError, Controller, Gains, Manipulability, Reference
 from qpik import run as run_kinematic
-from qpik.physics import PhysicsParams, simulate
 from qpik.resolvers import QPLimits, QPResolver, QPStatus, available_solvers
+from qpik.run.physics import PhysicsParams, simulate
 from qpik.task import load_task
 
 ROBOTS = {"ur10": make_robot("ur10"), "sawyer": make_robot("sawyer")}

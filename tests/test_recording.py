@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from qpik import load_task
 from qpik.cli import app
-from qpik.recording import ELLIPSOID_SCALE, write_recording
+from qpik.sinks.rerun import ELLIPSOID_SCALE, write_recording
 
 runner = CliRunner()
 

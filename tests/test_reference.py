@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from qpik.model.rotations import eul2quat, quat_angle, quat_log, quat_mul
 from qpik.reference import (
     PROFILES,
     SEED_CORNER_EULER_ZYX,
@@ -13,7 +14,6 @@ from qpik.reference import (
     seed_reference,
     waypoint_reference,
 )
-from qpik.rotations import eul2quat, quat_angle, quat_log, quat_mul
 
 
 def test_seed_sample_count_and_time_step():

@@ -16,7 +16,7 @@ from published_kinematics import (
 )
 
 from qpik import Robot, RobotModelError
-from qpik.rotations import eul2quat, quat2eul, quat2mat, quat_conj, quat_log, quat_mul
+from qpik.model.rotations import eul2quat, quat2eul, quat2mat, quat_conj, quat_log, quat_mul
 
 
 def test_ur10_fk_equals_dh_table(ur10, rng):

@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from qpik.rotations import (
+from qpik.model.rotations import (
     angle_axis_error,
     eul2quat,
     euler_rate_matrix,

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from qpik import ConfigError, load_task
 from qpik.cli import app
-from qpik.switching import ControllerManager, JointTrajectoryController, SwitchRequest
+from qpik.run.switching import ControllerManager, JointTrajectoryController, SwitchRequest
 
 TASK = "tasks/ur10_physics_switching.yaml"
 

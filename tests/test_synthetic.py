@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from qpik import Robot
-from qpik.synthetic import write_serial_chain
+from qpik.model.synthetic import write_serial_chain
 
 
 @pytest.mark.parametrize("n", [1, 12, 48])

@@ -1,10 +1,10 @@
 """IK laws, one per error representation; each returns a task :class:`Problem`."""
 
-from .angle_axis import AngleAxisLaw
-from .base import Gains, Law, Problem
-from .euler import EulerLaw
-from .open_loop import OpenLoopLaw
-from .quaternion import QuaternionLaw
+from qpik.laws.angle_axis import AngleAxisLaw
+from qpik.laws.base import Gains, Law, Problem
+from qpik.laws.euler import EulerLaw
+from qpik.laws.open_loop import OpenLoopLaw
+from qpik.laws.quaternion import QuaternionLaw
 
 __all__ = [
     "LAWS",

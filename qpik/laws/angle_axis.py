@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import SingularConfiguration
-from ..kernels import angle_axis_task
-from ..reference import Sample
-from .base import Law, Problem
+from qpik.errors import SingularConfiguration
+from qpik.laws._kernels import angle_axis_task
+from qpik.laws.base import Law, Problem
+from qpik.reference import Sample
 
 __all__ = ["AngleAxisLaw"]
 
@@ -44,7 +44,7 @@ class AngleAxisLaw(Law):
     def problem(self, sample: Sample) -> Problem:
         robot = self.robot
         # e = [p_d - p; r sin(theta)], L (Eq. 18) and v_o = L^-1 (L^T omega_d + K_o e_o)
-        # (Eq. 23): one compiled call (qpik.kernels.angle_axis_task, with the formulas).
+        # (Eq. 23): one compiled call (qpik.laws._kernels.angle_axis_task, with the formulas).
         if not angle_axis_task(
             sample.position, robot.position, sample.quat, robot.rotation_flat, self._k,
             sample.twist, self.min_det_l, self._e, self._v,

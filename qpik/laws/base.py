@@ -7,8 +7,8 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from ..reference import Sample
-from ..robot import Robot
+from qpik.model.robot import Robot
+from qpik.reference import Sample
 
 __all__ = ["Gains", "Law", "Problem"]
 

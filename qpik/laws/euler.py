@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels import euler_task, euler_zyx_of_matrix, wrap_angle
-from ..reference import Sample
-from .base import Law, Problem
+from qpik.laws._kernels import euler_task, euler_zyx_of_matrix, wrap_angle
+from qpik.laws.base import Law, Problem
+from qpik.reference import Sample
 
 __all__ = ["EulerLaw", "euler_zyx_of_matrix", "wrap_angle"]
 
@@ -53,7 +53,7 @@ class EulerLaw(Law):
     def problem(self, sample: Sample) -> Problem:
         robot = self.robot
         # e, and v = [p_d' + K_p e_p; T(phi_e)(phi_d' + K_o e_o)]: one compiled call
-        # (qpik.kernels.euler_task, which has the formulas).
+        # (qpik.laws._kernels.euler_task, which has the formulas).
         euler_task(
             sample.position, robot.position, sample.quat, robot.rotation_flat, self._k,
             sample.twist, self.euler_damping, self._e, self._v,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .quaternion import QuaternionLaw
+from qpik.laws.quaternion import QuaternionLaw
 
 __all__ = ["OpenLoopLaw"]
 

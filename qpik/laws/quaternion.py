@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels import quaternion_task
-from ..reference import Sample
-from .base import Law, Problem
+from qpik.laws._kernels import quaternion_task
+from qpik.laws.base import Law, Problem
+from qpik.reference import Sample
 
 __all__ = ["QuaternionLaw"]
 
@@ -16,8 +16,8 @@ class QuaternionLaw(Law):
 
     ``e_o = Delta eps``, the vector part of ``Delta Q = Q_d * Q_e^-1`` (Eq. 24-25),
     computed as one 4 x 4 product with the sample's precomputed
-    :func:`~qpik.rotations.quat_error_matrix` inside one compiled kernel
-    (:func:`~qpik.kernels.quaternion_task`). ``Delta Q`` is taken with ``Delta eta >= 0``
+    :func:`~qpik.model.rotations.quat_error_matrix` inside one compiled kernel
+    (:func:`~qpik.laws._kernels.quaternion_task`). ``Delta Q`` is taken with ``Delta eta >= 0``
     (the shorter rotation; ``Q`` and ``-Q`` are the same orientation), so the law never
     turns the long way round. The orientation error then obeys Eq. 27,
     ``omega_d - omega_e + K_o e_o = 0``, and ``e_o -> 0``.
@@ -42,8 +42,8 @@ class QuaternionLaw(Law):
     def problem(self, sample: Sample) -> Problem:
         robot = self.robot
         # e_p = p_d - p, [Delta eps; -Delta eta] = E(Q_d) Q_e with the sample's precomputed
-        # E (qpik.rotations.quat_error_matrix), the sign for Delta eta >= 0, and
-        # v = x_d' + K e: one compiled call (qpik.kernels.quaternion_task).
+        # E (qpik.model.rotations.quat_error_matrix), the sign for Delta eta >= 0, and
+        # v = x_d' + K e: one compiled call (qpik.laws._kernels.quaternion_task).
         quaternion_task(
             sample.position, robot.position, sample.quat_error_matrix, robot.quat(), self._k,
             sample.twist, self._buffer, self._v,

@@ -1,8 +1,8 @@
 """Reference trajectories: samples of position, orientation and their velocities."""
 
-from .path import WaypointPath
-from .profiles import PROFILES, quintic, trapezoidal, triangular
-from .reference import (
+from qpik.reference.path import WaypointPath
+from qpik.reference.profiles import PROFILES, quintic, trapezoidal, triangular
+from qpik.reference.reference import (
     SEED_CORNER_EULER_ZYX,
     SEED_CORNERS,
     Reference,

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..rotations import quat_conj, quat_log, quat_mul
+from qpik.model.rotations import quat_conj, quat_log, quat_mul
 
 __all__ = ["PathSamples", "WaypointPath"]
 

@@ -12,9 +12,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..rotations import eul2quat, quat_error_matrix
-from .path import WaypointPath
-from .profiles import PROFILES, triangular
+from qpik.model.rotations import eul2quat, quat_error_matrix
+from qpik.reference.path import WaypointPath
+from qpik.reference.profiles import PROFILES, triangular
 
 __all__ = [
     "SEED_CORNERS",

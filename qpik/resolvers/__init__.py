@@ -1,9 +1,9 @@
 """Resolvers: turn a law's task problem into joint velocities (closed form or QP)."""
 
-from .base import Resolver
-from .closed_form import DampedLeastSquares, InverseResolver, PseudoinverseResolver
-from .qp import STATUS_NAMES, QPLimits, QPResolver, QPStatus, check_solver
-from .qp_backends import available_solvers
+from qpik.resolvers.base import Resolver
+from qpik.resolvers.closed_form import DampedLeastSquares, InverseResolver, PseudoinverseResolver
+from qpik.resolvers.qp import STATUS_NAMES, QPLimits, QPResolver, QPStatus, check_solver
+from qpik.resolvers.qp.backends import available_solvers
 
 __all__ = [
     "RESOLVERS",

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..laws import Problem
+from qpik.laws import Problem
 
 __all__ = ["Resolver"]
 

@@ -7,11 +7,11 @@ import contextlib
 import numpy as np
 import scipy.linalg
 
-from ..errors import ConfigError, SingularConfiguration
-from ..kernels import dls_velocity, pinv_velocity
-from ..laws import Problem
-from ..objectives import NullspaceObjective
-from .base import Resolver
+from qpik.errors import ConfigError, SingularConfiguration
+from qpik.laws import Problem
+from qpik.model.objectives import NullspaceObjective
+from qpik.resolvers._kernels import dls_velocity, pinv_velocity
+from qpik.resolvers.base import Resolver
 
 __all__ = ["DampedLeastSquares", "InverseResolver", "PseudoinverseResolver"]
 
@@ -47,11 +47,11 @@ class PseudoinverseResolver(Resolver):
     """Eq. 6: ``q_dot = J^+ v + (I - J^+ J) q0_dot`` (Eq. 7 without an objective).
 
     Where J has full row rank and is well conditioned, ``J^+ v = J^T (J J^T)^-1 v`` by one
-    Cholesky solve (in one compiled call, :func:`~qpik.kernels.pinv_velocity`); near a singularity (Cholesky pivots below
+    Cholesky solve (in one compiled call, :func:`~qpik.resolvers._kernels.pinv_velocity`); near a singularity (Cholesky pivots below
     :attr:`cholesky_min_ratio` of the largest) the SVD pseudoinverse takes over, with
     singular values below ``rcond * sigma_max`` treated as zero, so a rank-deficient J
     still gives the least-squares, minimum-norm velocity. ``q0_dot`` comes from a
-    :class:`~qpik.objectives.NullspaceObjective` (Eq. 10, 11 or joint centering).
+    :class:`~qpik.model.objectives.NullspaceObjective` (Eq. 10, 11 or joint centering).
     """
 
     name = "pinv"
@@ -83,7 +83,7 @@ class PseudoinverseResolver(Resolver):
         # The objective's gradient reads J at q from the problem (no second kinematics).
         q0_dot = self.objective.velocity(q, J) if self.objective is not None else self._zeros
         # Full row rank and well conditioned: J^+ = J^T (J J^T)^-1, one Cholesky
-        # factorisation for v - J q0_dot (qpik.kernels.pinv_velocity).
+        # factorisation for v - J q0_dot (qpik.resolvers._kernels.pinv_velocity).
         try:
             if pinv_velocity(J, v, q0_dot, self.cholesky_min_ratio, self._qd):
                 return self._qd
@@ -99,7 +99,7 @@ class DampedLeastSquares(Resolver):
     """Eq. 15: ``q_dot = (J^T J + lambda^2 I)^-1 J^T v``, the minimiser of Eq. 12.
 
     Evaluated as the equal ``J^T (J J^T + lambda^2 I)^-1 v`` (an m x m Cholesky solve,
-    m = 6 <= n, in one compiled call, :func:`~qpik.kernels.dls_velocity`), always well
+    m = 6 <= n, in one compiled call, :func:`~qpik.resolvers._kernels.dls_velocity`), always well
     defined for ``lambda > 0``.
     """
 
@@ -118,7 +118,7 @@ class DampedLeastSquares(Resolver):
 
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         try:
-            dls_velocity(problem.J, problem.v, self._lam2, self._qd)  # qpik.kernels
+            dls_velocity(problem.J, problem.v, self._lam2, self._qd)  # qpik.resolvers._kernels
         except np.linalg.LinAlgError:  # not positive definite: only with a non-finite J
             raise SingularConfiguration(
                 "resolver 'dls': J J^T + lambda^2 I is not positive definite"

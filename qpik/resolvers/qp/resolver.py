@@ -47,19 +47,19 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, ControlError, NonFiniteCommand
-from ..kernels import (
-    acceleration_box,
-    clip_finite,
-    dls_velocity,
-    least_squares_qp,
-    velocity_box,
+from qpik.errors import ConfigError, ControlError, NonFiniteCommand
+from qpik.laws import Problem
+from qpik.model.objectives import NullspaceObjective
+from qpik.model.robot import Robot
+from qpik.resolvers._kernels import dls_velocity
+from qpik.resolvers.base import Resolver
+from qpik.resolvers.qp._kernels import acceleration_box, clip_finite, least_squares_qp, velocity_box
+from qpik.resolvers.qp.backends.registry import (
+    PIP_PACKAGES,
+    QPBackend,
+    available_solvers,
+    make_backend,
 )
-from ..laws import Problem
-from ..objectives import NullspaceObjective
-from ..robot import Robot
-from .base import Resolver
-from .qp_backends import PIP_PACKAGES, QPBackend, available_solvers, make_backend
 
 _clock = time.perf_counter_ns
 
@@ -203,7 +203,7 @@ class QPResolver(Resolver):
         self.backend_name = backend
         self._strict = self.damping == 0.0 and (objective is None or priority == "strict")
         if backend == "mink":
-            from .mink_backend import MinkSolver
+            from qpik.resolvers.qp.backends.mink import MinkSolver
 
             self._mink: MinkSolver | None = MinkSolver(robot, self, solver, solver_options)
             self.backend: QPBackend | None = None
@@ -308,7 +308,7 @@ class QPResolver(Resolver):
         b = self._bounds
         if b.a_step is not None and self._prev is not None:
             # Braking distance to the position limits, then |q_dot - prev| <= a_max dt
-            # clipped into the box (qpik.kernels.acceleration_box).
+            # clipped into the box (qpik.resolvers.qp._kernels.acceleration_box).
             acceleration_box(q, b.q_lo, b.q_hi, b.a_step, self.dt, self._prev, b.lb, b.ub)
         return b.lb, b.ub
 
@@ -324,7 +324,7 @@ class QPResolver(Resolver):
     # ------------------------------------------------------------ formulation
     def _least_squares(self, J, v, q0, reg):
         """(H, c) of 1/2 ||J x - v||^2 + 1/2 reg ||x - q0||^2 (+ lambda^2 ||x||^2), in one
-        compiled call (qpik.kernels.least_squares_qp)."""
+        compiled call (qpik.resolvers.qp._kernels.least_squares_qp)."""
         return least_squares_qp(J, v, q0, self.damping**2 + reg, reg)
 
     def _solve_qp(self, J, v, q0, lb, ub):

@@ -8,8 +8,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from .kernels import manipulability_gradient
-from .robot import Robot, condition_number, manipulability
+from qpik.model._kernels import manipulability_gradient
+from qpik.model.robot import Robot, condition_number, manipulability
 
 __all__ = [
     "OBJECTIVES",
@@ -104,7 +104,7 @@ class Manipulability(NullspaceObjective):
         serial hinge chains, central differences otherwise)."""
         if not self._analytic:
             return super().gradient(q)
-        # One compiled call (qpik.kernels.manipulability_gradient) on J at q.
+        # One compiled call (qpik.model._kernels.manipulability_gradient) on J at q.
         manipulability_gradient(self.robot.jacobian_at(q) if J is None else J, self._grad)
         return self._grad
 

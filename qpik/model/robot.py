@@ -13,10 +13,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .errors import RobotModelError
-from .kernels import jacobian_derivative_inner as _jacobian_derivative_inner
-from .paths import data_dir
-from .rotations import euler_rate_matrix, quat2eul, quat_mul
+from qpik.errors import RobotModelError
+from qpik.model._kernels import jacobian_derivative_inner as _jacobian_derivative_inner
+from qpik.model.rotations import euler_rate_matrix, quat2eul, quat_mul
+from qpik.paths import data_dir
 
 __all__ = ["BUILTIN_ROBOTS", "Robot", "RobotSpec", "condition_number", "manipulability"]
 
@@ -248,7 +248,7 @@ class Robot:
         """Analytical Jacobian ``J_A = d k(q) / dq`` for ``x = [p; phi_ZYX]`` (Eq. 3).
 
         ``J_A = blkdiag(I, T(phi)^-1) J`` with ``T`` from
-        :func:`qpik.rotations.euler_rate_matrix`; undefined at pitch ``+-pi/2``.
+        :func:`qpik.model.rotations.euler_rate_matrix`; undefined at pitch ``+-pi/2``.
         """
         _p, quat = self.fk(q)
         J = self.jacobian().copy()
@@ -297,7 +297,7 @@ class Robot:
         The same formulas as :meth:`jacobian_derivative`, contracted with ``A`` through
         scalar triple products: ``g_i = z_i . sum_{j >= i} (J_v,j x A_v,j + z_j x A_w,j)
         + J_v,i . sum_{j < i} (A_v,j x z_j)`` (one compiled call,
-        :func:`qpik.kernels.jacobian_derivative_inner`).
+        :func:`qpik.model._kernels.jacobian_derivative_inner`).
         """
         g = np.empty(J.shape[1])
         _jacobian_derivative_inner(np.ascontiguousarray(J), np.ascontiguousarray(A), g)

@@ -18,12 +18,12 @@ from typing import TYPE_CHECKING, Any
 import mink
 import numpy as np
 
-from ..errors import ConfigError
-from .qp_backends import SOLVER_OPTIONS
+from qpik.errors import ConfigError
+from qpik.resolvers.qp.backends.registry import SOLVER_OPTIONS
 
 if TYPE_CHECKING:
-    from ..robot import Robot
-    from .qp import QPResolver
+    from qpik.model.robot import Robot
+    from qpik.resolvers.qp.resolver import QPResolver
 
 __all__ = ["AccelerationLimit", "LawTask", "MinkSolver", "NullspaceVelocityTask"]
 

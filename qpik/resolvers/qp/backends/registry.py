@@ -28,7 +28,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from . import daqp_c as _daqp_c
+from qpik.resolvers.qp.backends import daqp_c as _daqp_c
 
 __all__ = [
     "DIRECT_BACKENDS",
@@ -183,7 +183,7 @@ class DaqpBackend(QPBackend):
     from the previous working set. Simple bounds come first, then the equality rows;
     the active bounds are read from DAQP's multipliers.
 
-    Where :func:`qpik.resolvers.daqp_c.available` holds (DAQP 0.11, no solver options
+    Where :func:`qpik.resolvers.qp.backends.daqp_c.available` holds (DAQP 0.11, no solver options
     given, ``c_api`` left True), the workspace is driven through DAQP's C API (two C
     calls a step, about 1.4 us on UR10); otherwise through ``daqp.Model`` (``update`` +
     ``solve``, about 4.6 us). Both return the same solution.

@@ -9,7 +9,7 @@ physics steps at its own ``timestep``; the controller runs every control step on
 ``latency`` control steps later. An external force pulse can push the tool.
 
 The physics step is the largest that divides the control step and is at most
-``timestep``. The controller is the same :class:`~qpik.controller.Controller` the
+``timestep``. The controller is the same :class:`~qpik.run.controller.Controller` the
 kinematic loop drives.
 """
 
@@ -23,13 +23,13 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from .controller import Controller
-from .errors import ConfigError, ControlError, RobotModelError
-from .reference import Reference
-from .resolvers import QPResolver
-from .results import Results, StepLog
-from .robot import Robot
-from .switching import ControllerManager, IKVelocityController
+from qpik.errors import ConfigError, ControlError, RobotModelError
+from qpik.model.robot import Robot
+from qpik.record.results import Results, StepLog
+from qpik.reference import Reference
+from qpik.resolvers import QPResolver
+from qpik.run.controller import Controller
+from qpik.run.switching import ControllerManager, IKVelocityController
 
 __all__ = ["PhysicsParams", "PhysicsRecord", "build_physics_model", "simulate"]
 

@@ -1,4 +1,4 @@
-"""The seed's Figures 3 and 4 as PNG files, from :class:`~qpik.results.Results`."""
+"""The seed's Figures 3 and 4 as PNG files, from :class:`~qpik.record.results.Results`."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .results import Results
+from qpik.record.results import Results
 
 __all__ = ["figure3", "figure4", "write_figures"]
 

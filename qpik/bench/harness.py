@@ -32,14 +32,15 @@ from typing import Any
 
 import numpy as np
 
-from .config import parse_task_config, read_task_dict
-from .errors import ConfigError, NonFiniteCommand
-from .kernels import clip_finite, quaternion_task
-from .paths import data_dir
-from .reference import Reference
-from .resolvers import QPResolver
-from .results import Results, StepLog
-from .task import build_task
+from qpik.config import parse_task_config, read_task_dict
+from qpik.errors import ConfigError, NonFiniteCommand
+from qpik.laws._kernels import quaternion_task
+from qpik.paths import data_dir
+from qpik.record.results import Results, StepLog
+from qpik.reference import Reference
+from qpik.resolvers import QPResolver
+from qpik.resolvers.qp._kernels import clip_finite
+from qpik.task import build_task
 
 __all__ = [
     "JOBLIB_BACKENDS",
@@ -92,7 +93,7 @@ def _qp(solver: str = "daqp", **extra: Any) -> dict:
 def default_cases(quick: bool = False, solvers: Sequence[str] | None = None) -> list[Case]:
     """The cases of a run: closed forms, each installed QP solver, mink, the baseline,
     then scaling (joints, constraints)."""
-    from .resolvers import available_solvers
+    from qpik.resolvers import available_solvers
 
     installed = [s for s in (solvers or available_solvers()) if s != "highs" or not quick]
     cases: list[Case] = []
@@ -183,11 +184,11 @@ def _seed_task(robot: str, steps: int) -> dict:
 
 
 def _chain_task(n: int, folder: Path) -> dict:
-    from .robot import Robot
+    from qpik.model.robot import Robot
 
     path = folder / f"chain{n}.xml"
     if not path.exists():
-        from .synthetic import write_serial_chain
+        from qpik.model.synthetic import write_serial_chain
 
         write_serial_chain(n, folder)
     q0 = [0.25 * (-1) ** i for i in range(n)]
@@ -212,7 +213,7 @@ def _chain_task(n: int, folder: Path) -> dict:
 # ------------------------------------------------------------------------- runners
 class _Runner:
     """One case's state; ``step(k)`` times one step (whole, and the resolver alone) and
-    records it in a :class:`~qpik.results.StepLog`."""
+    records it in a :class:`~qpik.record.results.StepLog`."""
 
     def __init__(self, case: Case, task: dict, steps: int) -> None:
         self.case = case
@@ -517,7 +518,7 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
 
 # --------------------------------------------------------------------------- sweep
 def _sweep_job(combo: dict) -> dict:
-    from .task import load_task
+    from qpik.task import load_task
 
     row = dict(combo)
     try:

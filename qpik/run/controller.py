@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 
-from .errors import NonFiniteCommand
-from .laws import Law, Problem
-from .reference import Sample
-from .resolvers import Resolver
-from .robot import Robot
+from qpik.errors import NonFiniteCommand
+from qpik.laws import Law, Problem
+from qpik.model.robot import Robot
+from qpik.reference import Sample
+from qpik.resolvers import Resolver
 
 __all__ = ["Controller"]
 
@@ -19,7 +19,7 @@ class Controller:
     """``step(q, sample) -> q_dot``: the IK velocity controller.
 
     Any law with any resolver. The same object serves the batch loop
-    (:func:`qpik.loop.run`), a physics simulation or a real-time service: it keeps no
+    (:func:`qpik.run.kinematic.run`), a physics simulation or a real-time service: it keeps no
     state between steps beyond its preallocated buffers.
 
     Args:

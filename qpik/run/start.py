@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import StartError
-from .robot import Robot
-from .rotations import quat_error
+from qpik.errors import StartError
+from qpik.model.robot import Robot
+from qpik.model.rotations import quat_error
 
 __all__ = ["solve_pose"]
 

@@ -6,11 +6,11 @@ import time
 
 import numpy as np
 
-from .controller import Controller
-from .errors import ControlError
-from .reference import Reference
-from .resolvers import QPResolver
-from .results import Results, StepLog
+from qpik.errors import ControlError
+from qpik.record.results import Results, StepLog
+from qpik.reference import Reference
+from qpik.resolvers import QPResolver
+from qpik.run.controller import Controller
 
 __all__ = ["run"]
 
@@ -25,7 +25,7 @@ def run(
     written into arrays allocated before the loop; ``step_us`` times the controller call
     alone (kinematics, law and resolver), not the recording. For a QP resolver each step
     also records the closed-form velocity's difference, the active bounds, the status and
-    the solve time (:class:`~qpik.results.QPRecord`).
+    the solve time (:class:`~qpik.record.results.QPRecord`).
 
     Raises:
         ControlError: A step failed (singular, non-finite); the message names the step.

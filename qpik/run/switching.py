@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .controller import Controller
-from .reference import Reference
-from .robot import Robot
+from qpik.model.robot import Robot
+from qpik.reference import Reference
+from qpik.run.controller import Controller
 
 __all__ = [
     "ControllerManager",

@@ -11,9 +11,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .reference import Reference
-from .robot import Robot, condition_number, manipulability
-from .rotations import quat_angle
+from qpik.model.robot import Robot, condition_number, manipulability
+from qpik.model.rotations import quat_angle
+from qpik.reference import Reference
 
 __all__ = ["QP_COLUMNS", "STEP_COLUMNS", "QPRecord", "Results", "StepLog"]
 
@@ -108,7 +108,7 @@ class QPRecord:
         the closed-form velocity lies inside the bounds (then the two must agree); this
         does not depend on how closely a solver approaches an active bound.
         """
-        from .resolvers import STATUS_NAMES
+        from qpik.resolvers import STATUS_NAMES
 
         free = ~self.constrained
         out: dict = {}
@@ -147,7 +147,7 @@ class Results:
     q_final: np.ndarray
     meta: dict = field(default_factory=dict)
     qp: QPRecord | None = None
-    physics: Any = None  # a qpik.physics.PhysicsRecord for physics runs
+    physics: Any = None  # a qpik.run.physics.PhysicsRecord for physics runs
 
     @property
     def t(self) -> np.ndarray:
@@ -223,7 +223,7 @@ class Results:
             *self.law_error.T,
         ]  # fmt: skip
         if self.qp is not None:
-            from .resolvers import STATUS_NAMES
+            from qpik.resolvers import STATUS_NAMES
 
             header += QP_COLUMNS
             status = np.array([STATUS_NAMES[int(s)] for s in self.qp.status])

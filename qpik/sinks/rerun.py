@@ -1,6 +1,6 @@
 """Rerun recordings of runs: the arm, the paths and frames, the seed's plots, on a timeline.
 
-A sink: it reads :class:`~qpik.results.Results` after the run and never touches the
+A sink: it reads :class:`~qpik.record.results.Results` after the run and never touches the
 control loop. Per-step data goes out as whole columns with ``send_columns`` (one call per
 entity), static data once, so a 10,000-step run logs in a fraction of a second.
 
@@ -34,7 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .results import Results
+from qpik.record.results import Results
 
 __all__ = ["ELLIPSOID_SCALE", "write_recording"]
 

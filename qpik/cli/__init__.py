@@ -13,13 +13,13 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .config import TaskConfig
-from .errors import QpikError
-from .laws import LAWS
-from .objectives import OBJECTIVES
-from .paths import data_dir
-from .resolvers import RESOLVERS
-from .robot import BUILTIN_ROBOTS
+from qpik.config import TaskConfig
+from qpik.errors import QpikError
+from qpik.laws import LAWS
+from qpik.model.objectives import OBJECTIVES
+from qpik.model.robot import BUILTIN_ROBOTS
+from qpik.paths import data_dir
+from qpik.resolvers import RESOLVERS
 
 __all__ = ["app", "main"]
 
@@ -147,7 +147,7 @@ def run(
 ) -> None:
     """Run a task: print the summary table; write summary.json, steps.csv, figure3/4.png
     and run.rrd (open it with `rerun DIR/run.rrd`)."""
-    from .task import load_task
+    from qpik.task import load_task
 
     path = _resolve_task(task)
     overrides: dict = {}
@@ -182,11 +182,11 @@ def run(
         out_dir = out if out is not None else Path("runs") / t.config.name
         written = results.write(out_dir)
         if plots:
-            from .plots import write_figures
+            from qpik.sinks.plots import write_figures
 
             written += write_figures(results, out_dir)
         if rerun or spawn:
-            from .recording import write_recording
+            from qpik.sinks.rerun import write_recording
 
             rrd = out_dir / "run.rrd" if rerun else None
             write_recording({_label(t.config.name): results}, rrd, spawn=spawn)
@@ -260,9 +260,9 @@ def compare(
     """Run one task with several laws/resolvers/solvers: one comparison table
     (compare.csv, compare.json) and one Rerun recording (compare.rrd), a ghost arm and
     error curves per run."""
-    from .config import read_task_dict
-    from .recording import write_recording
-    from .task import load_task
+    from qpik.config import read_task_dict
+    from qpik.sinks.rerun import write_recording
+    from qpik.task import load_task
 
     path = _resolve_task(task)
     specs = [s.strip() for s in resolvers.split(",") if s.strip()]
@@ -359,7 +359,7 @@ def bench(
 
     from rich.progress import Progress
 
-    from .bench import BenchConfig, run_bench
+    from qpik.bench.harness import BenchConfig, run_bench
 
     config = BenchConfig.quick() if quick else BenchConfig()
     if steps is not None:
@@ -394,7 +394,7 @@ def bench(
     ]
     for col in cols:
         table.add_column(col, justify="left" if col in ("case", "status") else "right")
-    from .bench import _fmt
+    from qpik.bench.harness import _fmt
 
     for row in result["latency"]:
         table.add_row(*(escape(_fmt(row.get(c))) for c in cols))
@@ -420,7 +420,7 @@ def bench(
 @app.command()
 def robots() -> None:
     """List the shipped robots."""
-    from .robot import Robot, builtin_robot_path
+    from qpik.model.robot import Robot, builtin_robot_path
 
     table = Table(title="robots (robots/)")
     for col in ("name", "file", "site", "joints", "description"):
@@ -457,7 +457,7 @@ def laws() -> None:
 @app.command()
 def solvers() -> None:
     """List the QP solvers installed here and how qpik calls them."""
-    from .resolvers.qp_backends import (
+    from qpik.resolvers.qp.backends.registry import (
         DIRECT_BACKENDS,
         PIP_PACKAGES,
         SOLVER_OPTIONS,
@@ -472,7 +472,7 @@ def solvers() -> None:
         here = name in installed
         how = "direct (workspace kept)" if name in DIRECT_BACKENDS else "qpsolvers"
         if name == "daqp" and here:
-            from .resolvers.daqp_c import available as c_api
+            from qpik.resolvers.qp.backends.daqp_c import available as c_api
 
             how = "direct (C API, workspace kept)" if c_api() else "direct (daqp.Model)"
         settings = ", ".join(f"{k}={v}" for k, v in SOLVER_OPTIONS.get(name, {}).items()) or "-"
@@ -484,7 +484,7 @@ def solvers() -> None:
 @app.command()
 def tasks() -> None:
     """List the shipped tasks."""
-    from .config import load_task_config
+    from qpik.config import load_task_config
 
     table = Table(title=f"tasks ({data_dir('tasks')})")
     table.add_column("name")

@@ -1,0 +1,5 @@
+"""``python -m qpik``: the qpik command."""
+
+from qpik.cli import main
+
+main()

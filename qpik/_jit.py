@@ -1,0 +1,56 @@
+"""Compilation of the per-step kernels: one decorator, one cache, one warm-up.
+
+On 6-vectors, a numpy call costs 0.3 to 0.5 us of call overhead around a few
+nanoseconds of arithmetic, so a control step's time is set by how many calls it makes,
+not by what they compute. A kernel replaces a run of numpy calls by one call into machine
+code compiled by numba (about 0.2 us of dispatch plus the arithmetic). Kernels live
+beside their users (``laws/_kernels.py``, ``resolvers/_kernels.py``,
+``resolvers/qp/_kernels.py``, ``model/_kernels.py``) and write into caller-owned buffers.
+
+:func:`kernel` compiles with ``cache=True`` (next to the source, or in the user's cache
+folder where that is not writable). Every class that calls kernels in its step calls
+:func:`warm_up` at construction with the argument examples of the kernels it uses, so no
+control step pays for compilation or for loading the cache.
+
+Pure-Python mode: with ``NUMBA_DISABLE_JIT=1`` in the environment, numba returns the
+Python functions unchanged; the kernels then run as plain Python and numpy (same
+results, far slower: for debugging and for platforms without numba's compiler). CI runs
+the kernel tests in this mode too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numba
+
+__all__ = ["JIT_ENABLED", "kernel", "warm_up"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: False under ``NUMBA_DISABLE_JIT=1``: the kernels run as Python.
+JIT_ENABLED: bool = not numba.config.DISABLE_JIT
+
+_warm: set[tuple[int, tuple]] = set()
+
+
+def kernel(fn: F) -> F:
+    """Compile ``fn`` with numba (``nopython``, cached on disk, releasing the GIL)."""
+    return numba.njit(cache=True, nogil=True)(fn)
+
+
+def _signature(args: tuple) -> tuple:
+    return tuple(
+        (type(a).__name__, getattr(a, "ndim", None), str(getattr(a, "dtype", ""))) for a in args
+    )
+
+
+def warm_up(fn: Callable[..., Any], *args: Any) -> None:
+    """Call kernel ``fn`` once on ``args`` (examples of its step-time argument types), so
+    that it is compiled, or loaded from the cache, now; once per type signature."""
+    key = (id(fn), _signature(args))
+    if key in _warm:
+        return
+    fn(*args)
+    _warm.add(key)

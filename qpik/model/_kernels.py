@@ -1,0 +1,57 @@
+"""The model's compiled derivatives: <A, dJ/dq> and the manipulability gradient
+(Eq. 9-10)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from qpik._jit import kernel
+
+__all__ = ["jacobian_derivative_inner", "manipulability_gradient"]
+
+
+@kernel
+def jacobian_derivative_inner(J: np.ndarray, A: np.ndarray, g: np.ndarray) -> None:
+    """``g_i = <A, dJ/dq_i>`` (sum of elementwise products) for a serial hinge chain.
+
+    With ``J_j = [J_v,j; z_j]``, ``dJ_j/dq_i = [z_i x J_v,j; z_i x z_j]`` for ``i <= j``
+    and ``[z_j x J_v,i; 0]`` for ``i > j``; contracted with ``A`` through scalar triple
+    products, ``g_i = z_i . sum_{j >= i} (J_v,j x A_v,j + z_j x A_w,j)
+    + J_v,i . sum_{j < i} (A_v,j x z_j)``, in O(n). See
+    :meth:`qpik.model.robot.Robot.jacobian_derivative`.
+    """
+    n = J.shape[1]
+    P = np.zeros(3)  # running sum over j >= i, from the last joint down
+    for i in range(n - 1, -1, -1):
+        jx, jy, jz = J[0, i], J[1, i], J[2, i]
+        zx, zy, zz = J[3, i], J[4, i], J[5, i]
+        ax, ay, az = A[0, i], A[1, i], A[2, i]
+        bx, by, bz = A[3, i], A[4, i], A[5, i]
+        P[0] += (jy * az - jz * ay) + (zy * bz - zz * by)
+        P[1] += (jz * ax - jx * az) + (zz * bx - zx * bz)
+        P[2] += (jx * ay - jy * ax) + (zx * by - zy * bx)
+        g[i] = zx * P[0] + zy * P[1] + zz * P[2]
+    Q = np.zeros(3)  # running sum over j < i
+    for i in range(n):
+        g[i] += J[0, i] * Q[0] + J[1, i] * Q[1] + J[2, i] * Q[2]
+        ax, ay, az = A[0, i], A[1, i], A[2, i]
+        zx, zy, zz = J[3, i], J[4, i], J[5, i]
+        Q[0] += ay * zz - az * zy
+        Q[1] += az * zx - ax * zz
+        Q[2] += ax * zy - ay * zx
+
+
+@kernel
+def manipulability_gradient(J: np.ndarray, g: np.ndarray) -> None:
+    """``dw/dq_i = w tr((J J^T)^-1 J H_i^T)``, ``w = sqrt(det(J J^T))`` (Eq. 9-10), into
+    ``g``, for a serial hinge chain (``H_i = dJ/dq_i``, see
+    :func:`jacobian_derivative_inner`). ``np.linalg.solve`` raises ``LinAlgError`` where
+    ``J J^T`` is singular (w = 0)."""
+    JJt = J @ J.T
+    A = np.linalg.solve(JJt, J)  # (J J^T)^-1 J
+    w = math.sqrt(max(np.linalg.det(JJt), 0.0))
+    jacobian_derivative_inner(J, A, g)
+    for i in range(g.shape[0]):
+        g[i] *= w
