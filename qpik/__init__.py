@@ -4,8 +4,8 @@ The seed assignment's closed-loop IK laws (resolved rate, Euler-angle, angle-axi
 quaternion errors; inverse, pseudoinverse with nullspace objectives, damped least
 squares) on MuJoCo models. Data flows one way::
 
-    task.yaml -> TaskConfig -> Robot + Reference -> loop.run -> Results -> CSV, JSON, plots
-                                                  |
+    task.yaml -> TaskConfig -> Robot + Reference -> Stepper -> Results -> CSV, JSON, plots
+                                                  |   (plant: kinematic | physics)
                                   Controller = Law + Resolver  (q, sample) -> q_dot
 
 Quick use::
@@ -35,10 +35,16 @@ from qpik.resolvers import (
     DampedLeastSquares,
     InverseResolver,
     PseudoinverseResolver,
+    QPLimits,
+    QPResolver,
+    QPStatus,
     Resolver,
 )
 from qpik.run.controller import Controller
-from qpik.run.kinematic import run
+from qpik.run.kinematic import KinematicPlant
+from qpik.run.physics import PhysicsParams, PhysicsPlant
+from qpik.run.plant import Measurement, Plant
+from qpik.run.stepper import Stepper, Tracking, follow
 from qpik.task import Task, build_task, load_task, run_task
 
 __version__ = "0.1.0"
@@ -58,12 +64,20 @@ __all__ = [
     "Gains",
     "InverseResolver",
     "JointCentering",
+    "KinematicPlant",
     "Law",
     "Manipulability",
+    "Measurement",
     "NonFiniteCommand",
     "OpenLoopLaw",
+    "PhysicsParams",
+    "PhysicsPlant",
+    "Plant",
     "Problem",
     "PseudoinverseResolver",
+    "QPLimits",
+    "QPResolver",
+    "QPStatus",
     "QpikError",
     "QuaternionLaw",
     "Reference",
@@ -74,14 +88,16 @@ __all__ = [
     "Sample",
     "SingularConfiguration",
     "StartError",
+    "Stepper",
     "Task",
     "TaskConfig",
+    "Tracking",
     "build_task",
     "builtin_robot_path",
+    "follow",
     "load_task",
     "load_task_config",
     "parse_task_config",
-    "run",
     "run_task",
     "seed_reference",
     "waypoint_reference",

@@ -12,16 +12,17 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
+from qpik._schema import PositiveFloat, StrictModel, Vec3, Vec4, format_errors
 from qpik.errors import ConfigError
+from qpik.run.physics import PhysicsParams
 
 __all__ = [
     "GainConfig",
     "LawConfig",
     "LimitsConfig",
     "NullspaceConfig",
-    "PulseConfig",
     "ResolverConfig",
     "RobotConfig",
     "SeedReferenceConfig",
@@ -34,14 +35,10 @@ __all__ = [
     "parse_task_config",
 ]
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
 PositiveVec3 = Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
+_Strict = StrictModel
 
 
 class _Orientation(_Strict):
@@ -198,14 +195,6 @@ class ResolverConfig(_Strict):
         return 0.05 if self.name == "dls" else 0.0
 
 
-class PulseConfig(_Strict):
-    """An external force on the tool's body for a while."""
-
-    force: Vec3  # [N], world frame
-    start: Annotated[float, Field(ge=0)] = 0.0  # [s]
-    duration: Annotated[float, Field(gt=0)] = 0.1  # [s]
-
-
 class ControllerSpec(_Strict):
     """A named controller for a switching script."""
 
@@ -242,21 +231,11 @@ class ScriptConfig(_Strict):
         return self
 
 
-class SimulationConfig(_Strict):
-    """``kinematic`` (q += q_dot dt) or ``physics`` (MuJoCo, velocity servos)."""
+class SimulationConfig(PhysicsParams):
+    """``kinematic`` (q += q_dot dt) or ``physics`` (MuJoCo, velocity servos: the fields
+    of :class:`~qpik.run.physics.PhysicsParams`)."""
 
     type: Literal["kinematic", "physics"] = "kinematic"
-    timestep: PositiveFloat = 0.001  # [s] physics step
-    kv: PositiveFloat | list[PositiveFloat] = 200.0  # [N m s/rad] servo gains
-    damping: Annotated[float, Field(ge=0)] = 0.5  # [N m s/rad]
-    frictionloss: Annotated[float, Field(ge=0)] = 0.0  # [N m]
-    armature: Annotated[float, Field(ge=0)] = 0.05  # [kg m^2]
-    gravity: bool = True
-    payload: Annotated[float, Field(ge=0)] = 0.0  # [kg] at the tool
-    noise: Annotated[float, Field(ge=0)] = 0.0  # [rad] measurement noise std
-    latency: Annotated[int, Field(ge=0)] = 0  # [control steps]
-    pulse: PulseConfig | None = None
-    seed: int = 0
     initial_q: list[float] | None = None  # [rad] where a scripted run starts (default qpos0)
     script: ScriptConfig | None = None
 
@@ -361,7 +340,7 @@ def parse_task_config(data: Any, source: str = "task") -> TaskConfig:
     try:
         return TaskConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(f"{source}: {_format_errors(exc)}") from None
+        raise ConfigError(f"{source}: {format_errors(exc)}") from None
 
 
 def read_task_dict(path: str | Path) -> dict:

@@ -15,18 +15,14 @@ from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
 from qpik.model.rotations import eul2quat
 from qpik.record.results import Results
+from qpik.record.steplog import StepLog
 from qpik.reference import Reference, seed_reference, waypoint_reference
-from qpik.resolvers import (
-    DampedLeastSquares,
-    InverseResolver,
-    PseudoinverseResolver,
-    QPLimits,
-    QPResolver,
-    Resolver,
-)
+from qpik.resolvers import RESOLVERS, QPLimits, Resolver
 from qpik.run.controller import Controller
-from qpik.run.kinematic import run
+from qpik.run.kinematic import KinematicPlant
 from qpik.run.start import solve_pose
+from qpik.run.stepper import Stepper, Tracking
+from qpik.run.switching import ControllerManager
 
 __all__ = ["Task", "build_task", "load_task", "run_task"]
 
@@ -41,31 +37,50 @@ class Task:
     controller: Controller
     q0: np.ndarray
 
-    def run(self) -> Results:
-        """Run the kinematic loop and return the per-step results."""
-        meta = {
-            "task": self.config.name,
-            "law": self.config.law.name,
-            "resolver": self.config.resolver.name,
-        }
-        rc = self.config.resolver
+    def meta(self) -> dict:
+        """What the summary says about the run's set-up."""
+        cfg = self.config
+        meta = {"task": cfg.name, "law": cfg.law.name, "resolver": cfg.resolver.name}
+        rc = cfg.resolver
         if rc.nullspace is not None:
             meta["nullspace"] = rc.nullspace.objective
         if rc.name == "qp":
             meta.update(solver=rc.solver, backend=rc.backend, priority=rc.priority)
-        sim = self.config.simulation
-        if sim.type == "physics":
-            from qpik.run.physics import simulate
+        if cfg.simulation.type == "physics":
+            meta["simulation"] = "physics"
+        return meta
 
-            params = physics_params(sim, self.robot)
-            if sim.script is not None:
-                manager, reference, q_initial = build_script(self, sim)
-                meta["script"] = [c.name for c in sim.script.controllers]
-                return simulate(
-                    self.controller, reference, q_initial, params, meta, manager=manager
-                )
-            return simulate(self.controller, self.reference, self.q0, params, meta)
-        return run(self.controller, self.reference, self.q0, meta=meta)
+    def stepper(self) -> tuple[Stepper, Reference, int]:
+        """The run's stepper (driver, plant, log), the reference its errors are measured
+        against, and its number of steps."""
+        sim = self.config.simulation
+        meta = self.meta()
+        driver: Any = Tracking(self.controller, self.reference)
+        reference, q_start = self.reference, self.q0
+        if sim.script is not None:
+            driver, reference, q_start = build_script(self, sim)
+            meta["script"] = [c.name for c in sim.script.controllers]
+        steps = len(reference)
+        if sim.type == "physics":
+            from qpik.run.physics import PhysicsPlant
+
+            plant: Any = PhysicsPlant(self.robot, sim, q_start, reference.dt, steps)
+        else:
+            plant = KinematicPlant(q_start, reference.dt)
+        log = StepLog(steps, self.robot.n, self.controller.law.m)
+        self._meta = meta
+        return Stepper(self.robot, driver, plant, log), reference, steps
+
+    def run(self) -> Results:
+        """Run the task on its plant (kinematic or physics) and return the results."""
+        stepper, reference, steps = self.stepper()
+        results = stepper.run(steps, reference, self._meta)
+        driver = stepper.driver
+        if isinstance(driver, ControllerManager) and results.physics is not None:
+            results.physics.controllers = driver.names
+            results.physics.active = np.asarray(driver.active_log, dtype=np.int64)
+            results.physics.events = driver.events
+        return results
 
 
 def _orientation(o: Any) -> np.ndarray | None:
@@ -126,36 +141,30 @@ def build_reference(cfg: TaskConfig) -> Reference:
     )
 
 
-def build_resolver(cfg: TaskConfig, robot: Robot, dt: float) -> Resolver:
-    """The task's resolver (with its nullspace objective, if any)."""
+def build_resolver(cfg: TaskConfig, robot: Robot, dt: float, m: int = 6) -> Resolver:
+    """The task's resolver: ``RESOLVERS[name](robot, dt, m, **options)`` with the
+    ``resolver:`` fields the resolver names in its ``options`` (the others are left
+    unused, so that ``--resolver`` can switch a QP task to a closed form)."""
     rc = cfg.resolver
-    objective = None
-    if rc.nullspace is not None:
-        objective = OBJECTIVES[rc.nullspace.objective](robot, rc.nullspace.gain)
-    if rc.name == "inverse":
-        return InverseResolver(robot.n)
-    if rc.name == "dls":
-        return DampedLeastSquares(robot.n, damping=rc.lambda_())
-    if rc.name == "qp":
-        lim = rc.limits
-        accel = lim.acceleration
-        if isinstance(accel, list):
-            accel = tuple(_joint_vector(accel, robot, "resolver.limits.acceleration"))
-        limits = QPLimits(lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale)
-        return QPResolver(
-            robot,
-            dt,
-            solver=rc.solver,
-            backend=rc.backend,
-            damping=rc.lambda_(),
-            objective=objective,
-            priority=rc.priority,
-            weight=rc.weight,
-            limits=limits,
-            on_failure=rc.on_failure,
-            solver_options=rc.solver_options,
-        )
-    return PseudoinverseResolver(robot.n, objective=objective, rcond=rc.rcond)
+    cls = RESOLVERS[rc.name]
+    values: dict[str, Any] = {}
+    for key in cls.options:
+        if key == "objective":
+            ns = rc.nullspace
+            values[key] = None if ns is None else OBJECTIVES[ns.objective](robot, ns.gain)
+        elif key == "damping":
+            values[key] = rc.lambda_()
+        elif key == "limits":
+            lim = rc.limits
+            accel = lim.acceleration
+            if isinstance(accel, list):
+                accel = tuple(_joint_vector(accel, robot, "resolver.limits.acceleration"))
+            values[key] = QPLimits(
+                lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale
+            )
+        else:
+            values[key] = getattr(rc, key)
+    return cls(robot, dt, m=m, **values)
 
 
 def build_script(task: Task, sim):
@@ -203,31 +212,6 @@ def build_script(task: Task, sim):
     return ControllerManager(controllers, requests), run_ref, q_initial
 
 
-def physics_params(sim, robot: Robot):
-    """The config's physics parameters (gains per joint checked against the robot)."""
-    from qpik.run.physics import PhysicsParams
-
-    kv = sim.kv
-    if isinstance(kv, list):
-        kv = tuple(_joint_vector(kv, robot, "simulation.kv"))
-    pulse = sim.pulse
-    return PhysicsParams(
-        timestep=sim.timestep,
-        kv=kv,
-        damping=sim.damping,
-        frictionloss=sim.frictionloss,
-        armature=sim.armature,
-        gravity=sim.gravity,
-        payload=sim.payload,
-        noise=sim.noise,
-        latency=sim.latency,
-        pulse_force=tuple(pulse.force) if pulse else (0.0, 0.0, 0.0),
-        pulse_start=pulse.start if pulse else 0.0,
-        pulse_duration=pulse.duration if pulse else 0.0,
-        seed=sim.seed,
-    )
-
-
 def _joint_vector(values: list[float], robot: Robot, field: str) -> np.ndarray:
     if len(values) != robot.n:
         raise ConfigError(
@@ -265,7 +249,7 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     reference = build_reference(cfg)
     g = cfg.law.gains()
     law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation))
-    controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt))
+    controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
     q0 = build_start(cfg, robot, reference)
     return Task(cfg, robot, reference, controller, q0)
 

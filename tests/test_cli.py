@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from qpik.cli import app
-from qpik.record.results import QP_COLUMNS, STEP_COLUMNS
+from qpik.sinks.files import QP_COLUMNS, STEP_COLUMNS
 
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = sorted((ROOT / "tasks").glob("*.yaml"))

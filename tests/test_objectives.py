@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import random_q
 
-from qpik import ConditionNumber, JointCentering, Manipulability, load_task
+from qpik import ConditionNumber, ConfigError, JointCentering, Manipulability, load_task
 from qpik.model.robot import condition_number, manipulability
 
 
@@ -61,7 +61,7 @@ def test_joint_centering_is_zero_at_the_centres(sawyer):
 
 def test_nonpositive_gain_is_refused(sawyer):
     """eta must be positive."""
-    with pytest.raises(ValueError, match="gain"):
+    with pytest.raises(ConfigError, match="resolver.nullspace.gain"):
         Manipulability(sawyer, gain=0.0)
 
 
@@ -96,3 +96,23 @@ def test_analytic_gradient_equals_finite_differences(robot, rng, cls):
         analytic = obj.gradient(q).copy()
         fd = obj.finite_difference_gradient(q).copy()
         np.testing.assert_allclose(analytic, fd, rtol=1e-5, atol=1e-7 * max(1.0, np.abs(fd).max()))
+
+
+def test_manipulability_gradient_near_and_at_a_singularity(sawyer, ur10):
+    """Below w = 1e-3 the gradient comes from the SVD form: it equals central differences
+    near a singularity, points out of a simple one (the UR10's wrist aligned) and stays
+    finite at a double one (the Sawyer's home pose, cond(J) about 1e17; second order
+    there, so about zero)."""
+    obj = Manipulability(ur10)
+    q = np.array([0.3, -1.2, 1.5, -0.4, 1.3, 0.2])
+    q[4] = 1e-4  # wrist 5 near zero: w ~ 1e-5
+    w = obj.value(q)
+    assert 0 < w < 1e-3
+    analytic = obj.gradient(q).copy()
+    fd = obj.finite_difference_gradient(q).copy()
+    np.testing.assert_allclose(analytic, fd, rtol=1e-4, atol=1e-8)
+    q[4] = 0.0
+    g = obj.gradient(q).copy()
+    assert np.isfinite(g).all() and np.linalg.norm(g) > 1e-3
+    assert obj.value(q + 1e-4 * g / np.linalg.norm(g)) > obj.value(q)  # leaves it
+    assert np.isfinite(Manipulability(sawyer).gradient(sawyer.q_home())).all()

@@ -20,8 +20,8 @@ from qpik import (
     Problem,
     PseudoinverseResolver,
     Reference,
+    follow,
     load_task,
-    run,
 )
 from qpik.resolvers import QPLimits, QPResolver, QPStatus, available_solvers
 
@@ -70,7 +70,9 @@ def test_pinv_twin_equals_the_closed_form(solver, robot_name, seed):
     robot = ROBOTS[robot_name]
     q, pb = _state(robot, seed)
     cf = (
-        (InverseResolver(6) if robot.n == 6 else PseudoinverseResolver(robot.n)).solve(pb, q).copy()
+        (InverseResolver(robot, 0.01) if robot.n == 6 else PseudoinverseResolver(robot, 0.01))
+        .solve(pb, q)
+        .copy()
     )
     qp = QPResolver(robot, DT, solver=solver)
     assume(_inside(cf, qp, q))
@@ -91,7 +93,7 @@ def test_dls_twin_equals_eq15(solver, robot_name, seed, damping):
     """damping lambda > 0: the QP equals (J^T J + lambda^2 I)^-1 J^T v, Eq. 14-15."""
     robot = ROBOTS[robot_name]
     q, pb = _state(robot, seed)
-    cf = DampedLeastSquares(robot.n, damping=damping).solve(pb, q).copy()
+    cf = DampedLeastSquares(robot, 0.01, damping=damping).solve(pb, q).copy()
     qp = QPResolver(robot, DT, solver=solver, damping=damping)
     assume(_inside(cf, qp, q))
     assert _rel(qp.solve(pb, q), cf) < TOLERANCE.get(solver, 1e-8)
@@ -106,7 +108,7 @@ def test_strict_nullspace_equals_eq6(solver, seed):
     robot = ROBOTS["sawyer"]
     q, pb = _state(robot, seed)
     objective = Manipulability(robot, gain=5.0)
-    cf = PseudoinverseResolver(7, objective=objective).solve(pb, q).copy()
+    cf = PseudoinverseResolver(robot, 0.01, objective=objective).solve(pb, q).copy()
     qp = QPResolver(robot, DT, solver=solver, objective=objective, priority="strict")
     assume(_inside(cf, qp, q))
     assert _rel(qp.solve(pb, q), cf) < TOLERANCE.get(solver, 1e-8)
@@ -146,7 +148,7 @@ def _limit_run(robot, resolver, seed, steps=150):
     p, quat = robot.fk(q_target)
     ref = Reference.constant(p, quat, steps, DT)
     law = LAWS["quaternion"](robot, Gains.of(20.0, 20.0))
-    return run(Controller(robot, law, resolver), ref, q0)
+    return follow(Controller(robot, law, resolver), ref, q0)
 
 
 @pytest.mark.parametrize("robot_name", ["ur10", "sawyer"])
@@ -159,7 +161,9 @@ def test_limits_are_never_crossed_where_the_closed_form_crosses(robot_name, solv
     crossed = 0
     for seed in range(12):
         closed = _limit_run(
-            robot, InverseResolver(6) if robot.n == 6 else PseudoinverseResolver(robot.n), seed
+            robot,
+            InverseResolver(robot, 0.01) if robot.n == 6 else PseudoinverseResolver(robot, 0.01),
+            seed,
         )
         crossed += closed.limit_violations()["position_steps"] > 0
         out = _limit_run(robot, QPResolver(robot, DT, solver=solver), seed)
@@ -235,7 +239,7 @@ def test_start_outside_the_limits_moves_back_at_the_velocity_limit(ur10, policy)
     q0, ref = _outside_start(ur10)
     ref = Reference.constant(*ur10.fk(q0), 40, DT)
     qp = QPResolver(ur10, DT, on_failure=policy)
-    out = run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
     v = ur10.v_max
     assert np.all(np.abs(out.qd) <= v + 1e-12)
     back = int(np.ceil(0.5 / (v[2] * DT)))  # steps at v_max to the range
@@ -253,7 +257,7 @@ def test_failure_policy_commands_stay_in_the_velocity_limits(ur10, policy, monke
     q0, ref = _outside_start(ur10)
     qp = QPResolver(ur10, DT, on_failure=policy)
     monkeypatch.setattr(qp.backend, "solve", lambda *args: None)
-    out = run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
     assert np.isfinite(out.qd).all()
     assert np.all(np.abs(out.qd) <= ur10.v_max + 1e-12)
     expected = QPStatus.FAILED if policy == "hold" else QPStatus.FALLBACK
@@ -269,7 +273,7 @@ def test_slightly_outside_start_recovers(ur10):
     q0, ref = _outside_start(ur10)
     q0[2] = ur10.q_max[2] + 0.01
     qp = QPResolver(ur10, DT)
-    out = run(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
     assert out.q_final[2] <= ur10.q_max[2]
     assert np.all(out.qp.status <= QPStatus.LIMITED)
 

@@ -15,10 +15,18 @@ from conftest import make_robot
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from qpik import LAWS, ConfigError, ControlError, Controller, Gains, Manipulability, Reference
-from qpik import run as run_kinematic
+from qpik import (
+    LAWS,
+    ConfigError,
+    ControlError,
+    Controller,
+    Gains,
+    Manipulability,
+    Reference,
+    follow,
+)
 from qpik.resolvers import QPLimits, QPResolver, QPStatus, available_solvers
-from qpik.run.physics import PhysicsParams, simulate
+from qpik.run.physics import PhysicsParams
 from qpik.task import load_task
 
 ROBOTS = {"ur10": make_robot("ur10"), "sawyer": make_robot("sawyer")}
@@ -111,7 +119,7 @@ def test_kinematic_commands_never_leave_the_velocity_limits(cfg):
         cfg["margin"], cfg["objective"],
     )  # fmt: skip
     try:
-        out = run_kinematic(ctrl, _target(robot, rng, 25, dt), q0)
+        out = follow(ctrl, _target(robot, rng, 25, dt), q0)
     except ControlError:
         assert cfg["policy"] == "abort"  # abort raises instead of commanding
         return
@@ -133,7 +141,7 @@ def test_other_backends_keep_the_velocity_limits(backend, cfg):
         cfg["margin"], cfg["objective"],
     )  # fmt: skip
     try:
-        out = run_kinematic(ctrl, _target(robot, rng, 10, dt), q0)
+        out = follow(ctrl, _target(robot, rng, 10, dt), q0)
     except ControlError:
         assert cfg["policy"] == "abort"
         return
@@ -155,7 +163,7 @@ def test_physics_commands_never_leave_the_velocity_limits(cfg, noise):
     )  # fmt: skip
     params = PhysicsParams(noise=noise, seed=cfg["seed"] % 1000)
     try:
-        out = simulate(ctrl, _target(robot, rng, 20, dt), q0, params)
+        out = follow(ctrl, _target(robot, rng, 20, dt), q0, physics=params)
     except ControlError:
         assert cfg["policy"] == "abort"
         return
@@ -186,7 +194,7 @@ def test_start_at_a_lower_limit_with_a_margin_moves_in_at_the_velocity_limit(ur1
     q0 = np.array([0.0, -1.5, ur10.q_min[2], -1.5, -1.57, 0.0])
     ref = Reference.constant(*ur10.fk(q0), 30, dt)
     qp = QPResolver(ur10, dt, limits=QPLimits(margin=0.05))
-    out = run_kinematic(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
     assert np.abs(out.qd).max() <= ur10.v_max.max() + TOL
     assert out.qd[0, 2] == pytest.approx(ur10.v_max[2], rel=1e-12)
     assert out.qp.status[0] == QPStatus.RECOVERING
@@ -228,7 +236,7 @@ def test_start_far_below_a_limit_with_fallback_moves_back_at_the_limit(ur10):
     q0 = np.array([ur10.q_min[0] - 1.0, -1.5, -1.5, -1.5, -1.57, 0.0])
     ref = Reference.constant(*ur10.fk(q0), 20, dt)
     qp = QPResolver(ur10, dt, on_failure="fallback")
-    out = run_kinematic(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
     np.testing.assert_allclose(out.qd[:, 0], ur10.v_max[0], rtol=1e-12)
     assert np.all(np.abs(out.qd) <= ur10.v_max + TOL)
     assert np.all(out.qp.status == QPStatus.RECOVERING)

@@ -33,13 +33,14 @@ from typing import Any
 import numpy as np
 
 from qpik.config import parse_task_config, read_task_dict
-from qpik.errors import ConfigError, NonFiniteCommand
+from qpik.errors import ConfigError
 from qpik.laws._kernels import quaternion_task
 from qpik.paths import data_dir
-from qpik.record.results import Results, StepLog
+from qpik.record import Results, StepLog
 from qpik.reference import Reference
-from qpik.resolvers import QPResolver
 from qpik.resolvers.qp._kernels import clip_finite
+from qpik.run.kinematic import KinematicPlant
+from qpik.run.stepper import Stepper, Tracking
 from qpik.task import build_task
 
 __all__ = [
@@ -212,109 +213,104 @@ def _chain_task(n: int, folder: Path) -> dict:
 
 # ------------------------------------------------------------------------- runners
 class _Runner:
-    """One case's state; ``step(k)`` times one step (whole, and the resolver alone) and
-    records it in a :class:`~qpik.record.results.StepLog`."""
+    """One case: the task's controller on the kinematic plant, stepped by the shared
+    :class:`~qpik.run.stepper.Stepper` one step at a time (so cases can interleave),
+    recording into its :class:`~qpik.record.StepLog` (``cycle_ns``: the whole step with
+    the integration; the controller's ``solve_ns``: the resolver alone)."""
 
     def __init__(self, case: Case, task: dict, steps: int) -> None:
         self.case = case
         self.failed: str | None = None
         data = {**task, "law": {**task.get("law", {}), "name": case.law}, "resolver": case.resolver}
         t = build_task(parse_task_config(data, source=case.label))
-        self.robot, self.reference = t.robot, t.reference
-        self.law, self.resolver = t.controller.law, t.controller.resolver
-        self.q = t.q0.copy()
-        self.N = min(steps, len(self.reference))
-        if len(self.reference) > self.N:  # the recorded stretch, so Results line up with it
-            ref = self.reference
-            self.reference = Reference(
-                ref.dt, ref.position[: self.N], ref.quat[: self.N],
-                ref.linear_velocity[: self.N], ref.angular_velocity[: self.N],
+        self.robot, reference = t.robot, t.reference
+        self.N = min(steps, len(reference))
+        if len(reference) > self.N:  # the recorded stretch, so Results line up with it
+            reference = Reference(
+                reference.dt, reference.position[: self.N], reference.quat[: self.N],
+                reference.linear_velocity[: self.N], reference.angular_velocity[: self.N],
             )  # fmt: skip
-        self.log = StepLog(self.N, self.robot.n, qp=isinstance(self.resolver, QPResolver))
+        self.reference = reference
+        self.controller = t.controller
         self.solve = np.zeros(self.N, dtype=np.int64)
-        self._check_finite = not self.resolver.checks_finite
-        if self.log.qp is not None:
-            self.resolver.reset()
+        self.stepper = self._stepper(t)
+        self.log = self.stepper.log
+        self.stepper.reset()
+
+    def _stepper(self, t) -> Stepper:
+        plant = KinematicPlant(t.q0, self.reference.dt)
+        driver = Tracking(self.controller, self.reference)
+        return Stepper(self.robot, driver, plant, StepLog(self.N, self.robot.n))
 
     def step(self, k: int) -> None:
-        robot, q = self.robot, self.q
-        q_k = q.copy()
-        sample = self.reference.sample(k)
-        clock = time.perf_counter_ns
-        t0 = clock()
-        robot.update(q)
-        problem = self.law.problem(sample)
-        t1 = clock()
-        qd = self.resolver.solve(problem, q)
-        t2 = clock()
-        # As Controller.step: a QP resolver checks its own command.
-        if self._check_finite and not math.isfinite(qd @ qd):
-            raise NonFiniteCommand("non-finite joint velocity")
-        q += qd * self.reference.dt
-        t3 = clock()
-        log = self.log
-        log.step_ns[k] = t3 - t0
-        self.solve[k] = t2 - t1
-        log.record(k, q_k, qd, robot, problem.error)
-        if log.qp is not None:
-            log.qp.record(k, qd, problem, self.resolver)
+        self.stepper.step(k)
+        self.solve[k] = self.stepper.driver.controller.solve_ns
 
     def results(self) -> Results:
         """What was recorded, as a run's Results (accuracy and safety come from there)."""
-        return self.log.results(self.robot, self.reference, self.q, {})
+        log = self.log
+        return log.results(self.robot, self.reference, self.stepper.plant.final_q(), {})
 
 
-class _MinkBaseline(_Runner):
-    """Plain mink: FrameTask (dead-beat, no feedforward) + PostureTask + ConfigurationLimit."""
+class MinkBaselineDriver:
+    """Plain mink as the driver: FrameTask (dead-beat, no feedforward) + PostureTask +
+    ConfigurationLimit, set up as mink's arm examples do, solved by ``mink.solve_ik``
+    from the measured joints."""
 
-    def __init__(self, case: Case, task: dict, steps: int) -> None:
-        super().__init__(Case(case.label, case.robot, resolver={"name": "dls"}), task, steps)
+    controller = None
+
+    def __init__(self, robot, reference: Reference, q0: np.ndarray) -> None:
         import mink
 
-        self.case = case
         self._mink = mink
-        model = self.robot.model
-        self.configuration = mink.Configuration(model, q=self._full_q(self.q))
-        # As mink's own arm examples set them up.
+        self.robot, self.reference = robot, reference
+        model = robot.model
+        self._full = model.qpos0.copy()
+        self.configuration = mink.Configuration(model, q=self._full_q(q0))
         self.frame = mink.FrameTask(
-            self.robot.site_name, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1.0
+            robot.site_name, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1.0
         )
         self.posture = mink.PostureTask(model, cost=1e-2)
         self.posture.set_target(self.configuration.q.copy())
         self.limits = [mink.ConfigurationLimit(model)]
-        self.log.qp = None
-        self._no_error = np.zeros(6)
+        self.solve_ns = 0
 
     def _full_q(self, q: np.ndarray) -> np.ndarray:
-        full = self.robot.model.qpos0.copy()
-        full[self.robot.qpos_idx] = q
-        return full
+        self._full[self.robot.qpos_idx] = q
+        return self._full
 
-    def step(self, k: int) -> None:
+    def reset(self) -> None:
+        return None
+
+    def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
         mink, conf = self._mink, self.configuration
         sample = self.reference.sample(k)
-        q_k = conf.q[self.robot.qpos_idx]
-        clock = time.perf_counter_ns
-        t0 = clock()
+        conf.update(self._full_q(q))
         target = mink.SE3.from_rotation_and_translation(mink.SO3(sample.quat), sample.position)
         self.frame.set_target(target)
-        t1 = clock()
+        t0 = time.perf_counter_ns()
         v = mink.solve_ik(
-            conf,
-            [self.frame, self.posture],
-            self.reference.dt,
-            "daqp",
-            damping=1e-3,
+            conf, [self.frame, self.posture], self.reference.dt, "daqp", damping=1e-3,
             limits=self.limits,
-        )
-        t2 = clock()
-        conf.integrate_inplace(v, self.reference.dt)
-        t3 = clock()
-        self.log.step_ns[k] = t3 - t0
-        self.solve[k] = t2 - t1
-        self.robot.update(q_k)
-        self.log.record(k, q_k, v[self.robot.dof_idx], self.robot, self._no_error)
-        self.q = conf.q[self.robot.qpos_idx]
+        )  # fmt: skip
+        self.solve_ns = time.perf_counter_ns() - t0
+        return v[self.robot.dof_idx]
+
+    def problem(self):
+        return None
+
+
+class _MinkBaseline(_Runner):
+    """The plain ``mink.solve_ik`` baseline on the same stepper and plant."""
+
+    def _stepper(self, t) -> Stepper:
+        plant = KinematicPlant(t.q0, self.reference.dt)
+        self.driver = MinkBaselineDriver(self.robot, self.reference, t.q0)
+        return Stepper(self.robot, self.driver, plant, StepLog(self.N, self.robot.n))
+
+    def step(self, k: int) -> None:
+        self.stepper.step(k)
+        self.solve[k] = self.driver.solve_ns
 
 
 def _make_runner(case: Case, tasks: dict[str, dict], steps: int) -> _Runner:
@@ -338,7 +334,7 @@ def _row(r: _Runner, warmup: int) -> dict[str, Any]:
         row["status"] = f"failed: {r.failed}"
         return row
     sl = slice(warmup, r.N)
-    whole, solve = _stats(r.log.step_ns[sl]), _stats(r.solve[sl])
+    whole, solve = _stats(r.log.cycle_ns[sl]), _stats(r.solve[sl])
     row.update(
         status="ok",
         step_median_us=whole["median"],
@@ -428,7 +424,7 @@ def run_latency(
         warmup = min(config.warmup, max(0, r.N - 1))
         rows.append(_row(r, warmup))
         if raw is not None and r.failed is None:
-            raw[r.case.label] = r.log.step_ns[warmup : r.N].astype(float)
+            raw[r.case.label] = r.log.cycle_ns[warmup : r.N].astype(float)
     rows += broken
     # Ratios to the closed-form DLS step of the same robot, from the same loop.
     dls = {
@@ -478,7 +474,7 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         ),
         f"resolver.solve ({label})": lambda: res.solve(pb, q),
     }
-    if isinstance(res, QPResolver):
+    if res.name == "qp":
         lb, ub = res.bounds(q)
         up, lo = np.concatenate([ub, pb.v]), np.concatenate([lb, pb.v])
         sense = np.zeros(12, dtype=ctypes.c_int)
@@ -487,10 +483,11 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         model = daqp.Model()
         model.setup(eye, zero, pb.J.copy(), up.copy(), lo.copy(), sense)
         backend, qd = res.backend, np.empty(6)
-        path = getattr(backend, "path", backend.kind)
+        path = backend.name
         parts["  bounds (position, velocity: velocity_box kernel)"] = lambda: res.bounds(q)
+        eye6, c0, b = np.eye(6), np.zeros(6), res.box.rhs[0]
         parts[f"  backend.solve ({path}: update + solve)"] = lambda: backend.solve(
-            res._eye, res._neg_q0, pb.J, pb.v, lb, ub
+            eye6, c0, pb.J, b, lb, ub, False
         )
         parts["  clip into the box + finiteness check (kernel)"] = lambda: clip_finite(
             pb.v, lb, ub, qd

@@ -20,6 +20,7 @@ from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import BUILTIN_ROBOTS
 from qpik.paths import data_dir
 from qpik.resolvers import RESOLVERS
+from qpik.sinks.files import write_results
 
 __all__ = ["app", "main"]
 
@@ -180,7 +181,7 @@ def run(
         t = load_task(path, overrides)
         results = t.run()
         out_dir = out if out is not None else Path("runs") / t.config.name
-        written = results.write(out_dir)
+        written = write_results(results, out_dir)
         if plots:
             from qpik.sinks.plots import write_figures
 
@@ -457,12 +458,7 @@ def laws() -> None:
 @app.command()
 def solvers() -> None:
     """List the QP solvers installed here and how qpik calls them."""
-    from qpik.resolvers.qp.backends.registry import (
-        DIRECT_BACKENDS,
-        PIP_PACKAGES,
-        SOLVER_OPTIONS,
-        available_solvers,
-    )
+    from qpik.resolvers.qp.backends import DIRECT, PIP_PACKAGES, SOLVER_OPTIONS, available_solvers
 
     installed = available_solvers()
     table = Table(title="QP solvers (resolver.solver)")
@@ -470,7 +466,7 @@ def solvers() -> None:
         table.add_column(col)
     for name in sorted(set(installed) | set(SOLVER_OPTIONS)):
         here = name in installed
-        how = "direct (workspace kept)" if name in DIRECT_BACKENDS else "qpsolvers"
+        how = "direct (workspace kept)" if name in DIRECT else "qpsolvers"
         if name == "daqp" and here:
             from qpik.resolvers.qp.backends.daqp_c import available as c_api
 

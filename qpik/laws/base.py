@@ -57,12 +57,14 @@ class Law(abc.ABC):
     name: ClassVar[str]
     equations: ClassVar[str]
     summary: ClassVar[str]
+    #: Task rows of the problem: ``[linear; angular]``.
+    m: ClassVar[int] = 6
 
     def __init__(self, robot: Robot, gains: Gains) -> None:
         self.robot = robot
         self.gains = gains
-        self._v = np.zeros(6)
-        self._e = np.zeros(6)
+        self._v = np.zeros(self.m)
+        self._e = np.zeros(self.m)
         self._k = np.concatenate([gains.position, gains.orientation])  # K's diagonal [1/s]
 
     @abc.abstractmethod

@@ -45,13 +45,28 @@ def jacobian_derivative_inner(J: np.ndarray, A: np.ndarray, g: np.ndarray) -> No
 
 @kernel
 def manipulability_gradient(J: np.ndarray, g: np.ndarray) -> None:
-    """``dw/dq_i = w tr((J J^T)^-1 J H_i^T)``, ``w = sqrt(det(J J^T))`` (Eq. 9-10), into
-    ``g``, for a serial hinge chain (``H_i = dJ/dq_i``, see
-    :func:`jacobian_derivative_inner`). ``np.linalg.solve`` raises ``LinAlgError`` where
-    ``J J^T`` is singular (w = 0)."""
+    """``dw/dq_i`` of ``w = sqrt(det(J J^T))`` (Eq. 9-10) into ``g``, for a serial hinge
+    chain (``H_i = dJ/dq_i``, see :func:`jacobian_derivative_inner`).
+
+    With ``J = U S V^T``, ``dw/dq_i = sum_k (prod_{j != k} sigma_j) u_k^T H_i v_k``
+    ``= w tr((J J^T)^-1 J H_i^T)``. Away from singularities (``w >= 1e-3``) it is
+    computed in the second form (one solve); near and at them in the first (an SVD),
+    which stays finite at ``w = 0``: there it is the gradient of the vanishing singular
+    value times the others, the direction that leaves the singularity."""
     JJt = J @ J.T
-    A = np.linalg.solve(JJt, J)  # (J J^T)^-1 J
     w = math.sqrt(max(np.linalg.det(JJt), 0.0))
+    if w >= 1e-3:
+        A = np.linalg.solve(JJt, J)  # (J J^T)^-1 J
+        jacobian_derivative_inner(J, A, g)
+        for i in range(g.shape[0]):
+            g[i] *= w
+        return
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    m = sv.shape[0]
+    c = np.ones(m)
+    for k in range(m):
+        for j in range(m):
+            if j != k:
+                c[k] *= sv[j]
+    A = (U * c) @ Vt
     jacobian_derivative_inner(J, A, g)
-    for i in range(g.shape[0]):
-        g[i] *= w

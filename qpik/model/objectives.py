@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import abc
-import contextlib
 from typing import ClassVar
 
 import numpy as np
 
+from qpik.errors import ConfigError
 from qpik.model._kernels import manipulability_gradient
 from qpik.model.robot import Robot, condition_number, manipulability
 
@@ -39,7 +39,7 @@ class NullspaceObjective(abc.ABC):
 
     def __init__(self, robot: Robot, gain: float = 1.0) -> None:
         if not np.isfinite(gain) or gain <= 0.0:
-            raise ValueError(f"nullspace gain must be positive, got {gain}")
+            raise ConfigError(f"resolver.nullspace.gain: must be positive, got {gain}")
         self.robot = robot
         self.gain = float(gain)
         self._h = 1e-6  # [rad] central-difference step
@@ -93,15 +93,14 @@ class Manipulability(NullspaceObjective):
     def __init__(self, robot: Robot, gain: float = 1.0) -> None:
         super().__init__(robot, gain)
         if self._analytic:  # compile (or load) the kernel now, not in the first step
-            with contextlib.suppress(np.linalg.LinAlgError):  # a singular home pose
-                self.gradient(robot.q_home())
+            self.gradient(robot.q_home())
 
     def value(self, q: np.ndarray) -> float:
         return float(manipulability(self.robot.jacobian_at(q)))
 
     def gradient(self, q: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
         """``dw/dq_i = w tr((J J^T)^-1 J H_i^T)`` with ``H_i = dJ/dq_i`` (analytic for
-        serial hinge chains, central differences otherwise)."""
+        serial hinge chains, finite at singularities; central differences otherwise)."""
         if not self._analytic:
             return super().gradient(q)
         # One compiled call (qpik.model._kernels.manipulability_gradient) on J at q.

@@ -1,1 +1,6 @@
-"""record"""
+"""What a run recorded: the per-step log and the results with their summary."""
+
+from qpik.record.results import Results
+from qpik.record.steplog import StepLog
+
+__all__ = ["Results", "StepLog"]

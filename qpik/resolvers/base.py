@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import abc
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from qpik.laws import Problem
+from qpik.model.robot import Robot
 
 __all__ = ["Resolver"]
 
@@ -15,8 +16,14 @@ __all__ = ["Resolver"]
 class Resolver(abc.ABC):
     """Turns a :class:`~qpik.laws.Problem` ``(J, v)`` into a joint velocity ``q_dot``.
 
+    Every resolver is built the same way, ``Resolver(robot, dt, m=..., **options)``, with
+    the options it names in :attr:`options` (the ``resolver:`` config fields that apply
+    to it).
+
     Args:
-        n: Number of joints. m: Task dimension (6).
+        robot: The robot (number of joints, limits).
+        dt: Control step [s].
+        m: Task dimension (rows of the law's problem).
 
     The returned array is a buffer that the next call overwrites.
     """
@@ -24,14 +31,27 @@ class Resolver(abc.ABC):
     name: ClassVar[str]
     equations: ClassVar[str]
     summary: ClassVar[str]
+    #: The ``resolver:`` config fields this resolver takes (constructor keywords).
+    options: ClassVar[tuple[str, ...]] = ()
     #: Whether :meth:`solve` itself guarantees a finite command (else the controller checks).
     checks_finite: ClassVar[bool] = False
 
-    def __init__(self, n: int, m: int = 6) -> None:
-        self.n = n
+    def __init__(self, robot: Robot, dt: float, m: int = 6) -> None:
+        self.robot = robot
+        self.n = robot.n
         self.m = m
-        self._qd = np.zeros(n)
+        self.dt = float(dt)
+        self._qd = np.zeros(self.n)
 
     @abc.abstractmethod
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         """Joint velocity [rad/s] for ``problem`` at joint position ``q``."""
+
+    def reset(self) -> None:  # noqa: B027 (a no-op unless the resolver keeps state)
+        """Start a run at rest (a resolver with memory, e.g. acceleration limits, forgets
+        its previous command)."""
+
+    def recorder(self, steps: int) -> Any:
+        """A per-step diagnostics recorder for ``steps`` steps, or None (see
+        :class:`~qpik.resolvers.qp.record.QPRecord`)."""
+        return None

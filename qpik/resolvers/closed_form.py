@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import contextlib
+from typing import ClassVar
 
 import numpy as np
 import scipy.linalg
 
+from qpik._jit import warm_up
 from qpik.errors import ConfigError, SingularConfiguration
 from qpik.laws import Problem
 from qpik.model.objectives import NullspaceObjective
+from qpik.model.robot import Robot
 from qpik.resolvers._kernels import dls_velocity, pinv_velocity
 from qpik.resolvers.base import Resolver
 
@@ -28,11 +31,11 @@ class InverseResolver(Resolver):
     equations = "Eq. 4, 23, 26"
     summary = "exact inverse J^-1 (square Jacobian only)"
 
-    def __init__(self, n: int, m: int = 6) -> None:
-        super().__init__(n, m)
-        if n != m:
+    def __init__(self, robot: Robot, dt: float, m: int = 6) -> None:
+        super().__init__(robot, dt, m)
+        if self.n != m:
             raise ConfigError(
-                f"resolver.name: 'inverse' needs a square Jacobian, but the robot has {n} "
+                f"resolver.name: 'inverse' needs a square Jacobian, but the robot has {self.n} "
                 f"joints for a {m}-dimensional task; use 'pinv' or 'dls'"
             )
 
@@ -57,22 +60,27 @@ class PseudoinverseResolver(Resolver):
     name = "pinv"
     equations = "Eq. 6-11"
     summary = "Moore-Penrose pseudoinverse J^+, optional nullspace objective"
+    options: ClassVar[tuple[str, ...]] = ("objective", "rcond")
 
     def __init__(
         self,
-        n: int,
+        robot: Robot,
+        dt: float,
         m: int = 6,
         objective: NullspaceObjective | None = None,
         rcond: float = 1e-10,
     ) -> None:
-        super().__init__(n, m)
+        super().__init__(robot, dt, m)
         self.objective = objective
         self.rcond = rcond
-        self._zeros = np.zeros(n)
+        self._zeros = np.zeros(self.n)
         # Compile (or load) the kernel now, not in the first control step (with fewer
         # joints than task rows, J J^T is singular and the warm-up call raises).
         with contextlib.suppress(np.linalg.LinAlgError):
-            pinv_velocity(np.eye(m, n), np.zeros(m), self._zeros, self.cholesky_min_ratio, self._qd)
+            warm_up(
+                pinv_velocity, np.eye(m, self.n), np.zeros(m), self._zeros,
+                self.cholesky_min_ratio, self._qd,
+            )  # fmt: skip
 
     #: Below this ratio of the smallest to the largest Cholesky pivot of J J^T (the pivots
     #: scale like J's singular values, so about 1 / cond(J)), the SVD path is taken.
@@ -106,15 +114,16 @@ class DampedLeastSquares(Resolver):
     name = "dls"
     equations = "Eq. 12-15"
     summary = "damped least squares (J^T J + lambda^2 I)^-1 J^T"
+    options: ClassVar[tuple[str, ...]] = ("damping",)
 
-    def __init__(self, n: int, m: int = 6, damping: float = 0.05) -> None:
-        super().__init__(n, m)
+    def __init__(self, robot: Robot, dt: float, m: int = 6, damping: float = 0.05) -> None:
+        super().__init__(robot, dt, m)
         if not np.isfinite(damping) or damping <= 0.0:
             raise ConfigError(f"resolver.damping: must be positive, got {damping}")
         self.damping = float(damping)
         self._lam2 = self.damping**2
         # Compile (or load) the kernel now, not in the first control step.
-        dls_velocity(np.eye(m, n), np.zeros(m), self._lam2, self._qd)
+        warm_up(dls_velocity, np.eye(m, self.n), np.zeros(m), self._lam2, self._qd)
 
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         try:

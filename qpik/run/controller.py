@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -14,18 +15,21 @@ from qpik.resolvers import Resolver
 
 __all__ = ["Controller"]
 
+_clock = time.perf_counter_ns
+
 
 class Controller:
     """``step(q, sample) -> q_dot``: the IK velocity controller.
 
-    Any law with any resolver. The same object serves the batch loop
-    (:func:`qpik.run.kinematic.run`), a physics simulation or a real-time service: it keeps no
-    state between steps beyond its preallocated buffers.
+    Any law with any resolver. The same object serves the batch run, a physics
+    simulation, the benchmark and a real-time service (all through
+    :class:`~qpik.run.stepper.Stepper`): it keeps no state between steps beyond its
+    preallocated buffers and the resolver's own (see :meth:`reset`).
 
     Args:
         robot: The robot whose kinematics the law reads.
         law: Error representation and task velocity (Eq. 2, 4, 23, 26).
-        resolver: Joint velocities from the task problem (inverse, pinv, DLS).
+        resolver: Joint velocities from the task problem (inverse, pinv, DLS, QP).
     """
 
     def __init__(self, robot: Robot, law: Law, resolver: Resolver) -> None:
@@ -33,10 +37,18 @@ class Controller:
         self.law = law
         self.resolver = resolver
         self.last_problem: Problem | None = None
+        self.solve_ns = 0  # [ns] the resolver's share of the last step
         self._check_finite = not resolver.checks_finite
+
+    def reset(self) -> None:
+        """Start a run at rest (the resolver forgets its previous command)."""
+        self.last_problem = None
+        self.resolver.reset()
 
     def step(self, q: np.ndarray, sample: Sample) -> np.ndarray:
         """Joint velocity command [rad/s] at measured joints ``q`` for a reference sample.
+
+        Returns a buffer that the next call overwrites.
 
         Raises:
             SingularConfiguration: The law or resolver has no solution at this state.
@@ -45,7 +57,9 @@ class Controller:
         self.robot.update(q)
         problem = self.law.problem(sample)
         self.last_problem = problem
+        t0 = _clock()
         qd = self.resolver.solve(problem, q)
+        self.solve_ns = _clock() - t0
         # NaN and inf propagate into the dot product (a QP resolver checks its own).
         if self._check_finite and not math.isfinite(qd @ qd):
             raise NonFiniteCommand(

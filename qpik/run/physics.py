@@ -16,75 +16,69 @@ kinematic loop drives.
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Annotated, Any
 
 import mujoco
 import numpy as np
+from pydantic import Field, ValidationError
 
+from qpik._schema import NonNegativeFloat, PositiveFloat, StrictModel, Vec3, format_errors
 from qpik.errors import ConfigError, ControlError, RobotModelError
 from qpik.model.robot import Robot
-from qpik.record.results import Results, StepLog
-from qpik.reference import Reference
-from qpik.resolvers import QPResolver
-from qpik.run.controller import Controller
-from qpik.run.switching import ControllerManager, IKVelocityController
+from qpik.run.plant import Measurement
 
-__all__ = ["PhysicsParams", "PhysicsRecord", "build_physics_model", "simulate"]
+__all__ = ["PhysicsParams", "PhysicsPlant", "PhysicsRecord", "Pulse", "build_physics_model"]
 
 
-@dataclass(frozen=True)
-class PhysicsParams:
-    """The simulated arm and its disturbances (SI units).
+class Pulse(StrictModel):
+    """An external force on the tool's body for a while."""
 
-    Attributes:
-        timestep: Physics step [s].
-        kv: Velocity servo gain [N m s/rad], one value or one per joint.
-        damping: Joint viscous damping [N m s/rad].
-        frictionloss: Joint dry friction [N m] (a disturbance the feedback must beat).
-        armature: Rotor inertia reflected at each joint [kg m^2].
-        gravity: Gravity on (9.81 m/s^2 down) or off.
-        payload: Mass at the tool site [kg].
-        noise: Standard deviation of the joint position measurement noise [rad].
-        latency: Control steps between computing a command and the servos receiving it.
-        pulse_force: External force on the tool's body during the pulse [N] (world frame).
-        pulse_start: Start of the pulse [s]. pulse_duration: its length [s].
-        seed: Seed of the measurement noise.
+    force: Vec3  # [N], world frame
+    start: NonNegativeFloat = 0.0  # [s]
+    duration: PositiveFloat = 0.1  # [s]
+
+
+class PhysicsParams(StrictModel):
+    """The simulated arm and its disturbances (SI units); the ``simulation:`` block of a
+    task file is this model plus the run's type and script.
+
+    Raises:
+        ConfigError: A field out of range, naming it (``simulation.damping``).
     """
 
-    timestep: float = 0.001
-    kv: float | tuple[float, ...] = 200.0
-    damping: float = 0.5
-    frictionloss: float = 0.0
-    armature: float = 0.05
-    gravity: bool = True
-    payload: float = 0.0
-    noise: float = 0.0
-    latency: int = 0
-    pulse_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    pulse_start: float = 0.0
-    pulse_duration: float = 0.0
-    seed: int = 0
+    timestep: PositiveFloat = 0.001  # [s] physics step (the largest dividing dt is used)
+    kv: PositiveFloat | list[PositiveFloat] = 200.0  # [N m s/rad] servo gain(s), per joint
+    damping: NonNegativeFloat = 0.5  # [N m s/rad] joint viscous damping
+    frictionloss: NonNegativeFloat = 0.0  # [N m] joint dry friction
+    armature: NonNegativeFloat = 0.05  # [kg m^2] rotor inertia at each joint
+    gravity: bool = True  # 9.81 m/s^2 down, or off
+    payload: NonNegativeFloat = 0.0  # [kg] at the tool site
+    noise: NonNegativeFloat = 0.0  # [rad] std of the joint position measurement noise
+    latency: Annotated[int, Field(ge=0)] = 0  # [control steps] command to servo delay
+    pulse: Pulse | None = None  # an external force pulse on the tool
+    seed: int = 0  # of the measurement noise
 
-    def __post_init__(self) -> None:
-        checks = {
-            "timestep": self.timestep > 0,
-            "damping": self.damping >= 0,
-            "frictionloss": self.frictionloss >= 0,
-            "armature": self.armature >= 0,
-            "payload": self.payload >= 0,
-            "noise": self.noise >= 0,
-            "latency": self.latency >= 0,
-            "pulse_duration": self.pulse_duration >= 0,
-        }
-        for name, ok in checks.items():
-            value = getattr(self, name)
-            if not ok or not np.isfinite(value):
-                raise ConfigError(f"simulation.{name}: invalid value {value}")
-        kv = np.atleast_1d(np.asarray(self.kv, dtype=float))
-        if not np.all(np.isfinite(kv)) or np.any(kv <= 0):
-            raise ConfigError(f"simulation.kv: servo gains must be positive, got {self.kv}")
+    def __init__(self, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise ConfigError(format_errors(exc, "simulation")) from None
+
+    def servo_gains(self, n: int) -> np.ndarray:
+        """kv per joint [N m s/rad].
+
+        Raises:
+            ConfigError: A list of gains whose length is not ``n``.
+        """
+        if isinstance(self.kv, list):
+            if len(self.kv) != n:
+                raise ConfigError(
+                    f"simulation.kv: needs {n} values, one per joint, got {len(self.kv)}"
+                )
+            return np.asarray(self.kv, dtype=float)
+        return np.full(n, float(self.kv))
 
 
 def build_physics_model(robot: Robot, params: PhysicsParams) -> mujoco.MjModel:
@@ -97,7 +91,7 @@ def build_physics_model(robot: Robot, params: PhysicsParams) -> mujoco.MjModel:
     # them stable at any gain (explicit Euler needs kv dt / I < 2).
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = [0.0, 0.0, -9.81 if params.gravity else 0.0]
-    kv = np.broadcast_to(np.asarray(params.kv, dtype=float), (robot.n,))
+    kv = params.servo_gains(robot.n)
     for i, name in enumerate(robot.joint_names):
         joint = spec.joint(name)
         joint.damping = [
@@ -138,7 +132,7 @@ class PhysicsRecord:
     q_measured: np.ndarray  # [rad] what the controller saw (with noise)
     qvel: np.ndarray  # [rad/s] joint velocities measured in the simulation
     actuator_force: np.ndarray  # [N m] servo torques
-    params: PhysicsParams = field(repr=False, default_factory=PhysicsParams)
+    params: PhysicsParams = field(repr=False, default_factory=lambda: PhysicsParams())
     timestep: float = 0.0  # [s] the physics step used (divides the control step)
     controllers: list[str] | None = None  # with a switching script: the controller names
     active: np.ndarray | None = None  # index into controllers per step (-1: none)
@@ -168,104 +162,93 @@ class PhysicsRecord:
         return out
 
 
-def simulate(
-    controller: Controller,
-    reference: Reference,
-    q0: np.ndarray,
-    params: PhysicsParams,
-    meta: dict | None = None,
-    manager: ControllerManager | None = None,
-) -> Results:
-    """Close the IK loop through the simulated servos; one row per control step.
+class PhysicsPlant:
+    """The arm in MuJoCo under joint velocity servos (see the module docstring).
 
-    Results hold the *true* joint positions and end-effector poses (from the
-    simulation), the commanded velocities, and a :class:`PhysicsRecord`. With a
-    ``manager`` the command comes from its active controller (switching by its script);
-    ``reference`` then spans the whole script (for the errors) and ``q0`` is where the
-    arm starts.
+    Each :meth:`apply` holds the command (delayed by ``latency`` control steps) on the
+    servos for one control period of physics substeps, with the force pulse where it is
+    due. :meth:`measure` reports the true joints plus Gaussian noise, the simulated joint
+    velocities and the true joints for the record.
+
+    Args:
+        robot: The kinematic robot (its model file, base pose and chain).
+        params: Dynamics and disturbances.
+        q0: Start joint positions [rad].
+        dt: Control period [s].
+        steps: Control steps to record (per-step arrays are preallocated).
+
+    Raises:
+        RobotModelError: The physics model cannot be built from the robot's file.
     """
-    robot = controller.robot
-    model = build_physics_model(robot, params)
-    if model.nv != robot.model.nv:
-        raise RobotModelError("physics model and kinematic model differ in their joints")
-    # Place the base as the kinematic robot has it (the root body's pose).
-    root = int(robot.model.body_rootid[robot.model.site_bodyid[robot.site_id]])
-    model.body_pos[root] = robot.model.body_pos[root]
-    model.body_quat[root] = robot.model.body_quat[root]
-    data = mujoco.MjData(model)
-    idx, dof = robot.qpos_idx, robot.dof_idx
-    data.qpos[idx] = q0
-    mujoco.mj_forward(model, data)
-    dt = reference.dt
-    # The largest physics step that divides the control step and is at most `timestep`.
-    substeps = max(1, math.ceil(dt / params.timestep - 1e-9))
-    model.opt.timestep = dt / substeps
-    N, n = len(reference), robot.n
-    rng = np.random.default_rng(params.seed)
-    tool_body = int(robot.model.site_bodyid[robot.site_id])
-    force = np.asarray(params.pulse_force, dtype=float)
-    pending: deque[np.ndarray] = deque([np.zeros(n)] * params.latency)
 
-    resolver = controller.resolver
-    log = StepLog(N, n, qp=isinstance(resolver, QPResolver) and manager is None)
-    if log.qp is not None:
-        resolver.reset()
-    q_meas, qvel, tau = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
-    active = np.full(N, -1, dtype=np.int64)
-    clock = time.perf_counter_ns
-    for k in range(N):
-        q_true = data.qpos[idx]
-        qvel[k] = data.qvel[dof]
-        measured = q_true + (rng.normal(scale=params.noise, size=n) if params.noise else 0.0)
-        q_meas[k] = measured
-        t0 = clock()
-        try:
-            if manager is None:
-                qd = controller.step(measured, reference.sample(k))
-            else:
-                qd = manager.step(measured, qvel[k], k, k * dt)
-        except ControlError as exc:
-            raise type(exc)(str(exc), step=k, t=k * dt) from None
-        log.step_ns[k] = clock() - t0
-        if manager is None:
-            error = controller.last_problem.error
-        else:
-            active[k] = manager.active_index()
-            ik = (
-                isinstance(manager.active, IKVelocityController)
-                and controller.last_problem is not None
-            )
-            error = controller.last_problem.error if ik else np.zeros(6)
-        if log.qp is not None:
-            log.qp.record(k, qd, controller.last_problem, resolver)
-        # Record the pose the arm really has (the controller saw the noisy one).
-        robot.update(q_true)
-        log.record(k, q_true, qd, robot, error)
-        pending.append(qd.copy())
-        data.ctrl[:n] = pending.popleft()
-        t = k * dt
-        for _ in range(substeps):
-            pushing = (
-                params.pulse_duration > 0
-                and params.pulse_start <= data.time < params.pulse_start + params.pulse_duration
-            )
-            data.xfrc_applied[tool_body, :3] = force if pushing else 0.0
-            mujoco.mj_step(model, data)
-        tau[k] = data.actuator_force[:n]
+    def __init__(
+        self, robot: Robot, params: PhysicsParams, q0: np.ndarray, dt: float, steps: int
+    ) -> None:
+        model = build_physics_model(robot, params)
+        if model.nv != robot.model.nv:
+            raise RobotModelError("physics model and kinematic model differ in their joints")
+        # Place the base as the kinematic robot has it (the root body's pose).
+        root = int(robot.model.body_rootid[robot.model.site_bodyid[robot.site_id]])
+        model.body_pos[root] = robot.model.body_pos[root]
+        model.body_quat[root] = robot.model.body_quat[root]
+        self.model, self.data = model, mujoco.MjData(model)
+        self.params = params
+        self.dt = float(dt)
+        self.exact = params.noise == 0.0
+        self._idx, self._dof = robot.qpos_idx, robot.dof_idx
+        self.data.qpos[self._idx] = q0
+        mujoco.mj_forward(model, self.data)
+        # The largest physics step that divides the control step and is at most `timestep`.
+        self.substeps = max(1, math.ceil(dt / params.timestep - 1e-9))
+        model.opt.timestep = dt / self.substeps
+        n = robot.n
+        self._n = n
+        self._rng = np.random.default_rng(params.seed)
+        self._tool_body = int(robot.model.site_bodyid[robot.site_id])
+        pulse = params.pulse
+        self._force = np.zeros(3) if pulse is None else np.asarray(pulse.force, dtype=float)
+        self._pulse = (0.0, 0.0) if pulse is None else (pulse.start, pulse.start + pulse.duration)
+        self._pending: deque[np.ndarray] = deque([np.zeros(n)] * params.latency)
+        self._record = PhysicsRecord(
+            np.empty((steps, n)), np.empty((steps, n)), np.empty((steps, n)), params,
+            timestep=float(model.opt.timestep),
+        )  # fmt: skip
+        self._k = 0
+
+    def measure(self) -> Measurement:
+        q_true = self.data.qpos[self._idx]
+        qvel = self.data.qvel[self._dof]
+        noise = self.params.noise
+        measured = q_true + (self._rng.normal(scale=noise, size=self._n) if noise else 0.0)
+        rec, k = self._record, self._k
+        if k < len(rec.qvel):
+            rec.qvel[k] = qvel
+            rec.q_measured[k] = measured
+        return Measurement(measured, qvel, q_true)
+
+    def apply(self, qd: np.ndarray, k: int) -> None:
+        data = self.data
+        self._pending.append(qd.copy())
+        data.ctrl[: self._n] = self._pending.popleft()
+        start, end = self._pulse
+        for _ in range(self.substeps):
+            pushing = start <= data.time < end
+            data.xfrc_applied[self._tool_body, :3] = self._force if pushing else 0.0
+            mujoco.mj_step(self.model, data)
+        if k < len(self._record.actuator_force):
+            self._record.actuator_force[k] = data.actuator_force[: self._n]
+        self._k = k + 1
         if (
             data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
             or not np.isfinite(data.qpos).all()
         ):
             raise ControlError(
                 "the simulation diverged (MuJoCo reports unstable accelerations); lower "
-                "simulation.kv or simulation.timestep",
-                step=k,
-                t=t,
+                "simulation.kv or simulation.timestep"
             )
-    physics = PhysicsRecord(q_meas, qvel, tau, params, timestep=float(model.opt.timestep))
-    if manager is not None:
-        physics.controllers = manager.names
-        physics.active = active
-        physics.events = manager.events
-    meta = {**(meta or {}), "simulation": "physics"}
-    return log.results(robot, reference, data.qpos[idx].copy(), meta, physics=physics)
+
+    def final_q(self) -> np.ndarray:
+        return self.data.qpos[self._idx].copy()
+
+    def record(self) -> PhysicsRecord:
+        return self._record

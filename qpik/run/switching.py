@@ -123,9 +123,7 @@ class IKVelocityController:
         self._t0 = t
         self._last = qvel.copy()
         self._offset = None
-        reset = getattr(self.controller.resolver, "reset", None)
-        if reset is not None:
-            reset()
+        self.controller.reset()
 
     def sample_index(self, k: int) -> int:
         return min(max(k - self._k0, 0), len(self.reference) - 1)
@@ -164,15 +162,43 @@ class SwitchEvent:
 
 
 class ControllerManager:
-    """Holds named controllers, runs the active one, applies switch requests."""
+    """Holds named controllers, runs the active one, applies switch requests: a
+    :class:`~qpik.run.stepper.Driver` for the stepper.
+
+    Per step it records which controller was active (:attr:`active_log`, indices into
+    :attr:`names`, -1 for none)."""
+
+    #: No resolver diagnostics while switching (the IK controller runs only part time).
+    controller = None
 
     def __init__(self, controllers: list, requests: list[SwitchRequest]) -> None:
         self.controllers = {c.name: c for c in controllers}
         self.requests = sorted(requests, key=lambda r: r.at)
         self.active = None
         self.events: list[SwitchEvent] = []
+        self.active_log: list[int] = []
         self._next = 0
         self._last_command: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """A run starts with no controller active and no request applied."""
+        self.active = None
+        self.events.clear()
+        self.active_log.clear()
+        self._next = 0
+        self._last_command = None
+
+    def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        """:meth:`step`, and the active controller's index logged."""
+        cmd = self.step(q, qvel, k, t)
+        self.active_log.append(self.active_index())
+        return cmd
+
+    def problem(self):
+        """The IK law's problem of this step, while the IK controller is active."""
+        if isinstance(self.active, IKVelocityController):
+            return self.active.controller.last_problem
+        return None
 
     @property
     def names(self) -> list[str]:

@@ -19,130 +19,65 @@ each the exact twin of a closed-form resolver where no bound is active:
   tasks): one QP ``min 1/2 ||J x - v||^2 + 1/2 lambda^2 ||x||^2 + 1/2 w ||x - q0_dot||^2``;
   unconstrained optimum ``(J^T J + (lambda^2 + w) I)^-1 (J^T v + w q0_dot)``.
 
-Hard bounds (per joint, intersected): position limits over the step,
-``(q_min + margin - q) / dt <= x <= (q_max - margin - q) / dt``; the model's velocity
-limits ``|x| <= v_max``, which always win: each end of the box is clipped into
-``[-v_max, v_max]``, so where a joint lies so far outside its range (a start outside,
-measurement noise at a limit) that one step at ``v_max`` cannot bring it back, it moves
-back at ``v_max`` and the step's status is ``recovering``; optional acceleration limits ``|x - x_prev| <= a_max dt``
-against the previous command (a run starts at rest), which also cap the speed toward a
-position limit to what braking at ``a_max`` can stop in time; where acceleration bounds
-still conflict with the position or velocity limits, those win. The returned command is clipped into the box (removing the
-solver's last 1e-10 of slack), so a bound is never crossed by rounding.
+The bounds are :class:`~qpik.resolvers.qp.bounds.JointBox`'s: the velocity limits always
+win, so no command leaves them; a joint so far outside its range (a start outside,
+measurement noise at a limit) that one step at ``v_max`` cannot bring it back moves back
+at ``v_max`` with status ``recovering``. The returned command is clipped into the box
+(removing the solver's last 1e-10 of slack), so a bound is never crossed by rounding.
 
-When the solver finds no solution (infeasible bounds, e.g. a start outside the limits,
-or a solver failure), the step's status records it and a policy applies: ``hold`` (zero
-velocity, or the command nearest zero inside the bounds where acceleration limits or a
-joint moving back into its range exclude zero; status ``failed``), ``fallback`` (the closed-form DLS velocity clipped into the
-box, status ``fallback``), or ``abort`` (a :class:`~qpik.errors.ControlError`). Never NaN.
+When the solver finds no solution, the step's status records it and a policy applies:
+``hold`` (the command nearest zero inside the bounds: zero, unless acceleration limits or
+a joint moving back into its range exclude it; status ``failed``), ``fallback`` (the
+closed-form DLS velocity clipped into the box, status ``fallback``), or ``abort`` (a
+:class:`~qpik.errors.ControlError`). Never NaN.
 """
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, field
-from enum import IntEnum
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
+from qpik._jit import warm_up
 from qpik.errors import ConfigError, ControlError, NonFiniteCommand
 from qpik.laws import Problem
 from qpik.model.objectives import NullspaceObjective
 from qpik.model.robot import Robot
 from qpik.resolvers._kernels import dls_velocity
 from qpik.resolvers.base import Resolver
-from qpik.resolvers.qp._kernels import acceleration_box, clip_finite, least_squares_qp, velocity_box
-from qpik.resolvers.qp.backends.registry import (
-    PIP_PACKAGES,
-    QPBackend,
-    available_solvers,
-    make_backend,
-)
+from qpik.resolvers.qp._kernels import clip_finite, least_squares_qp
+from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
+from qpik.resolvers.qp.bounds import JointBox, QPLimits
+from qpik.resolvers.qp.record import QPRecord
+from qpik.resolvers.qp.status import QPStatus
+
+__all__ = ["QPResolver"]
 
 _clock = time.perf_counter_ns
 
-
-__all__ = ["STATUS_NAMES", "QPLimits", "QPResolver", "QPStatus", "check_solver"]
-
-
-class QPStatus(IntEnum):
-    """Per-step outcome of a QP resolver."""
-
-    OK = 0  # solved, no bound active
-    LIMITED = 1  # solved, at least one bound active
-    FALLBACK = 2  # no QP solution: closed-form DLS clipped into the bounds
-    FAILED = 3  # no QP solution: held (the command nearest zero inside the bounds)
-    RECOVERING = 4  # a joint outside its range moves back at its velocity limit
-
-
-STATUS_NAMES = {s.value: s.name.lower() for s in QPStatus}
-
-
-@dataclass(frozen=True)
-class QPLimits:
-    """Which joint limits are hard QP bounds.
-
-    Attributes:
-        position: Position limits over the step.
-        velocity: The model's velocity limits.
-        acceleration: Acceleration limits [rad/s^2] (one value or one per joint) against
-            the previous command, or None.
-        margin: Distance kept from the position limits [rad].
-        velocity_scale: Fraction of the model's velocity limits to allow, in (0, 1].
-    """
-
-    position: bool = True
-    velocity: bool = True
-    acceleration: float | tuple[float, ...] | None = None
-    margin: float = 0.0
-    velocity_scale: float = 1.0
-
-
-def check_solver(solver: str) -> None:
-    """Raise a one-line ConfigError if qpsolvers does not have ``solver`` installed."""
-    installed = available_solvers()
-    if solver in installed:
-        return
-    if solver in PIP_PACKAGES:
-        raise ConfigError(
-            f"resolver.solver: {solver!r} is not installed here (installed: "
-            f"{', '.join(installed)}); install it with: pip install {PIP_PACKAGES[solver]}"
-        )
-    raise ConfigError(
-        f"resolver.solver: unknown QP solver {solver!r}; installed: {', '.join(installed)}"
-    )
-
-
-@dataclass
-class _Bounds:
-    lb: np.ndarray
-    ub: np.ndarray
-    q_lo: np.ndarray = field(repr=False)
-    q_hi: np.ndarray = field(repr=False)
-    v_max: np.ndarray = field(repr=False)
-    a_step: np.ndarray | None = field(repr=False)
+PRIORITIES = ("strict", "weighted")
+FAILURE_POLICIES = ("hold", "fallback", "abort")
 
 
 class QPResolver(Resolver):
     """A law's task problem as a QP with hard joint bounds, solved each step.
 
     Args:
-        robot: The robot (limits, and the nullspace objective's state).
+        robot: The robot (limits, the mink backend's model).
         dt: Control step [s] (position limits over the step).
         solver: QP solver, by qpsolvers' name (``daqp``, ``osqp``, ``proxqp``, ...).
-        backend: ``auto`` (a workspace-keeping direct call for daqp, osqp, proxqp, else
-            qpsolvers), ``direct``, ``qpsolvers``, or ``mink`` (the law as mink tasks,
-            solved by ``mink.solve_ik``).
+        backend: ``auto``, ``direct``, ``qpsolvers`` or ``mink`` (see
+            :mod:`qpik.resolvers.qp.backends`).
         damping: lambda; 0 gives the pseudoinverse twin, > 0 the DLS twin.
         objective: Secondary objective giving ``q0_dot`` (Eq. 6, 10, 11), or None.
         priority: ``strict`` (lexicographic, Eq. 6 exactly) or ``weighted``.
         weight: w of the weighted secondary cost.
-        limits: Which bounds to enforce, see :class:`QPLimits`.
+        limits: Which bounds to enforce, see :class:`~qpik.resolvers.qp.bounds.QPLimits`.
         on_failure: ``hold``, ``fallback`` or ``abort``.
         fallback_damping: lambda of the fallback's closed-form DLS.
         solver_options: Solver settings replacing qpik's tuned ones.
+        m: Task rows.
     """
 
     name = "qp"
@@ -150,6 +85,10 @@ class QPResolver(Resolver):
     checks_finite = True
     equations = "Eq. 6-15 as QPs"
     summary = "velocity QP with hard joint bounds (daqp, osqp, proxqp, ...; mink)"
+    options: ClassVar[tuple[str, ...]] = (
+        "solver", "backend", "damping", "objective", "priority", "weight", "limits",
+        "on_failure", "solver_options",
+    )  # fmt: skip
 
     #: Weight of ||x - q0_dot||^2 in the strict first stage (only when J x = v is infeasible).
     stage_one_regularization = 1e-9
@@ -173,23 +112,22 @@ class QPResolver(Resolver):
         solver_options: dict[str, Any] | None = None,
         m: int = 6,
     ) -> None:
-        super().__init__(robot.n, m)
+        super().__init__(robot, dt, m)
         if not np.isfinite(dt) or dt <= 0:
             raise ConfigError(f"QP resolver: dt must be positive, got {dt}")
         if damping < 0 or not np.isfinite(damping):
             raise ConfigError(f"resolver.damping: must be >= 0 for the QP, got {damping}")
-        if priority not in ("strict", "weighted"):
+        if priority not in PRIORITIES:
             raise ConfigError(f"resolver.priority: 'strict' or 'weighted', got {priority!r}")
         if priority == "strict" and damping > 0 and objective is not None:
             raise ConfigError(
                 "resolver.priority: 'strict' needs damping 0 (a damped task has one optimum, "
                 "which leaves nothing for the secondary objective); use 'weighted'"
             )
-        if on_failure not in ("hold", "fallback", "abort"):
+        if on_failure not in FAILURE_POLICIES:
             raise ConfigError(
                 f"resolver.on_failure: 'hold', 'fallback' or 'abort', got {on_failure!r}"
             )
-        check_solver(solver)
         self.robot = robot
         self.dt = float(dt)
         self.solver = solver
@@ -202,39 +140,23 @@ class QPResolver(Resolver):
         self.fallback_damping = float(fallback_damping)
         self.backend_name = backend
         self._strict = self.damping == 0.0 and (objective is None or priority == "strict")
-        if backend == "mink":
-            from qpik.resolvers.qp.backends.mink import MinkSolver
-
-            self._mink: MinkSolver | None = MinkSolver(robot, self, solver, solver_options)
-            self.backend: QPBackend | None = None
-        else:
-            self._mink = None
-            self.backend = make_backend(solver, backend, solver_options)
-        self._bounds = self._make_bounds()
-        self._inv_dt = 1.0 / self.dt
-        bnd = self._bounds
-        # The box [lb; ub] (2, n): the solver's own bound arrays where it offers them (the
-        # bounds are then computed straight into the solver's input, no copy).
-        task_rows = m if self._strict else 0
-        buffers = None if self.backend is None else self.backend.bound_buffers(self.n, task_rows)
-        if buffers is None:
-            self._box = np.empty((2, self.n))
-            bnd.lb, bnd.ub = self._box[0], self._box[1]
-        else:
-            self._box, bnd.lb, bnd.ub = buffers
-        # The box in joint displacement over the step [rad], before the scaling by 1/dt.
-        self._q_lohi = np.vstack([bnd.q_lo, bnd.q_hi])
-        # Both ends of the box inside the velocity limits: they win over the position limits.
-        self._step_floor = np.vstack([-bnd.v_max, -bnd.v_max]) * self.dt
-        self._step_ceil = np.vstack([bnd.v_max, bnd.v_max]) * self.dt
-        self._recovering = False  # a position bound gave way to the velocity limits
-        self._gap = np.empty(self.n)
-        self._gap2 = np.empty(self.n)
+        # The resolver owns the box; rows for the strict task's equality right-hand side.
+        rows = m if self._strict else 0
+        self.box = JointBox(robot, self.limits, self.dt, rows)
+        context = BackendContext(robot.n, rows, self.dt, robot.model)
+        self.backend: QPBackend = make_backend(solver, backend, solver_options, context)
+        self.backend.bind(self.box.data)
+        # b of J x = b: both rows of the box's right-hand side (DAQP reads lower and upper
+        # rows), and row 0 as the vector the backends are handed.
+        self._rhs = self.box.rhs
+        self._b = self.box.rhs[0]
         self._neg_q0 = np.zeros(self.n)
         self._zeros = np.zeros(self.n)
         self._eye = np.eye(self.n)
         self._q0 = self._zeros
         self._prev: np.ndarray | None = None  # None: no previous command, no accel bound
+        self._gap = np.empty(self.n)
+        self._gap2 = np.empty(self.n)
         # Per-step outcome; the diagnostics (status, n_active) are derived from it when
         # read, outside the control step.
         self._solved = False  # the last command is the QP's solution
@@ -242,27 +164,22 @@ class QPResolver(Resolver):
         self._failure_status = QPStatus.OK
         self.solve_ns = 0
         # Compile (or load) the kernels now, not in the first control step.
-        lb, ub = self.bounds(robot.q_home())
-        clip_finite(self._qd, lb, ub, np.empty(self.n))
-        least_squares_qp(np.eye(m, self.n), np.zeros(m), self._zeros, 1.0, 0.0)
+        warm_up(clip_finite, self._qd, self.box.lb, self.box.ub, np.empty(self.n))
+        warm_up(least_squares_qp, np.eye(m, self.n), np.zeros(m), self._zeros, 1.0, 0.0)
         if self.on_failure == "fallback":
-            dls_velocity(np.eye(m, self.n), np.zeros(m), 1.0, np.empty(self.n))
-        b = self._bounds
-        if b.a_step is not None:
-            acceleration_box(
-                robot.q_home(), b.q_lo, b.q_hi, b.a_step, self.dt, self._qd, lb.copy(), ub.copy()
-            )
+            warm_up(dls_velocity, np.eye(m, self.n), np.zeros(m), 1.0, np.empty(self.n))
 
+    # ----------------------------------------------------------- diagnostics
     @property
     def n_active(self) -> int:
         """Bounds active at the last command (0 after a failed solve)."""
         if not self._solved:
             return 0
-        active = None if self.backend is None else self.backend.last_active
+        active = self.backend.last_active
         if active is None:
             gap = self._gap
-            np.subtract(self._qd, self._bounds.lb, out=gap)
-            np.subtract(self._bounds.ub, self._qd, out=self._gap2)
+            np.subtract(self._qd, self.box.lb, out=gap)
+            np.subtract(self.box.ub, self._qd, out=self._gap2)
             np.minimum(gap, self._gap2, out=gap)
             active = int(np.count_nonzero(gap <= self.active_tol))
         return active
@@ -272,50 +189,24 @@ class QPResolver(Resolver):
         """Outcome of the last :meth:`solve`, see :class:`QPStatus`."""
         if not self._solved:
             return self._failure_status
-        if self._recovering:
+        if self.box.recovering:
             return QPStatus.RECOVERING
         return QPStatus.LIMITED if (self._relaxed or self.n_active) else QPStatus.OK
 
-    # ----------------------------------------------------------------- bounds
-    def _make_bounds(self) -> _Bounds:
-        r, lim = self.robot, self.limits
-        n = r.n
-        q_lo = r.q_min + lim.margin if lim.position else np.full(n, -np.inf)
-        q_hi = r.q_max - lim.margin if lim.position else np.full(n, np.inf)
-        if lim.margin < 0 or not math.isfinite(lim.margin):
-            raise ConfigError(f"resolver.limits.margin: must be >= 0 [rad], got {lim.margin}")
-        for name, lo, hi, a, b in zip(r.joint_names, q_lo, q_hi, r.q_min, r.q_max, strict=True):
-            if lo >= hi:
-                raise ConfigError(
-                    f"resolver.limits.margin: {lim.margin:g} rad leaves no room in the range "
-                    f"of joint {name} [{a:.4g}, {b:.4g}] rad (at most {(b - a) / 2:.4g})"
-                )
-        v_max = r.v_max * lim.velocity_scale if lim.velocity else np.full(n, np.inf)
-        a_step = None
-        if lim.acceleration is not None:
-            a_step = np.broadcast_to(np.asarray(lim.acceleration, dtype=float), (n,)) * self.dt
-            a_step = np.ascontiguousarray(a_step)
-        return _Bounds(np.empty(n), np.empty(n), q_lo, q_hi, v_max, a_step)
+    def recorder(self, steps: int) -> QPRecord:
+        """A :class:`QPRecord` for ``steps`` steps (closed-form comparison, status)."""
+        return QPRecord.empty(steps, self.n, self.m)
 
+    # ----------------------------------------------------------------- bounds
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box ``lb <= q_dot <= ub`` [rad/s] at joint position ``q`` (buffers)."""
-        # Both rows at once, in one compiled call: [lb; ub] = clip([q_lo; q_hi] - q,
-        # -v_max dt, v_max dt) / dt (b.lb and b.ub are the rows of
-        # self._box, which may be the solver's own input arrays).
-        self._recovering = velocity_box(
-            q, self._q_lohi, self._step_floor, self._step_ceil, self._inv_dt, self._box
-        )
-        b = self._bounds
-        if b.a_step is not None and self._prev is not None:
-            # Braking distance to the position limits, then |q_dot - prev| <= a_max dt
-            # clipped into the box (qpik.resolvers.qp._kernels.acceleration_box).
-            acceleration_box(q, b.q_lo, b.q_hi, b.a_step, self.dt, self._prev, b.lb, b.ub)
-        return b.lb, b.ub
+        self.box.update(q, self._prev)
+        return self.box.lb, self.box.ub
 
     @property
     def last_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The box of the last :meth:`solve` (buffers)."""
-        return self._bounds.lb, self._bounds.ub
+        return self.box.lb, self.box.ub
 
     def reset(self) -> None:
         """Start a run at rest: the previous command (for acceleration limits) is zero."""
@@ -328,25 +219,27 @@ class QPResolver(Resolver):
         return least_squares_qp(J, v, q0, self.damping**2 + reg, reg)
 
     def _solve_qp(self, J, v, q0, lb, ub):
-        """The QP's minimiser, and whether the strict task had to be relaxed."""
-        if self._mink is not None:
-            return self._mink.solve(J, v, q0, lb, ub, self._strict)
+        """The QP's minimiser, and whether the strict task had to be relaxed: the
+        lexicographic solve of the module docstring, on any backend."""
         backend = self.backend
         if not self._strict:
             H, c = self._least_squares(J, v, q0, self.weight if self.objective else 0.0)
-            return backend.solve(H, c, None, None, lb, ub), False
+            return backend.solve(H, c, None, None, lb, ub, True), False
         neg_q0 = self._neg_q0  # stays zero without an objective
         if self.objective is not None:
             np.negative(q0, out=neg_q0)
-        x = backend.solve(self._eye, neg_q0, J, v, lb, ub)
+        b = self._b
+        self._rhs[:] = v
+        x = backend.solve(self._eye, neg_q0, J, b, lb, ub, False)
         if x is not None:
             return x, False
         # J x = v is infeasible under the bounds: nearest achievable task velocity first.
         H, c = self._least_squares(J, v, q0, self.stage_one_regularization)
-        x1 = backend.solve(H, c, None, None, lb, ub)
+        x1 = backend.solve(H, c, None, None, lb, ub, True)
         if x1 is None or self.n <= J.shape[0]:
             return x1, True
-        x2 = backend.solve(self._eye, neg_q0, J, J @ x1, lb, ub)
+        self._rhs[:] = J @ x1
+        x2 = backend.solve(self._eye, neg_q0, J, b, lb, ub, False)
         return (x2 if x2 is not None else x1), True
 
     def closed_form(self, problem: Problem, q: np.ndarray) -> np.ndarray:
@@ -376,22 +269,20 @@ class QPResolver(Resolver):
     # ------------------------------------------------------------------ solve
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         t0 = _clock()
-        lb, ub = self.bounds(q)
+        self.box.update(q, self._prev)
+        lb, ub = self.box.lb, self.box.ub
         if self.objective is not None:
             # J at q from the problem: no second forward kinematics for the gradient.
             self._q0 = self.objective.velocity(q, problem.J).copy()
         x, self._relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
         qd = self._qd
-        if x is not None:
-            # Into the box (the solver's last ~1e-10 of slack); a non-finite solution is a
-            # failed solve.
-            self._solved = clip_finite(x, lb, ub, qd)
-        else:
-            self._solved = False
+        # Into the box (the solver's last ~1e-10 of slack); a non-finite solution is a
+        # failed solve.
+        self._solved = x is not None and clip_finite(x, lb, ub, qd)
         if not self._solved:
             self._failure(problem, lb, ub)
         self.solve_ns = _clock() - t0
-        if self._bounds.a_step is not None:
+        if self.box.a_step is not None:
             if self._prev is None:
                 self._prev = np.empty(self.n)
             self._prev[:] = qd
@@ -420,4 +311,7 @@ class QPResolver(Resolver):
 
     def __repr__(self) -> str:
         mode = "strict" if self._strict else "weighted"
-        return f"QPResolver(solver={self.solver!r}, backend={self.backend_name!r}, {mode}, damping={self.damping})"
+        return (
+            f"QPResolver(solver={self.solver!r}, backend={self.backend.name!r}, {mode}, "
+            f"damping={self.damping})"
+        )

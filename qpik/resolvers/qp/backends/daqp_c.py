@@ -26,11 +26,14 @@ import importlib.metadata
 
 import numpy as np
 
+from qpik.resolvers.qp.backends.base import BackendContext, QPBackend
+
 __all__ = [
     "UPDATE_BOUNDS",
     "UPDATE_COST_LINEAR",
     "UPDATE_HESSIAN",
     "UPDATE_M",
+    "DaqpCBackend",
     "Workspace",
     "available",
 ]
@@ -130,8 +133,9 @@ class Workspace:
         self._ready = False
 
     def use(self, name: str, array: np.ndarray) -> None:
-        """Point the problem's ``H``, ``f`` or ``A`` at the caller's C-contiguous float64
-        ``array`` (kept alive here), so that later solves read it in place."""
+        """Point the problem's ``H``, ``f``, ``A``, ``blower`` or ``bupper`` at the caller's
+        C-contiguous float64 ``array`` (kept alive here), so that later solves read it in
+        place (the bounds: the ``n`` simple bounds, then the ``m`` equality rows)."""
         if array.dtype != np.float64 or not array.flags.c_contiguous:
             raise ValueError(f"DAQP workspace: {name} must be C-contiguous float64")
         self._keep[name] = array
@@ -221,4 +225,95 @@ def available() -> ctypes.CDLL | None:
     try:
         return lib if _self_check(lib) else None
     except Exception:  # any surprise in the check: the wrapper path is always correct
+        return None
+
+
+# What changes every step: the linear cost and the bounds; with equality rows, their A.
+_MASK_BOX = UPDATE_COST_LINEAR | UPDATE_BOUNDS
+_MASK_EQUALITY = _MASK_BOX | UPDATE_M
+
+
+class DaqpCBackend(QPBackend):
+    """DAQP through its C API: one :class:`Workspace` per number of equality rows, warm
+    started from the previous working set, two C calls a step (about 1.4 us on UR10).
+    Simple bounds come first, then the equality rows; the active bounds are read from
+    DAQP's multipliers.
+
+    Only where :func:`available` holds (DAQP 0.11, self-checked) and no solver options
+    are given (the C settings struct is not exposed here); the registry picks the
+    ``daqp.Model`` backend otherwise. Reads the resolver's bound buffer in place once
+    :meth:`bind` has been called; ``c``, ``H`` and ``A`` are read in place too (re-pointed
+    when the caller passes another array). Returns a buffer the next solve of the same
+    shape overwrites.
+    """
+
+    name = "daqp_c"
+
+    def __init__(self, solver: str, options: dict | None, context: BackendContext) -> None:
+        super().__init__("daqp", options, context)
+        self._lib = available()
+        if self._lib is None or self.user_options:
+            raise RuntimeError("DAQP's C path is not available here (or options were given)")
+        # Per equality-row count: [workspace, H source, f source, A source, lam of bounds]
+        self._slots: dict[int, list] = {}
+        self._bound: np.ndarray | None = None
+        self._last_lam: np.ndarray | None = None
+
+    @property
+    def last_active(self) -> int | None:  # type: ignore[override]
+        """Active simple bounds at the last solution (from DAQP's multipliers)."""
+        lam = self._last_lam
+        return None if lam is None else int(np.count_nonzero(lam))
+
+    def bind(self, data: np.ndarray) -> None:
+        if data.dtype != np.float64 or not data.flags.c_contiguous or data.shape[0] != 2:
+            raise ValueError("DAQP: the bound buffer must be a C-contiguous (2, k) float64")
+        self._bound = data
+        for m, slot in self._slots.items():
+            self._bind_slot(slot[0], m)
+
+    def _bind_slot(self, w: Workspace, m: int) -> None:
+        if self._bound is not None and self._bound.shape[1] >= w.n + m:
+            w.use("blower", self._bound[0])
+            w.use("bupper", self._bound[1])
+
+    def _slot(self, n: int, m: int) -> list:
+        w = Workspace(self._lib, n, m)
+        self._bind_slot(w, m)
+        slot = [w, None, None, None, w.lam[:n]]
+        self._slots[m] = slot
+        return slot
+
+    def solve(self, H, c, A, b, lb, ub, hessian_changed):
+        n = len(c)
+        m = 0 if A is None else len(A)
+        slot = self._slots.get(m) or self._slot(n, m)
+        w = slot[0]
+        mask = _MASK_EQUALITY if m else _MASK_BOX
+        if m and A is not slot[3]:
+            slot[3] = self._point(w, "A", A)
+        if hessian_changed or slot[1] is None:
+            slot[1] = self._point(w, "H", H)
+            mask |= UPDATE_HESSIAN
+        if c is not slot[2]:
+            slot[2] = self._point(w, "f", c)
+        if self._bound is None:  # not bound to the resolver's buffer: copy
+            w.box[0], w.box[1] = lb, ub
+            if m:
+                w.eq[:] = b
+        if w.solve(mask):
+            self._last_lam = slot[4]
+            return w.x
+        self._last_lam = None
+        return None
+
+    @staticmethod
+    def _point(w: Workspace, name: str, array: np.ndarray):
+        """Read ``array`` in place from now on (or a copy of it, if it is not C float64:
+        then copied again next time)."""
+        if array.dtype == np.float64 and array.flags.c_contiguous:
+            w.use(name, array)
+            return array
+        getattr(w, name)[:] = array
+        w.use(name, getattr(w, name))
         return None

@@ -1,0 +1,87 @@
+"""OSQP (ADMM) with a persistent workspace, updated each step."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from qpik.errors import ConfigError
+from qpik.resolvers.qp.backends.base import BackendContext, QPBackend, check_options
+
+__all__ = ["OsqpBackend"]
+
+_INF = 1e30  # what OSQP reads as infinity
+
+
+class OsqpBackend(QPBackend):
+    """OSQP with one persistent workspace per number of equality rows, updated each step
+    (``update(Px, q, Ax, l, u)``) and warm-started from the previous solution. Options
+    are OSQP's settings; unknown keys and values OSQP refuses are ConfigErrors here."""
+
+    name = "osqp"
+
+    def __init__(self, solver: str, options: dict | None, context: BackendContext) -> None:
+        super().__init__("osqp", options, context)
+        import osqp
+        import scipy.sparse as sp
+
+        self._osqp = osqp
+        self._sp = sp
+        self._work: dict[int, tuple[Any, tuple, tuple]] = {}
+        # Validate the options on a one-variable problem: OSQP checks names and types.
+        probe = osqp.OSQP()
+        one = sp.csc_matrix(np.eye(1))
+        try:
+            probe.setup(P=one, q=np.zeros(1), A=one, l=-np.ones(1), u=np.ones(1), verbose=False)
+            known = [k for k in dir(probe.settings) if not k.startswith("_")]
+            check_options("osqp", self.user_options, known)
+            probe = osqp.OSQP()
+            probe.setup(
+                P=one, q=np.zeros(1), A=one, l=-np.ones(1), u=np.ones(1),
+                **{"verbose": False, **self.options},
+            )  # fmt: skip
+        except (TypeError, ValueError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ConfigError(f"resolver.solver_options: osqp refuses them: {first}") from None
+
+    def _workspace(self, n: int, m: int, H, c, Ac, l, u):
+        sp = self._sp
+        rows, cols = np.triu_indices(n)
+        order = np.lexsort((rows, cols))  # CSC order: by column, then row
+        rows, cols = rows[order], cols[order]
+        P = sp.csc_matrix((H[rows, cols], (rows, cols)), shape=(n, n))
+        ar, ac = np.nonzero(np.ones((n + m, n)))
+        aorder = np.lexsort((ar, ac))
+        ar, ac = ar[aorder], ac[aorder]
+        A = sp.csc_matrix((Ac[ar, ac], (ar, ac)), shape=(n + m, n))
+        solver = self._osqp.OSQP()
+        settings = {"verbose": False, "warm_starting": True, **self.options}
+        solver.setup(P=P, q=c, A=A, l=l, u=u, **settings)
+        work = (solver, (rows, cols), (ar, ac))
+        self._work[m] = work
+        return work
+
+    def solve(self, H, c, A, b, lb, ub, hessian_changed):
+        n = len(c)
+        m = 0 if A is None else A.shape[0]
+        Ac = np.eye(n) if A is None else np.vstack([np.eye(n), A])
+        lbc, ubc = np.maximum(lb, -_INF), np.minimum(ub, _INF)
+        l = lbc if A is None else np.concatenate([lbc, b])
+        u = ubc if A is None else np.concatenate([ubc, b])
+        work = self._work.get(m)
+        try:
+            if work is None:
+                solver, _, _ = self._workspace(n, m, H, c, Ac, l, u)
+            else:
+                solver, (pr, pc), (ar, ac) = work
+                if hessian_changed:
+                    solver.update(Px=H[pr, pc], q=c, Ax=Ac[ar, ac], l=l, u=u)
+                else:
+                    solver.update(q=c, Ax=Ac[ar, ac], l=l, u=u)
+        except ValueError:  # OSQP refuses the data (e.g. a non-finite bound): no solution
+            return None
+        res = solver.solve(raise_error=False)
+        if res.info.status != "solved" or res.x is None or not np.isfinite(res.x).all():
+            return None
+        return res.x

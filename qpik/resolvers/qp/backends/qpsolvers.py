@@ -1,0 +1,70 @@
+"""Any solver qpsolvers knows, through ``qpsolvers.solve_problem``."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from qpik.errors import ConfigError
+from qpik.resolvers.qp.backends.base import BackendContext, QPBackend
+
+__all__ = ["QpsolversBackend", "probe_options"]
+
+
+def probe_options(solver: str, options: dict) -> None:
+    """Solve a two-variable QP with ``options``: a solver that refuses them (an unknown
+    or badly typed key) is a one-line ConfigError now, not a failed solve every step."""
+    import qpsolvers
+
+    problem = qpsolvers.Problem(np.eye(2), np.ones(2), lb=-np.ones(2), ub=np.ones(2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            qpsolvers.solve_problem(problem, solver=solver, **options)
+        except Exception as exc:
+            text = str(exc).strip().splitlines()
+            raise ConfigError(
+                f"resolver.solver_options: {solver} refuses them: "
+                f"{text[0] if text else type(exc).__name__}"
+            ) from None
+
+
+class QpsolversBackend(QPBackend):
+    """Any qpsolvers solver, warm-started with the previous solution where the solver
+    takes one. Options are passed to the solver; it is asked once, at construction,
+    whether it takes them."""
+
+    name = "qpsolvers"
+
+    def __init__(self, solver: str, options: dict | None, context: BackendContext) -> None:
+        super().__init__(solver, options, context)
+        import qpsolvers
+
+        self._qpsolvers = qpsolvers
+        self._sparse = solver in qpsolvers.sparse_solvers and solver not in qpsolvers.dense_solvers
+        self._warm: dict[int, np.ndarray] = {}
+        if self.user_options:
+            probe_options(solver, self.options)
+
+    def solve(self, H, c, A, b, lb, ub, hessian_changed):
+        P, Aeq = H, A
+        if self._sparse:
+            import scipy.sparse as sp
+
+            P = sp.csc_matrix(H)
+            Aeq = None if A is None else sp.csc_matrix(A)
+        problem = self._qpsolvers.Problem(P, c, A=Aeq, b=b, lb=lb, ub=ub)
+        key = 0 if A is None else A.shape[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                sol = self._qpsolvers.solve_problem(
+                    problem, solver=self.solver, initvals=self._warm.get(key), **self.options
+                )
+            except Exception:  # a solver's own error is a failed step, handled by the policy
+                return None
+        if not sol.found or sol.x is None or not np.isfinite(sol.x).all():
+            return None
+        self._warm[key] = sol.x
+        return sol.x

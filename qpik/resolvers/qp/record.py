@@ -1,0 +1,106 @@
+"""Per-step diagnostics of a QP run: the comparison with the closed form, active bounds,
+status, solve time."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, ClassVar
+
+import numpy as np
+
+from qpik.resolvers.qp.status import STATUS_NAMES
+
+__all__ = ["QPRecord"]
+
+
+@dataclass
+class QPRecord:
+    """Per-step comparison of a QP resolver with the closed form of the same law.
+
+    ``qd_diff = |q_dot_qp - q_dot_cf|`` [rad/s], ``qd_diff_rel`` that over
+    ``max(|q_dot_cf|, 1e-6 rad/s)`` (a command at rest has no meaningful relative
+    error), ``n_active`` the active bounds, ``status`` a
+    :class:`~qpik.resolvers.QPStatus` value, ``solve_us`` the resolver's own time.
+
+    Each step stores what the comparison needs (J, v, q0_dot, the bounds, the command);
+    the closed forms are computed for all steps at once when first read, after the run,
+    so that the loop's timed steps do not share the processor's caches with an SVD per
+    step (measured: that made the QP step about 3.5 us slower).
+    """
+
+    rel_floor: ClassVar[float] = 1e-6  # [rad/s]
+
+    n_active: np.ndarray
+    status: np.ndarray
+    solve_us: np.ndarray
+    J: np.ndarray = field(repr=False)
+    v: np.ndarray = field(repr=False)
+    q0: np.ndarray = field(repr=False)
+    qd: np.ndarray = field(repr=False)
+    lb: np.ndarray = field(repr=False)
+    ub: np.ndarray = field(repr=False)
+    closed_form: Any = field(default=None, repr=False)  # resolver.closed_form_batch
+
+    @classmethod
+    def empty(cls, steps: int, n: int, m: int = 6) -> QPRecord:
+        return cls(
+            np.zeros(steps, dtype=np.int64), np.zeros(steps, dtype=np.int64),
+            np.zeros(steps), np.zeros((steps, m, n)), np.zeros((steps, m)),
+            np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n)),
+            np.zeros((steps, n)),
+        )  # fmt: skip
+
+    def record(self, k: int, qd: np.ndarray, problem, resolver) -> None:
+        """Row k from the command, the law's problem and the resolver's state."""
+        self.J[k] = problem.J
+        self.v[k] = problem.v
+        self.q0[k] = resolver.last_q0
+        self.qd[k] = qd
+        self.lb[k], self.ub[k] = resolver.last_bounds
+        self.n_active[k] = resolver.n_active
+        self.status[k] = int(resolver.status)
+        self.solve_us[k] = resolver.solve_ns / 1e3
+        self.closed_form = resolver.closed_form_batch
+
+    @cached_property
+    def qd_closed_form(self) -> np.ndarray:
+        """The closed-form velocity of the same law at each step (N, n) [rad/s]."""
+        return self.closed_form(self.J, self.v, self.q0)
+
+    @cached_property
+    def qd_diff(self) -> np.ndarray:
+        return np.linalg.norm(self.qd - self.qd_closed_form, axis=1)
+
+    @cached_property
+    def qd_diff_rel(self) -> np.ndarray:
+        norm = np.linalg.norm(self.qd_closed_form, axis=1)
+        return self.qd_diff / np.maximum(norm, self.rel_floor)
+
+    @cached_property
+    def constrained(self) -> np.ndarray:
+        """Steps with an active bound, a closed form outside the bounds, or no QP solution."""
+        cf = self.qd_closed_form
+        outside = np.any((cf < self.lb - 1e-9) | (cf > self.ub + 1e-9), axis=1)
+        return (self.n_active > 0) | outside | (self.status >= 2)
+
+    def summary(self) -> dict:
+        """Differences where no bound was active and over all steps; steps per status.
+
+        A step counts as unconstrained when no bound is active at the QP's solution and
+        the closed-form velocity lies inside the bounds (then the two must agree); this
+        does not depend on how closely a solver approaches an active bound.
+        """
+        free = ~self.constrained
+        out: dict = {}
+        for label, mask in (("inactive", free), ("all", np.ones_like(free))):
+            for key in ("qd_diff", "qd_diff_rel"):
+                values = getattr(self, key)[mask]
+                out[f"max_{key}_{label}"] = float(values.max()) if values.size else None
+                out[f"median_{key}_{label}"] = float(np.median(values)) if values.size else None
+        out["steps_inactive"] = int(free.sum())
+        out["status_counts"] = {
+            name: int(np.count_nonzero(self.status == code)) for code, name in STATUS_NAMES.items()
+        }
+        out["median_solve_us"] = float(np.median(self.solve_us))
+        return out

@@ -1,0 +1,182 @@
+"""The one control loop: every period, measure the plant, command it, record the step.
+
+Every run goes through :class:`Stepper`: the batch run (kinematic or physics plant), a
+switching script (the controller manager as the driver), the benchmark (stepped in
+blocks, interleaved with other cases) and the controller service (stepped online).
+They differ only in the driver, the plant and whether a :class:`~qpik.record.StepLog`
+listens.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from qpik.errors import ControlError
+from qpik.laws import Problem
+from qpik.model.robot import Robot
+from qpik.record.results import Results
+from qpik.record.steplog import StepLog
+from qpik.reference import Reference
+from qpik.run.controller import Controller
+from qpik.run.plant import Plant
+
+__all__ = ["Driver", "Stepper", "Tracking", "follow"]
+
+_clock = time.perf_counter_ns
+
+
+@runtime_checkable
+class Driver(Protocol):
+    """What turns a measurement into a joint velocity command, step by step."""
+
+    #: The controller whose law and resolver run this step (None when none does).
+    controller: Controller | None
+
+    def reset(self) -> None:
+        """Start a run at rest (the plant is not measured here: a measurement may cost a
+        draw of its noise)."""
+        ...
+
+    def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        """The command [rad/s] for step ``k`` at time ``t`` from the measured state."""
+        ...
+
+    def problem(self) -> Problem | None:
+        """The law's problem of the last command (None when no law ran)."""
+        ...
+
+
+class Tracking:
+    """A controller following a sampled reference: step ``k`` tracks sample ``k``."""
+
+    def __init__(self, controller: Controller, reference: Reference) -> None:
+        self.controller = controller
+        self.reference = reference
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        return self.controller.step(q, self.reference.sample(k))
+
+    def problem(self) -> Problem | None:
+        return self.controller.last_problem
+
+
+class Stepper:
+    """Drives ``plant`` with ``driver``, one control step per :meth:`step`.
+
+    Per step: ``m = plant.measure()``; ``qd = driver.command(m.q, m.qvel, k, t)``;
+    record (the true joints, the command, the end-effector pose and Jacobian there, the
+    law's error, the resolver's diagnostics); ``plant.apply(qd, k)``. ``step_ns`` times
+    the command alone (kinematics, law, resolver), ``cycle_ns`` the command and the
+    plant's period (the integration, for the kinematic plant).
+
+    Args:
+        robot: The robot the driver's laws read (and the recording uses).
+        driver: See :class:`Driver`.
+        plant: See :class:`~qpik.run.plant.Plant`.
+        log: Where to record, or None (a service, a pure timing loop).
+    """
+
+    def __init__(
+        self, robot: Robot, driver: Driver, plant: Plant, log: StepLog | None = None
+    ) -> None:
+        self.robot = robot
+        self.driver = driver
+        self.plant = plant
+        self.log = log
+        self.dt = plant.dt
+        self.last_command: np.ndarray | None = None
+        self._no_error = np.zeros(6)
+        self._diagnostics: Any = None
+
+    def reset(self) -> None:
+        """Start at the plant's current state, at rest."""
+        self.driver.reset()
+        controller = self.driver.controller
+        steps = 0 if self.log is None else self.log.steps
+        self._diagnostics = None
+        if self.log is not None and controller is not None and steps:
+            self._diagnostics = controller.resolver.recorder(steps)
+            self.log.diagnostics = self._diagnostics
+
+    def step(self, k: int) -> np.ndarray:
+        """Control step ``k``: measure, command, record, apply. Returns the command.
+
+        Raises:
+            ControlError: The step failed (singular, non-finite, diverged); the message
+                names the step and its time.
+        """
+        plant, t = self.plant, k * self.dt
+        try:
+            m = plant.measure()
+            t0 = _clock()
+            qd = self.driver.command(m.q, m.qvel, k, t)
+            t1 = _clock()
+            log = self.log
+            if log is not None:
+                self._record(log, k, m, qd, t1 - t0)
+            plant.apply(qd, k)
+            if log is not None:
+                log.cycle_ns[k] = _clock() - t0
+        except ControlError as exc:
+            raise type(exc)(str(exc), step=k, t=t) from None
+        self.last_command = qd
+        return qd
+
+    def _record(self, log: StepLog, k: int, m, qd: np.ndarray, step_ns: int) -> None:
+        log.step_ns[k] = step_ns
+        driver = self.driver
+        problem = driver.problem()
+        if self._diagnostics is not None and problem is not None:
+            self._diagnostics.record(k, qd, problem, driver.controller.resolver)
+        # The pose the arm really has: the robot as the law left it where the measurement
+        # is exact and the law ran at it, else updated to the true joints.
+        if problem is None or not self.plant.exact:
+            self.robot.update(m.q_true)
+        error = self._no_error if problem is None else problem.error
+        log.record(k, m.q_true, qd, self.robot, error)
+
+    def run(self, steps: int, reference: Reference, meta: dict | None = None) -> Results:
+        """Reset, then ``steps`` steps; the recorded run (``reference`` for its errors)."""
+        if self.log is None:
+            self.log = StepLog(steps, self.robot.n)
+        self.reset()
+        for k in range(steps):
+            self.step(k)
+        return self.log.results(
+            self.robot, reference, self.plant.final_q(), dict(meta or {}), self.plant.record()
+        )
+
+
+def follow(
+    controller: Controller,
+    reference: Reference,
+    q0: np.ndarray,
+    physics: Any = None,
+    meta: dict | None = None,
+) -> Results:
+    """Follow ``reference`` from ``q0`` with ``controller``, one step per sample, on the
+    kinematic plant (``q_{k+1} = q_k + q_dot_k dt``) or, with ``physics`` (a
+    :class:`~qpik.run.physics.PhysicsParams`), in MuJoCo under velocity servos.
+
+    Raises:
+        ControlError: A step failed (singular, non-finite); the message names the step.
+    """
+    steps, dt = len(reference), reference.dt
+    if physics is None:
+        from qpik.run.kinematic import KinematicPlant
+
+        plant: Any = KinematicPlant(q0, dt)
+    else:
+        from qpik.run.physics import PhysicsPlant
+
+        plant = PhysicsPlant(controller.robot, physics, q0, dt, steps)
+        meta = {**(meta or {}), "simulation": "physics"}
+    log = StepLog(steps, controller.robot.n, controller.law.m)
+    stepper = Stepper(controller.robot, Tracking(controller, reference), plant, log)
+    return stepper.run(steps, reference, meta)
