@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from qpik._jit import warm_up
+from qpik.run._kernels import integrate
 from qpik.run.plant import Measurement
 
 __all__ = ["KinematicPlant"]
@@ -25,13 +27,13 @@ class KinematicPlant:
         self.dt = float(dt)
         self._qd = np.zeros_like(self.q)  # the last command: the plant's velocity
         self._measurement = Measurement(self.q, self._qd, self.q)
+        warm_up(integrate, self.q.copy(), self._qd, self.dt, self._qd.copy())
 
     def measure(self) -> Measurement:
         return self._measurement
 
     def apply(self, qd: np.ndarray, k: int) -> None:
-        self._qd[:] = qd
-        self.q += qd * self.dt
+        integrate(self.q, qd, self.dt, self._qd)  # q += qd dt; the velocity is qd
 
     def final_q(self) -> np.ndarray:
         return self.q.copy()

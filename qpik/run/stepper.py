@@ -73,7 +73,7 @@ class Stepper:
     record (the true joints, the command, the end-effector pose and Jacobian there, the
     law's error, the resolver's diagnostics); ``plant.apply(qd, k)``. ``step_ns`` times
     the command alone (kinematics, law, resolver), ``cycle_ns`` the command and the
-    plant's period (the integration, for the kinematic plant).
+    plant's period (the integration, for the kinematic plant), not the recording.
 
     Args:
         robot: The robot the driver's laws read (and the recording uses).
@@ -118,11 +118,12 @@ class Stepper:
             qd = self.driver.command(m.q, m.qvel, k, t)
             t1 = _clock()
             log = self.log
-            if log is not None:
+            if log is not None:  # before apply: the plant may move m's arrays in place
                 self._record(log, k, m, qd, t1 - t0)
+            t2 = _clock()
             plant.apply(qd, k)
             if log is not None:
-                log.cycle_ns[k] = _clock() - t0
+                log.cycle_ns[k] = t1 - t0 + _clock() - t2
         except ControlError as exc:
             raise type(exc)(str(exc), step=k, t=t) from None
         self.last_command = qd
