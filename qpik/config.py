@@ -16,7 +16,20 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from qpik._schema import PositiveFloat, StrictModel, Vec3, Vec4, format_errors
 from qpik.errors import ConfigError
+from qpik.laws import LAWS
+from qpik.model.objectives import OBJECTIVES
+from qpik.reference import PROFILES
+from qpik.resolvers import RESOLVERS
+from qpik.resolvers.qp.backends import BACKEND_CHOICES
+from qpik.resolvers.qp.resolver import FAILURE_POLICIES, PRIORITIES
 from qpik.run.physics import PhysicsParams
+
+# The choices below come from the registries, so a new law, resolver, objective, profile
+# or backend is a valid config value as soon as it is registered.
+LAW_NAMES = tuple(LAWS)
+RESOLVER_NAMES = tuple(RESOLVERS)
+OBJECTIVE_NAMES = tuple(OBJECTIVES)
+PROFILE_NAMES = tuple(PROFILES)
 
 __all__ = [
     "GainConfig",
@@ -96,7 +109,7 @@ class WaypointsReferenceConfig(_Strict):
     waypoints: Annotated[list[WaypointConfig], Field(min_length=1)]
     duration: PositiveFloat | None = None  # [s] total, split evenly over the segments
     durations: list[PositiveFloat] | None = None  # [s] per segment
-    profile: Literal["triangular", "trapezoidal", "quintic"] = "triangular"
+    profile: Literal[PROFILE_NAMES] = "triangular"
     accel_fraction: Annotated[float, Field(gt=0, le=0.5)] = 0.25  # trapezoidal only
     closed: bool = False
     dt: PositiveFloat = 0.01  # [s] control step
@@ -128,7 +141,7 @@ class GainConfig(_Strict):
 class LawConfig(_Strict):
     """The IK law (error representation) and its gain K (a number sets both parts)."""
 
-    name: Literal["open_loop", "euler", "angle_axis", "quaternion"] = "quaternion"
+    name: Literal[LAW_NAMES] = "quaternion"
     gain: PositiveFloat | GainConfig = 10.0
 
     def gains(self) -> GainConfig:
@@ -140,7 +153,7 @@ class LawConfig(_Strict):
 class NullspaceConfig(_Strict):
     """Secondary objective for the nullspace term of Eq. 6 and its gain eta."""
 
-    objective: Literal["manipulability", "condition", "joint_centering"]
+    objective: Literal[OBJECTIVE_NAMES]
     gain: PositiveFloat = 1.0
 
 
@@ -157,17 +170,17 @@ class LimitsConfig(_Strict):
 class ResolverConfig(_Strict):
     """How the task problem becomes joint velocities: closed form or a QP."""
 
-    name: Literal["inverse", "pinv", "dls", "qp"] = "pinv"
+    name: Literal[RESOLVER_NAMES] = "pinv"
     damping: Annotated[float, Field(ge=0)] | None = None  # lambda: dls 0.05, qp 0 by default
     rcond: Annotated[float, Field(gt=0, lt=1)] = 1e-10  # pinv cut-off
     nullspace: NullspaceConfig | None = None
     # QP resolver only:
     solver: str = "daqp"
-    backend: Literal["auto", "direct", "qpsolvers", "mink"] = "auto"
-    priority: Literal["strict", "weighted"] = "strict"
+    backend: Literal[BACKEND_CHOICES] = "auto"
+    priority: Literal[PRIORITIES] = "strict"
     weight: PositiveFloat = 1e-3  # weighted priority: weight of ||q_dot - q0_dot||^2
     limits: LimitsConfig = LimitsConfig()
-    on_failure: Literal["hold", "fallback", "abort"] = "fallback"
+    on_failure: Literal[FAILURE_POLICIES] = "fallback"
     solver_options: dict[str, float | int | bool | str] = {}
 
     @model_validator(mode="after")

@@ -14,6 +14,7 @@ from qpik.laws import LAWS, Gains
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
 from qpik.model.rotations import eul2quat
+from qpik.paths import resolve_task
 from qpik.record.results import Results
 from qpik.record.steplog import StepLog
 from qpik.reference import Reference, seed_reference, waypoint_reference
@@ -255,7 +256,8 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
 
 
 def load_task(source: str | Path | dict, overrides: dict[str, Any] | None = None) -> Task:
-    """Build a task from a YAML path or a dict, with dotted-key overrides.
+    """Build a task from a YAML path, a shipped task's name (``"ur10_seed"``) or a dict,
+    with dotted-key overrides.
 
     ``overrides`` maps dotted field paths to values, e.g. ``{"law.name": "euler",
     "resolver.damping": 0.1}``; they are applied before validation, so errors still name
@@ -264,7 +266,7 @@ def load_task(source: str | Path | dict, overrides: dict[str, Any] | None = None
     if isinstance(source, dict):
         data, base_dir, label = _deepcopy(source), None, "task"
     else:
-        path = Path(source)
+        path = resolve_task(source)  # a file, or a shipped task's name
         data, base_dir, label = read_task_dict(path), path.parent, str(path)
     for key, value in (overrides or {}).items():
         _set_dotted(data, key, value)

@@ -9,18 +9,21 @@ import numpy as np
 import pytest
 
 from qpik import ConfigError
-from qpik.bench.harness import (
+from qpik.bench import (
     BenchConfig,
     Case,
-    _Runner,
-    _seed_task,
     check_joblib_backend,
     cluster,
+    default_cases,
+    load_baseline,
+    run_bench,
     run_latency,
     run_sweep,
-    sweep_combos,
-    targets,
 )
+from qpik.bench.cases import seed_task
+from qpik.bench.runner import CaseRunner
+from qpik.bench.sweep import sweep_combos
+from qpik.bench.targets import judge, load_targets
 
 TINY = replace(BenchConfig.quick(), steps=60, warmup=10, jobs=1)
 
@@ -62,27 +65,28 @@ def test_a_case_failing_mid_run_is_a_failure_row(monkeypatch):
         Case("ur10 dls", "ur10", resolver={"name": "dls"}),
         Case("ur10 bad", "ur10", resolver={"name": "pinv"}),
     ]
-    original = _Runner.step
+    original = CaseRunner.step
 
     def step(self, k):
         if self.case.label == "ur10 bad" and k == 5:
             raise RuntimeError("boom")
         original(self, k)
 
-    monkeypatch.setattr(_Runner, "step", step)
+    monkeypatch.setattr(CaseRunner, "step", step)
     rows = {r["case"]: r for r in run_latency(cases, TINY)}
     assert rows["ur10 bad"]["status"] == "failed: step 5: boom"
     assert rows["ur10 dls"]["status"] == "ok"
 
 
 def test_benchmark_step_is_the_controller_step():
-    """The harness's inlined step computes what Controller.step computes."""
+    """A benchmark case steps the task's own controller on the shared stepper: the same
+    commands as Controller.step integrated by hand."""
     from qpik.config import parse_task_config
     from qpik.task import build_task
 
     case = Case("ur10 qp daqp", "ur10", resolver={"name": "qp"})
-    task = _seed_task("ur10", 40)
-    runner = _Runner(case, task, 40)
+    task = seed_task("ur10", 40)
+    runner = CaseRunner(case, task, 40)
     for k in range(40):
         runner.step(k)
     t = build_task(parse_task_config({**task, "resolver": {"name": "qp"}}))
@@ -121,7 +125,7 @@ def test_targets_are_judged_from_the_rows():
         row("sawyer qp osqp", qp_rel_diff_max=1e-5),
         row("ur10 qp daqp via qpsolvers", step_median_us=25.0),
     ]
-    goals = {g["goal"].split(",")[0].split(" (")[0]: g for g in targets(rows)}
+    goals = {g["goal"].split(",")[0].split(" (")[0]: g for g in judge(rows)}
     assert goals["UR10 QP step"]["met"] is True
     assert goals["mink.solve_ik step / QP step"]["measured"] == 5.5
     assert goals["mink.solve_ik step / QP step"]["met"] is False
@@ -177,3 +181,28 @@ def test_errors_inside_a_callers_dask_client_pass_through():
         cluster("dask"),
     ):
         raise ValueError("x")
+
+
+def test_targets_come_from_the_data_file_and_name_their_source():
+    """The goals are read from qpik/bench/targets.json, which says where they come from;
+    each goal's cases are cases the benchmark runs."""
+    targets = load_targets()
+    assert targets["source"]
+    labels = {c.label for c in default_cases()}
+    for goal in targets["goals"]:
+        assert set(goal["cases"]) <= labels, goal["goal"]
+
+
+def test_a_saved_run_is_put_beside_this_one(tmp_path):
+    """With a saved results.json, each case's step median gets the saved one beside it and
+    the ratio, in the rows, results.json and report.md."""
+    saved = tmp_path / "saved.json"
+    saved.write_text('{"latency": [{"case": "ur10 dls", "step_median_us": 4.0}]}')
+    assert load_baseline(saved) == {"ur10 dls": 4.0}
+    assert load_baseline(tmp_path / "missing.json") == {}
+    config = replace(TINY, chains=())
+    out = run_bench(tmp_path / "out", config, "test", sweep=False, baseline=saved)
+    row = next(r for r in out["latency"] if r["case"] == "ur10 dls")
+    assert row["baseline_step_median_us"] == 4.0
+    assert row["vs_baseline"] == row["step_median_us"] / 4.0
+    assert "saved.json" in out["report"].read_text()

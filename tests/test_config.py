@@ -131,3 +131,41 @@ def test_json_schema_names_the_fields():
     """The schema for editors lists the top-level fields."""
     schema = TaskConfig.model_json_schema()
     assert {"robot", "reference", "law", "resolver", "start"} <= set(schema["properties"])
+
+
+def test_config_choices_are_the_registries():
+    """The schema's choices for law, resolver, objective, profile, backend, priority and
+    failure policy are exactly the registries' names: registering a law or resolver is
+    all it takes to make it a valid config value."""
+    from qpik.laws import LAWS
+    from qpik.model.objectives import OBJECTIVES
+    from qpik.reference import PROFILES
+    from qpik.resolvers import RESOLVERS
+    from qpik.resolvers.qp.backends import BACKEND_CHOICES
+    from qpik.resolvers.qp.resolver import FAILURE_POLICIES, PRIORITIES
+
+    defs = TaskConfig.model_json_schema()["$defs"]
+
+    def enum(model: str, field: str) -> list:
+        return defs[model]["properties"][field]["enum"]
+
+    assert enum("LawConfig", "name") == list(LAWS)
+    assert enum("ResolverConfig", "name") == list(RESOLVERS)
+    assert enum("NullspaceConfig", "objective") == list(OBJECTIVES)
+    assert enum("WaypointsReferenceConfig", "profile") == list(PROFILES)
+    assert enum("ResolverConfig", "backend") == list(BACKEND_CHOICES)
+    assert enum("ResolverConfig", "priority") == list(PRIORITIES)
+    assert enum("ResolverConfig", "on_failure") == list(FAILURE_POLICIES)
+
+
+def test_every_resolver_builds_from_its_options(ur10):
+    """One constructor shape: each registered resolver is built by build_resolver from a
+    config, with exactly the config fields it names in ``options``."""
+    from qpik.resolvers import RESOLVERS
+    from qpik.task import build_resolver
+
+    for name, cls in RESOLVERS.items():
+        cfg = parse_task_config({"reference": {"type": "seed"}, "resolver": {"name": name}})
+        resolver = build_resolver(cfg, ur10, 0.01)
+        assert type(resolver) is cls and resolver.n == ur10.n
+        assert set(cls.options) <= set(type(cfg.resolver).model_fields) | {"objective"}

@@ -15,7 +15,6 @@ from qpik.model.rotations import (
     quat2eul,
     quat2mat,
     quat_conj,
-    quat_error_matrix,
     quat_mul,
 )
 from qpik.resolvers._kernels import dls_velocity, pinv_velocity
@@ -35,7 +34,7 @@ def test_quaternion_task_is_eq24_to_26(rng, trial):
     q_d, q_e = _unit(rng, 4), _unit(rng, 4)
     k = rng.uniform(0.5, 20.0, 6)
     e, v = np.full(7, np.nan), np.full(6, np.nan)
-    quaternion_task(p_d, p, quat_error_matrix(q_d), q_e, k, twist, e, v)
+    quaternion_task(p_d, p, q_d, q_e, k, twist, e, v)
     delta = quat_mul(q_d, quat_conj(q_e))
     sign = 1.0 if delta[0] >= 0.0 else -1.0
     expected = np.concatenate([p_d - p, sign * delta[1:]])

@@ -24,7 +24,7 @@ def _position_task(p_d, p, k, twist, e, v) -> None:
 def quaternion_task(
     p_d: np.ndarray,
     p: np.ndarray,
-    E: np.ndarray,
+    q_d: np.ndarray,
     quat: np.ndarray,
     k: np.ndarray,
     twist: np.ndarray,
@@ -33,22 +33,35 @@ def quaternion_task(
 ) -> None:
     """The quaternion law's error and task velocity (Eq. 24-26), into ``e`` and ``v``.
 
-    ``e[:3] = p_d - p``; ``[e[3:6]; e[6]] = E @ quat = [Delta eps; -Delta eta]``
-    (:func:`qpik.model.rotations.quat_error_matrix`), negated when ``Delta eta < 0`` so that
-    the error is the shorter rotation's; ``v = K e[:6] + [p_d'; omega_d]``.
+    ``e[:3] = p_d - p``; ``[e[3:6]; e[6]] = E(Q_d) @ quat = [Delta eps; -Delta eta]`` for
+    ``Delta Q = Q_d * Q_e^-1`` (Eq. 24-25), with E the matrix of
+    :func:`qpik.model.rotations.quat_error_matrix` built here from ``q_d`` (its entries
+    are the components of ``q_d`` with signs, so the product is that function's to the
+    last bit), negated when ``Delta eta < 0`` so that the error is the shorter rotation's;
+    ``v = K e[:6] + [p_d'; omega_d]``.
 
     Args:
         p_d: Reference position (3,) [m]. p: End-effector position (3,) [m].
-        E: The reference's quaternion error matrix (4, 4). quat: End-effector
+        q_d: Reference orientation ``[w, x, y, z]`` (4,). quat: End-effector
             orientation ``[w, x, y, z]`` (4,).
         k: Diagonal of K (6,) [1/s]. twist: Reference twist ``[p_d'; omega_d]`` (6,).
         e: Output (7,): ``[e_p; e_o; -Delta eta]``. v: Output (6,).
     """
     _position_task(p_d, p, k, twist, e, v)
+    # E = -P R(Q_d^-1): rows of the right-multiplication matrix of p = conj(q_d), the
+    # scalar row moved last, negated.
+    p0, p1, p2, p3 = q_d[0], -q_d[1], -q_d[2], -q_d[3]
+    E = (
+        (-p1, -p0, -p3, p2),
+        (-p2, p3, -p0, -p1),
+        (-p3, -p2, p1, -p0),
+        (-p0, p1, p2, p3),
+    )
     for i in range(4):
         s = 0.0
+        row = E[i]
         for j in range(4):
-            s += E[i, j] * quat[j]
+            s += row[j] * quat[j]
         e[3 + i] = s
     if e[6] > 0.0:  # Delta eta < 0: -Delta Q is the same rotation, the shorter way
         for i in range(3, 7):

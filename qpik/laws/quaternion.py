@@ -15,8 +15,8 @@ class QuaternionLaw(Law):
     """Eq. 26: ``q_dot = J^-1 [p_d' + K_p e_p; omega_d + K_o e_o]``.
 
     ``e_o = Delta eps``, the vector part of ``Delta Q = Q_d * Q_e^-1`` (Eq. 24-25),
-    computed as one 4 x 4 product with the sample's precomputed
-    :func:`~qpik.model.rotations.quat_error_matrix` inside one compiled kernel
+    computed as one 4 x 4 product with :func:`~qpik.model.rotations.quat_error_matrix`
+    of the reference orientation inside one compiled kernel
     (:func:`~qpik.laws._kernels.quaternion_task`). ``Delta Q`` is taken with ``Delta eta >= 0``
     (the shorter rotation; ``Q`` and ``-Q`` are the same orientation), so the law never
     turns the long way round. The orientation error then obeys Eq. 27,
@@ -35,17 +35,17 @@ class QuaternionLaw(Law):
         self._problem: Problem | None = None  # reused while J is the robot's own buffer
         # Compile (or load) the kernel now, not in the first control step.
         quaternion_task(
-            np.zeros(3), robot.position, np.eye(4), robot.quat(), self._k, np.zeros(6),
+            np.zeros(3), robot.position, np.array([1.0, 0, 0, 0]), robot.quat(), self._k, np.zeros(6),
             np.zeros(7), np.zeros(6),
         )  # fmt: skip
 
     def problem(self, sample: Sample) -> Problem:
         robot = self.robot
-        # e_p = p_d - p, [Delta eps; -Delta eta] = E(Q_d) Q_e with the sample's precomputed
-        # E (qpik.model.rotations.quat_error_matrix), the sign for Delta eta >= 0, and
+        # e_p = p_d - p, [Delta eps; -Delta eta] = E(Q_d) Q_e
+        # (qpik.model.rotations.quat_error_matrix), the sign for Delta eta >= 0, and
         # v = x_d' + K e: one compiled call (qpik.laws._kernels.quaternion_task).
         quaternion_task(
-            sample.position, robot.position, sample.quat_error_matrix, robot.quat(), self._k,
+            sample.position, robot.position, sample.quat, robot.quat(), self._k,
             sample.twist, self._buffer, self._v,
         )  # fmt: skip
         J = robot.jacobian()

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qpik.model.rotations import eul2quat, quat_error_matrix
+from qpik.model.rotations import eul2quat
 from qpik.reference.path import WaypointPath
 from qpik.reference.profiles import PROFILES, triangular
 
@@ -46,7 +46,6 @@ class Sample(NamedTuple):
     linear_velocity: np.ndarray  # [m/s] (3,)
     angular_velocity: np.ndarray  # [rad/s] (3,)
     twist: np.ndarray  # [p_dot; omega] (6,): the two above, contiguous
-    quat_error_matrix: np.ndarray  # (4, 4): E @ q_e = [Delta eps; -Delta eta] (Eq. 24-25)
 
 
 class Reference:
@@ -76,8 +75,6 @@ class Reference:
             if q[k] @ q[k - 1] < 0.0:
                 q[k] = -q[k]
         self.quat = q
-        # The quaternion error of each sample as one matrix product (see quat_error_matrix).
-        self._quat_error_matrix = quat_error_matrix(q)
         # One (N, 6) array [p_dot; omega]; the linear and angular parts are views of it.
         self._twist = np.hstack(
             [np.asarray(linear_velocity, dtype=float), np.asarray(angular_velocity, dtype=float)]
@@ -97,7 +94,6 @@ class Reference:
                 self.linear_velocity[k],
                 self.angular_velocity[k],
                 self._twist[k],
-                self._quat_error_matrix[k],
             )
             for k in range(n)
         ]

@@ -1,0 +1,124 @@
+"""One benchmark case on the shared stepper: the task's controller, or plain
+``mink.solve_ik`` as the outside baseline, on the kinematic plant."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from qpik.bench.cases import Case
+from qpik.config import parse_task_config
+from qpik.record import Results, StepLog
+from qpik.reference import Reference
+from qpik.run.kinematic import KinematicPlant
+from qpik.run.stepper import Stepper, Tracking
+from qpik.task import build_task
+
+__all__ = ["CaseRunner", "MinkBaselineDriver", "make_runner"]
+
+
+class CaseRunner:
+    """One case: the task's controller on the kinematic plant, stepped by the shared
+    :class:`~qpik.run.stepper.Stepper` one step at a time (so cases can interleave),
+    recording into its :class:`~qpik.record.StepLog` (``cycle_ns``: the whole step with
+    the integration; the controller's ``solve_ns``: the resolver alone)."""
+
+    def __init__(self, case: Case, task: dict, steps: int) -> None:
+        self.case = case
+        self.failed: str | None = None
+        data = {**task, "law": {**task.get("law", {}), "name": case.law}, "resolver": case.resolver}
+        t = build_task(parse_task_config(data, source=case.label))
+        self.robot, reference = t.robot, t.reference
+        self.N = min(steps, len(reference))
+        if len(reference) > self.N:  # the recorded stretch, so Results line up with it
+            reference = Reference(
+                reference.dt, reference.position[: self.N], reference.quat[: self.N],
+                reference.linear_velocity[: self.N], reference.angular_velocity[: self.N],
+            )  # fmt: skip
+        self.reference = reference
+        self.controller = t.controller
+        self.solve = np.zeros(self.N, dtype=np.int64)
+        self.stepper = self._stepper(t)
+        self.log = self.stepper.log
+        self.stepper.reset()
+
+    def _stepper(self, t) -> Stepper:
+        plant = KinematicPlant(t.q0, self.reference.dt)
+        driver = Tracking(self.controller, self.reference)
+        return Stepper(self.robot, driver, plant, StepLog(self.N, self.robot.n))
+
+    def step(self, k: int) -> None:
+        self.stepper.step(k)
+        self.solve[k] = self.stepper.driver.controller.solve_ns
+
+    def results(self) -> Results:
+        """What was recorded, as a run's Results (accuracy and safety come from there)."""
+        log = self.log
+        return log.results(self.robot, self.reference, self.stepper.plant.final_q(), {})
+
+
+class MinkBaselineDriver:
+    """Plain mink as the driver: FrameTask (dead-beat, no feedforward) + PostureTask +
+    ConfigurationLimit, set up as mink's arm examples do, solved by ``mink.solve_ik``
+    from the measured joints."""
+
+    controller = None
+
+    def __init__(self, robot, reference: Reference, q0: np.ndarray) -> None:
+        import mink
+
+        self._mink = mink
+        self.robot, self.reference = robot, reference
+        model = robot.model
+        self._full = model.qpos0.copy()
+        self.configuration = mink.Configuration(model, q=self._full_q(q0))
+        self.frame = mink.FrameTask(
+            robot.site_name, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1.0
+        )
+        self.posture = mink.PostureTask(model, cost=1e-2)
+        self.posture.set_target(self.configuration.q.copy())
+        self.limits = [mink.ConfigurationLimit(model)]
+        self.solve_ns = 0
+
+    def _full_q(self, q: np.ndarray) -> np.ndarray:
+        self._full[self.robot.qpos_idx] = q
+        return self._full
+
+    def reset(self) -> None:
+        return None
+
+    def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        mink, conf = self._mink, self.configuration
+        sample = self.reference.sample(k)
+        conf.update(self._full_q(q))
+        target = mink.SE3.from_rotation_and_translation(mink.SO3(sample.quat), sample.position)
+        self.frame.set_target(target)
+        t0 = time.perf_counter_ns()
+        v = mink.solve_ik(
+            conf, [self.frame, self.posture], self.reference.dt, "daqp", damping=1e-3,
+            limits=self.limits,
+        )  # fmt: skip
+        self.solve_ns = time.perf_counter_ns() - t0
+        return v[self.robot.dof_idx]
+
+    def problem(self):
+        return None
+
+
+class _MinkBaseline(CaseRunner):
+    """The plain ``mink.solve_ik`` baseline on the same stepper and plant."""
+
+    def _stepper(self, t) -> Stepper:
+        plant = KinematicPlant(t.q0, self.reference.dt)
+        self.driver = MinkBaselineDriver(self.robot, self.reference, t.q0)
+        return Stepper(self.robot, self.driver, plant, StepLog(self.N, self.robot.n))
+
+    def step(self, k: int) -> None:
+        self.stepper.step(k)
+        self.solve[k] = self.driver.solve_ns
+
+
+def make_runner(case: Case, tasks: dict[str, dict], steps: int) -> CaseRunner:
+    cls = _MinkBaseline if case.baseline else CaseRunner
+    return cls(case, tasks[case.robot], steps)

@@ -1,0 +1,50 @@
+"""The ``qpik`` Typer app and what its commands share: consoles, the one-line error,
+number formatting."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from qpik.errors import QpikError
+from qpik.paths import resolve_task
+
+__all__ = ["app", "console", "err_console", "fail", "fmt", "run_label", "task_path"]
+
+app = typer.Typer(
+    name="qpik",
+    help="Task-space inverse-kinematics control of robot arms (the seed's IK laws).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+
+def fail(message: str) -> None:
+    """Print ``error: message`` on stderr and exit with code 2."""
+    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code=2)
+
+
+def task_path(task: str | None) -> Path:
+    """The task file a command was given (a path or a shipped task's name)."""
+    try:
+        return resolve_task(task)
+    except QpikError as exc:
+        fail(str(exc))
+        raise AssertionError from None  # unreachable
+
+
+def fmt(x: float, scale: float = 1.0, digits: int = 3) -> str:
+    """``x * scale`` with ``digits`` decimals (``inf`` for a non-finite value)."""
+    return "inf" if not math.isfinite(x) else f"{x * scale:.{digits}f}"
+
+
+def run_label(text: str) -> str:
+    """An entity-path-safe run label."""
+    return "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in text) or "run"

@@ -1,0 +1,114 @@
+"""``qpik bench``: the benchmark, with its table and targets."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from qpik.bench.report import fmt as bfmt
+from qpik.cli.app import app, console, fail
+from qpik.errors import QpikError
+
+__all__ = ["bench"]
+
+
+@app.command()
+def bench(
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("benchmarks/latest"),
+    quick: Annotated[bool, typer.Option(help="A smoke run in under a minute.")] = False,
+    steps: Annotated[int | None, typer.Option(help="Control steps per case.")] = None,
+    sweep: Annotated[bool, typer.Option(help="Run the parallel accuracy sweep.")] = True,
+    jobs: Annotated[int, typer.Option(help="joblib workers for the sweep (-1: all cores).")] = -1,
+    joblib_backend: Annotated[
+        str,
+        typer.Option(
+            help="joblib backend for the sweep: loky (local processes), threading, "
+            "sequential, dask or ray (a cluster; pip install 'dask[distributed]' or ray)."
+        ),
+    ] = "loky",
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="dask scheduler or ray cluster address for the sweep, e.g. "
+            "tcp://10.0.0.5:8786 (default: a local cluster)."
+        ),
+    ] = None,
+    report: Annotated[Path | None, typer.Option(help="Also copy report.md here.")] = None,
+    baseline: Annotated[
+        Path | None,
+        typer.Option(
+            help="A saved run's results.json to put beside this run's step medians "
+            "(default: OUT/results.json, if there is one)."
+        ),
+    ] = None,
+) -> None:
+    """Benchmark closed form against QP solvers and mink: latency, accuracy, safety,
+    agreement, scaling; writes CSV, Markdown, plots and report.md."""
+    import shlex
+    import sys as _sys
+    from dataclasses import replace
+
+    from rich.progress import Progress
+
+    from qpik.bench.harness import BenchConfig, run_bench
+
+    config = BenchConfig.quick() if quick else BenchConfig()
+    if steps is not None:
+        if steps < 10:
+            fail("--steps: at least 10")
+        config = replace(config, steps=steps, warmup=min(config.warmup, steps // 5))
+    config = replace(config, jobs=jobs, joblib_backend=joblib_backend, scheduler=scheduler)
+    command = "qpik " + " ".join(shlex.quote(a) for a in _sys.argv[1:])
+    with Progress(console=console, transient=True) as bar:
+        tasks: dict = {}
+
+        def progress(stage: str, k: int, n: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=n)
+            bar.update(tasks[stage], completed=k)
+
+        try:
+            saved = baseline if baseline is not None else out / "results.json"
+            result = run_bench(out, config, command, sweep=sweep, progress=progress, baseline=saved)
+        except QpikError as exc:
+            fail(str(exc))
+            return
+    table = Table(title="latency (median us), accuracy, safety")
+    cols = [
+        "case",
+        "step_median_us",
+        "ratio_to_dls",
+        "solve_median_us",
+        "max_e_pos_mm",
+        "velocity_violation_steps",
+        "qp_rel_diff_max",
+        "status",
+    ]
+    if any(row.get("baseline_step_median_us") is not None for row in result["latency"]):
+        cols += ["baseline_step_median_us", "vs_baseline"]
+    for col in cols:
+        table.add_column(col, justify="left" if col in ("case", "status") else "right")
+
+    for row in result["latency"]:
+        table.add_row(*(escape(bfmt(row.get(c))) for c in cols))
+    console.print(table)
+    goals = Table(title=f"targets (qpik/bench/targets.json: {result['targets_source']})")
+    for col in ("goal", "measured", "target", "met"):
+        goals.add_column(col, justify="right" if col == "measured" else "left")
+    for g in result["targets"]:
+        met = "-" if g["met"] is None else ("yes" if g["met"] else "NO")
+        goals.add_row(escape(g["goal"]), bfmt(g["measured"]), escape(g["target"]), met)
+    console.print(goals)
+    if report is not None:
+        import os
+
+        text = result["report"].read_text()
+        for plot in result["plots"]:  # keep the images' links valid from the copy's folder
+            rel = os.path.relpath(plot.resolve(), report.resolve().parent)
+            text = text.replace(f"]({plot.name})", f"]({rel})")
+        report.write_text(text)
+    console.print(f"wrote {out}/: latency.csv, sweep.csv, report.md, results.json, plots")

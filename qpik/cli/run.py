@@ -1,0 +1,284 @@
+"""``qpik run`` and ``qpik compare``: run a task, or one task several ways."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from qpik.cli.app import app, console, fail, fmt, run_label, task_path
+from qpik.errors import QpikError
+from qpik.laws import LAWS
+from qpik.model.objectives import OBJECTIVES
+from qpik.resolvers import RESOLVERS
+from qpik.sinks.files import write_results
+
+__all__ = ["compare", "run"]
+
+
+def _summary_table(s: dict) -> Table:
+    table = Table(title=f"{s['task']}: {s['robot']}, law {s['law']}, resolver {s['resolver']}")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    rows = [
+        ("steps x dt [s]", f"{s['steps']} x {s['dt']:.5g}"),
+        ("max position error [mm]", fmt(s["max_e_pos"], 1e3)),
+        ("RMS position error [mm]", fmt(s["rms_e_pos"], 1e3)),
+        ("max orientation error [deg]", fmt(s["max_e_ori"], 180 / math.pi)),
+        ("RMS orientation error [deg]", fmt(s["rms_e_ori"], 180 / math.pi)),
+        ("min manipulability", fmt(s["min_manipulability"], 1, 5)),
+        ("max cond(J)", fmt(s["max_cond"], 1, 1)),
+        ("max joint speed [rad/s]", fmt(s["max_joint_speed"])),
+        ("median step time [us]", fmt(s["median_step_us"], 1, 1)),
+        ("steps outside position limits", str(s["limit_violations"]["position_steps"])),
+        ("steps over velocity limits", str(s["limit_violations"]["velocity_steps"])),
+    ]
+    qp = s.get("qp")
+    if qp is not None:
+        counts = ", ".join(f"{k} {v}" for k, v in qp["status_counts"].items() if v)
+        rows += [
+            ("QP solver", f"{s['solver']} ({s['backend']}, {s['priority']})"),
+            (
+                "QP vs closed form, max rel. diff (no bound active)",
+                _fmt_opt(qp["max_qd_diff_rel_inactive"]),
+            ),
+            ("steps with no bound active", str(qp["steps_inactive"])),
+            ("QP step status", counts),
+            ("median QP resolver time [us]", fmt(qp["median_solve_us"], 1, 1)),
+        ]
+    for k, v in rows:
+        table.add_row(escape(k), v)
+    return table
+
+
+def _fmt_opt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2e}"
+
+
+@app.command()
+def run(
+    task: Annotated[
+        str | None, typer.Argument(help="Task YAML file or shipped task name (default: ur10_seed).")
+    ] = None,
+    law: Annotated[str | None, typer.Option(help=f"Override the law: {', '.join(LAWS)}.")] = None,
+    resolver: Annotated[
+        str | None, typer.Option(help=f"Override the resolver: {', '.join(RESOLVERS)}.")
+    ] = None,
+    gain: Annotated[float | None, typer.Option(help="Override K (both K_p and K_o) [1/s].")] = None,
+    damping: Annotated[float | None, typer.Option(help="Override the DLS damping lambda.")] = None,
+    nullspace: Annotated[
+        str | None,
+        typer.Option(help=f"Nullspace objective for pinv: {', '.join(OBJECTIVES)} or none."),
+    ] = None,
+    nullspace_gain: Annotated[float | None, typer.Option(help="Nullspace gain eta.")] = None,
+    substeps: Annotated[
+        int | None, typer.Option(help="Seed path: control steps per seed sample.")
+    ] = None,
+    solver: Annotated[
+        str | None, typer.Option(help="QP solver (qpsolvers name; see qpik solvers).")
+    ] = None,
+    backend: Annotated[
+        str | None, typer.Option(help="QP backend: auto, direct, qpsolvers or mink.")
+    ] = None,
+    priority: Annotated[
+        str | None, typer.Option(help="QP nullspace priority: strict or weighted.")
+    ] = None,
+    limits: Annotated[
+        bool | None, typer.Option("--limits/--no-limits", help="QP: enforce joint limits.")
+    ] = None,
+    sim: Annotated[
+        str | None, typer.Option(help="Simulation: kinematic or physics (MuJoCo, servos).")
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder (default: runs/<task name>).")
+    ] = None,
+    plots: Annotated[bool, typer.Option(help="Write the seed's Figures 3 and 4 as PNG.")] = True,
+    rerun: Annotated[bool, typer.Option(help="Write the Rerun recording run.rrd.")] = True,
+    spawn: Annotated[bool, typer.Option(help="Open the Rerun viewer on the run.")] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
+    ] = False,
+) -> None:
+    """Run a task: print the summary table; write summary.json, steps.csv, figure3/4.png
+    and run.rrd (open it with `rerun DIR/run.rrd`)."""
+    from qpik.task import load_task
+
+    path = task_path(task)
+    overrides: dict = {}
+    if law is not None:
+        overrides["law.name"] = law
+    if resolver is not None:
+        overrides["resolver.name"] = resolver
+        if resolver not in ("pinv", "qp") and nullspace is None:
+            overrides["resolver.nullspace"] = None
+    if gain is not None:
+        overrides["law.gain"] = gain
+    if damping is not None:
+        overrides["resolver.damping"] = damping
+    if nullspace is not None:
+        overrides["resolver.nullspace"] = None if nullspace == "none" else {"objective": nullspace}
+    if nullspace_gain is not None:
+        if nullspace in (None, "none"):
+            fail("--nullspace-gain needs --nullspace OBJECTIVE")
+        overrides["resolver.nullspace"]["gain"] = nullspace_gain
+    if substeps is not None:
+        overrides["reference.substeps"] = substeps
+    for key, value in (("solver", solver), ("backend", backend), ("priority", priority)):
+        if value is not None:
+            overrides[f"resolver.{key}"] = value
+    if limits is not None:
+        overrides["resolver.limits"] = {"position": limits, "velocity": limits}
+    if sim is not None:
+        overrides["simulation.type"] = sim
+    try:
+        t = load_task(path, overrides)
+        results = t.run()
+        out_dir = out if out is not None else Path("runs") / t.config.name
+        written = write_results(results, out_dir)
+        if plots:
+            from qpik.sinks.plots import write_figures
+
+            written += write_figures(results, out_dir)
+        if rerun or spawn:
+            from qpik.sinks.rerun import write_recording
+
+            rrd = out_dir / "run.rrd" if rerun else None
+            write_recording({run_label(t.config.name): results}, rrd, spawn=spawn)
+            written += [rrd] if rrd else []
+    except QpikError as exc:
+        fail(str(exc))
+        return
+    except OSError as exc:
+        fail(f"cannot write results: {exc.strerror}: {exc.filename}")
+        return
+    if quiet:
+        console.print(str(out_dir))
+        return
+    console.print(_summary_table(results.summary()))
+    console.print(f"wrote {', '.join(str(p) for p in written)}")
+
+
+#: What ``--resolvers`` items may name: the registered resolvers and ``mink`` (the QP
+#: through mink.solve_ik).
+_RESOLVER_SPECS = (*RESOLVERS, "mink")
+
+
+def _compare_overrides(spec: str, task_damping: float | None = None) -> tuple[str, dict]:
+    """``[LAW/]RESOLVER[:SOLVER]`` -> (label, overrides). RESOLVER is inverse, pinv, dls,
+    qp (qpik's backends) or mink (the QP through mink.solve_ik). dls keeps the task's
+    damping when it has one (> 0), else uses its default."""
+    law, _, rest = spec.rpartition("/")
+    resolver, _, solver = rest.partition(":")
+    if resolver not in _RESOLVER_SPECS:
+        fail(f"--resolvers: {spec!r}: the resolver must be one of {', '.join(_RESOLVER_SPECS)}")
+    if solver and resolver not in ("qp", "mink"):
+        fail(f"--resolvers: {spec!r}: only qp and mink take a solver")
+    overrides: dict = {"resolver.name": "qp" if resolver == "mink" else resolver}
+    if resolver not in ("pinv", "qp", "mink"):
+        overrides["resolver.nullspace"] = None
+    if resolver == "dls" and not task_damping:
+        overrides["resolver.damping"] = None
+    if resolver in ("qp", "mink"):
+        overrides["resolver.solver"] = solver or "daqp"
+        overrides["resolver.backend"] = "mink" if resolver == "mink" else "auto"
+    if law:
+        overrides["law.name"] = law
+    name = run_label(
+        "_".join(
+            p
+            for p in (law, resolver, solver or ("daqp" if resolver in ("qp", "mink") else ""))
+            if p
+        )
+    )
+    return name, overrides
+
+
+@app.command()
+def compare(
+    task: Annotated[str | None, typer.Argument(help="Task YAML file or shipped task name.")] = None,
+    resolvers: Annotated[
+        str,
+        typer.Option(
+            help="Comma-separated [LAW/]RESOLVER[:SOLVER], RESOLVER one of inverse, pinv, dls, "
+            "qp, mink; e.g. dls,qp:daqp,qp:osqp,mink:daqp,euler/qp:daqp."
+        ),
+    ] = "dls,qp:daqp",
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder (default: runs/<task name>_compare).")
+    ] = None,
+    spawn: Annotated[bool, typer.Option(help="Open the Rerun viewer on the comparison.")] = False,
+) -> None:
+    """Run one task with several laws/resolvers/solvers: one comparison table
+    (compare.csv, compare.json) and one Rerun recording (compare.rrd), a ghost arm and
+    error curves per run."""
+    from qpik.config import read_task_dict
+    from qpik.sinks.rerun import write_recording
+    from qpik.task import load_task
+
+    path = task_path(task)
+    specs = [s.strip() for s in resolvers.split(",") if s.strip()]
+    if not specs:
+        fail("--resolvers: give at least one RESOLVER")
+    runs: dict = {}
+    try:
+        raw = read_task_dict(path).get("resolver")
+        task_damping = raw.get("damping") if isinstance(raw, dict) else None
+        for spec in specs:
+            label, overrides = _compare_overrides(spec, task_damping)
+            if label in runs:
+                fail(f"--resolvers: {spec!r} appears twice")
+            runs[label] = load_task(path, overrides).run()
+        name = next(iter(runs.values())).meta["task"]
+        out_dir = out if out is not None else Path("runs") / f"{name}_compare"
+        rows = [_compare_row(label, r.summary()) for label, r in runs.items()]
+        written = _write_compare(rows, out_dir)
+        write_recording(runs, out_dir / "compare.rrd", spawn=spawn)
+        written.append(out_dir / "compare.rrd")
+    except QpikError as exc:
+        fail(str(exc))
+        return
+    except OSError as exc:
+        fail(f"cannot write results: {exc.strerror}: {exc.filename}")
+        return
+    table = Table(title=f"{name}: comparison")
+    for col in rows[0]:
+        table.add_column(escape(col), justify="left" if col == "run" else "right")
+    for row in rows:
+        table.add_row(*(escape(str(v)) for v in row.values()))
+    console.print(table)
+    console.print(f"wrote {', '.join(str(p) for p in written)}")
+
+
+def _compare_row(label: str, s: dict) -> dict:
+    qp = s.get("qp") or {}
+    rel = qp.get("max_qd_diff_rel_inactive")
+    return {
+        "run": label,
+        "max e_pos [mm]": round(s["max_e_pos"] * 1e3, 3),
+        "RMS e_pos [mm]": round(s["rms_e_pos"] * 1e3, 3),
+        "max e_ori [deg]": round(math.degrees(s["max_e_ori"]), 3),
+        "min manipulability": round(s["min_manipulability"], 5),
+        "max speed [rad/s]": round(s["max_joint_speed"], 3),
+        "steps over limits": s["limit_violations"]["position_steps"]
+        + s["limit_violations"]["velocity_steps"],
+        "median step [us]": round(s["median_step_us"], 1),
+        "QP vs closed form (rel)": "-" if rel is None else f"{rel:.1e}",
+    }
+
+
+def _write_compare(rows: list[dict], out_dir: Path) -> list[Path]:
+    import csv
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_path, json_path = out_dir / "compare.csv", out_dir / "compare.json"
+    with csv_path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    json_path.write_text(json.dumps(rows, indent=2) + "\n")
+    return [csv_path, json_path]
