@@ -45,6 +45,7 @@ from qpik.run.kinematic import KinematicPlant
 from qpik.run.physics import PhysicsParams, PhysicsPlant
 from qpik.run.plant import Measurement, Plant
 from qpik.run.stepper import Stepper, Tracking, follow
+from qpik.sinks.files import write_results
 from qpik.task import Task, build_task, load_task, run_task
 
 __version__ = "0.1.0"
@@ -101,4 +102,5 @@ __all__ = [
     "run_task",
     "seed_reference",
     "waypoint_reference",
+    "write_results",
 ]

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from qpik.config import TaskConfig, parse_task_config, read_task_dict
-from qpik.errors import ConfigError, StartError
+from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
@@ -21,7 +21,7 @@ from qpik.reference import Reference, seed_reference, waypoint_reference
 from qpik.resolvers import RESOLVERS, QPLimits, Resolver
 from qpik.run.controller import Controller
 from qpik.run.kinematic import KinematicPlant
-from qpik.run.start import solve_pose
+from qpik.run.start import check_start, solve_pose
 from qpik.run.stepper import Stepper, Tracking
 from qpik.run.switching import ControllerManager
 
@@ -225,17 +225,7 @@ def build_start(cfg: TaskConfig, robot: Robot, reference: Reference) -> np.ndarr
     """The start joint vector: given, or IK of the first reference pose from a guess."""
     sc = cfg.start
     if sc.q is not None:
-        q0 = _joint_vector(sc.q, robot, "start.q")
-        if not robot.within_limits(q0):
-            bad = [
-                n
-                for n, v, lo, hi in zip(
-                    robot.joint_names, q0, robot.q_min, robot.q_max, strict=True
-                )
-                if not lo <= v <= hi
-            ]
-            raise StartError(f"start.q: outside the joint limits of {', '.join(bad)}")
-        return q0
+        return check_start(robot, _joint_vector(sc.q, robot, "start.q"))
     guess = (
         robot.q_home()
         if sc.ik_guess is None

@@ -76,9 +76,12 @@ def test_bad_configs_name_the_field(data, field):
 
 
 def test_start_outside_limits_is_a_start_error():
-    """start.q outside the joint limits names the joints."""
-    with pytest.raises(StartError, match="elbow_joint"):
+    """start.q outside the joint limits names the joint, its value and its limits; values
+    that look like degrees get a hint."""
+    with pytest.raises(StartError, match=r"start\.q: elbow_joint 4 outside \[-3\.142, 3\.142\]"):
         load_task({"name": "x", "reference": SEED, "start": {"q": [0, 0, 4.0, 0, 0, 0]}})
+    with pytest.raises(StartError, match="degrees"):
+        load_task({"name": "x", "reference": SEED, "start": {"q": [0, -90, 200, 0, 90, 0]}})
 
 
 def test_unreachable_first_pose_is_a_start_error():
@@ -121,10 +124,10 @@ def test_user_robot_file_relative_to_the_task(tmp_path):
 
 def test_overrides_are_validated():
     """Dotted overrides (as the CLI passes them) go through the same validation."""
-    task = load_task("tasks/ur10_seed.yaml", {"law.name": "euler", "law.gain": 5.0})
+    task = load_task("ur10_seed", {"law.name": "euler", "law.gain": 5.0})
     assert task.controller.law.name == "euler"
     with pytest.raises(ConfigError, match="resolver.name"):
-        load_task("tasks/ur10_seed.yaml", {"resolver.name": "qr"})
+        load_task("ur10_seed", {"resolver.name": "qr"})
 
 
 def test_json_schema_names_the_fields():

@@ -30,3 +30,25 @@ def test_results_table_names_every_shipped_task():
     text = (ROOT / "README.md").read_text()
     for task in (ROOT / "tasks").glob("*.yaml"):
         assert f"| {task.stem}" in text, task.stem
+
+
+def test_python_examples_run(tmp_path, monkeypatch, capsys):
+    """Every Python block of the README runs as written (from another folder), and the
+    own-loop example converges on its target."""
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) >= 2
+    monkeypatch.chdir(tmp_path)
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), {})
+    assert (tmp_path / "runs" / "angle_axis" / "summary.json").is_file()
+    error = float(capsys.readouterr().out.strip().splitlines()[-1])
+    assert error < 1e-6  # [m]
+
+
+def test_own_loop_example_is_about_fifteen_lines():
+    """The own-loop example stays short enough to copy."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("### Use it in your own loop", 1)[1]
+    block = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert len([ln for ln in block.splitlines() if ln.strip()]) <= 15

@@ -307,6 +307,17 @@ class Robot:
         """Whether ``q`` lies inside the position limits (widened by ``tol``)."""
         return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
 
+    def outside_limits(self, q: np.ndarray, tol: float = 0.0) -> str:
+        """The joints of ``q`` outside the position limits (widened by ``tol``), each with
+        its value and limits, e.g. ``elbow_joint 3.5 outside [-3.142, 3.142] rad``; ``""``
+        when all are inside."""
+        bad = [
+            f"{name} {v:.4g} outside [{lo:.4g}, {hi:.4g}] rad"
+            for name, v, lo, hi in zip(self.joint_names, q, self.q_min, self.q_max, strict=True)
+            if not lo - tol <= v <= hi + tol
+        ]
+        return "; ".join(bad)
+
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, site={self.site_name!r}, n={self.n})"
 

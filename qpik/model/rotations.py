@@ -10,7 +10,8 @@ Conventions (the whole package follows them):
 
 The functions here serve set-up (reference building, tests, reporting); they work on
 single values or on stacks (leading axes) where that is natural. The per-step hot path
-calls MuJoCo's ``mju_*`` routines directly instead (see :mod:`qpik.laws`).
+uses MuJoCo's own orientation (``mju_mat2Quat``) and the compiled law kernels
+(:mod:`qpik.laws._kernels`), which are tested against these functions.
 """
 
 from __future__ import annotations

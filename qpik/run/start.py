@@ -8,7 +8,7 @@ from qpik.errors import StartError
 from qpik.model.robot import Robot
 from qpik.model.rotations import quat_error
 
-__all__ = ["solve_pose"]
+__all__ = ["check_start", "solve_pose"]
 
 
 def solve_pose(
@@ -50,14 +50,25 @@ def solve_pose(
             f"start: IK from the guess did not reach the first reference pose (residual "
             f"{err:.3g}); the pose may be out of reach: give start.q or another start.ik_guess"
         )
-    if not robot.within_limits(q, tol=1e-9):
-        bad = [
-            n
-            for n, v, lo, hi in zip(robot.joint_names, q, robot.q_min, robot.q_max, strict=True)
-            if not lo <= v <= hi
-        ]
+    bad = robot.outside_limits(q, tol=1e-9)
+    if bad:
         raise StartError(
-            f"start: the IK solution from the guess is outside the limits of {', '.join(bad)}; "
-            "give another start.ik_guess"
+            f"start: the IK solution from the guess has {bad}; give another start.ik_guess"
         )
+    return q
+
+
+def check_start(robot: Robot, q: np.ndarray, field: str = "start.q") -> np.ndarray:
+    """``q`` if it lies inside the joint limits.
+
+    Raises:
+        StartError: A joint outside its limits, with its value and the limits (and a hint
+            where the values look like degrees).
+    """
+    bad = robot.outside_limits(q)
+    if bad:
+        hint = ""
+        if np.abs(q).max() > 2 * np.pi and np.abs(np.radians(q)).max() <= np.pi * 2:
+            hint = " (degrees? qpik takes radians)"
+        raise StartError(f"{field}: {bad}{hint}")
     return q

@@ -59,8 +59,9 @@ def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
     return header, cols
 
 
-def write_results(results: Results, out: Path) -> list[Path]:
+def write_results(results: Results, out: str | Path) -> list[Path]:
     """Write ``summary.json`` and ``steps.csv`` into ``out``; returns the paths."""
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     header, cols = step_table(results)
     # Shortest round-trip text per float (repr), integers and names as they are.

@@ -116,7 +116,7 @@ def test_open_loop_has_no_feedback(ur10, rng):
 def _seed_task(robot_name, law, resolver="default"):
     from qpik import load_task
 
-    task = {"ur10": "tasks/ur10_seed.yaml", "sawyer": "tasks/sawyer_seed.yaml"}[robot_name]
+    task = {"ur10": "ur10_seed", "sawyer": "sawyer_seed"}[robot_name]
     overrides = {"law.name": law}
     if resolver != "default":
         overrides["resolver.name"] = resolver

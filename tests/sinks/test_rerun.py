@@ -48,7 +48,7 @@ def _column(chunks, name):
 
 @pytest.fixture(scope="module")
 def seed_run():
-    return load_task("tasks/ur10_seed.yaml").run()
+    return load_task("ur10_seed").run()
 
 
 def test_one_row_per_step_on_every_timed_entity(seed_run, tmp_path):
@@ -147,7 +147,7 @@ def test_a_two_joint_arm_gets_a_flat_ellipsoid(tmp_path):
 
 def test_qp_runs_log_the_comparison(tmp_path):
     """A QP run adds its per-step comparison with the closed form."""
-    results = load_task("tasks/ur10_seed_qp.yaml").run()
+    results = load_task("ur10_seed_qp").run()
     rows, _, _, _ = _read(write_recording({"qp": results}, tmp_path / "qp.rrd"))
     for name in ("qd_diff", "qd_diff_rel", "n_active", "status", "solve_us"):
         assert rows[f"/qp/plots/qp/{name}"] == len(results.q)
@@ -211,7 +211,7 @@ def test_compare_rejects_bad_specs(bad, tmp_path):
 def test_physics_runs_log_measurements_and_switches(tmp_path):
     """A scripted physics run logs measured velocity and torque per joint, the active
     controller per step, and one text entry per switch request."""
-    results = load_task("tasks/ur10_physics_switching.yaml").run()
+    results = load_task("ur10_physics_switching").run()
     rows, _, _, _ = _read(write_recording({"sw": results}, tmp_path / "sw.rrd"))
     N = len(results.q)
     for joint in results.robot.joint_names:

@@ -13,7 +13,7 @@ from qpik import ConfigError, load_task
 from qpik.cli import app
 from qpik.run.physics import PhysicsParams, build_physics_model
 
-TASK = "tasks/ur10_physics_qp.yaml"
+TASK = "ur10_physics_qp"
 
 
 @pytest.mark.parametrize("name", ["ur10", "sawyer"])
@@ -160,8 +160,8 @@ def test_seed_edge_in_physics_qp_slows_down_where_the_closed_form_overdrives():
     """The seed path in MuJoCo: on edge c1 -> c2 J^-1 commands far beyond the servos'
     range and leaves the path; the QP keeps every command within the velocity limits and
     stays within 150 mm, back on the path at the end."""
-    qp = load_task("tasks/ur10_seed_physics_qp.yaml").run()
-    closed = load_task("tasks/ur10_seed_physics_qp.yaml", {"resolver.name": "inverse"}).run()
+    qp = load_task("ur10_seed_physics_qp").run()
+    closed = load_task("ur10_seed_physics_qp", {"resolver.name": "inverse"}).run()
     assert np.all(np.abs(qp.qd) <= qp.robot.v_max + 1e-12)
     assert qp.e_pos.max() < 0.15 and qp.e_pos[-1] < 0.02
     assert np.abs(closed.qd).max() > 10 * qp.robot.v_max.max()
@@ -171,7 +171,7 @@ def test_seed_edge_in_physics_qp_slows_down_where_the_closed_form_overdrives():
 def test_physics_step_divides_the_control_step():
     """A requested physics step that does not divide the control step becomes the largest
     one that does and is no longer (the seed's 48.8 ms control step: 49 steps of 0.996 ms)."""
-    r = load_task("tasks/ur10_seed.yaml", {"simulation.type": "physics"}).run()
+    r = load_task("ur10_seed", {"simulation.type": "physics"}).run()
     dt = r.reference.dt
     ts = r.physics.timestep
     assert ts <= 0.001 and abs(dt / ts - round(dt / ts)) < 1e-9

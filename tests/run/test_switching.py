@@ -13,7 +13,7 @@ from qpik import ConfigError, load_task
 from qpik.cli import app
 from qpik.run.switching import ControllerManager, JointTrajectoryController, SwitchRequest
 
-TASK = "tasks/ur10_physics_switching.yaml"
+TASK = "ur10_physics_switching"
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from qpik.cli import app
 from qpik.sinks.files import QP_COLUMNS, STEP_COLUMNS
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TASKS = sorted((ROOT / "tasks").glob("*.yaml"))
 runner = CliRunner()
 

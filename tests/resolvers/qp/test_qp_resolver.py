@@ -187,9 +187,7 @@ def test_acceleration_limits_bound_the_change_of_command(ur10):
     assert np.abs(np.diff(free.qd, axis=0)).max() > a_max * DT  # the bound does something
 
 
-@pytest.mark.parametrize(
-    "task", ["tasks/ur10_elbow_limit_qp.yaml", "tasks/sawyer_seed_qp.yaml"], ids=["ur10", "sawyer"]
-)
+@pytest.mark.parametrize("task", ["ur10_elbow_limit_qp", "sawyer_seed_qp"], ids=["ur10", "sawyer"])
 @pytest.mark.parametrize(
     "overrides",
     [
@@ -216,8 +214,8 @@ def test_mink_backend_agrees_with_qpsolvers_backend(task, overrides):
 
 def test_direct_and_qpsolvers_backends_agree():
     """DAQP called directly and through qpsolvers give the same run."""
-    a = load_task("tasks/ur10_elbow_limit_qp.yaml", {"resolver.backend": "direct"}).run()
-    b = load_task("tasks/ur10_elbow_limit_qp.yaml", {"resolver.backend": "qpsolvers"}).run()
+    a = load_task("ur10_elbow_limit_qp", {"resolver.backend": "direct"}).run()
+    b = load_task("ur10_elbow_limit_qp", {"resolver.backend": "qpsolvers"}).run()
     np.testing.assert_allclose(a.qd, b.qd, atol=1e-10)
 
 
@@ -304,14 +302,14 @@ def test_strict_priority_with_damping_and_nullspace_is_refused():
     way out named."""
     with pytest.raises(ConfigError, match="weighted"):
         load_task(
-            "tasks/sawyer_seed_qp.yaml",
+            "sawyer_seed_qp",
             {"resolver.damping": 0.1, "resolver.priority": "strict"},
         )
 
 
 def test_summary_reports_the_comparison():
     """summary.json's qp block: differences over unconstrained and all steps, status counts."""
-    s = load_task("tasks/ur10_seed_qp.yaml").run().summary()
+    s = load_task("ur10_seed_qp").run().summary()
     qp = s["qp"]
     assert qp["max_qd_diff_rel_inactive"] < 1e-8
     assert qp["max_qd_diff_all"] > 1e-3  # where the velocity limits bind it differs

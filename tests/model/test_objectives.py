@@ -68,8 +68,8 @@ def test_nonpositive_gain_is_refused(sawyer):
 def test_manipulability_objective_raises_minimum_manipulability_on_the_seed_path():
     """Sawyer seed task: the Eq. 10 nullspace term raises the path's minimum
     manipulability, while the task error stays the same and the joints move differently."""
-    with_ns = load_task("tasks/sawyer_seed.yaml").run()
-    without = load_task("tasks/sawyer_seed.yaml", {"resolver.nullspace": None}).run()
+    with_ns = load_task("sawyer_seed").run()
+    without = load_task("sawyer_seed", {"resolver.nullspace": None}).run()
     assert with_ns.manipulability.min() > 1.3 * without.manipulability.min()
     assert np.abs(with_ns.q - without.q).max() > 0.3  # [rad]
     assert abs(with_ns.e_pos.max() - without.e_pos.max()) < 0.2 * without.e_pos.max()
