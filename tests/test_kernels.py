@@ -1,4 +1,4 @@
-"""Compiled kernels against the numpy expressions they replace (qpik.kernels)."""
+"""Compiled kernels against the numpy expressions they replace (the kernels beside their users: laws, resolvers, resolvers/qp, model, run)."""
 
 from __future__ import annotations
 

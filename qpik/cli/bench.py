@@ -54,7 +54,7 @@ def bench(
 
     from rich.progress import Progress
 
-    from qpik.bench.harness import BenchConfig, run_bench
+    from qpik.bench import BenchConfig, run_bench
 
     config = BenchConfig.quick() if quick else BenchConfig()
     if steps is not None:

@@ -128,3 +128,17 @@ def test_run_without_argument_runs_the_default_task(tmp_path, monkeypatch):
     assert result.exit_code == 0, result.output
     summary = json.loads((tmp_path / "runs" / "ur10_seed" / "summary.json").read_text())
     assert summary["task"] == "ur10_seed" and summary["steps"] == 164
+
+
+def test_bench_command_runs_and_names_its_targets(tmp_path):
+    """qpik bench (a few steps, no sweep): exit 0, the latency table, and the targets with
+    the file they come from; report.md and results.json written."""
+    out = tmp_path / "bench"
+    result = CliRunner().invoke(
+        app, ["bench", "--steps", "40", "--no-sweep", "--out", str(out)], terminal_width=200
+    )
+    assert result.exit_code == 0, result.output
+    flat = "".join(result.output.split())  # rich wraps the table cells
+    assert "targets(qpik/bench/targets.json:" in flat and "ur10" in flat
+    assert "targets.json" in (out / "report.md").read_text()
+    assert (out / "results.json").is_file()
