@@ -1,5 +1,7 @@
 """The strict pydantic base of every validated input (task files, physics parameters,
-service messages): unknown keys, NaN and inf are refused; errors name the field."""
+service messages): unknown keys, NaN and inf, strings for numbers and numbers out of a
+physically meaningful range are refused; errors name the field. Each field's docstring
+is its description in the JSON schema (``qpik schema``), units in brackets."""
 
 from __future__ import annotations
 
@@ -7,18 +9,46 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-__all__ = ["NonNegativeFloat", "PositiveFloat", "StrictModel", "Vec3", "Vec4", "format_errors"]
+__all__ = [
+    "Angle",
+    "Coordinate",
+    "Duration",
+    "JointVector",
+    "NonNegativeFloat",
+    "PositiveFloat",
+    "StrictModel",
+    "Vec3",
+    "Vec4",
+    "format_errors",
+]
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-NonNegativeFloat = Annotated[float, Field(ge=0)]
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
+#: Largest magnitude of any number in a config: past it a value is a typo, and squares of
+#: it (gains, dampings) would overflow into inf or NaN.
+LARGE = 1e6
+
+PositiveFloat = Annotated[float, Field(gt=0, le=LARGE)]
+NonNegativeFloat = Annotated[float, Field(ge=0, le=LARGE)]
+Coordinate = Annotated[float, Field(ge=-1e3, le=1e3)]  # [m]
+Angle = Annotated[float, Field(ge=-100.0, le=100.0)]  # [rad]
+Duration = Annotated[float, Field(gt=0, le=1e5)]  # [s]
+Vec3 = Annotated[list[Coordinate], Field(min_length=3, max_length=3)]
+Vec4 = Annotated[
+    list[Annotated[float, Field(ge=-LARGE, le=LARGE)]], Field(min_length=4, max_length=4)
+]
+JointVector = Annotated[list[Angle], Field(min_length=1, max_length=1000)]  # [rad]
 
 
 class StrictModel(BaseModel):
-    """Forbids unknown fields and non-finite numbers; validates assignments too."""
+    """Forbids unknown fields, non-finite numbers and strings where numbers belong;
+    validates assignments too; field docstrings are the schema's descriptions."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        validate_assignment=True,
+        strict=True,
+        use_attribute_docstrings=True,
+    )
 
 
 def _clean_loc(loc: tuple, prefix: str = "") -> str:

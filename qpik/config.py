@@ -8,13 +8,24 @@ and gains all fail with one line that names the field.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from qpik._schema import PositiveFloat, StrictModel, Vec3, Vec4, format_errors
+from qpik._schema import (
+    Angle,
+    Coordinate,
+    Duration,
+    JointVector,
+    PositiveFloat,
+    StrictModel,
+    Vec3,
+    Vec4,
+    format_errors,
+)
 from qpik.errors import ConfigError
 from qpik.laws import LAWS
 from qpik.model.objectives import OBJECTIVES
@@ -32,6 +43,9 @@ OBJECTIVE_NAMES = tuple(OBJECTIVES)
 PROFILE_NAMES = tuple(PROFILES)
 
 __all__ = [
+    "MAX_STEPS",
+    "MAX_TASK_BYTES",
+    "FrameConfig",
     "GainConfig",
     "LawConfig",
     "LimitsConfig",
@@ -50,6 +64,11 @@ __all__ = [
 
 PositiveVec3 = Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]
 
+#: At most this many control steps in a run (1000 s at 1 kHz): its per-step record is
+#: allocated before the run.
+MAX_STEPS = 1_000_000
+#: A task file larger than this is refused before it is parsed.
+MAX_TASK_BYTES = 1_000_000
 
 _Strict = StrictModel
 
@@ -58,8 +77,10 @@ class _Orientation(_Strict):
     """An orientation: ``euler_zyx: [z, y, x]`` [rad] (MATLAB eul2quat order) or
     ``quat: [w, x, y, z]`` (normalised on use)."""
 
-    euler_zyx: Vec3 | None = None
+    euler_zyx: Annotated[list[Angle], Field(min_length=3, max_length=3)] | None = None
+    """[rad] ZYX Euler angles given as [z, y, x], as the seed's eul2quat reads them."""
     quat: Vec4 | None = None
+    """Unit quaternion [w, x, y, z] (normalised on use; not zero)."""
 
     @model_validator(mode="after")
     def _one_orientation(self) -> _Orientation:
@@ -73,46 +94,88 @@ class _Orientation(_Strict):
 class BaseConfig(_Orientation):
     """Pose of the robot's base (the chain's root body) in the world."""
 
-    position: Vec3 = [0.0, 0.0, 0.0]  # [m]
+    position: Vec3 = [0.0, 0.0, 0.0]
+    """[m] base position in the world frame."""
+
+
+class FrameConfig(_Strict):
+    """An end-effector frame on a body, for models without a site (a URDF)."""
+
+    body: Annotated[str, Field(min_length=1)]
+    """The body the tool frame is fixed to."""
+    offset: Vec3 = [0.0, 0.0, 0.0]
+    """[m] the frame's position in the body's frame."""
 
 
 class RobotConfig(_Strict):
-    """``model``: a shipped robot (``ur10``, ``sawyer``) or a path to an MJCF file
-    (relative to the task file); ``site``: the end-effector site (default: the shipped
-    robot's)."""
+    """The arm: a shipped robot or a model file, its end effector and base."""
 
     model: str = "ur10"
+    """A shipped robot (ur10, sawyer) or a path to an MJCF or URDF file (relative to the task file)."""
     site: str | None = None
+    """The end-effector site (default: the shipped robot's)."""
+    frame: FrameConfig | None = None
+    """Instead of a site: a frame on a body (added to the model), e.g. for a URDF."""
     base: BaseConfig = BaseConfig()
+    """Pose of the robot's base in the world."""
+    velocity_limits: list[PositiveFloat] | dict[str, PositiveFloat] | None = None
+    """[rad/s] joint velocity limits, one per joint or by joint name (default: the model's)."""
+
+    @model_validator(mode="after")
+    def _one_tool(self) -> RobotConfig:
+        if self.site is not None and self.frame is not None:
+            raise ValueError("give either site or frame, not both")
+        return self
 
 
 class SeedReferenceConfig(_Strict):
     """The seed's four-corner closed path (its generateReferenceTrajectory)."""
 
     type: Literal["seed"]
-    zoffset: float = 1.0  # [m] base height above ground, added to the corners' z
-    tfinal: PositiveFloat = 8.0  # [s]
-    samples_per_segment: Annotated[int, Field(ge=2)] = 41
-    substeps: Annotated[int, Field(ge=1)] = 1  # control steps per seed sample
+    """The seed's path."""
+    zoffset: Coordinate = 1.0
+    """[m] base height above ground, added to the corners' z."""
+    tfinal: Duration = 8.0
+    """[s] time for the whole closed path."""
+    samples_per_segment: Annotated[int, Field(ge=2, le=MAX_STEPS)] = 41
+    """Samples per edge of the square (the seed's 41)."""
+    substeps: Annotated[int, Field(ge=1, le=10_000)] = 1
+    """Control steps per seed sample."""
+
+    @model_validator(mode="after")
+    def _size(self) -> SeedReferenceConfig:
+        steps = 4 * self.samples_per_segment * self.substeps
+        if steps > MAX_STEPS:
+            raise ValueError(f"{steps} control steps; at most {MAX_STEPS:,}")
+        return self
 
 
 class WaypointConfig(_Orientation):
     """A waypoint: position [m] and orientation (default: the previous waypoint's)."""
 
     position: Vec3
+    """[m] world frame."""
 
 
 class WaypointsReferenceConfig(_Strict):
     """Straight segments through waypoints, timed by a velocity profile."""
 
     type: Literal["waypoints"]
-    waypoints: Annotated[list[WaypointConfig], Field(min_length=1)]
-    duration: PositiveFloat | None = None  # [s] total, split evenly over the segments
-    durations: list[PositiveFloat] | None = None  # [s] per segment
+    """Segments through waypoints."""
+    waypoints: Annotated[list[WaypointConfig], Field(min_length=1, max_length=10_000)]
+    """The waypoints, in order (the first needs an orientation)."""
+    duration: Duration | None = None
+    """[s] total, split evenly over the segments."""
+    durations: list[Duration] | None = None
+    """[s] one per segment."""
     profile: Literal[PROFILE_NAMES] = "triangular"
-    accel_fraction: Annotated[float, Field(gt=0, le=0.5)] = 0.25  # trapezoidal only
+    """Velocity profile along each segment (triangular is the seed's)."""
+    accel_fraction: Annotated[float, Field(gt=0, le=0.5)] = 0.25
+    """Trapezoidal profile: fraction of a segment spent accelerating."""
     closed: bool = False
-    dt: PositiveFloat = 0.01  # [s] control step
+    """Return from the last waypoint to the first."""
+    dt: Annotated[float, Field(ge=1e-5, le=10.0)] = 0.01
+    """[s] control step."""
 
     @model_validator(mode="after")
     def _timing(self) -> WaypointsReferenceConfig:
@@ -128,6 +191,8 @@ class WaypointsReferenceConfig(_Strict):
         total = self.duration if self.duration is not None else sum(self.durations or [])
         if self.dt > total:
             raise ValueError(f"dt ({self.dt} s) is longer than the trajectory ({total} s)")
+        if total / self.dt > MAX_STEPS:
+            raise ValueError(f"{total / self.dt:.3g} control steps; at most {MAX_STEPS:,}")
         return self
 
 
@@ -135,14 +200,18 @@ class GainConfig(_Strict):
     """Per-part gains K_p, K_o [1/s]: a number or one per axis."""
 
     position: PositiveFloat | PositiveVec3 = 10.0
+    """[1/s] K_p, one value or [kx, ky, kz]."""
     orientation: PositiveFloat | PositiveVec3 = 10.0
+    """[1/s] K_o, one value or one per axis."""
 
 
 class LawConfig(_Strict):
     """The IK law (error representation) and its gain K (a number sets both parts)."""
 
     name: Literal[LAW_NAMES] = "quaternion"
+    """The law: open_loop (Eq. 2), euler (Eq. 3-5), angle_axis (Eq. 16-23), quaternion (Eq. 24-27)."""
     gain: PositiveFloat | GainConfig = 10.0
+    """[1/s] K: one number for both parts, or {position, orientation}."""
 
     def gains(self) -> GainConfig:
         if isinstance(self.gain, GainConfig):
@@ -154,34 +223,51 @@ class NullspaceConfig(_Strict):
     """Secondary objective for the nullspace term of Eq. 6 and its gain eta."""
 
     objective: Literal[OBJECTIVE_NAMES]
+    """manipulability (Eq. 10), condition (Eq. 11) or joint_centering."""
     gain: PositiveFloat = 1.0
+    """eta, the objective's gain."""
 
 
 class LimitsConfig(_Strict):
     """Joint limits the QP resolver enforces as hard bounds."""
 
     position: bool = True
+    """Position limits over the step."""
     velocity: bool = True
-    acceleration: PositiveFloat | list[PositiveFloat] | None = None  # [rad/s^2]
-    margin: Annotated[float, Field(ge=0)] = 0.0  # [rad] kept from the position limits
+    """The model's velocity limits (they always win)."""
+    acceleration: PositiveFloat | list[PositiveFloat] | None = None
+    """[rad/s^2] acceleration limits, one value or one per joint."""
+    margin: Annotated[float, Field(ge=0, le=10.0)] = 0.0
+    """[rad] distance kept from the position limits."""
     velocity_scale: Annotated[float, Field(gt=0, le=1)] = 1.0
+    """Fraction of the velocity limits to allow."""
 
 
 class ResolverConfig(_Strict):
     """How the task problem becomes joint velocities: closed form or a QP."""
 
     name: Literal[RESOLVER_NAMES] = "pinv"
-    damping: Annotated[float, Field(ge=0)] | None = None  # lambda: dls 0.05, qp 0 by default
-    rcond: Annotated[float, Field(gt=0, lt=1)] = 1e-10  # pinv cut-off
+    """inverse (Eq. 4), pinv (Eq. 6-8), dls (Eq. 12-15) or qp."""
+    damping: Annotated[float, Field(ge=0, le=100.0)] | None = None
+    """lambda: dls (default 0.05) or the QP's DLS twin (default 0)."""
+    rcond: Annotated[float, Field(gt=0, lt=1)] = 1e-10
+    """pinv: singular values below rcond sigma_max count as zero."""
     nullspace: NullspaceConfig | None = None
-    # QP resolver only:
+    """pinv or qp: a secondary objective in the nullspace (Eq. 6)."""
     solver: str = "daqp"
+    """qp: the QP solver, by qpsolvers' name (qpik solvers lists them)."""
     backend: Literal[BACKEND_CHOICES] = "auto"
+    """qp: auto, direct, qpsolvers or mink."""
     priority: Literal[PRIORITIES] = "strict"
-    weight: PositiveFloat = 1e-3  # weighted priority: weight of ||q_dot - q0_dot||^2
+    """qp with a nullspace objective: strict (Eq. 6 exactly) or weighted."""
+    weight: PositiveFloat = 1e-3
+    """qp, weighted priority: weight of the secondary cost."""
     limits: LimitsConfig = LimitsConfig()
+    """qp: the hard joint bounds."""
     on_failure: Literal[FAILURE_POLICIES] = "fallback"
+    """qp: what a step does when the solver finds no solution (hold, fallback, abort)."""
     solver_options: dict[str, float | int | bool | str] = {}
+    """qp: solver settings replacing qpik's tuned ones (unknown keys are refused)."""
 
     @model_validator(mode="after")
     def _consistent(self) -> ResolverConfig:
@@ -211,30 +297,42 @@ class ResolverConfig(_Strict):
 class ControllerSpec(_Strict):
     """A named controller for a switching script."""
 
-    name: Annotated[str, Field(min_length=1)]
+    name: Annotated[str, Field(min_length=1, max_length=100)]
+    """The controller's name (unique in the script)."""
     type: Literal["ik", "joint_trajectory"]
-    # joint_trajectory: "start" (the IK task's start), "hold" (where it starts), or joints
-    target: Literal["start", "hold"] | list[float] = "hold"
-    duration: PositiveFloat = 1.0  # [s] to reach the target
-    gain: PositiveFloat = 10.0  # [1/s] position feedback kp (ki = kp^2 / 4)
-    bumpless: Annotated[float, Field(ge=0)] = 0.05  # [s] ik: blend-out of the last command
+    """ik (the task's law and resolver) or joint_trajectory."""
+    target: Literal["start", "hold"] | JointVector = "hold"
+    """joint_trajectory: start (the IK start), hold (where it starts), or joints [rad]."""
+    duration: Duration = 1.0
+    """[s] joint_trajectory: time to reach the target."""
+    gain: PositiveFloat = 10.0
+    """[1/s] joint_trajectory: position feedback kp (ki = kp^2 / 4)."""
+    bumpless: Annotated[float, Field(ge=0, le=10.0)] = 0.05
+    """[s] ik: time constant of the blend out of the previous command."""
 
 
 class SwitchSpec(_Strict):
     """Start/stop controllers at a time, as ros_control's switch_controller."""
 
-    at: Annotated[float, Field(ge=0)]  # [s]
+    at: Annotated[float, Field(ge=0, le=1e5)]
+    """[s] when the request applies (the first step at or after it)."""
     start: list[str] = []
+    """Controllers to start."""
     stop: list[str] = []
+    """Controllers to stop."""
     strictness: Literal["strict", "best_effort"] = "strict"
+    """strict rejects a request naming an unknown controller; best_effort skips it."""
 
 
 class ScriptConfig(_Strict):
     """Controllers and the switches between them, for a physics run of ``duration``."""
 
-    duration: PositiveFloat  # [s]
+    duration: Duration
+    """[s] length of the scripted run."""
     controllers: Annotated[list[ControllerSpec], Field(min_length=1)]
+    """The named controllers."""
     switches: list[SwitchSpec] = []
+    """The switch requests, by time."""
 
     @model_validator(mode="after")
     def _unique(self) -> ScriptConfig:
@@ -249,8 +347,11 @@ class SimulationConfig(PhysicsParams):
     of :class:`~qpik.run.physics.PhysicsParams`)."""
 
     type: Literal["kinematic", "physics"] = "kinematic"
-    initial_q: list[float] | None = None  # [rad] where a scripted run starts (default qpos0)
+    """kinematic (q += q_dot dt) or physics (MuJoCo under velocity servos)."""
+    initial_q: JointVector | None = None
+    """[rad] where a scripted run starts (default: the model's qpos0)."""
     script: ScriptConfig | None = None
+    """physics: named controllers and switches between them."""
 
     @model_validator(mode="after")
     def _script_needs_physics(self) -> SimulationConfig:
@@ -263,8 +364,10 @@ class StartConfig(_Strict):
     """Start at ``q`` [rad], or at the IK solution of the first reference pose found
     from ``ik_guess`` (which picks the arm's branch; default: the model's qpos0)."""
 
-    q: list[float] | None = None
-    ik_guess: list[float] | None = None
+    q: JointVector | None = None
+    """[rad] start exactly here (inside the limits)."""
+    ik_guess: JointVector | None = None
+    """[rad] start at the IK solution of the first reference pose found from here."""
 
     @model_validator(mode="after")
     def _one_start(self) -> StartConfig:
@@ -277,67 +380,33 @@ class TaskConfig(_Strict):
     """A whole task: what runs when you call ``qpik run TASK.yaml``."""
 
     name: str = "task"
-    description: str = ""
+    """The run's name: its output folder runs/NAME (letters, digits, _ . -; no leading dot)."""
+    description: Annotated[str, Field(max_length=2000)] = ""
+    """One line on what the task shows."""
     robot: RobotConfig = RobotConfig()
+    """The arm."""
     reference: Annotated[
         SeedReferenceConfig | WaypointsReferenceConfig, Field(discriminator="type")
     ]
+    """The path to follow: the seed's or waypoints."""
     law: LawConfig = LawConfig()
+    """The IK law and its gain."""
     resolver: ResolverConfig = ResolverConfig()
+    """How the law's task becomes joint velocities."""
     start: StartConfig = StartConfig()
+    """Where the arm starts."""
     simulation: SimulationConfig = SimulationConfig()
+    """The plant: kinematic or physics."""
 
     @field_validator("name")
     @classmethod
     def _name(cls, v: str) -> str:
-        if not v or any(c in v for c in "/\\\0"):
-            raise ValueError("must be a non-empty name without slashes")
+        if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}", v):
+            raise ValueError(
+                "must be 1 to 100 letters, digits, '_', '.' or '-', not starting with '.' "
+                "(it names the output folder)"
+            )
         return v
-
-
-def _clean_loc(loc: tuple) -> str:
-    parts = list(loc)
-    # The discriminated reference union puts its tag after "reference".
-    if len(parts) > 1 and parts[0] == "reference" and parts[1] in ("seed", "waypoints"):
-        del parts[1]
-    # Other unions (number | list | model) put the member's type name in the path.
-    keep = [
-        str(p) for p in parts if not (isinstance(p, str) and (p[:1].isupper() or p in _TYPE_TAGS))
-    ]
-    return ".".join(keep) or "task"
-
-
-_TYPE_TAGS = {"float", "int", "str", "constrained-float", "list[float]", "list[constrained-float]"}
-_MISMATCH = ("_type", "_parsing")
-
-
-def _format_errors(exc: ValidationError) -> str:
-    """One line naming each offending field; of a union's alternatives, the one that
-    fits the input's shape."""
-    errors = [(_clean_loc(e["loc"]), e) for e in exc.errors()]
-    messages: list[str] = []
-    for loc, err in errors:
-        if err["type"].endswith(_MISMATCH):
-            # A union member of the wrong shape: skip it when another member says more.
-            others = [
-                e
-                for other, e in errors
-                if e is not err
-                and (other == loc or other.startswith(loc + "."))
-                and not e["type"].endswith(_MISMATCH)
-            ]
-            if others:
-                continue
-        msg = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "extra_forbidden":
-            msg = "unknown field"
-        elif err["type"] == "missing":
-            msg = "missing field"
-        line = f"{loc}: {msg}"
-        if line not in messages:
-            messages.append(line)
-    extra = f" (and {len(messages) - 3} more)" if len(messages) > 3 else ""
-    return "; ".join(messages[:3]) + extra
 
 
 def parse_task_config(data: Any, source: str = "task") -> TaskConfig:
@@ -354,15 +423,40 @@ def parse_task_config(data: Any, source: str = "task") -> TaskConfig:
         return TaskConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(f"{source}: {format_errors(exc)}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: nested too deeply for a task") from None
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key given twice in one mapping."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 def read_task_dict(path: str | Path) -> dict:
-    """Read a task YAML file into a dict (not yet validated)."""
+    """Read a task YAML file into a dict (not yet validated).
+
+    Raises:
+        ConfigError: A missing, oversized, non-text or invalid file (duplicate keys and
+            nesting too deep for a task included), or one that is not a mapping.
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"task file not found: {path}")
+    size = path.stat().st_size
+    if size > MAX_TASK_BYTES:
+        raise ConfigError(f"{path}: {size:,} bytes; a task file has at most {MAX_TASK_BYTES:,}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -370,8 +464,12 @@ def read_task_dict(path: str | Path) -> dict:
         raise ConfigError(f"{path}: invalid YAML{where}: {problem}") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text file") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply for a task file") from None
     if data is None:
         raise ConfigError(f"{path}: the file is empty")
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a task must be a mapping of fields, got {type(data).__name__}")
     return data
 
 

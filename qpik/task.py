@@ -94,26 +94,32 @@ def _orientation(o: Any) -> np.ndarray | None:
 
 
 def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
-    """The task's robot, with its base placed."""
+    """The task's robot, with its base placed, its tool frame and velocity limits."""
     rc = cfg.robot
     base_q = _orientation(rc.base)
     base_p = np.asarray(rc.base.position, dtype=float)
+    frame = None if rc.frame is None else (rc.frame.body, tuple(rc.frame.offset))
+    extra = {"frame": frame, "velocity_limits": rc.velocity_limits}
     if rc.model in BUILTIN_ROBOTS:
         spec = BUILTIN_ROBOTS[rc.model]
         return Robot(
-            builtin_robot_path(rc.model), rc.site or spec.site, base_p, base_q, name=spec.name
-        )
+            builtin_robot_path(rc.model), rc.site or spec.site, base_p, base_q, name=spec.name,
+            **extra,
+        )  # fmt: skip
     path = Path(rc.model)
     if not path.is_absolute() and base_dir is not None:
         path = base_dir / path
     if not path.is_file():
         raise ConfigError(
             f"robot.model: unknown robot {rc.model!r}: not one of {', '.join(BUILTIN_ROBOTS)} "
-            "and no such MJCF file"
+            "and no such MJCF or URDF file"
         )
-    if rc.site is None:
-        raise ConfigError("robot.site: required for a robot model file (the end-effector site)")
-    return Robot(path, rc.site, base_p, base_q)
+    if rc.site is None and rc.frame is None:
+        raise ConfigError(
+            "robot.site: required for a robot model file (the end-effector site), or give "
+            "robot.frame: {body: NAME, offset: [x, y, z]}"
+        )
+    return Robot(path, rc.site or "", base_p, base_q, **extra)
 
 
 def build_reference(cfg: TaskConfig) -> Reference:

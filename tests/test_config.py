@@ -81,7 +81,7 @@ def test_start_outside_limits_is_a_start_error():
     with pytest.raises(StartError, match=r"start\.q: elbow_joint 4 outside \[-3\.142, 3\.142\]"):
         load_task({"name": "x", "reference": SEED, "start": {"q": [0, 0, 4.0, 0, 0, 0]}})
     with pytest.raises(StartError, match="degrees"):
-        load_task({"name": "x", "reference": SEED, "start": {"q": [0, -90, 200, 0, 90, 0]}})
+        load_task({"name": "x", "reference": SEED, "start": {"q": [0, -90, 95, 0, 90, 0]}})
 
 
 def test_unreachable_first_pose_is_a_start_error():

@@ -11,7 +11,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from qpik.cli.app import app, console, fail, fmt, run_label, task_path
+from qpik.cli.app import app, console, err_console, fail, fmt, run_label, task_path
 from qpik.errors import QpikError
 from qpik.laws import LAWS
 from qpik.model.objectives import OBJECTIVES
@@ -159,7 +159,16 @@ def run(
     if quiet:
         console.print(str(out_dir))
         return
-    console.print(_summary_table(results.summary()))
+    summary = results.summary()
+    unlimited = summary["joints_without_velocity_limit"]
+    if unlimited:
+        err_console.print(
+            f"[yellow]warning:[/] the model gives no velocity limit for {', '.join(unlimited)}: "
+            "their speeds are not checked (robot.velocity_limits sets them)",
+            highlight=False,
+            soft_wrap=True,
+        )
+    console.print(_summary_table(summary))
     console.print(f"wrote {', '.join(str(p) for p in written)}")
 
 

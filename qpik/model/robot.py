@@ -7,6 +7,7 @@ world frame; Jacobian rows are ``[linear; angular]`` (geometric Jacobian, Eq. 20
 from __future__ import annotations
 
 import itertools
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,9 +19,46 @@ from qpik.model._kernels import jacobian_derivative_inner as _jacobian_derivativ
 from qpik.model.rotations import euler_rate_matrix, quat2eul, quat_mul
 from qpik.paths import data_dir
 
-__all__ = ["BUILTIN_ROBOTS", "Robot", "RobotSpec", "condition_number", "manipulability"]
+__all__ = [
+    "BUILTIN_ROBOTS",
+    "FRAME_SITE",
+    "Robot",
+    "RobotSpec",
+    "condition_number",
+    "load_spec",
+    "manipulability",
+]
 
+#: A joint's velocity limit in an MJCF: ``<numeric name="qpik:velocity_limit:JOINT"
+#: data="3.14"/>`` [rad/s] (MuJoCo has no such attribute); a URDF's ``<limit velocity>``.
 VELOCITY_LIMIT_PREFIX = "qpik:velocity_limit:"
+#: The site qpik adds for ``frame=(body, offset)``.
+FRAME_SITE = "qpik_tool"
+
+
+def load_spec(path: Path, frame: tuple[str, tuple[float, float, float]] | None = None):
+    """The model file (MJCF or URDF) as a ``mujoco.MjSpec``, with the site
+    :data:`FRAME_SITE` added at ``frame = (body, offset [m])`` if given.
+
+    Raises:
+        RobotModelError: The file does not parse, or the body does not exist.
+    """
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:  # MuJoCo's parse errors
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
+        raise RobotModelError(f"cannot load robot model {path}: {first}") from None
+    if frame is not None:
+        body_name, offset = frame
+        body = spec.body(body_name)
+        if body is None:
+            names = [b.name for b in spec.bodies if b.name]
+            raise RobotModelError(
+                f"robot.frame.body: the model has no body {body_name!r}; its bodies are: "
+                f"{', '.join(names) or 'none'}"
+            )
+        body.add_site(name=FRAME_SITE, pos=list(offset))
+    return spec
 
 
 @dataclass(frozen=True)
@@ -70,6 +108,10 @@ class Robot:
         base_quat: World orientation ``[w, x, y, z]`` of the root body's frame, composed
             in front of the model's own root body orientation.
         name: A display name (defaults to the model's name).
+        frame: ``(body, offset [m])``: add the site :data:`FRAME_SITE` there (for a model
+            without a tool site, e.g. a URDF) and use it; ``site`` is then ignored.
+        velocity_limits: [rad/s] per joint (a sequence in chain order, or a dict by joint
+            name) replacing the model's.
 
     Raises:
         RobotModelError: The file cannot be read, the site does not exist, or the chain
@@ -83,7 +125,10 @@ class Robot:
         base_position: np.ndarray | None = None,
         base_quat: np.ndarray | None = None,
         name: str | None = None,
+        frame: tuple[str, tuple[float, float, float]] | None = None,
+        velocity_limits: list[float] | dict[str, float] | None = None,
     ) -> None:
+        self.frame = frame
         if isinstance(model, mujoco.MjModel):
             self.model = model
             self.path: Path | None = None
@@ -92,11 +137,13 @@ class Robot:
             if not path.is_file():
                 raise RobotModelError(f"robot model file not found: {path}")
             try:
-                self.model = mujoco.MjModel.from_xml_path(str(path))
-            except ValueError as exc:  # MuJoCo's parse and compile errors
-                first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
+                self.model = load_spec(path, frame).compile()
+            except ValueError as exc:  # MuJoCo's compile errors
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else "compile error"
                 raise RobotModelError(f"cannot load robot model {path}: {first}") from None
             self.path = path
+            if frame is not None:
+                site = FRAME_SITE
         m = self.model
         self.name = name or m.names[: m.names.find(b"\0")].decode() or "robot"
         self.site_name = site
@@ -117,7 +164,9 @@ class Robot:
         rng = np.array([m.jnt_range[j] for j in self.joint_ids], dtype=float)
         self.q_min = np.where(limited, rng[:, 0], -np.inf)  # [rad]
         self.q_max = np.where(limited, rng[:, 1], np.inf)  # [rad]
-        self.v_max = self._velocity_limits()  # [rad/s]
+        self.v_max = self._velocity_limits()  # [rad/s] (inf: the model has none)
+        if velocity_limits is not None:
+            self._override_velocity_limits(velocity_limits)
         if base_position is not None or base_quat is not None:
             self._set_base(base_position, base_quat)
 
@@ -160,7 +209,10 @@ class Robot:
     def _velocity_limits(self) -> np.ndarray:
         m = self.model
         v = np.full(self.n, np.inf)
+        urdf = self._urdf_velocity_limits()
         for i, name in enumerate(self.joint_names):
+            if name in urdf:
+                v[i] = urdf[name]
             nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, VELOCITY_LIMIT_PREFIX + name)
             if nid >= 0:
                 value = float(m.numeric_data[m.numeric_adr[nid]])
@@ -170,6 +222,48 @@ class Robot:
                     )
                 v[i] = value
         return v
+
+    def _urdf_velocity_limits(self) -> dict[str, float]:
+        if self.path is None or self.path.suffix.lower() != ".urdf":
+            return {}
+        try:
+            root = ET.parse(self.path).getroot()
+        except ET.ParseError:
+            return {}
+        out = {}
+        for joint in root.iter("joint"):
+            limit = joint.find("limit")
+            if limit is not None and limit.get("velocity") is not None:
+                try:
+                    value = float(limit.get("velocity"))
+                except ValueError:
+                    continue
+                if np.isfinite(value) and value > 0:
+                    out[joint.get("name")] = value
+        return out
+
+    def _override_velocity_limits(self, limits: list[float] | dict[str, float]) -> None:
+        if isinstance(limits, dict):
+            unknown = sorted(set(limits) - set(self.joint_names))
+            if unknown:
+                raise RobotModelError(
+                    f"robot.velocity_limits: no joint {unknown[0]!r} on the chain (joints: "
+                    f"{', '.join(self.joint_names)})"
+                )
+            for i, name in enumerate(self.joint_names):
+                if name in limits:
+                    self.v_max[i] = float(limits[name])
+            return
+        if len(limits) != self.n:
+            raise RobotModelError(
+                f"robot.velocity_limits: needs {self.n} values, one per joint, got {len(limits)}"
+            )
+        self.v_max[:] = np.asarray(limits, dtype=float)
+
+    @property
+    def joints_without_velocity_limit(self) -> list[str]:
+        """Chain joints whose velocity is unlimited (the model gave no limit)."""
+        return [n for n, v in zip(self.joint_names, self.v_max, strict=True) if not np.isfinite(v)]
 
     def _set_base(self, position: np.ndarray | None, quat: np.ndarray | None) -> None:
         m = self.model

@@ -96,6 +96,8 @@ class Results:
             "max_joint_speed": float(np.abs(self.qd).max()),
             "median_step_us": float(np.median(self.step_us)),
             "limit_violations": self.limit_violations(),
+            # Speeds of these joints are not checked: the model gave them no limit.
+            "joints_without_velocity_limit": self.robot.joints_without_velocity_limit,
             **({"qp": self.qp.summary()} if self.qp is not None else {}),
             **({"physics": self.physics.summary(self.qd)} if self.physics is not None else {}),
         }

@@ -24,9 +24,9 @@ import mujoco
 import numpy as np
 from pydantic import Field, ValidationError
 
-from qpik._schema import NonNegativeFloat, PositiveFloat, StrictModel, Vec3, format_errors
+from qpik._schema import Duration, NonNegativeFloat, PositiveFloat, StrictModel, format_errors
 from qpik.errors import ConfigError, ControlError, RobotModelError
-from qpik.model.robot import Robot
+from qpik.model.robot import Robot, load_spec
 from qpik.run.plant import Measurement
 
 __all__ = ["PhysicsParams", "PhysicsPlant", "PhysicsRecord", "Pulse", "build_physics_model"]
@@ -35,9 +35,14 @@ __all__ = ["PhysicsParams", "PhysicsPlant", "PhysicsRecord", "Pulse", "build_phy
 class Pulse(StrictModel):
     """An external force on the tool's body for a while."""
 
-    force: Vec3  # [N], world frame
-    start: NonNegativeFloat = 0.0  # [s]
-    duration: PositiveFloat = 0.1  # [s]
+    force: Annotated[
+        list[Annotated[float, Field(ge=-1e5, le=1e5)]], Field(min_length=3, max_length=3)
+    ]
+    """[N] world frame."""
+    start: Annotated[float, Field(ge=0, le=1e5)] = 0.0
+    """[s] when the push begins."""
+    duration: Duration = 0.1
+    """[s] how long it lasts."""
 
 
 class PhysicsParams(StrictModel):
@@ -48,17 +53,28 @@ class PhysicsParams(StrictModel):
         ConfigError: A field out of range, naming it (``simulation.damping``).
     """
 
-    timestep: PositiveFloat = 0.001  # [s] physics step (the largest dividing dt is used)
-    kv: PositiveFloat | list[PositiveFloat] = 200.0  # [N m s/rad] servo gain(s), per joint
-    damping: NonNegativeFloat = 0.5  # [N m s/rad] joint viscous damping
-    frictionloss: NonNegativeFloat = 0.0  # [N m] joint dry friction
-    armature: NonNegativeFloat = 0.05  # [kg m^2] rotor inertia at each joint
-    gravity: bool = True  # 9.81 m/s^2 down, or off
-    payload: NonNegativeFloat = 0.0  # [kg] at the tool site
-    noise: NonNegativeFloat = 0.0  # [rad] std of the joint position measurement noise
-    latency: Annotated[int, Field(ge=0)] = 0  # [control steps] command to servo delay
-    pulse: Pulse | None = None  # an external force pulse on the tool
-    seed: int = 0  # of the measurement noise
+    timestep: Annotated[float, Field(ge=1e-6, le=0.1)] = 0.001
+    """[s] physics step (the largest that divides the control step is used)."""
+    kv: PositiveFloat | list[PositiveFloat] = 200.0
+    """[N m s/rad] velocity servo gain, one value or one per joint."""
+    damping: NonNegativeFloat = 0.5
+    """[N m s/rad] joint viscous damping."""
+    frictionloss: NonNegativeFloat = 0.0
+    """[N m] joint dry friction (a disturbance the feedback must beat)."""
+    armature: Annotated[float, Field(ge=0, le=1e3)] = 0.05
+    """[kg m^2] rotor inertia reflected at each joint."""
+    gravity: bool = True
+    """9.81 m/s^2 down, or off."""
+    payload: Annotated[float, Field(ge=0, le=1e3)] = 0.0
+    """[kg] mass at the tool site."""
+    noise: Annotated[float, Field(ge=0, le=1.0)] = 0.0
+    """[rad] standard deviation of the joint position measurement noise."""
+    latency: Annotated[int, Field(ge=0, le=10_000)] = 0
+    """[control steps] delay from a command to the servos."""
+    pulse: Pulse | None = None
+    """An external force pulse on the tool."""
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = 0
+    """Seed of the measurement noise."""
 
     def __init__(self, **data: Any) -> None:
         try:
@@ -85,7 +101,7 @@ def build_physics_model(robot: Robot, params: PhysicsParams) -> mujoco.MjModel:
     """The robot's model with dynamics and velocity servos (see the module docstring)."""
     if robot.path is None:
         raise RobotModelError("physics needs the robot's model file")
-    spec = mujoco.MjSpec.from_file(str(robot.path))
+    spec = load_spec(robot.path, robot.frame)
     spec.option.timestep = params.timestep
     # Velocity servos are stiff damping terms: the implicit-in-velocity integrator keeps
     # them stable at any gain (explicit Euler needs kv dt / I < 2).

@@ -216,3 +216,57 @@ def test_jacobian_derivative_matches_finite_differences(robot, rng):
         np.testing.assert_allclose(
             robot.jacobian_derivative_inner(J, A), np.einsum("rc,irc->i", A, H), atol=1e-12
         )
+
+
+URDF = """<?xml version="1.0"?>
+<robot name="three_link">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"
+    ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l1"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"
+    ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"
+    ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l3"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01"
+    ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="2.0"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0 0.5"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="10" velocity="1.5"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.4 0 0"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10"/></joint>
+</robot>
+"""
+
+
+def test_urdf_with_a_frame_and_its_velocity_limits(tmp_path):
+    """A URDF (no sites): robot.frame adds the tool site on a body at an offset, the URDF's
+    velocity limits are read, a joint without one is reported, and the YAML's
+    velocity_limits set it; FK puts the tool where the URDF says."""
+    from qpik import load_task
+
+    (tmp_path / "arm.urdf").write_text(URDF)
+    robot = Robot(tmp_path / "arm.urdf", "", frame=("l3", (0.3, 0.0, 0.0)))
+    np.testing.assert_allclose(robot.v_max[:2], [2.0, 1.5])
+    assert robot.joints_without_velocity_limit == ["j3"]
+    p, _ = robot.fk(np.zeros(3))
+    np.testing.assert_allclose(p, [0.7, 0.0, 0.5], atol=1e-12)
+    task = {
+        "name": "urdf",
+        "robot": {"model": "arm.urdf", "frame": {"body": "l3", "offset": [0.3, 0, 0]},
+                  "velocity_limits": {"j3": 1.0}},
+        "reference": {"type": "waypoints", "dt": 0.01, "duration": 1.0,
+                      "waypoints": [{"position": [0.6, 0.1, 0.6], "quat": [1, 0, 0, 0]}]},
+        "start": {"q": [0.0, 0.0, 0.0]},
+    }  # fmt: skip
+    (tmp_path / "task.yaml").write_text(__import__("yaml").safe_dump(task))
+    t = load_task(tmp_path / "task.yaml")
+    np.testing.assert_allclose(t.robot.v_max, [2.0, 1.5, 1.0])
+    assert t.run().summary()["joints_without_velocity_limit"] == []
+
+
+def test_missing_body_for_a_frame_names_the_bodies(tmp_path):
+    """robot.frame on a body the model lacks: one line listing the bodies."""
+    (tmp_path / "arm.urdf").write_text(URDF)
+    with pytest.raises(RobotModelError, match=r"robot\.frame\.body.*l3"):
+        Robot(tmp_path / "arm.urdf", "", frame=("nope", (0.0, 0.0, 0.0)))
