@@ -30,7 +30,7 @@ PositiveFloat = Annotated[float, Field(gt=0, le=LARGE)]
 NonNegativeFloat = Annotated[float, Field(ge=0, le=LARGE)]
 Coordinate = Annotated[float, Field(ge=-1e3, le=1e3)]  # [m]
 Angle = Annotated[float, Field(ge=-100.0, le=100.0)]  # [rad]
-Duration = Annotated[float, Field(gt=0, le=1e5)]  # [s]
+Duration = Annotated[float, Field(ge=1e-3, le=1e5)]  # [s]
 Vec3 = Annotated[list[Coordinate], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[
     list[Annotated[float, Field(ge=-LARGE, le=LARGE)]], Field(min_length=4, max_length=4)

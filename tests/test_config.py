@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -172,3 +173,76 @@ def test_every_resolver_builds_from_its_options(ur10):
         resolver = build_resolver(cfg, ur10, 0.01)
         assert type(resolver) is cls and resolver.n == ur10.n
         assert set(cls.options) <= set(type(cfg.resolver).model_fields) | {"objective"}
+
+
+def test_every_schema_field_has_a_description():
+    """qpik schema: each of the task's properties, at every level, is described."""
+    schema = TaskConfig.model_json_schema()
+    missing = []
+    for name, model in {"TaskConfig": schema, **schema["$defs"]}.items():
+        for field, prop in model.get("properties", {}).items():
+            if not prop.get("description"):
+                missing.append(f"{name}.{field}")
+    assert not missing, missing
+
+
+@pytest.mark.parametrize(
+    ("text", "field"),
+    [
+        ("reference: {type: seed, tfinal: '8'}", "reference.tfinal"),
+        ("reference: {type: seed, tfinal: true}", "reference.tfinal"),
+        ("reference: {type: seed}\nlaw: {gain: 1.0e+300}", "law.gain"),
+        ("reference: {type: seed, tfinal: 1.0e-300}", "reference.tfinal"),
+        ("reference: {type: seed, samples_per_segment: 1000000000}", "samples_per_segment"),
+        ("reference: {type: seed, substeps: 1000000000}", "substeps"),
+        ("reference: {type: seed}\nresolver: {name: dls, damping: 1.0e+300}", "resolver.damping"),
+        (
+            "reference: {type: waypoints, dt: 1.0e-9, duration: 1,"
+            " waypoints: [{position: [0.5, 0, 1], quat: [1, 0, 0, 0]}]}",
+            "reference.dt",
+        ),
+        (
+            "reference: {type: waypoints, duration: 1.0e+300,"
+            " waypoints: [{position: [0.5, 0, 1], quat: [1, 0, 0, 0]}]}",
+            "reference.duration",
+        ),
+        (
+            "reference: {type: waypoints, duration: 1,"
+            " waypoints: [{position: [1.0e+308, 0, 1], quat: [1, 0, 0, 0]}]}",
+            "reference.waypoints.0.position",
+        ),
+        ("reference: {type: seed}\nsimulation: {type: physics, latency: 1000000000}", "latency"),
+        ("reference: {type: seed}\nsimulation: {type: physics, seed: -1}", "simulation.seed"),
+        ("name: ..\nreference: {type: seed}", "name"),
+        ("name: .hidden\nreference: {type: seed}", "name"),
+    ],
+)
+def test_meaningless_values_are_refused_naming_the_field(tmp_path, text, field):
+    """Strings and bools for numbers, absurd magnitudes, steps that would not fit, unsafe
+    run names: one line naming the field, no warning, no traceback."""
+    import warnings
+
+    path = tmp_path / "t.yaml"
+    path.write_text(text + "\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ConfigError, match=re.escape(field)) as info:
+            load_task(path)
+    assert "\n" not in str(info.value)
+
+
+def test_duplicate_keys_big_files_deep_nesting_and_lists_are_refused(tmp_path):
+    """A key given twice, a file over 1 MB, YAML nested thousands deep, a top level that
+    is a list: each a one-line ConfigError."""
+    cases = {
+        "dup.yaml": ("reference: {type: seed}\nname: a\nname: b\n", "duplicate key 'name'"),
+        "big.yaml": ("reference: {type: seed}\n" + "#" * 1_100_000 + "\n", "at most 1,000,000"),
+        "deep.yaml": ("a: " + "[" * 5000 + "]" * 5000 + "\n", "nested too deeply"),
+        "list.yaml": ("- 1\n- 2\n", "a task must be a mapping"),
+    }
+    for name, (text, message) in cases.items():
+        path = tmp_path / name
+        path.write_text(text)
+        with pytest.raises(ConfigError, match=re.escape(message)) as info:
+            load_task(path)
+        assert "\n" not in str(info.value), name

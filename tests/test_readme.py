@@ -52,3 +52,13 @@ def test_own_loop_example_is_about_fifteen_lines():
     section = text.split("### Use it in your own loop", 1)[1]
     block = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     assert len([ln for ln in block.splitlines() if ln.strip()]) <= 15
+
+
+def test_field_reference_is_the_schema():
+    """The README's field table is `qpik schema --markdown`, generated from the config's
+    own descriptions (so the two cannot drift)."""
+    from qpik.config import fields_markdown
+
+    text = (ROOT / "README.md").read_text()
+    table = text.split("<!-- fields:start -->\n", 1)[1].split("\n<!-- fields:end -->", 1)[0]
+    assert table == fields_markdown()

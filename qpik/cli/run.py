@@ -12,11 +12,13 @@ from rich.markup import escape
 from rich.table import Table
 
 from qpik.cli.app import app, console, err_console, fail, fmt, run_label, task_path
+from qpik.cli.overrides import build_overrides, check_applies, name_the_flag
 from qpik.errors import QpikError
 from qpik.laws import LAWS
 from qpik.model.objectives import OBJECTIVES
 from qpik.resolvers import RESOLVERS
-from qpik.sinks.files import write_results
+from qpik.sinks.files import json_safe, write_results
+from qpik.sinks.folder import staged_output
 
 __all__ = ["compare", "run"]
 
@@ -99,67 +101,60 @@ def run(
     ] = None,
     plots: Annotated[bool, typer.Option(help="Write the seed's Figures 3 and 4 as PNG.")] = True,
     rerun: Annotated[bool, typer.Option(help="Write the Rerun recording run.rrd.")] = True,
-    spawn: Annotated[bool, typer.Option(help="Open the Rerun viewer on the run.")] = False,
+    spawn: Annotated[
+        bool, typer.Option(help="Open the Rerun viewer on the run (writes run.rrd).")
+    ] = False,
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
     ] = False,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print summary.json instead of the table.")
+    ] = False,
 ) -> None:
     """Run a task: print the summary table; write summary.json, steps.csv, figure3/4.png
-    and run.rrd (open it with `rerun DIR/run.rrd`)."""
+    and run.rrd (open it with `rerun DIR/run.rrd`). The folder is written whole or not at
+    all: a failed run leaves it as it was."""
     from qpik.task import load_task
 
     path = task_path(task)
-    overrides: dict = {}
-    if law is not None:
-        overrides["law.name"] = law
-    if resolver is not None:
-        overrides["resolver.name"] = resolver
-        if resolver not in ("pinv", "qp") and nullspace is None:
-            overrides["resolver.nullspace"] = None
-    if gain is not None:
-        overrides["law.gain"] = gain
-    if damping is not None:
-        overrides["resolver.damping"] = damping
-    if nullspace is not None:
-        overrides["resolver.nullspace"] = None if nullspace == "none" else {"objective": nullspace}
-    if nullspace_gain is not None:
-        if nullspace in (None, "none"):
-            fail("--nullspace-gain needs --nullspace OBJECTIVE")
-        overrides["resolver.nullspace"]["gain"] = nullspace_gain
-    if substeps is not None:
-        overrides["reference.substeps"] = substeps
-    for key, value in (("solver", solver), ("backend", backend), ("priority", priority)):
-        if value is not None:
-            overrides[f"resolver.{key}"] = value
-    if limits is not None:
-        overrides["resolver.limits"] = {"position": limits, "velocity": limits}
-    if sim is not None:
-        overrides["simulation.type"] = sim
+    flags = {
+        "--law": law, "--resolver": resolver, "--gain": gain, "--damping": damping,
+        "--nullspace": nullspace, "--nullspace-gain": nullspace_gain, "--substeps": substeps,
+        "--solver": solver, "--backend": backend, "--priority": priority, "--limits": limits,
+        "--sim": sim,
+    }  # fmt: skip
     try:
-        t = load_task(path, overrides)
-        results = t.run()
+        overrides = {**check_applies(path, flags), **build_overrides(flags)}
+        try:
+            t = load_task(path, overrides)
+            results = t.run()
+        except QpikError as exc:
+            raise type(exc)(name_the_flag(str(exc), flags)) from None
         out_dir = out if out is not None else Path("runs") / t.config.name
-        written = write_results(results, out_dir)
-        if plots:
-            from qpik.sinks.plots import write_figures
+        with staged_output(out_dir) as stage:
+            names = [p.name for p in write_results(results, stage)]
+            if plots:
+                from qpik.sinks.plots import write_figures
 
-            written += write_figures(results, out_dir)
-        if rerun or spawn:
-            from qpik.sinks.rerun import write_recording
+                names += [p.name for p in write_figures(results, stage)]
+            if rerun or spawn:
+                from qpik.sinks.rerun import write_recording
 
-            rrd = out_dir / "run.rrd" if rerun else None
-            write_recording({run_label(t.config.name): results}, rrd, spawn=spawn)
-            written += [rrd] if rrd else []
+                write_recording({run_label(t.config.name): results}, stage / "run.rrd")
+                names.append("run.rrd")
+        written = [out_dir / n for n in names]
     except QpikError as exc:
         fail(str(exc))
         return
-    except OSError as exc:
-        fail(f"cannot write results: {exc.strerror}: {exc.filename}")
+    if spawn:
+        _open_viewer(out_dir / "run.rrd")
+    summary = results.summary()
+    if as_json:
+        console.print_json(data=_json_ready(summary))
         return
     if quiet:
         console.print(str(out_dir))
         return
-    summary = results.summary()
     unlimited = summary["joints_without_velocity_limit"]
     if unlimited:
         err_console.print(
@@ -170,6 +165,24 @@ def run(
         )
     console.print(_summary_table(summary))
     console.print(f"wrote {', '.join(str(p) for p in written)}")
+
+
+def _open_viewer(rrd: Path) -> None:
+    """Open the Rerun viewer on ``rrd``; where none can be started, say so in one line
+    (the recording is kept)."""
+    from qpik.sinks.rerun import open_viewer
+
+    problem = open_viewer(rrd)
+    if problem:
+        err_console.print(
+            f"[yellow]warning:[/] no viewer could be started ({problem}); the recording is {rrd}",
+            highlight=False,
+            soft_wrap=True,
+        )
+
+
+def _json_ready(value):
+    return json_safe(value)
 
 
 #: What ``--resolvers`` items may name: the registered resolvers and ``mink`` (the QP
@@ -221,10 +234,15 @@ def compare(
         Path | None, typer.Option(help="Output folder (default: runs/<task name>_compare).")
     ] = None,
     spawn: Annotated[bool, typer.Option(help="Open the Rerun viewer on the comparison.")] = False,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print compare.json instead of the table.")
+    ] = False,
 ) -> None:
     """Run one task with several laws/resolvers/solvers: one comparison table
     (compare.csv, compare.json) and one Rerun recording (compare.rrd), a ghost arm and
     error curves per run."""
+    from rich.progress import Progress
+
     from qpik.config import read_task_dict
     from qpik.sinks.rerun import write_recording
     from qpik.task import load_task
@@ -237,46 +255,78 @@ def compare(
     try:
         raw = read_task_dict(path).get("resolver")
         task_damping = raw.get("damping") if isinstance(raw, dict) else None
-        for spec in specs:
-            label, overrides = _compare_overrides(spec, task_damping)
-            if label in runs:
-                fail(f"--resolvers: {spec!r} appears twice")
-            runs[label] = load_task(path, overrides).run()
+        plan = [(spec, *_compare_overrides(spec, task_damping)) for spec in specs]
+        with Progress(
+            console=err_console, transient=True, disable=not err_console.is_terminal
+        ) as bar:
+            job = bar.add_task("compare", total=len(plan))
+            for spec, label, overrides in plan:
+                if label in runs:
+                    fail(f"--resolvers: {spec!r} appears twice")
+                bar.update(job, description=label)
+                runs[label] = load_task(path, overrides).run()
+                bar.advance(job)
         name = next(iter(runs.values())).meta["task"]
         out_dir = out if out is not None else Path("runs") / f"{name}_compare"
         rows = [_compare_row(label, r.summary()) for label, r in runs.items()]
-        written = _write_compare(rows, out_dir)
-        write_recording(runs, out_dir / "compare.rrd", spawn=spawn)
-        written.append(out_dir / "compare.rrd")
+        with staged_output(out_dir) as stage:
+            _write_compare(rows, stage)
+            write_recording(runs, stage / "compare.rrd")
+        written = [out_dir / n for n in ("compare.csv", "compare.json", "compare.rrd")]
     except QpikError as exc:
         fail(str(exc))
         return
-    except OSError as exc:
-        fail(f"cannot write results: {exc.strerror}: {exc.filename}")
+    if spawn:
+        _open_viewer(out_dir / "compare.rrd")
+    if as_json:
+        console.print_json(data=_json_ready(rows))
         return
     table = Table(title=f"{name}: comparison")
-    for col in rows[0]:
-        table.add_column(escape(col), justify="left" if col == "run" else "right")
+    for col, title, _ in COMPARE_COLUMNS:
+        table.add_column(escape(title), justify="left" if col == "run" else "right")
     for row in rows:
-        table.add_row(*(escape(str(v)) for v in row.values()))
+        table.add_row(*(escape(_display(row[col], scale)) for col, _, scale in COMPARE_COLUMNS))
     console.print(table)
     console.print(f"wrote {', '.join(str(p) for p in written)}")
 
 
+#: compare.json / compare.csv columns (SI, unrounded, null where missing), the table's
+#: title for each and the scale it shows them at.
+COMPARE_COLUMNS = (
+    ("run", "run", None),
+    ("max_e_pos", "max e_pos [mm]", 1e3),
+    ("rms_e_pos", "RMS e_pos [mm]", 1e3),
+    ("max_e_ori", "max e_ori [deg]", 180 / math.pi),
+    ("min_manipulability", "min manipulability", 1.0),
+    ("max_joint_speed", "max speed [rad/s]", 1.0),
+    ("limit_violation_steps", "steps over limits", None),
+    ("median_step_us", "median step [us]", 1.0),
+    ("qp_max_rel_diff", "QP vs closed form (rel)", 1.0),
+)
+
+
+def _display(value, scale) -> str:
+    if value is None:
+        return "-"
+    if scale is None:
+        return str(value)
+    x = value * scale
+    return f"{x:.1e}" if 0 < abs(x) < 1e-3 else f"{x:.3f}"
+
+
 def _compare_row(label: str, s: dict) -> dict:
     qp = s.get("qp") or {}
-    rel = qp.get("max_qd_diff_rel_inactive")
+    lv = s["limit_violations"]
     return {
         "run": label,
-        "max e_pos [mm]": round(s["max_e_pos"] * 1e3, 3),
-        "RMS e_pos [mm]": round(s["rms_e_pos"] * 1e3, 3),
-        "max e_ori [deg]": round(math.degrees(s["max_e_ori"]), 3),
-        "min manipulability": round(s["min_manipulability"], 5),
-        "max speed [rad/s]": round(s["max_joint_speed"], 3),
-        "steps over limits": s["limit_violations"]["position_steps"]
-        + s["limit_violations"]["velocity_steps"],
-        "median step [us]": round(s["median_step_us"], 1),
-        "QP vs closed form (rel)": "-" if rel is None else f"{rel:.1e}",
+        "max_e_pos": s["max_e_pos"],
+        "rms_e_pos": s["rms_e_pos"],
+        "max_e_ori": s["max_e_ori"],
+        "min_manipulability": s["min_manipulability"],
+        "max_joint_speed": s["max_joint_speed"],
+        "limit_violation_steps": lv["position_steps"] + lv["velocity_steps"],
+        "median_step_us": s["median_step_us"],
+        "qp_max_rel_diff": qp.get("max_qd_diff_rel_inactive"),
     }
 
 
@@ -289,5 +339,5 @@ def _write_compare(rows: list[dict], out_dir: Path) -> list[Path]:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    json_path.write_text(json.dumps(rows, indent=2) + "\n")
+    json_path.write_text(json.dumps(json_safe(rows), indent=2, allow_nan=False) + "\n")
     return [csv_path, json_path]

@@ -12,7 +12,7 @@ import numpy as np
 from qpik.record.results import Results
 from qpik.resolvers.qp.status import STATUS_NAMES
 
-__all__ = ["QP_COLUMNS", "STEP_COLUMNS", "step_table", "write_results"]
+__all__ = ["QP_COLUMNS", "STEP_COLUMNS", "json_safe", "step_table", "write_results"]
 
 #: The fixed columns of steps.csv, then q_<joint> and qd_<joint> for each joint.
 STEP_COLUMNS = [
@@ -72,16 +72,16 @@ def write_results(results: Results, out: str | Path) -> list[Path]:
         writer.writerow(header)
         writer.writerows(zip(*text, strict=True))
     summary = out / "summary.json"
-    summary.write_text(json.dumps(_json_safe(results.summary()), indent=2, allow_nan=False) + "\n")
+    summary.write_text(json.dumps(json_safe(results.summary()), indent=2, allow_nan=False) + "\n")
     return [summary, steps]
 
 
-def _json_safe(value):
+def json_safe(value):
     """Non-finite floats (e.g. cond at a singularity) as null, recursively."""
     if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, float) and not np.isfinite(value):
         return None
     return value

@@ -252,6 +252,34 @@ def _blueprint(labels: list[str], joints: list[str]):
     )
 
 
+def open_viewer(path: Path, wait: float = 2.0) -> str | None:
+    """Start the Rerun viewer that rerun-sdk installs on the recording ``path``, in its
+    own process. Returns None when it runs, else why it could not start (no display, no
+    viewer, or the viewer exiting within ``wait`` seconds)."""
+    import os
+    import subprocess
+    import sys
+
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        return "no display: DISPLAY and WAYLAND_DISPLAY are not set"
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "rerun", str(path)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    except OSError as exc:
+        return f"cannot run the viewer: {exc.strerror}"
+    try:
+        code = proc.wait(timeout=wait)
+    except subprocess.TimeoutExpired:
+        return None  # still running: the viewer is up
+    return f"the viewer exited with code {code}"
+
+
 def write_recording(
     runs: dict[str, Results], path: Path | None, spawn: bool = False, application_id: str = "qpik"
 ) -> Path | None:

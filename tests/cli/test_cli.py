@@ -142,3 +142,143 @@ def test_bench_command_runs_and_names_its_targets(tmp_path):
     assert "targets(qpik/bench/targets.json:" in flat and "ur10" in flat
     assert "targets.json" in (out / "report.md").read_text()
     assert (out / "results.json").is_file()
+
+
+def _qpik(*args: str, cwd: Path | None = None, env: dict | None = None):
+    """The installed entry point, as a user runs it."""
+    import os
+
+    return subprocess.run(
+        [sys.executable, "-m", "qpik.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env={**os.environ, **(env or {})},
+        timeout=300,
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["run", "--bogus"], "--bogus"),
+        (["run", "--gain", "abc"], "--gain"),
+        (["bench", "--jobs", "x"], "--jobs"),
+        (["nosuchcommand"], "nosuchcommand"),
+    ],
+)
+def test_usage_errors_are_one_line_naming_the_flag(args, needle):
+    """Unknown flags, bad flag values, unknown commands: one error line naming it, exit 2,
+    no usage box."""
+    proc = _qpik(*args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and needle in lines[0], proc.stderr
+    assert "Usage" not in proc.stderr and "╭" not in proc.stderr
+
+
+def test_version():
+    """qpik --version prints the installed version."""
+    from importlib.metadata import version
+
+    proc = _qpik("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"qpik {version('qpik')}"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["--resolver", "inverse", "--damping", "0.1"],
+            "--damping: does not apply to resolver 'inverse'",
+        ),
+        (["--resolver", "pinv", "--solver", "osqp"], "--solver: does not apply to resolver 'pinv'"),
+        (["--resolver", "pinv", "--priority", "weighted"], "--priority: does not apply"),
+        (["--resolver", "inverse", "--no-limits"], "--limits: does not apply"),
+        (["--gain", "-1"], "--gain: "),
+        (
+            ["--resolver", "qp", "--backend", "direct", "--solver", "clarabel"],
+            "'direct' exists for",
+        ),
+        (["--substeps", "4", "ur10_physics_qp"], "--substeps: applies to the seed reference only"),
+    ],
+)
+def test_flags_that_do_not_apply_are_refused_and_errors_name_the_flag(tmp_path, args, message):
+    """A flag the task's resolver does not take is refused (never ignored); a bad flag
+    value is reported under the flag's name, not the task file's field; nothing written."""
+    task = [a for a in args if not a.startswith("-") and "_" in a]
+    flags = [a for a in args if a not in task]
+    out = tmp_path / "out"
+    proc = _qpik("run", *(task or ["ur10_seed"]), *flags, "--out", str(out))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "ur10_seed.yaml" not in proc.stderr or not message.startswith("--gain")
+    assert not out.exists()
+
+
+def test_json_outputs(tmp_path):
+    """--json on run, compare and the catalogues: plain JSON for programs (SI values,
+    null where missing, no display units in the keys)."""
+    run = json.loads(
+        _qpik("run", "--json", "--no-rerun", "--no-plots", "--out", str(tmp_path / "r")).stdout
+    )
+    assert run["max_e_pos"] > 0 and isinstance(run["limit_violations"], dict)
+    rows = json.loads(
+        _qpik(
+            "compare",
+            "ur10_seed",
+            "--resolvers",
+            "dls,qp:daqp",
+            "--json",
+            "--out",
+            str(tmp_path / "c"),
+        ).stdout
+    )
+    assert [r["run"] for r in rows] == ["dls", "qp_daqp"]
+    assert rows[0]["qp_max_rel_diff"] is None and rows[1]["qp_max_rel_diff"] < 1e-8
+    assert all("[" not in key for key in rows[0])
+    saved = json.loads((tmp_path / "c" / "compare.json").read_text())
+    assert saved == rows
+    for command, key in (("solvers", "solver"), ("tasks", "name"), ("robots", "joints")):
+        data = json.loads(_qpik(command, "--json").stdout)
+        assert isinstance(data, list) and key in data[0]
+    assert set(json.loads(_qpik("laws", "--json").stdout)) == {"laws", "resolvers", "objectives"}
+
+
+def test_a_failed_run_leaves_the_folder_as_it_was(tmp_path):
+    """--out onto a folder with an earlier run: a failing run changes nothing; a good one
+    leaves exactly its own files (the old run.rrd of a --no-rerun run is gone); a folder
+    with files qpik did not write is refused."""
+    out = tmp_path / "out"
+    assert _qpik("run", "--out", str(out), "--no-plots").returncode == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert "run.rrd" in before
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        "reference: {type: seed}\nstart: {q: [0, 0, 0, 0, 0, 0]}\nresolver: {name: inverse}\n"
+    )
+    proc = _qpik("run", str(bad), "--out", str(out), "--no-plots")
+    assert proc.returncode == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert _qpik("run", "--out", str(out), "--no-plots", "--no-rerun").returncode == 0
+    assert sorted(p.name for p in out.iterdir()) == ["steps.csv", "summary.json"]
+    (out / "notes.txt").write_text("mine")
+    proc = _qpik("run", "--out", str(out))
+    assert proc.returncode == 2 and "notes.txt" in proc.stderr
+    assert _qpik("run", "--out", str(tmp_path / "bad.yaml")).returncode == 2
+
+
+def test_spawn_without_a_display_keeps_the_recording(tmp_path):
+    """--spawn where no viewer can start: exit 0, the recording written, one warning."""
+    out = tmp_path / "s"
+    proc = _qpik(
+        "run",
+        "--spawn",
+        "--no-plots",
+        "--out",
+        str(out),
+        env={"DISPLAY": "", "WAYLAND_DISPLAY": ""},
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "run.rrd").is_file()
+    assert "no viewer could be started" in proc.stderr and "Traceback" not in proc.stderr

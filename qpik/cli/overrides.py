@@ -1,0 +1,105 @@
+"""``qpik run`` flags as task overrides: each flag applies to the task's resolver or is
+refused, and a bad value is reported under the flag's name."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from qpik.config import read_task_dict
+from qpik.errors import ConfigError
+from qpik.resolvers import RESOLVERS
+
+__all__ = ["FLAG_FIELDS", "build_overrides", "check_applies", "name_the_flag"]
+
+#: Each flag and the task field it sets.
+FLAG_FIELDS = {
+    "--law": "law.name",
+    "--resolver": "resolver.name",
+    "--gain": "law.gain",
+    "--damping": "resolver.damping",
+    "--nullspace": "resolver.nullspace",
+    "--nullspace-gain": "resolver.nullspace.gain",
+    "--substeps": "reference.substeps",
+    "--solver": "resolver.solver",
+    "--backend": "resolver.backend",
+    "--priority": "resolver.priority",
+    "--limits": "resolver.limits",
+    "--sim": "simulation.type",
+}
+#: Resolver flags and the resolver option that must exist for them to apply.
+_RESOLVER_OPTION = {
+    "--damping": "damping",
+    "--nullspace": "objective",
+    "--nullspace-gain": "objective",
+    "--solver": "solver",
+    "--backend": "backend",
+    "--priority": "priority",
+    "--limits": "limits",
+}
+
+
+def build_overrides(flags: dict[str, Any]) -> dict[str, Any]:
+    """Dotted-field overrides from the flags given (``None``: not given)."""
+    out: dict[str, Any] = {}
+    given = {k: v for k, v in flags.items() if v is not None}
+    for flag, value in given.items():
+        field = FLAG_FIELDS[flag]
+        if flag == "--nullspace":
+            out[field] = None if value == "none" else {"objective": value}
+        elif flag == "--nullspace-gain":
+            if given.get("--nullspace") in (None, "none"):
+                raise ConfigError("--nullspace-gain: needs --nullspace OBJECTIVE")
+            out["resolver.nullspace"]["gain"] = value
+        elif flag == "--limits":
+            out[field] = {"position": value, "velocity": value}
+        else:
+            out[field] = value
+    return out
+
+
+def check_applies(path: Path, flags: dict[str, Any]) -> dict[str, Any]:
+    """Refuse flags that do not apply to the task's resolver or reference (never ignore
+    them); returns the extra overrides a resolver change needs (a nullspace objective is
+    dropped when switching to a resolver without one, unless ``--nullspace`` is given).
+
+    Raises:
+        ConfigError: The first flag that does not apply, naming it and why.
+    """
+    raw = read_task_dict(path)
+    rc = raw.get("resolver") if isinstance(raw.get("resolver"), dict) else {}
+    name = flags.get("--resolver") or rc.get("name", "pinv")
+    cls = RESOLVERS.get(name)
+    extra: dict[str, Any] = {}
+    if cls is None:
+        return extra  # the config reports the unknown name
+    for flag, option in _RESOLVER_OPTION.items():
+        if flags.get(flag) is not None and option not in cls.options:
+            raise ConfigError(
+                f"{flag}: does not apply to resolver {name!r} (it takes "
+                f"{', '.join(f'--{o}' for o in cls.options if o != 'objective') or 'no options'})"
+            )
+    if flags.get("--resolver") is not None and "objective" not in cls.options:
+        extra["resolver.nullspace"] = None
+    ref = raw.get("reference") if isinstance(raw.get("reference"), dict) else {}
+    if flags.get("--substeps") is not None and ref.get("type") != "seed":
+        raise ConfigError("--substeps: applies to the seed reference only")
+    return extra
+
+
+def name_the_flag(message: str, flags: dict[str, Any]) -> str:
+    """A config error about a field a flag set, reworded under the flag's name: ``task:
+    law.gain: Input should be > 0`` becomes ``--gain: Input should be > 0 (law.gain)``."""
+    given = [f for f, v in flags.items() if v is not None]
+    for flag in sorted(given, key=lambda f: -len(FLAG_FIELDS[f])):
+        field = FLAG_FIELDS[flag]
+        marker = f": {field}"
+        at = message.find(marker)
+        if at < 0:
+            continue
+        rest = message[at + len(marker) :]
+        if rest[:1] not in (":", "."):
+            continue
+        detail = rest.lstrip(":. ").split("; ")[0]
+        return f"{flag}: {detail} ({field})"
+    return message
