@@ -29,7 +29,7 @@ from qpik.laws import LAWS, AngleAxisLaw, EulerLaw, Gains, Law, OpenLoopLaw, Pro
 from qpik.model.objectives import OBJECTIVES, ConditionNumber, JointCentering, Manipulability
 from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
 from qpik.record.results import Results
-from qpik.reference import Reference, Sample, seed_reference, waypoint_reference
+from qpik.reference import Reference, Sample, Target, seed_reference, waypoint_reference
 from qpik.resolvers import (
     RESOLVERS,
     DampedLeastSquares,
@@ -90,6 +90,7 @@ __all__ = [
     "SingularConfiguration",
     "StartError",
     "Stepper",
+    "Target",
     "Task",
     "TaskConfig",
     "Tracking",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +21,7 @@ from qpik.reference import Reference, seed_reference, waypoint_reference
 from qpik.resolvers import RESOLVERS, QPLimits, Resolver
 from qpik.run.controller import Controller
 from qpik.run.kinematic import KinematicPlant
-from qpik.run.start import check_start, solve_pose
+from qpik.run.start import check_start, solve_pose, unreachable_waypoints
 from qpik.run.stepper import Stepper, Tracking
 from qpik.run.switching import ControllerManager
 
@@ -37,6 +37,9 @@ class Task:
     reference: Reference
     controller: Controller
     q0: np.ndarray
+    #: Waypoints out of reach (see qpik.run.start.unreachable_waypoints), reported in the
+    #: summary.
+    unreachable: list = field(default_factory=list)
 
     def meta(self) -> dict:
         """What the summary says about the run's set-up."""
@@ -49,6 +52,7 @@ class Task:
             meta.update(solver=rc.solver, backend=rc.backend, priority=rc.priority)
         if cfg.simulation.type == "physics":
             meta["simulation"] = "physics"
+        meta["unreachable_waypoints"] = self.unreachable
         return meta
 
     def stepper(self) -> tuple[Stepper, Reference, int]:
@@ -213,7 +217,11 @@ def build_script(task: Task, sim):
     twist[(np.arange(steps) < k_ik) | (np.arange(steps) - k_ik >= len(ref))] = 0.0
     run_ref = Reference(ref.dt, ref.position[idx], ref.quat[idx], twist[:, :3], twist[:, 3:])
     if sim.initial_q is not None:
-        q_initial = _joint_vector(sim.initial_q, robot, "simulation.initial_q")
+        q_initial = check_start(
+            robot,
+            _joint_vector(sim.initial_q, robot, "simulation.initial_q"),
+            "simulation.initial_q",
+        )
     else:
         q_initial = robot.q_home()
     return ControllerManager(controllers, requests), run_ref, q_initial
@@ -248,7 +256,17 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation))
     controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
     q0 = build_start(cfg, robot, reference)
-    return Task(cfg, robot, reference, controller, q0)
+    task = Task(cfg, robot, reference, controller, q0)
+    path = reference.path
+    if path is not None and len(path.positions) <= MAX_CHECKED_WAYPOINTS:
+        times = np.concatenate([[0.0], np.cumsum(path.durations)])[: len(path.positions)]
+        task.unreachable = unreachable_waypoints(robot, path.positions, path.quats, times, q0)
+    return task
+
+
+#: Paths with more waypoints than this are not checked for reachability (it costs an IK
+#: solve per waypoint at set-up).
+MAX_CHECKED_WAYPOINTS = 500
 
 
 def load_task(source: str | Path | dict, overrides: dict[str, Any] | None = None) -> Task:

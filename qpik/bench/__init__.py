@@ -94,10 +94,10 @@ def _run_bench(out, config, command, sweep, progress, saved, baseline) -> dict[s
         if before is not None and row.get("step_median_us") is not None:
             row["baseline_step_median_us"] = before
             row["vs_baseline"] = row["step_median_us"] / before
-    parts = breakdown()
+    parts = breakdown(progress=prog("breakdown"))
     targets = load_targets()
     goals = judge(latency_rows, targets)
-    sweep_rows = run_sweep(config) if sweep else []
+    sweep_rows = run_sweep(config, progress=prog("sweep")) if sweep else []
     write_csv(
         latency_rows,
         [

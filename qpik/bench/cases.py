@@ -24,6 +24,7 @@ class Case:
     law: str = "quaternion"
     resolver: dict = field(default_factory=dict)
     baseline: bool = False  # plain mink.solve_ik (FrameTask + PostureTask + limit)
+    own_loop: str = ""  # "target" (Target.set) or "from_pose" (Sample.from_pose) per step
     group: str = "main"  # main | scaling | constraints
 
 
@@ -91,6 +92,11 @@ def default_cases(quick: bool = False, solvers: Sequence[str] | None = None) -> 
         )
         cases.append(Case(f"{robot} qp daqp via mink", robot, resolver=_qp(backend="mink")))
         cases.append(Case(f"{robot} mink.solve_ik baseline", robot, baseline=True))
+        if square:  # the per-step Python API, as in a user's own loop
+            for how in ("target", "from_pose"):
+                cases.append(
+                    Case(f"{robot} qp daqp, own loop ({how})", robot, resolver=_qp(), own_loop=how)
+                )
         if not quick:
             for law in ("euler", "angle_axis", "open_loop"):
                 cases.append(

@@ -145,12 +145,17 @@ def run_latency(
     return rows
 
 
-def breakdown(calls: int = 5000) -> list[dict[str, Any]]:
+def breakdown(
+    calls: int = 5000, progress: Callable[[int, int], None] | None = None
+) -> list[dict[str, Any]]:
     """Where one UR10 step's time goes (median of ``calls`` calls each) [us]."""
     data = seed_task("ur10", 100)
     out: list[dict[str, Any]] = []
-    for label, resolver in (("dls", {"name": "dls", "damping": 0.05}), ("qp daqp", {"name": "qp"})):
+    resolvers = (("dls", {"name": "dls", "damping": 0.05}), ("qp daqp", {"name": "qp"}))
+    for i, (label, resolver) in enumerate(resolvers):
         out += _breakdown_for(label, resolver, data, calls)
+        if progress is not None:
+            progress(i + 1, len(resolvers))
     return out
 
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,10 @@ class CaseRunner:
 
     def _stepper(self, t) -> Stepper:
         plant = KinematicPlant(t.q0, self.reference.dt)
-        driver = Tracking(self.controller, self.reference)
+        if self.case.own_loop:
+            driver: Any = OwnLoopDriver(self.controller, self.reference, self.case.own_loop)
+        else:
+            driver = Tracking(self.controller, self.reference)
         return Stepper(self.robot, driver, plant, StepLog(self.N, self.robot.n))
 
     def step(self, k: int) -> None:
@@ -56,6 +60,32 @@ class CaseRunner:
         """What was recorded, as a run's Results (accuracy and safety come from there)."""
         log = self.log
         return log.results(self.robot, self.reference, self.stepper.plant.final_q(), {})
+
+
+class OwnLoopDriver:
+    """A user's own loop: each step moves a :class:`~qpik.reference.Target` (``set``) or
+    builds a :meth:`~qpik.reference.Sample.from_pose`, then calls ``Controller.step``."""
+
+    def __init__(self, controller, reference: Reference, how: str) -> None:
+        from qpik.reference import Sample, Target
+
+        self.controller, self.reference, self.how = controller, reference, how
+        s = reference.sample(0)
+        self.target = Target(s.position, s.quat, s.twist)
+        self._from_pose = Sample.from_pose
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        s = self.reference.sample(k)
+        if self.how == "target":
+            self.target.set(s.position, s.quat, s.twist)
+            return self.controller.step(q, self.target)
+        return self.controller.step(q, self._from_pose(s.position, s.quat, s.twist))
+
+    def problem(self):
+        return self.controller.last_problem
 
 
 class MinkBaselineDriver:

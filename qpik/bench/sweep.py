@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -151,14 +152,24 @@ def cluster(backend: str, scheduler: str | None = None):
         yield
 
 
-def run_sweep(config: BenchConfig, combos: list[dict] | None = None) -> list[dict]:
+def run_sweep(
+    config: BenchConfig,
+    combos: list[dict] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:
     """Run the accuracy/safety sweep in parallel with joblib, on ``config.joblib_backend``
-    (see :func:`cluster` for dask and ray)."""
+    (see :func:`cluster` for dask and ray); ``progress(done, total)`` as rows come in
+    (in order)."""
     from joblib import Parallel, delayed, parallel_backend
 
     combos = combos if combos is not None else sweep_combos(config.sweep_starts)
+    rows: list[dict] = []
     with (
         cluster(config.joblib_backend, config.scheduler),
         parallel_backend(config.joblib_backend, n_jobs=config.jobs),
     ):
-        return Parallel()(delayed(_sweep_job)(c) for c in combos)
+        for row in Parallel(return_as="generator")(delayed(_sweep_job)(c) for c in combos):
+            rows.append(row)
+            if progress is not None:
+                progress(len(rows), len(combos))
+    return rows

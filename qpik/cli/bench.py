@@ -16,6 +16,24 @@ from qpik.errors import QpikError
 __all__ = ["bench"]
 
 
+def _check_paths(out: Path, report: Path | None) -> None:
+    """Refuse, before a minute of measuring, outputs that cannot be written."""
+    import os
+
+    if out.exists() and not out.is_dir():
+        fail(f"--out: {out} is a file, not a folder")
+    parent = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
+    if not os.access(parent, os.W_OK | os.X_OK):
+        fail(f"--out: {parent} is not writable")
+    if report is not None:
+        if report.is_dir():
+            fail(f"--report: {report} is a folder; give a file name such as RESULTS.md")
+        if not report.parent.is_dir():
+            fail(f"--report: the folder {report.parent} does not exist")
+        if not os.access(report.parent, os.W_OK | os.X_OK):
+            fail(f"--report: {report.parent} is not writable")
+
+
 @app.command()
 def bench(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("benchmarks/latest"),
@@ -56,6 +74,9 @@ def bench(
 
     from qpik.bench import BenchConfig, run_bench
 
+    _check_paths(out, report)
+    if jobs == 0 or jobs < -1:
+        fail(f"--jobs: a number of workers >= 1, or -1 for all cores; got {jobs}")
     config = BenchConfig.quick() if quick else BenchConfig()
     if steps is not None:
         if steps < 10:
@@ -63,7 +84,7 @@ def bench(
         config = replace(config, steps=steps, warmup=min(config.warmup, steps // 5))
     config = replace(config, jobs=jobs, joblib_backend=joblib_backend, scheduler=scheduler)
     command = "qpik " + " ".join(shlex.quote(a) for a in _sys.argv[1:])
-    with Progress(console=console, transient=True) as bar:
+    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
         tasks: dict = {}
 
         def progress(stage: str, k: int, n: int) -> None:

@@ -40,6 +40,9 @@ def _summary_table(s: dict) -> Table:
         ("steps outside position limits", str(s["limit_violations"]["position_steps"])),
         ("steps over velocity limits", str(s["limit_violations"]["velocity_steps"])),
     ]
+    for w in s.get("unreachable_waypoints", []):
+        a, b = w["stretch"]
+        rows.append((f"waypoint {w['index']} out of reach", f"t {a:.3g} to {b:.3g} s"))
     qp = s.get("qp")
     if qp is not None:
         counts = ", ".join(f"{k} {v}" for k, v in qp["status_counts"].items() if v)
@@ -155,6 +158,14 @@ def run(
     if quiet:
         console.print(str(out_dir))
         return
+    for w in summary.get("unreachable_waypoints", []):
+        a, b = w["stretch"]
+        err_console.print(
+            f"[yellow]warning:[/] waypoint {w['index']} at {w['position']} m is out of reach: "
+            f"the arm cannot follow the reference from t = {a:.3g} to {b:.3g} s",
+            highlight=False,
+            soft_wrap=True,
+        )
     unlimited = summary["joints_without_velocity_limit"]
     if unlimited:
         err_console.print(

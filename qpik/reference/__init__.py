@@ -11,6 +11,7 @@ from qpik.reference.reference import (
     seed_reference,
     waypoint_reference,
 )
+from qpik.reference.target import Target
 
 __all__ = [
     "PROFILES",
@@ -18,6 +19,7 @@ __all__ = [
     "SEED_CORNER_EULER_ZYX",
     "Reference",
     "Sample",
+    "Target",
     "WaypointPath",
     "quintic",
     "seed_path",

@@ -8,7 +8,7 @@ from qpik.errors import StartError
 from qpik.model.robot import Robot
 from qpik.model.rotations import quat_error
 
-__all__ = ["check_start", "solve_pose"]
+__all__ = ["check_start", "solve_pose", "unreachable_waypoints"]
 
 
 def solve_pose(
@@ -72,3 +72,38 @@ def check_start(robot: Robot, q: np.ndarray, field: str = "start.q") -> np.ndarr
             hint = " (degrees? qpik takes radians)"
         raise StartError(f"{field}: {bad}{hint}")
     return q
+
+
+def unreachable_waypoints(
+    robot: Robot, positions: np.ndarray, quats: np.ndarray, times: np.ndarray, q0: np.ndarray
+) -> list[dict]:
+    """The waypoints no joint configuration inside the limits reaches, each with the
+    stretch of the reference around it (from the previous waypoint to the next).
+
+    Each waypoint is solved by :func:`solve_pose` from the previous one's solution (from
+    ``q0`` for the first), so the check follows the arm's branch along the path; a pose
+    that fails is retried from ``q0`` and from the home pose before it counts as out of
+    reach.
+    """
+    out = []
+    q = np.array(q0, dtype=float)
+    for i, (p, quat) in enumerate(zip(positions, quats, strict=True)):
+        for guess in (q, q0, robot.q_home()):
+            try:
+                q = solve_pose(robot, p, quat, guess, tol=1e-8, max_iter=300)
+                break
+            except StartError:
+                continue
+        else:
+            out.append(
+                {
+                    "index": i,
+                    "position": [float(x) for x in p],
+                    "t": float(times[i]),
+                    "stretch": [
+                        float(times[max(i - 1, 0)]),
+                        float(times[min(i + 1, len(times) - 1)]),
+                    ],
+                }
+            )
+    return out

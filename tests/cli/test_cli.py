@@ -282,3 +282,47 @@ def test_spawn_without_a_display_keeps_the_recording(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (out / "run.rrd").is_file()
     assert "no viewer could be started" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--jobs", "0"], "--jobs: a number of workers"),
+        (["--out", "FILE"], "is a file, not a folder"),
+        (["--report", "MISSING/RESULTS.md"], "--report: the folder"),
+    ],
+)
+def test_bench_refuses_bad_outputs_before_measuring(tmp_path, args, message):
+    """--jobs 0, --out onto a file, --report into a missing folder: one line, exit 2,
+    nothing written."""
+    (tmp_path / "FILE").write_text("x")
+    args = [
+        a.replace("FILE", str(tmp_path / "FILE")).replace("MISSING", str(tmp_path / "no"))
+        for a in args
+    ]
+    out = ["--out", str(tmp_path / "b")] if "--out" not in args else []
+    proc = _qpik("bench", "--steps", "20", "--no-sweep", *out, *args)
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+    assert not (tmp_path / "b").exists()
+
+
+def test_an_unreachable_waypoint_is_reported(tmp_path):
+    """A waypoint 3 m from the UR10's base: the summary lists it with its stretch, and
+    the run says so in a warning line and a table row."""
+    task = tmp_path / "far.yaml"
+    task.write_text(
+        "name: far\nrobot: {model: ur10, base: {position: [0, 0, 1]}}\n"
+        "reference:\n  type: waypoints\n  duration: 2.0\n  dt: 0.01\n  waypoints:\n"
+        "    - {position: [0.6, 0.0, 1.3], euler_zyx: [0, 3.14159, 0]}\n"
+        "    - {position: [3.0, 0.0, 1.3]}\n"
+        "    - {position: [0.6, 0.2, 1.3]}\n"
+        "resolver: {name: qp}\n"
+    )
+    out = tmp_path / "out"
+    proc = _qpik("run", str(task), "--out", str(out), "--no-plots", "--no-rerun")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    (far,) = summary["unreachable_waypoints"]
+    assert far["index"] == 1 and far["stretch"] == [0.0, 2.0]
+    assert "waypoint 1" in proc.stderr and "out of reach" in proc.stderr
+    assert "out of reach" in proc.stdout

@@ -1,0 +1,59 @@
+"""A target that moves: one preallocated sample, updated in place each control step."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qpik._jit import warm_up
+from qpik.reference._kernels import set_target
+
+__all__ = ["Target"]
+
+
+class Target:
+    """The target of a control loop that is not a precomputed path (a teleoperation
+    device, a planner, a service): the same fields as :class:`~qpik.reference.Sample`,
+    in buffers that :meth:`set` overwrites, so ``Controller.step(q, target)`` takes it
+    and a step pays no allocation.
+
+    Args:
+        position: [m] (3,), world frame. quat: ``[w, x, y, z]`` (normalised here).
+        twist: ``[p_dot; omega]`` [m/s, rad/s] (6,) feedforward, default zero.
+
+    Raises:
+        ValueError: A non-finite value or a zero quaternion (the target is unchanged).
+    """
+
+    def __init__(
+        self, position: np.ndarray, quat: np.ndarray, twist: np.ndarray | None = None
+    ) -> None:
+        self.position = np.zeros(3)  # [m]
+        self.quat = np.array([1.0, 0.0, 0.0, 0.0])  # [w, x, y, z]
+        self.twist = np.zeros(6)  # [p_dot; omega]
+        self.linear_velocity = self.twist[:3]  # [m/s]
+        self.angular_velocity = self.twist[3:]  # [rad/s]
+        self._zero_twist = np.zeros(6)
+        warm_up(
+            set_target, self.position, self.quat, self.twist, np.zeros(3), np.zeros(4), np.zeros(6)
+        )
+        self.set(position, quat, twist)
+
+    def set(self, position: np.ndarray, quat: np.ndarray, twist: np.ndarray | None = None) -> None:
+        """Move the target (float64 arrays are read without a copy; lists are converted).
+
+        Raises:
+            ValueError: A non-finite value or a zero quaternion; the target keeps its
+                last value.
+        """
+        p = position if type(position) is np.ndarray else np.asarray(position, dtype=float)
+        q = quat if type(quat) is np.ndarray else np.asarray(quat, dtype=float)
+        tw = self._zero_twist if twist is None else twist
+        if type(tw) is not np.ndarray:
+            tw = np.asarray(tw, dtype=float)
+        if p.shape != (3,) or q.shape != (4,) or tw.shape != (6,):
+            raise ValueError("Target: position (3,), quat (4,), twist (6,)")
+        code = set_target(p, q, tw, self.position, self.quat, self.twist)
+        if code == 1:
+            raise ValueError("Target: non-finite position, orientation or twist")
+        if code == 2:
+            raise ValueError("Target: the quaternion is zero")
