@@ -113,6 +113,9 @@ def run(
     as_json: Annotated[
         bool, typer.Option("--json", help="Print summary.json instead of the table.")
     ] = False,
+    ellipsoid: Annotated[
+        bool, typer.Option(help="Draw the manipulability ellipsoid in run.rrd.")
+    ] = True,
 ) -> None:
     """Run a task: print the summary table; write summary.json, steps.csv, figure3/4.png
     and run.rrd (open it with `rerun DIR/run.rrd`). The folder is written whole or not at
@@ -143,7 +146,9 @@ def run(
             if rerun or spawn:
                 from qpik.sinks.rerun import write_recording
 
-                write_recording({run_label(t.config.name): results}, stage / "run.rrd")
+                write_recording(
+                    {run_label(t.config.name): results}, stage / "run.rrd", ellipsoid=ellipsoid
+                )
                 names.append("run.rrd")
         written = [out_dir / n for n in names]
     except QpikError as exc:

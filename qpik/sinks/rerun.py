@@ -114,7 +114,9 @@ def _geom_archetype(model: mujoco.MjModel, g: int, rgba: np.ndarray):
     return None  # planes, height fields: not part of an arm
 
 
-def _log_run(rec, label: str, results: Results, color_index: int, ghost: bool) -> None:
+def _log_run(
+    rec, label: str, results: Results, color_index: int, ghost: bool, ellipsoid: bool = True
+) -> None:
     import rerun as rr
 
     N = len(results.q)
@@ -161,6 +163,14 @@ def _log_run(rec, label: str, results: Results, color_index: int, ghost: bool) -
     rec.log(f"{label}/ee", rr.TransformAxes3D(0.1), static=True)
     color = tuple(int(255 * c) for c in tint[:3])
     rec.log(f"{label}/ee_path", rr.LineStrips3D([results.position], colors=[color]), static=True)
+    if ellipsoid:
+        _log_ellipsoid(rec, label, results, times, color)
+    _log_series(rec, label, results, times, color)
+
+
+def _log_ellipsoid(rec, label: str, results: Results, times, color) -> None:
+    import rerun as rr
+
     U, s, _ = np.linalg.svd(results.jacobian[:, :3, :])
     U = U * np.where(np.linalg.det(U) < 0, -1.0, 1.0)[:, None, None]  # a proper rotation
     if s.shape[1] < 3:  # fewer than 3 joints: a flat ellipsoid (zero along the missing axes)
@@ -177,6 +187,10 @@ def _log_run(rec, label: str, results: Results, color_index: int, ghost: bool) -
         rr.Ellipsoids3D.from_fields(colors=[(*color, 90)], fill_mode="solid"),
         static=True,
     )
+
+
+def _log_series(rec, label: str, results: Results, times, color) -> None:
+    import rerun as rr
 
     # Scalar series: the seed's Figures 3 and 4.
     series = {
@@ -222,7 +236,10 @@ def _log_run(rec, label: str, results: Results, color_index: int, ghost: bool) -
         rec.log(f"{label}/plots/{name}", rr.SeriesLines(colors=[color], names=[label]), static=True)
 
 
-def _blueprint(labels: list[str], joints: list[str]):
+def _blueprint(labels: list[str], first: Results):
+    """3D view beside tabs: Figure 3, Figure 4 (joint positions and velocity commands,
+    manipulability, cond), the QP's diagnostics for a QP run, the switch log of a
+    scripted run."""
     import rerun.blueprint as rrb
 
     def plots(title: str, key: str) -> rrb.TimeSeriesView:
@@ -230,22 +247,48 @@ def _blueprint(labels: list[str], joints: list[str]):
             name=title, origin="/", contents=[f"/{lb}/plots/{key}" for lb in labels]
         )
 
-    first = labels[0]
-    figure3 = rrb.Vertical(
-        plots("position error [m] (Fig. 3)", "e_pos"),
-        plots("orientation error [rad] (Fig. 3)", "e_ori"),
-        name="Figure 3",
-    )
-    figure4 = rrb.Vertical(
-        rrb.TimeSeriesView(name=f"joints [rad] ({first}, Fig. 4)", origin=f"/{first}/plots/q"),
-        plots("manipulability (Fig. 4)", "manipulability"),
-        plots("cond(J) (Fig. 4)", "cond"),
-        name="Figure 4",
-    )
+    head = labels[0]
+    tabs = [
+        rrb.Vertical(
+            plots("position error [m] (Fig. 3)", "e_pos"),
+            plots("orientation error [rad] (Fig. 3)", "e_ori"),
+            name="Figure 3",
+        ),
+        rrb.Vertical(
+            rrb.TimeSeriesView(name=f"joints [rad] ({head}, Fig. 4)", origin=f"/{head}/plots/q"),
+            rrb.TimeSeriesView(
+                name=f"joint velocity commands [rad/s] ({head}, Fig. 4)",
+                origin=f"/{head}/plots/qd",
+            ),
+            plots("manipulability (Fig. 4)", "manipulability"),
+            plots("cond(J) (Fig. 4)", "cond"),
+            name="Figure 4",
+        ),
+    ]
+    if first.qp is not None:
+        tabs.append(
+            rrb.Vertical(
+                plots(
+                    "QP status (0 ok, 1 limited, 2 fallback, 3 failed, 4 recovering)", "qp/status"
+                ),
+                plots("active bounds", "qp/n_active"),
+                plots("QP vs closed form, relative difference", "qp/qd_diff_rel"),
+                name="QP",
+            )
+        )
+    ph = first.physics
+    if ph is not None and ph.controllers is not None:
+        tabs.append(
+            rrb.Vertical(
+                rrb.TextLogView(name="controller switches", origin=f"/{head}/switches"),
+                plots("active controller (index)", "physics/active_controller"),
+                name="switching",
+            )
+        )
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(name="arm", origin="/"),
-            rrb.Tabs(figure3, figure4),
+            rrb.Tabs(*tabs),
             column_shares=[3, 2],
         ),
         collapse_panels=False,
@@ -281,12 +324,18 @@ def open_viewer(path: Path, wait: float = 2.0) -> str | None:
 
 
 def write_recording(
-    runs: dict[str, Results], path: Path | None, spawn: bool = False, application_id: str = "qpik"
+    runs: dict[str, Results],
+    path: Path | None,
+    spawn: bool = False,
+    application_id: str = "qpik",
+    ellipsoid: bool = True,
 ) -> Path | None:
     """Write the runs (label -> results) into one ``.rrd`` file; optionally open the viewer.
 
     The first run's arm is drawn in its own colours, every further run as a translucent
     "ghost" arm in its run colour; error curves of all runs share the plots.
+    ``ellipsoid=False`` leaves out the manipulability ellipsoid (it can cover the tool of
+    a small arm; in the viewer, its eye icon hides it too).
     """
     import rerun as rr
 
@@ -314,7 +363,7 @@ def write_recording(
     )
     rec.log("reference/frame", rr.TransformAxes3D(0.15), static=True)
     for i, (label, results) in enumerate(runs.items()):
-        _log_run(rec, label, results, i, ghost=i > 0)
-    rec.send_blueprint(_blueprint(list(runs), first.robot.joint_names))
+        _log_run(rec, label, results, i, ghost=i > 0, ellipsoid=ellipsoid)
+    rec.send_blueprint(_blueprint(list(runs), first))
     rec.flush()
     return path

@@ -219,3 +219,36 @@ def test_physics_runs_log_measurements_and_switches(tmp_path):
         assert rows[f"/sw/plots/physics/tau/{joint}"] == N
     assert rows["/sw/plots/physics/active_controller"] == N
     assert rows["/sw/switches"] == len(results.physics.events) == 4
+
+
+def test_the_ellipsoid_can_be_left_out(tmp_path, seed_run):
+    """ellipsoid=False (qpik run --no-ellipsoid): no ellipsoid entity, the rest as before."""
+    with_it = write_recording({"seed": seed_run}, tmp_path / "a.rrd")
+    without = write_recording({"seed": seed_run}, tmp_path / "b.rrd", ellipsoid=False)
+    rows_a, _, _, _ = _read(with_it)
+    rows_b, _, _, _ = _read(without)
+    assert "/seed/manipulability_ellipsoid" in rows_a
+    assert "/seed/manipulability_ellipsoid" not in rows_b
+    assert rows_b["/seed/ee"] == rows_a["/seed/ee"]
+
+
+def test_blueprint_has_the_joint_velocities_and_the_qp_tab():
+    """The default layout shows joint velocity commands, and a QP run gets its own tab
+    with the status, active bounds and the closed-form difference."""
+    from qpik.sinks.rerun import _blueprint
+
+    def views(node):
+        if hasattr(node, "origin"):
+            yield node
+        for child in getattr(node, "contents", ()) or ():
+            if not isinstance(child, str):
+                yield from views(child)
+
+    qp = load_task("ur10_seed_qp").run()
+    shown = set()
+    for view in views(_blueprint(["qp"], qp).root_container):
+        shown.add(str(view.origin))
+        shown.update(str(c) for c in (view.contents or ()) if isinstance(c, str))
+    tabs = [t.name for t in _blueprint(["qp"], qp).root_container.contents[1].contents]
+    assert tabs == ["Figure 3", "Figure 4", "QP"]
+    assert {"/qp/plots/qd", "/qp/plots/qp/status", "/qp/plots/qp/n_active"} <= shown
