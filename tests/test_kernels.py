@@ -218,3 +218,23 @@ def test_least_squares_qp_is_the_regularised_cost(rng):
     np.testing.assert_allclose(H @ x + c, gradient, atol=1e-12)
     H2, _ = least_squares_qp(J, v, q0, lam2 + w, w)
     assert H2 is not H
+
+
+def test_rotation_kernels_match_scipy(rng):
+    """The laws' compiled rotation helpers against scipy's Rotation: the quaternion's
+    matrix, the ZYX Euler angles (pitch in [-pi/2, pi/2]) and the angle wrap."""
+    from scipy.spatial.transform import Rotation
+
+    from qpik.laws._kernels import _quat_to_matrix, euler_zyx_of_matrix, wrap_angle
+
+    for _ in range(50):
+        r = Rotation.random(random_state=int(rng.integers(1 << 31)))
+        q = r.as_quat(scalar_first=True)
+        R = np.empty(9)  # row-major, flat
+        _quat_to_matrix(q, R)
+        np.testing.assert_allclose(R.reshape(3, 3), r.as_matrix(), atol=1e-15)
+        z, y, x = euler_zyx_of_matrix(r.as_matrix().ravel())
+        np.testing.assert_allclose([z, y, x], r.as_euler("ZYX"), atol=1e-12)
+    for a in rng.uniform(-20.0, 20.0, 50):
+        w = wrap_angle(a)
+        assert -np.pi <= w <= np.pi and abs(np.exp(1j * w) - np.exp(1j * a)) < 1e-12

@@ -17,6 +17,7 @@ uses MuJoCo's own orientation (``mju_mat2Quat``) and the compiled law kernels
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 __all__ = [
     "angle_axis_error",
@@ -44,20 +45,13 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a * b`` of quaternions ``[w, x, y, z]`` (stacks broadcast)."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    """Hamilton product ``a * b`` of unit quaternions ``[w, x, y, z]`` (stacks broadcast),
+    as scipy's rotation composition."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    shape = a.shape
+    ra = Rotation.from_quat(a.reshape(-1, 4), scalar_first=True)
+    rb = Rotation.from_quat(b.reshape(-1, 4), scalar_first=True)
+    return (ra * rb).as_quat(scalar_first=True).reshape(shape)
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
@@ -70,42 +64,23 @@ def eul2quat(eul: np.ndarray) -> np.ndarray:
     """Quaternion of ZYX Euler angles ``[z, y, x]``: ``q = qz(z) * qy(y) * qx(x)``.
 
     This is MATLAB's ``eul2quat(eul)`` with its default sequence ``'ZYX'``, which the
-    seed uses for its corner orientations.
+    seed uses for its corner orientations: scipy's intrinsic ``"ZYX"`` sequence.
     """
     eul = np.asarray(eul, dtype=float)
-    hz, hy, hx = np.moveaxis(eul / 2.0, -1, 0)
-    cz, sz, cy, sy, cx, sx = np.cos(hz), np.sin(hz), np.cos(hy), np.sin(hy), np.cos(hx), np.sin(hx)
-    return np.stack(
-        [
-            cz * cy * cx + sz * sy * sx,
-            cz * cy * sx - sz * sy * cx,
-            cz * sy * cx + sz * cy * sx,
-            sz * cy * cx - cz * sy * sx,
-        ],
-        axis=-1,
-    )
+    q = Rotation.from_euler("ZYX", eul.reshape(-1, 3)).as_quat(scalar_first=True)
+    return q.reshape(eul.shape[:-1] + (4,))
 
 
 def quat2mat(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a unit quaternion ``[w, x, y, z]`` (stacks: ``(..., 3, 3)``)."""
     q = np.asarray(q, dtype=float)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
+    R = Rotation.from_quat(q.reshape(-1, 4), scalar_first=True).as_matrix()
+    return R.reshape(q.shape[:-1] + (3, 3))
 
 
 def mat2quat(R: np.ndarray) -> np.ndarray:
     """Unit quaternion ``[w, x, y, z]`` with ``w >= 0`` of a rotation matrix."""
-    from scipy.spatial.transform import Rotation
-
-    xyzw = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
-    q = np.concatenate([xyzw[..., 3:], xyzw[..., :3]], axis=-1)
+    q = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat(scalar_first=True)
     return np.where(q[..., :1] < 0.0, -q, q)
 
 
@@ -178,13 +153,8 @@ def quat_error_matrix(q_d: np.ndarray) -> np.ndarray:
 def quat_log(q: np.ndarray) -> np.ndarray:
     """Rotation vector ``theta * r`` of a unit quaternion (shorter rotation)."""
     q = np.asarray(q, dtype=float)
-    q = np.where(q[..., :1] < 0.0, -q, q)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(s, q[..., :1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
-    return scale * v
+    rv = Rotation.from_quat(q.reshape(-1, 4), scalar_first=True).as_rotvec()
+    return rv.reshape(q.shape[:-1] + (3,))
 
 
 def quat_angle(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
@@ -197,15 +167,14 @@ def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Spherical linear interpolation along the shorter arc, ``s`` in [0, 1].
 
     ``q(s) = exp(s * log(q1 q0^-1)) q0``: the rotation turns about one fixed world axis
-    at a rate proportional to ``ds/dt``.
+    at a rate proportional to ``ds/dt`` (scipy's ``Slerp``).
     """
+    from scipy.spatial.transform import Slerp
+
     s = np.asarray(s, dtype=float)
-    rotvec = quat_log(quat_mul(q1, quat_conj(q0)))
-    angle = np.linalg.norm(rotvec)
-    axis = rotvec / angle if angle > 1e-15 else np.zeros(3)
-    half = 0.5 * angle * s[..., None]
-    dq = np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
-    return quat_mul(dq, q0)
+    key = Rotation.from_quat(np.stack([q0, q1]), scalar_first=True)
+    q = Slerp([0.0, 1.0], key)(s.reshape(-1)).as_quat(scalar_first=True)
+    return q.reshape(s.shape + (4,))
 
 
 def angle_axis_error(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:

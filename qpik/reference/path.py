@@ -10,8 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-
-from qpik.model.rotations import quat_conj, quat_log, quat_mul
+from scipy.spatial.transform import Rotation
 
 __all__ = ["PathSamples", "WaypointPath"]
 
@@ -60,7 +59,8 @@ class WaypointPath:
         self.starts = np.concatenate([[0.0], np.cumsum(self.durations)])
         self.duration = float(self.starts[-1])
         # Rotation vector of each segment's relative rotation (shorter arc).
-        self.rotvecs = quat_log(quat_mul(self.quats[1:], quat_conj(self.quats[:-1])))
+        self._rot = Rotation.from_quat(self.quats, scalar_first=True)
+        self.rotvecs = (self._rot[1:] * self._rot[:-1].inv()).as_rotvec()
 
     def evaluate(self, tau: np.ndarray) -> PathSamples:
         """Pose and velocity at path times ``tau`` [s] (clipped to [0, duration]).
@@ -80,12 +80,7 @@ class WaypointPath:
         p = self.positions[seg] + delta * s[:, None]
         v = delta * sdot[:, None]
         rv = self.rotvecs[seg]
-        half = 0.5 * rv * s[:, None]
-        angle = np.linalg.norm(half, axis=1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            sinc = np.where(angle > 1e-15, np.sin(angle) / np.where(angle > 0, angle, 1.0), 1.0)
-        dq = np.concatenate([np.cos(angle), sinc * half], axis=1)
-        q = quat_mul(dq, self.quats[seg])
-        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        # Slerp: exp(s log(Q_{i+1} Q_i^-1)) Q_i, as scipy's rotation-vector composition.
+        q = (Rotation.from_rotvec(rv * s[:, None]) * self._rot[seg]).as_quat(scalar_first=True)
         w = rv * sdot[:, None]
         return p, q, v, w
