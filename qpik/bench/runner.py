@@ -110,6 +110,8 @@ class MinkBaselineDriver:
         self.posture.set_target(self.configuration.q.copy())
         self.limits = [mink.ConfigurationLimit(model)]
         self.solve_ns = 0
+        # The chain is the whole model (both shipped arms): mink's v is the command as is.
+        self._whole = bool(np.array_equal(robot.dof_idx, np.arange(model.nv)))
 
     def _full_q(self, q: np.ndarray) -> np.ndarray:
         self._full[self.robot.qpos_idx] = q
@@ -119,9 +121,11 @@ class MinkBaselineDriver:
         return None
 
     def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        # As mink's examples loop: the configuration integrates its own command
+        # (integrate_inplace: q + v dt for hinges, the kinematic plant's integration, so
+        # it stays equal to the measured q) instead of being reset from q each step.
         mink, conf = self._mink, self.configuration
         sample = self.reference.sample(k)
-        conf.update(self._full_q(q))
         target = mink.SE3.from_rotation_and_translation(mink.SO3(sample.quat), sample.position)
         self.frame.set_target(target)
         t0 = time.perf_counter_ns()
@@ -130,7 +134,8 @@ class MinkBaselineDriver:
             limits=self.limits,
         )  # fmt: skip
         self.solve_ns = time.perf_counter_ns() - t0
-        return v[self.robot.dof_idx]
+        conf.integrate_inplace(v, self.reference.dt)
+        return v if self._whole else v[self.robot.dof_idx]
 
     def problem(self):
         return None

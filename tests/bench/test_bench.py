@@ -206,3 +206,18 @@ def test_a_saved_run_is_put_beside_this_one(tmp_path):
     assert row["baseline_step_median_us"] == 4.0
     assert row["vs_baseline"] == row["step_median_us"] / 4.0
     assert "saved.json" in out["report"].read_text()
+
+
+def test_mink_baseline_stays_on_the_plants_joints():
+    """The mink baseline integrates its own configuration as mink's examples do; it stays
+    equal to the kinematic plant's joints (the same Euler step)."""
+    from qpik.bench.runner import make_runner
+
+    task = seed_task("ur10", 50)
+    runner = make_runner(
+        Case("ur10 mink.solve_ik baseline", "ur10", baseline=True), {"ur10": task}, 50
+    )
+    for k in range(50):
+        runner.step(k)
+    conf_q = runner.driver.configuration.q[runner.robot.qpos_idx]
+    np.testing.assert_allclose(conf_q, runner.stepper.plant.q, atol=1e-12)
