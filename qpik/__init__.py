@@ -19,6 +19,7 @@ from qpik.config import TaskConfig, load_task_config, parse_task_config
 from qpik.errors import (
     ConfigError,
     ControlError,
+    InvalidTarget,
     NonFiniteCommand,
     QpikError,
     RobotModelError,
@@ -63,6 +64,7 @@ __all__ = [
     "DampedLeastSquares",
     "EulerLaw",
     "Gains",
+    "InvalidTarget",
     "InverseResolver",
     "JointCentering",
     "KinematicPlant",

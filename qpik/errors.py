@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "ConfigError",
     "ControlError",
+    "InvalidTarget",
     "NonFiniteCommand",
     "QpikError",
     "RobotModelError",
@@ -31,6 +32,10 @@ class RobotModelError(QpikError):
 
 class StartError(QpikError):
     """The start configuration is invalid or the first reference pose is unreachable."""
+
+
+class InvalidTarget(QpikError, ValueError):
+    """A target pose or twist is not finite, has a zero quaternion or the wrong shape."""
 
 
 class ControlError(QpikError):

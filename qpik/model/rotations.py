@@ -85,22 +85,19 @@ def mat2quat(R: np.ndarray) -> np.ndarray:
 
 
 def quat2eul(q: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles ``[z, y, x]`` of a unit quaternion, pitch ``y`` in [-pi/2, pi/2].
+    """ZYX Euler angles ``[z, y, x]`` of a unit quaternion, pitch ``y`` in [-pi/2, pi/2]
+    (scipy's intrinsic ``"ZYX"``).
 
     Inverse of :func:`eul2quat` away from the representation singularity
-    ``y = +-pi/2`` (where only ``z -+ x`` is defined).
+    ``y = +-pi/2``, where only ``z -+ x`` is defined and ``x = 0`` is returned.
     """
-    R = quat2mat(q)
-    sy = np.clip(-R[..., 2, 0], -1.0, 1.0)
-    cy = np.hypot(R[..., 0, 0], R[..., 1, 0])
-    y = np.arctan2(sy, cy)
-    lock = cy < 1e-9
-    # At the lock R depends only on z - x (pitch +pi/2) or z + x (-pi/2): put x = 0.
-    z = np.where(
-        lock, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0])
-    )
-    x = np.where(lock, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
-    return np.stack([z, y, x], axis=-1)
+    import warnings
+
+    q = np.asarray(q, dtype=float)
+    with warnings.catch_warnings():  # scipy warns at the gimbal lock, which is handled
+        warnings.simplefilter("ignore", UserWarning)
+        e = Rotation.from_quat(q.reshape(-1, 4), scalar_first=True).as_euler("ZYX")
+    return e.reshape(q.shape[:-1] + (3,))
 
 
 def euler_rate_matrix(eul: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from qpik.errors import InvalidTarget
 from qpik.model.rotations import eul2quat, mat2quat
 from qpik.reference.path import WaypointPath
 from qpik.reference.profiles import PROFILES, triangular
@@ -66,13 +67,13 @@ class Sample(NamedTuple):
             twist: ``[p_dot; omega]`` [m/s, rad/s] (6,), world frame; default zero.
 
         Raises:
-            ValueError: A non-finite or wrongly shaped value, a zero quaternion, or not
+            InvalidTarget: A non-finite or wrongly shaped value, a zero quaternion, or not
                 exactly one orientation.
         """
         p = np.array(position, dtype=float).reshape(-1)
         given = [x is not None for x in (quat, rotation, euler_zyx)]
         if sum(given) != 1:
-            raise ValueError("Sample.from_pose: give exactly one of quat, rotation, euler_zyx")
+            raise InvalidTarget("Sample.from_pose: give exactly one of quat, rotation, euler_zyx")
         if quat is not None:
             q = np.array(quat, dtype=float).reshape(-1)
         elif rotation is not None:
@@ -81,12 +82,12 @@ class Sample(NamedTuple):
             q = eul2quat(np.asarray(euler_zyx, dtype=float).reshape(3))
         tw = np.zeros(6) if twist is None else np.array(twist, dtype=float).reshape(-1)
         if p.shape != (3,) or q.shape != (4,) or tw.shape != (6,):
-            raise ValueError("Sample.from_pose: position (3,), quat (4,), twist (6,)")
+            raise InvalidTarget("Sample.from_pose: position (3,), quat (4,), twist (6,)")
         if not (np.isfinite(p).all() and np.isfinite(q).all() and np.isfinite(tw).all()):
-            raise ValueError("Sample.from_pose: non-finite position, orientation or twist")
+            raise InvalidTarget("Sample.from_pose: non-finite position, orientation or twist")
         norm = float(np.linalg.norm(q))
         if norm < 1e-9:
-            raise ValueError("Sample.from_pose: the quaternion is zero")
+            raise InvalidTarget("Sample.from_pose: the quaternion is zero")
         q /= norm
         return cls(p, q, tw[:3], tw[3:], tw)
 

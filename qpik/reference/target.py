@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import warm_up
+from qpik.errors import InvalidTarget
 from qpik.reference._kernels import set_target
 
 __all__ = ["Target"]
@@ -21,7 +22,7 @@ class Target:
         twist: ``[p_dot; omega]`` [m/s, rad/s] (6,) feedforward, default zero.
 
     Raises:
-        ValueError: A non-finite value or a zero quaternion (the target is unchanged).
+        InvalidTarget: A non-finite value or a zero quaternion (the target is unchanged).
     """
 
     def __init__(
@@ -42,7 +43,7 @@ class Target:
         """Move the target (float64 arrays are read without a copy; lists are converted).
 
         Raises:
-            ValueError: A non-finite value or a zero quaternion; the target keeps its
+            InvalidTarget: A non-finite value or a zero quaternion; the target keeps its
                 last value.
         """
         p = position if type(position) is np.ndarray else np.asarray(position, dtype=float)
@@ -51,9 +52,9 @@ class Target:
         if type(tw) is not np.ndarray:
             tw = np.asarray(tw, dtype=float)
         if p.shape != (3,) or q.shape != (4,) or tw.shape != (6,):
-            raise ValueError("Target: position (3,), quat (4,), twist (6,)")
+            raise InvalidTarget("Target: position (3,), quat (4,), twist (6,)")
         code = set_target(p, q, tw, self.position, self.quat, self.twist)
         if code == 1:
-            raise ValueError("Target: non-finite position, orientation or twist")
+            raise InvalidTarget("Target: non-finite position, orientation or twist")
         if code == 2:
-            raise ValueError("Target: the quaternion is zero")
+            raise InvalidTarget("Target: the quaternion is zero")

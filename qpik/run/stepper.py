@@ -91,7 +91,7 @@ class Stepper:
         self.log = log
         self.dt = plant.dt
         self.last_command: np.ndarray | None = None
-        self._no_error = np.zeros(6)
+        self._no_error = np.zeros(6 if log is None else log.law_error.shape[1])
         self._diagnostics: Any = None
 
     def reset(self) -> None:
