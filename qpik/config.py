@@ -52,6 +52,7 @@ __all__ = [
     "NullspaceConfig",
     "ResolverConfig",
     "RobotConfig",
+    "SafetyConfig",
     "SeedReferenceConfig",
     "SimulationConfig",
     "StartConfig",
@@ -360,6 +361,30 @@ class SimulationConfig(PhysicsParams):
         return self
 
 
+class SafetyConfig(_Strict):
+    """Runtime safety after the resolver, as MoveIt Servo applies it (each feature on its
+    own switch; all off by default, all on with Servo's values: qpik run --safety)."""
+
+    singularity: bool = False
+    """Slow down near singularities (cond(J) past the lower threshold), halt at the hard stop."""
+    lower_singularity_threshold: PositiveFloat = 17.0
+    """cond(J) where slowing down starts (Servo: 17)."""
+    hard_stop_singularity_threshold: PositiveFloat = 30.0
+    """cond(J) where an approach halts (Servo: 30)."""
+    leaving_singularity_threshold_multiplier: Annotated[float, Field(ge=1.0, le=100.0)] = 2.0
+    """Allowance when the motion leaves the singularity (Servo: 2)."""
+    velocity: Literal["off", "scale", "clip"] = "off"
+    """A command over a velocity limit: scale (direction kept), clip (per joint) or off."""
+    joint_limit_margin: Annotated[float, Field(gt=0, le=10.0)] | None = None
+    """[rad] slow down within this of a position limit, halt at it (Servo: 0.1)."""
+
+    @model_validator(mode="after")
+    def _thresholds(self) -> SafetyConfig:
+        if self.lower_singularity_threshold >= self.hard_stop_singularity_threshold:
+            raise ValueError("lower_singularity_threshold must be below the hard stop")
+        return self
+
+
 class StartConfig(_Strict):
     """Start at ``q`` [rad], or at the IK solution of the first reference pose found
     from ``ik_guess`` (which picks the arm's branch; default: the model's qpos0)."""
@@ -397,6 +422,8 @@ class TaskConfig(_Strict):
     """Where the arm starts."""
     simulation: SimulationConfig = SimulationConfig()
     """The plant: kinematic or physics."""
+    safety: SafetyConfig = SafetyConfig()
+    """Runtime safety after the resolver (singularities, velocity and joint limits)."""
 
     @field_validator("name")
     @classmethod

@@ -21,6 +21,7 @@ from qpik.reference import Reference, seed_reference, waypoint_reference
 from qpik.resolvers import RESOLVERS, QPLimits, Resolver
 from qpik.run.controller import Controller
 from qpik.run.kinematic import KinematicPlant
+from qpik.run.safety import SafetyFilter, SafetyParams
 from qpik.run.start import check_start, solve_pose, unreachable_waypoints
 from qpik.run.stepper import Stepper, Tracking
 from qpik.run.switching import ControllerManager
@@ -74,7 +75,8 @@ class Task:
             plant = KinematicPlant(q_start, reference.dt)
         log = StepLog(steps, self.robot.n, self.controller.law.m)
         self._meta = meta
-        return Stepper(self.robot, driver, plant, log), reference, steps
+        safety = build_safety(self.config, self.robot, reference.dt)
+        return Stepper(self.robot, driver, plant, log, safety), reference, steps
 
     def run(self) -> Results:
         """Run the task on its plant (kinematic or physics) and return the results."""
@@ -86,6 +88,12 @@ class Task:
             results.physics.active = np.asarray(driver.active_log, dtype=np.int64)
             results.physics.events = driver.events
         return results
+
+
+def build_safety(cfg: TaskConfig, robot: Robot, dt: float) -> SafetyFilter | None:
+    """The task's safety filter (None when every feature is off)."""
+    params = SafetyParams(**cfg.safety.model_dump())
+    return SafetyFilter(robot, params, dt) if params.enabled else None
 
 
 def _orientation(o: Any) -> np.ndarray | None:

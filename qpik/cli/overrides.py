@@ -26,6 +26,7 @@ FLAG_FIELDS = {
     "--priority": "resolver.priority",
     "--limits": "resolver.limits",
     "--sim": "simulation.type",
+    "--safety": "safety",
 }
 #: Resolver flags and the resolver option that must exist for them to apply.
 _RESOLVER_OPTION = {
@@ -53,6 +54,11 @@ def build_overrides(flags: dict[str, Any]) -> dict[str, Any]:
             out["resolver.nullspace"]["gain"] = value
         elif flag == "--limits":
             out[field] = {"position": value, "velocity": value}
+        elif flag == "--safety":
+            if value:  # every feature with MoveIt Servo's values
+                out[field] = {"singularity": True, "velocity": "scale", "joint_limit_margin": 0.1}
+            else:
+                out[field] = {}
         else:
             out[field] = value
     return out

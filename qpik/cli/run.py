@@ -40,6 +40,10 @@ def _summary_table(s: dict) -> Table:
         ("steps outside position limits", str(s["limit_violations"]["position_steps"])),
         ("steps over velocity limits", str(s["limit_violations"]["velocity_steps"])),
     ]
+    if "safety" in s:
+        counts = ", ".join(f"{k} {v}" for k, v in s["safety"]["status_counts"].items() if v)
+        rows.append(("safety filter, steps", counts))
+        rows.append(("safety filter, smallest scale", fmt(s["safety"]["min_scale"])))
     for w in s.get("unreachable_waypoints", []):
         a, b = w["stretch"]
         rows.append((f"waypoint {w['index']} out of reach", f"t {a:.3g} to {b:.3g} s"))
@@ -99,6 +103,14 @@ def run(
     sim: Annotated[
         str | None, typer.Option(help="Simulation: kinematic or physics (MuJoCo, servos).")
     ] = None,
+    safety: Annotated[
+        bool | None,
+        typer.Option(
+            "--safety/--no-safety",
+            help="Runtime safety with MoveIt Servo's defaults (singularity slow-down and "
+            "halt, velocity scaling, 0.1 rad joint-limit margins), or none.",
+        ),
+    ] = None,
     out: Annotated[
         Path | None, typer.Option(help="Output folder (default: runs/<task name>).")
     ] = None,
@@ -127,7 +139,7 @@ def run(
         "--law": law, "--resolver": resolver, "--gain": gain, "--damping": damping,
         "--nullspace": nullspace, "--nullspace-gain": nullspace_gain, "--substeps": substeps,
         "--solver": solver, "--backend": backend, "--priority": priority, "--limits": limits,
-        "--sim": sim,
+        "--sim": sim, "--safety": safety,
     }  # fmt: skip
     try:
         overrides = {**check_applies(path, flags), **build_overrides(flags)}

@@ -38,6 +38,7 @@ class Results:
     meta: dict = field(default_factory=dict)
     qp: Any = None  # the resolver's per-step diagnostics (a QPRecord for QP runs)
     physics: Any = None  # a qpik.run.physics.PhysicsRecord for physics runs
+    safety: Any = None  # the safety filter's per-step record (a qpik.run.safety.SafetyRecord)
 
     @property
     def t(self) -> np.ndarray:
@@ -100,4 +101,5 @@ class Results:
             "joints_without_velocity_limit": self.robot.joints_without_velocity_limit,
             **({"qp": self.qp.summary()} if self.qp is not None else {}),
             **({"physics": self.physics.summary(self.qd)} if self.physics is not None else {}),
+            **({"safety": self.safety.summary()} if self.safety is not None else {}),
         }

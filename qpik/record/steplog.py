@@ -31,6 +31,7 @@ class StepLog:
         self.step_ns = np.zeros(steps, dtype=np.int64)  # [ns]
         self.cycle_ns = np.zeros(steps, dtype=np.int64)  # [ns]
         self.diagnostics: Any = None
+        self.safety: Any = None  # the safety filter's recorder (qpik.run.safety.SafetyRecord)
 
     def record(
         self, k: int, q: np.ndarray, qd: np.ndarray, robot: Robot, error: np.ndarray
@@ -65,5 +66,6 @@ class StepLog:
             q_final=q_final,
             meta=meta,
             qp=self.diagnostics,
+            safety=self.safety,
             physics=physics,
         )

@@ -22,6 +22,7 @@ from qpik.record.steplog import StepLog
 from qpik.reference import Reference
 from qpik.run.controller import Controller
 from qpik.run.plant import Plant
+from qpik.run.safety import SafetyFilter, SafetyRecord
 
 __all__ = ["Driver", "Stepper", "Tracking", "follow"]
 
@@ -69,7 +70,8 @@ class Tracking:
 class Stepper:
     """Drives ``plant`` with ``driver``, one control step per :meth:`step`.
 
-    Per step: ``m = plant.measure()``; ``qd = driver.command(m.q, m.qvel, k, t)``;
+    Per step: ``m = plant.measure()``; ``qd = driver.command(m.q, m.qvel, k, t)``, then
+    the safety filter if there is one (:mod:`qpik.run.safety`);
     record (the true joints, the command, the end-effector pose and Jacobian there, the
     law's error, the resolver's diagnostics); ``plant.apply(qd, k)``. ``step_ns`` times
     the command alone (kinematics, law, resolver), ``cycle_ns`` the command and the
@@ -80,15 +82,22 @@ class Stepper:
         driver: See :class:`Driver`.
         plant: See :class:`~qpik.run.plant.Plant`.
         log: Where to record, or None (a service, a pure timing loop).
+        safety: Runtime safety applied to every command, or None.
     """
 
     def __init__(
-        self, robot: Robot, driver: Driver, plant: Plant, log: StepLog | None = None
+        self,
+        robot: Robot,
+        driver: Driver,
+        plant: Plant,
+        log: StepLog | None = None,
+        safety: SafetyFilter | None = None,
     ) -> None:
         self.robot = robot
         self.driver = driver
         self.plant = plant
         self.log = log
+        self.safety = safety
         self.dt = plant.dt
         self.last_command: np.ndarray | None = None
         self._no_error = np.zeros(6 if log is None else log.law_error.shape[1])
@@ -100,6 +109,8 @@ class Stepper:
         controller = self.driver.controller
         steps = 0 if self.log is None else self.log.steps
         self._diagnostics = None
+        if self.log is not None and self.safety is not None:
+            self.log.safety = SafetyRecord.empty(steps)
         if self.log is not None and controller is not None and steps:
             self._diagnostics = controller.resolver.recorder(steps)
             self.log.diagnostics = self._diagnostics
@@ -116,6 +127,8 @@ class Stepper:
             m = plant.measure()
             t0 = _clock()
             qd = self.driver.command(m.q, m.qvel, k, t)
+            if self.safety is not None:  # after the resolver: singularity, limits
+                qd = self.safety.filter(m.q, qd, self.driver.problem())
             t1 = _clock()
             log = self.log
             if log is not None:  # before apply: the plant may move m's arrays in place
@@ -141,6 +154,8 @@ class Stepper:
             self.robot.update(m.q_true)
         error = self._no_error if problem is None else problem.error
         log.record(k, m.q_true, qd, self.robot, error)
+        if log.safety is not None:
+            log.safety.record(k, self.safety)
 
     def run(self, steps: int, reference: Reference, meta: dict | None = None) -> Results:
         """Reset, then ``steps`` steps; the recorded run (``reference`` for its errors)."""
@@ -160,10 +175,12 @@ def follow(
     q0: np.ndarray,
     physics: Any = None,
     meta: dict | None = None,
+    safety: Any = None,
 ) -> Results:
     """Follow ``reference`` from ``q0`` with ``controller``, one step per sample, on the
     kinematic plant (``q_{k+1} = q_k + q_dot_k dt``) or, with ``physics`` (a
-    :class:`~qpik.run.physics.PhysicsParams`), in MuJoCo under velocity servos.
+    :class:`~qpik.run.physics.PhysicsParams`), in MuJoCo under velocity servos; with
+    ``safety`` (a :class:`~qpik.run.safety.SafetyParams`), its filter after the resolver.
 
     Raises:
         ControlError: A step failed (singular, non-finite); the message names the step.
@@ -179,5 +196,6 @@ def follow(
         plant = PhysicsPlant(controller.robot, physics, q0, dt, steps)
         meta = {**(meta or {}), "simulation": "physics"}
     log = StepLog(steps, controller.robot.n, controller.law.m)
-    stepper = Stepper(controller.robot, Tracking(controller, reference), plant, log)
+    guard = None if safety is None else SafetyFilter(controller.robot, safety, dt)
+    stepper = Stepper(controller.robot, Tracking(controller, reference), plant, log, guard)
     return stepper.run(steps, reference, meta)

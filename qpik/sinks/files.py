@@ -12,7 +12,14 @@ import numpy as np
 from qpik.record.results import Results
 from qpik.resolvers.qp.status import STATUS_NAMES
 
-__all__ = ["QP_COLUMNS", "STEP_COLUMNS", "json_safe", "step_table", "write_results"]
+__all__ = [
+    "QP_COLUMNS",
+    "SAFETY_COLUMNS",
+    "STEP_COLUMNS",
+    "json_safe",
+    "step_table",
+    "write_results",
+]
 
 #: The fixed columns of steps.csv, then q_<joint> and qd_<joint> for each joint.
 STEP_COLUMNS = [
@@ -26,6 +33,8 @@ STEP_COLUMNS = [
 
 #: Columns steps.csv gains for a QP run (after the law error, before the joints).
 QP_COLUMNS = ["qd_diff", "qd_diff_rel", "n_active", "status", "solve_us"]
+#: Columns steps.csv gains with a safety filter (after the QP's, before the joints).
+SAFETY_COLUMNS = ["safety", "safety_scale"]
 
 
 def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
@@ -45,6 +54,9 @@ def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
         status = np.array([STATUS_NAMES[int(s)] for s in results.qp.status])
         qp = results.qp
         cols += [qp.qd_diff, qp.qd_diff_rel, qp.n_active, status, qp.solve_us]
+    if results.safety is not None:  # the safety filter's status and scale
+        header += SAFETY_COLUMNS
+        cols += [results.safety.names, results.safety.scale]
     header += [f"q_{j}" for j in names] + [f"qd_{j}" for j in names]
     cols += [*results.q.T, *results.qd.T]
     if results.physics is not None:  # measured velocity and servo torque next to the command

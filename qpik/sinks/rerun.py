@@ -214,6 +214,9 @@ def _log_series(rec, label: str, results: Results, times, color) -> None:
                 "qp/solve_us": qp.solve_us,
             }
         )
+    if results.safety is not None:  # what the safety filter did
+        series["safety/status"] = results.safety.status.astype(float)
+        series["safety/scale"] = results.safety.scale
     if results.physics is not None:  # what the simulation measured
         ph = results.physics
         for i, joint in enumerate(results.robot.joint_names):

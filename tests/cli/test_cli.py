@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from qpik.cli import app
-from qpik.sinks.files import QP_COLUMNS, STEP_COLUMNS
+from qpik.sinks.files import QP_COLUMNS, SAFETY_COLUMNS, STEP_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[2]
 TASKS = sorted((ROOT / "tasks").glob("*.yaml"))
@@ -36,7 +36,10 @@ def test_each_shipped_task_runs(path, tmp_path):
         assert rest[: len(QP_COLUMNS)] == QP_COLUMNS
         rest = rest[len(QP_COLUMNS) :]
         status = [row[header.index("status")] for row in rows[1:]]
-        assert set(status) <= {"ok", "limited", "fallback", "failed"}
+        assert set(status) <= {"ok", "limited", "fallback", "failed", "recovering"}
+    if "safety" in summary:  # the safety filter's columns
+        assert rest[: len(SAFETY_COLUMNS)] == SAFETY_COLUMNS
+        rest = rest[len(SAFETY_COLUMNS) :]
     joints = [h[2:] for h in header if h.startswith("q_")]
     expected = [f"q_{j}" for j in joints] + [f"qd_{j}" for j in joints]
     if "physics" in summary:  # measured velocity, servo torque, measured position

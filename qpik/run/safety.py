@@ -1,0 +1,258 @@
+"""Runtime safety after the resolver, as MoveIt Servo applies it: singularity slow-down
+and halt, velocity scaling, joint-limit margins. Each feature has its own switch; the
+stepper applies the filter to every command and records its status per step.
+
+Singularity (Servo's ``velocityScalingFactorForSingularity``, in qpik's terms): with
+``J = U S V^T``, ``u`` the left singular vector of the smallest singular value is the
+task direction toward (or away from) the nearest singularity. Its sign is fixed by a
+look-ahead: the joints step by ``J^+ u / 100`` (capped at 0.01 rad); if cond(J) there is
+lower, ``u`` pointed away and is flipped. Where that would halt an approach (cond past
+the hard stop), the direction is checked once more along the command itself (a 0.001 rad
+step of it: leaving if cond falls), since at a singularity ``u``'s sign is arbitrary. The law's task velocity ``v`` approaches the singularity when
+``u . v > 0``. The command is scaled by ``1 - (c - lower) / (upper - lower)`` for
+``lower < c < upper``, with ``upper = hard_stop`` approaching and
+``lower + (hard_stop - lower) leaving_multiplier`` leaving. Approaching, it halts at
+``c >= hard_stop`` (Servo's rule). Leaving is never halted: past ``hard_stop`` the
+command keeps the ramp's value there, ``1 - 1 / leaving_multiplier`` (0.5 with Servo's
+2), so an arm that starts at or beyond the hard stop can still get out. (Servo's code
+halts a leaving motion past its leaving threshold, and between ``hard_stop`` and that
+threshold lets it go at full speed.)
+
+Velocity limits: a command over a joint's velocity limit is scaled as a whole (its
+direction kept), ``scale = min_i v_max_i / |q_dot_i|``, or clipped per joint.
+
+Joint-limit margins: a joint moving toward a limit within ``margin`` slows the whole
+command by ``d / margin`` (``d``: its distance to the limit), and the step never carries
+it past the limit; at the limit the command halts (motion away is free).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+from functools import cached_property
+
+import numpy as np
+
+from qpik.laws import Problem
+from qpik.model.robot import Robot
+
+__all__ = [
+    "SAFETY_NAMES",
+    "SafetyFilter",
+    "SafetyParams",
+    "SafetyRecord",
+    "SafetyStatus",
+    "singularity_scale",
+]
+
+
+class SafetyStatus(IntEnum):
+    """What the safety filter did to a step's command (``steps.csv``'s ``safety``)."""
+
+    OK = 0  # unchanged
+    DECELERATE_SINGULARITY = 1  # slowed, approaching a singularity
+    LEAVING_SINGULARITY = 2  # slowed, leaving a singularity
+    HALT_SINGULARITY = 3  # zero: too close to a singularity
+    SCALED_VELOCITY = 4  # scaled into the velocity limits (direction kept)
+    CLIPPED_VELOCITY = 5  # clipped per joint into the velocity limits
+    DECELERATE_JOINT_LIMIT = 6  # slowed within a joint-limit margin
+    HALT_JOINT_LIMIT = 7  # zero: a joint at its limit, moving further
+
+
+#: Status names by value.
+SAFETY_NAMES: dict[int, str] = {s.value: s.name.lower() for s in SafetyStatus}
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Which safety features run, with Servo's parameter names and defaults.
+
+    Attributes:
+        singularity: Slow down and halt near singularities.
+        lower_singularity_threshold: cond(J) where slowing starts (Servo: 17).
+        hard_stop_singularity_threshold: cond(J) where an approach halts (Servo: 30).
+        leaving_singularity_threshold_multiplier: Allowance leaving one (Servo: 2).
+        velocity: ``scale`` (direction kept), ``clip`` (per joint) or ``off``.
+        joint_limit_margin: [rad] slow down within it of a position limit, halt at the
+            limit; None: off (Servo's ``joint_limit_margins``: 0.1).
+    """
+
+    singularity: bool = False
+    lower_singularity_threshold: float = 17.0
+    hard_stop_singularity_threshold: float = 30.0
+    leaving_singularity_threshold_multiplier: float = 2.0
+    velocity: str = "off"
+    joint_limit_margin: float | None = None
+
+    @classmethod
+    def servo_defaults(cls) -> SafetyParams:
+        """Every feature on, with MoveIt Servo's defaults (``qpik run --safety``)."""
+        return cls(singularity=True, velocity="scale", joint_limit_margin=0.1)
+
+    @property
+    def enabled(self) -> bool:
+        return self.singularity or self.velocity != "off" or self.joint_limit_margin is not None
+
+
+def singularity_scale(
+    cond: float, approaching: bool, lower: float, hard_stop: float, multiplier: float
+) -> tuple[float, SafetyStatus]:
+    """Servo's slow-down factor at condition number ``cond`` (see the module docstring)."""
+    if not cond > lower:  # also NaN: no information, no scaling
+        return 1.0, SafetyStatus.OK
+    if approaching:
+        if cond >= hard_stop:
+            return 0.0, SafetyStatus.HALT_SINGULARITY
+        return 1.0 - (cond - lower) / (hard_stop - lower), SafetyStatus.DECELERATE_SINGULARITY
+    upper = lower + (hard_stop - lower) * multiplier
+    scale = max(1.0 - (cond - lower) / (upper - lower), 1.0 - 1.0 / multiplier)
+    return scale, SafetyStatus.LEAVING_SINGULARITY
+
+
+class SafetyFilter:
+    """Applies :class:`SafetyParams` to each command, in place of the resolver's output.
+
+    Args:
+        robot: The robot (limits; its scratch data for the singularity look-ahead).
+        params: The features and thresholds.
+        dt: Control step [s] (the margin never lets a step cross a limit).
+    """
+
+    def __init__(self, robot: Robot, params: SafetyParams, dt: float) -> None:
+        if params.velocity not in ("off", "scale", "clip"):
+            raise ValueError(f"safety.velocity: 'off', 'scale' or 'clip', got {params.velocity!r}")
+        self.robot, self.params, self.dt = robot, params, float(dt)
+        self._qd = np.zeros(robot.n)
+        self._finite_v = np.isfinite(robot.v_max)
+        self.status = SafetyStatus.OK
+        self.scale = 1.0
+        self.cond = float("nan")
+
+    def filter(self, q: np.ndarray, qd: np.ndarray, problem: Problem | None) -> np.ndarray:
+        """The safe command for ``qd`` at ``q`` (a buffer); sets :attr:`status`,
+        :attr:`scale` and :attr:`cond`. ``problem`` (the law's J and v) is needed for the
+        singularity check; without one it is skipped."""
+        p = self.params
+        out = self._qd
+        out[:] = qd
+        scale, status = 1.0, SafetyStatus.OK
+        self.cond = float("nan")
+        if p.singularity and problem is not None:
+            s, st = self._singularity(q, problem, qd)
+            if s < scale:
+                scale, status = s, st
+        if p.joint_limit_margin is not None:
+            s, st = self._joint_limits(q, qd)
+            if s < scale:
+                scale, status = s, st
+        if scale < 1.0:
+            out *= scale
+        if p.velocity != "off":
+            speed = np.abs(out[self._finite_v])
+            limit = self.robot.v_max[self._finite_v]
+            if np.any(speed > limit):
+                if p.velocity == "scale":  # the whole vector: its direction is kept
+                    s = float(np.min(limit / np.maximum(speed, 1e-300)))
+                    out *= s
+                    scale *= s
+                    new = SafetyStatus.SCALED_VELOCITY
+                else:
+                    np.clip(out, -self.robot.v_max, self.robot.v_max, out=out)
+                    new = SafetyStatus.CLIPPED_VELOCITY
+                if status == SafetyStatus.OK:
+                    status = new
+        self.scale, self.status = scale, status
+        return out
+
+    def _cond_at(self, q: np.ndarray) -> float:
+        s = np.linalg.svd(self.robot.jacobian_at(q), compute_uv=False)
+        return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+    def _singularity(
+        self, q: np.ndarray, problem: Problem, qd: np.ndarray
+    ) -> tuple[float, SafetyStatus]:
+        p = self.params
+        J, v = problem.J, problem.v
+        U, s, Vt = np.linalg.svd(J, full_matrices=False)
+        cond = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+        self.cond = cond
+        if not cond > p.lower_singularity_threshold:
+            return 1.0, SafetyStatus.OK
+        u = U[:, -1].copy()
+        if np.isfinite(cond):  # the look-ahead fixes u's sign
+            # Servo steps by J^+ u / 100; that step is capped here at 0.01 rad, since near
+            # a singularity J^+ u grows without bound.
+            step = (Vt.T / s) @ (U.T @ (u / 100.0))
+            norm = float(np.linalg.norm(step))
+            if norm > 1e-2:
+                step *= 1e-2 / norm
+            if cond >= self._cond_at(q + step):
+                u = -u
+        approaching = float(u @ v) > 0.0
+        if approaching and cond >= p.hard_stop_singularity_threshold:
+            # About to halt: at (or next to) a singularity u's sign says little, so look
+            # along the command itself (0.001 rad of it): it leaves if cond(J) falls.
+            norm = float(np.linalg.norm(qd))
+            if norm > 0.0:
+                approaching = self._cond_at(q + qd * (1e-3 / norm)) >= cond
+        return singularity_scale(
+            cond, approaching, p.lower_singularity_threshold,
+            p.hard_stop_singularity_threshold, p.leaving_singularity_threshold_multiplier,
+        )  # fmt: skip
+
+    def _joint_limits(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, SafetyStatus]:
+        margin = float(self.params.joint_limit_margin)
+        r = self.robot
+        scale, status = 1.0, SafetyStatus.OK
+        for i in range(r.n):
+            v = qd[i]
+            if v > 0.0:
+                d = r.q_max[i] - q[i]
+            elif v < 0.0:
+                d = q[i] - r.q_min[i]
+            else:
+                continue
+            if not np.isfinite(d) or d >= margin:
+                continue
+            if d <= 0.0:
+                return 0.0, SafetyStatus.HALT_JOINT_LIMIT
+            # Slow within the margin, and never further than the limit in one step.
+            s = min(d / margin, d / (abs(v) * self.dt))
+            if s < scale:
+                scale, status = s, SafetyStatus.DECELERATE_JOINT_LIMIT
+        return scale, status
+
+
+@dataclass
+class SafetyRecord:
+    """The safety filter's outcome per step: status, the scale it applied, cond(J) (NaN
+    where the singularity check did not run)."""
+
+    status: np.ndarray
+    scale: np.ndarray
+    cond: np.ndarray
+
+    @classmethod
+    def empty(cls, steps: int) -> SafetyRecord:
+        return cls(np.zeros(steps, dtype=np.int64), np.ones(steps), np.full(steps, np.nan))
+
+    def record(self, k: int, safety: SafetyFilter) -> None:
+        self.status[k] = int(safety.status)
+        self.scale[k] = safety.scale
+        self.cond[k] = safety.cond
+
+    @cached_property
+    def names(self) -> np.ndarray:
+        """The status of each step by name."""
+        return np.array([SAFETY_NAMES[int(s)] for s in self.status])
+
+    def summary(self) -> dict:
+        """Steps per status, and the smallest scale applied."""
+        return {
+            "status_counts": {
+                name: int(np.count_nonzero(self.status == code))
+                for code, name in SAFETY_NAMES.items()
+            },
+            "min_scale": float(self.scale.min()) if len(self.scale) else 1.0,
+        }

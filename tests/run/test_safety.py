@@ -1,0 +1,141 @@
+"""Runtime safety after the resolver: Servo's singularity scaling, velocity scaling, joint
+limit margins; recorded per step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qpik import (
+    LAWS,
+    Controller,
+    Gains,
+    Problem,
+    PseudoinverseResolver,
+    Reference,
+    follow,
+    load_task,
+)
+from qpik.run.safety import SafetyFilter, SafetyParams, SafetyStatus, singularity_scale
+
+LOWER, HARD, MULT = 17.0, 30.0, 2.0
+
+
+@pytest.mark.parametrize(
+    ("cond", "approaching", "scale", "status"),
+    [
+        (10.0, True, 1.0, SafetyStatus.OK),
+        (17.0, True, 1.0, SafetyStatus.OK),
+        (23.5, True, 0.5, SafetyStatus.DECELERATE_SINGULARITY),
+        (29.0, True, 1 - 12 / 13, SafetyStatus.DECELERATE_SINGULARITY),
+        (30.0, True, 0.0, SafetyStatus.HALT_SINGULARITY),
+        (1e9, True, 0.0, SafetyStatus.HALT_SINGULARITY),
+        (23.5, False, 0.75, SafetyStatus.LEAVING_SINGULARITY),  # upper = 17 + 13 * 2 = 43
+        (30.0, False, 0.5, SafetyStatus.LEAVING_SINGULARITY),
+        (1e9, False, 0.5, SafetyStatus.LEAVING_SINGULARITY),  # leaving is never halted
+    ],
+)
+def test_singularity_scale_is_servos_ramp(cond, approaching, scale, status):
+    """1 - (c - lower) / (upper - lower), upper the hard stop approaching and
+    lower + (hard - lower) multiplier leaving; an approach halts at the hard stop."""
+    s, st = singularity_scale(cond, approaching, LOWER, HARD, MULT)
+    assert st == status and s == pytest.approx(scale, abs=1e-12)
+
+
+def _near_wrist_singularity(ur10, q5: float):
+    q = np.array([0.3, -1.2, 1.5, -0.4, q5, 0.2])
+    ur10.update(q)
+    return q, ur10.jacobian().copy()
+
+
+def test_approaching_is_slowed_and_leaving_is_allowed(ur10):
+    """Near the UR10's wrist singularity (q5 -> 0): a task velocity along the singular
+    direction that drives q5 toward 0 is slowed (halted past the hard stop), the opposite
+    one is let through more."""
+    f = SafetyFilter(ur10, SafetyParams(singularity=True), 0.01)
+    for q5, expect_halt in ((0.15, False), (0.06, True)):  # cond(J) 22 and 55
+        q, J = _near_wrist_singularity(ur10, q5)
+        U = np.linalg.svd(J)[0]
+        results = {}
+        for sign in (1.0, -1.0):
+            v = sign * U[:, -1]
+            qd = np.linalg.pinv(J) @ v
+            toward = np.sign(qd[4]) != np.sign(q5)  # q5 moving toward 0
+            f.filter(q, qd, Problem(J, v, np.zeros(6)))
+            results[toward] = (f.scale, f.status)
+        assert results[True][0] < results[False][0]
+        assert results[False][1] == SafetyStatus.LEAVING_SINGULARITY
+        if expect_halt:
+            assert results[True] == (0.0, SafetyStatus.HALT_SINGULARITY)
+        else:
+            assert results[True][1] == SafetyStatus.DECELERATE_SINGULARITY
+
+
+def test_velocity_scaling_keeps_the_direction(ur10, rng):
+    """scale: every joint within its limit and the command parallel to the resolver's to
+    1e-12; clip: each joint clipped."""
+    scale = SafetyFilter(ur10, SafetyParams(velocity="scale"), 0.01)
+    clip = SafetyFilter(ur10, SafetyParams(velocity="clip"), 0.01)
+    for _ in range(20):
+        qd = rng.normal(scale=5.0, size=6)
+        out = scale.filter(np.zeros(6), qd, None).copy()
+        assert np.all(np.abs(out) <= ur10.v_max + 1e-12)
+        cos = out @ qd / (np.linalg.norm(out) * np.linalg.norm(qd))
+        assert abs(cos - 1.0) < 1e-12
+        if np.any(np.abs(qd) > ur10.v_max):
+            assert scale.status == SafetyStatus.SCALED_VELOCITY
+        clipped = clip.filter(np.zeros(6), qd, None)
+        np.testing.assert_array_equal(clipped, np.clip(qd, -ur10.v_max, ur10.v_max))
+
+
+def test_joint_limit_margin_slows_and_never_crosses(ur10):
+    """A closed-form run driving the elbow into its limit: it slows within the margin,
+    halts at the limit, never crosses it; motion away from a limit is free."""
+    q0 = np.array([0.3, -1.2, 2.6, -1.0, 1.2, 0.2])
+    target_q = q0.copy()
+    target_q[2] = 4.0  # beyond the elbow's pi limit
+    ref = Reference.constant(*ur10.fk(np.array([0.3, -1.2, 3.1, -1.0, 1.2, 0.2])), 300, 0.01)
+    law = LAWS["quaternion"](ur10, Gains.of(5.0, 5.0))
+    ctrl = Controller(ur10, law, PseudoinverseResolver(ur10, 0.01))
+    out = follow(ctrl, ref, q0, safety=SafetyParams(joint_limit_margin=0.2, velocity="scale"))
+    assert np.all(out.q[:, 2] <= ur10.q_max[2] + 1e-12)
+    names = set(out.safety.names)
+    assert "decelerate_joint_limit" in names
+    f = SafetyFilter(ur10, SafetyParams(joint_limit_margin=0.2), 0.01)
+    at_limit = q0.copy()
+    at_limit[2] = ur10.q_max[2]
+    away = np.array([0, 0, -1.0, 0, 0, 0])
+    np.testing.assert_array_equal(f.filter(at_limit, away, None), away)
+    assert f.status == SafetyStatus.OK
+    f.filter(at_limit, -away, None)
+    assert f.status == SafetyStatus.HALT_JOINT_LIMIT and f.scale == 0.0
+
+
+def test_a_task_records_the_safety_filter(tmp_path):
+    """safety: in a task file: steps.csv gains the safety columns, summary.json its
+    counts, and no command exceeds the velocity limits on the seed path."""
+    from qpik.sinks.files import SAFETY_COLUMNS, write_results
+
+    out = load_task("ur10_seed", {"safety": {"velocity": "scale"}}).run()
+    s = out.summary()
+    assert s["limit_violations"]["velocity_steps"] == 0
+    assert s["safety"]["status_counts"]["scaled_velocity"] > 0
+    write_results(out, tmp_path)
+    header = (tmp_path / "steps.csv").read_text().splitlines()[0].split(",")
+    assert all(c in header for c in SAFETY_COLUMNS)
+    plain = load_task("ur10_seed").run().summary()
+    assert "safety" not in plain and plain["limit_violations"]["velocity_steps"] > 0
+
+
+def test_model_without_velocity_limits_is_reported(tmp_path):
+    """A model with no velocity limits: the summary names the unlimited joints."""
+    import mujoco
+
+    from qpik import Robot
+
+    xml = """<mujoco><worldbody><body><joint name="a" type="hinge" range="-1 1"/>
+      <geom size="0.05"/><body pos="0 0 0.5"><joint name="b" type="hinge" axis="0 1 0"
+      range="-1 1"/><geom size="0.05"/><site name="tip" pos="0 0 0.5"/></body></body>
+      </worldbody></mujoco>"""
+    robot = Robot(mujoco.MjModel.from_xml_string(xml), "tip")
+    assert robot.joints_without_velocity_limit == ["a", "b"]
