@@ -105,25 +105,31 @@ configs = st.fixed_dictionaries(
 )
 
 
+def _run(cfg, dt, steps, backend="auto", solver=None, physics=None):
+    """One randomized run of ``cfg``; None where the ``abort`` policy raised (it must be
+    the only way a run ends without commands)."""
+    robot = ROBOTS[cfg["robot"]]
+    rng = np.random.default_rng(cfg["seed"])
+    q0 = _start(robot, rng, cfg["start"], cfg["margin"])
+    ctrl = _controller(
+        robot, dt, solver or cfg["solver"], backend, cfg["priority"], cfg["policy"],
+        cfg["accel"], cfg["margin"], cfg["objective"],
+    )  # fmt: skip
+    try:
+        return follow(ctrl, _target(robot, rng, steps, dt), q0, physics=physics)
+    except ControlError:
+        assert cfg["policy"] == "abort"  # abort raises instead of commanding
+        return None
+
+
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(cfg=configs)
 def test_kinematic_commands_never_leave_the_velocity_limits(cfg):
     """Kinematic plant: every command within the velocity limits; from a start inside,
     every position within the position limits."""
-    robot = ROBOTS[cfg["robot"]]
-    rng = np.random.default_rng(cfg["seed"])
-    dt = 0.01
-    q0 = _start(robot, rng, cfg["start"], cfg["margin"])
-    ctrl = _controller(
-        robot, dt, cfg["solver"], "auto", cfg["priority"], cfg["policy"], cfg["accel"],
-        cfg["margin"], cfg["objective"],
-    )  # fmt: skip
-    try:
-        out = follow(ctrl, _target(robot, rng, 25, dt), q0)
-    except ControlError:
-        assert cfg["policy"] == "abort"  # abort raises instead of commanding
-        return
-    _check(robot, out, cfg["start"], kinematic=True)
+    out = _run(cfg, 0.01, 25)
+    if out is not None:
+        _check(ROBOTS[cfg["robot"]], out, cfg["start"], kinematic=True)
 
 
 @pytest.mark.parametrize("backend", ["qpsolvers", "mink"])
@@ -131,21 +137,10 @@ def test_kinematic_commands_never_leave_the_velocity_limits(cfg):
 @given(cfg=configs)
 def test_other_backends_keep_the_velocity_limits(backend, cfg):
     """The qpsolvers and mink backends keep the same promise."""
-    robot = ROBOTS[cfg["robot"]]
-    rng = np.random.default_rng(cfg["seed"])
-    dt = 0.01
-    q0 = _start(robot, rng, cfg["start"], cfg["margin"])
     solver = "daqp" if backend == "mink" else cfg["solver"]
-    ctrl = _controller(
-        robot, dt, solver, backend, cfg["priority"], cfg["policy"], cfg["accel"],
-        cfg["margin"], cfg["objective"],
-    )  # fmt: skip
-    try:
-        out = follow(ctrl, _target(robot, rng, 10, dt), q0)
-    except ControlError:
-        assert cfg["policy"] == "abort"
-        return
-    _check(robot, out, cfg["start"], kinematic=True)
+    out = _run(cfg, 0.01, 10, backend=backend, solver=solver)
+    if out is not None:
+        _check(ROBOTS[cfg["robot"]], out, cfg["start"], kinematic=True)
 
 
 @settings(max_examples=60, deadline=None)
@@ -153,21 +148,10 @@ def test_other_backends_keep_the_velocity_limits(backend, cfg):
 def test_physics_commands_never_leave_the_velocity_limits(cfg, noise):
     """Physics plant with measurement noise: every command within the velocity limits,
     also when the noisy measurement lies outside a position limit."""
-    robot = ROBOTS[cfg["robot"]]
-    rng = np.random.default_rng(cfg["seed"])
-    dt = 0.002
-    q0 = _start(robot, rng, cfg["start"], cfg["margin"])
-    ctrl = _controller(
-        robot, dt, cfg["solver"], "auto", cfg["priority"], cfg["policy"], cfg["accel"],
-        cfg["margin"], cfg["objective"],
-    )  # fmt: skip
     params = PhysicsParams(noise=noise, seed=cfg["seed"] % 1000)
-    try:
-        out = follow(ctrl, _target(robot, rng, 20, dt), q0, physics=params)
-    except ControlError:
-        assert cfg["policy"] == "abort"
-        return
-    _check(robot, out, "outside" if noise else cfg["start"], kinematic=False)
+    out = _run(cfg, 0.002, 20, physics=params)
+    if out is not None:
+        _check(ROBOTS[cfg["robot"]], out, "outside" if noise else cfg["start"], kinematic=False)
 
 
 # --------------------------------------------------------------- the reported cases
