@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from qpik.config import TaskConfig, parse_task_config, read_task_dict
+from qpik.config import MAX_STEPS, TaskConfig, parse_task_config, read_task_dict
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains
 from qpik.model.objectives import OBJECTIVES
@@ -220,6 +220,11 @@ def build_script(task: Task, sim):
     starts = [s.at for s in script.switches if ik_names & set(s.start)]
     k_ik = round((min(starts) if starts else script.duration) / ref.dt)
     steps = round(script.duration / ref.dt) + 1
+    if steps > MAX_STEPS:
+        raise ConfigError(
+            f"simulation.script.duration: {steps:,} control steps at dt = {ref.dt:g} s; at "
+            f"most {MAX_STEPS:,}"
+        )
     idx = np.clip(np.arange(steps) - k_ik, 0, len(ref) - 1)
     twist = ref.twist[idx].copy()
     twist[(np.arange(steps) < k_ik) | (np.arange(steps) - k_ik >= len(ref))] = 0.0

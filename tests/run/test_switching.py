@@ -119,3 +119,9 @@ def test_bad_scripts_are_one_line_errors(override, message):
     with pytest.raises(ConfigError, match=message) as info:
         load_task(TASK, override).run()
     assert "\n" not in str(info.value)
+
+
+def test_a_script_too_long_for_its_control_step_is_refused():
+    """A switching script of 1e5 s at 1 kHz would need 1e8 steps: a one-line error."""
+    with pytest.raises(ConfigError, match="simulation.script.duration"):
+        load_task(TASK, {"simulation.script.duration": 1e5}).run()

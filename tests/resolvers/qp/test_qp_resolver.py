@@ -3,6 +3,8 @@ does; backends agree; infeasible and failed steps follow the policy, never NaN."
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from conftest import make_robot, random_q
@@ -316,3 +318,27 @@ def test_summary_reports_the_comparison():
     assert sum(qp["status_counts"].values()) == s["steps"]
     assert qp["status_counts"]["limited"] > 0
     assert s["limit_violations"]["velocity_steps"] == 0
+
+
+@pytest.mark.parametrize(
+    ("solver", "options", "message"),
+    [
+        ("osqp", {"bogus": 1}, "osqp has no option 'bogus'"),
+        ("osqp", {"eps_abs": "tight"}, "osqp refuses them"),
+        ("daqp", {"nope": 1.0}, "daqp has no option 'nope'"),
+        ("daqp", {"primal_tol": "x"}, "resolver.solver_options.primal_tol"),
+        ("proxqp", {"nope": 1}, "proxqp has no option 'nope'"),
+    ],
+)
+def test_bad_solver_options_are_config_errors(ur10, solver, options, message):
+    """Unknown or badly typed solver options are refused when the resolver is built, in
+    one line (not silently dropped, not a failed solve every step)."""
+    with pytest.raises(ConfigError, match=re.escape(message)) as info:
+        QPResolver(ur10, DT, solver=solver, solver_options=options)
+    assert "\n" not in str(info.value)
+
+
+def test_direct_backend_for_a_solver_without_one_is_a_config_error(ur10):
+    """backend: direct exists for daqp, osqp and proxqp only."""
+    with pytest.raises(ConfigError, match="'direct' exists for"):
+        QPResolver(ur10, DT, solver="clarabel", backend="direct")
