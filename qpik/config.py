@@ -213,6 +213,16 @@ class LawConfig(_Strict):
     """The law: open_loop (Eq. 2), euler (Eq. 3-5), angle_axis (Eq. 16-23), quaternion (Eq. 24-27)."""
     gain: PositiveFloat | GainConfig = 10.0
     """[1/s] K: one number for both parts, or {position, orientation}."""
+    mask: (
+        Annotated[list[Annotated[int, Field(ge=0, le=1)]], Field(min_length=6, max_length=6)] | None
+    ) = None
+    """Task rows to keep, six 0/1 values for [x, y, z, rx, ry, rz] (e.g. [1, 1, 1, 0, 0, 0]: position only)."""
+
+    @model_validator(mode="after")
+    def _some_rows(self) -> LawConfig:
+        if self.mask is not None and not any(self.mask):
+            raise ValueError("mask keeps no task row")
+        return self
 
     def gains(self) -> GainConfig:
         if isinstance(self.gain, GainConfig):

@@ -73,7 +73,7 @@ class Task:
             plant: Any = PhysicsPlant(self.robot, sim, q_start, reference.dt, steps)
         else:
             plant = KinematicPlant(q_start, reference.dt)
-        log = StepLog(steps, self.robot.n, self.controller.law.m)
+        log = StepLog(steps, self.robot.n)
         self._meta = meta
         safety = build_safety(self.config, self.robot, reference.dt)
         return Stepper(self.robot, driver, plant, log, safety), reference, steps
@@ -266,7 +266,7 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     robot = build_robot(cfg, base_dir)
     reference = build_reference(cfg)
     g = cfg.law.gains()
-    law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation))
+    law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation), mask=cfg.law.mask)
     controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
     q0 = build_start(cfg, robot, reference)
     task = Task(cfg, robot, reference, controller, q0)

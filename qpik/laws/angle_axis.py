@@ -33,8 +33,8 @@ class AngleAxisLaw(Law):
     #: ``|det L|`` below this means the orientation error is (nearly) 90 degrees.
     min_det_l = 1e-9
 
-    def __init__(self, robot, gains) -> None:
-        super().__init__(robot, gains)
+    def __init__(self, robot, gains, mask=None) -> None:
+        super().__init__(robot, gains, mask)
         # Compile (or load) the kernel now, not in the first control step.
         angle_axis_task(
             np.zeros(3), robot.position, np.array([1.0, 0, 0, 0]), robot.rotation_flat,

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import abc
+from collections.abc import Sequence
 from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from qpik.errors import ConfigError
 from qpik.model.robot import Robot
 from qpik.reference import Sample
 
@@ -52,20 +54,45 @@ class Law(abc.ABC):
     Args:
         robot: The robot (already updated to the measured joint state at each call).
         gains: K, see :class:`Gains`.
+        mask: Which of the six task rows ``[x, y, z, rx, ry, rz]`` the problem keeps (six
+            0/1 values; e.g. ``[1, 1, 1, 0, 0, 0]`` for position only), or None for all.
+            The problem's J and v are then those rows (in preallocated buffers); its
+            ``error`` stays the full six-vector.
     """
 
     name: ClassVar[str]
     equations: ClassVar[str]
     summary: ClassVar[str]
-    #: Task rows of the problem: ``[linear; angular]``.
-    m: ClassVar[int] = 6
+    #: Task rows of the problem (``len(mask)`` for a masked law): ``[linear; angular]``.
+    m: int = 6
 
-    def __init__(self, robot: Robot, gains: Gains) -> None:
+    def __init__(self, robot: Robot, gains: Gains, mask: Sequence[int] | None = None) -> None:
         self.robot = robot
         self.gains = gains
-        self._v = np.zeros(self.m)
-        self._e = np.zeros(self.m)
+        self._v = np.zeros(6)
+        self._e = np.zeros(6)
         self._k = np.concatenate([gains.position, gains.orientation])  # K's diagonal [1/s]
+        self.mask = None if mask is None else tuple(int(bool(x)) for x in mask)
+        if self.mask is not None:
+            if len(self.mask) != 6 or not any(self.mask):
+                raise ConfigError(
+                    f"law.mask: six 0/1 values with at least one 1 ([x, y, z, rx, ry, rz]), "
+                    f"got {list(mask)}"
+                )
+            self._rows = np.flatnonzero(self.mask)
+            self.m = len(self._rows)
+            self._Jm = np.zeros((self.m, robot.n))
+            self._vm = np.zeros(self.m)
+            # The masked problem in place of the class's (no cost for unmasked laws).
+            self._full_problem = self.problem
+            self.problem = self._masked_problem  # type: ignore[method-assign]
+
+    def _masked_problem(self, sample: Sample) -> Problem:
+        """The full problem's masked rows, in the preallocated buffers."""
+        full = self._full_problem(sample)
+        np.take(full.J, self._rows, axis=0, out=self._Jm)
+        np.take(full.v, self._rows, out=self._vm)
+        return Problem(self._Jm, self._vm, full.error)
 
     @abc.abstractmethod
     def problem(self, sample: Sample) -> Problem:

@@ -42,8 +42,8 @@ class EulerLaw(Law):
     #: Damping of ``1 / cos(pitch)`` in the feedforward near the representation singularity.
     euler_damping = 1e-4
 
-    def __init__(self, robot, gains) -> None:
-        super().__init__(robot, gains)
+    def __init__(self, robot, gains, mask=None) -> None:
+        super().__init__(robot, gains, mask)
         # Compile (or load) the kernel now, not in the first control step.
         euler_task(
             np.zeros(3), robot.position, np.array([1.0, 0, 0, 0]), robot.rotation_flat,

@@ -21,6 +21,6 @@ class OpenLoopLaw(QuaternionLaw):
     equations = "Eq. 1-2"
     summary = "open-loop resolved rate: J^-1 x_d' (no feedback)"
 
-    def __init__(self, robot, gains) -> None:
-        super().__init__(robot, gains)
+    def __init__(self, robot, gains, mask=None) -> None:
+        super().__init__(robot, gains, mask)
         self._k = np.zeros(6)  # no feedback: v = x_d'

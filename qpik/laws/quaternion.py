@@ -27,8 +27,8 @@ class QuaternionLaw(Law):
     equations = "Eq. 24-27"
     summary = "geometric Jacobian, unit-quaternion error"
 
-    def __init__(self, robot, gains) -> None:
-        super().__init__(robot, gains)
+    def __init__(self, robot, gains, mask=None) -> None:
+        super().__init__(robot, gains, mask)
         # [e_p; e_o; -Delta eta]: the error quaternion's scalar part rides along in slot 6.
         self._buffer = np.zeros(7)
         self._e = self._buffer[:6]

@@ -20,13 +20,13 @@ class StepLog:
     attaches the resolver's ``diagnostics`` recorder (see
     :meth:`qpik.resolvers.Resolver.recorder`)."""
 
-    def __init__(self, steps: int, n: int, m: int = 6) -> None:
+    def __init__(self, steps: int, n: int) -> None:
         self.steps = steps
         self.q = np.empty((steps, n))
         self.qd = np.empty((steps, n))
         self.position = np.empty((steps, 3))
         self.quat = np.empty((steps, 4))
-        self.law_error = np.empty((steps, m))
+        self.law_error = np.empty((steps, 6))  # the law's full error [e_p; e_o]
         self.jacobian = np.empty((steps, 6, n))
         self.step_ns = np.zeros(steps, dtype=np.int64)  # [ns]
         self.cycle_ns = np.zeros(steps, dtype=np.int64)  # [ns]

@@ -100,7 +100,7 @@ class Stepper:
         self.safety = safety
         self.dt = plant.dt
         self.last_command: np.ndarray | None = None
-        self._no_error = np.zeros(6 if log is None else log.law_error.shape[1])
+        self._no_error = np.zeros(6)
         self._diagnostics: Any = None
 
     def reset(self) -> None:
@@ -195,7 +195,7 @@ def follow(
 
         plant = PhysicsPlant(controller.robot, physics, q0, dt, steps)
         meta = {**(meta or {}), "simulation": "physics"}
-    log = StepLog(steps, controller.robot.n, controller.law.m)
+    log = StepLog(steps, controller.robot.n)
     guard = None if safety is None else SafetyFilter(controller.robot, safety, dt)
     stepper = Stepper(controller.robot, Tracking(controller, reference), plant, log, guard)
     return stepper.run(steps, reference, meta)
