@@ -75,7 +75,7 @@ class Task:
             plant = KinematicPlant(q_start, reference.dt)
         log = StepLog(steps, self.robot.n)
         self._meta = meta
-        safety = build_safety(self.config, self.robot, reference.dt)
+        safety = build_safety(self.config, self.controller, reference.dt)
         return Stepper(self.robot, driver, plant, log, safety), reference, steps
 
     def run(self) -> Results:
@@ -90,10 +90,12 @@ class Task:
         return results
 
 
-def build_safety(cfg: TaskConfig, robot: Robot, dt: float) -> SafetyFilter | None:
+def build_safety(cfg: TaskConfig, controller: Controller, dt: float) -> SafetyFilter | None:
     """The task's safety filter (None when every feature is off)."""
     params = SafetyParams(**cfg.safety.model_dump())
-    return SafetyFilter(robot, params, dt) if params.enabled else None
+    if not params.enabled:
+        return None
+    return SafetyFilter(controller.robot, params, dt, controller.law.rows)
 
 
 def _orientation(o: Any) -> np.ndarray | None:

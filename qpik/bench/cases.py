@@ -25,6 +25,7 @@ class Case:
     resolver: dict = field(default_factory=dict)
     baseline: bool = False  # plain mink.solve_ik (FrameTask + PostureTask + limit)
     own_loop: str = ""  # "target" (Target.set) or "from_pose" (Sample.from_pose) per step
+    safety: bool = False  # the runtime safety filter (Servo's defaults) after the resolver
     group: str = "main"  # main | scaling | constraints
 
 
@@ -92,6 +93,8 @@ def default_cases(quick: bool = False, solvers: Sequence[str] | None = None) -> 
         )
         cases.append(Case(f"{robot} qp daqp via mink", robot, resolver=_qp(backend="mink")))
         cases.append(Case(f"{robot} mink.solve_ik baseline", robot, baseline=True))
+        # The runtime safety filter's cost (singularity check, velocity, margins).
+        cases.append(Case(f"{robot} qp daqp + safety", robot, resolver=_qp(), safety=True))
         if square:  # the per-step Python API, as in a user's own loop
             for how in ("target", "from_pose"):
                 cases.append(

@@ -50,7 +50,14 @@ class CaseRunner:
             driver: Any = OwnLoopDriver(self.controller, self.reference, self.case.own_loop)
         else:
             driver = Tracking(self.controller, self.reference)
-        return Stepper(self.robot, driver, plant, StepLog(self.N, self.robot.n))
+        safety = None
+        if self.case.safety:
+            from qpik.run.safety import SafetyFilter, SafetyParams
+
+            safety = SafetyFilter(
+                self.robot, SafetyParams.servo_defaults(), self.reference.dt, t.controller.law.rows
+            )
+        return Stepper(self.robot, driver, plant, StepLog(self.N, self.robot.n), safety)
 
     def step(self, k: int) -> None:
         self.stepper.step(k)

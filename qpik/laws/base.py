@@ -73,13 +73,15 @@ class Law(abc.ABC):
         self._e = np.zeros(6)
         self._k = np.concatenate([gains.position, gains.orientation])  # K's diagonal [1/s]
         self.mask = None if mask is None else tuple(int(bool(x)) for x in mask)
+        #: The kept task rows (None: all six).
+        self.rows: np.ndarray | None = None
         if self.mask is not None:
             if len(self.mask) != 6 or not any(self.mask):
                 raise ConfigError(
                     f"law.mask: six 0/1 values with at least one 1 ([x, y, z, rx, ry, rz]), "
                     f"got {list(mask)}"
                 )
-            self._rows = np.flatnonzero(self.mask)
+            self._rows = self.rows = np.flatnonzero(self.mask)
             self.m = len(self._rows)
             self._Jm = np.zeros((self.m, robot.n))
             self._vm = np.zeros(self.m)

@@ -1,12 +1,15 @@
-"""The kinematic plant's step, compiled: one call integrates and keeps the velocity."""
+"""The run layer's per-step arithmetic, compiled: the kinematic plant's integration and
+the safety filter's checks."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from qpik._jit import kernel
 
-__all__ = ["integrate"]
+__all__ = ["integrate", "joint_limit_scale", "limit_velocity", "singular_direction"]
 
 
 @kernel
@@ -15,3 +18,117 @@ def integrate(q: np.ndarray, qd: np.ndarray, dt: float, qvel: np.ndarray) -> Non
     for i in range(q.shape[0]):
         q[i] += qd[i] * dt
         qvel[i] = qd[i]
+
+
+@kernel
+def singular_direction(J: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """``(cond(J), sigma_min^2)`` and, into ``u``, the left singular vector of sigma_min.
+
+    The eigen-decomposition of ``A = J J^T`` (m x m, m <= 6) by cyclic Jacobi rotations:
+    its eigenvalues are the squared singular values and its eigenvectors J's left
+    singular vectors, so ``cond = sqrt(lambda_max / lambda_min)`` (inf where
+    ``lambda_min <= 0``). About a microsecond for 6 x 7, against 7 for LAPACK's SVD."""
+    m, n = J.shape
+    A = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i, m):
+            acc = 0.0
+            for k in range(n):
+                acc += J[i, k] * J[j, k]
+            A[i, j] = acc
+            A[j, i] = acc
+    V = np.eye(m)
+    scale = 0.0
+    for i in range(m):
+        scale += A[i, i]
+    for _sweep in range(30):
+        off = 0.0
+        for i in range(m):
+            for j in range(i + 1, m):
+                off += A[i, j] * A[i, j]
+        if off <= 1e-22 * scale * scale:  # eigenvalues to about 1e-11 of the largest
+            break
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                apq = A[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(m):
+                    akp, akq = A[k, p], A[k, q]
+                    A[k, p] = c * akp - s * akq
+                    A[k, q] = s * akp + c * akq
+                for k in range(m):
+                    apk, aqk = A[p, k], A[q, k]
+                    A[p, k] = c * apk - s * aqk
+                    A[q, k] = s * apk + c * aqk
+                for k in range(m):
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+    imin, imax = 0, 0
+    for i in range(1, m):
+        if A[i, i] < A[imin, imin]:
+            imin = i
+        if A[i, i] > A[imax, imax]:
+            imax = i
+    for k in range(m):
+        u[k] = V[k, imin]
+    lam_min = A[imin, imin]
+    if lam_min <= 0.0:
+        return np.inf, 0.0
+    return math.sqrt(A[imax, imax] / lam_min), lam_min
+
+
+@kernel
+def joint_limit_scale(
+    q: np.ndarray, qd: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, margin: float, dt: float
+) -> tuple[float, int]:
+    """The joint-limit margin's scale of the command and its status (0 unchanged, 6
+    slowed within the margin, 7 halted at a limit): for each joint moving toward a limit
+    closer than ``margin``, ``min(d / margin, d / (|qd| dt))``; 0 at or past it."""
+    scale, status = 1.0, 0
+    for i in range(q.shape[0]):
+        v = qd[i]
+        if v > 0.0:
+            d = q_max[i] - q[i]
+        elif v < 0.0:
+            d = q[i] - q_min[i]
+        else:
+            continue
+        if not d < margin:  # also inf: no limit
+            continue
+        if d <= 0.0:
+            return 0.0, 7
+        s = min(d / margin, d / (abs(v) * dt))
+        if s < scale:
+            scale, status = s, 6
+    return scale, status
+
+
+@kernel
+def limit_velocity(out: np.ndarray, v_max: np.ndarray, clip: bool) -> float:
+    """Bring ``out`` into ``|out| <= v_max`` in place: scaled as a whole (returns the
+    scale) or clipped per joint (returns 0 when it clipped); 1 when it was inside."""
+    worst = 1.0
+    for i in range(out.shape[0]):
+        a = abs(out[i])
+        if a > v_max[i]:
+            worst = min(worst, v_max[i] / a)
+    if worst >= 1.0:
+        return 1.0
+    if clip:
+        for i in range(out.shape[0]):
+            if out[i] > v_max[i]:
+                out[i] = v_max[i]
+            elif out[i] < -v_max[i]:
+                out[i] = -v_max[i]
+        return 0.0
+    for i in range(out.shape[0]):
+        out[i] *= worst
+    return worst

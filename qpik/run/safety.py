@@ -34,8 +34,10 @@ from functools import cached_property
 
 import numpy as np
 
+from qpik._jit import warm_up
 from qpik.laws import Problem
 from qpik.model.robot import Robot
+from qpik.run._kernels import joint_limit_scale, limit_velocity, singular_direction
 
 __all__ = [
     "SAFETY_NAMES",
@@ -117,17 +119,26 @@ class SafetyFilter:
         robot: The robot (limits; its scratch data for the singularity look-ahead).
         params: The features and thresholds.
         dt: Control step [s] (the margin never lets a step cross a limit).
+        rows: The task rows of a masked law (its look-ahead Jacobians keep the same).
     """
 
-    def __init__(self, robot: Robot, params: SafetyParams, dt: float) -> None:
+    def __init__(
+        self, robot: Robot, params: SafetyParams, dt: float, rows: np.ndarray | None = None
+    ) -> None:
+        self.rows = rows  # the task rows of a masked law (None: all six)
         if params.velocity not in ("off", "scale", "clip"):
             raise ValueError(f"safety.velocity: 'off', 'scale' or 'clip', got {params.velocity!r}")
         self.robot, self.params, self.dt = robot, params, float(dt)
         self._qd = np.zeros(robot.n)
-        self._finite_v = np.isfinite(robot.v_max)
+        self._u = np.zeros(6)
         self.status = SafetyStatus.OK
         self.scale = 1.0
         self.cond = float("nan")
+        # Compile (or load) the kernels now, not in the first control step.
+        n = robot.n
+        warm_up(singular_direction, np.eye(6, n), self._u)
+        warm_up(joint_limit_scale, np.zeros(n), np.zeros(n), robot.q_min, robot.q_max, 0.1, 0.01)
+        warm_up(limit_velocity, np.zeros(n), robot.v_max, False)
 
     def filter(self, q: np.ndarray, qd: np.ndarray, problem: Problem | None) -> np.ndarray:
         """The safe command for ``qd`` at ``q`` (a buffer); sets :attr:`status`,
@@ -139,55 +150,56 @@ class SafetyFilter:
         scale, status = 1.0, SafetyStatus.OK
         self.cond = float("nan")
         if p.singularity and problem is not None:
-            s, st = self._singularity(q, problem, qd)
-            if s < scale:
-                scale, status = s, st
+            scale, status = self._singularity(q, problem, qd)
         if p.joint_limit_margin is not None:
-            s, st = self._joint_limits(q, qd)
+            s, code = joint_limit_scale(
+                q, qd, self.robot.q_min, self.robot.q_max, p.joint_limit_margin, self.dt
+            )
             if s < scale:
-                scale, status = s, st
+                scale, status = s, SafetyStatus(code)
         if scale < 1.0:
             out *= scale
         if p.velocity != "off":
-            speed = np.abs(out[self._finite_v])
-            limit = self.robot.v_max[self._finite_v]
-            if np.any(speed > limit):
-                if p.velocity == "scale":  # the whole vector: its direction is kept
-                    s = float(np.min(limit / np.maximum(speed, 1e-300)))
-                    out *= s
+            s = limit_velocity(out, self.robot.v_max, p.velocity == "clip")
+            if s < 1.0:
+                if p.velocity == "scale":
                     scale *= s
-                    new = SafetyStatus.SCALED_VELOCITY
-                else:
-                    np.clip(out, -self.robot.v_max, self.robot.v_max, out=out)
-                    new = SafetyStatus.CLIPPED_VELOCITY
                 if status == SafetyStatus.OK:
-                    status = new
+                    status = (
+                        SafetyStatus.SCALED_VELOCITY
+                        if p.velocity == "scale"
+                        else SafetyStatus.CLIPPED_VELOCITY
+                    )
         self.scale, self.status = scale, status
         return out
 
-    def _cond_at(self, q: np.ndarray) -> float:
-        s = np.linalg.svd(self.robot.jacobian_at(q), compute_uv=False)
-        return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+    def _cond_at(self, q: np.ndarray, rows: np.ndarray | None) -> float:
+        J = self.robot.jacobian_at(q)
+        if rows is not None:  # a masked task: its rows
+            J = J[rows]
+        return singular_direction(np.ascontiguousarray(J), np.zeros(J.shape[0]))[0]
 
     def _singularity(
         self, q: np.ndarray, problem: Problem, qd: np.ndarray
     ) -> tuple[float, SafetyStatus]:
         p = self.params
         J, v = problem.J, problem.v
-        U, s, Vt = np.linalg.svd(J, full_matrices=False)
-        cond = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+        if len(self._u) != J.shape[0]:  # a masked task: its own row count
+            self._u = np.zeros(J.shape[0])
+        cond, lam_min = singular_direction(np.ascontiguousarray(J), self._u)
         self.cond = cond
         if not cond > p.lower_singularity_threshold:
             return 1.0, SafetyStatus.OK
-        u = U[:, -1].copy()
+        u = self._u
+        rows = self.rows
         if np.isfinite(cond):  # the look-ahead fixes u's sign
-            # Servo steps by J^+ u / 100; that step is capped here at 0.01 rad, since near
-            # a singularity J^+ u grows without bound.
-            step = (Vt.T / s) @ (U.T @ (u / 100.0))
+            # Servo steps by J^+ u / 100 = J^T u / (100 sigma_min^2); that step is capped
+            # here at 0.01 rad, since near a singularity it grows without bound.
+            step = (J.T @ u) / (100.0 * lam_min)
             norm = float(np.linalg.norm(step))
             if norm > 1e-2:
                 step *= 1e-2 / norm
-            if cond >= self._cond_at(q + step):
+            if cond >= self._cond_at(q + step, rows):
                 u = -u
         approaching = float(u @ v) > 0.0
         if approaching and cond >= p.hard_stop_singularity_threshold:
@@ -195,33 +207,11 @@ class SafetyFilter:
             # along the command itself (0.001 rad of it): it leaves if cond(J) falls.
             norm = float(np.linalg.norm(qd))
             if norm > 0.0:
-                approaching = self._cond_at(q + qd * (1e-3 / norm)) >= cond
+                approaching = self._cond_at(q + qd * (1e-3 / norm), rows) >= cond
         return singularity_scale(
             cond, approaching, p.lower_singularity_threshold,
             p.hard_stop_singularity_threshold, p.leaving_singularity_threshold_multiplier,
         )  # fmt: skip
-
-    def _joint_limits(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, SafetyStatus]:
-        margin = float(self.params.joint_limit_margin)
-        r = self.robot
-        scale, status = 1.0, SafetyStatus.OK
-        for i in range(r.n):
-            v = qd[i]
-            if v > 0.0:
-                d = r.q_max[i] - q[i]
-            elif v < 0.0:
-                d = q[i] - r.q_min[i]
-            else:
-                continue
-            if not np.isfinite(d) or d >= margin:
-                continue
-            if d <= 0.0:
-                return 0.0, SafetyStatus.HALT_JOINT_LIMIT
-            # Slow within the margin, and never further than the limit in one step.
-            s = min(d / margin, d / (abs(v) * self.dt))
-            if s < scale:
-                scale, status = s, SafetyStatus.DECELERATE_JOINT_LIMIT
-        return scale, status
 
 
 @dataclass

@@ -196,6 +196,8 @@ def follow(
         plant = PhysicsPlant(controller.robot, physics, q0, dt, steps)
         meta = {**(meta or {}), "simulation": "physics"}
     log = StepLog(steps, controller.robot.n)
-    guard = None if safety is None else SafetyFilter(controller.robot, safety, dt)
+    guard = None
+    if safety is not None:
+        guard = SafetyFilter(controller.robot, safety, dt, controller.law.rows)
     stepper = Stepper(controller.robot, Tracking(controller, reference), plant, log, guard)
     return stepper.run(steps, reference, meta)

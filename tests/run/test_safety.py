@@ -139,3 +139,14 @@ def test_model_without_velocity_limits_is_reported(tmp_path):
       </worldbody></mujoco>"""
     robot = Robot(mujoco.MjModel.from_xml_string(xml), "tip")
     assert robot.joints_without_velocity_limit == ["a", "b"]
+
+
+def test_safety_on_a_masked_task():
+    """The singularity check reads the masked task's own rows (3 x n for position only):
+    a position-only Sawyer run with every feature on stays within the velocity limits."""
+    out = load_task(
+        "sawyer_seed_qp",
+        {"law.mask": [1, 1, 1, 0, 0, 0], "safety": {"singularity": True, "velocity": "scale"}},
+    ).run()
+    assert out.summary()["limit_violations"]["velocity_steps"] == 0
+    assert np.isfinite(out.safety.cond).all()
