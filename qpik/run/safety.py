@@ -35,6 +35,7 @@ from functools import cached_property
 import numpy as np
 
 from qpik._jit import warm_up
+from qpik.errors import ConfigError
 from qpik.laws import Problem
 from qpik.model.robot import Robot
 from qpik.run._kernels import joint_limit_scale, limit_velocity, singular_direction
@@ -127,7 +128,7 @@ class SafetyFilter:
     ) -> None:
         self.rows = rows  # the task rows of a masked law (None: all six)
         if params.velocity not in ("off", "scale", "clip"):
-            raise ValueError(f"safety.velocity: 'off', 'scale' or 'clip', got {params.velocity!r}")
+            raise ConfigError(f"safety.velocity: 'off', 'scale' or 'clip', got {params.velocity!r}")
         self.robot, self.params, self.dt = robot, params, float(dt)
         self._qd = np.zeros(robot.n)
         self._u = np.zeros(6)

@@ -101,19 +101,18 @@ class Stepper:
         self.dt = plant.dt
         self.last_command: np.ndarray | None = None
         self._no_error = np.zeros(6)
-        self._diagnostics: Any = None
 
     def reset(self) -> None:
         """Start at the plant's current state, at rest."""
         self.driver.reset()
         controller = self.driver.controller
-        steps = 0 if self.log is None else self.log.steps
-        self._diagnostics = None
-        if self.log is not None and self.safety is not None:
-            self.log.safety = SafetyRecord.empty(steps)
-        if self.log is not None and controller is not None and steps:
-            self._diagnostics = controller.resolver.recorder(steps)
-            self.log.diagnostics = self._diagnostics
+        log = self.log
+        if log is None:
+            return
+        log.safety = None if self.safety is None else SafetyRecord.empty(log.steps)
+        log.diagnostics = None
+        if controller is not None and log.steps:
+            log.diagnostics = controller.resolver.recorder(log.steps)
 
     def step(self, k: int) -> np.ndarray:
         """Control step ``k``: measure, command, record, apply. Returns the command.
@@ -126,13 +125,13 @@ class Stepper:
         try:
             m = plant.measure()
             t0 = _clock()
-            qd = self.driver.command(m.q, m.qvel, k, t)
+            qd = resolved = self.driver.command(m.q, m.qvel, k, t)
             if self.safety is not None:  # after the resolver: singularity, limits
-                qd = self.safety.filter(m.q, qd, self.driver.problem())
+                qd = self.safety.filter(m.q, resolved, self.driver.problem())
             t1 = _clock()
             log = self.log
             if log is not None:  # before apply: the plant may move m's arrays in place
-                self._record(log, k, m, qd, t1 - t0)
+                self._record(log, k, m, qd, resolved, t1 - t0)
             t2 = _clock()
             plant.apply(qd, k)
             if log is not None:
@@ -142,12 +141,15 @@ class Stepper:
         self.last_command = qd
         return qd
 
-    def _record(self, log: StepLog, k: int, m, qd: np.ndarray, step_ns: int) -> None:
+    def _record(
+        self, log: StepLog, k: int, m, qd: np.ndarray, resolved: np.ndarray, step_ns: int
+    ) -> None:
         log.step_ns[k] = step_ns
         driver = self.driver
         problem = driver.problem()
-        if self._diagnostics is not None and problem is not None:
-            self._diagnostics.record(k, qd, problem, driver.controller.resolver)
+        if log.diagnostics is not None and problem is not None:
+            # The resolver's own command (before the safety filter) against its closed form.
+            log.diagnostics.record(k, resolved, problem, driver.controller.resolver)
         # The pose the arm really has: the robot as the law left it where the measurement
         # is exact and the law ran at it, else updated to the true joints.
         if problem is None or not self.plant.exact:

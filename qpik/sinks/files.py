@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 
 from qpik.record.results import Results
-from qpik.resolvers.qp.status import STATUS_NAMES
 
 __all__ = [
     "QP_COLUMNS",
@@ -51,9 +50,8 @@ def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
     ]  # fmt: skip
     if results.qp is not None:
         header += QP_COLUMNS
-        status = np.array([STATUS_NAMES[int(s)] for s in results.qp.status])
         qp = results.qp
-        cols += [qp.qd_diff, qp.qd_diff_rel, qp.n_active, status, qp.solve_us]
+        cols += [qp.qd_diff, qp.qd_diff_rel, qp.n_active, qp.names, qp.solve_us]
     if results.safety is not None:  # the safety filter's status and scale
         header += SAFETY_COLUMNS
         cols += [results.safety.names, results.safety.scale]

@@ -150,3 +150,12 @@ def test_safety_on_a_masked_task():
     ).run()
     assert out.summary()["limit_violations"]["velocity_steps"] == 0
     assert np.isfinite(out.safety.cond).all()
+
+
+def test_qp_diagnostics_compare_the_resolvers_own_command():
+    """With the safety filter slowing the arm, the QP-vs-closed-form record still compares
+    the resolver's own command (before the filter), so the twin agreement holds."""
+    out = load_task("ur10_seed_qp", {"safety": {"singularity": True}}).run()
+    s = out.summary()
+    assert sum(v for k, v in s["safety"]["status_counts"].items() if k != "ok") > 0
+    assert s["qp"]["max_qd_diff_rel_inactive"] < 1e-8

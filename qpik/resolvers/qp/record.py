@@ -64,6 +64,11 @@ class QPRecord:
         self.closed_form = resolver.closed_form_batch
 
     @cached_property
+    def names(self) -> np.ndarray:
+        """The status of each step by name."""
+        return np.array([STATUS_NAMES[int(s)] for s in self.status])
+
+    @cached_property
     def qd_closed_form(self) -> np.ndarray:
         """The closed-form velocity of the same law at each step (N, n) [rad/s]."""
         return self.closed_form(self.J, self.v, self.q0)

@@ -81,7 +81,7 @@ class MinkBackend(QPBackend):
             probe_options(solver, self.options)
         self.configuration = mink.Configuration(model)
         self.objective = QuadraticTask()
-        self.equality = {m: EqualityTask(m) for m in {0, context.rows}}
+        self.equality: dict[int, EqualityTask] = {}  # one task per number of rows
         self.box = BoxLimit(context.n)
         self.dt = context.dt
 
@@ -93,9 +93,9 @@ class MinkBackend(QPBackend):
         np.multiply(lb, -dt, out=self.box.h[len(ub) :])
         constraints = None
         if A is not None:
-            task = self.equality.get(len(A)) or self.equality.setdefault(
-                len(A), EqualityTask(len(A))
-            )
+            task = self.equality.get(len(A))
+            if task is None:
+                task = self.equality[len(A)] = EqualityTask(len(A))
             task.A = A
             task.e = -b * dt
             constraints = [task]
