@@ -78,7 +78,11 @@ class NullspaceObjective(abc.ABC):
 
     def velocity(self, q: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
         """The nullspace velocity ``q0_dot = sign * eta * grad f(q)`` [rad/s] (``J``: the
-        geometric Jacobian at ``q``, if the caller has it; see :meth:`gradient`)."""
+        geometric Jacobian at ``q``, if the caller has it; see :meth:`gradient`). A
+        masked task's Jacobian (fewer than six rows) is not the whole geometric one, so
+        the objective computes its own then."""
+        if J is not None and J.shape[0] != 6:
+            J = None
         return (self.sign * self.gain) * self.gradient(q, J)
 
 

@@ -78,3 +78,19 @@ def test_bad_masks_and_inverse_with_a_masked_task_are_refused():
             load_task("ur10_seed", {"law.mask": mask})
     with pytest.raises(ConfigError, match="square"):
         load_task("ur10_seed", {"law.mask": POSITION})
+
+
+def test_nullspace_objectives_read_the_whole_jacobian_under_a_mask(rng):
+    """Given a masked task's 3-row Jacobian, an objective's velocity is the one of the
+    whole geometric Jacobian (it computes it), and a masked run is deterministic."""
+    from qpik import ConditionNumber, Manipulability
+
+    robot = make_robot("sawyer")
+    for cls in (Manipulability, ConditionNumber):
+        obj = cls(robot, 1.0)
+        q = random_q(robot, rng)
+        J = robot.jacobian_at(q).copy()
+        whole = obj.velocity(q, J).copy()
+        np.testing.assert_allclose(obj.velocity(q, J[:3]), whole, rtol=1e-12, atol=1e-14)
+    runs = [load_task("sawyer_seed_qp", {"law.mask": POSITION}).run() for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].q, runs[1].q)
