@@ -121,6 +121,8 @@ class RobotConfig(_Strict):
     """Pose of the robot's base in the world."""
     velocity_limits: list[PositiveFloat] | dict[str, PositiveFloat] | None = None
     """[rad/s] joint velocity limits, one per joint or by joint name (default: the model's)."""
+    interface: Literal["embedded", "remote"] = "embedded"
+    """qpik serve: embedded (the simulation block's plant) or remote (a robot over Zenoh)."""
 
     @model_validator(mode="after")
     def _one_tool(self) -> RobotConfig:

@@ -265,6 +265,10 @@ def build_start(cfg: TaskConfig, robot: Robot, reference: Reference) -> np.ndarr
 
 def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     """Robot, reference, controller and start configuration of a task."""
+    if cfg.robot.interface == "remote":
+        raise ConfigError(
+            "robot.interface: 'remote' drives a robot over the network: run it with qpik serve"
+        )
     robot = build_robot(cfg, base_dir)
     reference = build_reference(cfg)
     g = cfg.law.gains()

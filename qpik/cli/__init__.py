@@ -6,7 +6,7 @@ One module per group of commands (``run``, ``bench``, ``info``), all on the Type
 
 from __future__ import annotations
 
-from qpik.cli import bench, info, run  # noqa: F401 (the commands register on import)
+from qpik.cli import bench, info, run, service  # noqa: F401 (the commands register on import)
 from qpik.cli.app import app, err_console
 
 __all__ = ["app", "main"]

@@ -65,6 +65,8 @@ class PhysicsParams(StrictModel):
     """[kg m^2] rotor inertia reflected at each joint."""
     gravity: bool = True
     """9.81 m/s^2 down, or off."""
+    gravity_compensation: bool = False
+    """The servos add the joint torques that hold the arm against gravity (as a real arm's velocity interface does)."""
     payload: Annotated[float, Field(ge=0, le=1e3)] = 0.0
     """[kg] mass at the tool site."""
     noise: Annotated[float, Field(ge=0, le=1.0)] = 0.0
@@ -247,7 +249,10 @@ class PhysicsPlant:
         self._pending.append(qd.copy())
         data.ctrl[: self._n] = self._pending.popleft()
         start, end = self._pulse
+        comp = self.params.gravity_compensation
         for _ in range(self.substeps):
+            if comp:  # the bias forces (gravity, Coriolis) of the last physics step
+                data.qfrc_applied[self._dof] = data.qfrc_bias[self._dof]
             pushing = start <= data.time < end
             data.xfrc_applied[self._tool_body, :3] = self._force if pushing else 0.0
             mujoco.mj_step(self.model, data)

@@ -100,6 +100,9 @@ class Stepper:
         self.safety = safety
         self.dt = plant.dt
         self.last_command: np.ndarray | None = None
+        self.measurement = None  # the last step's plant measurement
+        #: The step the log's row 0 records (a service records in chunks).
+        self.log_offset = 0
         self._no_error = np.zeros(6)
 
     def reset(self) -> None:
@@ -123,7 +126,7 @@ class Stepper:
         """
         plant, t = self.plant, k * self.dt
         try:
-            m = plant.measure()
+            m = self.measurement = plant.measure()
             t0 = _clock()
             qd = resolved = self.driver.command(m.q, m.qvel, k, t)
             if self.safety is not None:  # after the resolver: singularity, limits
@@ -131,11 +134,11 @@ class Stepper:
             t1 = _clock()
             log = self.log
             if log is not None:  # before apply: the plant may move m's arrays in place
-                self._record(log, k, m, qd, resolved, t1 - t0)
+                self._record(log, k - self.log_offset, m, qd, resolved, t1 - t0)
             t2 = _clock()
             plant.apply(qd, k)
             if log is not None:
-                log.cycle_ns[k] = t1 - t0 + _clock() - t2
+                log.cycle_ns[k - self.log_offset] = t1 - t0 + _clock() - t2
         except ControlError as exc:
             raise type(exc)(str(exc), step=k, t=t) from None
         self.last_command = qd

@@ -115,13 +115,23 @@ def _geom_archetype(model: mujoco.MjModel, g: int, rgba: np.ndarray):
 
 
 def _log_run(
-    rec, label: str, results: Results, color_index: int, ghost: bool, ellipsoid: bool = True
+    rec,
+    label: str,
+    results: Results,
+    color_index: int,
+    ghost: bool,
+    ellipsoid: bool = True,
+    offset: int = 0,
+    statics: bool = True,
 ) -> None:
+    """One run's arm, tool and series; ``offset``: the step of row 0 (a chunk of a
+    service's record), ``statics``: the geoms and path too (once per recording)."""
     import rerun as rr
 
     N = len(results.q)
-    steps = np.arange(N)
-    times = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("time", duration=results.t)]
+    steps = offset + np.arange(N)
+    t = results.t + offset * results.reference.dt
+    times = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("time", duration=t)]
     model = results.robot.model
     tint = np.array([*_RUN_COLORS[color_index % len(_RUN_COLORS)], 255]) / 255.0
 
@@ -135,7 +145,7 @@ def _log_run(
             indexes=times,
             columns=rr.Transform3D.columns(translation=pos[:, b_i], quaternion=_xyzw(quat[:, b_i])),
         )
-        for g in range(model.ngeom):
+        for g in range(model.ngeom if statics else 0):
             if int(model.geom_bodyid[g]) != body:
                 continue
             rgba = model.geom_rgba[g].copy()
@@ -160,9 +170,12 @@ def _log_run(
             translation=results.position, quaternion=_xyzw(results.quat)
         ),
     )
-    rec.log(f"{label}/ee", rr.TransformAxes3D(0.1), static=True)
     color = tuple(int(255 * c) for c in tint[:3])
-    rec.log(f"{label}/ee_path", rr.LineStrips3D([results.position], colors=[color]), static=True)
+    if statics:
+        rec.log(f"{label}/ee", rr.TransformAxes3D(0.1), static=True)
+        rec.log(
+            f"{label}/ee_path", rr.LineStrips3D([results.position], colors=[color]), static=True
+        )
     if ellipsoid:
         _log_ellipsoid(rec, label, results, times, color)
     _log_series(rec, label, results, times, color)

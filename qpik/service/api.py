@@ -1,0 +1,218 @@
+"""The service's messages: its configuration block, every request's payload and the state
+it publishes, as strict pydantic models (the service validates with them; ``docs/service.md``
+and ``qpik schema --service`` are generated from them).
+
+Requests are Zenoh queries on ``qpik/<name>/request/<kind>`` with a JSON payload; the reply
+is ``{"ok": true, ...}`` or ``{"ok": false, "error": "one line naming the field or cause"}``.
+Twists are ``[linear; angular]`` (m/s, rad/s), quaternions ``[w, x, y, z]``, SI units.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, ValidationError, model_validator
+
+from qpik._schema import (
+    Duration,
+    JointVector,
+    PositiveFloat,
+    StrictModel,
+    Vec3,
+    Vec4,
+    format_errors,
+)
+from qpik.errors import ConfigError
+
+__all__ = [
+    "REQUESTS",
+    "EmptyRequest",
+    "JointGoal",
+    "PoseGoal",
+    "ServiceConfig",
+    "SwitchRequestMsg",
+    "TaskRequest",
+    "TwistCommand",
+    "parse_request",
+]
+
+Speed = Annotated[float, Field(gt=0, le=10.0)]  # [m/s] or [rad/s]
+Velocity3 = Annotated[
+    list[Annotated[float, Field(ge=-10.0, le=10.0)]], Field(min_length=3, max_length=3)
+]
+Endpoint = Annotated[str, Field(pattern=r"^(tcp|udp|tls|quic|ws|unixsock-stream)/.+$")]
+
+
+class AuthConfig(StrictModel):
+    """Zenoh user/password authentication: a participant without them cannot connect."""
+
+    user: Annotated[str, Field(min_length=1, max_length=100)]
+    """The user name."""
+    password: Annotated[str, Field(min_length=1, max_length=200)]
+    """The password."""
+
+
+class ServiceConfig(StrictModel):
+    """The ``service:`` block of a service file (``qpik serve FILE``)."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")] = "arm"
+    """The service's name: its key prefix qpik/NAME/ (letters, digits, _ . -)."""
+    rate: Annotated[float, Field(ge=1.0, le=10_000.0)] | None = None
+    """[Hz] control rate (default: 1 / the reference's dt when the file has one, else 1000)."""
+    telemetry_hz: Annotated[float, Field(gt=0, le=10_000.0)] | None = None
+    """[Hz] state stream rate, at most the control rate (every step); default 100 or the control rate if lower."""
+    twist_timeout: Annotated[float, Field(gt=0, le=10.0)] = 0.1
+    """[s] a twist stream silent this long decelerates to rest (Servo's incoming_command_timeout)."""
+    deceleration: PositiveFloat | list[PositiveFloat] | None = None
+    """[rad/s^2] stop and timeout deceleration (default: the QP's acceleration limits, else 5)."""
+    max_overruns: Annotated[int, Field(ge=1, le=1_000_000)] = 50
+    """Consecutive overrun steps after which the service holds and reports 'overrun'."""
+    goal_timeout: Annotated[float, Field(gt=0, le=1e4)] = 2.0
+    """[s] how long past its duration a goal may take to settle before it fails."""
+    listen: list[Endpoint] = ["tcp/127.0.0.1:7447"]
+    """Zenoh endpoints the service listens on (loopback only unless told otherwise)."""
+    connect: list[Endpoint] = []
+    """Zenoh endpoints (peers or a router) the service connects to."""
+    zenoh_config: str | None = None
+    """A Zenoh JSON5 config file read first (endpoints and auth then override it)."""
+    auth: AuthConfig | None = None
+    """Require this user/password from every participant."""
+    record: str | None = None
+    """A folder to record the service's steps into (steps.csv, summary.json, run.rrd)."""
+    robot_timeout: Annotated[float, Field(gt=0, le=10.0)] = 0.1
+    """[s] remote robot: no joint state for this long holds the arm ('robot_stale')."""
+
+
+class Orientation(StrictModel):
+    quat: Vec4 | None = None
+    """[w, x, y, z] (normalised; a zero quaternion is refused)."""
+    euler_zyx: (
+        Annotated[list[Annotated[float, Field(ge=-100, le=100)]], Field(min_length=3, max_length=3)]
+        | None
+    ) = None
+    """[rad] ZYX Euler angles, given as [z, y, x]."""
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.quat is not None and self.euler_zyx is not None:
+            raise ValueError("give quat or euler_zyx, not both")
+        if self.quat is not None and sum(v * v for v in self.quat) < 1e-12:
+            raise ValueError("quat: zero norm")
+        return self
+
+
+class PoseGoal(Orientation):
+    """``move``: the tool to a pose along a profile, over a duration or at a speed."""
+
+    position: Vec3
+    """[m] world frame."""
+    duration: Duration | None = None
+    """[s] time of the motion (default: from speed)."""
+    speed: Speed = 0.1
+    """[m/s] tool speed when no duration is given (and angular_speed for the rotation)."""
+    angular_speed: Speed = 0.5
+    """[rad/s] rotation speed when no duration is given."""
+    profile: Literal["triangular", "trapezoidal", "quintic"] = "quintic"
+    """The velocity profile (qpik/reference/profiles.py)."""
+
+
+class TwistCommand(StrictModel):
+    """``servo``: a tool twist to follow until the next one (or the timeout)."""
+
+    linear: Velocity3 = [0.0, 0.0, 0.0]
+    """[m/s] linear velocity of the tool point."""
+    angular: Velocity3 = [0.0, 0.0, 0.0]
+    """[rad/s] angular velocity."""
+    frame: Literal["base", "tool"] = "base"
+    """The frame the twist is written in: base (world) or tool."""
+    stamp: Annotated[float, Field(ge=0)] | None = None
+    """[s] the sender's time.time() when it was sent (for the latency statistics)."""
+
+
+class TaskRequest(StrictModel):
+    """``task``: follow the reference path of a task (a shipped task's name or the task's
+    content); the service's law and resolver track it (``configure`` changes them)."""
+
+    task: str | dict[str, Any]
+    """A shipped task's name, or a task mapping (what a task YAML holds)."""
+
+
+class JointGoal(StrictModel):
+    """``joints``: the joint trajectory controller to a configuration."""
+
+    q: JointVector
+    """[rad] the goal, one value per joint, inside the limits."""
+    duration: Duration | None = None
+    """[s] time of the motion (default: at half the velocity limits)."""
+
+
+class SwitchRequestMsg(StrictModel):
+    """``switch``: start and stop the service's controllers (ik, joint_trajectory)."""
+
+    start: list[str] = []
+    """Controllers to start."""
+    stop: list[str] = []
+    """Controllers to stop."""
+    strictness: Literal["strict", "best_effort"] = "strict"
+    """strict refuses the request if a name is unknown; best_effort skips it."""
+
+
+class ConfigureRequest(StrictModel):
+    """``configure``: change the law, resolver, solver, gains, damping or limits at a
+    step boundary (bumpless: the command does not jump). Fields are the task file's."""
+
+    law: dict[str, Any] | None = None
+    """Task-file law fields to change (name, gain)."""
+    resolver: dict[str, Any] | None = None
+    """Task-file resolver fields to change (name, solver, damping, limits, ...)."""
+    bumpless: Annotated[float, Field(ge=0, le=10.0)] = 0.05
+    """[s] time constant of the transfer from the old command to the new one."""
+
+
+class EmptyRequest(StrictModel):
+    """A request without fields (status, hold, stop, estop, resume)."""
+
+
+#: Request kind -> its payload model.
+REQUESTS: dict[str, type[StrictModel]] = {
+    "status": EmptyRequest,
+    "move": PoseGoal,
+    "servo": TwistCommand,
+    "task": TaskRequest,
+    "joints": JointGoal,
+    "switch": SwitchRequestMsg,
+    "configure": ConfigureRequest,
+    "hold": EmptyRequest,
+    "stop": EmptyRequest,
+    "estop": EmptyRequest,
+    "resume": EmptyRequest,
+}
+
+
+def parse_request(kind: str, payload: bytes | None) -> StrictModel:
+    """A request's validated payload.
+
+    Raises:
+        ConfigError: Not JSON, not an object, an unknown kind or a field that does not
+            validate (one line naming it).
+    """
+    model = REQUESTS.get(kind)
+    if model is None:
+        raise ConfigError(f"unknown request {kind!r}: one of {', '.join(REQUESTS)}")
+    try:
+        data = json.loads(payload or b"{}", parse_constant=_refuse_constant)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{kind}: the payload is not JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{kind}: the payload must be a JSON object")
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_errors(exc, kind)) from None
+    except RecursionError:
+        raise ConfigError(f"{kind}: nested too deeply") from None
+
+
+def _refuse_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number qpik accepts")

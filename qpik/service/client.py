@@ -1,0 +1,298 @@
+"""The Python client of a running service: one method per request, the state stream as a
+callback or an iterator, blocking variants that wait for a goal's outcome.
+
+Example::
+
+    from qpik.client import Client
+
+    with Client("arm") as arm:
+        arm.move_to([0.6, 0.0, 1.2], euler_zyx=[0, 3.1416, 0], duration=2.0, wait=True)
+        arm.servo(linear=[0.05, 0, 0])          # repeat at any rate; silence stops it
+        print(arm.status()["q"])
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import queue
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from qpik.errors import QpikError
+from qpik.service.transport import DEFAULT_ENDPOINT, ServiceUnavailable, dumps, key, open_session
+
+__all__ = ["Client", "GoalFailed", "RequestError", "ServiceUnavailable"]
+
+
+class RequestError(QpikError):
+    """The service refused a request; the message is its one-line reason."""
+
+
+class GoalFailed(QpikError):
+    """A goal ended without reaching its target (the message says why)."""
+
+
+def _list(x: Any) -> Any:
+    return np.asarray(x, dtype=float).tolist() if x is not None else None
+
+
+class Client:
+    """A connection to the service ``service``.
+
+    Args:
+        service: The service's name (its key prefix ``qpik/<service>/``).
+        connect: Zenoh endpoints to reach it (the service, or a router).
+        user, password: Credentials, for a service that requires them.
+        timeout: [s] how long a request waits for its reply.
+        config_file: A Zenoh JSON5 config file read first.
+
+    Raises:
+        TransportError: Zenoh could not open the session.
+    """
+
+    def __init__(
+        self,
+        service: str = "arm",
+        connect: Sequence[str] = (DEFAULT_ENDPOINT,),
+        user: str | None = None,
+        password: str | None = None,
+        timeout: float = 2.0,
+        config_file: str | None = None,
+    ) -> None:
+        self.service = service
+        self.timeout = float(timeout)
+        self.session = open_session([], list(connect), config_file, user, password)
+        self._states: list[queue.Queue] = []
+        self._lock = threading.Lock()
+        self._sub = None
+        self._last_state: dict | None = None
+        self._callbacks: list[Callable[[dict], None]] = []
+
+    def close(self) -> None:
+        """Close the session."""
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    def __enter__(self) -> Client:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- requests -------------------------------------------------------------------------
+
+    def request(
+        self, kind: str, payload: dict | bytes | None = None, timeout: float | None = None
+    ) -> dict:
+        """Send one request; its reply (``ok`` true).
+
+        Raises:
+            ServiceUnavailable: No reply within the timeout.
+            RequestError: The service refused it (its reason).
+        """
+        body = payload if isinstance(payload, bytes) else dumps(payload or {})
+        wait = self.timeout if timeout is None else timeout
+        for reply in self.session.get(
+            key(self.service, "request", kind), payload=body, timeout=wait
+        ):
+            if reply.ok is None:
+                continue
+            answer = json.loads(reply.ok.payload.to_bytes())
+            if not answer.get("ok"):
+                raise RequestError(answer.get("error", "refused"))
+            return answer
+        raise ServiceUnavailable(
+            f"no service {self.service!r} answered within {wait:g} s (is qpik serve running, "
+            "and --connect pointing at it?)"
+        )
+
+    def status(self) -> dict:
+        """The service's latest state (see :meth:`subscribe` for its fields)."""
+        return self.request("status")["state"]
+
+    def move_to(
+        self,
+        position: Sequence[float],
+        quat: Sequence[float] | None = None,
+        euler_zyx: Sequence[float] | None = None,
+        duration: float | None = None,
+        speed: float | None = None,
+        profile: str | None = None,
+        wait: bool = False,
+        timeout: float | None = None,
+    ) -> dict:
+        """Move the tool to a pose (orientation kept when none is given); with ``wait``,
+        return when the goal is reached.
+
+        Raises:
+            RequestError: Refused (unreachable, bad value). GoalFailed: It failed (wait).
+        """
+        payload: dict[str, Any] = {"position": _list(position)}
+        for name, value in (("quat", quat), ("euler_zyx", euler_zyx)):
+            if value is not None:
+                payload[name] = _list(value)
+        for name, value in (("duration", duration), ("speed", speed), ("profile", profile)):
+            if value is not None:
+                payload[name] = value
+        return self._goal("move", payload, wait, timeout)
+
+    def servo(
+        self,
+        linear: Sequence[float] = (0.0, 0.0, 0.0),
+        angular: Sequence[float] = (0.0, 0.0, 0.0),
+        frame: str = "base",
+    ) -> dict:
+        """Stream one twist ``[linear; angular]`` [m/s, rad/s] in the base or tool frame;
+        send the next within the service's twist timeout (0.1 s) or the arm stops."""
+        return self.request(
+            "servo",
+            {
+                "linear": _list(linear),
+                "angular": _list(angular),
+                "frame": frame,
+                "stamp": time.time(),
+            },
+        )
+
+    def run_task(self, task: str | dict, wait: bool = False, timeout: float | None = None) -> dict:
+        """Follow a task's reference path: a shipped task's name or a task mapping (read a
+        YAML file with ``yaml.safe_load``)."""
+        return self._goal("task", {"task": task}, wait, timeout)
+
+    def move_joints(
+        self, q: Sequence[float], duration: float | None = None, wait: bool = False,
+        timeout: float | None = None,
+    ) -> dict:  # fmt: skip
+        """The joint trajectory controller to ``q`` [rad]."""
+        payload: dict[str, Any] = {"q": _list(q)}
+        if duration is not None:
+            payload["duration"] = duration
+        return self._goal("joints", payload, wait, timeout)
+
+    def switch(
+        self, start: Sequence[str] = (), stop: Sequence[str] = (), strictness: str = "strict"
+    ) -> dict:
+        """Start and stop controllers (``ik``, ``joint_trajectory``)."""
+        return self.request(
+            "switch", {"start": list(start), "stop": list(stop), "strictness": strictness}
+        )
+
+    def configure(
+        self, law: dict | None = None, resolver: dict | None = None, bumpless: float | None = None
+    ) -> dict:
+        """Change the law or resolver fields (a task file's), bumpless, at a step boundary."""
+        payload: dict[str, Any] = {}
+        if law:
+            payload["law"] = law
+        if resolver:
+            payload["resolver"] = resolver
+        if bumpless is not None:
+            payload["bumpless"] = bumpless
+        return self.request("configure", payload)
+
+    def hold(self) -> dict:
+        """Hold the joints where they are."""
+        return self.request("hold")
+
+    def stop(self) -> dict:
+        """Decelerate to rest within the limits, then hold."""
+        return self.request("stop")
+
+    def estop(self) -> dict:
+        """Zero command now; every request but resume is refused until resume."""
+        return self.request("estop")
+
+    def resume(self) -> dict:
+        """Leave e-stop, robot_stale or overrun: hold where the arm is."""
+        return self.request("resume")
+
+    # -- the state stream -----------------------------------------------------------------
+
+    def subscribe(self, callback: Callable[[dict], None]) -> None:
+        """Call ``callback(state)`` for every state the service publishes (on Zenoh's
+        thread: keep it short). A state has t, q, qd (commanded), qvel (measured),
+        position, quat, reference, e_pos, e_ori, manipulability, cond, mode, goal, law,
+        resolver, qp, safety, loop and events."""
+        with self._lock:
+            self._callbacks.append(callback)
+        self._ensure_subscriber()
+
+    def states(self, timeout: float = 5.0, count: int | None = None) -> Iterator[dict]:
+        """Iterate over the published states; stops after ``count`` of them or when none
+        arrives for ``timeout`` seconds."""
+        q: queue.Queue = queue.Queue(maxsize=10_000)
+        with self._lock:
+            self._states.append(q)
+        self._ensure_subscriber()
+        seen = 0
+        try:
+            while count is None or seen < count:
+                try:
+                    yield q.get(timeout=timeout)
+                except queue.Empty:
+                    return
+                seen += 1
+        finally:
+            with self._lock:
+                self._states.remove(q)
+
+    def wait(self, goal: int, timeout: float = 60.0) -> dict:
+        """Block until goal ``goal`` ends; its outcome (``status`` reached or done).
+
+        Raises:
+            GoalFailed: It failed or was preempted (the reason), or ``timeout`` passed.
+        """
+        deadline = time.monotonic() + timeout
+        for state in self.states(timeout=min(timeout, 5.0)):
+            g = state.get("goal")
+            if g and g.get("id") == goal and g.get("status") != "active":
+                if g["status"] in ("reached", "done"):
+                    return g
+                raise GoalFailed(f"goal {goal} {g['status']}: {g.get('reason', '')}".strip())
+            if time.monotonic() > deadline:
+                break
+        raise GoalFailed(f"goal {goal}: no outcome within {timeout:g} s")
+
+    def _goal(self, kind: str, payload: dict, wait: bool, timeout: float | None) -> dict:
+        if wait:
+            self._ensure_subscriber()
+        reply = self.request(kind, payload)
+        if wait:
+            limit = timeout if timeout is not None else reply.get("duration", 10.0) + 30.0
+            reply["outcome"] = self.wait(reply["goal"], limit)
+        return reply
+
+    def _ensure_subscriber(self) -> None:
+        with self._lock:
+            if self._sub is None:
+                self._sub = self.session.declare_subscriber(
+                    key(self.service, "state"), self._on_state
+                )
+                time.sleep(0.05)  # the declaration reaches the service
+
+    def _on_state(self, sample) -> None:
+        try:
+            state = json.loads(sample.payload.to_bytes())
+        except ValueError:
+            return
+        self._last_state = state
+        with self._lock:
+            queues, callbacks = list(self._states), list(self._callbacks)
+        for q in queues:
+            with contextlib.suppress(queue.Full):
+                q.put_nowait(state)
+        for cb in callbacks:
+            with contextlib.suppress(Exception):
+                cb(state)
+
+    def list_services(self, timeout: float = 1.0) -> list[str]:
+        """The running services this client can reach."""
+        from qpik.service.server import find_services
+
+        return find_services(self.session, timeout)

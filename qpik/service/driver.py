@@ -1,0 +1,459 @@
+"""The service's driver: what the online loop commands, one mode at a time.
+
+A :class:`~qpik.run.stepper.Driver` for the stepper, like the batch run's ``Tracking``
+and the switching script's ``ControllerManager``; requests reach it only through
+:meth:`ServiceDriver.post` (a thread-safe queue) and are applied at the start of a step,
+so a step never sees half of one. Modes:
+
+* ``hold``: the joint trajectory controller holds the joints where it started (position
+  and integral feedback, so gravity cannot make a physics arm sag).
+* ``joints``: the joint trajectory controller to a configuration (quintic).
+* ``pose``: the IK law (the service's law and resolver) along a reference from the tool
+  pose to a goal, then holding the goal pose.
+* ``twist``: the IK law tracking a target that moves with the streamed twist
+  (MoveIt Servo's twist command); a stream silent for ``twist_timeout`` stops.
+* ``task``: a task's reference path (after a joint move to its start when the arm is not
+  there).
+* ``stop``: decelerate every joint to rest within the deceleration limits (the
+  direction of the command kept), then ``hold``.
+* ``estop``: zero command now, until ``resume``.
+* ``robot_stale`` / ``overrun``: zero command (a silent robot) or hold (a loop that
+  cannot keep its period), until ``resume``.
+
+Every command passes a last guard: within the velocity limits and never across a
+position limit within the step, whatever the law and resolver; a transfer between
+controllers while the arm moves is bumpless (the difference between the old and the new
+command decays with time constant ``bumpless``), as in :mod:`qpik.run.switching`.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from qpik.errors import ControlError
+from qpik.model.robot import Robot
+from qpik.model.rotations import quat_angle
+from qpik.reference import Reference, Target
+from qpik.run.controller import Controller
+from qpik.run.switching import JointTrajectoryController
+
+__all__ = ["IK_MODES", "Goal", "ServiceDriver"]
+
+#: Modes in which the IK law commands the arm.
+IK_MODES = ("pose", "twist", "task")
+#: Modes a request other than resume cannot leave.
+LATCHED = ("estop", "robot_stale", "overrun")
+#: A pose goal is reached within these of its pose.
+POSE_TOL = 1e-3  # [m]
+ORI_TOL = math.radians(0.5)  # [rad]
+#: The twist target never leads the tool by more than this (the arm cannot follow).
+MAX_LEAD = 0.02  # [m]
+MAX_LEAD_ANGLE = 0.1  # [rad]
+
+
+@dataclass
+class Goal:
+    """A goal's progress, as the state stream reports it."""
+
+    id: int
+    kind: str
+    status: str = "active"  # active | reached | done | failed | preempted
+    reason: str = ""
+    error: tuple[float, float] | None = None  # (e_pos [m], e_ori [rad]) when it ended
+
+    def as_dict(self) -> dict:
+        d: dict[str, Any] = {"id": self.id, "kind": self.kind, "status": self.status}
+        if self.reason:
+            d["reason"] = self.reason
+        if self.error is not None:
+            d["e_pos"], d["e_ori"] = self.error
+        return d
+
+
+class ServiceDriver:
+    """The online driver (see the module docstring).
+
+    Args:
+        robot: The robot whose limits the guard enforces.
+        controller: The IK controller (law + resolver) for the pose, twist and task modes.
+        dt: Control period [s].
+        deceleration: [rad/s^2] per joint, for ``stop`` and a twist timeout.
+        twist_timeout: [s] (wall clock) after the last twist, the stream stops.
+        goal_timeout: [s] a goal may settle this long after its reference ends.
+        hold_gain: [1/s] the hold's position feedback.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        controller: Controller,
+        dt: float,
+        deceleration: np.ndarray,
+        twist_timeout: float = 0.1,
+        goal_timeout: float = 2.0,
+        hold_gain: float = 10.0,
+    ) -> None:
+        self.robot = robot
+        self.controller = controller
+        self.dt = float(dt)
+        self.decel = np.asarray(deceleration, dtype=float)  # [rad/s^2]
+        self.twist_timeout = float(twist_timeout)  # [s]
+        self.goal_timeout = float(goal_timeout)  # [s]
+        n = robot.n
+        self.mode = "hold"
+        self.reason = ""  # why the mode was entered (a timeout, a failure, a request)
+        self.goal: Goal | None = None
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.events: list[dict] = []  # what happened, for the state stream and the log
+        self.last = np.zeros(n)  # [rad/s] the last command
+        self._zero = np.zeros(n)
+        self._lo, self._hi = np.empty(n), np.empty(n)
+        self._jtc = JointTrajectoryController("joint_trajectory", robot, None, 0.5, hold_gain)
+        self._hold_gain = hold_gain
+        self._ref: Reference | None = None
+        self._k0 = 0
+        self._t_end = 0.0
+        self._pending_ref: Reference | None = None  # a task's path after its approach
+        self.target = Target(robot.position.copy(), robot.quat())
+        self._twist = np.zeros(6)  # [linear; angular] world frame [m/s, rad/s]
+        self._twist_tool = np.zeros(6)
+        self._twist_frame = "base"
+        self._twist_seen = 0.0  # [s] monotonic time of the last twist
+        self.twist_latency: list[float] = []  # [s] send to first use, bounded
+        self._twist_stamp: float | None = None
+        self._offset: np.ndarray | None = None  # bumpless transfer offset
+        self._t0 = 0.0
+        self._tau = 0.05  # [s]
+        self._ran_ik = False
+        self.stale = False
+
+    # -- the Driver protocol ------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Start in ``hold`` at rest."""
+        self.controller.reset()
+        self.last[:] = 0.0
+        self.mode = "hold"
+        self._hold_started = False
+
+    def problem(self):
+        """The IK law's problem of this step (None in the joint-space modes)."""
+        return self.controller.last_problem if self._ran_ik else None
+
+    def post(self, request: tuple) -> None:
+        """Hand a request to the loop (any thread); applied at the next step."""
+        self.inbox.put(request)
+
+    def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        """The guarded command [rad/s] of step ``k`` (a buffer the next step overwrites)."""
+        while True:
+            try:
+                request = self.inbox.get_nowait()
+            except queue.Empty:
+                break
+            self._apply(request, q, k, t)
+        if not self._hold_started:
+            self._start_hold(q, t)
+        self._ran_ik = False
+        self._q_now = q
+        mode = self.mode
+        if mode in IK_MODES:
+            try:
+                qd = self._ik(q, k, t)
+            except ControlError as exc:
+                self._end_goal("failed", f"the controller failed: {exc}")
+                self._enter("stop", f"controller failure: {exc}")
+                qd = self._decelerate(q, t)
+        elif mode in ("hold", "joints", "overrun"):
+            qd = self._jtc.step(q, qvel, k, t)
+            if mode == "joints":
+                self._check_joints(q, t)
+        elif mode == "stop":
+            qd = self._decelerate(q, t)
+        else:  # estop, robot_stale
+            qd = self._zero
+        return self._guard(q, qd)
+
+    # -- requests -------------------------------------------------------------------------
+
+    def _apply(self, request: tuple, q: np.ndarray, k: int, t: float) -> None:
+        kind = request[0]
+        if kind == "resume":
+            if self.mode in LATCHED:
+                self._event("resume", f"resumed from {self.mode}")
+                self.stale = False
+                self._start_hold(q, t)
+            return
+        if kind == "estop":
+            self._end_goal("preempted", "e-stop")
+            self._enter("estop", "e-stop requested")
+            return
+        if kind in ("stale", "overrun"):
+            self._end_goal("failed", request[1])
+            self._enter("robot_stale" if kind == "stale" else "overrun", request[1])
+            if kind == "overrun":
+                self._start_hold(q, t, keep_mode=True)
+            else:
+                self.stale = True
+            return
+        if self.mode in LATCHED:  # refused at the request already; a race lands here
+            return
+        if kind == "stop":
+            self._end_goal("preempted", "stop requested")
+            self._enter("stop", request[1] if len(request) > 1 else "stop requested")
+        elif kind == "hold":
+            self._end_goal("preempted", "hold requested")
+            self._start_hold(q, t)
+        elif kind == "pose":
+            _, goal, ref = request
+            self._start_goal(goal)
+            self._track(ref, k, t, "pose")
+        elif kind == "task":
+            _, goal, ref, q_start, approach = request
+            self._start_goal(goal)
+            if q_start is None:
+                self._track(ref, k, t, "task")
+            else:  # move to the path's start first
+                self._pending_ref = ref
+                self._start_joints(q, t, q_start, approach, mode="joints")
+        elif kind == "joints":
+            _, goal, q_goal, duration = request
+            self._start_goal(goal)
+            self._start_joints(q, t, q_goal, duration)
+        elif kind == "twist":
+            _, twist, frame, stamp = request
+            self._twist_seen = time.monotonic()
+            self._twist_stamp = stamp
+            if frame == "tool":
+                self._twist_tool[:] = twist
+            else:
+                self._twist[:] = twist
+            self._twist_frame = frame
+            if self.mode != "twist":
+                self._end_goal("preempted", "twist stream")
+                r = self.controller.robot
+                r.update(q)
+                self.target.set(r.position, r.quat())
+                self._begin_ik(t, "twist")
+        elif kind == "controller":  # configure: a new controller, bumpless
+            _, controller, tau = request
+            self.controller = controller
+            controller.reset()
+            if self.mode in IK_MODES:
+                self._begin_ik(t, self.mode, tau)
+            self._event("configure", repr(controller))
+        elif kind == "switch":
+            _, start, stop = request
+            if (
+                ("ik" in stop
+                and self.mode in IK_MODES)
+                or ("joint_trajectory" in stop
+                and (self.mode in ("hold", "joints")))
+            ):
+                self._end_goal("preempted", "controller stopped")
+                self._enter("stop", "controller stopped")
+            if "joint_trajectory" in start:
+                self._end_goal("preempted", "switched to joint_trajectory")
+                self._start_hold(q, t)
+            if "ik" in start:  # the IK law holding the current pose
+                self._end_goal("preempted", "switched to ik")
+                r = self.controller.robot
+                r.update(q)
+                ref = Reference.constant(r.position, r.quat(), 2, self.dt)
+                self._track(ref, k, t, "pose")
+
+    # -- modes ----------------------------------------------------------------------------
+
+    def _enter(self, mode: str, reason: str) -> None:
+        self.mode, self.reason = mode, reason
+        self._event(mode, reason)
+
+    def _event(self, kind: str, message: str) -> None:
+        if len(self.events) > 1000:
+            del self.events[:500]
+        self.events.append({"event": kind, "message": message})
+
+    def _start_goal(self, goal: Goal) -> None:
+        self._end_goal("preempted", f"goal {goal.id} started")
+        self.goal = goal
+
+    def _end_goal(self, status: str, reason: str = "", error=None) -> None:
+        g = self.goal
+        if g is not None and g.status == "active":
+            g.status, g.reason, g.error = status, reason, error
+            self._event(f"goal_{status}", f"goal {g.id} ({g.kind}): {status} {reason}".strip())
+
+    def _start_hold(self, q: np.ndarray, t: float, keep_mode: bool = False) -> None:
+        self._hold_started = True
+        self._jtc.target = None
+        self._jtc.duration = 0.5
+        self._jtc.start(q, self.last, t)
+        if not keep_mode:
+            self.mode, self.reason = "hold", ""
+
+    def _start_joints(
+        self, q: np.ndarray, t: float, goal: np.ndarray, duration: float | None, mode="joints"
+    ) -> None:
+        if duration is None:  # at half the velocity limits
+            v = np.where(np.isfinite(self.robot.v_max), self.robot.v_max, 1.0)
+            duration = max(float(np.max(np.abs(goal - q) / (0.5 * v))) * 15 / 8, 0.2)
+        self._jtc.target = np.array(goal, dtype=float)
+        self._jtc.duration = float(duration)
+        self._jtc.start(q, self.last, t)
+        self._joints_end = t + float(duration)
+        self.mode, self.reason = mode, ""
+
+    def _check_joints(self, q: np.ndarray, t: float) -> None:
+        if t < self._joints_end:
+            return
+        err = float(np.max(np.abs(self._jtc.target - q)))
+        if err < 1e-3 or t > self._joints_end + self.goal_timeout:
+            if self._pending_ref is not None:  # a task's approach: now its path
+                ref, self._pending_ref = self._pending_ref, None
+                self._track(ref, round(t / self.dt), t, "task")
+                return
+            if err < 1e-3:
+                self._end_goal("reached", error=(err, 0.0))
+            else:
+                self._end_goal("failed", f"not reached: max joint error {err:.3g} rad")
+            self._jtc.target = self._jtc.target.copy()  # keeps holding the goal
+
+    def _track(self, ref: Reference, k: int, t: float, mode: str) -> None:
+        self._ref, self._k0 = ref, k
+        self._t_end = t + (len(ref) - 1) * self.dt
+        self._begin_ik(t, mode)
+
+    def _begin_ik(self, t: float, mode: str, tau: float | None = None) -> None:
+        if self.mode not in IK_MODES:
+            self.controller.reset()
+        self.mode, self.reason = mode, ""
+        self._t0 = t
+        self._tau = self._tau if tau is None else tau
+        # Bumpless only out of motion: from rest the law starts as a batch run does.
+        self._offset = None if not self.last.any() else self.last.copy()
+        self._offset_pending = self._offset is not None
+
+    def _ik(self, q: np.ndarray, k: int, t: float) -> np.ndarray:
+        c = self.controller
+        if self.mode == "twist":
+            sample = self._twist_target(t)
+            if sample is None:
+                return self._decelerate(q, t)
+        else:
+            i = min(k - self._k0, len(self._ref) - 1)
+            sample = self._ref.sample(i)
+        qd = c.step(q, sample)
+        self._ran_ik = True
+        if self._offset is not None:
+            if self._offset_pending:  # the first step: old minus new
+                self._offset -= qd
+                self._offset_pending = False
+            decay = math.exp(-(t - self._t0) / self._tau) if self._tau > 0 else 0.0
+            if decay < 1e-6:
+                self._offset = None
+            else:
+                qd = qd + self._offset * decay
+        if self.mode != "twist" and t >= self._t_end:
+            self._check_goal(sample, t)
+        return qd
+
+    def _check_goal(self, sample, t: float) -> None:
+        g = self.goal
+        if g is None or g.status != "active":
+            return
+        r = self.controller.robot  # where the law left it: at this step's q
+        e_pos = float(np.linalg.norm(sample.position - r.position))
+        e_ori = float(quat_angle(sample.quat, r.quat()))
+        if self.mode == "task":
+            self._end_goal("done", error=(e_pos, e_ori))
+        elif e_pos < POSE_TOL and e_ori < ORI_TOL:
+            self._end_goal("reached", error=(e_pos, e_ori))
+        elif t > self._t_end + self.goal_timeout:
+            self._end_goal(
+                "failed",
+                f"not reached {self.goal_timeout:g} s after its duration: e_pos "
+                f"{e_pos * 1e3:.3g} mm, e_ori {math.degrees(e_ori):.3g} deg",
+                (e_pos, e_ori),
+            )
+
+    def _twist_target(self, t: float):
+        """Move the target with the twist over one period; None once the stream timed out."""
+        if time.monotonic() - self._twist_seen > self.twist_timeout:
+            self._enter("stop", f"twist stream silent for {self.twist_timeout:g} s")
+            return None
+        if self._twist_stamp is not None:
+            if len(self.twist_latency) < 100_000:
+                self.twist_latency.append(time.time() - self._twist_stamp)
+            self._twist_stamp = None
+        robot, target, dt = self.controller.robot, self.target, self.dt
+        robot.update(self._q_now)
+        tw = self._twist
+        if self._twist_frame == "tool":  # rotate into the world frame at the current pose
+            R = robot.rotation
+            tw[:3] = R @ self._twist_tool[:3]
+            tw[3:] = R @ self._twist_tool[3:]
+        p = target.position + tw[:3] * dt
+        lead = p - robot.position
+        dist = float(np.linalg.norm(lead))
+        if dist > MAX_LEAD:  # the arm lags (a limit binds): do not run away from it
+            p = robot.position + lead * (MAX_LEAD / dist)
+        w = tw[3:]
+        angle = float(np.linalg.norm(w)) * dt
+        quat = target.quat
+        if angle > 0.0:
+            axis = w / (angle / dt)
+            h = 0.5 * angle
+            dq = np.array([math.cos(h), *(math.sin(h) * axis)])
+            quat = _quat_mul(dq, quat)
+        if float(quat_angle(quat, robot.quat())) > MAX_LEAD_ANGLE:
+            quat = target.quat  # hold the orientation lead where it is
+        target.set(p, quat, tw)
+        return target
+
+    def _decelerate(self, q: np.ndarray, t: float) -> np.ndarray:
+        """The last command shrunk by at most decel * dt per joint, its direction kept;
+        at rest, ``hold``."""
+        last = self.last
+        mag = np.abs(last)
+        if not mag.any():
+            reason = self.reason  # hold, saying why it stopped
+            self._start_hold(q, t)
+            self.reason = reason
+            return self._jtc.step(q, self._zero, 0, t)
+        # The largest scale s < 1 with |last| (1 - s) <= decel dt on every joint.
+        s = max(0.0, 1.0 - float(np.min(self.decel * self.dt / np.maximum(mag, 1e-300))))
+        if s < 1e-3:
+            s = 0.0
+        return last * s
+
+    def _guard(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Within the velocity limits, never across a position limit in one step."""
+        r, dt = self.robot, self.dt
+        v = r.v_max
+        np.clip((r.q_min - q) / dt, -v, v, out=self._lo)
+        np.clip((r.q_max - q) / dt, -v, v, out=self._hi)
+        out = self.last
+        np.clip(qd, self._lo, self._hi, out=out)
+        if not np.isfinite(out).all():  # never a NaN command
+            out[:] = 0.0
+            self._enter("estop", "non-finite command")
+        return out
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )

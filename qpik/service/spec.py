@@ -1,0 +1,149 @@
+"""A service file: the task schema (robot, law, resolver, limits, simulation, safety,
+start; the reference optional) plus a ``service:`` block (:class:`ServiceConfig`)."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qpik.config import TaskConfig, parse_task_config, read_task_dict
+from qpik.errors import ConfigError
+from qpik.laws import LAWS, Gains
+from qpik.model.robot import Robot
+from qpik.paths import data_dir
+from qpik.run.controller import Controller
+from qpik.service.api import ServiceConfig
+from qpik.task import build_reference, build_resolver, build_robot, build_start
+
+__all__ = ["DEFAULT_SERVICE", "ServiceSpec", "build_controller", "load_service", "resolve_service"]
+
+#: The service ``qpik serve`` runs without an argument (services/ur10.yaml).
+DEFAULT_SERVICE = "ur10"
+
+# A stand-in reference for a service file without one (the schema needs one; the service
+# never follows it).
+_NO_REFERENCE = {
+    "type": "waypoints",
+    "waypoints": [{"position": [0.0, 0.0, 0.0], "quat": [1.0, 0.0, 0.0, 0.0]}],
+    "duration": 1.0,
+    "dt": 0.001,
+}
+
+
+@dataclass
+class ServiceSpec:
+    """A validated service file."""
+
+    service: ServiceConfig
+    task: TaskConfig
+    #: The task fields as given (configure requests edit a copy and validate it again).
+    data: dict
+    base_dir: Path | None
+    dt: float  # [s] control period
+    has_reference: bool
+
+    def robot(self) -> Robot:
+        return build_robot(self.task, self.base_dir)
+
+    def start(self, robot: Robot) -> np.ndarray:
+        """Where the arm starts: start.q, the IK of the reference's first pose, or the
+        model's qpos0."""
+        from qpik.run.start import check_start
+
+        sc = self.task.start
+        if self.has_reference:
+            return build_start(self.task, robot, build_reference(self.task))
+        if sc.ik_guess is not None:
+            raise ConfigError("start.ik_guess: needs a reference (its first pose); give start.q")
+        if sc.q is not None:
+            if len(sc.q) != robot.n:
+                raise ConfigError(f"start.q: needs {robot.n} values, got {len(sc.q)}")
+            return check_start(robot, np.asarray(sc.q, dtype=float))
+        return check_start(robot, robot.q_home(), "the model's qpos0")
+
+
+def resolve_service(source: str | Path | None) -> Path:
+    """A service file, or a shipped one by name (``ur10``); None: the default.
+
+    Raises:
+        ConfigError: Neither a file nor a shipped service.
+    """
+    name = DEFAULT_SERVICE if source is None else str(source)
+    path = Path(name)
+    if source is not None and path.is_file():
+        return path
+    folder = data_dir("services")
+    shipped = folder / (name if name.endswith((".yaml", ".yml")) else f"{name}.yaml")
+    if shipped.is_file():
+        return shipped
+    try:  # a task file serves too
+        from qpik.paths import resolve_task
+
+        return resolve_task(name)
+    except ConfigError:
+        pass
+    names = sorted(p.stem for p in folder.glob("*.yaml"))
+    raise ConfigError(
+        f"service file not found: {name} (shipped services: {', '.join(names)}; or a task)"
+    )
+
+
+def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | None = None):
+    """Validate a service file (a path, a shipped service or task name, or a dict) with
+    dotted-key overrides (``{"service.name": "left"}``).
+
+    Raises:
+        ConfigError: One line naming each offending field.
+    """
+    if isinstance(source, dict):
+        data, base_dir, label = copy.deepcopy(source), None, "service"
+    else:
+        path = resolve_service(source)
+        data, base_dir, label = read_task_dict(path), path.parent, str(path)
+    for dotted, value in (overrides or {}).items():
+        node = data
+        *parents, last = dotted.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{dotted}: {part} is not a mapping in {label}")
+        node[last] = value
+    raw_service = data.pop("service", None) or {}
+    if not isinstance(raw_service, dict):
+        raise ConfigError(f"{label}: service: must be a mapping")
+    from pydantic import ValidationError
+
+    from qpik._schema import format_errors
+
+    try:
+        service = ServiceConfig.model_validate(raw_service)
+    except ValidationError as exc:
+        raise ConfigError(f"{label}: {format_errors(exc, 'service')}") from None
+    has_reference = "reference" in data
+    checked = data if has_reference else {**data, "reference": _NO_REFERENCE}
+    task = parse_task_config(checked, label)
+    if service.rate is not None:
+        dt = 1.0 / service.rate
+    elif has_reference:
+        dt = build_reference(task).dt
+    else:
+        dt = 0.001
+    if service.telemetry_hz is None:
+        service.telemetry_hz = min(100.0, 1.0 / dt)
+    elif service.telemetry_hz > 1.0 / dt + 1e-9:
+        raise ConfigError(
+            f"service.telemetry_hz: {service.telemetry_hz:g} Hz is above the control rate "
+            f"{1 / dt:g} Hz"
+        )
+    return ServiceSpec(service, task, data, base_dir, dt, has_reference)
+
+
+def build_controller(task: TaskConfig, robot: Robot, dt: float) -> Controller:
+    """The task's law and resolver on ``robot`` at period ``dt``."""
+    g = task.law.gains()
+    law = LAWS[task.law.name](robot, Gains.of(g.position, g.orientation), mask=task.law.mask)
+    return Controller(robot, law, build_resolver(task, robot, dt, law.m))

@@ -1,0 +1,278 @@
+"""qpik serve, driven by the Python client over Zenoh on loopback: goals, twists, tasks,
+bad requests, shutdown, recording, run-time configuration."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from servicekit import ROOT, endpoint, free_port, serve, wait_until
+
+from qpik.client import GoalFailed, RequestError
+
+
+def _states(client, seconds: float) -> list[dict]:
+    """The states published over ``seconds`` (bounded)."""
+    out = []
+    t_end = time.monotonic() + seconds
+    for s in client.states(timeout=2.0):
+        out.append(s)
+        if time.monotonic() > t_end:
+            break
+    return out
+
+
+def test_pose_goal_reached_on_physics(launch, clients):
+    """The default service (UR10 in MuJoCo at 1 kHz, QP): a pose goal is reached within
+    1 mm and 0.5 deg, measured from the published state, and the reply names the goal."""
+    _, port = serve(launch)
+    arm = clients(port)
+    goal = [0.6, -0.1, 1.15]
+    reply = arm.move_to(goal, euler_zyx=[0.2, math.pi, 0.0], duration=1.0, wait=True)
+    assert reply["outcome"]["status"] == "reached"
+    state = arm.status()
+    assert np.linalg.norm(np.subtract(state["position"], goal)) < 1e-3
+    from qpik.model.rotations import eul2quat, quat_angle
+
+    assert quat_angle(
+        eul2quat(np.array([0.2, math.pi, 0.0])), np.array(state["quat"])
+    ) < math.radians(0.5)
+    assert state["mode"] == "pose" and state["law"] == "quaternion" and state["resolver"] == "qp"
+
+
+def test_twist_stream_moves_at_the_commanded_velocity_then_stops(launch, clients):
+    """A 100 Hz twist stream moves the tool at the commanded velocity within 5 %; when the
+    stream stops, the arm is at rest within the timeout plus the deceleration."""
+    _, port = serve(launch)
+    arm = clients(port)
+    v = np.array([0.0, 0.05, 0.0])  # [m/s]
+    samples: list[dict] = []
+    arm.subscribe(samples.append)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 1.5:
+        arm.servo(linear=v)
+        time.sleep(0.01)
+    t_stop = time.monotonic()
+    moving = [s for s in samples if s["mode"] == "twist"]
+    # The middle of the stream (after the start-up transient).
+    t = np.array([s["t"] for s in moving])
+    p = np.array([s["position"] for s in moving])
+    sel = (t > t[0] + 0.4) & (t < t[-1] - 0.1)
+    slope = np.polyfit(t[sel], p[sel], 1)[0]
+    assert np.linalg.norm(slope - v) < 0.05 * np.linalg.norm(v)
+    # At rest within the timeout (0.1 s) + the deceleration (10 rad/s^2) + telemetry.
+    qd_max = max(np.max(np.abs(s["qd"])) for s in moving)
+    bound = 0.1 + qd_max / 10.0 + 0.25
+
+    def at_rest():
+        s = samples[-1]
+        return s if s["mode"] == "hold" and np.max(np.abs(s["qvel"])) < 2e-3 else None
+
+    rest = wait_until(at_rest, 3.0)
+    assert time.monotonic() - t_stop < bound + 0.5  # the poll itself
+    assert rest["mode"] == "hold" and "silent" in rest["reason"]
+    # The command came down within the deceleration limit: no step change above a dt.
+    after = [s for s in samples if s["t"] >= moving[-1]["t"]]
+    qd = np.array([s["qd"] for s in after])
+    dt_tel = 0.01  # [s] the telemetry period
+    assert np.max(np.abs(np.diff(qd, axis=0))) <= 10.0 * dt_tel * 1.01 + 1e-9
+
+
+def test_seed_task_through_the_service_equals_qpik_run(launch, clients, tmp_path):
+    """The seed task sent to a kinematic service gives the steps `qpik run` gives (one
+    stepper): every joint of every step equal to 1e-12."""
+    task = tmp_path / "seed.yaml"
+    import yaml
+
+    data = yaml.safe_load((ROOT / "tasks" / "ur10_seed_qp.yaml").read_text())
+    data["reference"]["tfinal"] = 2.0  # [s] a shorter seed path, the same code path
+    task.write_text(yaml.safe_dump(data))
+    rec = tmp_path / "rec"
+    proc, port = serve(launch, str(task), "--record", str(rec))
+    arm = clients(port)
+    reply = arm.run_task(data, wait=True)
+    assert reply["outcome"]["status"] == "done" and not reply["approach"]
+    proc.signal(signal.SIGTERM)
+    assert proc.wait() == 0
+    out = tmp_path / "batch"
+    subprocess.run(
+        [sys.executable, "-m", "qpik", "run", str(task), "--out", str(out), "--no-plots", "--no-rerun"],
+        check=True, capture_output=True, timeout=120,
+    )  # fmt: skip
+    served = list(csv.DictReader((rec / "steps.csv").open()))
+    batch = list(csv.DictReader((out / "steps.csv").open()))
+    k0 = [r["mode"] for r in served].index("task")
+    joints = [c for c in batch[0] if c.startswith(("q_", "qd_")) and c in served[0]]
+    assert len(joints) == 12  # q and qd of six joints
+    a = np.array([[float(r[c]) for c in joints] for r in served[k0 : k0 + len(batch)]])
+    b = np.array([[float(r[c]) for c in joints] for r in batch])
+    assert a.shape == b.shape
+    assert np.max(np.abs(a - b)) <= 1e-12
+
+
+BAD = [
+    ("move", b"{", "not JSON"),
+    ("move", b"[1, 2]", "JSON object"),
+    ("move", b'{"position": [0.5, 0.0]}', "move.position"),
+    ("move", b'{"position": [0.5, 0.0, 1.1], "colour": 1}', "move.colour: unknown field"),
+    ("move", b'{"position": ["a", 0.0, 1.1]}', "move.position"),
+    ("move", b'{"position": [NaN, 0.0, 1.1]}', "NaN"),
+    ("move", b'{"position": [1e400, 0.0, 1.1]}', "move.position"),
+    ("move", b'{"position": [0.5, 0.0, 1.1], "quat": [0, 0, 0, 0]}', "zero norm"),
+    ("move", b'{"position": [3.0, 3.0, 3.0]}', "out of reach"),
+    ("servo", b'{"linear": [0.1, 0, 0], "frame": "camera"}', "servo.frame"),
+    ("servo", b'{"linear": [1e9, 0, 0]}', "servo.linear"),
+    ("switch", b'{"start": ["ghost"]}', "unknown controller"),
+    ("configure", b'{"resolver": {"solver": "nosuch"}}', "resolver.solver"),
+    ("configure", b'{"law": {"name": "magic"}}', "law.name"),
+    ("joints", b'{"q": [0, 0, 0]}', "joints.q"),
+    ("joints", b'{"q": [9, 9, 9, 9, 9, 9]}', "joints.q"),
+    ("task", b'{"task": "no_such_task"}', "task file not found"),
+    (
+        "task",
+        b'{"task": {"reference": {"type": "seed"}, "robot": {"model": "sawyer"}}}',
+        "task.robot",
+    ),
+    ("teleport", b"{}", "unknown request"),
+]
+
+
+def test_bad_requests_get_an_error_and_change_nothing(launch, clients):
+    """Every malformed or impossible request is refused with a one-line error naming the
+    field or cause; the arm (kinematic, holding) does not move a bit."""
+    _, port = serve(launch, "--plant", "kinematic")
+    arm = clients(port)
+    before = arm.status()
+    for kind, payload, expected in BAD:
+        with pytest.raises(RequestError, match=None) as info:
+            arm.request(kind, payload)
+        message = str(info.value)
+        assert expected in message, (kind, payload, message)
+        assert "\n" not in message and "Traceback" not in message
+    time.sleep(0.1)
+    after = arm.status()
+    assert after["q"] == before["q"] and after["mode"] == "hold"
+    # During an e-stop everything but resume (and estop) is refused.
+    arm.estop()
+    wait_until(lambda: arm.status()["mode"] == "estop", 2.0)
+    with pytest.raises(RequestError, match="refused during estop"):
+        arm.move_to([0.55, -0.2, 1.1])
+    arm.resume()
+    wait_until(lambda: arm.status()["mode"] == "hold", 2.0)
+    assert arm.status()["q"] == before["q"]
+
+
+def test_sigterm_stops_at_rest_and_leaves_a_readable_recording(launch, clients, tmp_path):
+    """SIGTERM mid-motion: the arm decelerates to rest, the final state says so, exit 0;
+    steps.csv, summary.json and run.rrd are readable."""
+    rec = tmp_path / "rec"
+    proc, port = serve(launch, "--record", str(rec))
+    arm = clients(port)
+    finals: list[dict] = []
+    arm.subscribe(lambda s: finals.append(s) if s.get("final") else None)
+    arm.move_to([0.6, 0.1, 1.2], duration=2.0)
+    time.sleep(0.6)  # moving
+    assert np.any(arm.status()["qd"])
+    proc.signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 0
+    assert "at rest" in proc.output and "NOT" not in proc.output
+    wait_until(lambda: finals, 2.0)
+    assert not np.any(finals[-1]["qd"])
+    rows = list(csv.DictReader((rec / "steps.csv").open()))
+    assert len(rows) > 500 and rows[-1]["mode"] == "hold"
+    steps = np.array([int(r["step"]) for r in rows])
+    assert np.array_equal(steps, np.arange(len(rows)))
+    summary = json.loads((rec / "summary.json").read_text())
+    assert summary["steps_recorded"] == len(rows) and summary["chunks_dropped"] == 0
+    import rerun.chunk
+
+    rows_e_pos = sum(
+        c.num_rows
+        for c in rerun.chunk.RrdReader(rec / "run.rrd").store().stream()
+        if c.entity_path == "/arm/plots/e_pos" and not c.is_static
+    )
+    assert rows_e_pos == len(rows)  # one row per recorded step, across the chunks
+
+
+def test_configure_at_run_time_is_bumpless(launch, clients):
+    """A resolver change in the middle of a motion (the state stream at every step): with
+    the bumpless transfer the command moves by a few percent of the gap between the two
+    resolvers per step; without it, it jumps by the whole gap."""
+
+    def jump(bumpless: float) -> tuple[float, float]:
+        name = f"b{round(bumpless * 100)}"
+        _, port = serve(launch, "--plant", "kinematic", "--name", name, "--telemetry-hz", "1000")
+        arm = clients(port, name)
+        arm.configure(law={"gain": 40.0})  # stiff: the resolvers differ more
+        time.sleep(0.2)
+        samples: list[dict] = []
+        arm.subscribe(samples.append)
+        arm.move_to([0.6, 0.1, 1.2], duration=2.0)
+        time.sleep(0.7)
+        arm.configure(resolver={"name": "dls", "damping": 0.5}, bumpless=bumpless)
+        time.sleep(0.4)
+        got = sorted(samples, key=lambda s: s["k"])
+        i = next(j for j, s in enumerate(got) if s["resolver"] == "dls")
+        assert all(
+            b["k"] - a["k"] == 1
+            for a, b in zip(got[i - 20 : i + 20], got[i - 19 : i + 21], strict=True)
+        )
+        qd = np.array([s["qd"] for s in got[i - 20 : i + 20]])
+        steps = np.max(np.abs(np.diff(qd, axis=0)), axis=1)
+        return float(np.max(steps[:18])), float(np.max(steps[18:]))
+
+    ordinary, smooth = jump(0.05)
+    ordinary0, raw = jump(0.0)
+    assert raw > 5.0 * max(ordinary, ordinary0)  # the resolvers really differ here
+    assert smooth < 0.1 * raw
+
+
+def test_joint_goal_and_switching(launch, clients):
+    """The joint trajectory controller reaches a joint goal; switching to ik holds the
+    pose with the law; a strict switch with an unknown name changes nothing."""
+    _, port = serve(launch, "--plant", "kinematic")
+    arm = clients(port)
+    q0 = np.array(arm.status()["q"])
+    goal = q0 + np.array([0.2, -0.1, 0.1, 0.0, 0.1, -0.2])
+    arm.move_joints(goal, duration=0.8, wait=True)
+    assert np.max(np.abs(np.array(arm.status()["q"]) - goal)) < 1e-3
+    arm.switch(start=["ik"])
+    wait_until(lambda: arm.status()["mode"] == "pose", 2.0)
+    reply = arm.switch(start=["ghost", "joint_trajectory"], strictness="best_effort")
+    assert reply["skipped"] == ["ghost"]
+    wait_until(lambda: arm.status()["mode"] == "hold", 2.0)
+
+
+def test_goal_preempted_and_failure_reported(launch, clients):
+    """A goal replaced by another is reported preempted to a waiting client."""
+    _, port = serve(launch, "--plant", "kinematic")
+    arm = clients(port)
+    first = arm.move_to([0.6, -0.1, 1.15], duration=3.0)
+    time.sleep(0.2)
+    arm.hold()
+    with pytest.raises(GoalFailed, match="preempted"):
+        arm.wait(first["goal"], timeout=5.0)
+
+
+def test_two_services_with_one_name_and_the_list(launch, tmp_path):
+    """A second service with a running one's name refuses to start (one line, exit 2);
+    `qpik client list` shows the running service."""
+    _, port = serve(launch, "--plant", "kinematic", "--name", "solo")
+    second = launch(
+        "serve", "--plant", "kinematic", "--name", "solo", "--listen", endpoint(free_port()),
+        "--connect", endpoint(port), ready=None,
+    )  # fmt: skip
+    assert second.wait(timeout=90) == 2
+    assert "already running" in second.output and "Traceback" not in second.output
+    listed = subprocess.run(
+        [sys.executable, "-m", "qpik", "client", "list", "--connect", endpoint(port), "--json"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert json.loads(listed.stdout) == ["solo"]
