@@ -66,6 +66,8 @@ class ServiceConfig(StrictModel):
     """[s] a twist stream silent this long decelerates to rest (Servo's incoming_command_timeout)."""
     deceleration: PositiveFloat | list[PositiveFloat] | None = None
     """[rad/s^2] stop and timeout deceleration (default: the QP's acceleration limits, else 5)."""
+    spin: bool = False
+    """Busy-wait the whole period instead of sleeping (a core of its own; far fewer late steps)."""
     max_overruns: Annotated[int, Field(ge=1, le=1_000_000)] = 50
     """Consecutive overrun steps after which the service holds and reports 'overrun'."""
     goal_timeout: Annotated[float, Field(gt=0, le=1e4)] = 2.0
@@ -80,7 +82,7 @@ class ServiceConfig(StrictModel):
     """Require this user/password from every participant."""
     record: str | None = None
     """A folder to record the service's steps into (steps.csv, summary.json, run.rrd)."""
-    robot_timeout: Annotated[float, Field(gt=0, le=10.0)] = 0.1
+    robot_timeout: Annotated[float, Field(gt=0, le=10.0)] = 0.25
     """[s] remote robot: no joint state for this long holds the arm ('robot_stale')."""
 
 

@@ -203,6 +203,9 @@ class ServiceDriver:
                 self.stale = True
             return
         if self.mode in LATCHED:  # refused at the request already; a race lands here
+            if len(request) > 1 and isinstance(request[1], Goal):
+                self.goal = request[1]
+                self._end_goal("failed", f"refused during {self.mode}")
             return
         if kind == "stop":
             self._end_goal("preempted", "stop requested")
@@ -250,11 +253,8 @@ class ServiceDriver:
             self._event("configure", repr(controller))
         elif kind == "switch":
             _, start, stop = request
-            if (
-                ("ik" in stop
-                and self.mode in IK_MODES)
-                or ("joint_trajectory" in stop
-                and (self.mode in ("hold", "joints")))
+            if ("ik" in stop and self.mode in IK_MODES) or (
+                "joint_trajectory" in stop and (self.mode in ("hold", "joints"))
             ):
                 self._end_goal("preempted", "controller stopped")
                 self._enter("stop", "controller stopped")

@@ -4,7 +4,6 @@ velocity commands on ``qpik/<name>/robot/command``. ``qpik robot-sim`` is such a
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 
@@ -14,13 +13,27 @@ from qpik.errors import QpikError
 from qpik.run.plant import Measurement
 from qpik.service.transport import key
 
-__all__ = ["RemotePlant", "RobotStateMsg"]
+__all__ = ["RemotePlant", "pack_command", "pack_state", "unpack"]
 
 
-class RobotStateMsg:
-    """The robot's message: ``{"seq": int, "stamp": float [s, time.time()], "q": [rad],
-    "qvel": [rad/s]}``; the service's command: ``{"seq": int, "echo": the last state's
-    seq, "qd": [rad/s]}``."""
+def pack_state(seq: int, stamp: float, q: np.ndarray, qvel: np.ndarray) -> bytes:
+    """The robot's state message: little-endian float64 ``[seq, stamp, q (n), qvel (n)]``
+    (seq a step counter, stamp [s] the robot's ``time.time()``, q [rad], qvel [rad/s])."""
+    return np.concatenate(([seq, stamp], q, qvel)).astype("<f8").tobytes()
+
+
+def pack_command(seq: int, echo: int, qd: np.ndarray) -> bytes:
+    """The service's command message: little-endian float64 ``[seq, echo, qd (n)]`` (echo:
+    the seq of the last state it had, for the round trip; qd [rad/s])."""
+    return np.concatenate(([seq, echo], qd)).astype("<f8").tobytes()
+
+
+def unpack(payload: bytes, n: int) -> np.ndarray | None:
+    """The float64 vector of a message of ``n`` values (None if it is not one)."""
+    if len(payload) != 8 * n:
+        return None
+    v = np.frombuffer(payload, dtype="<f8")
+    return v if np.isfinite(v).all() else None
 
 
 class RemotePlant:
@@ -40,6 +53,7 @@ class RemotePlant:
         self._lock = threading.Lock()
         self._seen = 0.0  # [s] monotonic time of the last state
         self._seq = -1
+        self.max_gap = 0.0  # [s] the longest silence seen
         self._first = threading.Event()
         self._measurement = Measurement(self._q, self._qvel, self._q)
         self._pub = None
@@ -59,20 +73,18 @@ class RemotePlant:
             )
 
     def _on_state(self, sample) -> None:
-        try:
-            msg = json.loads(sample.payload.to_bytes())
-            q = np.asarray(msg["q"], dtype=float)
-            qvel = np.asarray(msg.get("qvel", np.zeros(self.n)), dtype=float)
-            seq = int(msg.get("seq", 0))
-        except (ValueError, KeyError, TypeError):
+        v = unpack(sample.payload.to_bytes(), 2 + 2 * self.n)
+        if v is None:
             return  # a malformed state is ignored (and the robot goes stale if it persists)
-        if q.shape != (self.n,) or qvel.shape != (self.n,) or not np.isfinite(q).all():
-            return
+        n = self.n
+        now = time.monotonic()
         with self._lock:
-            self._rx_q[:] = q
-            self._rx_qvel[:] = qvel
-            self._seq = seq
-            self._seen = time.monotonic()
+            if self._seen:
+                self.max_gap = max(self.max_gap, now - self._seen)
+            self._rx_q[:] = v[2 : 2 + n]
+            self._rx_qvel[:] = v[2 + n :]
+            self._seq = int(v[0])
+            self._seen = now
         self._first.set()
 
     def stale(self) -> bool:
@@ -87,8 +99,7 @@ class RemotePlant:
 
     def apply(self, qd: np.ndarray, k: int) -> None:
         if self._pub is not None:
-            body = json.dumps({"seq": k, "echo": self._seq, "qd": qd.tolist()})
-            self._pub.put(body.encode())
+            self._pub.put(pack_command(k, self._seq, qd))
 
     def final_q(self) -> np.ndarray:
         return self._q.copy()

@@ -6,7 +6,7 @@ seconds: zero velocity)."""
 
 from __future__ import annotations
 
-import json
+import sys
 import threading
 import time
 
@@ -14,11 +14,14 @@ import numpy as np
 
 from qpik.run.physics import PhysicsParams, PhysicsPlant
 from qpik.service.spec import ServiceSpec
-from qpik.service.transport import dumps, key, open_session
+from qpik.service.remote import pack_state, unpack
+from qpik.service.transport import key, open_session
 
 __all__ = ["RobotSim"]
 
 _ns = time.perf_counter_ns
+#: The loop sleeps until this long before a deadline and spins the rest.
+SPIN_NS = 150_000
 
 
 class RobotSim:
@@ -54,18 +57,15 @@ class RobotSim:
         self._sub = self.session.declare_subscriber(
             key(self.name, "robot", "command"), self._on_cmd
         )
+        sys.setswitchinterval(1e-4)  # the command callback never waits long for the GIL
         self._thread = threading.Thread(target=self._loop, name="qpik-robot-sim", daemon=True)
         self._thread.start()
 
     def _on_cmd(self, sample) -> None:
-        try:
-            msg = json.loads(sample.payload.to_bytes())
-            qd = np.asarray(msg["qd"], dtype=float)
-            echo = int(msg.get("echo", -1))
-        except (ValueError, KeyError, TypeError):
+        v = unpack(sample.payload.to_bytes(), 2 + self.n)
+        if v is None:
             return
-        if qd.shape != (self.n,) or not np.isfinite(qd).all():
-            return
+        qd, echo = v[2:], int(v[1])
         now = _ns()
         with self._lock:
             self._cmd[:] = qd
@@ -83,8 +83,8 @@ class RobotSim:
         cmd = np.zeros(self.n)
         while not self._stop.is_set():
             wait = deadline - _ns()
-            if wait > 300_000:
-                time.sleep((wait - 300_000) / 1e9)
+            if wait > SPIN_NS:
+                time.sleep((wait - SPIN_NS) / 1e9)
             while _ns() < deadline:
                 pass
             m = self.plant.measure()
@@ -98,8 +98,7 @@ class RobotSim:
             if not fresh and not tripped and self._cmd_seen > 0:
                 self.watchdog_trips += 1
             tripped = not fresh
-            msg = {"seq": k, "stamp": time.time(), "q": m.q.tolist(), "qvel": m.qvel.tolist()}
-            self._pub.put(dumps(msg))
+            self._pub.put(pack_state(k, time.time(), m.q, m.qvel))
             self.plant.apply(cmd, k)
             k += 1
             deadline += period

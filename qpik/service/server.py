@@ -43,7 +43,7 @@ __all__ = ["LoopStats", "Service"]
 
 _ns = time.perf_counter_ns
 #: The loop sleeps until this long before a deadline and spins the rest.
-SPIN_NS = 300_000
+SPIN_NS = 150_000
 
 
 @dataclass
@@ -59,6 +59,7 @@ class LoopStats:
     max_late_ns: int = 0
     starts: np.ndarray = field(default_factory=lambda: np.zeros(1 << 17, dtype=np.int64))
     busy: np.ndarray = field(default_factory=lambda: np.zeros(1 << 17, dtype=np.int64))
+    lateness: np.ndarray = field(default_factory=lambda: np.zeros(1 << 17, dtype=np.int64))
 
     def summary(self) -> dict:
         """Counts and the period and step-time percentiles [ms] of the ring."""
@@ -74,7 +75,8 @@ class LoopStats:
             idx = (np.arange(self.steps - n, self.steps) % self.size).astype(np.int64)
             periods = np.diff(self.starts[idx]) / 1e6
             busy = self.busy[idx] / 1e6
-            for name, values in (("period_ms", periods), ("step_ms", busy)):
+            late = self.lateness[idx] / 1e6
+            for name, values in (("period_ms", periods), ("step_ms", busy), ("late_ms", late)):
                 p = np.percentile(values, [50, 99, 99.9])
                 out[name] = {
                     "p50": float(p[0]),
@@ -271,6 +273,7 @@ class Service:
         period = round(self.dt * 1e9)
         stats, stepper, driver = self.stats, self.stepper, self.driver
         late_ns = period // 10
+        spin_ns = period if self.cfg.spin else SPIN_NS
         stepper.reset()
         if stepper.log is not None:
             stepper.log.diagnostics = None  # the resolver may change at run time
@@ -281,8 +284,8 @@ class Service:
         try:
             while True:
                 wait = deadline - _ns()
-                if wait > SPIN_NS:
-                    time.sleep((wait - SPIN_NS) / 1e9)
+                if wait > spin_ns:
+                    time.sleep((wait - spin_ns) / 1e9)
                 while _ns() < deadline:
                     pass
                 start = _ns()
@@ -313,6 +316,7 @@ class Service:
                 i = stats.steps % stats.size
                 stats.starts[i] = start
                 stats.busy[i] = end - start
+                stats.lateness[i] = lateness
                 stats.steps += 1
                 if end > deadline + period:
                     stats.overruns += 1
@@ -373,6 +377,9 @@ class Service:
                 "skipped": self.stats.skipped,
             },
             "events": list(d.events[-5:]),
+            "robot": None
+            if not hasattr(self.plant, "max_gap")
+            else {"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale},
         }
 
     # -- telemetry ------------------------------------------------------------------------

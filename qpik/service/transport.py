@@ -10,8 +10,8 @@ endpoints it is given, another peer or a Zenoh router. Key expressions, under
 ``state``                   the state stream (JSON, at the telemetry rate)
 ``request/<kind>``          queries: status, move, servo, task, joints, switch,
                             configure, hold, stop, estop, resume
-``robot/state``             a remote robot's joint state (JSON: seq, stamp, q, qvel)
-``robot/command``           the service's joint velocity command to it (JSON: seq, qd)
+``robot/state``             a remote robot's joint state (float64: seq, stamp, q, qvel)
+``robot/command``           the service's joint velocity command (float64: seq, echo, qd)
 ==========================  =============================================================
 """
 

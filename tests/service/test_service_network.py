@@ -1,0 +1,102 @@
+"""The service among other participants: a remote robot process, a client that dies, a
+password, a router between several services and clients (all on loopback)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from servicekit import endpoint, free_port, serve, wait_until
+
+from qpik.client import Client, ServiceUnavailable
+
+
+def test_remote_robot_tracks_a_goal_and_a_silent_robot_holds(launch, clients):
+    """`qpik robot-sim` in its own process is the service's robot: a pose goal is reached
+    through it; killing it makes the service report robot_stale and command nothing, until
+    an explicit resume with the robot back."""
+    robot_port = free_port()
+    sim = launch("robot-sim", "--listen", endpoint(robot_port), ready="robot-sim")
+    _, port = serve(launch, "--plant", "remote", "--connect", endpoint(robot_port))
+    arm = clients(port)
+    goal = [0.6, -0.1, 1.15]
+    reply = arm.move_to(goal, duration=1.0, wait=True)
+    assert reply["outcome"]["status"] == "reached"
+    assert np.linalg.norm(np.subtract(arm.status()["position"], goal)) < 1e-3
+    sim.kill()
+    state = wait_until(lambda: (s := arm.status())["mode"] == "robot_stale" and s, 3.0)
+    assert not np.any(state["qd"]) and "no robot state" in state["reason"]
+    with pytest.raises(Exception, match="refused during robot_stale"):
+        arm.move_to(goal)
+
+
+def test_a_client_killed_mid_stream_halts_the_arm(launch, clients, tmp_path):
+    """A client process streaming twists is killed (SIGKILL, no goodbye): the twist
+    timeout brings the arm to rest."""
+    _, port = serve(launch, "--plant", "kinematic")
+    script = tmp_path / "streamer.py"
+    script.write_text(
+        textwrap.dedent(
+            f"""
+            import time
+            from qpik.client import Client
+            c = Client("arm", ["{endpoint(port)}"])
+            print("streaming", flush=True)
+            for _ in range(100_000):
+                c.servo(linear=[0.0, 0.0, 0.05])
+                time.sleep(0.01)
+            """
+        )
+    )
+    streamer = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert "streaming" in streamer.stdout.readline()
+        arm = clients(port)
+        wait_until(lambda: arm.status()["mode"] == "twist", 10.0)
+        streamer.kill()
+        streamer.wait(timeout=10)
+        killed = time.monotonic()
+        state = wait_until(
+            lambda: (s := arm.status())["mode"] == "hold" and not np.any(s["qd"]) and s, 3.0
+        )
+        assert time.monotonic() - killed < 1.0
+        assert "silent" in state["reason"]
+    finally:
+        if streamer.poll() is None:
+            streamer.kill()
+
+
+def test_a_wrong_password_cannot_command(launch, clients):
+    """A service started with a user and password answers the client that has them and
+    nobody else."""
+    _, port = serve(launch, "--plant", "kinematic", "--user", "op", "--password", "s3cret")
+    with pytest.raises(ServiceUnavailable):
+        clients(port, user="op", password="guess", timeout=1.0).hold()
+    with pytest.raises(ServiceUnavailable):
+        clients(port, timeout=1.0).hold()
+    assert clients(port, user="op", password="s3cret").hold()["ok"]
+
+
+def test_two_services_and_two_clients_through_a_router(launch):
+    """Three kinds of process through one router: two services (each connected only to
+    the router) and two clients (likewise) command their own service; both are listed."""
+    router_port = free_port()
+    launch("router", "--listen", endpoint(router_port))
+    via = ["--connect", endpoint(router_port)]
+    for name in ("left", "right"):
+        serve(launch, "--plant", "kinematic", "--name", name, *via)
+    made = []
+    try:
+        for name, goal in (("left", [0.55, -0.2, 1.1]), ("right", [0.5, -0.15, 1.1])):
+            c = Client(name, [endpoint(router_port)])
+            made.append(c)
+            c.move_to(goal, duration=0.5, wait=True)
+            assert np.linalg.norm(np.subtract(c.status()["position"], goal)) < 1e-3
+        assert made[0].list_services() == ["left", "right"]
+    finally:
+        for c in made:
+            c.close()
