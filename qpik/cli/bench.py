@@ -63,6 +63,14 @@ def bench(
             "(default: OUT/results.json, if there is one)."
         ),
     ] = None,
+    service: Annotated[
+        bool,
+        typer.Option(
+            "--service",
+            help="Measure the controller service instead (qpik serve with a streaming "
+            "client, embedded and remote robot; 60 s each, 5 s with --quick).",
+        ),
+    ] = False,
 ) -> None:
     """Benchmark closed form against QP solvers and mink: latency, accuracy, safety,
     agreement, scaling; writes CSV, Markdown, plots and report.md."""
@@ -75,6 +83,9 @@ def bench(
     from qpik.bench import BenchConfig, run_bench
 
     _check_paths(out, report)
+    if service:
+        _service_bench(out, 5.0 if quick else 60.0)
+        return
     if jobs == 0 or jobs < -1:
         fail(f"--jobs: a number of workers >= 1, or -1 for all cores; got {jobs}")
     config = BenchConfig.quick() if quick else BenchConfig()
@@ -133,3 +144,74 @@ def bench(
             text = text.replace(f"]({plot.name})", f"]({rel})")
         report.write_text(text)
     console.print(f"wrote {out}/: latency.csv, sweep.csv, report.md, results.json, plots")
+
+
+#: The service's targets on a 2-core machine (issue 13).
+SERVICE_TARGETS = [
+    ("late steps [%]", lambda r: r["late_pct"], "< 0.1", lambda v: v < 0.1),
+    (
+        "p99 period [ms]",
+        lambda r: r["period_ms"].get("p99"),
+        "1 +- 0.2",
+        lambda v: abs(v - 1) <= 0.2,
+    ),
+    (
+        "twist to command, median [ms]",
+        lambda r: r["twist_to_command_ms"].get("p50"),
+        "< 2",
+        lambda v: v < 2,
+    ),
+    (
+        "request round trip, median [ms]",
+        lambda r: r["request_round_trip_ms"].get("p50"),
+        "< 0.5",
+        lambda v: v < 0.5,
+    ),
+]
+
+
+def _service_bench(out: Path, seconds: float) -> None:
+    from rich.progress import Progress
+
+    from qpik.bench.service import run_service_bench
+
+    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
+        tasks: dict = {}
+
+        def progress(stage: str, k: int, n: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=n)
+            bar.update(tasks[stage], completed=k)
+
+        try:
+            rows = run_service_bench(seconds, out, progress)
+        except QpikError as exc:
+            fail(str(exc))
+            return
+    table = Table(title=f"the service at 1 kHz, {seconds:g} s, twists and states at 100 Hz")
+    cols = ["setup", "late %", "overruns", "period p50/p99/p99.9/max [ms]", "twist->cmd p50/p99 [ms]",
+            "request p50/p99 [ms]", "state->cmd p50/p99 [ms]", "CPU service/robot"]  # fmt: skip
+    for c in cols:
+        table.add_column(c, justify="left" if c == "setup" else "right")
+
+    def pair(d: dict, keys=("p50", "p99")) -> str:
+        return "/".join(bfmt(d.get(k)) for k in keys) if d else "-"
+
+    for r in rows:
+        cpu = bfmt(r["cpu_service"]) + (f"/{bfmt(r['cpu_robot'])}" if "cpu_robot" in r else "")
+        table.add_row(
+            escape(r["setup"]), bfmt(r["late_pct"]), str(r["overruns"]),
+            pair(r["period_ms"], ("p50", "p99", "p99.9", "max")), pair(r["twist_to_command_ms"]),
+            pair(r["request_round_trip_ms"]), pair(r.get("state_to_command_ms", {})), cpu,
+        )  # fmt: skip
+    console.print(table)
+    goals = Table(title="service targets (issue 13, 2 cores)")
+    for col in ("goal", "setup", "measured", "target", "met"):
+        goals.add_column(col)
+    for name, get, target, ok in SERVICE_TARGETS:
+        for r in rows:
+            v = get(r)
+            met = "-" if v is None else ("yes" if ok(v) else "NO")
+            goals.add_row(escape(name), escape(r["setup"]), bfmt(v), target, met)
+    console.print(goals)
+    console.print(f"wrote {out}/service.json")

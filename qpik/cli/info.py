@@ -110,8 +110,25 @@ def schema(
     markdown: Annotated[
         bool, typer.Option(help="A Markdown table of every field instead of the JSON schema.")
     ] = False,
+    service: Annotated[
+        bool, typer.Option(help="The service's messages (requests, state, service block).")
+    ] = False,
 ) -> None:
     """Print the task config's JSON schema (for editors), every field described."""
+    if service:
+        from qpik.service import api
+        from qpik.service.docs import service_markdown
+
+        if markdown:
+            sys.stdout.write(service_markdown())
+            return
+        schemas = {
+            "service": api.ServiceConfig.model_json_schema(),
+            "requests": {k: m.model_json_schema() for k, m in api.REQUESTS.items()},
+            "state": api.StateMsg.model_json_schema(),
+        }
+        sys.stdout.write(json.dumps(schemas, indent=2) + "\n")
+        return
     if markdown:
         from qpik.config import fields_markdown
 

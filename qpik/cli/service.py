@@ -90,6 +90,9 @@ def serve(
         str | None, typer.Option(help="Require this Zenoh user (with --password).")
     ] = None,
     password: Annotated[str | None, typer.Option(help="Require this Zenoh password.")] = None,
+    spin: Annotated[
+        bool, typer.Option("--spin", help="Busy-wait each period (a core of its own).")
+    ] = False,
 ) -> None:
     """Run the controller online until SIGINT/SIGTERM: robots and clients connect over
     Zenoh. On a signal the arm decelerates to rest, the final state is published, the
@@ -103,6 +106,8 @@ def serve(
         overrides = _serve_overrides(name, rate, listen, connect, record, plant, user, password)
         if telemetry_hz is not None:
             overrides["service.telemetry_hz"] = telemetry_hz
+        if spin:
+            overrides["service.spin"] = True
         spec = load_service(service, overrides)
         svc = Service(spec)
         svc.start()

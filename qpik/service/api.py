@@ -83,7 +83,7 @@ class ServiceConfig(StrictModel):
     record: str | None = None
     """A folder to record the service's steps into (steps.csv, summary.json, run.rrd)."""
     robot_timeout: Annotated[float, Field(gt=0, le=10.0)] = 0.25
-    """[s] remote robot: no joint state for this long holds the arm ('robot_stale')."""
+    """[s] remote robot: no joint state for this long stops commanding it ('robot_stale', until resume)."""
 
 
 class Orientation(StrictModel):
@@ -218,3 +218,73 @@ def parse_request(kind: str, payload: bytes | None) -> StrictModel:
 
 def _refuse_constant(name: str) -> float:
     raise ValueError(f"{name} is not a number qpik accepts")
+
+
+class GoalState(StrictModel):
+    """A goal's progress."""
+
+    id: int
+    """The goal's number (the reply to move, task or joints names it)."""
+    kind: str
+    """move, task or joints."""
+    status: Literal["active", "reached", "done", "failed", "preempted"]
+    """active; reached (move, joints), done (task); failed or preempted (with a reason)."""
+    reason: str | None = None
+    """Why it failed or was preempted."""
+    e_pos: float | None = None
+    """[m] position error when it ended."""
+    e_ori: float | None = None
+    """[rad] orientation error when it ended."""
+
+
+class StateMsg(StrictModel):
+    """What the service publishes on ``qpik/<name>/state`` (JSON) and ``status`` returns."""
+
+    service: str
+    """The service's name."""
+    k: int
+    """Control step."""
+    t: float
+    """[s] loop time (k dt)."""
+    q: list[float]
+    """[rad] joint positions (true: the plant's state)."""
+    qd: list[float]
+    """[rad/s] the commanded joint velocities."""
+    qvel: list[float]
+    """[rad/s] the measured joint velocities."""
+    position: list[float]
+    """[m] tool position (world)."""
+    quat: list[float]
+    """[w, x, y, z] tool orientation."""
+    reference: dict | None
+    """The task-space reference of the step {position, quat} (pose, twist, task modes)."""
+    e_pos: float | None
+    """[m] distance of the tool from the reference."""
+    e_ori: float | None
+    """[rad] angle of the tool's orientation from the reference."""
+    manipulability: float
+    """sqrt(det(J J^T)) (Yoshikawa)."""
+    cond: float | None
+    """cond(J): largest over smallest singular value (null: singular)."""
+    mode: str
+    """hold, joints, pose, twist, task, stop, estop, robot_stale or overrun."""
+    reason: str
+    """Why the mode was entered (a timeout, a failure), or empty."""
+    goal: GoalState | None
+    """The latest goal."""
+    law: str
+    """The IK law."""
+    resolver: str
+    """The resolver."""
+    qp: dict | None
+    """QP resolver: {status, n_active} of the step."""
+    safety: str | None
+    """The safety filter's status of the step (null: no filter)."""
+    loop: dict
+    """Loop counts: steps, late, overruns, skipped."""
+    events: list[dict]
+    """The last events: {event, message} (mode changes, goal outcomes, configure)."""
+    robot: dict | None
+    """Remote robot: {max_gap_ms, stale}."""
+    final: bool = False
+    """The last state, published at shutdown."""

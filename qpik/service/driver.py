@@ -152,14 +152,14 @@ class ServiceDriver:
 
     def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
         """The guarded command [rad/s] of step ``k`` (a buffer the next step overwrites)."""
+        if not self._hold_started:  # the first step: hold until told otherwise
+            self._start_hold(q, t)
         while True:
             try:
                 request = self.inbox.get_nowait()
             except queue.Empty:
                 break
             self._apply(request, q, k, t)
-        if not self._hold_started:
-            self._start_hold(q, t)
         self._ran_ik = False
         self._q_now = q
         mode = self.mode

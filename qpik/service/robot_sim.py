@@ -13,8 +13,8 @@ import time
 import numpy as np
 
 from qpik.run.physics import PhysicsParams, PhysicsPlant
-from qpik.service.spec import ServiceSpec
 from qpik.service.remote import pack_state, unpack
+from qpik.service.spec import ServiceSpec
 from qpik.service.transport import key, open_session
 
 __all__ = ["RobotSim"]

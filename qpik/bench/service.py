@@ -1,0 +1,194 @@
+"""``qpik bench --service``: the controller service measured as users run it.
+
+For each set-up (the embedded MuJoCo plant; a remote robot, ``qpik robot-sim``, in its
+own process) a ``qpik serve`` process runs at 1 kHz while a client streams twists at
+100 Hz (0.05 m/s, the direction flipped every second to stay in the workspace),
+subscribes to the 100 Hz state stream and sends a status request every 0.1 s. Measured:
+the loop period (p50, p99, p99.9, max), late and overrun steps, twist-to-command latency
+(client send to the first step that uses it), request round trip, state-to-command round
+trip with the remote robot, and the CPU each process used.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from qpik.errors import QpikError
+
+__all__ = ["run_service_bench"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process [s] (Linux /proc)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class _Proc:
+    def __init__(self, args: list[str]) -> None:
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", "qpik", *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=dict(os.environ, COLUMNS="200"),
+            start_new_session=True,
+        )
+        self.lines: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.popen.stdout:  # type: ignore[union-attr]
+            self.lines.append(line.rstrip())
+
+    def wait_for(self, text: str, timeout: float = 120.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if any(text in ln for ln in self.lines):
+                return
+            if self.popen.poll() is not None:
+                break
+            time.sleep(0.05)
+        raise QpikError(f"bench --service: a process did not start: {' '.join(self.lines)[-300:]}")
+
+    def stop(self, timeout: float = 30.0) -> None:
+        if self.popen.poll() is None:
+            os.killpg(self.popen.pid, signal.SIGTERM)
+        try:
+            self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+            self.popen.wait(timeout=10)
+
+    def kill(self) -> None:
+        if self.popen.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.popen.pid, signal.SIGKILL)
+            self.popen.wait(timeout=10)
+
+
+def _pct(values, scale: float = 1.0) -> dict:
+    v = np.asarray(values, dtype=float) * scale
+    if not len(v):
+        return {}
+    return {
+        "p50": float(np.median(v)),
+        "p99": float(np.percentile(v, 99)),
+        "max": float(v.max()),
+        "count": len(v),
+    }
+
+
+def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, int], None]) -> dict:
+    from qpik.client import Client
+
+    port = _free_port()
+    record = Path(tempfile.mkdtemp(prefix="qpik-bench-service-"))
+    procs: list[_Proc] = []
+    args = ["serve", "--listen", f"tcp/127.0.0.1:{port}", "--record", str(record / "rec")]
+    if spin:
+        args += ["--spin"]
+    try:
+        if setup == "remote":
+            robot_port = _free_port()
+            sim = _Proc(["robot-sim", "--listen", f"tcp/127.0.0.1:{robot_port}"])
+            procs.append(sim)
+            sim.wait_for("robot-sim")
+            args += ["--plant", "remote", "--connect", f"tcp/127.0.0.1:{robot_port}"]
+        service = _Proc(args)
+        procs.append(service)
+        service.wait_for("listening")
+        client = Client("arm", [f"tcp/127.0.0.1:{port}"])
+        try:
+            states: list[float] = []
+            client.subscribe(lambda s: states.append(s["t"]))
+            cpu0 = {p.popen.pid: _cpu_seconds(p.popen.pid) for p in procs}
+            wall0 = time.monotonic()
+            round_trips: list[float] = []
+            n = round(seconds * 100)
+            next_status = wall0
+            for i in range(n):
+                sign = 1.0 if (i // 100) % 2 == 0 else -1.0
+                client.servo(linear=[0.0, 0.05 * sign, 0.0])
+                now = time.monotonic()
+                if now >= next_status:
+                    t0 = time.perf_counter()
+                    client.status()
+                    round_trips.append(time.perf_counter() - t0)
+                    next_status += 0.1
+                if i % 50 == 0:
+                    progress(f"service ({setup})", i, n)
+                time.sleep(max(0.0, wall0 + (i + 1) / 100 - time.monotonic()))
+            wall = time.monotonic() - wall0
+            cpu = {
+                p.popen.pid: (_cpu_seconds(p.popen.pid) - cpu0[p.popen.pid]) / wall for p in procs
+            }
+        finally:
+            client.close()
+        service.stop()
+        summary = json.loads((record / "rec" / "summary.json").read_text())
+        loop = summary["loop"]
+        row = {
+            "setup": setup + (" (spin)" if spin else ""),
+            "seconds": seconds,
+            "steps": loop["steps"],
+            "late_pct": 100.0 * loop["late"] / max(loop["steps"], 1),
+            "overruns": loop["overruns"],
+            "skipped": loop["skipped"],
+            "period_ms": loop.get("period_ms", {}),
+            "twist_to_command_ms": summary.get("twist_to_command_ms", {}),
+            "request_round_trip_ms": _pct(round_trips, 1e3),
+            "state_rate_hz": len(states) / wall,
+            "cpu_service": cpu[service.popen.pid],
+        }
+        if setup == "remote":
+            sim.stop()
+            line = next((ln for ln in sim.lines if "robot-sim stopped" in ln), None)
+            report = json.loads(line.split("stopped: ", 1)[1]) if line else {}
+            row["state_to_command_ms"] = report.get("state_to_command_ms", {})
+            row["cpu_robot"] = cpu[sim.popen.pid]
+        return row
+    finally:
+        for p in procs:
+            p.kill()
+
+
+def run_service_bench(
+    seconds: float = 60.0,
+    out: Path | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> list[dict]:
+    """Measure the service (see the module docstring); rows per set-up, also written to
+    ``out/service.json``."""
+    progress = progress or (lambda *_: None)
+    rows = [
+        _one("embedded", seconds, False, progress),
+        _one("embedded", seconds, True, progress),
+        _one("remote", seconds, False, progress),
+    ]
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "service.json").write_text(json.dumps(rows, indent=2) + "\n")
+    return rows

@@ -1,0 +1,46 @@
+"""The generated part of ``docs/service.md`` (``qpik schema --service --markdown``): the
+service block, every request's payload and the state, from the models in
+:mod:`qpik.service.api`."""
+
+from __future__ import annotations
+
+from qpik.config import field_rows
+from qpik.service import api
+
+__all__ = ["service_markdown"]
+
+_DOING = {
+    "status": "The latest state (reply {ok, state}).",
+    "move": "Pose goal (reply {ok, goal, duration}).",
+    "servo": "One twist of a stream (reply {ok}).",
+    "task": "Follow a task's reference (reply {ok, goal, duration, approach}).",
+    "joints": "Joint goal (reply {ok, goal}).",
+    "switch": "Start/stop controllers (reply {ok[, skipped]}).",
+    "configure": "Law/resolver change, bumpless (reply {ok, law, resolver}).",
+    "hold": "Hold where the arm is.",
+    "stop": "Decelerate to rest, then hold.",
+    "estop": "Zero command now; only resume is accepted after it.",
+    "resume": "Leave estop, robot_stale or overrun (hold).",
+}
+
+
+def _table(model, prefix: str = "") -> list[str]:
+    lines = ["| field | type | default | what |", "|---|---|---|---|"]
+    for path, kind, default, text in field_rows(model, prefix):
+        cells = [f"`{path}`", kind, f"`{default}`", text]
+        lines.append("| " + " | ".join(c.replace("\n", " ") for c in cells) + " |")
+    return lines
+
+
+def service_markdown() -> str:
+    """The Markdown reference of the service's messages."""
+    out = ["### The `service:` block", "", *_table(api.ServiceConfig, "service."), ""]
+    out += ["### Requests: `qpik/<name>/request/<kind>`", ""]
+    for kind, model in api.REQUESTS.items():
+        out += [f"#### `{kind}`", "", _DOING[kind], ""]
+        if model.model_fields:
+            out += [*_table(model), ""]
+        else:
+            out += ["No fields (an empty object or no payload).", ""]
+    out += ["### The state: `qpik/<name>/state`", "", *_table(api.StateMsg), ""]
+    return "\n".join(out).rstrip() + "\n"

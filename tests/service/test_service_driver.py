@@ -1,0 +1,140 @@
+"""The service's driver and messages without the network: the modes stepped by hand on the
+kinematic plant, the last guard, the generated reference."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from qpik.errors import ConfigError
+from qpik.service import api
+from qpik.service.driver import ServiceDriver
+from qpik.service.server import Service
+from qpik.service.spec import load_service
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def service() -> Service:
+    """The default service on the kinematic plant, never started (no session)."""
+    return Service(load_service(None, {"simulation.type": "kinematic"}))
+
+
+def _run(svc: Service, k0: int, steps: int) -> list[np.ndarray]:
+    out = []
+    for k in range(k0, k0 + steps):
+        out.append(svc.stepper.step(k).copy())
+    return out
+
+
+def test_stop_decelerates_within_the_limit_keeping_the_direction(service):
+    """From a moving command, stop shrinks it by at most deceleration * dt per joint per
+    step, along the same direction, to exactly zero; then the driver holds."""
+    d = service.driver
+    service.stepper.reset()
+    qd0 = np.array([0.5, -0.3, 0.2, 0.0, 0.4, -0.6])  # [rad/s]
+    d.last[:] = qd0
+    d.mode = "stop"
+    d._hold_started = True
+    cmds = _run(service, 0, 200)
+    a = d.decel * d.dt
+    prev = qd0
+    for c in cmds:
+        if not c.any():
+            break
+        assert np.all(np.abs(c - prev) <= a + 1e-12)
+        assert np.allclose(np.cross(c[:3], qd0[:3]), 0, atol=1e-12)  # the direction kept
+        assert np.allclose(c / np.linalg.norm(c), qd0 / np.linalg.norm(qd0), atol=1e-9)
+        prev = c
+    assert d.mode == "hold"
+    assert not cmds[-1].any()
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    q=st.lists(st.floats(-7.0, 7.0), min_size=6, max_size=6),
+    qd=st.lists(st.floats(-1e3, 1e3), min_size=6, max_size=6),
+)
+def test_the_guard_keeps_every_command_inside_the_limits(service, q, qd):
+    """Whatever a law commands, the guard's output is within the velocity limits and one
+    step of it never takes a joint inside its range out of it."""
+    d: ServiceDriver = service.driver
+    r = d.robot
+    q = np.clip(np.asarray(q), r.q_min, r.q_max)
+    out = d._guard(q, np.asarray(qd))
+    assert np.all(np.abs(out) <= r.v_max + 1e-12)
+    q1 = q + out * d.dt
+    assert np.all(q1 >= r.q_min - 1e-12) and np.all(q1 <= r.q_max + 1e-12)
+
+
+def test_a_tool_frame_twist_moves_along_the_tool_axis_then_times_out(service):
+    """A twist along the tool's z axis in the tool frame moves the tool along its own z
+    (world direction R e_z) at the commanded speed; without a new twist the stream stops
+    and the arm holds."""
+    d, svc = service.driver, service
+    svc.stepper.reset()
+    r = svc.robot
+    r.update(svc.plant.q)
+    axis = r.rotation[:, 2].copy()
+    p0 = r.position.copy()
+    d.twist_timeout = 10.0  # [s] wall clock: no timeout while stepping by hand
+    d.post(("twist", np.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0]), "tool", None))
+    _run(svc, 0, 500)  # 0.5 s
+    r.update(svc.plant.q)
+    moved = r.position - p0
+    assert np.dot(moved, axis) == pytest.approx(0.02 * 0.5, rel=0.05)
+    assert np.linalg.norm(moved - np.dot(moved, axis) * axis) < 1e-3
+    d.twist_timeout = 1e-3
+    time.sleep(0.01)
+    _run(svc, 500, 300)
+    assert d.mode == "hold" and "silent" in d.reason
+    assert not svc.stepper.last_command.any() or np.max(np.abs(svc.stepper.last_command)) < 1e-6
+
+
+def test_the_state_has_the_documented_fields(service):
+    """A published state carries exactly the fields of api.StateMsg (the documented state
+    cannot drift from the code)."""
+    state = service._state_of(service._take_snapshot())
+    assert set(state) | {"final"} == set(api.StateMsg.model_fields)
+    api.StateMsg.model_validate(state)
+
+
+def test_docs_service_md_is_the_generated_reference():
+    """docs/service.md's reference section is `qpik schema --service --markdown`."""
+    from qpik.service.docs import service_markdown
+
+    text = (ROOT / "docs" / "service.md").read_text()
+    marker = "<!-- generated: qpik schema --service --markdown -->\n"
+    assert text.split(marker, 1)[1] == service_markdown()
+
+
+@pytest.mark.parametrize(
+    ("overrides", "field"),
+    [
+        ({"service.rate": 0.0}, "service.rate"),
+        ({"service.telemetry_hz": 5000.0}, "service.telemetry_hz"),
+        ({"service.listen": ["http://x"]}, "service.listen"),
+        ({"service.colour": 1}, "service.colour"),
+        ({"robot.interface": "telepathy"}, "robot.interface"),
+        ({"start": {"ik_guess": [0.0] * 6}}, "start.ik_guess"),
+    ],
+)
+def test_bad_service_files_name_the_field(overrides, field):
+    """A bad service file is one ConfigError naming the field."""
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        svc = load_service(None, overrides)
+        svc.start(svc.robot())
+
+
+def test_a_remote_interface_is_refused_by_qpik_run():
+    """robot.interface: remote belongs to qpik serve; a batch run says so."""
+    from qpik.task import load_task
+
+    with pytest.raises(ConfigError, match="robot.interface"):
+        load_task("ur10_seed", {"robot.interface": "remote"})
