@@ -111,6 +111,7 @@ class ServiceDriver:
         self.goal: Goal | None = None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.events: list[dict] = []  # what happened, for the state stream and the log
+        self.event_count = 0  # events so far (the list keeps the last ones)
         self.last = np.zeros(n)  # [rad/s] the last command
         self._zero = np.zeros(n)
         self._lo, self._hi = np.empty(n), np.empty(n)
@@ -278,6 +279,7 @@ class ServiceDriver:
         if len(self.events) > 1000:
             del self.events[:500]
         self.events.append({"event": kind, "message": message})
+        self.event_count += 1
 
     def _start_goal(self, goal: Goal) -> None:
         self._end_goal("preempted", f"goal {goal.id} started")

@@ -1,177 +1,179 @@
 """What a service did, recorded as a batch run is (``steps.csv``, ``summary.json``,
-``run.rrd``), appended in chunks: the loop fills one preallocated chunk while a writer
-thread appends the other, so a killed service loses at most the chunk it was filling and
-the loop never waits on a file."""
+``run.rrd``), appended in chunks by the io process from the loop's step ring: a killed
+service loses at most the chunk being gathered, and the loop never waits on a file."""
 
 from __future__ import annotations
 
 import csv
 import json
-import queue
-import threading
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from qpik.errors import ConfigError
 from qpik.record.results import Results
-from qpik.record.steplog import StepLog
 from qpik.reference import Reference
 from qpik.run.safety import SafetyRecord
+from qpik.service.ring import StepRing
 from qpik.sinks.files import json_safe, step_table
 
-if TYPE_CHECKING:
-    from qpik.service.server import Service
+__all__ = ["RowRecorder", "check_folder", "loop_summary"]
 
-__all__ = ["ServiceRecorder"]
-
-#: The ``mode`` column's names (the driver's modes).
-MODES = ["hold", "joints", "pose", "twist", "task", "stop", "estop", "robot_stale", "overrun"]
+_OURS = {"steps.csv", "summary.json", "summary.json.tmp", "run.rrd"}
 
 
-class _Chunk:
-    def __init__(self, steps: int, n: int, safety: bool) -> None:
-        self.log = StepLog(steps, n)
-        self.log.safety = SafetyRecord.empty(steps) if safety else None
-        self.ref = np.zeros((steps, 13))  # position, quat, twist [m, -, m/s, rad/s]
-        self.ref[:, 3] = 1.0
-        self.mode = np.zeros(steps, dtype=np.int64)
-        self.start = 0  # the step of row 0
-        self.rows = 0
-        self.busy = threading.Event()  # with the writer
-
-
-class ServiceRecorder:
-    """Chunked recording of a service's steps into ``folder``.
-
-    Args:
-        folder: Created if missing; a folder holding files other than a qpik recording's
-            is refused.
-        service: The service (its robot, stepper and driver).
-        chunk: Steps per chunk.
+def check_folder(folder: str | Path) -> Path:
+    """The recording folder, created and emptied of a previous recording.
 
     Raises:
-        ConfigError: The folder cannot be used.
+        ConfigError: A file, or a folder holding files other than a qpik recording's.
+    """
+    path = Path(folder)
+    if path.exists():
+        if not path.is_dir():
+            raise ConfigError(f"service.record: {folder} is a file, not a folder")
+        foreign = sorted(p.name for p in path.iterdir() if p.name not in _OURS)
+        if foreign:
+            raise ConfigError(
+                f"service.record: {folder} holds other files ({', '.join(foreign[:3])}); "
+                "give an empty or a new folder"
+            )
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        for name in _OURS:
+            (path / name).unlink(missing_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"service.record: {folder}: {exc.strerror}") from None
+    return path
+
+
+def loop_summary(start_ns: np.ndarray, busy_ns: np.ndarray, late_ns: np.ndarray) -> dict:
+    """Period, step-time and lateness percentiles [ms] of consecutive steps."""
+    out: dict = {}
+    if len(start_ns) < 3:
+        return out
+    periods = np.diff(start_ns) / 1e6
+    for name, values in (
+        ("period_ms", periods),
+        ("step_ms", busy_ns / 1e6),
+        ("late_ms", late_ns / 1e6),
+    ):
+        p = np.percentile(values, [50, 99, 99.9])
+        out[name] = {
+            "p50": float(p[0]),
+            "p99": float(p[1]),
+            "p99.9": float(p[2]),
+            "max": float(values.max()),
+        }
+    return out
+
+
+class RowRecorder:
+    """Ring rows to the recording files, ``chunk`` steps at a time.
+
+    Args:
+        folder: The recording folder (see :func:`check_folder`).
+        task: The service file's task fields (for the robot: joint names, meshes).
+        base_dir: Where the service file is (relative model paths).
+        ring: The ring the rows come from (its layout).
+        dt: Control period [s].
+        chunk: Steps per chunk.
     """
 
-    def __init__(self, folder: str | Path, service: Service, chunk: int = 1000) -> None:
+    def __init__(
+        self, folder: str | Path, task: dict, base_dir, ring: StepRing, dt: float,
+        chunk: int = 1000,
+    ) -> None:  # fmt: skip
+        from qpik.service.spec import load_service
+
         self.folder = Path(folder)
-        ours = {"steps.csv", "summary.json", "summary.json.tmp", "run.rrd"}
-        if self.folder.exists():
-            if not self.folder.is_dir():
-                raise ConfigError(f"service.record: {folder} is a file, not a folder")
-            foreign = [p.name for p in self.folder.iterdir() if p.name not in ours]
-            if foreign:
-                raise ConfigError(
-                    f"service.record: {folder} holds other files ({', '.join(sorted(foreign)[:3])}); "
-                    "give an empty or a new folder"
-                )
-        try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            for name in ours:
-                (self.folder / name).unlink(missing_ok=True)
-        except OSError as exc:
-            raise ConfigError(f"service.record: {folder}: {exc.strerror}") from None
-        self.service = service
-        self.robot = service.checker  # the writer's robot (joint names, model)
-        n = service.robot.n
-        safety = service.stepper.safety is not None
-        self._chunks = [_Chunk(chunk, n, safety), _Chunk(chunk, n, safety)]
-        self._active = 0
-        self.dropped = 0  # chunks the writer could not take in time
+        spec = load_service(task)
+        spec.base_dir = None if base_dir is None else Path(base_dir)
+        self.robot = spec.robot()
+        self.ring, self.dt, self.chunk = ring, float(dt), int(chunk)
+        self.name = str(task.get("service", {}).get("name", "arm"))
+        self._pending: list[np.ndarray] = []
+        self._rows = 0
         self.rows_written = 0
+        self.dropped = 0  # ring rows the io process could not read in time
         self._header_done = False
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._rec = None
-        self._thread = threading.Thread(target=self._writer, name="qpik-recorder", daemon=True)
-        self._thread.start()
-        self._attach(self._chunks[0], 0)
+        # Loop timing of every step seen (for summary.json), bounded.
+        self._timing: list[np.ndarray] = []
+        self._timing_rows = 0
 
-    def _attach(self, c: _Chunk, start: int) -> None:
-        st = self.service.stepper
-        c.start, c.rows = start, 0
-        st.log = c.log
-        st.log_offset = start
-        c.log.diagnostics = None  # the resolver may change at run time
+    def add(self, rows: np.ndarray, dropped: int = 0) -> None:
+        """Take rows (copies); a full chunk is written."""
+        self.dropped += dropped
+        self._pending.append(rows)
+        self._rows += len(rows)
+        c = self.ring.cols
+        cols = [c["start_ns"][0], c["busy_ns"][0], c["late_ns"][0]]
+        self._timing.append(rows[:, cols])
+        self._timing_rows += len(rows)
+        while self._timing_rows > 1 << 20:  # keep about the last million steps
+            self._timing_rows -= len(self._timing.pop(0))
+        if self._rows >= self.chunk:
+            self._flush()
 
-    def record(self, k: int) -> None:
-        """After step ``k``: its reference and mode; a full chunk goes to the writer."""
-        c = self._chunks[self._active]
-        i = k - c.start
-        d = self.service.driver
-        ref = c.ref[i]
-        if d.mode in ("pose", "task") and d._ref is not None:
-            j = min(k - d._k0, len(d._ref) - 1)
-            ref[:3], ref[3:7], ref[7:] = d._ref.position[j], d._ref.quat[j], d._ref.twist[j]
-        elif d.mode == "twist":
-            ref[:3], ref[3:7], ref[7:] = d.target.position, d.target.quat, d.target.twist
-        else:  # no task-space reference: the tool's own pose
-            ref[:3], ref[3:7], ref[7:] = c.log.position[i], c.log.quat[i], 0.0
-        c.mode[i] = MODES.index(d.mode) if d.mode in MODES else 0
-        c.rows = i + 1
-        if c.rows == len(c.mode):
-            other = self._chunks[1 - self._active]
-            c.busy.set()
-            self._queue.put(c)
-            if other.busy.is_set():  # the writer is behind: this chunk is lost
-                self.dropped += 1
-                other = c = _Chunk(len(c.mode), self.robot.n, c.log.safety is not None)
-                self._chunks[1 - self._active] = other
-            self._active = 1 - self._active
-            self._attach(other, k + 1)
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        rows = np.concatenate(self._pending)
+        self._pending, self._rows = [], 0
+        self._write(rows)
+        self._write_summary({})
 
     def close(self, summary: dict) -> None:
-        """Write the chunk being filled and the summary; wait for the writer."""
-        c = self._chunks[self._active]
-        if c.rows:
-            c.busy.set()
-            self._queue.put(c)
-        self._queue.put(None)
-        self._thread.join(timeout=30.0)
+        """Write what is gathered and the final summary."""
+        self._flush()
         self._write_summary(summary)
 
-    def _writer(self) -> None:
-        while True:
-            c = self._queue.get()
-            if c is None:
-                break
-            try:
-                self._write(c)
-            finally:
-                c.busy.clear()
-            self._write_summary(self.service.summary())
+    def _col(self, rows: np.ndarray, name: str) -> np.ndarray:
+        a, b = self.ring.cols[name]
+        return rows[:, a] if b - a == 1 else rows[:, a:b]
 
-    def _results(self, c: _Chunk) -> Results:
-        n, log, ref = c.rows, c.log, c.ref[: c.rows]
-        dt = self.service.dt
-        reference = Reference(dt, ref[:, :3], ref[:, 3:7], ref[:, 7:10], ref[:, 10:])
+    def _results(self, rows: np.ndarray) -> Results:
+        col = self._col
+        n = self.robot.n
+        ref = col(rows, "ref").copy()
+        no_ref = col(rows, "has_ref") == 0
+        ref[no_ref, :3] = col(rows, "position")[no_ref]  # no task reference: the tool's pose
+        ref[no_ref, 3:7] = col(rows, "quat")[no_ref]
+        ref[no_ref, 7:] = 0.0
+        reference = Reference(self.dt, ref[:, :3], ref[:, 3:7], ref[:, 7:10], ref[:, 10:])
         safety = None
-        if log.safety is not None:
-            s = log.safety
-            safety = SafetyRecord(s.status[:n].copy(), s.scale[:n].copy(), s.cond[:n].copy())
+        status = col(rows, "safety")
+        if (status >= 0).any():
+            safety = SafetyRecord(
+                np.maximum(status, 0).astype(np.int64),
+                col(rows, "safety_scale").copy(),
+                col(rows, "safety_cond").copy(),
+            )
         return Results(
             robot=self.robot,
             reference=reference,
-            q=log.q[:n].copy(),
-            qd=log.qd[:n].copy(),
-            position=log.position[:n].copy(),
-            quat=log.quat[:n].copy(),
-            law_error=log.law_error[:n].copy(),
-            jacobian=log.jacobian[:n].copy(),
-            step_us=log.step_ns[:n] / 1e3,
-            q_final=log.q[n - 1].copy(),
+            q=col(rows, "q").copy(),
+            qd=col(rows, "qd").copy(),
+            position=col(rows, "position").copy(),
+            quat=col(rows, "quat").copy(),
+            law_error=col(rows, "law_error").copy(),
+            jacobian=col(rows, "jacobian").reshape(len(rows), 6, n).copy(),
+            step_us=col(rows, "step_ns") / 1e3,
+            q_final=col(rows, "q")[-1].copy(),
             meta={},
             safety=safety,
         )
 
-    def _write(self, c: _Chunk) -> None:
-        results = self._results(c)
+    def _write(self, rows: np.ndarray) -> None:
+        from qpik.service.publisher import MODES
+
+        results = self._results(rows)
         header, cols = step_table(results)
-        cols[0] = c.start + np.arange(c.rows)
-        cols[1] = cols[0] * self.service.dt
+        k = self._col(rows, "k").astype(np.int64)
+        cols[0], cols[1] = k, k * self.dt
         header.append("mode")
-        cols.append(np.array([MODES[i] for i in c.mode[: c.rows]]))
+        cols.append(np.array([MODES[int(i)] for i in self._col(rows, "mode")]))
         text = [
             x.astype(str) if x.dtype.kind in "iuU" else list(map(repr, x.tolist())) for x in cols
         ]
@@ -181,8 +183,8 @@ class ServiceRecorder:
                 writer.writerow(header)
                 self._header_done = True
             writer.writerows(zip(*text, strict=True))
-        self.rows_written += c.rows
-        self._log_rerun(results, c.start)
+        self.rows_written += len(rows)
+        self._log_rerun(results, int(k[0]))
 
     def _log_rerun(self, results: Results, start: int) -> None:
         import rerun as rr
@@ -193,13 +195,21 @@ class ServiceRecorder:
         if first:
             self._rec = rr.RecordingStream("qpik")
             self._rec.save(self.folder / "run.rrd")
-        _log_run(
-            self._rec, self.service.name, results, 0, False, False, offset=start, statics=first
-        )
+        _log_run(self._rec, self.name, results, 0, False, False, offset=start, statics=first)
         self._rec.flush()
 
-    def _write_summary(self, summary: dict) -> None:
-        s = dict(summary, steps_recorded=self.rows_written, chunks_dropped=self.dropped)
+    def _write_summary(self, final: dict) -> None:
+        timing = np.concatenate(self._timing) if self._timing else np.zeros((0, 3))
+        loop = {
+            "steps": int(self.ring.get("steps")),
+            "late": int(self.ring.get("late")),
+            "overruns": int(self.ring.get("overruns")),
+            "skipped": int(self.ring.get("skipped")),
+            "max_late_ms": self.ring.get("max_late_ns") / 1e6,
+            **loop_summary(timing[:, 0], timing[:, 1], timing[:, 2]),
+        }
+        s = {"service": self.name, "rate_hz": 1 / self.dt, **final, "loop": loop}
+        s.update(steps_recorded=self.rows_written, steps_dropped=self.dropped)
         tmp = self.folder / "summary.json.tmp"
         tmp.write_text(json.dumps(json_safe(s), indent=2, allow_nan=False) + "\n")
         tmp.replace(self.folder / "summary.json")

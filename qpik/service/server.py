@@ -25,8 +25,7 @@ import sys
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -35,56 +34,22 @@ from qpik.model.rotations import eul2quat, quat_angle
 from qpik.reference import Reference, waypoint_reference
 from qpik.run.stepper import Stepper
 from qpik.service import api
-from qpik.service.driver import IK_MODES, LATCHED, ORI_TOL, POSE_TOL, Goal, ServiceDriver
+from qpik.service.driver import LATCHED, ORI_TOL, POSE_TOL, Goal, ServiceDriver
+from qpik.service.publisher import GOAL_STATUS, MODES
+from qpik.service.ring import HEADER, StepRing
 from qpik.service.spec import ServiceSpec, build_controller
 from qpik.service.transport import ServiceUnavailable, dumps, key, open_session
 
-__all__ = ["LoopStats", "Service"]
+__all__ = ["Service"]
 
 _ns = time.perf_counter_ns
+MODE_CODES = {m: i for i, m in enumerate(MODES)}
+GOAL_CODES = {s: i for i, s in enumerate(GOAL_STATUS)}
+H_HEAD, H_LATE, H_OVERRUNS, H_SKIPPED, H_STEPS, H_DONE, H_MAX_LATE = range(len(HEADER))
 #: The loop sleeps until this long before a deadline and spins the rest.
 SPIN_NS = 150_000
-
-
-@dataclass
-class LoopStats:
-    """The loop's timing record (periods in a ring of the last ``size`` steps)."""
-
-    size: int = 1 << 17
-    steps: int = 0
-    late: int = 0
-    overruns: int = 0
-    skipped: int = 0  # deadlines skipped by a loop that fell behind
-    consecutive_overruns: int = 0
-    max_late_ns: int = 0
-    starts: np.ndarray = field(default_factory=lambda: np.zeros(1 << 17, dtype=np.int64))
-    busy: np.ndarray = field(default_factory=lambda: np.zeros(1 << 17, dtype=np.int64))
-    lateness: np.ndarray = field(default_factory=lambda: np.zeros(1 << 17, dtype=np.int64))
-
-    def summary(self) -> dict:
-        """Counts and the period and step-time percentiles [ms] of the ring."""
-        n = min(self.steps, self.size)
-        out: dict[str, Any] = {
-            "steps": self.steps,
-            "late": self.late,
-            "overruns": self.overruns,
-            "skipped": self.skipped,
-            "max_late_ms": self.max_late_ns / 1e6,
-        }
-        if n > 2:
-            idx = (np.arange(self.steps - n, self.steps) % self.size).astype(np.int64)
-            periods = np.diff(self.starts[idx]) / 1e6
-            busy = self.busy[idx] / 1e6
-            late = self.lateness[idx] / 1e6
-            for name, values in (("period_ms", periods), ("step_ms", busy), ("late_ms", late)):
-                p = np.percentile(values, [50, 99, 99.9])
-                out[name] = {
-                    "p50": float(p[0]),
-                    "p99": float(p[1]),
-                    "p99.9": float(p[2]),
-                    "max": float(values.max()),
-                }
-        return out
+#: [s] how long another thread may hold the interpreter before the loop gets it back.
+SWITCH_INTERVAL = 1e-4
 
 
 class Service:
@@ -121,27 +86,28 @@ class Service:
         self.stepper = Stepper(
             robot, self.driver, self.plant, None, build_safety(spec.task, controller, self.dt)
         )
-        self.stats = LoopStats()
-        self.recorder = None
         if self.cfg.record:
-            from qpik.service.recording import ServiceRecorder
+            from qpik.service.recording import check_folder
 
-            self.recorder = ServiceRecorder(
-                self.cfg.record, self, chunk=max(100, round(1 / self.dt))
-            )
+            check_folder(self.cfg.record)
+        # The step ring the io process reads (the stepper records straight into it).
+        self.ring = StepRing(robot.n)
+        self._row_cols = {k: a for k, (a, _) in self.ring.cols.items()}
         self._latest_q = q0.copy()  # [rad] the last step's true joints
-        self._latest_qvel = np.zeros(robot.n)  # [rad/s] and measured velocities
-        # The loop's snapshots for the telemetry thread (bounded: a slow publisher drops
-        # the oldest, never the loop's time).
-        self._snapshots: deque[dict] = deque(maxlen=4096)
-        self._snap_event = threading.Event()
-        self._state: dict = {}
+        self._state: bytes | None = None  # the latest formatted state (JSON)
+        self._state_event = threading.Event()
         self._stop = threading.Event()  # finish: decelerate, then exit the loop
         self._done = threading.Event()
         self._failed: str | None = None
         self._session = None
         self._threads: list[threading.Thread] = []
+        self._io = None
+        # Messages to the io process go through a thread: a full pipe never blocks the loop.
+        self._outbox: deque = deque(maxlen=100_000)
+        self._outbox_event = threading.Event()
         self.k = 0
+        self.late = self.overruns = self.skipped = 0
+        self._max_late = 0
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -176,7 +142,7 @@ class Service:
 
     def start(self) -> None:
         """Open the Zenoh session, refuse to start beside a service of the same name,
-        declare the requests and the state stream, start the loop.
+        declare the requests and the state stream, start the io process and the loop.
 
         Raises:
             TransportError: Zenoh cannot listen or connect as configured.
@@ -200,6 +166,7 @@ class Service:
                         f"service.name: a service named {self.name!r} is already running "
                         "(qpik client list shows the running services)"
                     )
+            self._start_io()
             self._token = session.liveliness().declare_token(key(self.name, "alive"))
             self._queryable = session.declare_queryable(
                 key(self.name, "request", "*"), self._on_query
@@ -208,16 +175,80 @@ class Service:
             if hasattr(self.plant, "connect"):
                 self.plant.connect(session, self.name)
         except BaseException:
+            self._stop_io()
             session.close()
             self._session = None
             raise
-        sys.setswitchinterval(1e-4)  # a request thread never holds the GIL for long
+        sys.setswitchinterval(SWITCH_INTERVAL)  # a request thread never holds the GIL for long
         self._threads = [
             threading.Thread(target=self._loop, name="qpik-loop", daemon=True),
-            threading.Thread(target=self._telemetry, name="qpik-telemetry", daemon=True),
+            threading.Thread(target=self._forward, name="qpik-states", daemon=True),
         ]
         for t in self._threads:
             t.start()
+
+    def _start_io(self) -> None:
+        """The io process (``python -m qpik.service.publisher``), ready before the loop."""
+        import os
+        import subprocess
+
+        from qpik.service.publisher import Channel
+
+        r1, w1 = os.pipe()  # loop -> io
+        r2, w2 = os.pipe()  # io -> loop
+        self._io = subprocess.Popen(
+            [sys.executable, "-m", "qpik.service.publisher", str(r1), str(w2)], pass_fds=(r1, w2)
+        )
+        os.close(r1)
+        os.close(w2)
+        self._to_io, self._from_io = Channel(None, w1), Channel(r2, None)
+        every = max(1, round(1.0 / (self.cfg.telemetry_hz * self.dt)))
+        self._to_io.send(
+            {
+                "n": self.robot.n,
+                "size": self.ring.size,
+                "ring": self.ring.name,
+                "service": self.name,
+                "remote": self.spec.task.robot.interface == "remote",
+                "record": self.cfg.record,
+                "task": {**self.spec.data, "service": {"name": self.name}},
+                "base_dir": None if self.spec.base_dir is None else str(self.spec.base_dir),
+                "dt": self.dt,
+                "every": every,
+            }
+        )
+        if not self._from_io.poll(120.0) or self._from_io.recv_bytes() != b"ready":
+            raise QpikError("the service's io process did not start")
+        self._sender = threading.Thread(target=self._send_out, name="qpik-io-send", daemon=True)
+        self._sender.start()
+        c = self.driver.controller
+        self._send(("controller", c.law.name, c.resolver.name))
+
+    def _send(self, msg: tuple) -> None:
+        """Queue a message for the io process (never blocks)."""
+        self._outbox.append(msg)
+        self._outbox_event.set()
+
+    def _send_out(self) -> None:
+        while True:
+            self._outbox_event.wait(0.5)
+            self._outbox_event.clear()
+            while self._outbox:
+                msg = self._outbox.popleft()
+                if msg is None:
+                    return
+                try:
+                    self._to_io.send(list(msg))
+                except (OSError, ValueError):
+                    return  # the io process is gone: the loop goes on
+
+    def _stop_io(self) -> None:
+        if self._io is not None and self._io.poll() is None:
+            self._io.terminate()
+            try:
+                self._io.wait(timeout=5)
+            except Exception:
+                self._io.kill()
 
     def where(self) -> str:
         """One line: where the service listens and its key prefix."""
@@ -231,31 +262,29 @@ class Service:
         """Decelerate to rest within the limits, publish the final state, write the
         recording, close. Returns whether the arm came to rest."""
         self._stop.set()
-        self._done.wait(timeout)
+        self._done.wait(timeout + 30.0)
         at_rest = not self.driver.last.any()
+        if self._io is not None:
+            self._send(("summary", self.summary()))
+            self._send(None)
+            self._sender.join(timeout=10.0)
+        self.ring.set("done", 1)
         for t in self._threads:
-            t.join(timeout=2.0)
-        state = self._state_of(self._take_snapshot(final=True))
-        state["final"] = True
-        try:
-            if self._session is not None:
-                self._publisher.put(dumps(state))
-        except Exception:
-            pass
-        if self.recorder is not None:
-            self.recorder.close(self.summary())
+            t.join(timeout=30.0)
+        if self._io is not None:
+            try:
+                self._io.wait(timeout=30.0)
+            except Exception:
+                self._stop_io()
         if self._session is not None:
             self._session.close()
             self._session = None
+        self.ring.close()
         return at_rest
 
     def summary(self) -> dict:
-        """What the service did: loop statistics, counts, the twist latency."""
-        s: dict[str, Any] = {
-            "service": self.name,
-            "rate_hz": 1 / self.dt,
-            "loop": self.stats.summary(),
-        }
+        """What the loop process knows of the run: counts, the twist latency."""
+        s: dict[str, Any] = {}
         lat = np.asarray(self.driver.twist_latency) * 1e3
         if len(lat):
             s["twist_to_command_ms"] = {
@@ -263,6 +292,8 @@ class Service:
                 "p99": float(np.percentile(lat, 99)),
                 "count": len(lat),
             }
+        if hasattr(self.plant, "max_gap"):
+            s["robot_max_gap_ms"] = self.plant.max_gap * 1e3
         if self._failed:
             s["failed"] = self._failed
         return s
@@ -271,16 +302,20 @@ class Service:
 
     def _loop(self) -> None:
         period = round(self.dt * 1e9)
-        stats, stepper, driver = self.stats, self.stepper, self.driver
+        stepper, driver, ring = self.stepper, self.driver, self.ring
         late_ns = period // 10
         spin_ns = period if self.cfg.spin else SPIN_NS
+        stepper.log = ring.steplog()
         stepper.reset()
-        if stepper.log is not None:
-            stepper.log.diagnostics = None  # the resolver may change at run time
-        every = max(1, round(1.0 / (self.cfg.telemetry_hz * self.dt)))
+        stepper.log.diagnostics = None  # the resolver may change at run time
+        if stepper.safety is not None:
+            stepper.log.safety = ring.safety_record()
+        else:
+            ring.col("safety")[:] = -1
         deadline = _ns() + period
         k = 0
         stopping = False
+        consecutive = 0
         try:
             while True:
                 wait = deadline - _ns()
@@ -291,8 +326,8 @@ class Service:
                 start = _ns()
                 lateness = start - deadline
                 if lateness > late_ns:
-                    stats.late += 1
-                stats.max_late_ns = max(stats.max_late_ns, lateness)
+                    self.late += 1
+                self._max_late = max(self._max_late, lateness)
                 if self._stop.is_set() and not stopping:
                     stopping = True
                     give_up = _ns() + 30_000_000_000
@@ -303,33 +338,22 @@ class Service:
                 self.k = k
                 if stepper.robot is not driver.controller.robot:  # configured anew
                     stepper.robot = driver.controller.robot
+                stepper.log_offset = k - k % ring.size
                 stepper.step(k)
-                m = stepper.measurement
-                self._latest_q[:] = m.q_true
-                self._latest_qvel[:] = m.qvel
-                if self.recorder is not None:
-                    self.recorder.record(k)
-                if k % every == 0:
-                    self._snapshots.append(self._take_snapshot())
-                    self._snap_event.set()
                 end = _ns()
-                i = stats.steps % stats.size
-                stats.starts[i] = start
-                stats.busy[i] = end - start
-                stats.lateness[i] = lateness
-                stats.steps += 1
+                self._write_row(k, start, end - start, lateness)
                 if end > deadline + period:
-                    stats.overruns += 1
-                    stats.consecutive_overruns += 1
-                    if stats.consecutive_overruns == self.cfg.max_overruns:
-                        driver.post(("overrun", f"{stats.consecutive_overruns} overruns in a row"))
+                    self.overruns += 1
+                    consecutive += 1
+                    if consecutive == self.cfg.max_overruns:
+                        driver.post(("overrun", f"{consecutive} overruns in a row"))
                 else:
-                    stats.consecutive_overruns = 0
+                    consecutive = 0
                 deadline += period
                 behind = _ns() - deadline
                 if behind > period:
                     missed = behind // period
-                    stats.skipped += missed
+                    self.skipped += missed
                     deadline += missed * period
                 k += 1
                 if stopping and (driver.mode != "stop" or _ns() > give_up):
@@ -339,87 +363,92 @@ class Service:
             driver.last[:] = 0.0
         finally:
             self._done.set()
-            self._snap_event.set()
 
-    def _take_snapshot(self, final: bool = False) -> dict:
-        d = self.driver
-        c = d.controller
-        sample = None
-        if d.mode in IK_MODES:
-            if d.mode == "twist":
-                sample = (d.target.position.copy(), d.target.quat.copy())
-            elif d._ref is not None:
-                i = min(self.k - d._k0, len(d._ref) - 1)
-                sample = (d._ref.position[i].copy(), d._ref.quat[i].copy())
-        res = c.resolver
-        qp = None
-        if hasattr(res, "status") and hasattr(res, "n_active") and d.problem() is not None:
-            qp = {"status": res.status.name.lower(), "n_active": int(res.n_active)}
-        safety = self.stepper.safety
-        return {
-            "k": self.k,
-            "t": self.k * self.dt,
-            "q": self._latest_q.copy(),
-            "qd": d.last.copy(),
-            "qvel": self._latest_qvel.copy(),
-            "mode": d.mode,
-            "reason": d.reason,
-            "goal": None if d.goal is None else d.goal.as_dict(),
-            "reference": sample,
-            "law": c.law.name,
-            "resolver": c.resolver.name,
-            "qp": qp,
-            "safety": None if safety is None else safety.status.name.lower(),
-            "loop": {
-                "steps": self.stats.steps,
-                "late": self.stats.late,
-                "overruns": self.stats.overruns,
-                "skipped": self.stats.skipped,
-            },
-            "events": list(d.events[-5:]),
-            "robot": None
-            if not hasattr(self.plant, "max_gap")
-            else {"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale},
-        }
-
-    # -- telemetry ------------------------------------------------------------------------
-
-    def _telemetry(self) -> None:
-        while not self._done.is_set():
-            self._snap_event.wait(0.5)
-            self._snap_event.clear()
-            while self._snapshots:
-                state = self._state_of(self._snapshots.popleft())
-                self._state = state
-                try:
-                    self._publisher.put(dumps(state))
-                except Exception:  # a closed session at shutdown
-                    return
-
-    def _state_of(self, snap: dict) -> dict:
-        r = self.checker
-        with self._check_lock:
-            r.update(snap["q"])
-            p, quat = r.position.copy(), r.quat()
-            J = r.jacobian()
-            s = np.linalg.svd(J, compute_uv=False)
-        state = dict(snap)
-        state["service"] = self.name
-        state["position"], state["quat"] = p, quat
-        state["manipulability"] = float(np.prod(s))
-        state["cond"] = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
-        ref = snap["reference"]
-        if ref is not None:
-            state["reference"] = {"position": ref[0], "quat": ref[1]}
-            state["e_pos"] = float(np.linalg.norm(ref[0] - p))
-            state["e_ori"] = float(quat_angle(ref[1], quat))
+    def _write_row(self, k: int, start: int, busy: int, lateness: int) -> None:
+        """Step ``k``'s row of the ring beside what the stepper wrote (a few stores), and
+        the strings the io process needs when they change."""
+        d, c, ring = self.driver, self._row_cols, self.ring
+        row = ring.rows[k % ring.size]
+        m = self.stepper.measurement
+        self._latest_q[:] = m.q_true
+        row[c["k"]] = k
+        row[c["t"]] = k * self.dt
+        row[c["mode"]] = MODE_CODES.get(d.mode, 0)
+        row[c["qvel"] : c["qvel"] + len(m.qvel)] = m.qvel
+        g = d.goal
+        if g is None:
+            row[c["goal_id"]] = -1
         else:
-            state["e_pos"] = state["e_ori"] = None
-        for name in ("q", "qd", "qvel", "position", "quat"):
-            state[name] = np.asarray(state[name]).tolist()
-        if state["reference"] is not None:
-            state["reference"] = {k: np.asarray(v).tolist() for k, v in state["reference"].items()}
-        return state
+            row[c["goal_id"]] = g.id
+            row[c["goal_status"]] = GOAL_CODES[g.status]
+            e = g.error
+            row[c["goal_e_pos"]], row[c["goal_e_ori"]] = (math.nan, math.nan) if e is None else e
+        ref = row[c["ref"] : c["ref"] + 13]
+        if d.mode in ("pose", "task") and d._ref is not None:
+            j = min(k - d._k0, len(d._ref) - 1)
+            ref[:3], ref[3:7], ref[7:] = d._ref.position[j], d._ref.quat[j], d._ref.twist[j]
+            row[c["has_ref"]] = 1
+        elif d.mode == "twist":
+            ref[:3], ref[3:7], ref[7:] = d.target.position, d.target.quat, d.target.twist
+            row[c["has_ref"]] = 1
+        else:
+            row[c["has_ref"]] = 0
+        res = d.controller.resolver
+        if d.problem() is not None and hasattr(res, "n_active"):
+            row[c["qp_status"]] = int(res.status)
+            row[c["qp_n_active"]] = res.n_active
+        else:
+            row[c["qp_status"]] = -1
+        row[c["start_ns"]], row[c["busy_ns"]], row[c["late_ns"]] = start, busy, lateness
+        # Strings, only on change (rare): the reason, events, goals, the controller.
+        if d.reason is not self._sent_reason:
+            self._sent_reason = d.reason
+            self._send(("reason", d.reason))
+        if d.event_count != self._sent_events:
+            for event in d.events[
+                len(d.events) - min(d.event_count - self._sent_events, len(d.events)) :
+            ]:
+                self._send(("event", event))
+            self._sent_events = d.event_count
+        if g is not None and (g.id, g.status) != self._sent_goal:
+            self._sent_goal = (g.id, g.status)
+            self._send(("goal", g.id, g.kind, g.reason))
+        if d.controller is not self._sent_controller:
+            self._sent_controller = d.controller
+            self._send(("controller", d.controller.law.name, res.name))
+        if hasattr(self.plant, "max_gap") and k % 100 == 0:
+            self._send(("robot", {"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale}))
+        header = ring.header
+        header[H_LATE], header[H_OVERRUNS], header[H_SKIPPED] = (
+            self.late,
+            self.overruns,
+            self.skipped,
+        )
+        header[H_STEPS], header[H_MAX_LATE] = k + 1, self._max_late
+        header[H_HEAD] = k  # last: the row is complete
+
+    _sent_reason: Any = None
+    _sent_events = 0
+    _sent_goal: Any = None
+    _sent_controller: Any = None
+
+    # -- states ---------------------------------------------------------------------------
+
+    def _forward(self) -> None:
+        """Publish what the io process formats (one Zenoh call per state)."""
+        while True:
+            try:
+                data = self._from_io.recv_bytes()
+            except (EOFError, OSError):
+                return
+            if not data:
+                return
+            self._state = data
+            self._state_event.set()
+            try:
+                self._publisher.put(data)
+            except Exception:
+                return
 
     # -- requests -------------------------------------------------------------------------
 
@@ -432,8 +461,9 @@ class Service:
             reply = {"ok": False, "error": str(exc).splitlines()[0]}
         except Exception as exc:  # a bug must not take the service down
             reply = {"ok": False, "error": f"{kind}: internal error: {type(exc).__name__}: {exc}"}
-        with contextlib.suppress(Exception):
-            query.reply(query.key_expr, dumps(reply))
+        body = reply.data if isinstance(reply, RawReply) else dumps(reply)
+        with contextlib.suppress(Exception):  # the querier may be gone
+            query.reply(query.key_expr, body)
 
     def handle(self, kind: str, payload: bytes) -> dict:
         """Validate one request and hand it to the loop; the reply.
@@ -444,7 +474,11 @@ class Service:
         msg = api.parse_request(kind, payload)
         d = self.driver
         if kind == "status":
-            return {"ok": True, "state": self._state or self._state_of(self._take_snapshot())}
+            if self._state is None:
+                self._state_event.wait(2.0)
+            if self._state is None:
+                raise QpikError("status: no state yet (the service is starting)")
+            return RawReply(b'{"ok":true,"state":' + self._state + b"}")
         if self._stop.is_set() or self._done.is_set():
             raise QpikError(f"{kind}: the service is shutting down")
         if d.mode in LATCHED and kind not in ("resume", "estop"):
@@ -602,6 +636,12 @@ class Service:
         data.pop("reference", None) if not self.spec.has_reference else None
         self._data = data
         return {"ok": True, "law": controller.law.name, "resolver": controller.resolver.name}
+
+
+class RawReply(NamedTuple):
+    """A reply already encoded (the status reply embeds the latest state's JSON)."""
+
+    data: bytes
 
 
 def _warm_up(controller, q0: np.ndarray) -> None:

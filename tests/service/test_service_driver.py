@@ -23,7 +23,9 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def service() -> Service:
     """The default service on the kinematic plant, never started (no session)."""
-    return Service(load_service(None, {"simulation.type": "kinematic"}))
+    svc = Service(load_service(None, {"simulation.type": "kinematic"}))
+    yield svc
+    svc.ring.close()
 
 
 def _run(svc: Service, k0: int, steps: int) -> list[np.ndarray]:
@@ -100,9 +102,16 @@ def test_a_tool_frame_twist_moves_along_the_tool_axis_then_times_out(service):
 def test_the_state_has_the_documented_fields(service):
     """A published state carries exactly the fields of api.StateMsg (the documented state
     cannot drift from the code)."""
-    state = service._state_of(service._take_snapshot())
+    from qpik.service.publisher import StateFormatter
+
+    st = service.stepper
+    st.log, st.log_offset = service.ring.steplog(), 0
+    st.step(0)
+    service._write_row(0, 0, 0, 0)
+    state = StateFormatter(service.ring, "arm", remote=False).state(service.ring.rows[0])
     assert set(state) | {"final"} == set(api.StateMsg.model_fields)
     api.StateMsg.model_validate(state)
+    assert state["q"] == st.measurement.q_true.tolist() and state["mode"] == "hold"
 
 
 def test_docs_service_md_is_the_generated_reference():

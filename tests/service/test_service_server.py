@@ -190,7 +190,7 @@ def test_sigterm_stops_at_rest_and_leaves_a_readable_recording(launch, clients, 
     steps = np.array([int(r["step"]) for r in rows])
     assert np.array_equal(steps, np.arange(len(rows)))
     summary = json.loads((rec / "summary.json").read_text())
-    assert summary["steps_recorded"] == len(rows) and summary["chunks_dropped"] == 0
+    assert summary["steps_recorded"] == len(rows) and summary["steps_dropped"] == 0
     import rerun.chunk
 
     rows_e_pos = sum(
@@ -199,6 +199,23 @@ def test_sigterm_stops_at_rest_and_leaves_a_readable_recording(launch, clients, 
         if c.entity_path == "/arm/plots/e_pos" and not c.is_static
     )
     assert rows_e_pos == len(rows)  # one row per recorded step, across the chunks
+
+
+def test_a_killed_service_loses_at_most_one_chunk(launch, clients, tmp_path):
+    """SIGKILL (no clean-up at all): the recording holds every step up to the last whole
+    chunk (one second), summary.json is whole."""
+    rec = tmp_path / "rec"
+    proc, port = serve(launch, "--plant", "kinematic", "--record", str(rec))
+    arm = clients(port)
+    wait_until(lambda: arm.status()["k"] > 2600, 10.0)
+    k_killed = arm.status()["k"]
+    proc.kill()
+    lines = (rec / "steps.csv").read_text().splitlines()
+    rows = list(csv.DictReader(lines[:-1]))  # the last line may be cut short
+    assert len(rows) >= 1000 * (k_killed // 1000) - 1000
+    assert [int(r["step"]) for r in rows] == list(range(len(rows)))
+    summary = json.loads((rec / "summary.json").read_text())
+    assert summary["steps_recorded"] >= 1000
 
 
 def test_configure_at_run_time_is_bumpless(launch, clients):

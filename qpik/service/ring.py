@@ -1,0 +1,131 @@
+"""The loop's step ring in shared memory: one float64 row per control step, written by the
+loop process, read by the io process (the state stream, status replies, the recording).
+
+The loop writes row ``k % size`` (the stepper's :class:`~qpik.record.StepLog` arrays are
+views of the ring's columns, so recording costs the loop nothing beyond the stepper's own
+writes), then publishes ``head = k``; the reader copies rows up to ``head``. A reader that
+falls more than ``size`` rows behind skips them (counted). Strings (reasons, events) travel
+beside it, on a queue, only when they change.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+from multiprocessing import shared_memory
+
+import numpy as np
+
+from qpik.record.steplog import StepLog
+from qpik.run.safety import SafetyRecord
+
+__all__ = ["HEADER", "SCALARS", "Layout", "StepRing"]
+
+#: The per-step scalars, in column order.
+SCALARS = [
+    "k", "t", "mode", "goal_id", "goal_status", "goal_e_pos", "goal_e_ori", "law",
+    "resolver", "qp_status", "qp_n_active", "safety", "safety_scale", "safety_cond",
+    "step_ns", "cycle_ns", "has_ref", "start_ns", "busy_ns", "late_ns",
+]  # fmt: skip
+#: The header's counters.
+HEADER = ["head", "late", "overruns", "skipped", "steps", "done", "max_late_ns"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Column offsets of a ring row for ``n`` joints."""
+
+    n: int
+
+    @property
+    def arrays(self) -> dict[str, int]:
+        n = self.n
+        return {
+            "q": n, "qd": n, "qvel": n, "position": 3, "quat": 4, "law_error": 6,
+            "jacobian": 6 * n, "ref": 13,
+        }  # fmt: skip
+
+    def offsets(self) -> dict[str, tuple[int, int]]:
+        out, at = {}, 0
+        for name in SCALARS:
+            out[name] = (at, at + 1)
+            at += 1
+        for name, width in self.arrays.items():
+            out[name] = (at, at + width)
+            at += width
+        return out
+
+    @property
+    def width(self) -> int:
+        return len(SCALARS) + sum(self.arrays.values())
+
+
+class StepRing:
+    """The shared ring (create it in the loop process, attach by name in the reader).
+
+    Args:
+        n: Joints. size: Rows. name: Attach to an existing ring of this name.
+    """
+
+    def __init__(self, n: int, size: int = 8192, name: str | None = None) -> None:
+        self.layout = Layout(n)
+        self.size = size
+        w = self.layout.width
+        nbytes = 8 * (len(HEADER) + size * w)
+        if name is None:
+            self.shm = shared_memory.SharedMemory(create=True, size=nbytes)
+            self.owner = True
+        else:
+            self.shm = shared_memory.SharedMemory(name=name)
+            self.owner = False
+            # Python < 3.13 registers an attached segment for removal at exit: the owner
+            # removes it, not a reader.
+            from multiprocessing import resource_tracker
+
+            with contextlib.suppress(Exception):
+                resource_tracker.unregister(self.shm._name, "shared_memory")
+        buf = np.ndarray((len(HEADER) + size * w,), dtype=np.float64, buffer=self.shm.buf)
+        self.header = buf[: len(HEADER)]
+        self.rows = buf[len(HEADER) :].reshape(size, w)
+        if self.owner:
+            buf[:] = 0.0
+            self.header[HEADER.index("head")] = -1
+        self.cols = {k: (a, b) for k, (a, b) in self.layout.offsets().items()}
+
+    @property
+    def name(self) -> str:
+        return self.shm.name
+
+    def col(self, name: str) -> np.ndarray:
+        """The column(s) of ``name`` over all rows (a view)."""
+        a, b = self.cols[name]
+        return self.rows[:, a] if b - a == 1 else self.rows[:, a:b]
+
+    def steplog(self) -> StepLog:
+        """A StepLog whose arrays are the ring's columns (row = step % size)."""
+        log = StepLog(0, self.layout.n)
+        log.steps = self.size
+        for name in ("q", "qd", "position", "quat", "law_error"):
+            setattr(log, name, self.col(name))
+        n = self.layout.n
+        log.jacobian = self.col("jacobian").reshape(self.size, 6, n)
+        log.step_ns = self.col("step_ns")
+        log.cycle_ns = self.col("cycle_ns")
+        return log
+
+    def safety_record(self) -> SafetyRecord:
+        """A SafetyRecord on the ring's columns."""
+        return SafetyRecord(self.col("safety"), self.col("safety_scale"), self.col("safety_cond"))
+
+    def set(self, name: str, value: float) -> None:
+        self.header[HEADER.index(name)] = value
+
+    def get(self, name: str) -> float:
+        return float(self.header[HEADER.index(name)])
+
+    def close(self) -> None:
+        # Views must go before the buffer can be released.
+        self.header = self.rows = None  # type: ignore[assignment]
+        self.shm.close()
+        if self.owner:
+            self.shm.unlink()
