@@ -36,7 +36,8 @@ def test_python_examples_run(tmp_path, monkeypatch, capsys):
     """Every Python block of the README runs as written (from another folder), and the
     own-loop example converges on its target."""
     text = (ROOT / "README.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    # The client example needs a running service: tests/service/test_service_readme.py.
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "qpik.client" not in b]
     assert len(blocks) >= 2
     monkeypatch.chdir(tmp_path)
     for block in blocks:

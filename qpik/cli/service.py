@@ -117,11 +117,11 @@ def serve(
     stop = threading.Event()
     _on_signals(lambda *_: stop.set())
     console.print(svc.where(), highlight=False, soft_wrap=True)
-    while not stop.is_set() and not svc._done.is_set():
+    while not stop.is_set() and svc.running:
         stop.wait(0.2)
     at_rest = svc.shutdown()
-    if svc._failed:
-        err_console.print(f"[bold red]error:[/] {svc._failed}", highlight=False, soft_wrap=True)
+    if svc.failed:
+        err_console.print(f"[bold red]error:[/] {svc.failed}", highlight=False, soft_wrap=True)
         raise typer.Exit(code=1)
     where = f", recording in {spec.service.record}" if spec.service.record else ""
     console.print(

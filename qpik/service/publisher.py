@@ -1,11 +1,11 @@
-"""The service's io process: it reads the loop's step ring (:mod:`qpik.service.ring`),
-formats the state stream and writes the recording, so that none of that work competes
-with the control loop for its interpreter. The loop process only forwards the formatted
-states to Zenoh (one call each) and answers ``status`` with the latest one.
+"""The service process's side of the step ring (:mod:`qpik.service.ring`): it formats the
+state stream and feeds the recording from the rows the loop process writes, so that none
+of that work competes with the control loop for its interpreter.
 
-Messages from the loop (a pipe, only when something changes): ``("reason", text)``,
-``("event", {event, message})``, ``("controller", law, resolver)``, ``("summary", dict)``.
-Back to the loop: one JSON state per ``bytes`` message, ``b""`` when it is done.
+Messages from the loop (a pipe, pickled, only when something changes): ``("ready",)`` or
+``("error", text)`` once, ``("reason", text)``, ``("event", {event, message})``,
+``("goal", id, kind, reason)``, ``("controller", law, resolver)``, ``("robot", dict)``,
+``("summary", dict)`` at the end.
 """
 
 from __future__ import annotations
@@ -14,9 +14,10 @@ import contextlib
 import json
 import math
 import os
+import pickle
 import select
 import struct
-import sys
+import threading
 import time
 from collections import deque
 from typing import Any
@@ -29,7 +30,7 @@ from qpik.run.safety import SAFETY_NAMES
 from qpik.service.ring import StepRing
 from qpik.service.transport import dumps
 
-__all__ = ["GOAL_STATUS", "MODES", "Channel", "StateFormatter", "run"]
+__all__ = ["GOAL_STATUS", "MODES", "Channel", "Publisher", "StateFormatter"]
 
 #: Mode and goal-status codes in the ring.
 MODES = ["hold", "joints", "pose", "twist", "task", "stop", "estop", "robot_stale", "overrun"]
@@ -172,85 +173,81 @@ class StateFormatter:
         return state
 
 
-def run(cfg: dict, rx: Channel, tx: Channel) -> None:
-    """The io process's main: until the loop is done and every row is read."""
-    ring = StepRing(cfg["n"], cfg["size"], cfg["ring"])
-    fmt = StateFormatter(ring, cfg["service"], cfg["remote"])
-    recorder = None
-    if cfg.get("record"):
-        from qpik.service.recording import RowRecorder
+class Publisher(threading.Thread):
+    """Reads the ring and the loop's messages; formats the states, hands each to
+    ``publish`` (a Zenoh put), keeps the latest, feeds the recorder. Ends when the loop is
+    done and every row is read, or the loop process is gone.
 
-        recorder = RowRecorder(cfg["record"], cfg["task"], cfg["base_dir"], ring, cfg["dt"])
-    every = cfg["every"]
-    summary: dict = {}
-    last = -1
-    orphan = False
-    tx.send_bytes(b"ready")
-    try:
-        while True:
+    Args:
+        ring: The step ring. fmt: The formatter. events: The loop's message channel.
+        every: A state every this many steps. publish: Called with each state's JSON.
+        recorder: A :class:`~qpik.service.recording.RowRecorder`, or None.
+        alive: Whether the loop process still runs.
+    """
+
+    def __init__(self, ring, fmt, events, every, publish, recorder=None, alive=lambda: True):
+        super().__init__(name="qpik-publisher", daemon=True)
+        self.ring, self.fmt, self.events = ring, fmt, events
+        self.every, self.publish, self.recorder, self.alive = every, publish, recorder, alive
+        self.summary: dict = {}
+        self.latest: bytes | None = None
+        self.ready = threading.Event()
+        self.error: str | None = None
+        self.got_state = threading.Event()
+        self._eof = False
+
+    def _drain(self) -> None:
+        while not self._eof and self.events.poll():
             try:
-                while rx.poll():
-                    msg = rx.recv()
-                    if msg[0] == "summary":
-                        summary = msg[1]
-                    else:
-                        fmt.message(msg)
-            except EOFError:  # the loop process is gone (killed): keep what was recorded
-                orphan = True
-                ring.set("done", 1)
-            head = int(ring.get("head"))
-            done = ring.get("done") > 0
-            if head > last:
-                first = max(last + 1, head - ring.size + 1)
-                ks = np.arange(first, head + 1)
-                rows = ring.rows[ks % ring.size].copy()  # a copy before the loop wraps
-                if recorder is not None:
-                    recorder.add(rows, dropped=first - last - 1)
-                for i in np.flatnonzero(ks % every == 0):
-                    tx.send_bytes(dumps(fmt.state(rows[i])))
-                last = head
-                last_row = rows[-1]
-            if done and int(ring.get("head")) == last:
-                while not orphan and rx.poll():
-                    try:
-                        msg = rx.recv()
-                    except EOFError:
-                        break
-                    if msg[0] == "summary":
-                        summary = msg[1]
-                    else:
-                        fmt.message(msg)
-                if last >= 0:
-                    final = fmt.state(last_row)
-                    final["final"] = True
-                    tx.send_bytes(dumps(final))
-                break
-            time.sleep(0.002)
-    finally:
-        if recorder is not None:
-            recorder.close(summary)
-        with contextlib.suppress(OSError):
-            tx.send_bytes(b"")
-        if orphan:  # nobody else will remove the segment
-            with contextlib.suppress(Exception):
-                ring.shm.unlink()
-        ring.close()
+                msg = pickle.loads(self.events.recv_bytes())
+            except EOFError:
+                self._eof = True
+                return
+            kind = msg[0]
+            if kind == "ready":
+                self.ready.set()
+            elif kind == "error":
+                self.error = msg[1]
+                self.ready.set()
+            elif kind == "summary":
+                self.summary = msg[1]
+            else:
+                self.fmt.message(msg)
 
+    def run(self) -> None:
+        ring, last, last_row = self.ring, -1, None
+        try:
+            while True:
+                self._drain()
+                head = int(ring.get("head"))
+                if head > last:
+                    first = max(last + 1, head - ring.size + 1)
+                    ks = np.arange(first, head + 1)
+                    rows = ring.rows[ks % ring.size].copy()  # before the loop wraps
+                    if self.recorder is not None:
+                        self.recorder.add(rows, dropped=first - last - 1)
+                    for i in np.flatnonzero(ks % self.every == 0):
+                        self._out(dumps(self.fmt.state(rows[i])))
+                    last, last_row = head, rows[-1]
+                done = ring.get("done") > 0 or (self._eof and not self.alive())
+                if done and int(ring.get("head")) == last:
+                    self._drain()
+                    if last_row is not None:
+                        final = self.fmt.state(last_row)
+                        final["final"] = True
+                        self._out(dumps(final))
+                    return
+                if self._eof and not self.alive() and not self.ready.is_set():
+                    self.error = self.error or "the loop process exited"
+                    self.ready.set()
+                    return
+                time.sleep(0.002)
+        finally:
+            if self.recorder is not None:
+                self.recorder.close(self.summary)
 
-def main() -> None:
-    """``python -m qpik.service.publisher READ_FD WRITE_FD``: the config is the first frame."""
-    import contextlib
-    import signal
-
-    # Signals are the loop process's business: this one ends when the loop is done (or
-    # its pipe closes), after the recording is written.
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, signal.SIG_IGN)
-    rx = Channel(int(sys.argv[1]), None)
-    tx = Channel(None, int(sys.argv[2]))
-    with contextlib.suppress(EOFError, BrokenPipeError):
-        run(rx.recv(), rx, tx)
-
-
-if __name__ == "__main__":
-    main()
+    def _out(self, data: bytes) -> None:
+        self.latest = data
+        self.got_state.set()
+        with contextlib.suppress(Exception):  # a session closing at shutdown
+            self.publish(data)

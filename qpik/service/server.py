@@ -1,30 +1,30 @@
 """The controller service: the stepper run online at a fixed period, requests over Zenoh.
 
-Threads:
+Two processes:
 
-* **the loop** (one thread owns the stepper, the plant and the controller): absolute
-  deadlines ``t_k = t_0 + k T``, sleeping to just before each one and spinning the rest;
-  a step that starts more than ``T / 10`` after its deadline is *late*, one that ends
-  after the next deadline an *overrun*; a loop more than a period behind skips the
-  missed deadlines (counted) instead of running steps back to back. ``max_overruns`` in
-  a row: hold, report ``overrun``.
-* **Zenoh's callbacks** validate each request (pydantic, then the checks that need the
-  robot: IK reachability, limits, on a second :class:`~qpik.model.robot.Robot` of their
-  own) and hand it to the driver's queue; the loop applies it at its next step boundary.
-  A bad request gets ``{"ok": false, "error": ...}`` and changes nothing.
-* **telemetry**: the loop leaves a snapshot every ``1 / telemetry_hz``; this thread
-  computes the pose and errors from it and publishes it. The loop never waits on it, on
-  the network or on the recorder.
+* **the loop process** (:mod:`qpik.service.loop`) owns the stepper, the plant and the
+  controller and does nothing else: absolute deadlines, a step per period, every step
+  recorded into a shared-memory ring (:mod:`qpik.service.ring`).
+* **this process** holds the Zenoh session. Zenoh's callback threads validate each
+  request (pydantic, then the checks that need kinematics: IK reachability, limits, on a
+  robot model of their own, at the last recorded joints) and hand it to the loop as a
+  frame on a pipe; the loop applies it at its next step boundary. A bad request gets ``{"ok": false, "error": ...}`` and changes nothing. A
+  publisher thread formats the ring's rows into the state stream and the recording.
+
+No transport call, callback, telemetry publication or file write runs in the loop's
+interpreter, so none of them can delay a step.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import os
+import pickle
+import subprocess
 import sys
 import threading
 import time
-from collections import deque
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -32,121 +32,62 @@ import numpy as np
 from qpik.errors import ConfigError, QpikError, StartError
 from qpik.model.rotations import eul2quat, quat_angle
 from qpik.reference import Reference, waypoint_reference
-from qpik.run.stepper import Stepper
 from qpik.service import api
-from qpik.service.driver import LATCHED, ORI_TOL, POSE_TOL, Goal, ServiceDriver
-from qpik.service.publisher import GOAL_STATUS, MODES
-from qpik.service.ring import HEADER, StepRing
+from qpik.service.driver import LATCHED, ORI_TOL, POSE_TOL, Goal
+from qpik.service.publisher import MODES, Channel, Publisher, StateFormatter
+from qpik.service.ring import StepRing
 from qpik.service.spec import ServiceSpec, build_controller
 from qpik.service.transport import ServiceUnavailable, dumps, key, open_session
 
-__all__ = ["Service"]
+__all__ = ["Service", "ServiceUnavailable", "find_services"]
 
-_ns = time.perf_counter_ns
-MODE_CODES = {m: i for i, m in enumerate(MODES)}
-GOAL_CODES = {s: i for i, s in enumerate(GOAL_STATUS)}
-H_HEAD, H_LATE, H_OVERRUNS, H_SKIPPED, H_STEPS, H_DONE, H_MAX_LATE = range(len(HEADER))
-#: The loop sleeps until this long before a deadline and spins the rest.
-SPIN_NS = 150_000
-#: [s] how long another thread may hold the interpreter before the loop gets it back.
-SWITCH_INTERVAL = 1e-4
+#: [s] how long the loop process may take to build its robot and controller.
+START_TIMEOUT = 120.0
 
 
 class Service:
-    """A running controller service (see the module docstring).
+    """A controller service (see the module docstring): :meth:`start`, then
+    :meth:`shutdown`.
 
     Args:
         spec: The validated service file.
-        plant: The plant to drive (default: the file's simulation: kinematic or physics;
-            :class:`~qpik.service.remote.RemotePlant` for ``robot.interface: remote``).
     """
 
-    def __init__(self, spec: ServiceSpec, plant: Any = None) -> None:
+    def __init__(self, spec: ServiceSpec) -> None:
         self.spec = spec
         self.cfg = spec.service
         self.name = self.cfg.name
         self.dt = spec.dt
-        robot = spec.robot()
-        self.robot = robot
-        q0 = spec.start(robot)
-        self.q0 = q0
-        controller = build_controller(spec.task, robot, self.dt)
-        _warm_up(controller, q0)
         self.checker = spec.robot()  # the request threads' own robot
+        self.q0 = spec.start(self.checker)  # refuses a bad start before any process starts
         self._check_lock = threading.Lock()
+        self._post_lock = threading.Lock()
         self._goal_ids = 0
         self._data = spec.data  # the task fields configure edits (a copy per request)
-        decel = self._deceleration(robot)
-        self.driver = ServiceDriver(
-            robot, controller, self.dt, decel, self.cfg.twist_timeout, self.cfg.goal_timeout
-        )
-        self.plant = plant if plant is not None else self._build_plant(q0)
-        from qpik.task import build_safety
-
-        self.stepper = Stepper(
-            robot, self.driver, self.plant, None, build_safety(spec.task, controller, self.dt)
-        )
         if self.cfg.record:
             from qpik.service.recording import check_folder
 
             check_folder(self.cfg.record)
-        # The step ring the io process reads (the stepper records straight into it).
-        self.ring = StepRing(robot.n)
-        self._row_cols = {k: a for k, (a, _) in self.ring.cols.items()}
-        self._latest_q = q0.copy()  # [rad] the last step's true joints
-        self._state: bytes | None = None  # the latest formatted state (JSON)
-        self._state_event = threading.Event()
-        self._stop = threading.Event()  # finish: decelerate, then exit the loop
-        self._done = threading.Event()
-        self._failed: str | None = None
+        self.ring = StepRing(self.checker.n)
+        self.ring.rows[:, self.ring.cols["mode"][0]] = 0
+        self._formatter = StateFormatter(
+            self.ring, self.name, spec.task.robot.interface == "remote"
+        )
         self._session = None
-        self._threads: list[threading.Thread] = []
-        self._io = None
-        # Messages to the io process go through a thread: a full pipe never blocks the loop.
-        self._outbox: deque = deque(maxlen=100_000)
-        self._outbox_event = threading.Event()
-        self.k = 0
-        self.late = self.overruns = self.skipped = 0
-        self._max_late = 0
+        self._loop_proc: subprocess.Popen | None = None
+        self._publisher_thread: Publisher | None = None
+        self._stopping = False
 
     # -- set-up ---------------------------------------------------------------------------
 
-    def _deceleration(self, robot) -> np.ndarray:
-        d = self.cfg.deceleration
-        if d is None:
-            accel = self.spec.task.resolver.limits.acceleration
-            d = accel if self.spec.task.resolver.name == "qp" and accel is not None else 5.0
-        if isinstance(d, list):
-            if len(d) != robot.n:
-                raise ConfigError(f"service.deceleration: needs {robot.n} values, got {len(d)}")
-            return np.asarray(d, dtype=float)
-        return np.full(robot.n, float(d))
-
-    def _build_plant(self, q0: np.ndarray):
-        if self.spec.task.robot.interface == "remote":
-            from qpik.service.remote import RemotePlant
-
-            return RemotePlant(self.robot.n, self.dt, self.cfg.robot_timeout)
-        sim = self.spec.task.simulation
-        if sim.script is not None:
-            raise ConfigError(
-                "simulation.script: a service switches on request (switch), not by script"
-            )
-        if sim.type == "physics":
-            from qpik.run.physics import PhysicsPlant
-
-            return PhysicsPlant(self.robot, sim, q0, self.dt, 0)
-        from qpik.run.kinematic import KinematicPlant
-
-        return KinematicPlant(q0, self.dt)
-
     def start(self) -> None:
         """Open the Zenoh session, refuse to start beside a service of the same name,
-        declare the requests and the state stream, start the io process and the loop.
+        start the loop process, declare the requests and the state stream.
 
         Raises:
             TransportError: Zenoh cannot listen or connect as configured.
-            ConfigError: A service of this name is already running.
+            ConfigError: A service of this name is already running, or the loop process
+                cannot build what the file describes.
         """
         cfg = self.cfg
         auth = cfg.auth
@@ -166,89 +107,78 @@ class Service:
                         f"service.name: a service named {self.name!r} is already running "
                         "(qpik client list shows the running services)"
                     )
-            self._start_io()
+            self._state_pub = session.declare_publisher(key(self.name, "state"))
+            self._start_loop()
             self._token = session.liveliness().declare_token(key(self.name, "alive"))
             self._queryable = session.declare_queryable(
                 key(self.name, "request", "*"), self._on_query
             )
-            self._publisher = session.declare_publisher(key(self.name, "state"))
-            if hasattr(self.plant, "connect"):
-                self.plant.connect(session, self.name)
         except BaseException:
-            self._stop_io()
+            self._kill_loop()
             session.close()
             self._session = None
             raise
-        sys.setswitchinterval(SWITCH_INTERVAL)  # a request thread never holds the GIL for long
-        self._threads = [
-            threading.Thread(target=self._loop, name="qpik-loop", daemon=True),
-            threading.Thread(target=self._forward, name="qpik-states", daemon=True),
-        ]
-        for t in self._threads:
-            t.start()
 
-    def _start_io(self) -> None:
-        """The io process (``python -m qpik.service.publisher``), ready before the loop."""
-        import os
-        import subprocess
-
-        from qpik.service.publisher import Channel
-
-        r1, w1 = os.pipe()  # loop -> io
-        r2, w2 = os.pipe()  # io -> loop
-        self._io = subprocess.Popen(
-            [sys.executable, "-m", "qpik.service.publisher", str(r1), str(w2)], pass_fds=(r1, w2)
+    def _start_loop(self) -> None:
+        """The loop process, and the publisher thread reading what it writes."""
+        r1, w1 = os.pipe()  # requests: here -> loop
+        r2, w2 = os.pipe()  # events: loop -> here
+        self._loop_proc = subprocess.Popen(
+            [sys.executable, "-m", "qpik.service.loop", str(r1), str(w2)], pass_fds=(r1, w2)
         )
         os.close(r1)
         os.close(w2)
-        self._to_io, self._from_io = Channel(None, w1), Channel(r2, None)
-        every = max(1, round(1.0 / (self.cfg.telemetry_hz * self.dt)))
-        self._to_io.send(
-            {
-                "n": self.robot.n,
-                "size": self.ring.size,
-                "ring": self.ring.name,
-                "service": self.name,
-                "remote": self.spec.task.robot.interface == "remote",
-                "record": self.cfg.record,
-                "task": {**self.spec.data, "service": {"name": self.name}},
-                "base_dir": None if self.spec.base_dir is None else str(self.spec.base_dir),
-                "dt": self.dt,
-                "every": every,
-            }
+        self._requests, events = Channel(None, w1), Channel(r2, None)
+        host = (
+            self.cfg.listen[0].split("/", 1)[1].rsplit(":", 1)[0]
+            if self.cfg.listen
+            else "127.0.0.1"
         )
-        if not self._from_io.poll(120.0) or self._from_io.recv_bytes() != b"ready":
-            raise QpikError("the service's io process did not start")
-        self._sender = threading.Thread(target=self._send_out, name="qpik-io-send", daemon=True)
-        self._sender.start()
-        c = self.driver.controller
-        self._send(("controller", c.law.name, c.resolver.name))
+        proto = self.cfg.listen[0].split("/", 1)[0] if self.cfg.listen else "tcp"
+        self._requests.send_bytes(
+            pickle.dumps(
+                {
+                    "n": self.checker.n,
+                    "size": self.ring.size,
+                    "ring": self.ring.name,
+                    "data": {**self.spec.data, "service": self.cfg.model_dump()},
+                    "base_dir": None if self.spec.base_dir is None else str(self.spec.base_dir),
+                    "listen": [f"{proto}/{host}:0"],
+                    "service_endpoints": list(self.cfg.listen),
+                }
+            )
+        )
+        recorder = None
+        if self.cfg.record:
+            from qpik.service.recording import RowRecorder
 
-    def _send(self, msg: tuple) -> None:
-        """Queue a message for the io process (never blocks)."""
-        self._outbox.append(msg)
-        self._outbox_event.set()
+            recorder = RowRecorder(
+                self.cfg.record, {**self.spec.data, "service": {"name": self.name}},
+                self.spec.base_dir, self.ring, self.dt,
+            )  # fmt: skip
+        every = max(1, round(1.0 / (self.cfg.telemetry_hz * self.dt)))
+        proc = self._loop_proc
+        self._publisher_thread = pub = Publisher(
+            self.ring, self._formatter, events, every, self._state_pub.put, recorder,
+            alive=lambda: proc.poll() is None,
+        )  # fmt: skip
+        pub.start()
+        if not pub.ready.wait(START_TIMEOUT) or pub.error:
+            raise ConfigError(pub.error or "the service's loop process did not start")
 
-    def _send_out(self) -> None:
-        while True:
-            self._outbox_event.wait(0.5)
-            self._outbox_event.clear()
-            while self._outbox:
-                msg = self._outbox.popleft()
-                if msg is None:
-                    return
-                try:
-                    self._to_io.send(list(msg))
-                except (OSError, ValueError):
-                    return  # the io process is gone: the loop goes on
+    def _post(self, msg: tuple) -> None:
+        """Hand a validated request to the loop (one frame on its pipe)."""
+        with self._post_lock:
+            self._requests.send_bytes(pickle.dumps(msg))
 
-    def _stop_io(self) -> None:
-        if self._io is not None and self._io.poll() is None:
-            self._io.terminate()
-            try:
-                self._io.wait(timeout=5)
-            except Exception:
-                self._io.kill()
+    def _latest(self) -> tuple[np.ndarray, str]:
+        """The last recorded step's true joints and mode."""
+        head = int(self.ring.get("head"))
+        if head < 0:
+            return self.q0.copy(), "hold"
+        row = self.ring.rows[head % self.ring.size]
+        a, b = self.ring.cols["q"]
+        return row[a:b].copy(), MODES[int(row[self.ring.cols["mode"][0]])]
 
     def where(self) -> str:
         """One line: where the service listens and its key prefix."""
@@ -258,197 +188,48 @@ class Service:
             f"{1 / self.dt:g} Hz"
         )
 
-    def shutdown(self, timeout: float = 10.0) -> bool:
+    @property
+    def running(self) -> bool:
+        """Whether the loop process still runs."""
+        return self._loop_proc is not None and self._loop_proc.poll() is None
+
+    @property
+    def failed(self) -> str | None:
+        """Why the loop stopped on its own, if it did."""
+        pub = self._publisher_thread
+        return None if pub is None else pub.summary.get("failed")
+
+    def shutdown(self, timeout: float = 60.0) -> bool:
         """Decelerate to rest within the limits, publish the final state, write the
         recording, close. Returns whether the arm came to rest."""
-        self._stop.set()
-        self._done.wait(timeout + 30.0)
-        at_rest = not self.driver.last.any()
-        if self._io is not None:
-            self._send(("summary", self.summary()))
-            self._send(None)
-            self._sender.join(timeout=10.0)
-        self.ring.set("done", 1)
-        for t in self._threads:
-            t.join(timeout=30.0)
-        if self._io is not None:
+        self._stopping = True
+        if self.running:
+            with contextlib.suppress(OSError):
+                self._post(("shutdown",))
             try:
-                self._io.wait(timeout=30.0)
-            except Exception:
-                self._stop_io()
+                self._loop_proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self._kill_loop()
+        pub = self._publisher_thread
+        if pub is not None:
+            pub.join(timeout=30.0)
+        at_rest = bool(pub is not None and pub.summary.get("at_rest"))
         if self._session is not None:
             self._session.close()
             self._session = None
         self.ring.close()
         return at_rest
 
+    def _kill_loop(self) -> None:
+        p = self._loop_proc
+        if p is not None and p.poll() is None:
+            p.kill()
+            p.wait(timeout=10)
+
     def summary(self) -> dict:
-        """What the loop process knows of the run: counts, the twist latency."""
-        s: dict[str, Any] = {}
-        lat = np.asarray(self.driver.twist_latency) * 1e3
-        if len(lat):
-            s["twist_to_command_ms"] = {
-                "p50": float(np.median(lat)),
-                "p99": float(np.percentile(lat, 99)),
-                "count": len(lat),
-            }
-        if hasattr(self.plant, "max_gap"):
-            s["robot_max_gap_ms"] = self.plant.max_gap * 1e3
-        if self._failed:
-            s["failed"] = self._failed
-        return s
-
-    # -- the loop -------------------------------------------------------------------------
-
-    def _loop(self) -> None:
-        period = round(self.dt * 1e9)
-        stepper, driver, ring = self.stepper, self.driver, self.ring
-        late_ns = period // 10
-        spin_ns = period if self.cfg.spin else SPIN_NS
-        stepper.log = ring.steplog()
-        stepper.reset()
-        stepper.log.diagnostics = None  # the resolver may change at run time
-        if stepper.safety is not None:
-            stepper.log.safety = ring.safety_record()
-        else:
-            ring.col("safety")[:] = -1
-        deadline = _ns() + period
-        k = 0
-        stopping = False
-        consecutive = 0
-        try:
-            while True:
-                wait = deadline - _ns()
-                if wait > spin_ns:
-                    time.sleep((wait - spin_ns) / 1e9)
-                while _ns() < deadline:
-                    pass
-                start = _ns()
-                lateness = start - deadline
-                if lateness > late_ns:
-                    self.late += 1
-                self._max_late = max(self._max_late, lateness)
-                if self._stop.is_set() and not stopping:
-                    stopping = True
-                    give_up = _ns() + 30_000_000_000
-                    driver.post(("stop", "shutting down"))
-                if hasattr(self.plant, "stale") and self.plant.stale() and not driver.stale:
-                    driver.stale = True
-                    driver.post(("stale", f"no robot state for {self.cfg.robot_timeout:g} s"))
-                self.k = k
-                if stepper.robot is not driver.controller.robot:  # configured anew
-                    stepper.robot = driver.controller.robot
-                stepper.log_offset = k - k % ring.size
-                stepper.step(k)
-                end = _ns()
-                self._write_row(k, start, end - start, lateness)
-                if end > deadline + period:
-                    self.overruns += 1
-                    consecutive += 1
-                    if consecutive == self.cfg.max_overruns:
-                        driver.post(("overrun", f"{consecutive} overruns in a row"))
-                else:
-                    consecutive = 0
-                deadline += period
-                behind = _ns() - deadline
-                if behind > period:
-                    missed = behind // period
-                    self.skipped += missed
-                    deadline += missed * period
-                k += 1
-                if stopping and (driver.mode != "stop" or _ns() > give_up):
-                    break  # at rest (hold, or a latched zero command), or stuck
-        except Exception as exc:  # the loop must never die silently
-            self._failed = f"the control loop stopped: {type(exc).__name__}: {exc}"
-            driver.last[:] = 0.0
-        finally:
-            self._done.set()
-
-    def _write_row(self, k: int, start: int, busy: int, lateness: int) -> None:
-        """Step ``k``'s row of the ring beside what the stepper wrote (a few stores), and
-        the strings the io process needs when they change."""
-        d, c, ring = self.driver, self._row_cols, self.ring
-        row = ring.rows[k % ring.size]
-        m = self.stepper.measurement
-        self._latest_q[:] = m.q_true
-        row[c["k"]] = k
-        row[c["t"]] = k * self.dt
-        row[c["mode"]] = MODE_CODES.get(d.mode, 0)
-        row[c["qvel"] : c["qvel"] + len(m.qvel)] = m.qvel
-        g = d.goal
-        if g is None:
-            row[c["goal_id"]] = -1
-        else:
-            row[c["goal_id"]] = g.id
-            row[c["goal_status"]] = GOAL_CODES[g.status]
-            e = g.error
-            row[c["goal_e_pos"]], row[c["goal_e_ori"]] = (math.nan, math.nan) if e is None else e
-        ref = row[c["ref"] : c["ref"] + 13]
-        if d.mode in ("pose", "task") and d._ref is not None:
-            j = min(k - d._k0, len(d._ref) - 1)
-            ref[:3], ref[3:7], ref[7:] = d._ref.position[j], d._ref.quat[j], d._ref.twist[j]
-            row[c["has_ref"]] = 1
-        elif d.mode == "twist":
-            ref[:3], ref[3:7], ref[7:] = d.target.position, d.target.quat, d.target.twist
-            row[c["has_ref"]] = 1
-        else:
-            row[c["has_ref"]] = 0
-        res = d.controller.resolver
-        if d.problem() is not None and hasattr(res, "n_active"):
-            row[c["qp_status"]] = int(res.status)
-            row[c["qp_n_active"]] = res.n_active
-        else:
-            row[c["qp_status"]] = -1
-        row[c["start_ns"]], row[c["busy_ns"]], row[c["late_ns"]] = start, busy, lateness
-        # Strings, only on change (rare): the reason, events, goals, the controller.
-        if d.reason is not self._sent_reason:
-            self._sent_reason = d.reason
-            self._send(("reason", d.reason))
-        if d.event_count != self._sent_events:
-            for event in d.events[
-                len(d.events) - min(d.event_count - self._sent_events, len(d.events)) :
-            ]:
-                self._send(("event", event))
-            self._sent_events = d.event_count
-        if g is not None and (g.id, g.status) != self._sent_goal:
-            self._sent_goal = (g.id, g.status)
-            self._send(("goal", g.id, g.kind, g.reason))
-        if d.controller is not self._sent_controller:
-            self._sent_controller = d.controller
-            self._send(("controller", d.controller.law.name, res.name))
-        if hasattr(self.plant, "max_gap") and k % 100 == 0:
-            self._send(("robot", {"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale}))
-        header = ring.header
-        header[H_LATE], header[H_OVERRUNS], header[H_SKIPPED] = (
-            self.late,
-            self.overruns,
-            self.skipped,
-        )
-        header[H_STEPS], header[H_MAX_LATE] = k + 1, self._max_late
-        header[H_HEAD] = k  # last: the row is complete
-
-    _sent_reason: Any = None
-    _sent_events = 0
-    _sent_goal: Any = None
-    _sent_controller: Any = None
-
-    # -- states ---------------------------------------------------------------------------
-
-    def _forward(self) -> None:
-        """Publish what the io process formats (one Zenoh call per state)."""
-        while True:
-            try:
-                data = self._from_io.recv_bytes()
-            except (EOFError, OSError):
-                return
-            if not data:
-                return
-            self._state = data
-            self._state_event.set()
-            try:
-                self._publisher.put(data)
-            except Exception:
-                return
+        """What the loop reported at its end (empty while it runs)."""
+        pub = self._publisher_thread
+        return {} if pub is None else dict(pub.summary)
 
     # -- requests -------------------------------------------------------------------------
 
@@ -472,19 +253,21 @@ class Service:
             QpikError: The request is refused (the message names the field or cause).
         """
         msg = api.parse_request(kind, payload)
-        d = self.driver
         if kind == "status":
-            if self._state is None:
-                self._state_event.wait(2.0)
-            if self._state is None:
+            pub = self._publisher_thread
+            if pub.latest is None:
+                pub.got_state.wait(2.0)
+            if pub.latest is None:
                 raise QpikError("status: no state yet (the service is starting)")
-            return RawReply(b'{"ok":true,"state":' + self._state + b"}")
-        if self._stop.is_set() or self._done.is_set():
+            return RawReply(b'{"ok":true,"state":' + pub.latest + b"}")
+        if self._stopping:
             raise QpikError(f"{kind}: the service is shutting down")
-        if d.mode in LATCHED and kind not in ("resume", "estop"):
-            raise QpikError(f"{kind}: refused during {d.mode} ({d.reason}): send resume first")
+        _, mode = self._latest()
+        if mode in LATCHED and kind not in ("resume", "estop"):
+            reason = self._formatter.reason
+            raise QpikError(f"{kind}: refused during {mode} ({reason}): send resume first")
         if kind in ("hold", "stop", "estop", "resume"):
-            d.post((kind,))
+            self._post((kind,))
             return {"ok": True}
         handler = getattr(self, f"_request_{kind}")
         return handler(msg)
@@ -496,11 +279,11 @@ class Service:
 
     def _request_servo(self, msg: api.TwistCommand) -> dict:
         twist = np.array([*msg.linear, *msg.angular])
-        self.driver.post(("twist", twist, msg.frame, msg.stamp))
+        self._post(("twist", twist, msg.frame, msg.stamp))
         return {"ok": True}
 
     def _request_move(self, msg: api.PoseGoal) -> dict:
-        q = self._latest_q.copy()
+        q, _ = self._latest()
         with self._check_lock:
             r = self.checker
             r.update(q)
@@ -523,7 +306,7 @@ class Service:
             np.array([p0, p1]), np.array([quat0, quat]), np.array([duration]), self.dt, msg.profile
         )
         goal = self._new_goal("move")
-        self.driver.post(("pose", goal, ref))
+        self._post(("pose", goal.id, _arrays(ref)))
         return {"ok": True, "goal": goal.id, "duration": duration}
 
     def _reachable(self, p: np.ndarray, quat: np.ndarray, q: np.ndarray, field: str) -> np.ndarray:
@@ -539,7 +322,7 @@ class Service:
             ) from None
 
     def _request_joints(self, msg: api.JointGoal) -> dict:
-        r = self.robot
+        r = self.checker
         if len(msg.q) != r.n:
             raise QpikError(
                 f"joints.q: needs {r.n} values, one per joint of {r.name}, got {len(msg.q)}"
@@ -549,7 +332,7 @@ class Service:
         if bad:
             raise QpikError(f"joints.q: {bad}")
         goal = self._new_goal("joints")
-        self.driver.post(("joints", goal, q, msg.duration))
+        self._post(("joints", goal.id, q, msg.duration))
         return {"ok": True, "goal": goal.id}
 
     def _request_task(self, msg: api.TaskRequest) -> dict:
@@ -575,7 +358,7 @@ class Service:
                 f"{mine.base.position})"
             )
         ref = _resampled(build_reference(cfg), self.dt)
-        q = self._latest_q.copy()
+        q, _ = self._latest()
         with self._check_lock:
             r = self.checker
             r.update(q)
@@ -585,7 +368,7 @@ class Service:
             )
             q_start = None if near else self._reachable(ref.position[0], ref.quat[0], q, "task")
         goal = self._new_goal("task")
-        self.driver.post(("task", goal, ref, q_start, None))
+        self._post(("task", goal.id, _arrays(ref), q_start))
         return {
             "ok": True,
             "goal": goal.id,
@@ -605,7 +388,7 @@ class Service:
             raise QpikError("switch.start: one controller at a time (each claims every joint)")
         start = tuple(n for n in msg.start if n in known)
         stop = tuple(n for n in msg.stop if n in known)
-        self.driver.post(("switch", start, stop))
+        self._post(("switch", start, stop))
         reply: dict[str, Any] = {"ok": True}
         if unknown:
             reply["skipped"] = unknown
@@ -629,11 +412,11 @@ class Service:
         task = parse_task_config(data, "configure")
         if task.law.mask != self.spec.task.law.mask:
             raise QpikError("configure.law.mask: the task rows are fixed while the service runs")
-        robot = self.spec.robot()
-        controller = build_controller(task, robot, self.dt)
-        _warm_up(controller, self._latest_q.copy())
-        self.driver.post(("controller", controller, msg.bumpless))
-        data.pop("reference", None) if not self.spec.has_reference else None
+        with self._check_lock:  # built here to refuse what cannot be built (a solver)
+            controller = build_controller(task, self.checker, self.dt)
+        self._post(("configure", data, msg.bumpless))
+        if not self.spec.has_reference:
+            data = {k: v for k, v in data.items() if k != "reference"}
         self._data = data
         return {"ok": True, "law": controller.law.name, "resolver": controller.resolver.name}
 
@@ -644,16 +427,9 @@ class RawReply(NamedTuple):
     data: bytes
 
 
-def _warm_up(controller, q0: np.ndarray) -> None:
-    """One step off the loop: compiled kernels and solver workspaces ready before the
-    first deadline."""
-    from qpik.reference import Sample
-
-    r = controller.robot
-    r.update(q0)
-    for _ in range(3):
-        controller.step(q0, Sample.from_pose(r.position.copy(), r.quat()))
-    controller.reset()
+def _arrays(ref: Reference) -> tuple:
+    """A reference as the arrays the loop rebuilds it from."""
+    return (ref.position, ref.quat, ref.linear_velocity, ref.angular_velocity)
 
 
 def _resampled(ref: Reference, dt: float) -> Reference:
@@ -677,6 +453,3 @@ def find_services(session, timeout: float = 1.0) -> list[str]:
         if reply.ok is not None:
             names.append(str(reply.ok.key_expr).split("/")[1])
     return sorted(set(names))
-
-
-__all__ += ["ServiceUnavailable", "find_services"]

@@ -14,21 +14,23 @@ from hypothesis import strategies as st
 from qpik.errors import ConfigError
 from qpik.service import api
 from qpik.service.driver import ServiceDriver
-from qpik.service.server import Service
+from qpik.service.loop import Loop
+from qpik.service.ring import StepRing
 from qpik.service.spec import load_service
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def service() -> Service:
-    """The default service on the kinematic plant, never started (no session)."""
-    svc = Service(load_service(None, {"simulation.type": "kinematic"}))
-    yield svc
-    svc.ring.close()
+def service() -> Loop:
+    """The default service's loop on the kinematic plant, stepped by hand (no process)."""
+    ring = StepRing(6)
+    loop = Loop(load_service(None, {"simulation.type": "kinematic"}), ring)
+    yield loop
+    ring.close()
 
 
-def _run(svc: Service, k0: int, steps: int) -> list[np.ndarray]:
+def _run(svc: Loop, k0: int, steps: int) -> list[np.ndarray]:
     out = []
     for k in range(k0, k0 + steps):
         out.append(svc.stepper.step(k).copy())

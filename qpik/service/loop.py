@@ -1,0 +1,420 @@
+"""The service's loop process (``python -m qpik.service.loop``): the stepper, the plant and
+the controller, one step per period, nothing else.
+
+It owns its interpreter alone (no Zenoh session unless the robot is remote, no request
+parsing, no telemetry, no files), so nothing competes with it for the GIL. Absolute
+deadlines ``t_k = t_0 + k T``: it sleeps until ``SPIN_NS`` before one and spins the rest
+(``service.spin``: the whole period); a step that starts more than ``T / 10`` after its
+deadline is *late*, one that ends after the next deadline an *overrun*; a loop more than a
+period behind skips the missed deadlines (counted) instead of running steps back to back;
+``max_overruns`` in a row: hold, report ``overrun``.
+
+Requests arrive validated from the service process as frames on a pipe; a reader thread
+puts them in a queue the loop empties at each step boundary, so a step with no request
+costs one test. Each step
+is recorded in the shared-memory ring (the stepper writes straight into it); strings go
+back (a second pipe, through a thread) only when they change.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pickle
+import sys
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from qpik.errors import ConfigError
+from qpik.reference import Reference
+from qpik.run.stepper import Stepper
+from qpik.service.driver import Goal, ServiceDriver
+from qpik.service.publisher import GOAL_STATUS, MODES, Channel
+from qpik.service.ring import HEADER, StepRing
+from qpik.service.spec import ServiceSpec, build_controller
+
+__all__ = ["Loop", "main"]
+
+_ns = time.perf_counter_ns
+MODE_CODES = {m: i for i, m in enumerate(MODES)}
+GOAL_CODES = {s: i for i, s in enumerate(GOAL_STATUS)}
+H = {name: i for i, name in enumerate(HEADER)}
+H_HEAD, H_LATE, H_OVERRUNS, H_SKIPPED = H["head"], H["late"], H["overruns"], H["skipped"]
+H_STEPS, H_MAX_LATE = H["steps"], H["max_late_ns"]
+#: The loop sleeps until this long before a deadline and spins the rest.
+SPIN_NS = 150_000
+
+
+class Loop:
+    """The control loop of a service (see the module docstring).
+
+    Args:
+        spec: The validated service file.
+        ring: The shared step ring (created by the service process).
+        requests: Where request frames come from (None: :meth:`post` only, in-process).
+        events: Where strings go back (None: kept in :attr:`outbox`).
+    """
+
+    def __init__(
+        self, spec: ServiceSpec, ring: StepRing, requests: Channel | None = None,
+        events: Channel | None = None,
+    ) -> None:  # fmt: skip
+        self.spec = spec
+        self.cfg = spec.service
+        self.dt = spec.dt
+        robot = spec.robot()
+        self.robot = robot
+        q0 = spec.start(robot)
+        controller = build_controller(spec.task, robot, self.dt)
+        _warm_up(controller, q0)
+        self.driver = ServiceDriver(
+            robot, controller, self.dt, self._deceleration(robot), self.cfg.twist_timeout,
+            self.cfg.goal_timeout,
+        )  # fmt: skip
+        self.plant = self._build_plant(q0)
+        from qpik.task import build_safety
+
+        self.stepper = Stepper(
+            robot, self.driver, self.plant, None, build_safety(spec.task, controller, self.dt)
+        )
+        self.ring = ring
+        self._row_cols = {k: a for k, (a, _) in ring.cols.items()}
+        self._requests, self._events = requests, events
+        self.inbox: deque = deque()
+        self._parent = os.getppid()
+        self.outbox: deque = deque(maxlen=100_000)
+        self._outbox_event = threading.Event()
+        self._stop = threading.Event()
+        self._failed: str | None = None
+        self.k = 0
+        self.late = self.overruns = self.skipped = 0
+        self._max_late = 0
+        self._sent_reason: Any = None
+        self._sent_events = 0
+        self._sent_goal: Any = None
+        self._sent_controller: Any = None
+
+    def _deceleration(self, robot) -> np.ndarray:
+        d = self.cfg.deceleration
+        if d is None:
+            accel = self.spec.task.resolver.limits.acceleration
+            d = accel if self.spec.task.resolver.name == "qp" and accel is not None else 5.0
+        if isinstance(d, list):
+            if len(d) != robot.n:
+                raise ConfigError(f"service.deceleration: needs {robot.n} values, got {len(d)}")
+            return np.asarray(d, dtype=float)
+        return np.full(robot.n, float(d))
+
+    def _build_plant(self, q0: np.ndarray):
+        if self.spec.task.robot.interface == "remote":
+            from qpik.service.remote import RemotePlant
+
+            return RemotePlant(self.robot.n, self.dt, self.cfg.robot_timeout)
+        sim = self.spec.task.simulation
+        if sim.script is not None:
+            raise ConfigError(
+                "simulation.script: a service switches on request (switch), not by script"
+            )
+        if sim.type == "physics":
+            from qpik.run.physics import PhysicsPlant
+
+            return PhysicsPlant(self.robot, sim, q0, self.dt, 0)
+        from qpik.run.kinematic import KinematicPlant
+
+        return KinematicPlant(q0, self.dt)
+
+    def _send(self, msg: tuple) -> None:
+        """Queue a message for the service process (never blocks the loop)."""
+        self.outbox.append(msg)
+        self._outbox_event.set()
+
+    def _send_out(self) -> None:
+        while True:
+            self._outbox_event.wait(0.5)
+            self._outbox_event.clear()
+            while self.outbox:
+                msg = self.outbox.popleft()
+                if msg is None:
+                    return
+                try:
+                    self._events.send_bytes(pickle.dumps(msg))  # type: ignore[union-attr]
+                except (OSError, ValueError):
+                    return
+
+    def _read_requests(self) -> None:
+        """The request reader thread: frames into the inbox the loop empties at each step
+        boundary (blocked in ``read`` it holds no lock the loop needs)."""
+        while True:
+            try:
+                msg = pickle.loads(self._requests.recv_bytes())  # type: ignore[union-attr]
+            except (EOFError, OSError):
+                self.inbox.append(("shutdown",))  # the service process is gone
+                return
+            self.inbox.append(msg)
+
+    def post(self, msg: tuple) -> None:
+        """One validated request (see :meth:`qpik.service.server.Service.handle`)."""
+        kind, d = msg[0], self.driver
+        if kind in ("pose", "task"):
+            gid, arrays = msg[1], msg[2]
+            ref = Reference(self.dt, *arrays)
+            goal = Goal(gid, "move" if kind == "pose" else "task")
+            d.post(("pose", goal, ref) if kind == "pose" else ("task", goal, ref, msg[3], None))
+        elif kind == "joints":
+            d.post(("joints", Goal(msg[1], "joints"), msg[2], msg[3]))
+        elif kind == "configure":
+            _, task, bumpless = msg
+            from qpik.config import parse_task_config
+
+            controller = build_controller(
+                parse_task_config(task, "configure"), self.spec.robot(), self.dt
+            )
+            _warm_up(
+                controller,
+                self.stepper.measurement.q if self.stepper.measurement else self.robot.q_home(),
+            )
+            d.post(("controller", controller, bumpless))
+        elif kind == "shutdown":
+            self._stop.set()
+        else:  # twist, switch, hold, stop, estop, resume
+            d.post(msg)
+
+    def summary(self) -> dict:
+        """What the loop process knows of the run: counts, the twist latency."""
+        s: dict[str, Any] = {}
+        lat = np.asarray(self.driver.twist_latency) * 1e3
+        if len(lat):
+            s["twist_to_command_ms"] = {
+                "p50": float(np.median(lat)),
+                "p99": float(np.percentile(lat, 99)),
+                "count": len(lat),
+            }
+        if hasattr(self.plant, "max_gap"):
+            s["robot_max_gap_ms"] = self.plant.max_gap * 1e3
+        if self._failed:
+            s["failed"] = self._failed
+        s["at_rest"] = not self.driver.last.any()
+        return s
+
+    def run(self) -> None:
+        """Run until stopped (``shutdown``, or the service process gone), then report."""
+        sender = None
+        if self._requests is not None:
+            threading.Thread(target=self._read_requests, name="qpik-requests", daemon=True).start()
+        if self._events is not None:
+            sender = threading.Thread(target=self._send_out, name="qpik-events", daemon=True)
+            sender.start()
+        c = self.driver.controller
+        self._send(("controller", c.law.name, c.resolver.name))
+        self._loop()
+        self._send(("summary", self.summary()))
+        self._send(None)
+        if sender is not None:
+            sender.join(timeout=10.0)
+        self.ring.set("done", 1)
+
+    def _loop(self) -> None:
+        period = round(self.dt * 1e9)
+        stepper, driver, ring, inbox = self.stepper, self.driver, self.ring, self.inbox
+        late_ns = period // 10
+        spin_ns = period if self.cfg.spin else SPIN_NS
+        stepper.log = ring.steplog()
+        stepper.reset()
+        stepper.log.diagnostics = None  # the resolver may change at run time
+        if stepper.safety is not None:
+            stepper.log.safety = ring.safety_record()
+        else:
+            ring.col("safety")[:] = -1
+        deadline = _ns() + period
+        k = 0
+        stopping = False
+        consecutive = 0
+        try:
+            while True:
+                wait = deadline - _ns()
+                if wait > spin_ns:
+                    time.sleep((wait - spin_ns) / 1e9)
+                while _ns() < deadline:
+                    pass
+                start = _ns()
+                lateness = start - deadline
+                if lateness > late_ns:
+                    self.late += 1
+                self._max_late = max(self._max_late, lateness)
+                while inbox:
+                    self.post(inbox.popleft())
+                if (k & 127) == 0 and os.getppid() != self._parent:
+                    self._stop.set()  # the service process is gone: stop the arm, exit
+                if self._stop.is_set() and not stopping:
+                    stopping = True
+                    give_up = _ns() + 30_000_000_000
+                    driver.post(("stop", "shutting down"))
+                if hasattr(self.plant, "stale") and self.plant.stale() and not driver.stale:
+                    driver.stale = True
+                    driver.post(("stale", f"no robot state for {self.cfg.robot_timeout:g} s"))
+                self.k = k
+                if stepper.robot is not driver.controller.robot:  # configured anew
+                    stepper.robot = driver.controller.robot
+                stepper.log_offset = k - k % ring.size
+                stepper.step(k)
+                end = _ns()
+                self._write_row(k, start, end - start, lateness)
+                if end > deadline + period:
+                    self.overruns += 1
+                    consecutive += 1
+                    if consecutive == self.cfg.max_overruns:
+                        driver.post(("overrun", f"{consecutive} overruns in a row"))
+                else:
+                    consecutive = 0
+                deadline += period
+                behind = _ns() - deadline
+                if behind > period:
+                    missed = behind // period
+                    self.skipped += missed
+                    deadline += missed * period
+                k += 1
+                if stopping and (driver.mode != "stop" or _ns() > give_up):
+                    break  # at rest (hold, or a latched zero command), or stuck
+        except Exception as exc:  # the loop must never die silently
+            self._failed = f"the control loop stopped: {type(exc).__name__}: {exc}"
+            driver.last[:] = 0.0
+        finally:
+            pass
+
+    def _write_row(self, k: int, start: int, busy: int, lateness: int) -> None:
+        """Step ``k``'s row of the ring beside what the stepper wrote (a few stores), and
+        the strings the io process needs when they change."""
+        d, c, ring = self.driver, self._row_cols, self.ring
+        row = ring.rows[k % ring.size]
+        m = self.stepper.measurement
+        row[c["k"]] = k
+        row[c["t"]] = k * self.dt
+        row[c["mode"]] = MODE_CODES.get(d.mode, 0)
+        row[c["qvel"] : c["qvel"] + len(m.qvel)] = m.qvel
+        g = d.goal
+        if g is None:
+            row[c["goal_id"]] = -1
+        else:
+            row[c["goal_id"]] = g.id
+            row[c["goal_status"]] = GOAL_CODES[g.status]
+            e = g.error
+            row[c["goal_e_pos"]], row[c["goal_e_ori"]] = (math.nan, math.nan) if e is None else e
+        ref = row[c["ref"] : c["ref"] + 13]
+        if d.mode in ("pose", "task") and d._ref is not None:
+            j = min(k - d._k0, len(d._ref) - 1)
+            ref[:3], ref[3:7], ref[7:] = d._ref.position[j], d._ref.quat[j], d._ref.twist[j]
+            row[c["has_ref"]] = 1
+        elif d.mode == "twist":
+            ref[:3], ref[3:7], ref[7:] = d.target.position, d.target.quat, d.target.twist
+            row[c["has_ref"]] = 1
+        else:
+            row[c["has_ref"]] = 0
+        res = d.controller.resolver
+        if d.problem() is not None and hasattr(res, "n_active"):
+            row[c["qp_status"]] = int(res.status)
+            row[c["qp_n_active"]] = res.n_active
+        else:
+            row[c["qp_status"]] = -1
+        row[c["start_ns"]], row[c["busy_ns"]], row[c["late_ns"]] = start, busy, lateness
+        # Strings, only on change (rare): the reason, events, goals, the controller.
+        if d.reason is not self._sent_reason:
+            self._sent_reason = d.reason
+            self._send(("reason", d.reason))
+        if d.event_count != self._sent_events:
+            for event in d.events[
+                len(d.events) - min(d.event_count - self._sent_events, len(d.events)) :
+            ]:
+                self._send(("event", event))
+            self._sent_events = d.event_count
+        if g is not None and (g.id, g.status) != self._sent_goal:
+            self._sent_goal = (g.id, g.status)
+            self._send(("goal", g.id, g.kind, g.reason))
+        if d.controller is not self._sent_controller:
+            self._sent_controller = d.controller
+            self._send(("controller", d.controller.law.name, res.name))
+        if hasattr(self.plant, "max_gap") and k % 100 == 0:
+            self._send(("robot", {"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale}))
+        header = ring.header
+        header[H_LATE], header[H_OVERRUNS], header[H_SKIPPED] = (
+            self.late,
+            self.overruns,
+            self.skipped,
+        )
+        header[H_STEPS], header[H_MAX_LATE] = k + 1, self._max_late
+        header[H_HEAD] = k  # last: the row is complete
+
+    _sent_reason: Any = None
+    _sent_events = 0
+    _sent_goal: Any = None
+    _sent_controller: Any = None
+
+
+def _warm_up(controller, q0: np.ndarray) -> None:
+    """One step off the loop: compiled kernels and solver workspaces ready before the
+    first deadline."""
+    from qpik.reference import Sample
+
+    r = controller.robot
+    r.update(q0)
+    for _ in range(3):
+        controller.step(q0, Sample.from_pose(r.position.copy(), r.quat()))
+    controller.reset()
+
+
+def main() -> None:
+    """``python -m qpik.service.loop READ_FD WRITE_FD``: the first frame is the config."""
+    import contextlib
+    import signal
+
+    # The service process handles the signals and tells this one to stop.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    requests = Channel(int(sys.argv[1]), None)
+    events = Channel(None, int(sys.argv[2]))
+    cfg = pickle.loads(requests.recv_bytes())
+    from qpik.service.spec import load_service
+
+    ring = StepRing(cfg["n"], cfg["size"], cfg["ring"])
+    try:
+        spec = load_service(cfg["data"])
+        spec.base_dir = (
+            None if cfg["base_dir"] is None else __import__("pathlib").Path(cfg["base_dir"])
+        )
+        loop = Loop(spec, ring, requests, events)
+        if loop.plant.__class__.__name__ == "RemotePlant":
+            _connect_remote(loop, cfg)
+    except Exception as exc:
+        with contextlib.suppress(OSError):
+            events.send_bytes(pickle.dumps(("error", str(exc).splitlines()[0])))
+        ring.close()
+        return
+    events.send_bytes(pickle.dumps(("ready",)))
+    sys.setswitchinterval(1e-4)
+    try:
+        loop.run()
+    finally:
+        session = getattr(loop, "_session", None)
+        if session is not None:
+            session.close()
+        ring.close()
+
+
+def _connect_remote(loop: Loop, cfg: dict) -> None:
+    """The remote robot's topics on a session of this process's own."""
+    from qpik.service.transport import open_session
+
+    c = loop.cfg
+    auth = c.auth
+    loop._session = open_session(
+        cfg["listen"], list(c.connect) + list(cfg["service_endpoints"]), c.zenoh_config,
+        auth.user if auth else None, auth.password if auth else None,
+    )  # fmt: skip
+    loop.plant.connect(loop._session, c.name)
+
+
+if __name__ == "__main__":
+    main()
