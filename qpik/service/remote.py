@@ -4,7 +4,6 @@ velocity commands on ``qpik/<name>/robot/command``. ``qpik robot-sim`` is such a
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
@@ -49,52 +48,57 @@ class RemotePlant:
     def __init__(self, n: int, dt: float, timeout: float = 0.1) -> None:
         self.n, self.dt, self.timeout = n, float(dt), float(timeout)
         self._q, self._qvel = np.zeros(n), np.zeros(n)
-        self._rx_q, self._rx_qvel = np.zeros(n), np.zeros(n)
-        self._lock = threading.Lock()
         self._seen = 0.0  # [s] monotonic time of the last state
         self._seq = -1
         self.max_gap = 0.0  # [s] the longest silence seen
-        self._first = threading.Event()
         self._measurement = Measurement(self._q, self._qvel, self._q)
         self._pub = None
 
     def connect(self, session, name: str, wait: float = 10.0) -> None:
-        """Subscribe to the robot's state and wait for the first one.
+        """Subscribe to the robot's state (a ring of one in Zenoh, read by the loop itself:
+        no callback thread competes with it) and wait for the first one.
 
         Raises:
             QpikError: No state within ``wait`` seconds.
         """
-        self._sub = session.declare_subscriber(key(name, "robot", "state"), self._on_state)
-        self._pub = session.declare_publisher(key(name, "robot", "command"))
-        if not self._first.wait(wait):
-            raise QpikError(
-                f"robot.interface: no joint state on {key(name, 'robot', 'state')} within "
-                f"{wait:g} s (start the robot, e.g. qpik robot-sim, connected to this service)"
-            )
+        import zenoh
 
-    def _on_state(self, sample) -> None:
+        self._sub = session.declare_subscriber(
+            key(name, "robot", "state"), zenoh.handlers.RingChannel(1)
+        )
+        self._pub = session.declare_publisher(key(name, "robot", "command"))
+        deadline = time.monotonic() + wait
+        while not self._poll():
+            if time.monotonic() > deadline:
+                raise QpikError(
+                    f"robot.interface: no joint state on {key(name, 'robot', 'state')} within "
+                    f"{wait:g} s (start the robot, e.g. qpik robot-sim, connected to this service)"
+                )
+            time.sleep(0.01)
+
+    def _poll(self) -> bool:
+        """Take the newest state Zenoh holds, if a new one came; whether one did."""
+        sample = self._sub.try_recv()
+        if sample is None:
+            return False
         v = unpack(sample.payload.to_bytes(), 2 + 2 * self.n)
         if v is None:
-            return  # a malformed state is ignored (and the robot goes stale if it persists)
-        n = self.n
-        now = time.monotonic()
-        with self._lock:
-            if self._seen:
-                self.max_gap = max(self.max_gap, now - self._seen)
-            self._rx_q[:] = v[2 : 2 + n]
-            self._rx_qvel[:] = v[2 + n :]
-            self._seq = int(v[0])
-            self._seen = now
-        self._first.set()
+            return False  # a malformed state is ignored (the robot goes stale if it persists)
+        n, now = self.n, time.monotonic()
+        if self._seen:
+            self.max_gap = max(self.max_gap, now - self._seen)
+        self._q[:] = v[2 : 2 + n]
+        self._qvel[:] = v[2 + n :]
+        self._seq = int(v[0])
+        self._seen = now
+        return True
 
     def stale(self) -> bool:
         """Whether the robot has been silent for longer than the timeout."""
         return time.monotonic() - self._seen > self.timeout
 
     def measure(self) -> Measurement:
-        with self._lock:
-            self._q[:] = self._rx_q
-            self._qvel[:] = self._rx_qvel
+        self._poll()
         return self._measurement
 
     def apply(self, qd: np.ndarray, k: int) -> None:

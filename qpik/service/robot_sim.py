@@ -6,7 +6,6 @@ seconds: zero velocity)."""
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 
@@ -54,10 +53,12 @@ class RobotSim:
     def start(self, listen: list[str], connect: list[str], user=None, password=None) -> None:
         self.session = open_session(listen, connect, None, user, password)
         self._pub = self.session.declare_publisher(key(self.name, "robot", "state"))
+        import zenoh
+
+        # Read by the loop itself (a ring of one): no callback thread competes with it.
         self._sub = self.session.declare_subscriber(
-            key(self.name, "robot", "command"), self._on_cmd
+            key(self.name, "robot", "command"), zenoh.handlers.RingChannel(1)
         )
-        sys.setswitchinterval(1e-4)  # the command callback never waits long for the GIL
         self._thread = threading.Thread(target=self._loop, name="qpik-robot-sim", daemon=True)
         self._thread.start()
 
@@ -87,6 +88,9 @@ class RobotSim:
                 time.sleep((wait - SPIN_NS) / 1e9)
             while _ns() < deadline:
                 pass
+            sample = self._sub.try_recv()
+            if sample is not None:
+                self._on_cmd(sample)
             m = self.plant.measure()
             with self._lock:
                 fresh = time.monotonic() - self._cmd_seen <= self.watchdog
