@@ -37,13 +37,27 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process [s] (Linux /proc)."""
+def _stat(pid: int) -> list[str] | None:
     try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except OSError:
-        return float("nan")
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        return None
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] of a process and its children (the service's loop
+    process), from Linux /proc."""
+    total, found = 0.0, False
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        fields = _stat(int(entry.name))
+        if fields is None:
+            continue
+        if int(entry.name) == pid or int(fields[1]) == pid:  # fields[1]: the parent's pid
+            total += int(fields[11]) + int(fields[12])
+            found = True
+    return total / os.sysconf("SC_CLK_TCK") if found else float("nan")
 
 
 class _Proc:
@@ -102,7 +116,7 @@ def _pct(values, scale: float = 1.0) -> dict:
 
 
 def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, int], None]) -> dict:
-    from qpik.client import Client
+    from qpik.client import Client, RequestError
 
     port = _free_port()
     record = Path(tempfile.mkdtemp(prefix="qpik-bench-service-"))
@@ -129,9 +143,16 @@ def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, i
             round_trips: list[float] = []
             n = round(seconds * 100)
             next_status = wall0
+            holds = 0
             for i in range(n):
                 sign = 1.0 if (i // 100) % 2 == 0 else -1.0
-                client.servo(linear=[0.0, 0.05 * sign, 0.0])
+                try:
+                    client.servo(linear=[0.0, 0.05 * sign, 0.0])
+                except RequestError as exc:  # the loop held after overruns: count, resume
+                    if "overrun" not in str(exc):
+                        raise
+                    holds += 1
+                    client.resume()
                 now = time.monotonic()
                 if now >= next_status:
                     t0 = time.perf_counter()
@@ -156,6 +177,7 @@ def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, i
             "steps": loop["steps"],
             "late_pct": 100.0 * loop["late"] / max(loop["steps"], 1),
             "overruns": loop["overruns"],
+            "overrun_holds": holds,
             "skipped": loop["skipped"],
             "period_ms": loop.get("period_ms", {}),
             "twist_to_command_ms": summary.get("twist_to_command_ms", {}),

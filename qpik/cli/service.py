@@ -93,6 +93,19 @@ def serve(
     spin: Annotated[
         bool, typer.Option("--spin", help="Busy-wait each period (a core of its own).")
     ] = False,
+    rerun: Annotated[
+        str | None,
+        typer.Option(
+            help="Live Rerun stream: spawn, serve (a web viewer), off, or a viewer's address "
+            "rerun+http://HOST:PORT/proxy."
+        ),
+    ] = None,
+    rerun_web_port: Annotated[
+        int | None, typer.Option(help="--rerun serve: the web viewer's port (default 9090).")
+    ] = None,
+    rerun_grpc_port: Annotated[
+        int | None, typer.Option(help="--rerun serve: the stream's gRPC port (default 9876).")
+    ] = None,
 ) -> None:
     """Run the controller online until SIGINT/SIGTERM: robots and clients connect over
     Zenoh. On a signal the arm decelerates to rest, the final state is published, the
@@ -108,6 +121,12 @@ def serve(
             overrides["service.telemetry_hz"] = telemetry_hz
         if spin:
             overrides["service.spin"] = True
+        if rerun is not None:
+            overrides["service.rerun"] = rerun
+        if rerun_web_port is not None:
+            overrides["service.rerun_web_port"] = rerun_web_port
+        if rerun_grpc_port is not None:
+            overrides["service.rerun_grpc_port"] = rerun_grpc_port
         spec = load_service(service, overrides)
         svc = Service(spec)
         svc.start()

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from qpik._schema import (
     Duration,
@@ -82,8 +82,24 @@ class ServiceConfig(StrictModel):
     """Require this user/password from every participant."""
     record: str | None = None
     """A folder to record the service's steps into (steps.csv, summary.json, run.rrd)."""
+    rerun: str = "off"
+    """Live Rerun stream: off, spawn (a local viewer), serve (a web viewer) or a viewer's address rerun+http://HOST:PORT/proxy."""
+    rerun_web_port: Annotated[int, Field(ge=1, le=65535)] | None = None
+    """serve: the web viewer's port (default 9090)."""
+    rerun_grpc_port: Annotated[int, Field(ge=1, le=65535)] | None = None
+    """serve: the port of the gRPC stream the web viewer reads (default 9876)."""
     robot_timeout: Annotated[float, Field(gt=0, le=10.0)] = 0.25
     """[s] remote robot: no joint state for this long stops commanding it ('robot_stale', until resume)."""
+
+    @field_validator("rerun")
+    @classmethod
+    def _rerun(cls, v: str) -> str:
+        from qpik.service.live import check_mode
+
+        try:
+            return check_mode(v)
+        except ConfigError as exc:
+            raise ValueError(str(exc).removeprefix("service.rerun: ")) from None
 
 
 class Orientation(StrictModel):

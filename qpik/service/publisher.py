@@ -185,8 +185,11 @@ class Publisher(threading.Thread):
         alive: Whether the loop process still runs.
     """
 
-    def __init__(self, ring, fmt, events, every, publish, recorder=None, alive=lambda: True):
+    def __init__(
+        self, ring, fmt, events, every, publish, recorder=None, alive=lambda: True, live=None
+    ):
         super().__init__(name="qpik-publisher", daemon=True)
+        self.live = live  # a qpik.service.live.LiveRerun, or None
         self.ring, self.fmt, self.events = ring, fmt, events
         self.every, self.publish, self.recorder, self.alive = every, publish, recorder, alive
         self.summary: dict = {}
@@ -227,7 +230,7 @@ class Publisher(threading.Thread):
                     if self.recorder is not None:
                         self.recorder.add(rows, dropped=first - last - 1)
                     for i in np.flatnonzero(ks % self.every == 0):
-                        self._out(dumps(self.fmt.state(rows[i])))
+                        self._out(self.fmt.state(rows[i]))
                     last, last_row = head, rows[-1]
                 done = ring.get("done") > 0 or (self._eof and not self.alive())
                 if done and int(ring.get("head")) == last:
@@ -235,7 +238,7 @@ class Publisher(threading.Thread):
                     if last_row is not None:
                         final = self.fmt.state(last_row)
                         final["final"] = True
-                        self._out(dumps(final))
+                        self._out(final)
                     return
                 if self._eof and not self.alive() and not self.ready.is_set():
                     self.error = self.error or "the loop process exited"
@@ -245,9 +248,17 @@ class Publisher(threading.Thread):
         finally:
             if self.recorder is not None:
                 self.recorder.close(self.summary)
+            if self.live is not None:
+                self.live.close()
 
-    def _out(self, data: bytes) -> None:
+    def _out(self, state: dict) -> None:
+        data = dumps(state)
         self.latest = data
         self.got_state.set()
         with contextlib.suppress(Exception):  # a session closing at shutdown
             self.publish(data)
+        if self.live is not None:
+            try:
+                self.live.log(state)
+            except Exception:  # a viewer gone: the stream stops, the service goes on
+                self.live = None

@@ -157,10 +157,21 @@ class Service:
                 self.spec.base_dir, self.ring, self.dt,
             )  # fmt: skip
         every = max(1, round(1.0 / (self.cfg.telemetry_hz * self.dt)))
+        live = None
+        if self.cfg.rerun != "off":
+            from qpik.service.live import LiveRerun
+
+            try:
+                live = LiveRerun(
+                    self.cfg.rerun, self.spec.robot(), self.name, self.cfg.rerun_web_port
+                )
+            except Exception as exc:
+                raise ConfigError(f"service.rerun: {str(exc).splitlines()[0]}") from None
+            self.viewer = live.where
         proc = self._loop_proc
         self._publisher_thread = pub = Publisher(
             self.ring, self._formatter, events, every, self._state_pub.put, recorder,
-            alive=lambda: proc.poll() is None,
+            alive=lambda: proc.poll() is None, live=live,
         )  # fmt: skip
         pub.start()
         if not pub.ready.wait(START_TIMEOUT) or pub.error:
@@ -183,9 +194,10 @@ class Service:
     def where(self) -> str:
         """One line: where the service listens and its key prefix."""
         listen = ", ".join(self.cfg.listen) or "no endpoint"
+        viewer = f", Rerun web viewer {self.viewer}" if getattr(self, "viewer", "") else ""
         return (
             f"qpik service {self.name!r} listening on {listen}, keys qpik/{self.name}/**, "
-            f"{1 / self.dt:g} Hz"
+            f"{1 / self.dt:g} Hz{viewer}"
         )
 
     @property

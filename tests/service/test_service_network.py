@@ -100,3 +100,25 @@ def test_two_services_and_two_clients_through_a_router(launch):
     finally:
         for c in made:
             c.close()
+
+
+def test_live_rerun_web_viewer_is_served(launch, clients):
+    """`--rerun serve` streams the states to a Rerun web viewer on the given port: the
+    viewer answers over HTTP while the service runs, and the service still serves."""
+    import urllib.request
+
+    web, grpc = free_port(), free_port()
+    _, port = serve(
+        launch, "--plant", "kinematic", "--rerun", "serve",
+        "--rerun-web-port", str(web), "--rerun-grpc-port", str(grpc),
+    )  # fmt: skip
+    with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as page:
+        assert page.status == 200 and b"html" in page.read(2000).lower()
+    assert clients(port).move_to([0.55, -0.2, 1.1], duration=0.5, wait=True)["ok"]
+
+
+def test_bad_rerun_mode_is_one_line(launch):
+    """An unknown --rerun mode is refused before anything starts, naming the field."""
+    proc = launch("serve", "--rerun", "hologram", "--listen", endpoint(free_port()), ready=None)
+    assert proc.wait(timeout=60) == 2
+    assert "service.rerun" in proc.output and "Traceback" not in proc.output

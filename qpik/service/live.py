@@ -1,0 +1,120 @@
+"""The service's live Rerun stream (``qpik serve --rerun spawn | serve | ADDRESS``): the
+arm, the tool frame, the reference and the errors at the telemetry rate, in the entity
+layout of a batch recording (``<service>/robot/<body>``, ``<service>/ee``,
+``reference/frame``, ``<service>/plots/<series>``). Logged from the service process's
+publisher thread, never from the loop."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from qpik.errors import ConfigError
+from qpik.model.robot import Robot
+
+__all__ = ["LiveRerun", "check_mode"]
+
+
+def check_mode(mode: str) -> str:
+    """``off``, ``spawn``, ``serve`` or a viewer's gRPC address (``rerun+http://...``).
+
+    Raises:
+        ConfigError: Anything else.
+    """
+    if mode in ("off", "spawn", "serve") or mode.startswith(("rerun+http://", "rerun+https://")):
+        return mode
+    raise ConfigError(
+        f"service.rerun: off, spawn, serve or a viewer address rerun+http://HOST:PORT/proxy, "
+        f"got {mode!r}"
+    )
+
+
+class LiveRerun:
+    """A live recording stream of the service's states.
+
+    Args:
+        mode: See :func:`check_mode`.
+        robot: The robot (its model's bodies and geoms).
+        name: The service's name (the entity prefix).
+        web_port: ``serve``: the web viewer's port (default Rerun's 9090).
+        grpc_port: ``serve``: the gRPC port the web viewer reads (default Rerun's 9876).
+    """
+
+    def __init__(
+        self, mode: str, robot: Robot, name: str, web_port: int | None = None,
+        grpc_port: int | None = None,
+    ) -> None:  # fmt: skip
+        import rerun as rr
+
+        from qpik.sinks.rerun import _geom_archetype, _xyzw
+
+        self._rr, self._xyzw = rr, _xyzw
+        self.robot, self.name = robot, name
+        self.rec = rec = rr.RecordingStream(f"qpik-{name}")
+        self.where = ""
+        if mode == "spawn":
+            rec.spawn(connect=True)
+        elif mode == "serve":
+            url = rec.serve_grpc(grpc_port=grpc_port)
+            rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=url)
+            self.where = f"http://127.0.0.1:{web_port or 9090}/?url={url}"
+        else:
+            rec.connect_grpc(mode)
+        model = robot.model
+        self._data = mujoco.MjData(model)
+        self._bodies = sorted({int(model.geom_bodyid[g]) for g in range(model.ngeom)} - {0})
+        self._paths = [f"{name}/robot/{model.body(b).name or f'body{b}'}" for b in self._bodies]
+        for body, path in zip(self._bodies, self._paths, strict=True):
+            for g in range(model.ngeom):
+                if int(model.geom_bodyid[g]) != body:
+                    continue
+                arch = _geom_archetype(model, g, model.geom_rgba[g].copy())
+                if arch is None:
+                    continue
+                rec.log(
+                    f"{path}/geom_{g}",
+                    rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])),
+                    static=True,
+                )  # fmt: skip
+                rec.log(f"{path}/geom_{g}", arch, static=True)
+        rec.log(f"{name}/ee", rr.TransformAxes3D(0.1), static=True)
+        rec.log("reference/frame", rr.TransformAxes3D(0.15), static=True)
+
+    def log(self, state: dict) -> None:
+        """One state (the state stream's dict)."""
+        rr, rec, name, xyzw = self._rr, self.rec, self.name, self._xyzw
+        rec.set_time("step", sequence=state["k"])
+        rec.set_time("time", duration=state["t"])
+        model, data = self.robot.model, self._data
+        data.qpos[self.robot.qpos_idx] = state["q"]
+        mujoco.mj_kinematics(model, data)
+        for body, path in zip(self._bodies, self._paths, strict=True):
+            rec.log(
+                path, rr.Transform3D(translation=data.xpos[body], quaternion=xyzw(data.xquat[body]))
+            )
+        rec.log(
+            f"{name}/ee",
+            rr.Transform3D(
+                translation=state["position"], quaternion=xyzw(np.asarray(state["quat"]))
+            ),
+        )
+        ref = state.get("reference")
+        if ref is not None:
+            rec.log(
+                "reference/frame",
+                rr.Transform3D(
+                    translation=ref["position"], quaternion=xyzw(np.asarray(ref["quat"]))
+                ),
+            )
+        for series in ("e_pos", "e_ori", "manipulability", "cond"):
+            value = state.get(series)
+            if value is not None:
+                rec.log(f"{name}/plots/{series}", rr.Scalars(float(value)))
+        for i, joint in enumerate(self.robot.joint_names):
+            rec.log(f"{name}/plots/qd/{joint}", rr.Scalars(state["qd"][i]))
+        rec.log(
+            f"{name}/status", rr.TextDocument(f"{state['mode']} {state.get('reason', '')}".strip())
+        )
+
+    def close(self) -> None:
+        self.rec.flush()
