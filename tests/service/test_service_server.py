@@ -293,3 +293,34 @@ def test_two_services_with_one_name_and_the_list(launch, tmp_path):
         capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert json.loads(listed.stdout) == ["solo"]
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["no_such_service"], "service file not found"),
+        (["--plant", "warp"], "--plant"),
+        (["--rate", "0"], "service.rate"),
+        (["--user", "op"], "--password"),
+    ],
+)
+def test_serve_refuses_bad_input_in_one_line(args, expected):
+    """A bad service file or flag: one error line naming it, exit 2, no traceback, and
+    nothing left running."""
+    done = subprocess.run(
+        [sys.executable, "-m", "qpik", "serve", *args, "--listen", endpoint(free_port())],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert expected in done.stderr and "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_busy_port_is_one_line(launch):
+    """A second service on a port already taken says so in one line (exit 2)."""
+    _, port = serve(launch, "--plant", "kinematic", "--name", "first")
+    second = launch(
+        "serve", "--plant", "kinematic", "--name", "second", "--listen", endpoint(port), ready=None
+    )
+    assert second.wait(timeout=90) == 2
+    assert "Address already in use" in second.output and "Traceback" not in second.output
