@@ -115,7 +115,10 @@ def _pct(values, scale: float = 1.0) -> dict:
     }
 
 
-def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, int], None]) -> dict:
+def _one(
+    setup: str, seconds: float, spin: bool, progress: Callable[[str, int, int], None],
+    pin: int | None = None,
+) -> dict:  # fmt: skip
     from qpik.client import Client, RequestError
 
     port = _free_port()
@@ -124,6 +127,8 @@ def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, i
     args = ["serve", "--listen", f"tcp/127.0.0.1:{port}", "--record", str(record / "rec")]
     if spin:
         args += ["--spin"]
+    if pin is not None:
+        args += ["--cpu", str(pin)]
     try:
         if setup == "remote":
             robot_port = _free_port()
@@ -131,6 +136,9 @@ def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, i
             procs.append(sim)
             sim.wait_for("robot-sim")
             args += ["--plant", "remote", "--connect", f"tcp/127.0.0.1:{robot_port}"]
+        mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+        if pin is not None and mine is not None and len(mine) > 1:
+            os.sched_setaffinity(0, mine - {pin})  # the client too keeps off the loop's CPU
         service = _Proc(args)
         procs.append(service)
         service.wait_for("listening")
@@ -172,7 +180,9 @@ def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, i
         summary = json.loads((record / "rec" / "summary.json").read_text())
         loop = summary["loop"]
         row = {
-            "setup": setup + (" (spin)" if spin else ""),
+            "setup": setup
+            + (" (spin)" if spin else "")
+            + (f" (cpu {pin})" if pin is not None else ""),
             "seconds": seconds,
             "steps": loop["steps"],
             "late_pct": 100.0 * loop["late"] / max(loop["steps"], 1),
@@ -195,6 +205,8 @@ def _one(setup: str, seconds: float, spin: bool, progress: Callable[[str, int, i
     finally:
         for p in procs:
             p.kill()
+        if pin is not None and hasattr(os, "sched_setaffinity"):
+            os.sched_setaffinity(0, range(os.cpu_count() or 1))
 
 
 def run_service_bench(
@@ -205,9 +217,11 @@ def run_service_bench(
     """Measure the service (see the module docstring); rows per set-up, also written to
     ``out/service.json``."""
     progress = progress or (lambda *_: None)
+    last_cpu = max(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     rows = [
         _one("embedded", seconds, False, progress),
         _one("embedded", seconds, True, progress),
+        _one("embedded", seconds, True, progress, pin=last_cpu),
         _one("remote", seconds, False, progress),
     ]
     if out is not None:

@@ -93,6 +93,9 @@ def serve(
     spin: Annotated[
         bool, typer.Option("--spin", help="Busy-wait each period (a core of its own).")
     ] = False,
+    cpu: Annotated[
+        int | None, typer.Option(help="Pin the loop process to this CPU (Linux).")
+    ] = None,
     rerun: Annotated[
         str | None,
         typer.Option(
@@ -121,6 +124,8 @@ def serve(
             overrides["service.telemetry_hz"] = telemetry_hz
         if spin:
             overrides["service.spin"] = True
+        if cpu is not None:
+            overrides["service.cpu"] = cpu
         if rerun is not None:
             overrides["service.rerun"] = rerun
         if rerun_web_port is not None:

@@ -68,6 +68,8 @@ class ServiceConfig(StrictModel):
     """[rad/s^2] stop and timeout deceleration (default: the QP's acceleration limits, else 5)."""
     spin: bool = False
     """Busy-wait the whole period instead of sleeping (a core of its own; far fewer late steps)."""
+    cpu: Annotated[int, Field(ge=0, le=4095)] | None = None
+    """Pin the loop process to this CPU and keep the service process off it (Linux)."""
     max_overruns: Annotated[int, Field(ge=1, le=1_000_000)] = 50
     """Consecutive overrun steps after which the service holds and reports 'overrun'."""
     goal_timeout: Annotated[float, Field(gt=0, le=1e4)] = 2.0

@@ -18,6 +18,7 @@ back (a second pipe, through a thread) only when they change.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import pickle
@@ -367,7 +368,6 @@ def _warm_up(controller, q0: np.ndarray) -> None:
 
 def main() -> None:
     """``python -m qpik.service.loop READ_FD WRITE_FD``: the first frame is the config."""
-    import contextlib
     import signal
 
     # The service process handles the signals and tells this one to stop.
@@ -394,6 +394,9 @@ def main() -> None:
         return
     events.send_bytes(pickle.dumps(("ready",)))
     sys.setswitchinterval(1e-4)
+    if spec.service.cpu is not None and hasattr(os, "sched_setaffinity"):
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, {spec.service.cpu})
     try:
         loop.run()
     finally:

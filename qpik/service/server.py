@@ -117,6 +117,7 @@ class Service:
             self._kill_loop()
             session.close()
             self._session = None
+            self.ring.close()
             raise
 
     def _start_loop(self) -> None:
@@ -174,6 +175,14 @@ class Service:
             alive=lambda: proc.poll() is None, live=live,
         )  # fmt: skip
         pub.start()
+        cpu = self.cfg.cpu
+        if cpu is not None and hasattr(os, "sched_setaffinity"):
+            count = os.cpu_count() or 1
+            if cpu >= count:
+                raise ConfigError(f"service.cpu: this machine has CPUs 0 to {count - 1}")
+            others = set(range(count)) - {cpu}
+            if others:  # this process (Zenoh, requests, states) off the loop's CPU
+                os.sched_setaffinity(0, others)
         if not pub.ready.wait(START_TIMEOUT) or pub.error:
             raise ConfigError(pub.error or "the service's loop process did not start")
 
