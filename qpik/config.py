@@ -575,11 +575,11 @@ def field_rows(model: type[BaseModel] = TaskConfig, prefix: str = "") -> list[tu
     return rows
 
 
-def fields_markdown() -> str:
-    """Every task field as a Markdown table (``qpik schema --markdown``; the README's
-    field reference is this table)."""
+def fields_markdown(model: type[BaseModel] = TaskConfig, prefix: str = "") -> str:
+    """Every field of ``model`` (default: a task) as a Markdown table (``qpik schema
+    --markdown``; the README's field reference is this table)."""
     lines = ["| field | type | default | what |", "|---|---|---|---|"]
-    for path, kind, default, text in field_rows():
+    for path, kind, default, text in field_rows(model, prefix):
         cells = [f"`{path}`", kind, f"`{default}`", text]
         lines.append("| " + " | ".join(c.replace("\n", " ") for c in cells) + " |")
     return "\n".join(lines)

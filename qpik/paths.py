@@ -10,7 +10,7 @@ from pathlib import Path
 
 from qpik.errors import ConfigError
 
-__all__ = ["DEFAULT_TASK", "data_dir", "resolve_task", "shipped_tasks"]
+__all__ = ["DEFAULT_TASK", "data_dir", "resolve_task", "shipped_file", "shipped_tasks"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -32,6 +32,17 @@ def shipped_tasks() -> list[str]:
     return sorted(p.stem for p in data_dir("tasks").glob("*.yaml"))
 
 
+def shipped_file(kind: str, name: str | Path | None, default: str) -> Path | None:
+    """``name`` itself if it is a file, else the shipped ``kind`` file of that name
+    (``ur10_seed`` or ``ur10_seed.yaml``) from any working directory; None: ``default``.
+    None when there is neither."""
+    text = default if name is None else str(name)
+    if name is not None and Path(text).is_file():
+        return Path(text)
+    shipped = data_dir(kind) / (text if text.endswith((".yaml", ".yml")) else f"{text}.yaml")
+    return shipped if shipped.is_file() else None
+
+
 def resolve_task(task: str | Path | None) -> Path:
     """A task file: the path itself if it exists, else the shipped task of that name
     (``ur10_seed`` or ``ur10_seed.yaml``), from any working directory; None: the default.
@@ -39,11 +50,9 @@ def resolve_task(task: str | Path | None) -> Path:
     Raises:
         ConfigError: Neither a file nor a shipped task.
     """
-    name = DEFAULT_TASK if task is None else str(task)
-    path = Path(name)
-    if task is not None and path.is_file():
-        return path
-    shipped = data_dir("tasks") / (name if name.endswith((".yaml", ".yml")) else f"{name}.yaml")
-    if shipped.is_file():
-        return shipped
-    raise ConfigError(f"task file not found: {name} (shipped tasks: {', '.join(shipped_tasks())})")
+    path = shipped_file("tasks", task, DEFAULT_TASK)
+    if path is None:
+        raise ConfigError(
+            f"task file not found: {task} (shipped tasks: {', '.join(shipped_tasks())})"
+        )
+    return path

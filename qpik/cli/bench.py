@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
@@ -14,6 +15,22 @@ from qpik.cli.app import app, console, fail
 from qpik.errors import QpikError
 
 __all__ = ["bench"]
+
+
+@contextmanager
+def _progress():
+    """A ``progress(stage, k, n)`` callback drawing one rich bar per stage (on a terminal)."""
+    from rich.progress import Progress
+
+    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
+        tasks: dict = {}
+
+        def progress(stage: str, k: int, n: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=n)
+            bar.update(tasks[stage], completed=k)
+
+        yield progress
 
 
 def _check_paths(out: Path, report: Path | None) -> None:
@@ -78,8 +95,6 @@ def bench(
     import sys as _sys
     from dataclasses import replace
 
-    from rich.progress import Progress
-
     from qpik.bench import BenchConfig, run_bench
 
     _check_paths(out, report)
@@ -95,14 +110,7 @@ def bench(
         config = replace(config, steps=steps, warmup=min(config.warmup, steps // 5))
     config = replace(config, jobs=jobs, joblib_backend=joblib_backend, scheduler=scheduler)
     command = "qpik " + " ".join(shlex.quote(a) for a in _sys.argv[1:])
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
-        tasks: dict = {}
-
-        def progress(stage: str, k: int, n: int) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=n)
-            bar.update(tasks[stage], completed=k)
-
+    with _progress() as progress:
         try:
             saved = baseline if baseline is not None else out / "results.json"
             result = run_bench(out, config, command, sweep=sweep, progress=progress, baseline=saved)
@@ -171,18 +179,9 @@ SERVICE_TARGETS = [
 
 
 def _service_bench(out: Path, seconds: float) -> None:
-    from rich.progress import Progress
-
     from qpik.bench.service import run_service_bench
 
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
-        tasks: dict = {}
-
-        def progress(stage: str, k: int, n: int) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=n)
-            bar.update(tasks[stage], completed=k)
-
+    with _progress() as progress:
         try:
             rows = run_service_bench(seconds, out, progress)
         except QpikError as exc:

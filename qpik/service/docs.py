@@ -4,7 +4,7 @@ service block, every request's payload and the state, from the models in
 
 from __future__ import annotations
 
-from qpik.config import field_rows
+from qpik.config import fields_markdown
 from qpik.service import api
 
 __all__ = ["service_markdown"]
@@ -25,11 +25,7 @@ _DOING = {
 
 
 def _table(model, prefix: str = "") -> list[str]:
-    lines = ["| field | type | default | what |", "|---|---|---|---|"]
-    for path, kind, default, text in field_rows(model, prefix):
-        cells = [f"`{path}`", kind, f"`{default}`", text]
-        lines.append("| " + " | ".join(c.replace("\n", " ") for c in cells) + " |")
-    return lines
+    return fields_markdown(model, prefix).splitlines()
 
 
 def service_markdown() -> str:

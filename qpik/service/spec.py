@@ -14,7 +14,7 @@ from qpik.config import TaskConfig, parse_task_config, read_task_dict
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains
 from qpik.model.robot import Robot
-from qpik.paths import data_dir
+from qpik.paths import data_dir, shipped_file
 from qpik.run.controller import Controller
 from qpik.service.api import ServiceConfig
 from qpik.task import build_reference, build_resolver, build_robot, build_start
@@ -72,24 +72,15 @@ def resolve_service(source: str | Path | None) -> Path:
     Raises:
         ConfigError: Neither a file nor a shipped service.
     """
-    name = DEFAULT_SERVICE if source is None else str(source)
-    path = Path(name)
-    if source is not None and path.is_file():
-        return path
-    folder = data_dir("services")
-    shipped = folder / (name if name.endswith((".yaml", ".yml")) else f"{name}.yaml")
-    if shipped.is_file():
-        return shipped
-    try:  # a task file serves too
-        from qpik.paths import resolve_task
-
-        return resolve_task(name)
-    except ConfigError:
-        pass
-    names = sorted(p.stem for p in folder.glob("*.yaml"))
-    raise ConfigError(
-        f"service file not found: {name} (shipped services: {', '.join(names)}; or a task)"
-    )
+    path = shipped_file("services", source, DEFAULT_SERVICE)
+    if path is None and source is not None:  # a task file (or a shipped task) serves too
+        path = shipped_file("tasks", source, "")
+    if path is None:
+        names = sorted(p.stem for p in data_dir("services").glob("*.yaml"))
+        raise ConfigError(
+            f"service file not found: {source} (shipped services: {', '.join(names)}; or a task)"
+        )
+    return path
 
 
 def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | None = None):
