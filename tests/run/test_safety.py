@@ -159,3 +159,26 @@ def test_qp_diagnostics_compare_the_resolvers_own_command():
     s = out.summary()
     assert sum(v for k, v in s["safety"]["status_counts"].items() if k != "ok") > 0
     assert s["qp"]["max_qd_diff_rel_inactive"] < 1e-8
+
+
+def test_singular_start_task_leaves_the_singularity_within_the_limits():
+    """sawyer_singular_start (q = 0, cond(J) ~ 1e17): with the filter no command leaves
+    the velocity limits and steps are let out of the singularity; the same J^+ without
+    the filter commands far over the limits."""
+    from qpik.task import load_task
+
+    safe = load_task("sawyer_singular_start").run().summary()
+    assert safe["max_cond"] > 1e15  # it really starts singular
+    assert safe["limit_violations"]["velocity_steps"] == 0
+    assert safe["safety"]["status_counts"]["leaving_singularity"] > 0
+    assert safe["final_e_pos"] < 1e-3  # [m] and it gets where it was sent
+    bare = (
+        load_task(
+            "sawyer_singular_start",
+            {"safety": {"singularity": False, "velocity": "off", "joint_limit_margin": None}},
+        )
+        .run()
+        .summary()
+    )
+    assert bare["limit_violations"]["velocity_steps"] > 10
+    assert bare["max_joint_speed"] > 50 * safe["max_joint_speed"]
