@@ -87,6 +87,7 @@ class StepRing:
         buf = np.ndarray((len(HEADER) + size * w,), dtype=np.float64, buffer=self.shm.buf)
         self.header = buf[: len(HEADER)]
         self.rows = buf[len(HEADER) :].reshape(size, w)
+        self._unlinked = False
         if self.owner:
             buf[:] = 0.0
             self.header[HEADER.index("head")] = -1
@@ -123,9 +124,17 @@ class StepRing:
     def get(self, name: str) -> float:
         return float(self.header[HEADER.index(name)])
 
+    def unlink(self) -> None:
+        """Remove the segment's name once every process has it mapped: the memory then
+        goes with the last process, however it ends (even killed), and nothing is left in
+        /dev/shm."""
+        if self.owner and not self._unlinked:
+            with contextlib.suppress(FileNotFoundError):
+                self.shm.unlink()
+            self._unlinked = True
+
     def close(self) -> None:
         # Views must go before the buffer can be released.
         self.header = self.rows = None  # type: ignore[assignment]
         self.shm.close()
-        if self.owner:
-            self.shm.unlink()
+        self.unlink()

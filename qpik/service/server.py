@@ -185,6 +185,7 @@ class Service:
                 os.sched_setaffinity(0, others)
         if not pub.ready.wait(START_TIMEOUT) or pub.error:
             raise ConfigError(pub.error or "the service's loop process did not start")
+        self.ring.unlink()  # both processes have it mapped: no name left behind
 
     def _post(self, msg: tuple) -> None:
         """Hand a validated request to the loop (one frame on its pipe)."""
