@@ -32,13 +32,12 @@ import math
 import queue
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from qpik.errors import ControlError
 from qpik.model.robot import Robot
-from qpik.model.rotations import quat_angle
+from qpik.model.rotations import quat_angle, quat_mul
 from qpik.reference import Reference, Target
 from qpik.run.controller import Controller
 from qpik.run.switching import JointTrajectoryController
@@ -66,14 +65,6 @@ class Goal:
     status: str = "active"  # active | reached | done | failed | preempted
     reason: str = ""
     error: tuple[float, float] | None = None  # (e_pos [m], e_ori [rad]) when it ended
-
-    def as_dict(self) -> dict:
-        d: dict[str, Any] = {"id": self.id, "kind": self.kind, "status": self.status}
-        if self.reason:
-            d["reason"] = self.reason
-        if self.error is not None:
-            d["e_pos"], d["e_ori"] = self.error
-        return d
 
 
 class ServiceDriver:
@@ -116,7 +107,6 @@ class ServiceDriver:
         self._zero = np.zeros(n)
         self._lo, self._hi = np.empty(n), np.empty(n)
         self._jtc = JointTrajectoryController("joint_trajectory", robot, None, 0.5, hold_gain)
-        self._hold_gain = hold_gain
         self._ref: Reference | None = None
         self._k0 = 0
         self._t_end = 0.0
@@ -412,7 +402,7 @@ class ServiceDriver:
             axis = w / (angle / dt)
             h = 0.5 * angle
             dq = np.array([math.cos(h), *(math.sin(h) * axis)])
-            quat = _quat_mul(dq, quat)
+            quat = quat_mul(dq, quat)
         if float(quat_angle(quat, robot.quat())) > MAX_LEAD_ANGLE:
             quat = target.quat  # hold the orientation lead where it is
         target.set(p, quat, tw)
@@ -446,16 +436,3 @@ class ServiceDriver:
             out[:] = 0.0
             self._enter("estop", "non-finite command")
         return out
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )

@@ -26,6 +26,7 @@ import sys
 import threading
 import time
 from collections import deque
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -381,9 +382,7 @@ def main() -> None:
     ring = StepRing(cfg["n"], cfg["size"], cfg["ring"])
     try:
         spec = load_service(cfg["data"])
-        spec.base_dir = (
-            None if cfg["base_dir"] is None else __import__("pathlib").Path(cfg["base_dir"])
-        )
+        spec.base_dir = None if cfg["base_dir"] is None else Path(cfg["base_dir"])
         loop = Loop(spec, ring, requests, events)
         if loop.plant.__class__.__name__ == "RemotePlant":
             _connect_remote(loop, cfg)

@@ -11,7 +11,6 @@ Messages from the loop (a pipe, pickled, only when something changes): ``("ready
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import pickle
@@ -39,8 +38,9 @@ GOAL_KINDS = ["move", "task", "joints"]
 
 
 class Channel:
-    """Length-prefixed frames on a pair of pipe descriptors (the io process is started
-    with ``python -m qpik.service.publisher``, so it never re-imports a user's script)."""
+    """Length-prefixed frames on pipe descriptors (between the service process and the
+    loop process, started as ``python -m qpik.service.loop`` so that it never re-imports a
+    user's script)."""
 
     def __init__(self, read_fd: int | None, write_fd: int | None) -> None:
         self.r = None if read_fd is None else os.fdopen(read_fd, "rb", buffering=0)
@@ -48,9 +48,6 @@ class Channel:
 
     def send_bytes(self, data: bytes) -> None:
         self.w.write(struct.pack("<I", len(data)) + data)  # type: ignore[union-attr]
-
-    def send(self, obj: Any) -> None:
-        self.send_bytes(json.dumps(obj).encode())
 
     def _read(self, n: int) -> bytes:
         out = b""
@@ -65,16 +62,8 @@ class Channel:
         (n,) = struct.unpack("<I", self._read(4))
         return self._read(n)
 
-    def recv(self) -> Any:
-        return json.loads(self.recv_bytes())
-
     def poll(self, timeout: float = 0.0) -> bool:
         return bool(select.select([self.r], [], [], timeout)[0])
-
-    def close(self) -> None:
-        for f in (self.r, self.w):
-            if f is not None:
-                f.close()
 
 
 class StateFormatter:

@@ -47,7 +47,6 @@ class RobotSim:
         self._sent: dict[int, int] = {}  # state seq -> send time [ns]
         self.round_trips: list[float] = []  # [ms] state sent to the command answering it
         self.watchdog_trips = 0
-        self._lock = threading.Lock()
         self._stop = threading.Event()
 
     def start(self, listen: list[str], connect: list[str], user=None, password=None) -> None:
@@ -63,18 +62,18 @@ class RobotSim:
         self._thread.start()
 
     def _on_cmd(self, sample) -> None:
+        """A command taken by the loop (the only thread that touches this state)."""
         v = unpack(sample.payload.to_bytes(), 2 + self.n)
         if v is None:
             return
         qd, echo = v[2:], int(v[1])
         now = _ns()
-        with self._lock:
-            self._cmd[:] = qd
-            self._cmd_seen = time.monotonic()
-            sent = self._sent.pop(echo, None)
-            if sent is not None and echo > self._echo and len(self.round_trips) < 1_000_000:
-                self.round_trips.append((now - sent) / 1e6)
-            self._echo = max(self._echo, echo)
+        self._cmd[:] = qd
+        self._cmd_seen = time.monotonic()
+        sent = self._sent.pop(echo, None)
+        if sent is not None and echo > self._echo and len(self.round_trips) < 1_000_000:
+            self.round_trips.append((now - sent) / 1e6)
+        self._echo = max(self._echo, echo)
 
     def _loop(self) -> None:
         period = round(self.dt * 1e9)
@@ -92,13 +91,12 @@ class RobotSim:
             if sample is not None:
                 self._on_cmd(sample)
             m = self.plant.measure()
-            with self._lock:
-                fresh = time.monotonic() - self._cmd_seen <= self.watchdog
-                cmd[:] = self._cmd if fresh else 0.0
-                self._sent[k] = _ns()
-                if len(self._sent) > 1000:
-                    for old in sorted(self._sent)[:500]:
-                        del self._sent[old]
+            fresh = time.monotonic() - self._cmd_seen <= self.watchdog
+            cmd[:] = self._cmd if fresh else 0.0
+            self._sent[k] = _ns()
+            if len(self._sent) > 1000:
+                for old in sorted(self._sent)[:500]:
+                    del self._sent[old]
             if not fresh and not tripped and self._cmd_seen > 0:
                 self.watchdog_trips += 1
             tripped = not fresh
