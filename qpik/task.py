@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,7 @@ import numpy as np
 from qpik.config import MAX_STEPS, TaskConfig, parse_task_config, read_task_dict
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains
+from qpik.model.collision import DistanceRows, Obstacle, PairSet
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
 from qpik.model.rotations import eul2quat
@@ -76,7 +78,8 @@ class Task:
         log = StepLog(steps, self.robot.n)
         self._meta = meta
         safety = build_safety(self.config, self.controller, reference.dt)
-        return Stepper(self.robot, driver, plant, log, safety), reference, steps
+        monitor = build_collision(self.config, self.robot)
+        return Stepper(self.robot, driver, plant, log, safety, monitor), reference, steps
 
     def run(self) -> Results:
         """Run the task on its plant (kinematic or physics) and return the results."""
@@ -91,11 +94,42 @@ class Task:
 
 
 def build_safety(cfg: TaskConfig, controller: Controller, dt: float) -> SafetyFilter | None:
-    """The task's safety filter (None when every feature is off)."""
+    """The task's safety filter (None when every feature is off). Its collision check
+    runs where the resolver does not already keep the pairs apart (a closed form, or a QP
+    with ``collision.constraint: false``)."""
     params = SafetyParams(**cfg.safety.model_dump())
+    rows = None
+    constrained = getattr(controller.resolver, "collision", None) is not None
+    if params.collision and cfg.collision is not None and not constrained:
+        rows = build_collision(cfg, controller.robot)
+    if params.collision and rows is None:  # nothing for it to do
+        params = dataclasses.replace(params, collision=False)
     if not params.enabled:
         return None
-    return SafetyFilter(controller.robot, params, dt, controller.law.rows)
+    return SafetyFilter(controller.robot, params, dt, controller.law.rows, rows)
+
+
+def build_obstacles(cfg: TaskConfig) -> list[Obstacle]:
+    """The task's obstacles (collision.obstacles), orientations as ``[w, x, y, z]``."""
+    if cfg.collision is None:
+        return []
+    out = []
+    for o in cfg.collision.obstacles:
+        quat = _orientation(o)
+        quat = (1.0, 0.0, 0.0, 0.0) if quat is None else tuple(float(c) for c in quat)
+        out.append(Obstacle(o.name, o.type, tuple(o.size), tuple(o.position), quat))
+    return out
+
+
+def build_collision(cfg: TaskConfig, robot: Robot) -> DistanceRows | None:
+    """The task's geom pairs and their damper rows (None without a collision block)."""
+    cc = cfg.collision
+    if cc is None:
+        return None
+    pairs = PairSet(
+        robot.model, robot.joint_ids, [o.name for o in cc.obstacles], [tuple(p) for p in cc.pairs]
+    )
+    return DistanceRows(robot, pairs, cc.minimum_distance, cc.detection_distance, cc.gain)
 
 
 def _orientation(o: Any) -> np.ndarray | None:
@@ -113,7 +147,9 @@ def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
     base_q = _orientation(rc.base)
     base_p = np.asarray(rc.base.position, dtype=float)
     frame = None if rc.frame is None else (rc.frame.body, tuple(rc.frame.offset))
-    extra = {"frame": frame, "velocity_limits": rc.velocity_limits}
+    extra = {
+        "frame": frame, "velocity_limits": rc.velocity_limits, "obstacles": build_obstacles(cfg),
+    }  # fmt: skip
     if rc.model in BUILTIN_ROBOTS:
         spec = BUILTIN_ROBOTS[rc.model]
         return Robot(
@@ -175,6 +211,9 @@ def build_resolver(cfg: TaskConfig, robot: Robot, dt: float, m: int = 6) -> Reso
             values[key] = None if ns is None else OBJECTIVES[ns.objective](robot, ns.gain)
         elif key == "damping":
             values[key] = rc.lambda_()
+        elif key == "collision":
+            cc = cfg.collision
+            values[key] = build_collision(cfg, robot) if cc is not None and cc.constraint else None
         elif key == "limits":
             lim = rc.limits
             accel = lim.acceleration

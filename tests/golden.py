@@ -23,11 +23,13 @@ KEYS = (
 
 def figures(summary: dict) -> dict:
     """The figures of one run's summary: errors, manipulability, cond, joint speeds,
-    limit-violation counts and QP status counts."""
+    limit-violation counts, QP status counts and the closest geom pair."""
     out = {k: summary[k] for k in KEYS}
     out["limit_violations"] = summary["limit_violations"]
     if "qp" in summary:
         out["qp_status_counts"] = summary["qp"]["status_counts"]
+    if "collision" in summary:
+        out["collision"] = summary["collision"]
     return out
 
 

@@ -164,7 +164,8 @@ def test_config_choices_are_the_registries():
 
 def test_every_resolver_builds_from_its_options(ur10):
     """One constructor shape: each registered resolver is built by build_resolver from a
-    config, with exactly the config fields it names in ``options``."""
+    config, with exactly the config fields it names in ``options`` (the nullspace
+    objective and the collision rows come from their own blocks)."""
     from qpik.resolvers import RESOLVERS
     from qpik.task import build_resolver
 
@@ -172,7 +173,7 @@ def test_every_resolver_builds_from_its_options(ur10):
         cfg = parse_task_config({"reference": {"type": "seed"}, "resolver": {"name": name}})
         resolver = build_resolver(cfg, ur10, 0.01)
         assert type(resolver) is cls and resolver.n == ur10.n
-        assert set(cls.options) <= set(type(cfg.resolver).model_fields) | {"objective"}
+        assert set(cls.options) <= set(type(cfg.resolver).model_fields) | {"objective", "collision"}
 
 
 def test_every_schema_field_has_a_description():

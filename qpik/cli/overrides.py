@@ -56,7 +56,10 @@ def build_overrides(flags: dict[str, Any]) -> dict[str, Any]:
             out[field] = {"position": value, "velocity": value}
         elif flag == "--safety":
             if value:  # every feature with MoveIt Servo's values
-                out[field] = {"singularity": True, "velocity": "scale", "joint_limit_margin": 0.1}
+                out[field] = {
+                    "singularity": True, "velocity": "scale", "joint_limit_margin": 0.1,
+                    "collision": True,
+                }  # fmt: skip
             else:
                 out[field] = {}
         else:

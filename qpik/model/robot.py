@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,12 +37,18 @@ VELOCITY_LIMIT_PREFIX = "qpik:velocity_limit:"
 FRAME_SITE = "qpik_tool"
 
 
-def load_spec(path: Path, frame: tuple[str, tuple[float, float, float]] | None = None):
+def load_spec(
+    path: Path,
+    frame: tuple[str, tuple[float, float, float]] | None = None,
+    obstacles: Sequence = (),
+):
     """The model file (MJCF or URDF) as a ``mujoco.MjSpec``, with the site
-    :data:`FRAME_SITE` added at ``frame = (body, offset [m])`` if given.
+    :data:`FRAME_SITE` added at ``frame = (body, offset [m])`` if given, and the
+    :class:`~qpik.model.collision.Obstacle` geoms in its world body.
 
     Raises:
         RobotModelError: The file does not parse, or the body does not exist.
+        ConfigError: An obstacle is malformed or its name is taken.
     """
     try:
         spec = mujoco.MjSpec.from_file(str(path))
@@ -58,6 +65,10 @@ def load_spec(path: Path, frame: tuple[str, tuple[float, float, float]] | None =
                 f"{', '.join(names) or 'none'}"
             )
         body.add_site(name=FRAME_SITE, pos=list(offset))
+    if obstacles:
+        from qpik.model.collision import add_obstacles
+
+        add_obstacles(spec, obstacles)
     return spec
 
 
@@ -112,6 +123,8 @@ class Robot:
             without a tool site, e.g. a URDF) and use it; ``site`` is then ignored.
         velocity_limits: [rad/s] per joint (a sequence in chain order, or a dict by joint
             name) replacing the model's.
+        obstacles: :class:`~qpik.model.collision.Obstacle` geoms added to the world body
+            (a model file only).
 
     Raises:
         RobotModelError: The file cannot be read, the site does not exist, or the chain
@@ -127,9 +140,13 @@ class Robot:
         name: str | None = None,
         frame: tuple[str, tuple[float, float, float]] | None = None,
         velocity_limits: list[float] | dict[str, float] | None = None,
+        obstacles: Sequence = (),
     ) -> None:
         self.frame = frame
+        self.obstacles = tuple(obstacles)
         if isinstance(model, mujoco.MjModel):
+            if obstacles:
+                raise RobotModelError("obstacles are added to a model file, not a compiled model")
             self.model = model
             self.path: Path | None = None
         else:
@@ -137,7 +154,7 @@ class Robot:
             if not path.is_file():
                 raise RobotModelError(f"robot model file not found: {path}")
             try:
-                self.model = load_spec(path, frame).compile()
+                self.model = load_spec(path, frame, self.obstacles).compile()
             except ValueError as exc:  # MuJoCo's compile errors
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else "compile error"
                 raise RobotModelError(f"cannot load robot model {path}: {first}") from None

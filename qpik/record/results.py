@@ -39,6 +39,7 @@ class Results:
     qp: Any = None  # the resolver's per-step diagnostics (a QPRecord for QP runs)
     physics: Any = None  # a qpik.run.physics.PhysicsRecord for physics runs
     safety: Any = None  # the safety filter's per-step record (a qpik.run.safety.SafetyRecord)
+    collision: Any = None  # the closest geom pair per step (a qpik.record.CollisionRecord)
 
     @property
     def t(self) -> np.ndarray:
@@ -102,4 +103,5 @@ class Results:
             **({"qp": self.qp.summary()} if self.qp is not None else {}),
             **({"physics": self.physics.summary(self.qd)} if self.physics is not None else {}),
             **({"safety": self.safety.summary()} if self.safety is not None else {}),
+            **({"collision": self.collision.summary()} if self.collision is not None else {}),
         }

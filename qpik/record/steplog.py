@@ -32,6 +32,7 @@ class StepLog:
         self.cycle_ns = np.zeros(steps, dtype=np.int64)  # [ns]
         self.diagnostics: Any = None
         self.safety: Any = None  # the safety filter's recorder (qpik.run.safety.SafetyRecord)
+        self.collision: Any = None  # the closest pair's recorder (qpik.record.CollisionRecord)
 
     def record(
         self, k: int, q: np.ndarray, qd: np.ndarray, robot: Robot, error: np.ndarray
@@ -67,5 +68,6 @@ class StepLog:
             meta=meta,
             qp=self.diagnostics,
             safety=self.safety,
+            collision=self.collision,
             physics=physics,
         )

@@ -9,7 +9,13 @@ import numpy as np
 
 from qpik._jit import kernel
 
-__all__ = ["integrate", "joint_limit_scale", "limit_velocity", "singular_direction"]
+__all__ = [
+    "collision_scale",
+    "integrate",
+    "joint_limit_scale",
+    "limit_velocity",
+    "singular_direction",
+]
 
 
 @kernel
@@ -132,3 +138,33 @@ def limit_velocity(out: np.ndarray, v_max: np.ndarray, clip: bool) -> float:
     for i in range(out.shape[0]):
         out[i] *= worst
     return worst
+
+
+@kernel
+def collision_scale(
+    jac: np.ndarray,
+    distance: np.ndarray,
+    count: int,
+    qd: np.ndarray,
+    d_min: float,
+    d_det: float,
+    dt: float,
+) -> tuple[float, int]:
+    """The collision slow-down's scale of the command and its status (0 unchanged, 8
+    slowed, 9 halted): for each of the first ``count`` pairs that ``qd`` brings closer
+    (``d_dot = jac[r] . qd < 0``), ``min((d - d_min) / (d_det - d_min), (d - d_min) /
+    (|d_dot| dt))``; 0 at or inside ``d_min``. Pairs that open are free."""
+    scale, status = 1.0, 0
+    for r in range(count):
+        rate = 0.0
+        for j in range(qd.shape[0]):
+            rate += jac[r, j] * qd[j]
+        if not rate < 0.0:
+            continue
+        gap = distance[r] - d_min
+        if gap <= 0.0:
+            return 0.0, 9
+        s = min(gap / (d_det - d_min), gap / (-rate * dt))
+        if s < scale:
+            scale, status = s, 8
+    return scale, status

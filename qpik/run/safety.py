@@ -24,6 +24,13 @@ direction kept), ``scale = min_i v_max_i / |q_dot_i|``, or clipped per joint.
 Joint-limit margins: a joint moving toward a limit within ``margin`` slows the whole
 command by ``d / margin`` (``d``: its distance to the limit), and the step never carries
 it past the limit; at the limit the command halts (motion away is free).
+
+Collisions (Servo's collision check, for the closed-form resolvers; a QP resolver keeps
+the pairs apart with hard rows instead, :mod:`qpik.resolvers.qp.resolver`): for each geom
+pair within the detection distance ``d_det`` that the command brings closer
+(``d_dot = j_d q_dot < 0``, :mod:`qpik.model.collision`), the whole command is scaled by
+``(d - d_min) / (d_det - d_min)``, and never so that the step would carry the pair past
+``d_min``; at ``d <= d_min`` an approach halts (motion that opens the pair is free).
 """
 
 from __future__ import annotations
@@ -38,7 +45,12 @@ from qpik._jit import warm_up
 from qpik.errors import ConfigError
 from qpik.laws import Problem
 from qpik.model.robot import Robot
-from qpik.run._kernels import joint_limit_scale, limit_velocity, singular_direction
+from qpik.run._kernels import (
+    collision_scale,
+    joint_limit_scale,
+    limit_velocity,
+    singular_direction,
+)
 
 __all__ = [
     "SAFETY_NAMES",
@@ -61,6 +73,8 @@ class SafetyStatus(IntEnum):
     CLIPPED_VELOCITY = 5  # clipped per joint into the velocity limits
     DECELERATE_JOINT_LIMIT = 6  # slowed within a joint-limit margin
     HALT_JOINT_LIMIT = 7  # zero: a joint at its limit, moving further
+    DECELERATE_COLLISION = 8  # slowed, a geom pair inside the detection distance closing
+    HALT_COLLISION = 9  # zero: a geom pair at the minimum distance, closing
 
 
 #: Status names by value.
@@ -79,6 +93,8 @@ class SafetyParams:
         velocity: ``scale`` (direction kept), ``clip`` (per joint) or ``off``.
         joint_limit_margin: [rad] slow down within it of a position limit, halt at the
             limit; None: off (Servo's ``joint_limit_margins``: 0.1).
+        collision: Slow down near obstacles and halt at the minimum distance (needs the
+            task's collision block; the filter's ``collision`` rows).
     """
 
     singularity: bool = False
@@ -87,15 +103,21 @@ class SafetyParams:
     leaving_singularity_threshold_multiplier: float = 2.0
     velocity: str = "off"
     joint_limit_margin: float | None = None
+    collision: bool = False
 
     @classmethod
     def servo_defaults(cls) -> SafetyParams:
         """Every feature on, with MoveIt Servo's defaults (``qpik run --safety``)."""
-        return cls(singularity=True, velocity="scale", joint_limit_margin=0.1)
+        return cls(singularity=True, velocity="scale", joint_limit_margin=0.1, collision=True)
 
     @property
     def enabled(self) -> bool:
-        return self.singularity or self.velocity != "off" or self.joint_limit_margin is not None
+        return (
+            self.singularity
+            or self.velocity != "off"
+            or self.joint_limit_margin is not None
+            or self.collision
+        )
 
 
 def singularity_scale(
@@ -121,12 +143,20 @@ class SafetyFilter:
         params: The features and thresholds.
         dt: Control step [s] (the margin never lets a step cross a limit).
         rows: The task rows of a masked law (its look-ahead Jacobians keep the same).
+        collision: The geom pairs (:class:`~qpik.model.collision.DistanceRows`) for
+            ``params.collision``; None: no collision check.
     """
 
     def __init__(
-        self, robot: Robot, params: SafetyParams, dt: float, rows: np.ndarray | None = None
+        self,
+        robot: Robot,
+        params: SafetyParams,
+        dt: float,
+        rows: np.ndarray | None = None,
+        collision=None,
     ) -> None:
         self.rows = rows  # the task rows of a masked law (None: all six)
+        self.collision = collision if params.collision else None
         if params.velocity not in ("off", "scale", "clip"):
             raise ConfigError(f"safety.velocity: 'off', 'scale' or 'clip', got {params.velocity!r}")
         self.robot, self.params, self.dt = robot, params, float(dt)
@@ -140,6 +170,9 @@ class SafetyFilter:
         warm_up(singular_direction, np.eye(6, n), self._u)
         warm_up(joint_limit_scale, np.zeros(n), np.zeros(n), robot.q_min, robot.q_max, 0.1, 0.01)
         warm_up(limit_velocity, np.zeros(n), robot.v_max, False)
+        if self.collision is not None:
+            c = self.collision
+            warm_up(collision_scale, c.jac, c.distance, 0, np.zeros(n), 0.01, 0.1, self.dt)
 
     def filter(self, q: np.ndarray, qd: np.ndarray, problem: Problem | None) -> np.ndarray:
         """The safe command for ``qd`` at ``q`` (a buffer); sets :attr:`status`,
@@ -158,6 +191,10 @@ class SafetyFilter:
             )
             if s < scale:
                 scale, status = s, SafetyStatus(code)
+        if self.collision is not None:
+            s, code = self._collision(q, qd, problem)
+            if s < scale:
+                scale, status = s, SafetyStatus(code)
         if scale < 1.0:
             out *= scale
         if p.velocity != "off":
@@ -173,6 +210,17 @@ class SafetyFilter:
                     )
         self.scale, self.status = scale, status
         return out
+
+    def _collision(self, q: np.ndarray, qd: np.ndarray, problem: Problem | None):
+        """The collision slow-down's (scale, status) at ``q`` (the robot is there after a
+        law ran; it is moved there otherwise)."""
+        c = self.collision
+        if problem is None:
+            self.robot.update(q)
+        count = c.update(self.dt)
+        if not count:
+            return 1.0, 0
+        return collision_scale(c.jac, c.distance, count, qd, c.d_min, c.d_det, self.dt)
 
     def _cond_at(self, q: np.ndarray, rows: np.ndarray | None) -> float:
         J = self.robot.jacobian_at(q)

@@ -17,6 +17,7 @@ import numpy as np
 from qpik.errors import ControlError
 from qpik.laws import Problem
 from qpik.model.robot import Robot
+from qpik.record.collision import CollisionRecord
 from qpik.record.results import Results
 from qpik.record.steplog import StepLog
 from qpik.reference import Reference
@@ -83,6 +84,8 @@ class Stepper:
         plant: See :class:`~qpik.run.plant.Plant`.
         log: Where to record, or None (a service, a pure timing loop).
         safety: Runtime safety applied to every command, or None.
+        monitor: Geom pairs (:class:`~qpik.model.collision.DistanceRows`) whose closest
+            distance the log records each step at the true joints, or None.
     """
 
     def __init__(
@@ -92,8 +95,10 @@ class Stepper:
         plant: Plant,
         log: StepLog | None = None,
         safety: SafetyFilter | None = None,
+        monitor=None,
     ) -> None:
         self.robot = robot
+        self.monitor = monitor
         self.driver = driver
         self.plant = plant
         self.log = log
@@ -113,6 +118,11 @@ class Stepper:
         if log is None:
             return
         log.safety = None if self.safety is None else SafetyRecord.empty(log.steps)
+        mon = self.monitor
+        log.collision = None
+        if mon is not None:
+            names = [mon.pairs.name(i) for i in range(len(mon.pairs))]
+            log.collision = CollisionRecord.empty(log.steps, names, mon.d_min)
         log.diagnostics = None
         if controller is not None and log.steps:
             log.diagnostics = controller.resolver.recorder(log.steps)
@@ -161,6 +171,8 @@ class Stepper:
         log.record(k, m.q_true, qd, self.robot, error)
         if log.safety is not None:
             log.safety.record(k, self.safety)
+        if log.collision is not None:  # at the true joints, where the robot now is
+            log.collision.record(k, self.monitor)
 
     def run(self, steps: int, reference: Reference, meta: dict | None = None) -> Results:
         """Reset, then ``steps`` steps; the recorded run (``reference`` for its errors)."""

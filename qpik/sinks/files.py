@@ -12,6 +12,7 @@ import numpy as np
 from qpik.record.results import Results
 
 __all__ = [
+    "COLLISION_COLUMNS",
     "QP_COLUMNS",
     "SAFETY_COLUMNS",
     "STEP_COLUMNS",
@@ -34,6 +35,8 @@ STEP_COLUMNS = [
 QP_COLUMNS = ["qd_diff", "qd_diff_rel", "n_active", "status", "solve_us"]
 #: Columns steps.csv gains with a safety filter (after the QP's, before the joints).
 SAFETY_COLUMNS = ["safety", "safety_scale"]
+#: Columns steps.csv gains with a collision block: the closest pair and its distance [m].
+COLLISION_COLUMNS = ["min_distance", "closest_pair"]
 
 
 def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
@@ -55,6 +58,9 @@ def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
     if results.safety is not None:  # the safety filter's status and scale
         header += SAFETY_COLUMNS
         cols += [results.safety.names, results.safety.scale]
+    if results.collision is not None:
+        header += COLLISION_COLUMNS
+        cols += [results.collision.distance, results.collision.pair_names]
     header += [f"q_{j}" for j in names] + [f"qd_{j}" for j in names]
     cols += [*results.q.T, *results.qd.T]
     if results.physics is not None:  # measured velocity and servo torque next to the command

@@ -162,6 +162,9 @@ def _log_run(
             )
             rec.log(gpath, arch, static=True)
 
+    if results.collision is not None:
+        _log_collision(rec, label, results, times, statics)
+
     # End effector: frame, path, manipulability ellipsoid.
     rec.send_columns(
         f"{label}/ee",
@@ -179,6 +182,37 @@ def _log_run(
     if ellipsoid:
         _log_ellipsoid(rec, label, results, times, color)
     _log_series(rec, label, results, times, color)
+
+
+def _log_collision(rec, label: str, results: Results, times, statics: bool) -> None:
+    """The obstacles (static, world frame) and, per step, the closest pair's nearest
+    points joined by a segment (red below the minimum distance)."""
+    import rerun as rr
+
+    model = results.robot.model
+    if statics:
+        for ob in results.robot.obstacles:
+            g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, ob.name)
+            arch = _geom_archetype(model, g, model.geom_rgba[g].copy())
+            path = f"{label}/obstacles/{ob.name}"
+            rec.log(
+                path,
+                rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])),
+                static=True,
+            )
+            if arch is not None:
+                rec.log(path, arch, static=True)
+    col = results.collision
+    N = len(col.distance)
+    below = col.distance < col.minimum_distance
+    colors = np.where(below[:, None], [[230, 40, 40]], [[40, 160, 230]]).astype(np.uint8)
+    rec.send_columns(
+        f"{label}/collision/closest",
+        indexes=times,
+        columns=rr.LineStrips3D.columns(
+            strips=col.fromto.reshape(N, 2, 3), colors=colors
+        ).partition(lengths=[1] * N),
+    )
 
 
 def _log_ellipsoid(rec, label: str, results: Results, times, color) -> None:
@@ -230,6 +264,9 @@ def _log_series(rec, label: str, results: Results, times, color) -> None:
     if results.safety is not None:  # what the safety filter did
         series["safety/status"] = results.safety.status.astype(float)
         series["safety/scale"] = results.safety.scale
+    if results.collision is not None:  # the closest pair, as MuJoCo measures it [m]
+        series["collision/min_distance"] = results.collision.distance
+        series["collision/minimum"] = np.full(len(results.q), results.collision.minimum_distance)
     if results.physics is not None:  # what the simulation measured
         ph = results.physics
         for i, joint in enumerate(results.robot.joint_names):
@@ -285,11 +322,28 @@ def _blueprint(labels: list[str], first: Results):
         tabs.append(
             rrb.Vertical(
                 plots(
-                    "QP status (0 ok, 1 limited, 2 fallback, 3 failed, 4 recovering)", "qp/status"
+                    "QP status (0 ok, 1 limited, 2 fallback, 3 failed, 4 recovering, 5 collision)",
+                    "qp/status",
                 ),
                 plots("active bounds", "qp/n_active"),
                 plots("QP vs closed form, relative difference", "qp/qd_diff_rel"),
                 name="QP",
+            )
+        )
+    if first.collision is not None:
+        tabs.append(
+            rrb.Vertical(
+                plots("closest geom pair distance [m]", "collision/min_distance"),
+                plots("minimum distance kept [m]", "collision/minimum"),
+                name="collision",
+            )
+        )
+    if first.safety is not None:
+        tabs.append(
+            rrb.Vertical(
+                plots("safety status (safety column of steps.csv)", "safety/status"),
+                plots("safety scale", "safety/scale"),
+                name="safety",
             )
         )
     ph = first.physics

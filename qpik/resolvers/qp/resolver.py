@@ -25,11 +25,18 @@ measurement noise at a limit) that one step at ``v_max`` cannot bring it back mo
 at ``v_max`` with status ``recovering``. The returned command is clipped into the box
 (removing the solver's last 1e-10 of slack), so a bound is never crossed by rounding.
 
+Collision rows (:mod:`qpik.model.collision`): with ``collision`` given, each step adds
+one inequality ``-j_d x <= gain max(d - d_min, 0) / dt`` per geom pair within the
+detection distance (the velocity damper), to every stage of the solve; with no pair in
+range the QP is the one above, unchanged. A step with a damper row active (within
+``active_tol``) has status ``collision``.
+
 When the solver finds no solution, the step's status records it and a policy applies:
 ``hold`` (the command nearest zero inside the bounds: zero, unless acceleration limits or
 a joint moving back into its range exclude it; status ``failed``), ``fallback`` (the
-closed-form DLS velocity clipped into the box, status ``fallback``), or ``abort`` (a
-:class:`~qpik.errors.ControlError`). Never NaN.
+closed-form DLS velocity clipped into the box, status ``fallback``; with a collision row
+in range ``hold`` instead, since the DLS velocity knows nothing of the obstacles), or
+``abort`` (a :class:`~qpik.errors.ControlError`). Never NaN.
 """
 
 from __future__ import annotations
@@ -77,6 +84,8 @@ class QPResolver(Resolver):
         on_failure: ``hold``, ``fallback`` or ``abort``.
         fallback_damping: lambda of the fallback's closed-form DLS.
         solver_options: Solver settings replacing qpik's tuned ones.
+        collision: The geom pairs' damper rows
+            (:class:`~qpik.model.collision.DistanceRows`), or None.
         m: Task rows.
     """
 
@@ -87,7 +96,7 @@ class QPResolver(Resolver):
     summary = "velocity QP with hard joint bounds (daqp, osqp, proxqp, ...; mink)"
     options: ClassVar[tuple[str, ...]] = (
         "solver", "backend", "damping", "objective", "priority", "weight", "limits",
-        "on_failure", "solver_options",
+        "on_failure", "solver_options", "collision",
     )  # fmt: skip
 
     #: Weight of ||x - q0_dot||^2 in the strict first stage (only when J x = v is infeasible).
@@ -110,6 +119,7 @@ class QPResolver(Resolver):
         on_failure: str = "fallback",
         fallback_damping: float = 0.05,
         solver_options: dict[str, Any] | None = None,
+        collision: Any = None,
         m: int = 6,
     ) -> None:
         super().__init__(robot, dt, m)
@@ -139,6 +149,9 @@ class QPResolver(Resolver):
         self.on_failure = on_failure
         self.fallback_damping = float(fallback_damping)
         self.backend_name = backend
+        self.collision = collision
+        self._G: np.ndarray | None = None  # the step's damper rows (None: no pair in range)
+        self._h: np.ndarray | None = None
         self._strict = self.damping == 0.0 and (objective is None or priority == "strict")
         # The resolver owns the box; rows for the strict task's equality right-hand side.
         rows = m if self._strict else 0
@@ -191,6 +204,9 @@ class QPResolver(Resolver):
             return self._failure_status
         if self.box.recovering:
             return QPStatus.RECOVERING
+        G = self._G
+        if G is not None and np.any(G @ self._qd >= self._h - self.active_tol):
+            return QPStatus.COLLISION
         return QPStatus.LIMITED if (self._relaxed or self.n_active) else QPStatus.OK
 
     def recorder(self, steps: int) -> QPRecord:
@@ -222,24 +238,25 @@ class QPResolver(Resolver):
         """The QP's minimiser, and whether the strict task had to be relaxed: the
         lexicographic solve of the module docstring, on any backend."""
         backend = self.backend
+        G, h = self._G, self._h
         if not self._strict:
             H, c = self._least_squares(J, v, q0, self.weight if self.objective else 0.0)
-            return backend.solve(H, c, None, None, lb, ub, True), False
+            return backend.solve(H, c, None, None, lb, ub, True, G, h), False
         neg_q0 = self._neg_q0  # stays zero without an objective
         if self.objective is not None:
             np.negative(q0, out=neg_q0)
         b = self._b
         self._rhs[:] = v
-        x = backend.solve(self._eye, neg_q0, J, b, lb, ub, False)
+        x = backend.solve(self._eye, neg_q0, J, b, lb, ub, False, G, h)
         if x is not None:
             return x, False
         # J x = v is infeasible under the bounds: nearest achievable task velocity first.
         H, c = self._least_squares(J, v, q0, self.stage_one_regularization)
-        x1 = backend.solve(H, c, None, None, lb, ub, True)
+        x1 = backend.solve(H, c, None, None, lb, ub, True, G, h)
         if x1 is None or self.n <= J.shape[0]:
             return x1, True
         self._rhs[:] = J @ x1
-        x2 = backend.solve(self._eye, neg_q0, J, b, lb, ub, False)
+        x2 = backend.solve(self._eye, neg_q0, J, b, lb, ub, False, G, h)
         return (x2 if x2 is not None else x1), True
 
     def closed_form(self, problem: Problem, q: np.ndarray) -> np.ndarray:
@@ -271,6 +288,12 @@ class QPResolver(Resolver):
         t0 = _clock()
         self.box.update(q, self._prev)
         lb, ub = self.box.lb, self.box.ub
+        if self.collision is not None:  # the damper rows of the pairs in range, at q
+            count = self.collision.update(self.dt)
+            if count:
+                self._G, self._h = self.collision.G[:count], self.collision.h[:count]
+            else:
+                self._G = self._h = None
         if self.objective is not None:
             # J at q from the problem: no second forward kinematics for the gradient.
             self._q0 = self.objective.velocity(q, problem.J).copy()
@@ -294,7 +317,9 @@ class QPResolver(Resolver):
         qd = self._qd
         if self.on_failure == "abort":
             raise ControlError(f"resolver 'qp': solver {self.solver!r} found no solution")
-        if self.on_failure == "hold":  # zero, or the nearest command to it in the bounds
+        if self.on_failure == "hold" or self._G is not None:
+            # Zero, or the nearest command to it in the bounds (with a collision row in
+            # range too: zero keeps every pair's distance, h >= 0).
             qd[:] = 0.0
             self._failure_status = QPStatus.FAILED
         else:

@@ -15,6 +15,7 @@ class QPStatus(IntEnum):
     FALLBACK = 2  # no QP solution: closed-form DLS clipped into the bounds
     FAILED = 3  # no QP solution: held (the command nearest zero inside the bounds)
     RECOVERING = 4  # a joint outside its range moves back at its velocity limit
+    COLLISION = 5  # solved, at least one collision row (velocity damper) active
 
 
 #: Status names by value, as steps.csv and summary.json write them.

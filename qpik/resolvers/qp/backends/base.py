@@ -2,9 +2,13 @@
 
 Every backend solves
 
-    min_x 1/2 x^T H x + c^T x   s.t.   A x = b (optional),   lb <= x <= ub
+    min_x 1/2 x^T H x + c^T x   s.t.   A x = b (optional),   G x <= h (optional),
+                                    lb <= x <= ub
 
-and returns ``x`` or ``None`` (infeasible, or the solver failed). The resolver owns every
+and returns ``x`` or ``None`` (infeasible, or the solver failed). The inequality rows
+``G x <= h`` are the collision constraints (:mod:`qpik.resolvers.qp.collision`); a row
+with ``h = +inf`` (a pair out of detection range) constrains nothing. A backend keeps one
+workspace per problem shape ``(variables, equality rows, inequality rows)``. The resolver owns every
 array it passes; a backend may keep a workspace across steps, and reads the bounds in
 place where the resolver has bound them to it (:meth:`QPBackend.bind`).
 """
@@ -113,10 +117,13 @@ class QPBackend(abc.ABC):
         lb: np.ndarray,
         ub: np.ndarray,
         hessian_changed: bool,
+        G: np.ndarray | None = None,
+        h: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """The minimiser, or None when the QP is infeasible or the solver fails.
 
         ``hessian_changed`` says whether ``H`` differs from the last solve of this shape
-        (same number of equality rows); a backend may keep its factorisation when not.
+        (same numbers of variables, equality and inequality rows); a backend may keep its
+        factorisation when not. ``G`` (p x n) and ``h`` (p,): inequality rows, or None.
         The returned array may be a buffer that the next solve overwrites.
         """

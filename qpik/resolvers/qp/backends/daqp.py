@@ -16,8 +16,8 @@ _EQUALITY = 5  # DAQP's ACTIVE + IMMUTABLE: an equality row
 
 
 class DaqpModelBackend(QPBackend):
-    """DAQP (dual active set) through ``daqp.Model``: one persistent model per number of
-    equality rows, updated each step and warm-started from the previous working set
+    """DAQP (dual active set) through ``daqp.Model``: one persistent model per problem
+    shape, updated each step and warm-started from the previous working set
     (about 4.6 us a step on UR10, against 1.4 for :class:`~.daqp_c.DaqpCBackend`).
     Options are DAQP's settings (``primal_tol``, ``iter_limit``, ...)."""
 
@@ -35,7 +35,7 @@ class DaqpModelBackend(QPBackend):
                 raise ConfigError(
                     f"resolver.solver_options.{key}: daqp takes a number, got {value!r}"
                 )
-        self._work: dict[int, tuple] = {}
+        self._work: dict[tuple[int, int, int], tuple] = {}
         self._last_lam: np.ndarray | None = None
 
     @property
@@ -43,36 +43,50 @@ class DaqpModelBackend(QPBackend):
         lam = self._last_lam
         return None if lam is None else int(np.count_nonzero(lam))
 
-    def solve(self, H, c, A, b, lb, ub, hessian_changed):
+    def solve(self, H, c, A, b, lb, ub, hessian_changed, G=None, h=None):
         n = len(c)
         m = 0 if A is None else A.shape[0]
-        work = self._work.get(m)
+        p = 0 if G is None else G.shape[0]
+        key = (n, m, p)
+        work = self._work.get(key)
         if work is None:
-            return self._setup(n, m, H, c, A, b, lb, ub)
-        model, upper_box, lower_box, upper_eq, lower_eq, upper, lower = work
-        upper_box[:] = ub  # DAQP reads +-inf as unbounded
-        lower_box[:] = lb
+            return self._setup(key, H, c, A, b, lb, ub, G, h)
+        model, rows, upper, lower = work
+        upper[:n] = ub  # DAQP reads +-inf as unbounded
+        lower[:n] = lb
         if m:
-            upper_eq[:] = b
-            lower_eq[:] = b
+            upper[n : n + m] = b
+            lower[n : n + m] = b
+        if p:
+            upper[n + m :] = h
+            rows[m:] = G
+        if m:
+            rows[:m] = A
+        if m + p:
             if hessian_changed:
-                model.update(H=H, f=c, A=A, bupper=upper, blower=lower)
+                model.update(H=H, f=c, A=rows, bupper=upper, blower=lower)
             else:
-                model.update(f=c, A=A, bupper=upper, blower=lower)
+                model.update(f=c, A=rows, bupper=upper, blower=lower)
         else:  # DAQP's update cannot take an empty A
             model.update(H=H, f=c, bupper=upper, blower=lower)
         return self._result(model, n)
 
-    def _setup(self, n, m, H, c, A, b, lb, ub):
-        upper, lower = np.empty(n + m), np.empty(n + m)
+    def _setup(self, key, H, c, A, b, lb, ub, G, h):
+        n, m, p = key
+        upper, lower = np.full(n + m + p, np.inf), np.full(n + m + p, -np.inf)
         upper[:n], lower[:n] = ub, lb
+        rows = np.zeros((m + p, n))
         if m:
-            upper[n:], lower[n:] = b, b
-        sense = np.zeros(n + m, dtype=ctypes.c_int)
-        sense[n:] = _EQUALITY
+            upper[n : n + m], lower[n : n + m] = b, b
+            rows[:m] = A
+        if p:
+            upper[n + m :] = h
+            rows[m:] = G
+        sense = np.zeros(n + m + p, dtype=ctypes.c_int)
+        sense[n : n + m] = _EQUALITY
         model = self._daqp.Model()
         try:
-            flag, _ = model.setup(H, c, np.zeros((0, n)) if A is None else A, upper, lower, sense)
+            flag, _ = model.setup(H, c, rows, upper, lower, sense)
         except (RuntimeError, ValueError):
             flag = -1
         if flag < 0:  # e.g. infeasible from the start; set up again next time
@@ -80,7 +94,7 @@ class DaqpModelBackend(QPBackend):
             return None
         if self.user_options:
             model.settings = {**model.settings, **self.user_options}
-        self._work[m] = (model, upper[:n], lower[:n], upper[n:], lower[n:], upper, lower)
+        self._work[key] = (model, rows, upper, lower)
         return self._result(model, n)
 
     def _result(self, model, n: int) -> np.ndarray | None:

@@ -89,39 +89,42 @@ def _address(a: np.ndarray) -> int:
 
 
 class Workspace:
-    """One DAQP problem of fixed shape: ``n`` variables, all with simple bounds, and
-    ``m`` equality rows ``A x = b``.
+    """One DAQP problem of fixed shape: ``n`` variables, all with simple bounds, ``m``
+    equality rows ``A x = b`` and ``p`` inequality rows ``G x <= h``.
 
-    The caller writes the data into the arrays :attr:`H`, :attr:`f`, :attr:`A`,
-    :attr:`box` (rows ``[lower; upper]`` of the simple bounds) and :attr:`eq` (both rows
-    ``b``), or points the problem at its own buffers with :meth:`use`, then calls
+    The caller writes the data into the arrays :attr:`H`, :attr:`f`, :attr:`A` (the
+    equality rows, then the inequality rows), :attr:`box` (rows ``[lower; upper]`` of the
+    simple bounds), :attr:`eq` (both rows ``b``) and :attr:`ineq` (row 1 ``h``; row 0 stays
+    ``-inf``), or points the problem at its own buffers with :meth:`use`, then calls
     :meth:`solve` with the mask of what changed. ``x`` and ``lam`` (the multipliers, simple
     bounds first) are overwritten by each solve.
 
     Args:
         lib: The DAQP shared library.
-        n: Number of variables. m: Number of equality rows.
+        n: Number of variables. m: Number of equality rows. p: Number of inequality rows.
     """
 
-    def __init__(self, lib: ctypes.CDLL, n: int, m: int) -> None:
+    def __init__(self, lib: ctypes.CDLL, n: int, m: int, p: int = 0) -> None:
         self._lib = lib
-        self.n, self.m = n, m
+        self.n, self.m, self.p = n, m, p
         self.H = np.eye(n)
         self.f = np.zeros(n)
-        self.A = np.zeros((m, n))
-        self.bounds = np.zeros((2, n + m))  # rows: blower, bupper
+        self.A = np.zeros((m + p, n))
+        self.bounds = np.zeros((2, n + m + p))  # rows: blower, bupper
         self.bounds[0, :n], self.bounds[1, :n] = -np.inf, np.inf
+        self.bounds[0, n + m :], self.bounds[1, n + m :] = -np.inf, np.inf
         self.box = self.bounds[:, :n]
-        self.eq = self.bounds[:, n:]
+        self.eq = self.bounds[:, n : n + m]
+        self.ineq = self.bounds[:, n + m :]
         self.lower, self.upper = self.bounds[0], self.bounds[1]
-        self.sense = np.zeros(n + m, dtype=np.intc)
-        self.sense[n:] = _EQUALITY
+        self.sense = np.zeros(n + m + p, dtype=np.intc)
+        self.sense[n : n + m] = _EQUALITY
         self.x = np.zeros(n)
-        self.lam = np.zeros(n + m)
+        self.lam = np.zeros(n + m + p)
         self._keep: dict[str, np.ndarray] = {}  # caller buffers the problem points into
         self._problem = _Problem(
-            n, n + m, n,
-            _address(self.H), _address(self.f), _address(self.A) if m else None,
+            n, n + m + p, n,
+            _address(self.H), _address(self.f), _address(self.A) if m + p else None,
             _address(self.upper), _address(self.lower), _address(self.sense),
             None, 0, 0,
         )  # fmt: skip
@@ -234,17 +237,19 @@ _MASK_EQUALITY = _MASK_BOX | UPDATE_M
 
 
 class DaqpCBackend(QPBackend):
-    """DAQP through its C API: one :class:`Workspace` per number of equality rows, warm
-    started from the previous working set, two C calls a step (about 1.4 us on UR10).
-    Simple bounds come first, then the equality rows; the active bounds are read from
-    DAQP's multipliers.
+    """DAQP through its C API: one :class:`Workspace` per problem shape, warm started
+    from the previous working set, two C calls a step (about 1.4 us on UR10). Simple
+    bounds come first, then the equality rows, then the inequality rows; the active
+    bounds are read from DAQP's multipliers.
 
     Only where :func:`available` holds (DAQP 0.11, self-checked) and no solver options
     are given (the C settings struct is not exposed here); the registry picks the
-    ``daqp.Model`` backend otherwise. Reads the resolver's bound buffer in place once
-    :meth:`bind` has been called; ``c``, ``H`` and ``A`` are read in place too (re-pointed
-    when the caller passes another array). Returns a buffer the next solve of the same
-    shape overwrites.
+    ``daqp.Model`` backend otherwise. For the resolver's main shape (its ``n`` joints, no
+    inequality rows) the bound buffer is read in place once :meth:`bind` has been called,
+    and ``c``, ``H`` and ``A`` are read in place too (re-pointed when the caller passes
+    another array); any other shape (collision rows, the direction-scaling variable) is
+    copied into its workspace (well under a microsecond at these sizes). Returns a buffer
+    the next solve of the same shape overwrites.
     """
 
     name = "daqp_c"
@@ -254,8 +259,8 @@ class DaqpCBackend(QPBackend):
         self._lib = available()
         if self._lib is None or self.user_options:
             raise RuntimeError("DAQP's C path is not available here (or options were given)")
-        # Per equality-row count: [workspace, H source, f source, A source, lam of bounds]
-        self._slots: dict[int, list] = {}
+        # Per (n, m, p): [workspace, H source, f source, A source, lam of bounds]
+        self._slots: dict[tuple[int, int, int], list] = {}
         self._bound: np.ndarray | None = None
         self._last_lam: np.ndarray | None = None
 
@@ -269,26 +274,45 @@ class DaqpCBackend(QPBackend):
         if data.dtype != np.float64 or not data.flags.c_contiguous or data.shape[0] != 2:
             raise ValueError("DAQP: the bound buffer must be a C-contiguous (2, k) float64")
         self._bound = data
-        for m, slot in self._slots.items():
-            self._bind_slot(slot[0], m)
+        for key, slot in self._slots.items():
+            self._bind_slot(slot[0], key)
 
-    def _bind_slot(self, w: Workspace, m: int) -> None:
-        if self._bound is not None and self._bound.shape[1] >= w.n + m:
+    def _in_place(self, key: tuple[int, int, int]) -> bool:
+        n, m, p = key
+        bound = self._bound
+        return p == 0 and n == self.context.n and bound is not None and bound.shape[1] >= n + m
+
+    def _bind_slot(self, w: Workspace, key: tuple[int, int, int]) -> None:
+        if self._in_place(key):
             w.use("blower", self._bound[0])
             w.use("bupper", self._bound[1])
 
-    def _slot(self, n: int, m: int) -> list:
-        w = Workspace(self._lib, n, m)
-        self._bind_slot(w, m)
-        slot = [w, None, None, None, w.lam[:n]]
-        self._slots[m] = slot
+    def _slot(self, key: tuple[int, int, int]) -> list:
+        w = Workspace(self._lib, *key)
+        self._bind_slot(w, key)
+        slot = [w, None, None, None, w.lam[: key[0]]]
+        self._slots[key] = slot
         return slot
 
-    def solve(self, H, c, A, b, lb, ub, hessian_changed):
+    def solve(self, H, c, A, b, lb, ub, hessian_changed, G=None, h=None):
         n = len(c)
         m = 0 if A is None else len(A)
-        slot = self._slots.get(m) or self._slot(n, m)
+        p = 0 if G is None else len(G)
+        key = (n, m, p)
+        slot = self._slots.get(key) or self._slot(key)
         w = slot[0]
+        if p or not self._in_place(key):
+            ok = self._solve_copied(w, slot, H, c, A, b, lb, ub, hessian_changed, G, h)
+        else:
+            ok = self._solve_in_place(w, slot, H, c, A, hessian_changed, lb, ub, b)
+        if ok:
+            self._last_lam = slot[4]
+            return w.x
+        self._last_lam = None
+        return None
+
+    def _solve_in_place(self, w, slot, H, c, A, hessian_changed, lb, ub, b) -> bool:
+        m = w.m
         mask = _MASK_EQUALITY if m else _MASK_BOX
         if m and A is not slot[3]:
             slot[3] = self._point(w, "A", A)
@@ -301,11 +325,25 @@ class DaqpCBackend(QPBackend):
             w.box[0], w.box[1] = lb, ub
             if m:
                 w.eq[:] = b
-        if w.solve(mask):
-            self._last_lam = slot[4]
-            return w.x
-        self._last_lam = None
-        return None
+        return w.solve(mask)
+
+    @staticmethod
+    def _solve_copied(w, slot, H, c, A, b, lb, ub, hessian_changed, G, h) -> bool:
+        m, p = w.m, w.p
+        mask = _MASK_EQUALITY if m + p else _MASK_BOX
+        if hessian_changed or slot[1] is None:
+            w.H[:] = H
+            slot[1] = True
+            mask |= UPDATE_HESSIAN
+        w.f[:] = c
+        w.box[0], w.box[1] = lb, ub
+        if m:
+            w.A[:m] = A
+            w.eq[:] = b
+        if p:
+            w.A[m:] = G
+            w.ineq[1] = h
+        return w.solve(mask)
 
     @staticmethod
     def _point(w: Workspace, name: str, array: np.ndarray):

@@ -4,7 +4,8 @@ mink's variable is a displacement ``Delta q = x dt``. The objective
 ``1/2 x^T H x + c^T x`` is ``1/2 Delta q^T (H / dt^2) Delta q + (c / dt)^T Delta q``, one
 mink task that returns that pair; the equality rows ``A x = b`` a mink equality
 constraint ``A Delta q = b dt`` (a task with Jacobian A, error ``-b dt``, gain 1); the box
-one mink limit ``[I; -I] Delta q <= [ub; -lb] dt``. ``solve_ik`` adds its damping
+one mink limit ``[I; -I] Delta q <= [ub; -lb] dt``; the inequality rows ``G x <= h``
+(collision constraints) one more, ``G Delta q <= h dt``. ``solve_ik`` adds its damping
 (1e-12) to the Hessian. So the minimiser is the other backends' (to solver precision),
 and the lexicographic solve of the resolver runs through mink unchanged.
 """
@@ -21,7 +22,7 @@ from qpik.errors import ConfigError
 from qpik.resolvers.qp.backends.base import BackendContext, QPBackend
 from qpik.resolvers.qp.backends.qpsolvers import probe_options
 
-__all__ = ["BoxLimit", "EqualityTask", "MinkBackend", "QuadraticTask"]
+__all__ = ["BoxLimit", "EqualityTask", "InequalityLimit", "MinkBackend", "QuadraticTask"]
 
 
 class QuadraticTask(BaseTask):
@@ -63,6 +64,20 @@ class BoxLimit(mink.Limit):
         return mink.Constraint(G=self.G, h=self.h)
 
 
+class InequalityLimit(mink.Limit):
+    """``G x <= h`` in ``Delta q = x dt``: ``G Delta q <= h dt`` (rows with ``h = inf``
+    are dropped: mink's solvers get finite bounds only)."""
+
+    def __init__(self) -> None:
+        self.G = np.zeros((0, 0))
+        self.h = np.zeros(0)
+
+    def compute_qp_inequalities(
+        self, configuration: mink.Configuration, dt: float
+    ) -> mink.Constraint:
+        return mink.Constraint(G=self.G, h=self.h)
+
+
 class MinkBackend(QPBackend):
     """The QP solved by ``mink.solve_ik`` with ``solver`` (any qpsolvers name)."""
 
@@ -83,9 +98,15 @@ class MinkBackend(QPBackend):
         self.objective = QuadraticTask()
         self.equality: dict[int, EqualityTask] = {}  # one task per number of rows
         self.box = BoxLimit(context.n)
+        self.inequality = InequalityLimit()
         self.dt = context.dt
 
-    def solve(self, H, c, A, b, lb, ub, hessian_changed):
+    def solve(self, H, c, A, b, lb, ub, hessian_changed, G=None, h=None):
+        if len(c) != self.context.n:
+            raise ConfigError(
+                "resolver.backend: mink's variable is the joint displacement alone; "
+                "resolver.scaling 'direction' needs backend 'auto', 'direct' or 'qpsolvers'"
+            )
         dt = self.dt
         self.objective.H = H / dt**2
         self.objective.c = c / dt
@@ -99,12 +120,19 @@ class MinkBackend(QPBackend):
             task.A = A
             task.e = -b * dt
             constraints = [task]
+        limits: list[mink.Limit] = [self.box]
+        if G is not None:
+            finite = np.isfinite(h)
+            if finite.any():
+                self.inequality.G = G[finite]
+                self.inequality.h = h[finite] * dt
+                limits.append(self.inequality)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
                 x = mink.solve_ik(
                     self.configuration, [self.objective], dt, self.solver,
-                    limits=[self.box], constraints=constraints, **self.options,
+                    limits=limits, constraints=constraints, **self.options,
                 )  # fmt: skip
             except (mink.NoSolutionFound, ValueError):
                 return None

@@ -15,7 +15,7 @@ _INF = 1e30  # what OSQP reads as infinity
 
 
 class OsqpBackend(QPBackend):
-    """OSQP with one persistent workspace per number of equality rows, updated each step
+    """OSQP with one persistent workspace per problem shape, updated each step
     (``update(Px, q, Ax, l, u)``) and warm-started from the previous solution. Options
     are OSQP's settings; unknown keys and values OSQP refuses are ConfigErrors here."""
 
@@ -28,7 +28,7 @@ class OsqpBackend(QPBackend):
 
         self._osqp = osqp
         self._sp = sp
-        self._work: dict[int, tuple[Any, tuple, tuple]] = {}
+        self._work: dict[tuple[int, int, int], tuple[Any, tuple, tuple]] = {}
         # Validate the options on a one-variable problem: OSQP checks names and types.
         probe = osqp.OSQP()
         one = sp.csc_matrix(np.eye(1))
@@ -45,34 +45,44 @@ class OsqpBackend(QPBackend):
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ConfigError(f"resolver.solver_options: osqp refuses them: {first}") from None
 
-    def _workspace(self, n: int, m: int, H, c, Ac, l, u):
+    def _workspace(self, key, H, c, Ac, l, u):
         sp = self._sp
+        n = key[0]
         rows, cols = np.triu_indices(n)
         order = np.lexsort((rows, cols))  # CSC order: by column, then row
         rows, cols = rows[order], cols[order]
         P = sp.csc_matrix((H[rows, cols], (rows, cols)), shape=(n, n))
-        ar, ac = np.nonzero(np.ones((n + m, n)))
+        ar, ac = np.nonzero(np.ones(Ac.shape))
         aorder = np.lexsort((ar, ac))
         ar, ac = ar[aorder], ac[aorder]
-        A = sp.csc_matrix((Ac[ar, ac], (ar, ac)), shape=(n + m, n))
+        A = sp.csc_matrix((Ac[ar, ac], (ar, ac)), shape=Ac.shape)
         solver = self._osqp.OSQP()
         settings = {"verbose": False, "warm_starting": True, **self.options}
         solver.setup(P=P, q=c, A=A, l=l, u=u, **settings)
         work = (solver, (rows, cols), (ar, ac))
-        self._work[m] = work
+        self._work[key] = work
         return work
 
-    def solve(self, H, c, A, b, lb, ub, hessian_changed):
+    def solve(self, H, c, A, b, lb, ub, hessian_changed, G=None, h=None):
         n = len(c)
         m = 0 if A is None else A.shape[0]
-        Ac = np.eye(n) if A is None else np.vstack([np.eye(n), A])
-        lbc, ubc = np.maximum(lb, -_INF), np.minimum(ub, _INF)
-        l = lbc if A is None else np.concatenate([lbc, b])
-        u = ubc if A is None else np.concatenate([ubc, b])
-        work = self._work.get(m)
+        p = 0 if G is None else G.shape[0]
+        key = (n, m, p)
+        blocks, lows, ups = [np.eye(n)], [np.maximum(lb, -_INF)], [np.minimum(ub, _INF)]
+        if m:
+            blocks.append(A)
+            lows.append(b)
+            ups.append(b)
+        if p:
+            blocks.append(G)
+            lows.append(np.full(p, -_INF))
+            ups.append(np.minimum(h, _INF))
+        Ac = blocks[0] if len(blocks) == 1 else np.vstack(blocks)
+        l, u = np.concatenate(lows), np.concatenate(ups)
+        work = self._work.get(key)
         try:
             if work is None:
-                solver, _, _ = self._workspace(n, m, H, c, Ac, l, u)
+                solver, _, _ = self._workspace(key, H, c, Ac, l, u)
             else:
                 solver, (pr, pc), (ar, ac) = work
                 if hessian_changed:

@@ -18,8 +18,7 @@ _CALL_KEYS = ("backend",)
 
 
 class ProxqpBackend(QPBackend):
-    """ProxQP dense with box constraints, one persistent workspace per number of equality
-    rows, updated each step (``update``) and warm-started. Options are ProxQP's settings
+    """ProxQP dense with box constraints, one persistent workspace per problem shape, updated each step (``update``) and warm-started. Options are ProxQP's settings
     (``eps_abs``, ``max_iter``, ...), applied to the workspace; unknown keys are refused."""
 
     name = "proxqp"
@@ -41,27 +40,31 @@ class ProxqpBackend(QPBackend):
                 raise ConfigError(
                     f"resolver.solver_options.{key}: proxqp refuses {value!r}"
                 ) from None
-        self._work: dict[int, Any] = {}
+        self._work: dict[tuple[int, int, int], Any] = {}
 
-    def solve(self, H, c, A, b, lb, ub, hessian_changed):
+    def solve(self, H, c, A, b, lb, ub, hessian_changed, G=None, h=None):
         n = len(c)
         m = 0 if A is None else A.shape[0]
-        qp = self._work.get(m)
+        p = 0 if G is None else G.shape[0]
+        key = (n, m, p)
+        qp = self._work.get(key)
         lbox, ubox = np.maximum(lb, -_INF), np.minimum(ub, _INF)
+        lo = None if not p else np.full(p, -_INF)
+        up = None if not p else np.minimum(h, _INF)
         if qp is None:
-            qp = self._proxqp.dense.QP(n, m, 0, True)
+            qp = self._proxqp.dense.QP(n, m, p, True)
             qp.settings.verbose = False
-            for key, value in self._settings.items():
-                setattr(qp.settings, key, value)
+            for key_, value in self._settings.items():
+                setattr(qp.settings, key_, value)
             qp.settings.initial_guess = self._proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             # Ruiz equilibration costs accuracy on these small dense problems (measured:
             # 2e-8 relative with it, 8e-12 without, at cond(H) ~ 3e4).
-            qp.init(H, c, A, b, None, None, None, lbox, ubox, compute_preconditioner=False)
-            self._work[m] = qp
+            qp.init(H, c, A, b, G, lo, up, lbox, ubox, compute_preconditioner=False)
+            self._work[key] = qp
         else:
             qp.update(
-                H=H if hessian_changed else None, g=c, A=A, b=b, l_box=lbox, u_box=ubox,
-                update_preconditioner=False,
+                H=H if hessian_changed else None, g=c, A=A, b=b, C=G, l=lo, u=up,
+                l_box=lbox, u_box=ubox, update_preconditioner=False,
             )  # fmt: skip
         qp.solve()
         if qp.results.info.status != self._proxqp.QPSolverOutput.PROXQP_SOLVED:

@@ -65,22 +65,25 @@ class QpsolversBackend(QPBackend):
 
         self._qpsolvers = qpsolvers
         self._sparse = solver in qpsolvers.sparse_solvers and solver not in qpsolvers.dense_solvers
-        self._warm: dict[int, np.ndarray] = {}
+        self._warm: dict[tuple[int, int, int], np.ndarray] = {}
         if self.user_options:
             probe_options(solver, self.options)
         if solver in _BANNER_SOLVERS:
             with _quiet_stdout():
                 probe_options(solver, self.options)
 
-    def solve(self, H, c, A, b, lb, ub, hessian_changed):
-        P, Aeq = H, A
+    def solve(self, H, c, A, b, lb, ub, hessian_changed, G=None, h=None):
+        P, Aeq, Gin = H, A, G
         if self._sparse:
             import scipy.sparse as sp
 
             P = sp.csc_matrix(H)
             Aeq = None if A is None else sp.csc_matrix(A)
-        problem = self._qpsolvers.Problem(P, c, A=Aeq, b=b, lb=lb, ub=ub)
-        key = 0 if A is None else A.shape[0]
+            Gin = None if G is None else sp.csc_matrix(G)
+        if G is not None:  # rows out of detection range: an inf bound some solvers refuse
+            h = np.minimum(h, 1e20)
+        problem = self._qpsolvers.Problem(P, c, G=Gin, h=h, A=Aeq, b=b, lb=lb, ub=ub)
+        key = (len(c), 0 if A is None else A.shape[0], 0 if G is None else G.shape[0])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:

@@ -1,0 +1,439 @@
+"""Obstacles and geom-pair distances: the collision constraint's kinematics.
+
+Obstacles are geoms added to the robot's world body with ``MjSpec`` (keep-out volumes:
+``contype = conaffinity = 0``, so the physics plant never pushes on them; they exist for
+distances and display). A :class:`PairSet` is the list of geom pairs to keep apart, each
+resolved to MuJoCo geom ids: robot-obstacle pairs and self pairs (pairs on one body, on
+welded bodies or on a parent and its child are dropped, as mink does).
+
+For a pair within the detection distance ``d_det``, MuJoCo's ``mj_geomDistance`` gives the
+signed distance ``d`` and the two nearest points ``p1`` (on geom 1) and ``p2`` (on geom
+2); with ``n = (p2 - p1) / |p2 - p1|`` (flipped when ``d < 0``: then the points are
+inside each other) the distance rate is
+
+    d_dot = n . (J_p2 - J_p1) q_dot = j_d q_dot,
+
+``J_pi`` the translational Jacobian of point ``pi`` fixed to its geom's body. ``j_d`` is
+the distance Jacobian (checked against finite differences of MuJoCo's distances). The
+velocity damper of Faverjon and Tournassoud (mink's ``CollisionAvoidanceLimit``) keeps
+``d >= d_min``:
+
+    d_dot >= -gain (d - d_min) / dt   i.e.   -j_d q_dot <= gain max(d - d_min, 0) / dt,
+
+one row of ``G q_dot <= h`` per pair in range (at ``d <= d_min`` the pair may not close
+further, and is free to open). A broadphase on bounding spheres (``geom_rbound``, in one
+compiled call) skips pairs that are certainly farther than ``d_det`` before MuJoCo's
+narrow phase.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from qpik._jit import kernel, warm_up
+from qpik.errors import ConfigError
+
+__all__ = [
+    "OBSTACLE_TYPES",
+    "Closest",
+    "DistanceRows",
+    "Obstacle",
+    "PairSet",
+    "add_obstacles",
+    "robot_geoms",
+]
+
+#: Obstacle shapes and how many ``size`` values each takes (MuJoCo's meaning: box half
+#: extents [m]; sphere radius; capsule and cylinder radius and half length).
+OBSTACLE_TYPES: dict[str, tuple[mujoco.mjtGeom, int]] = {
+    "box": (mujoco.mjtGeom.mjGEOM_BOX, 3),
+    "sphere": (mujoco.mjtGeom.mjGEOM_SPHERE, 1),
+    "capsule": (mujoco.mjtGeom.mjGEOM_CAPSULE, 2),
+    "cylinder": (mujoco.mjtGeom.mjGEOM_CYLINDER, 2),
+}
+
+#: Colour of obstacles in MuJoCo and Rerun (RGBA).
+OBSTACLE_RGBA = (0.85, 0.45, 0.1, 0.6)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A keep-out volume in the world frame.
+
+    Attributes:
+        name: Its geom name (unique in the model).
+        type: ``box``, ``sphere``, ``capsule`` or ``cylinder``.
+        size: MuJoCo's size values for the type (see :data:`OBSTACLE_TYPES`) [m].
+        position: [m] centre. quat: ``[w, x, y, z]`` orientation.
+    """
+
+    name: str
+    type: str
+    size: tuple[float, ...]
+    position: tuple[float, float, float]
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+
+
+def add_obstacles(spec: mujoco.MjSpec, obstacles: Sequence[Obstacle]) -> None:
+    """Add ``obstacles`` to ``spec``'s world body (before compiling).
+
+    Raises:
+        ConfigError: An unknown type, a wrong number of sizes, or a name the model has.
+    """
+    taken = {g.name for g in spec.geoms if g.name}
+    for i, ob in enumerate(obstacles):
+        field = f"collision.obstacles[{i}]"
+        if ob.type not in OBSTACLE_TYPES:
+            raise ConfigError(f"{field}.type: one of {', '.join(OBSTACLE_TYPES)}, got {ob.type!r}")
+        gtype, count = OBSTACLE_TYPES[ob.type]
+        if len(ob.size) != count:
+            raise ConfigError(
+                f"{field}.size: a {ob.type} takes {count} value(s) [m], got {len(ob.size)}"
+            )
+        if ob.name in taken:
+            raise ConfigError(f"{field}.name: the model already has a geom {ob.name!r}")
+        taken.add(ob.name)
+        size = list(ob.size) + [0.0] * (3 - count)
+        spec.worldbody.add_geom(
+            name=ob.name, type=gtype, size=size, pos=list(ob.position), quat=list(ob.quat),
+            contype=0, conaffinity=0, rgba=list(OBSTACLE_RGBA), group=3,
+        )  # fmt: skip
+
+
+def robot_geoms(model: mujoco.MjModel, joint_ids: Sequence[int]) -> list[int]:
+    """Geoms on bodies that the chain joints move (the arm's links and tool)."""
+    moving = {int(model.jnt_bodyid[j]) for j in joint_ids}
+    out = []
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        while b > 0:
+            if b in moving:
+                out.append(g)
+                break
+            b = int(model.body_parentid[b])
+    return out
+
+
+def _same_weld(model: mujoco.MjModel, g1: int, g2: int) -> bool:
+    """Geoms on one body or on bodies welded together."""
+    return int(model.body_weldid[model.geom_bodyid[g1]]) == int(
+        model.body_weldid[model.geom_bodyid[g2]]
+    )
+
+
+def _adjacent(model: mujoco.MjModel, g1: int, g2: int) -> bool:
+    """Geoms on a body and its parent (up to welds)."""
+    w1 = int(model.body_weldid[model.geom_bodyid[g1]])
+    w2 = int(model.body_weldid[model.geom_bodyid[g2]])
+    p1 = int(model.body_weldid[model.body_parentid[w1]])
+    p2 = int(model.body_weldid[model.body_parentid[w2]])
+    return w1 == p2 or w2 == p1
+
+
+class PairSet:
+    """Geom pairs to keep apart, as ids, from groups of geom names.
+
+    A group is ``robot`` (every geom the chain moves), ``obstacles`` (the task's
+    obstacles), one geom name, or a list of geom names; each pair of groups gives every
+    pair of their geoms, minus pairs of a geom with itself or on one body (or welded
+    bodies), robot pairs on a parent and child link, and duplicates.
+
+    Args:
+        model: The compiled model (obstacles added).
+        joint_ids: The chain's joints (for the ``robot`` group).
+        obstacle_names: The obstacles' geom names (for the ``obstacles`` group).
+        groups: Pairs of groups, e.g. ``[("robot", "obstacles")]``.
+
+    Raises:
+        ConfigError: A geom name the model lacks, or no pair at all.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        joint_ids: Sequence[int],
+        obstacle_names: Sequence[str],
+        groups: Sequence[tuple[str | Sequence[str], str | Sequence[str]]],
+    ) -> None:
+        self.model = model
+        named = {
+            "robot": robot_geoms(model, joint_ids),
+            "obstacles": [self._id(n, "collision.obstacles") for n in obstacle_names],
+        }
+        obstacles = set(named["obstacles"])
+        pairs: list[tuple[int, int]] = []
+        for i, (a, b) in enumerate(groups):
+            ids_a = self._group(a, named, f"collision.pairs[{i}][0]")
+            ids_b = self._group(b, named, f"collision.pairs[{i}][1]")
+            for g1, g2 in itertools.product(ids_a, ids_b):
+                if g1 == g2 or _same_weld(model, g1, g2):  # nothing moves between them
+                    continue
+                if g1 not in obstacles and g2 not in obstacles and _adjacent(model, g1, g2):
+                    continue  # a link and its parent: touching by design
+                pair = (min(g1, g2), max(g1, g2))
+                if pair not in pairs:
+                    pairs.append(pair)
+        if not pairs:
+            raise ConfigError(
+                "collision.pairs: no geom pair to check (every pair is on one body, adjacent "
+                "bodies, or the groups are empty)"
+            )
+        self.pairs = pairs
+        self.ids = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+    def _id(self, name: str, field: str) -> int:
+        gid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        if gid < 0:
+            names = [self.model.geom(g).name for g in range(self.model.ngeom)]
+            raise ConfigError(
+                f"{field}: the model has no geom {name!r}; its named geoms are: "
+                f"{', '.join(n for n in names if n) or 'none'}"
+            )
+        return gid
+
+    def _group(self, group, named: dict[str, list[int]], field: str) -> list[int]:
+        names = [group] if isinstance(group, str) else list(group)
+        ids: list[int] = []
+        for name in names:
+            ids += named[name] if name in named else [self._id(name, field)]
+        return ids
+
+    def name(self, i: int) -> str:
+        """Pair ``i`` as ``geom1/geom2`` (ids where a geom has no name)."""
+        g1, g2 = self.pairs[i]
+        return f"{self.model.geom(g1).name or g1}/{self.model.geom(g2).name or g2}"
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+
+@kernel
+def broadphase(
+    ids: np.ndarray, xpos: np.ndarray, rbound: np.ndarray, reach: float, out: np.ndarray
+) -> int:
+    """Indices of the pairs whose bounding spheres lie within ``reach`` of each other,
+    into ``out``; returns their count (a pair with ``rbound = 0``, e.g. a plane, is kept)."""
+    k = 0
+    for i in range(ids.shape[0]):
+        g1, g2 = ids[i, 0], ids[i, 1]
+        r1, r2 = rbound[g1], rbound[g2]
+        if r1 > 0.0 and r2 > 0.0:
+            dx = xpos[g1, 0] - xpos[g2, 0]
+            dy = xpos[g1, 1] - xpos[g2, 1]
+            dz = xpos[g1, 2] - xpos[g2, 2]
+            bound = r1 + r2 + reach
+            if dx * dx + dy * dy + dz * dz > bound * bound:
+                continue
+        out[k] = i
+        k += 1
+    return k
+
+
+@kernel
+def damper_row(
+    xaxis: np.ndarray,
+    xanchor: np.ndarray,
+    joints: np.ndarray,
+    slide: np.ndarray,
+    moves: np.ndarray,
+    i: int,
+    ft: np.ndarray,
+    d: float,
+    d_min: float,
+    scale: float,
+    r: int,
+    jac: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    distance: np.ndarray,
+    index: np.ndarray,
+    fromto: np.ndarray,
+) -> None:
+    """Row ``r`` of the buffers for pair ``i`` at signed distance ``d``: its distance
+    Jacobian ``jac[r] = n . (J_p2 - J_p1)``, damper row ``G[r] = -jac[r]`` and bound
+    ``h[r] = scale max(d - d_min, 0)`` (``scale = gain / dt``), and its distance, index
+    and nearest points.
+
+    ``moves[i, k, j]``: chain joint ``j`` moves geom ``k``'s body (k = 0, 1); a hinge's
+    column at point ``p`` is ``z_j x (p - o_j)`` (``xaxis``, ``xanchor``), a slide's
+    ``z_j``; ``ft`` holds ``p1, p2``. Touching points (no direction) give a zero row."""
+    nx = ft[3] - ft[0]
+    ny = ft[4] - ft[1]
+    nz = ft[5] - ft[2]
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if norm < 1e-12:
+        nx = ny = nz = 0.0
+    else:
+        s = (1.0 if d >= 0.0 else -1.0) / norm
+        nx *= s
+        ny *= s
+        nz *= s
+    for j in range(joints.shape[0]):
+        jid = joints[j]
+        ax, ay, az = xaxis[jid, 0], xaxis[jid, 1], xaxis[jid, 2]
+        acc = 0.0
+        for k in range(2):
+            if not moves[i, k, j]:
+                continue
+            sign = 1.0 if k == 1 else -1.0
+            if slide[j]:
+                vx, vy, vz = ax, ay, az
+            else:
+                px = ft[3 * k] - xanchor[jid, 0]
+                py = ft[3 * k + 1] - xanchor[jid, 1]
+                pz = ft[3 * k + 2] - xanchor[jid, 2]
+                vx = ay * pz - az * py
+                vy = az * px - ax * pz
+                vz = ax * py - ay * px
+            acc += sign * (nx * vx + ny * vy + nz * vz)
+        jac[r, j] = acc
+        G[r, j] = -acc
+    h[r] = scale * (d - d_min) if d > d_min else 0.0
+    distance[r] = d
+    index[r] = i
+    for c in range(6):
+        fromto[r, c] = ft[c]
+
+
+class Closest:
+    """The closest pair at one state: its index, signed distance [m] and nearest points."""
+
+    __slots__ = ("distance", "fromto", "pair")
+
+    def __init__(self) -> None:
+        self.pair = -1
+        self.distance = float("inf")
+        self.fromto = np.zeros(6)  # [m] p1 (on geom 1), p2 (on geom 2)
+
+
+class DistanceRows:
+    """Per-step distances and distance Jacobians of a :class:`PairSet`, and the
+    damper's rows ``G q_dot <= h`` (module docstring).
+
+    Reads the robot's MuJoCo data as the last :meth:`~qpik.model.robot.Robot.update` left
+    it (positions and ``mj_comPos``, which ``mj_jac`` needs). Buffers are allocated once.
+
+    Args:
+        robot: The robot (model, data, chain dofs).
+        pairs: The pairs to check.
+        minimum_distance: d_min [m] kept between each pair.
+        detection_distance: d_det [m]: pairs farther apart give no row.
+        gain: The damper's gain in (0, 1].
+
+    Raises:
+        ConfigError: Distances out of order, or a gain outside (0, 1].
+    """
+
+    def __init__(
+        self,
+        robot,
+        pairs: PairSet,
+        minimum_distance: float = 0.01,
+        detection_distance: float = 0.1,
+        gain: float = 0.85,
+    ) -> None:
+        if not detection_distance > minimum_distance:
+            raise ConfigError(
+                "collision.detection_distance: must exceed minimum_distance "
+                f"({detection_distance:g} <= {minimum_distance:g} m)"
+            )
+        if not 0.0 < gain <= 1.0:
+            raise ConfigError(f"collision.gain: in (0, 1], got {gain:g}")
+        self.robot, self.pairs = robot, pairs
+        self.d_min, self.d_det, self.gain = (
+            float(minimum_distance),
+            float(detection_distance),
+            float(gain),
+        )
+        model = robot.model
+        p, n = len(pairs), robot.n
+        self.G = np.zeros((p, n))  # rows in range first: G[:count]
+        self.h = np.zeros(p)
+        self.jac = np.zeros((p, n))  # [-] distance Jacobians of the rows in range
+        self.distance = np.zeros(p)  # [m] their signed distances
+        self.index = np.zeros(p, dtype=np.int64)  # their pair indices
+        self.fromto = np.zeros((p, 6))
+        self.count = 0  # pairs in range at the last update
+        self._cand = np.zeros(p, dtype=np.int64)
+        self._ft = np.zeros(6)
+        joints = np.asarray(robot.joint_ids, dtype=np.int64)
+        self._joints = joints
+        self._slide = np.array(
+            [int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE) for j in joints]
+        )
+        # moves[i, k, j]: chain joint j moves geom k of pair i (its body is below the joint's).
+        self._moves = np.zeros((p, 2, n), dtype=np.bool_)
+        for i, pair in enumerate(pairs.pairs):
+            for k, g in enumerate(pair):
+                b = int(model.geom_bodyid[g])
+                while b > 0:
+                    for j, jid in enumerate(joints):
+                        if int(model.jnt_bodyid[jid]) == b:
+                            self._moves[i, k, j] = True
+                    b = int(model.body_parentid[b])
+        self.closest = Closest()
+        data = robot.data
+        warm_up(broadphase, pairs.ids, data.geom_xpos, model.geom_rbound, 0.1, self._cand)
+        warm_up(
+            damper_row, data.xaxis, data.xanchor, joints, self._slide, self._moves, 0,
+            self._ft, 0.1, 0.01, 1.0, 0, self.jac, self.G, self.h, self.distance, self.index,
+            self.fromto,
+        )  # fmt: skip
+
+    def update(self, dt: float) -> int:
+        """Distances, Jacobians and damper rows of the pairs within ``d_det`` at the
+        robot's current state; returns their count (rows ``[:count]`` of the buffers)."""
+        robot = self.robot
+        model, data = robot.model, robot.data
+        ids = self.pairs.ids
+        k = broadphase(ids, data.geom_xpos, model.geom_rbound, self.d_det, self._cand)
+        count = 0
+        if k == 0:
+            self.count = 0
+            return 0
+        ft, d_det, d_min = self._ft, self.d_det, self.d_min
+        scale = self.gain / dt
+        xaxis, xanchor, joints, slide = data.xaxis, data.xanchor, self._joints, self._slide
+        cand, moves, jac, G, h = self._cand, self._moves, self.jac, self.G, self.h
+        distance, index, fromto = self.distance, self.index, self.fromto
+        for c in range(k):
+            i = cand[c]
+            d = mujoco.mj_geomDistance(model, data, ids[i, 0], ids[i, 1], d_det, ft)
+            if d >= d_det:
+                continue
+            damper_row(
+                xaxis, xanchor, joints, slide, moves, i, ft, d, d_min, scale, count, jac, G, h,
+                distance, index, fromto,
+            )  # fmt: skip
+            count += 1
+        self.count = count
+        return count
+
+    def nearest(self, reach: float = 1e3) -> Closest:
+        """The closest pair at the robot's current state (every pair, distances up to
+        ``reach`` [m]): for the record and display, not the control step."""
+        robot, best = self.robot, self.closest
+        best.pair, best.distance = -1, float("inf")
+        ft = self._ft
+        for i, (g1, g2) in enumerate(self.pairs.pairs):
+            d = mujoco.mj_geomDistance(robot.model, robot.data, g1, g2, reach, ft)
+            if d < best.distance:
+                best.pair, best.distance = i, float(d)
+                best.fromto[:] = ft
+        return best
+
+    def distances(self, reach: float = 1e3) -> np.ndarray:
+        """Every pair's signed distance [m] (capped at ``reach``) at the current state."""
+        robot, ft = self.robot, self._ft
+        return np.array(
+            [
+                mujoco.mj_geomDistance(robot.model, robot.data, g1, g2, reach, ft)
+                for g1, g2 in self.pairs.pairs
+            ]
+        )
