@@ -43,6 +43,8 @@ class Task:
     #: Waypoints out of reach (see qpik.run.start.unreachable_waypoints), reported in the
     #: summary.
     unreachable: list = field(default_factory=list)
+    #: The collision block's geom pairs, measured each step for the record (None: none).
+    collision: DistanceRows | None = None
 
     def meta(self) -> dict:
         """What the summary says about the run's set-up."""
@@ -78,8 +80,7 @@ class Task:
         log = StepLog(steps, self.robot.n)
         self._meta = meta
         safety = build_safety(self.config, self.controller, reference.dt)
-        monitor = build_collision(self.config, self.robot)
-        return Stepper(self.robot, driver, plant, log, safety, monitor), reference, steps
+        return Stepper(self.robot, driver, plant, log, safety, self.collision), reference, steps
 
     def run(self) -> Results:
         """Run the task on its plant (kinematic or physics) and return the results."""
@@ -314,7 +315,7 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation), mask=cfg.law.mask)
     controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
     q0 = build_start(cfg, robot, reference)
-    task = Task(cfg, robot, reference, controller, q0)
+    task = Task(cfg, robot, reference, controller, q0, collision=build_collision(cfg, robot))
     path = reference.path
     if path is not None and len(path.positions) <= MAX_CHECKED_WAYPOINTS:
         times = np.concatenate([[0.0], np.cumsum(path.durations)])[: len(path.positions)]

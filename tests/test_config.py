@@ -20,6 +20,9 @@ def test_shipped_tasks_validate(path):
     assert cfg.name == path.stem
 
 
+BALL = {"name": "ball", "type": "sphere", "size": [0.05], "position": [0.5, 0.0, 1.2]}
+
+
 @pytest.mark.parametrize(
     ("data", "field"),
     [
@@ -64,6 +67,24 @@ def test_shipped_tasks_validate(path):
         ({"reference": SEED, "solver": "daqp"}, "solver"),
         ({"reference": SEED, "start": {"q": [0, 0], "ik_guess": [0, 0]}}, "start"),
         ({"reference": SEED, "start": {"q": [0.0] * 5}}, "start.q"),
+        ({"reference": SEED, "collision": {"minimum_distance": 0.2}}, "collision"),
+        ({"reference": SEED, "collision": {"pairs": [["robot"]]}}, "collision.pairs.0"),
+        (
+            {"reference": SEED, "collision": {"obstacles": [{**BALL, "type": "cone"}]}},
+            "collision.obstacles.0.type",
+        ),
+        (
+            {"reference": SEED, "collision": {"obstacles": [{**BALL, "size": [0.1, 0.2]}]}},
+            "collision.obstacles[0].size",
+        ),
+        (
+            {"reference": SEED, "collision": {"obstacles": [BALL], "pairs": [["robot", "x"]]}},
+            "collision.pairs[0][1]",
+        ),
+        (
+            {"reference": SEED, "collision": {"obstacles": [{**BALL, "name": "floor"}]}},
+            "collision.obstacles[0].name",
+        ),
     ],
 )
 def test_bad_configs_name_the_field(data, field):

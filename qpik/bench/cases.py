@@ -12,7 +12,15 @@ import numpy as np
 from qpik.config import read_task_dict
 from qpik.paths import data_dir
 
-__all__ = ["BenchConfig", "Case", "chain_task", "default_cases", "scaling_cases", "seed_task"]
+__all__ = [
+    "COLLISION_SCENES",
+    "BenchConfig",
+    "Case",
+    "chain_task",
+    "default_cases",
+    "scaling_cases",
+    "seed_task",
+]
 
 
 @dataclass(frozen=True)
@@ -26,6 +34,7 @@ class Case:
     baseline: bool = False  # plain mink.solve_ik (FrameTask + PostureTask + limit)
     own_loop: str = ""  # "target" (Target.set) or "from_pose" (Sample.from_pose) per step
     safety: bool = False  # the runtime safety filter (Servo's defaults) after the resolver
+    collision: dict | None = None  # a task collision block (obstacles, pairs)
     group: str = "main"  # main | scaling | constraints
 
 
@@ -125,7 +134,51 @@ def default_cases(quick: bool = False, solvers: Sequence[str] | None = None) -> 
         cases.append(
             Case(f"ur10 qp daqp [{name}]", "ur10", resolver=_qp(limits=limits), group="constraints")
         )
+    # The collision rows' cost: 10 pairs (five links against two obstacles), far from the
+    # path (the broadphase alone) and near it (rows in the QP most steps).
+    for where, scene in COLLISION_SCENES.items():
+        cases.append(
+            Case(
+                f"ur10 qp daqp [10 collision pairs, {where}]",
+                "ur10",
+                resolver=_qp(),
+                collision=scene,
+                group="constraints",
+            )  # fmt: skip
+        )
+        cases.append(
+            Case(
+                f"ur10 qp daqp + safety [10 collision pairs, {where}]",
+                "ur10",
+                resolver=_qp(),
+                safety=True,
+                collision=scene,
+                group="constraints",
+            )  # fmt: skip
+        )
     return cases
+
+
+_LINKS = ["upper_arm_geom", "elbow_geom", "forearm_geom", "wrist_1_geom", "wrist_2_geom"]
+
+
+def _scene(centres: list[list[float]], detection: float) -> dict:
+    return {
+        "obstacles": [
+            {"name": f"obstacle{i}", "type": "sphere", "size": [0.05], "position": c}
+            for i, c in enumerate(centres)
+        ],
+        "pairs": [[_LINKS, "obstacles"]],
+        "minimum_distance": 0.01,
+        "detection_distance": detection,
+    }
+
+
+#: The benchmark's collision scenes around the UR10's seed path (base at z = 1 m).
+COLLISION_SCENES: dict[str, dict] = {
+    "far": _scene([[3.0, 3.0, 3.0], [-3.0, 3.0, 3.0]], 0.1),
+    "near": _scene([[0.5, 0.0, 1.55], [0.5, 0.0, 0.75]], 0.3),
+}
 
 
 def scaling_cases(chains: Sequence[int]) -> list[Case]:

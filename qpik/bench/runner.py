@@ -29,6 +29,8 @@ class CaseRunner:
         self.case = case
         self.failed: str | None = None
         data = {**task, "law": {**task.get("law", {}), "name": case.law}, "resolver": case.resolver}
+        if case.collision is not None:
+            data["collision"] = case.collision
         t = build_task(parse_task_config(data, source=case.label))
         self.robot, reference = t.robot, t.reference
         self.N = min(steps, len(reference))

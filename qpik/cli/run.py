@@ -44,6 +44,20 @@ def _summary_table(s: dict) -> Table:
         counts = ", ".join(f"{k} {v}" for k, v in s["safety"]["status_counts"].items() if v)
         rows.append(("safety filter, steps", counts))
         rows.append(("safety filter, smallest scale", fmt(s["safety"]["min_scale"])))
+    col = s.get("collision")
+    if col is not None:
+        rows.append(
+            (
+                f"closest geom pair [mm] (d_min {1e3 * col['minimum_distance']:g})",
+                f"{1e3 * col['min_distance']:.2f} ({col['min_distance_pair']})",
+            )
+        )
+        rows.append(
+            (
+                "steps under d_min / in penetration",
+                f"{col['steps_below_minimum']} / {col['steps_in_penetration']}",
+            )
+        )
     for w in s.get("unreachable_waypoints", []):
         a, b = w["stretch"]
         rows.append((f"waypoint {w['index']} out of reach", f"t {a:.3g} to {b:.3g} s"))

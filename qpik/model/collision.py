@@ -18,10 +18,13 @@ the distance Jacobian (checked against finite differences of MuJoCo's distances)
 velocity damper of Faverjon and Tournassoud (mink's ``CollisionAvoidanceLimit``) keeps
 ``d >= d_min``:
 
-    d_dot >= -gain (d - d_min) / dt   i.e.   -j_d q_dot <= gain max(d - d_min, 0) / dt,
+    d_dot >= -gain (d - d_min) / dt   i.e.   -j_d q_dot <= gain (d - d_min) / dt,
 
-one row of ``G q_dot <= h`` per pair in range (at ``d <= d_min`` the pair may not close
-further, and is free to open). A broadphase on bounding spheres (``geom_rbound``, in one
+one row of ``G q_dot <= h`` per pair in range. Below ``d_min`` (the damper is first
+order: a fast motion that keeps ``d_dot = 0`` still loses about ``d'' dt^2 / 2`` a step)
+the row asks the pair to open again, at ``gain (d_min - d) / dt`` but at most
+:data:`RECOVERY_SPEED`, so that an arm that starts inside ``d_min`` is moved out at a
+feasible pace instead of making the QP infeasible. A broadphase on bounding spheres (``geom_rbound``, in one
 compiled call) skips pairs that are certainly farther than ``d_det`` before MuJoCo's
 narrow phase.
 """
@@ -41,6 +44,7 @@ from qpik.errors import ConfigError
 
 __all__ = [
     "OBSTACLE_TYPES",
+    "RECOVERY_SPEED",
     "Closest",
     "DistanceRows",
     "Obstacle",
@@ -57,6 +61,9 @@ OBSTACLE_TYPES: dict[str, tuple[mujoco.mjtGeom, int]] = {
     "capsule": (mujoco.mjtGeom.mjGEOM_CAPSULE, 2),
     "cylinder": (mujoco.mjtGeom.mjGEOM_CYLINDER, 2),
 }
+
+#: [m/s] The fastest a pair below d_min is asked to open again.
+RECOVERY_SPEED = 0.05
 
 #: Colour of obstacles in MuJoCo and Rerun (RGBA).
 OBSTACLE_RGBA = (0.85, 0.45, 0.1, 0.6)
@@ -247,6 +254,7 @@ def damper_row(
     d: float,
     d_min: float,
     scale: float,
+    recovery: float,
     r: int,
     jac: np.ndarray,
     G: np.ndarray,
@@ -257,8 +265,8 @@ def damper_row(
 ) -> None:
     """Row ``r`` of the buffers for pair ``i`` at signed distance ``d``: its distance
     Jacobian ``jac[r] = n . (J_p2 - J_p1)``, damper row ``G[r] = -jac[r]`` and bound
-    ``h[r] = scale max(d - d_min, 0)`` (``scale = gain / dt``), and its distance, index
-    and nearest points.
+    ``h[r] = scale (d - d_min)`` (``scale = gain / dt``; at least ``-recovery``), and its
+    distance, index and nearest points.
 
     ``moves[i, k, j]``: chain joint ``j`` moves geom ``k``'s body (k = 0, 1); a hinge's
     column at point ``p`` is ``z_j x (p - o_j)`` (``xaxis``, ``xanchor``), a slide's
@@ -294,7 +302,7 @@ def damper_row(
             acc += sign * (nx * vx + ny * vy + nz * vz)
         jac[r, j] = acc
         G[r, j] = -acc
-    h[r] = scale * (d - d_min) if d > d_min else 0.0
+    h[r] = max(scale * (d - d_min), -recovery)
     distance[r] = d
     index[r] = i
     for c in range(6):
@@ -382,7 +390,7 @@ class DistanceRows:
         warm_up(broadphase, pairs.ids, data.geom_xpos, model.geom_rbound, 0.1, self._cand)
         warm_up(
             damper_row, data.xaxis, data.xanchor, joints, self._slide, self._moves, 0,
-            self._ft, 0.1, 0.01, 1.0, 0, self.jac, self.G, self.h, self.distance, self.index,
+            self._ft, 0.1, 0.01, 1.0, RECOVERY_SPEED, 0, self.jac, self.G, self.h, self.distance, self.index,
             self.fromto,
         )  # fmt: skip
 
@@ -408,8 +416,8 @@ class DistanceRows:
             if d >= d_det:
                 continue
             damper_row(
-                xaxis, xanchor, joints, slide, moves, i, ft, d, d_min, scale, count, jac, G, h,
-                distance, index, fromto,
+                xaxis, xanchor, joints, slide, moves, i, ft, d, d_min, scale, RECOVERY_SPEED,
+                count, jac, G, h, distance, index, fromto,
             )  # fmt: skip
             count += 1
         self.count = count

@@ -12,7 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from qpik.cli import app
-from qpik.sinks.files import QP_COLUMNS, SAFETY_COLUMNS, STEP_COLUMNS
+from qpik.resolvers.qp.status import STATUS_NAMES
+from qpik.sinks.files import COLLISION_COLUMNS, QP_COLUMNS, SAFETY_COLUMNS, STEP_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[2]
 TASKS = sorted((ROOT / "tasks").glob("*.yaml"))
@@ -36,10 +37,15 @@ def test_each_shipped_task_runs(path, tmp_path):
         assert rest[: len(QP_COLUMNS)] == QP_COLUMNS
         rest = rest[len(QP_COLUMNS) :]
         status = [row[header.index("status")] for row in rows[1:]]
-        assert set(status) <= {"ok", "limited", "fallback", "failed", "recovering"}
+        assert set(status) <= set(STATUS_NAMES.values())
     if "safety" in summary:  # the safety filter's columns
         assert rest[: len(SAFETY_COLUMNS)] == SAFETY_COLUMNS
         rest = rest[len(SAFETY_COLUMNS) :]
+    if "collision" in summary:  # the closest geom pair
+        assert rest[: len(COLLISION_COLUMNS)] == COLLISION_COLUMNS
+        rest = rest[len(COLLISION_COLUMNS) :]
+        distance = [float(row[header.index("min_distance")]) for row in rows[1:]]
+        assert min(distance) == summary["collision"]["min_distance"]
     joints = [h[2:] for h in header if h.startswith("q_")]
     expected = [f"q_{j}" for j in joints] + [f"qd_{j}" for j in joints]
     if "physics" in summary:  # measured velocity, servo torque, measured position

@@ -182,3 +182,40 @@ def test_singular_start_task_leaves_the_singularity_within_the_limits():
     )
     assert bare["limit_violations"]["velocity_steps"] > 10
     assert bare["max_joint_speed"] > 50 * safe["max_joint_speed"]
+
+
+@pytest.mark.parametrize(
+    ("distance", "rate", "scale", "status"),
+    [
+        (0.2, -1.0, 1.0, 0),  # out of range (d_det 0.1): no row, never scaled
+        (0.08, 0.5, 1.0, 0),  # opening: free
+        (0.06, -0.01, 0.5, 8),  # (0.06 - 0.02) / (0.1 - 0.02)
+        (0.03, -0.01, 0.125, 8),
+        (0.06, -400.0, 0.05, 8),  # the step cap: 0.04 / (400 * 0.002) below 0.5
+        (0.02, -0.01, 0.0, 9),  # at d_min, closing: halt
+        (0.01, 0.3, 1.0, 0),  # inside d_min but opening: free
+    ],
+)
+def test_collision_scale_is_the_linear_slow_down(distance, rate, scale, status):
+    """(d - d_min) / (d_det - d_min) for a closing pair, capped so one step cannot pass
+    d_min; 0 at d_min; opening pairs and pairs out of range are free."""
+    from qpik.run._kernels import collision_scale
+
+    jac = np.array([[1.0, 0.0]])
+    qd = np.array([rate, 0.0])
+    count = int(distance < 0.1)
+    s, code = collision_scale(jac, np.array([distance]), count, qd, 0.02, 0.1, 0.002)
+    assert s == pytest.approx(scale) and code == status
+
+
+def test_the_filter_stops_a_closed_form_at_d_min():
+    """ur10_obstacle: J^+ with safety.collision slows down and rests at d_min (never
+    below, as MuJoCo measures it), where the same run without the filter goes into the
+    sphere."""
+    safe = load_task("ur10_obstacle").run()
+    free = load_task("ur10_obstacle", {"safety": {}}).run()
+    d_min = safe.collision.minimum_distance
+    assert safe.collision.distance.min() >= d_min - 1e-9
+    assert np.count_nonzero(safe.safety.status == SafetyStatus.DECELERATE_COLLISION) > 100
+    assert free.collision.distance.min() < 0.0
+    assert free.e_pos.max() < 1e-3 < safe.e_pos[-1]  # the filter gave up the path

@@ -26,7 +26,7 @@ at ``v_max`` with status ``recovering``. The returned command is clipped into th
 (removing the solver's last 1e-10 of slack), so a bound is never crossed by rounding.
 
 Collision rows (:mod:`qpik.model.collision`): with ``collision`` given, each step adds
-one inequality ``-j_d x <= gain max(d - d_min, 0) / dt`` per geom pair within the
+one inequality ``-j_d x <= gain (d - d_min) / dt`` per geom pair within the
 detection distance (the velocity damper), to every stage of the solve; with no pair in
 range the QP is the one above, unchanged. A step with a damper row active (within
 ``active_tol``) has status ``collision``.
@@ -319,7 +319,7 @@ class QPResolver(Resolver):
             raise ControlError(f"resolver 'qp': solver {self.solver!r} found no solution")
         if self.on_failure == "hold" or self._G is not None:
             # Zero, or the nearest command to it in the bounds (with a collision row in
-            # range too: zero keeps every pair's distance, h >= 0).
+            # range too: zero keeps every pair where it is).
             qd[:] = 0.0
             self._failure_status = QPStatus.FAILED
         else:
