@@ -144,7 +144,7 @@ def default_cases(quick: bool = False, solvers: Sequence[str] | None = None) -> 
                 resolver=_qp(),
                 collision=scene,
                 group="constraints",
-            )  # fmt: skip
+            )
         )
         cases.append(
             Case(
@@ -154,7 +154,7 @@ def default_cases(quick: bool = False, solvers: Sequence[str] | None = None) -> 
                 safety=True,
                 collision=scene,
                 group="constraints",
-            )  # fmt: skip
+            )
         )
     return cases
 
