@@ -133,7 +133,16 @@ class RobotConfig(_Strict):
         return self
 
 
-class SeedReferenceConfig(_Strict):
+class _Timing(_Strict):
+    """How the reference's clock runs."""
+
+    timing: Literal["fixed", "adaptive"] = "fixed"
+    """fixed (one sample a step) or adaptive (a QP with resolver.scaling direction advances it by alpha samples a step)."""
+    max_delay: Annotated[float, Field(gt=0, le=1e5)] | None = None
+    """[s] adaptive: extra time the run may take to finish the path (default: the path's duration)."""
+
+
+class SeedReferenceConfig(_Timing):
     """The seed's four-corner closed path (its generateReferenceTrajectory)."""
 
     type: Literal["seed"]
@@ -162,7 +171,7 @@ class WaypointConfig(_Orientation):
     """[m] world frame."""
 
 
-class WaypointsReferenceConfig(_Strict):
+class WaypointsReferenceConfig(_Timing):
     """Straight segments through waypoints, timed by a velocity profile."""
 
     type: Literal["waypoints"]
@@ -283,6 +292,8 @@ class ResolverConfig(_Strict):
     """qp: what a step does when the solver finds no solution (hold, fallback, abort)."""
     solver_options: dict[str, float | int | bool | str] = {}
     """qp: solver settings replacing qpik's tuned ones (unknown keys are refused)."""
+    scaling: Literal["none", "direction"] = "none"
+    """qp: direction scales the feedforward by alpha in [0, 1] (maximised) to keep the path under the limits."""
 
     @model_validator(mode="after")
     def _consistent(self) -> ResolverConfig:
@@ -290,6 +301,12 @@ class ResolverConfig(_Strict):
             raise ValueError("nullspace needs resolver 'pinv' (Eq. 6) or 'qp'")
         if self.name == "dls" and self.damping == 0:
             raise ValueError("dls needs damping > 0")
+        if self.scaling == "direction" and (
+            self.name != "qp" or (self.damping or 0) > 0 or self.priority != "strict"
+        ):
+            raise ValueError(
+                "scaling 'direction' needs resolver 'qp' with damping 0 and priority 'strict'"
+            )
         if (
             self.name == "qp"
             and self.priority == "strict"
@@ -487,6 +504,18 @@ class TaskConfig(_Strict):
     """Runtime safety after the resolver (singularities, velocity and joint limits, collisions)."""
     collision: CollisionConfig | None = None
     """Obstacles and geom pairs kept apart (QP constraint; closed form: safety.collision)."""
+
+    @model_validator(mode="after")
+    def _adaptive_needs_scaling(self) -> TaskConfig:
+        if self.reference.timing == "adaptive":
+            if self.resolver.scaling != "direction":
+                raise ValueError(
+                    "reference.timing 'adaptive' needs resolver.scaling 'direction' (the QP's "
+                    "alpha is what advances the clock)"
+                )
+            if self.simulation.script is not None:
+                raise ValueError("reference.timing 'adaptive' does not run a switching script")
+        return self
 
     @field_validator("name")
     @classmethod

@@ -21,6 +21,7 @@ from qpik.record.results import Results
 from qpik.record.steplog import StepLog
 from qpik.reference import Reference, seed_reference, waypoint_reference
 from qpik.resolvers import RESOLVERS, QPLimits, Resolver
+from qpik.run.adaptive import AdaptiveTracking, adaptive_steps
 from qpik.run.controller import Controller
 from qpik.run.kinematic import KinematicPlant
 from qpik.run.safety import SafetyFilter, SafetyParams
@@ -71,6 +72,13 @@ class Task:
             driver, reference, q_start = build_script(self, sim)
             meta["script"] = [c.name for c in sim.script.controllers]
         steps = len(reference)
+        if self.config.reference.timing == "adaptive":
+            steps = adaptive_steps(reference, self.config.reference.max_delay)
+            if steps > MAX_STEPS:
+                raise ConfigError(
+                    f"reference.max_delay: {steps:,} control steps in all; at most {MAX_STEPS:,}"
+                )
+            driver = AdaptiveTracking(self.controller, reference, steps)
         if sim.type == "physics":
             from qpik.run.physics import PhysicsPlant
 
@@ -85,13 +93,34 @@ class Task:
     def run(self) -> Results:
         """Run the task on its plant (kinematic or physics) and return the results."""
         stepper, reference, steps = self.stepper()
-        results = stepper.run(steps, reference, self._meta)
         driver = stepper.driver
+        if isinstance(driver, AdaptiveTracking):
+            return self._run_adaptive(stepper, driver, reference, steps)
+        results = stepper.run(steps, reference, self._meta)
         if isinstance(driver, ControllerManager) and results.physics is not None:
             results.physics.controllers = driver.names
             results.physics.active = np.asarray(driver.active_log, dtype=np.int64)
             results.physics.events = driver.events
         return results
+
+    def _run_adaptive(self, stepper, driver, reference, steps) -> Results:
+        """Step until the path clock reaches the path's end (or the allowed delay runs
+        out); the errors are measured against the tracked samples."""
+        stepper.reset()
+        end = len(reference) - 1.0
+        done = steps
+        for k in range(steps):
+            stepper.step(k)
+            if driver.clock[k] >= end - 1e-9:
+                done = k + 1
+                break
+        log = stepper.log
+        log.truncate(done)
+        driver.truncate(done)
+        meta = {**self._meta, "timing": driver.summary()}
+        return log.results(
+            self.robot, driver.tracked(), stepper.plant.final_q(), meta, stepper.plant.record()
+        )
 
 
 def build_safety(cfg: TaskConfig, controller: Controller, dt: float) -> SafetyFilter | None:

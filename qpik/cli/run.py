@@ -44,6 +44,17 @@ def _summary_table(s: dict) -> Table:
         counts = ", ".join(f"{k} {v}" for k, v in s["safety"]["status_counts"].items() if v)
         rows.append(("safety filter, steps", counts))
         rows.append(("safety filter, smallest scale", fmt(s["safety"]["min_scale"])))
+    timing = s.get("timing")
+    if timing is not None:
+        lost = timing["time_lost"]
+        rows.append(
+            (
+                "adaptive timing: time lost [s]",
+                "path not finished"
+                if lost is None
+                else f"{lost:.3f} (min alpha {timing['min_alpha']:.3f})",
+            )
+        )
     col = s.get("collision")
     if col is not None:
         rows.append(

@@ -46,6 +46,24 @@ class StepLog:
         self.law_error[k] = error
         self.jacobian[k] = robot.jacobian()
 
+    def truncate(self, steps: int) -> None:
+        """Keep the first ``steps`` rows (a run that ended early), in every per-step
+        array, the resolver's, the safety filter's and the collision record's too."""
+        import dataclasses
+
+        n = self.steps
+        for name, value in list(vars(self).items()):
+            if isinstance(value, np.ndarray) and len(value) == n:
+                setattr(self, name, value[:steps])
+        for record in (self.diagnostics, self.safety, self.collision):
+            if record is None or not dataclasses.is_dataclass(record):
+                continue
+            for f in dataclasses.fields(record):
+                value = getattr(record, f.name)
+                if isinstance(value, np.ndarray) and len(value) == n:
+                    setattr(record, f.name, value[:steps])
+        self.steps = steps
+
     def results(
         self,
         robot: Robot,

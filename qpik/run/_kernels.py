@@ -12,6 +12,7 @@ from qpik._jit import kernel
 __all__ = [
     "collision_scale",
     "integrate",
+    "interpolate_sample",
     "joint_limit_scale",
     "limit_velocity",
     "singular_direction",
@@ -168,3 +169,33 @@ def collision_scale(
         if s < scale:
             scale, status = s, 8
     return scale, status
+
+
+@kernel
+def interpolate_sample(
+    position: np.ndarray,
+    quat: np.ndarray,
+    twist: np.ndarray,
+    s: float,
+    pos_out: np.ndarray,
+    quat_out: np.ndarray,
+    twist_out: np.ndarray,
+) -> None:
+    """The reference at fractional sample ``s`` (0 <= s <= N - 1): positions and twists
+    linear between samples ``floor(s)`` and the next, the quaternion normalised linear
+    (the samples are sign-continuous and close: nlerp is slerp to second order)."""
+    last = position.shape[0] - 1
+    i = min(int(math.floor(s)), last)  # noqa: RUF046 (an int in numba and Python)
+    f = s - i
+    j = min(i + 1, last)
+    for c in range(3):
+        pos_out[c] = (1.0 - f) * position[i, c] + f * position[j, c]
+    for c in range(6):
+        twist_out[c] = (1.0 - f) * twist[i, c] + f * twist[j, c]
+    norm = 0.0
+    for c in range(4):
+        quat_out[c] = (1.0 - f) * quat[i, c] + f * quat[j, c]
+        norm += quat_out[c] * quat_out[c]
+    norm = math.sqrt(norm)
+    for c in range(4):
+        quat_out[c] /= norm

@@ -39,6 +39,10 @@ class Controller:
         self.last_problem: Problem | None = None
         self.solve_ns = 0  # [ns] the resolver's share of the last step
         self._check_finite = not resolver.checks_finite
+        # A resolver that scales the feedforward (QP direction scaling) gets the
+        # reference twist, in the law's task rows, before each solve.
+        self._feedforward = getattr(resolver, "wants_feedforward", False)
+        self._rows = law.rows
 
     def reset(self) -> None:
         """Start a run at rest (the resolver forgets its previous command)."""
@@ -57,6 +61,11 @@ class Controller:
         self.robot.update(q)
         problem = self.law.problem(sample)
         self.last_problem = problem
+        if self._feedforward:
+            if self._rows is None:
+                self.resolver.feedforward[:] = sample.twist
+            else:
+                np.take(sample.twist, self._rows, out=self.resolver.feedforward)
         t0 = _clock()
         qd = self.resolver.solve(problem, q)
         self.solve_ns = _clock() - t0

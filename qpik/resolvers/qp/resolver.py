@@ -25,6 +25,23 @@ measurement noise at a limit) that one step at ``v_max`` cannot bring it back mo
 at ``v_max`` with status ``recovering``. The returned command is clipped into the box
 (removing the solver's last 1e-10 of slack), so a bound is never crossed by rounding.
 
+Direction scaling (``scaling = "direction"``, strict form only; Drake's
+DifferentialInverseKinematics keeps the commanded direction the same way): one more
+variable ``alpha`` in ``[0, 1]`` scales the law's feedforward ``v_ff`` (the reference
+twist, handed over in :attr:`QPResolver.feedforward`) and leaves its feedback
+``v_fb = v - v_ff`` whole,
+
+    min 1/2 ||x - q0_dot||^2 + 1/2 delta alpha^2 - W alpha
+    s.t. J x - alpha v_ff = v_fb,   the bounds,   0 <= alpha <= 1,
+
+with ``W = 1e4`` and ``delta = 1e-6``: alpha as large as the bounds allow, then the
+smallest command. Where ``alpha = 1`` is feasible this is the strict QP above (the same
+minimiser); where the limits bind, the arm keeps the path and slows along it instead of
+leaving it. :attr:`QPResolver.last_alpha` is the step's alpha (``reference.timing:
+adaptive`` advances the reference's clock by it). Where even ``alpha = 0`` is infeasible
+(the feedback alone is out of reach) the step falls back to the strict solve above and
+reports alpha 0.
+
 Collision rows (:mod:`qpik.model.collision`): with ``collision`` given, each step adds
 one inequality ``-j_d x <= gain (d - d_min) / dt`` per geom pair within the
 detection distance (the velocity damper), to every stage of the solve; with no pair in
@@ -86,6 +103,7 @@ class QPResolver(Resolver):
         solver_options: Solver settings replacing qpik's tuned ones.
         collision: The geom pairs' damper rows
             (:class:`~qpik.model.collision.DistanceRows`), or None.
+        scaling: ``none`` or ``direction`` (see the module docstring).
         m: Task rows.
     """
 
@@ -96,8 +114,12 @@ class QPResolver(Resolver):
     summary = "velocity QP with hard joint bounds (daqp, osqp, proxqp, ...; mink)"
     options: ClassVar[tuple[str, ...]] = (
         "solver", "backend", "damping", "objective", "priority", "weight", "limits",
-        "on_failure", "solver_options", "collision",
+        "on_failure", "solver_options", "collision", "scaling",
     )  # fmt: skip
+
+    #: Direction scaling: the weight W of -alpha and the curvature delta of alpha^2.
+    scaling_weight = 1e4
+    scaling_curvature = 1e-6
 
     #: Weight of ||x - q0_dot||^2 in the strict first stage (only when J x = v is infeasible).
     stage_one_regularization = 1e-9
@@ -120,6 +142,7 @@ class QPResolver(Resolver):
         fallback_damping: float = 0.05,
         solver_options: dict[str, Any] | None = None,
         collision: Any = None,
+        scaling: str = "none",
         m: int = 6,
     ) -> None:
         super().__init__(robot, dt, m)
@@ -150,14 +173,29 @@ class QPResolver(Resolver):
         self.fallback_damping = float(fallback_damping)
         self.backend_name = backend
         self.collision = collision
+        if scaling not in ("none", "direction"):
+            raise ConfigError(f"resolver.scaling: 'none' or 'direction', got {scaling!r}")
+        self.scaling = scaling
         self._G: np.ndarray | None = None  # the step's damper rows (None: no pair in range)
         self._h: np.ndarray | None = None
         self._strict = self.damping == 0.0 and (objective is None or priority == "strict")
+        if scaling == "direction":
+            if not self._strict:
+                raise ConfigError(
+                    "resolver.scaling: 'direction' needs the strict form (damping 0, priority "
+                    "'strict')"
+                )
+            self._init_scaling(robot.n, m)
         # The resolver owns the box; rows for the strict task's equality right-hand side.
         rows = m if self._strict else 0
         self.box = JointBox(robot, self.limits, self.dt, rows)
         context = BackendContext(robot.n, rows, self.dt, robot.model)
         self.backend: QPBackend = make_backend(solver, backend, solver_options, context)
+        if self.scaling == "direction" and self.backend.name == "mink":
+            raise ConfigError(
+                "resolver.scaling: 'direction' adds a variable mink's displacement does not "
+                "have; use backend 'auto', 'direct' or 'qpsolvers'"
+            )
         self.backend.bind(self.box.data)
         # b of J x = b: both rows of the box's right-hand side (DAQP reads lower and upper
         # rows), and row 0 as the vector the backends are handed.
@@ -174,6 +212,7 @@ class QPResolver(Resolver):
         # read, outside the control step.
         self._solved = False  # the last command is the QP's solution
         self._relaxed = False  # ... of the strict task relaxed to its nearest feasible one
+        self._scaled = False  # ... of the direction-scaled QP
         self._failure_status = QPStatus.OK
         self.solve_ns = 0
         # Compile (or load) the kernels now, not in the first control step.
@@ -182,13 +221,32 @@ class QPResolver(Resolver):
         if self.on_failure == "fallback":
             warm_up(dls_velocity, np.eye(m, self.n), np.zeros(m), 1.0, np.empty(self.n))
 
+    def _init_scaling(self, n: int, m: int) -> None:
+        """Buffers of the scaled QP over ``z = [x; alpha]``."""
+        #: The law's feedforward v_ff (m,), set by the controller before each solve.
+        self.feedforward = np.zeros(m)
+        self.wants_feedforward = True
+        self._Hz = np.eye(n + 1)
+        self._Hz[n, n] = self.scaling_curvature
+        self._cz = np.zeros(n + 1)
+        self._cz[n] = -self.scaling_weight
+        self._Az = np.zeros((m, n + 1))
+        self._bz = np.zeros(m)
+        self._lbz, self._ubz = np.zeros(n + 1), np.ones(n + 1)
+        self._Gz: np.ndarray | None = None
+
+    #: The controller hands the reference twist over only to a resolver that asks.
+    wants_feedforward = False
+    #: The feedforward scale of the last solve (1 without direction scaling).
+    last_alpha = 1.0
+
     # ----------------------------------------------------------- diagnostics
     @property
     def n_active(self) -> int:
         """Bounds active at the last command (0 after a failed solve)."""
         if not self._solved:
             return 0
-        active = self.backend.last_active
+        active = None if self._scaled else self.backend.last_active
         if active is None:
             gap = self._gap
             np.subtract(self._qd, self.box.lb, out=gap)
@@ -207,7 +265,8 @@ class QPResolver(Resolver):
         G = self._G
         if G is not None and np.any(G @ self._qd >= self._h - self.active_tol):
             return QPStatus.COLLISION
-        return QPStatus.LIMITED if (self._relaxed or self.n_active) else QPStatus.OK
+        scaled = self._scaled and self.last_alpha < 1.0 - 1e-9
+        return QPStatus.LIMITED if (self._relaxed or scaled or self.n_active) else QPStatus.OK
 
     def recorder(self, steps: int) -> QPRecord:
         """A :class:`QPRecord` for ``steps`` steps (closed-form comparison, status)."""
@@ -259,6 +318,31 @@ class QPResolver(Resolver):
         x2 = backend.solve(self._eye, neg_q0, J, b, lb, ub, False, G, h)
         return (x2 if x2 is not None else x1), True
 
+    def _solve_scaled(self, J, v, q0, lb, ub):
+        """The direction-scaled QP of the module docstring; its ``x`` (alpha in
+        :attr:`last_alpha`), or None when it is infeasible."""
+        n = self.n
+        Az, ff = self._Az, self.feedforward
+        Az[:, :n] = J
+        np.negative(ff, out=Az[:, n])
+        np.subtract(v, ff, out=self._bz)
+        self._lbz[:n], self._ubz[:n] = lb, ub
+        cz = self._cz
+        if self.objective is not None:
+            np.negative(q0, out=cz[:n])
+        G = None
+        if self._G is not None:
+            count = len(self._G)
+            if self._Gz is None or len(self._Gz) < count:
+                self._Gz = np.zeros((len(self.collision.G), n + 1))
+            G = self._Gz[:count]
+            G[:, :n] = self._G
+        z = self.backend.solve(self._Hz, cz, Az, self._bz, self._lbz, self._ubz, False, G, self._h)
+        if z is None:
+            return None
+        self.last_alpha = float(min(max(z[n], 0.0), 1.0))
+        return z[:n]
+
     def closed_form(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         """The same QP's unconstrained optimum (the closed-form law it twins):
         Eq. 6/7 (strict, damping 0), Eq. 14 (DLS), or the weighted formula. Uses the
@@ -297,7 +381,16 @@ class QPResolver(Resolver):
         if self.objective is not None:
             # J at q from the problem: no second forward kinematics for the gradient.
             self._q0 = self.objective.velocity(q, problem.J).copy()
-        x, self._relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
+        x = None
+        self._scaled = False
+        if self.scaling == "direction":
+            x = self._solve_scaled(problem.J, problem.v, self._q0, lb, ub)
+            self._scaled = x is not None
+            self._relaxed = False
+        if x is None:
+            x, self._relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
+            if self.scaling == "direction":
+                self.last_alpha = 0.0
         qd = self._qd
         # Into the box (the solver's last ~1e-10 of slack); a non-finite solution is a
         # failed solve.
