@@ -238,3 +238,84 @@ def test_rotation_kernels_match_scipy(rng):
     for a in rng.uniform(-20.0, 20.0, 50):
         w = wrap_angle(a)
         assert -np.pi <= w <= np.pi and abs(np.exp(1j * w) - np.exp(1j * a)) < 1e-12
+
+
+def test_broadphase_keeps_exactly_the_near_bounding_spheres(rng):
+    """The collision broadphase keeps a pair iff its bounding spheres lie within reach
+    (or a geom has no bounding sphere), in pair order."""
+    from qpik.model.collision import broadphase
+
+    xpos = rng.uniform(-1.0, 1.0, (12, 3))
+    rbound = rng.uniform(0.0, 0.3, 12)
+    rbound[3] = 0.0  # a plane: never culled
+    ids = np.array([(a, b) for a in range(12) for b in range(a + 1, 12)], dtype=np.int64)
+    out = np.zeros(len(ids), dtype=np.int64)
+    k = broadphase(ids, xpos, rbound, 0.2, out)
+    gap = np.linalg.norm(xpos[ids[:, 0]] - xpos[ids[:, 1]], axis=1)
+    keep = (gap <= rbound[ids[:, 0]] + rbound[ids[:, 1]] + 0.2) | (rbound[ids].min(axis=1) <= 0)
+    np.testing.assert_array_equal(out[:k], np.flatnonzero(keep))
+
+
+def test_damper_row_is_the_normal_times_the_point_jacobians(rng):
+    """One damper row: n . (J_p2 - J_p1) with hinge columns z x (p - o) (slides: z), its
+    negation, and h = scale (d - d_min) floored at -recovery."""
+    from qpik.model.collision import damper_row
+
+    njnt, n = 5, 4
+    xaxis, xanchor = rng.normal(size=(njnt, 3)), rng.normal(size=(njnt, 3))
+    joints = np.array([0, 1, 3, 4], dtype=np.int64)
+    slide = np.array([False, True, False, False])
+    moves = rng.uniform(size=(2, 2, n)) < 0.6
+    ft = rng.normal(size=6)
+    bufs = [np.zeros((2, n)), np.zeros((2, n)), np.zeros(2), np.zeros(2)]
+    index, fromto = np.zeros(2, dtype=np.int64), np.zeros((2, 6))
+    for d, r in ((0.05, 0), (-0.01, 1)):
+        damper_row(
+            xaxis, xanchor, joints, slide, moves, 1, ft, d, 0.02, 100.0, 0.05, r, *bufs, index,
+            fromto,
+        )  # fmt: skip
+        normal = (ft[3:] - ft[:3]) / np.linalg.norm(ft[3:] - ft[:3]) * (1 if d >= 0 else -1)
+        want = np.zeros(n)
+        for j, jid in enumerate(joints):
+            for k, sign in ((0, -1.0), (1, 1.0)):
+                if moves[1, k, j]:
+                    p = ft[3 * k : 3 * k + 3]
+                    col = xaxis[jid] if slide[j] else np.cross(xaxis[jid], p - xanchor[jid])
+                    want[j] += sign * normal @ col
+        jac, G, h, dist = bufs
+        np.testing.assert_allclose(jac[r], want, atol=1e-12)
+        np.testing.assert_array_equal(G[r], -jac[r])
+        assert h[r] == pytest.approx(max(100.0 * (d - 0.02), -0.05))
+        assert dist[r] == d and index[r] == 1
+        np.testing.assert_array_equal(fromto[r], ft)
+
+
+def test_interpolate_sample_is_lerp_and_nlerp(rng):
+    """The adaptive clock's sample: positions and twists linear between neighbours, the
+    quaternion normalised linear, the last sample at the end."""
+    from qpik.run._kernels import interpolate_sample
+
+    N = 5
+    pos, tw = rng.normal(size=(N, 3)), rng.normal(size=(N, 6))
+    quat = np.array([_unit(rng, 4) for _ in range(N)])
+    p, q, t = np.zeros(3), np.zeros(4), np.zeros(6)
+    for s in (0.0, 1.25, 2.5, 3.999, 4.0):
+        interpolate_sample(pos, quat, tw, s, p, q, t)
+        i = min(int(s), N - 1)
+        f, j = s - i, min(i + 1, N - 1)
+        np.testing.assert_allclose(p, (1 - f) * pos[i] + f * pos[j], atol=1e-12)
+        np.testing.assert_allclose(t, (1 - f) * tw[i] + f * tw[j], atol=1e-12)
+        mix = (1 - f) * quat[i] + f * quat[j]
+        np.testing.assert_allclose(q, mix / np.linalg.norm(mix), atol=1e-12)
+
+
+def test_collision_scale_takes_the_tightest_closing_pair():
+    """The collision slow-down kernel: the tightest closing pair sets the scale."""
+    from qpik.run._kernels import collision_scale
+
+    jac = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    dist = np.array([0.06, 0.03, 0.5])
+    s, code = collision_scale(jac, dist, 2, np.array([-0.01, -0.01]), 0.02, 0.1, 0.002)
+    assert s == pytest.approx(0.125) and code == 8  # pair 1: (0.03 - 0.02) / 0.08
+    s, code = collision_scale(jac, dist, 2, np.array([0.01, 0.01]), 0.02, 0.1, 0.002)
+    assert s == 1.0 and code == 0
