@@ -107,11 +107,10 @@ class Task:
         """Step until the path clock reaches the path's end (or the allowed delay runs
         out); the errors are measured against the tracked samples."""
         stepper.reset()
-        end = len(reference) - 1.0
         done = steps
         for k in range(steps):
             stepper.step(k)
-            if driver.clock[k] >= end - 1e-9:
+            if driver.at_end(k):
                 done = k + 1
                 break
         log = stepper.log

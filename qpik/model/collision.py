@@ -315,7 +315,7 @@ class Closest:
     __slots__ = ("distance", "fromto", "pair")
 
     def __init__(self) -> None:
-        self.pair = -1
+        self.pair = 0
         self.distance = float("inf")
         self.fromto = np.zeros(6)  # [m] p1 (on geom 1), p2 (on geom 2)
 
@@ -424,16 +424,15 @@ class DistanceRows:
         return count
 
     def nearest(self, reach: float = 1e3) -> Closest:
-        """The closest pair at the robot's current state (every pair, distances up to
-        ``reach`` [m]): for the record and display, not the control step."""
+        """The closest pair at the robot's current state (the smallest of
+        :meth:`distances`, with its nearest points): for the record and display, not the
+        control step."""
         robot, best = self.robot, self.closest
-        best.pair, best.distance = -1, float("inf")
-        ft = self._ft
-        for i, (g1, g2) in enumerate(self.pairs.pairs):
-            d = mujoco.mj_geomDistance(robot.model, robot.data, g1, g2, reach, ft)
-            if d < best.distance:
-                best.pair, best.distance = i, float(d)
-                best.fromto[:] = ft
+        d = self.distances(reach)
+        best.pair = int(np.argmin(d))
+        best.distance = float(d[best.pair])
+        g1, g2 = self.pairs.pairs[best.pair]
+        mujoco.mj_geomDistance(robot.model, robot.data, g1, g2, reach, best.fromto)
         return best
 
     def distances(self, reach: float = 1e3) -> np.ndarray:

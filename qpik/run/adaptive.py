@@ -45,6 +45,7 @@ class AdaptiveTracking:
         self.alpha = np.ones(steps)  # the QP's feedforward scale per step
         self.clock = np.zeros(steps)  # [samples] the path clock s per step
         self._s = 0.0
+        self._last = len(reference) - 1.0 - 1e-9  # [samples] the clock at the path's end
         self._pos, self._quat, self._tw = np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(6)
         self._sample = Sample(self._pos, self._quat, self._tw[:3], self._tw[3:], self._tw)
         self._ref = (reference.position, reference.quat, reference.twist)
@@ -65,6 +66,10 @@ class AdaptiveTracking:
         self._s = min(s + alpha, len(self.reference) - 1.0)
         return qd
 
+    def at_end(self, k: int) -> bool:
+        """Whether step ``k`` tracked the path's last sample."""
+        return bool(self.clock[k] >= self._last)
+
     def truncate(self, steps: int) -> None:
         """Keep the first ``steps`` rows (the run ended when the path did)."""
         self.steps = steps
@@ -84,7 +89,7 @@ class AdaptiveTracking:
         """The path's timing: nominal and actual time to its end, the time lost, how much
         of the path the run covered, alpha's minimum and the steps it scaled."""
         dt, end = self.reference.dt, len(self.reference) - 1.0
-        reached = np.flatnonzero(self.clock >= end - 1e-9)
+        reached = np.flatnonzero(self.clock >= self._last)
         actual = float(reached[0] * dt) if len(reached) else None
         nominal = end * dt
         return {

@@ -17,8 +17,8 @@ from qpik.resolvers.qp.status import QPStatus
 D_MIN, D_DET = 0.02, 0.1  # [m]
 DT = 2e-3  # [s]
 #: The damper is first order: a step that keeps d_dot = 0 still loses d'' dt^2 / 2, which
-#: the next step's recovery row takes back (measured: at most about 0.05 mm, with the
-#: arm at its joint speed limits).
+#: the next step's recovery row takes back (measured: at most 7.3 um below d_min over the
+#: drawn scenes).
 TOLERANCE = 1e-4  # [m]
 
 
