@@ -319,3 +319,62 @@ def test_collision_scale_takes_the_tightest_closing_pair():
     assert s == pytest.approx(0.125) and code == 8  # pair 1: (0.03 - 0.02) / 0.08
     s, code = collision_scale(jac, dist, 2, np.array([0.01, 0.01]), 0.02, 0.1, 0.002)
     assert s == 1.0 and code == 0
+
+
+@pytest.mark.parametrize("shape", [(6, 6), (6, 7), (3, 7)])
+def test_singular_direction_is_the_svd_cold_and_warm(rng, shape):
+    """cond(J), sigma_min^2 and the smallest left singular vector (up to sign) equal
+    numpy's SVD, from scratch and warm-started from a nearby J's vectors."""
+    from qpik.run._kernels import singular_direction
+
+    m = shape[0]
+    u, V = np.zeros(m), np.eye(m)
+    J = rng.normal(size=shape)
+    for warm in (False, True, True):
+        cond, lam_min = singular_direction(J, u, V, warm)
+        U, s, _ = np.linalg.svd(J)
+        assert cond == pytest.approx(s[0] / s[-1], rel=1e-9)
+        assert lam_min == pytest.approx(s[-1] ** 2, rel=1e-9)
+        assert abs(abs(u @ U[:, -1]) - 1.0) < 1e-9
+        np.testing.assert_allclose(V.T @ V, np.eye(m), atol=1e-12)  # still orthonormal
+        J = J + 1e-3 * rng.normal(size=shape)  # the next step's J, a little further on
+
+
+def test_safety_common_is_the_filters_general_path(rng):
+    """The compiled common case (no singularity near) gives the general path's command,
+    scale and status to the bit, with joint-limit margins and velocity scaling binding."""
+    from qpik.run._kernels import joint_limit_scale, limit_velocity, safety_common
+
+    n = 6
+    q_min, q_max, v_max = -np.ones(n), np.ones(n), np.full(n, 0.5)
+    for trial in range(200):
+        q = rng.uniform(-1.0, 1.0, size=n)
+        qd = rng.normal(scale=0.6, size=n)
+        margin = (-1.0, 0.1, 0.3)[trial % 3]
+        velocity = trial % 3  # off, scale, clip
+        out = np.zeros(n)
+        done, scale, status, cond, _ = safety_common(
+            np.eye(6, n), np.zeros(6), np.eye(6), False, True, 17.0,
+            q, qd, out, q_min, q_max, margin, 0.01, v_max, velocity,
+        )  # fmt: skip
+        assert done and cond == pytest.approx(1.0)
+        ref, s_ref, st_ref = qd.copy(), 1.0, 0
+        if margin >= 0:
+            s_ref, st_ref = joint_limit_scale(q, qd, q_min, q_max, margin, 0.01)
+            if s_ref < 1.0:
+                ref *= s_ref
+        if velocity:
+            s = limit_velocity(ref, v_max, velocity == 2)
+            if s < 1.0:
+                s_ref = s_ref * s if velocity == 1 else s_ref
+                st_ref = st_ref or (4 if velocity == 1 else 5)
+        np.testing.assert_array_equal(out, ref)
+        assert (scale, status) == (s_ref, st_ref)
+    # Past the lower threshold it stops before touching the command.
+    out = np.full(n, 7.0)
+    J = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 1e-3])
+    done, *_ = safety_common(
+        J, np.zeros(6), np.eye(6), False, True, 17.0,
+        q, qd, out, q_min, q_max, 0.1, 0.01, v_max, 1,
+    )  # fmt: skip
+    assert not done and (out == 7.0).all()

@@ -15,6 +15,7 @@ __all__ = [
     "interpolate_sample",
     "joint_limit_scale",
     "limit_velocity",
+    "safety_common",
     "singular_direction",
 ]
 
@@ -28,13 +29,18 @@ def integrate(q: np.ndarray, qd: np.ndarray, dt: float, qvel: np.ndarray) -> Non
 
 
 @kernel
-def singular_direction(J: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+def singular_direction(
+    J: np.ndarray, u: np.ndarray, V: np.ndarray, warm: bool
+) -> tuple[float, float]:
     """``(cond(J), sigma_min^2)`` and, into ``u``, the left singular vector of sigma_min.
 
     The eigen-decomposition of ``A = J J^T`` (m x m, m <= 6) by cyclic Jacobi rotations:
     its eigenvalues are the squared singular values and its eigenvectors J's left
     singular vectors, so ``cond = sqrt(lambda_max / lambda_min)`` (inf where
-    ``lambda_min <= 0``). About a microsecond for 6 x 7, against 7 for LAPACK's SVD."""
+    ``lambda_min <= 0``). ``V`` (m x m) receives the eigenvectors. With ``warm`` it holds
+    the last step's on entry and the rotations start from ``V^T A V``, nearly diagonal
+    one control step later: two or three sweeps instead of eight to ten. About a
+    microsecond warm for 6 x 7, against 7 for LAPACK's SVD."""
     m, n = J.shape
     A = np.zeros((m, m))
     for i in range(m):
@@ -44,7 +50,25 @@ def singular_direction(J: np.ndarray, u: np.ndarray) -> tuple[float, float]:
                 acc += J[i, k] * J[j, k]
             A[i, j] = acc
             A[j, i] = acc
-    V = np.eye(m)
+    if warm:  # A <- V^T A V
+        AV = np.zeros((m, m))
+        for i in range(m):
+            for j in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += A[i, k] * V[k, j]
+                AV[i, j] = acc
+        for i in range(m):
+            for j in range(i, m):
+                acc = 0.0
+                for k in range(m):
+                    acc += V[k, i] * AV[k, j]
+                A[i, j] = acc
+                A[j, i] = acc
+    else:
+        for i in range(m):
+            for j in range(m):
+                V[i, j] = 1.0 if i == j else 0.0
     scale = 0.0
     for i in range(m):
         scale += A[i, i]
@@ -139,6 +163,56 @@ def limit_velocity(out: np.ndarray, v_max: np.ndarray, clip: bool) -> float:
     for i in range(out.shape[0]):
         out[i] *= worst
     return worst
+
+
+@kernel
+def safety_common(
+    J: np.ndarray,
+    u: np.ndarray,
+    V: np.ndarray,
+    warm: bool,
+    singularity: bool,
+    lower: float,
+    q: np.ndarray,
+    qd: np.ndarray,
+    out: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    margin: float,
+    dt: float,
+    v_max: np.ndarray,
+    velocity: int,
+) -> tuple[bool, float, int, float, float]:
+    """The safety filter's step in one call, for the common case: no singularity near.
+
+    With ``singularity``, :func:`singular_direction` of ``J`` (into ``u`` and ``V``). If
+    cond(J) is past ``lower`` it stops there, touching nothing else, and returns
+    ``(False, 1, 0, cond, sigma_min^2)``: the caller's look-ahead decides. Otherwise
+    ``out = qd`` is scaled by :func:`joint_limit_scale` (``margin >= 0``; negative: off)
+    and brought into the velocity limits by :func:`limit_velocity` (``velocity`` 0 off,
+    1 scale, 2 clip), and the result is ``(True, scale, status, cond, sigma_min^2)``
+    with the filter's status codes (cond NaN without ``singularity``)."""
+    cond, lam_min = np.nan, 0.0
+    if singularity:
+        cond, lam_min = singular_direction(J, u, V, warm)
+        if cond > lower:
+            return False, 1.0, 0, cond, lam_min
+    for i in range(out.shape[0]):
+        out[i] = qd[i]
+    scale, status = 1.0, 0
+    if margin >= 0.0:
+        scale, status = joint_limit_scale(q, qd, q_min, q_max, margin, dt)
+        if scale < 1.0:
+            for i in range(out.shape[0]):
+                out[i] *= scale
+    if velocity != 0:
+        s = limit_velocity(out, v_max, velocity == 2)
+        if s < 1.0:
+            if velocity == 1:
+                scale *= s
+            if status == 0:
+                status = 4 if velocity == 1 else 5
+    return True, scale, status, cond, lam_min
 
 
 @kernel

@@ -49,6 +49,7 @@ from qpik.run._kernels import (
     collision_scale,
     joint_limit_scale,
     limit_velocity,
+    safety_common,
     singular_direction,
 )
 
@@ -77,6 +78,8 @@ class SafetyStatus(IntEnum):
     HALT_COLLISION = 9  # zero: a geom pair at the minimum distance, closing
 
 
+#: Statuses by value (a tuple index: cheaper than the enum's lookup in a step).
+_STATUS: tuple[SafetyStatus, ...] = tuple(sorted(SafetyStatus, key=int))
 #: Status names by value.
 SAFETY_NAMES: dict[int, str] = {s.value: s.name.lower() for s in SafetyStatus}
 
@@ -162,12 +165,21 @@ class SafetyFilter:
         self.robot, self.params, self.dt = robot, params, float(dt)
         self._qd = np.zeros(robot.n)
         self._u = np.zeros(6)
+        self._V = np.eye(6)  # the last step's left singular vectors (the warm start)
+        self._warm = False  # was the last step's cond(J) under the lower threshold?
+        self._no_J = np.zeros((0, robot.n))  # the check off: an empty J for the kernel
+        self._margin = -1.0 if params.joint_limit_margin is None else params.joint_limit_margin
+        self._velocity = {"off": 0, "scale": 1, "clip": 2}[params.velocity]
         self.status = SafetyStatus.OK
         self.scale = 1.0
         self.cond = float("nan")
         # Compile (or load) the kernels now, not in the first control step.
         n = robot.n
-        warm_up(singular_direction, np.eye(6, n), self._u)
+        warm_up(singular_direction, np.eye(6, n), self._u, np.eye(6), False)
+        warm_up(
+            safety_common, np.eye(6, n), self._u, np.eye(6), False, True, 17.0, np.zeros(n),
+            np.zeros(n), self._qd, robot.q_min, robot.q_max, 0.1, 0.01, robot.v_max, 1,
+        )  # fmt: skip
         warm_up(joint_limit_scale, np.zeros(n), np.zeros(n), robot.q_min, robot.q_max, 0.1, 0.01)
         warm_up(limit_velocity, np.zeros(n), robot.v_max, False)
         if self.collision is not None:
@@ -177,24 +189,64 @@ class SafetyFilter:
     def filter(self, q: np.ndarray, qd: np.ndarray, problem: Problem | None) -> np.ndarray:
         """The safe command for ``qd`` at ``q`` (a buffer); sets :attr:`status`,
         :attr:`scale` and :attr:`cond`. ``problem`` (the law's J and v) is needed for the
-        singularity check; without one it is skipped."""
+        singularity check; without one it is skipped.
+
+        Away from singularities and without collision pairs the whole filter is one
+        compiled call (:func:`~qpik.run._kernels.safety_common`); the singularity
+        look-ahead and the collision check continue in :meth:`_general`."""
+        p = self.params
+        singularity = p.singularity and problem is not None
+        if singularity:
+            J = np.ascontiguousarray(problem.J)
+            if len(self._u) != J.shape[0]:  # a masked task: its own row count
+                self._u, self._V = np.zeros(J.shape[0]), np.eye(J.shape[0])
+                self._warm = False
+        else:
+            J = self._no_J
+        # The eigenvectors are warm-started from the last step's only where that step was
+        # well away from a singularity: there the result agrees with a cold start to
+        # rounding. Near one, u's sign (and at a repeated sigma_min, u itself) is
+        # arbitrary and the look-ahead decides from it, so a cold start keeps it the same.
+        done, scale, code, cond, lam_min = safety_common(
+            J, self._u, self._V, self._warm, singularity, p.lower_singularity_threshold,
+            q, qd, self._qd, self.robot.q_min, self.robot.q_max, self._margin, self.dt,
+            self.robot.v_max, self._velocity if self.collision is None else 0,
+        )  # fmt: skip
+        self.cond = cond
+        self._warm = singularity and cond < p.lower_singularity_threshold  # not inf, NaN
+        if done and self.collision is None:
+            self.scale, self.status = scale, _STATUS[code]
+            return self._qd
+        return self._general(q, qd, problem, cond, lam_min, done)
+
+    def _general(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        problem: Problem | None,
+        cond: float,
+        lam_min: float,
+        below: bool,
+    ) -> np.ndarray:
+        """The filter past the compiled common case: ``cond`` and ``lam_min`` (and
+        :attr:`_u`) are this step's singularity check; ``below``: cond(J) is not past
+        the lower threshold (or the check is off)."""
         p = self.params
         out = self._qd
         out[:] = qd
         scale, status = 1.0, SafetyStatus.OK
-        self.cond = float("nan")
-        if p.singularity and problem is not None:
-            scale, status = self._singularity(q, problem, qd)
+        if not below:
+            scale, status = self._singularity(q, problem, qd, cond, lam_min)
         if p.joint_limit_margin is not None:
             s, code = joint_limit_scale(
                 q, qd, self.robot.q_min, self.robot.q_max, p.joint_limit_margin, self.dt
             )
             if s < scale:
-                scale, status = s, SafetyStatus(code)
+                scale, status = s, _STATUS[code]
         if self.collision is not None:
             s, code = self._collision(q, qd, problem)
             if s < scale:
-                scale, status = s, SafetyStatus(code)
+                scale, status = s, _STATUS[code]
         if scale < 1.0:
             out *= scale
         if p.velocity != "off":
@@ -226,19 +278,16 @@ class SafetyFilter:
         J = self.robot.jacobian_at(q)
         if rows is not None:  # a masked task: its rows
             J = J[rows]
-        return singular_direction(np.ascontiguousarray(J), np.zeros(J.shape[0]))[0]
+        m = J.shape[0]
+        return singular_direction(np.ascontiguousarray(J), np.zeros(m), np.eye(m), False)[0]
 
     def _singularity(
-        self, q: np.ndarray, problem: Problem, qd: np.ndarray
+        self, q: np.ndarray, problem: Problem, qd: np.ndarray, cond: float, lam_min: float
     ) -> tuple[float, SafetyStatus]:
+        """Servo's scale past the lower threshold: ``cond``, ``lam_min`` and :attr:`_u`
+        are this step's check of ``problem.J``; the look-ahead fixes ``u``'s sign."""
         p = self.params
         J, v = problem.J, problem.v
-        if len(self._u) != J.shape[0]:  # a masked task: its own row count
-            self._u = np.zeros(J.shape[0])
-        cond, lam_min = singular_direction(np.ascontiguousarray(J), self._u)
-        self.cond = cond
-        if not cond > p.lower_singularity_threshold:
-            return 1.0, SafetyStatus.OK
         u = self._u
         rows = self.rows
         if np.isfinite(cond):  # the look-ahead fixes u's sign
