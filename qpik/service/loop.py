@@ -9,11 +9,13 @@ deadline is *late*, one that ends after the next deadline an *overrun*; a loop m
 period behind skips the missed deadlines (counted) instead of running steps back to back;
 ``max_overruns`` in a row: hold, report ``overrun``.
 
-Requests arrive validated from the service process as frames on a pipe; a reader thread
-puts them in a queue the loop empties at each step boundary, so a step with no request
-costs one test. Each step
-is recorded in the shared-memory ring (the stepper writes straight into it); strings go
-back (a second pipe, through a thread) only when they change.
+Requests arrive validated from the service process as frames on a pipe that the loop
+reads itself, non-blocking, at each step boundary (one ``read`` syscall when none came).
+The process has no other Python thread: a reader thread woken by a frame would take the
+GIL from the loop (in ``service.spin``, from a thread that never releases it on its own)
+at a moment the loop does not choose. Each step is recorded in the shared-memory ring
+(the stepper writes straight into it); strings go back on a second pipe, written
+non-blocking at the step boundary, only when they change.
 """
 
 from __future__ import annotations
@@ -88,8 +90,7 @@ class Loop:
         self._requests, self._events = requests, events
         self.inbox: deque = deque()
         self._parent = os.getppid()
-        self.outbox: deque = deque(maxlen=100_000)
-        self._outbox_event = threading.Event()
+        self.outbox: deque = deque(maxlen=100_000)  # in-process use (no events channel)
         self._stop = threading.Event()
         self._failed: str | None = None
         self.k = 0
@@ -130,33 +131,27 @@ class Loop:
         return KinematicPlant(q0, self.dt)
 
     def _send(self, msg: tuple) -> None:
-        """Queue a message for the service process (never blocks the loop)."""
-        self.outbox.append(msg)
-        self._outbox_event.set()
+        """A message for the service process: written now, as far as the pipe takes it
+        (never blocks the loop); kept in :attr:`outbox` without an events channel."""
+        if self._events is None:
+            self.outbox.append(msg)
+            return
+        with contextlib.suppress(OSError):  # the service process is gone
+            self._events.send_nowait(pickle.dumps(msg))
 
-    def _send_out(self) -> None:
-        while True:
-            self._outbox_event.wait(0.5)
-            self._outbox_event.clear()
-            while self.outbox:
-                msg = self.outbox.popleft()
-                if msg is None:
-                    return
-                try:
-                    self._events.send_bytes(pickle.dumps(msg))  # type: ignore[union-attr]
-                except (OSError, ValueError):
-                    return
-
-    def _read_requests(self) -> None:
-        """The request reader thread: frames into the inbox the loop empties at each step
-        boundary (blocked in ``read`` it holds no lock the loop needs)."""
-        while True:
-            try:
-                msg = pickle.loads(self._requests.recv_bytes())  # type: ignore[union-attr]
-            except (EOFError, OSError):
-                self.inbox.append(("shutdown",))  # the service process is gone
-                return
-            self.inbox.append(msg)
+    def _take_requests(self) -> None:
+        """The request frames that came since the last step boundary, into the inbox; the
+        service process gone (end of file): shut down."""
+        if self._requests is None:
+            return
+        try:
+            frames = self._requests.frames()
+        except (EOFError, OSError):
+            self._requests = None
+            self.inbox.append(("shutdown",))
+            return
+        for frame in frames:
+            self.inbox.append(pickle.loads(frame))
 
     def post(self, msg: tuple) -> None:
         """One validated request (see :meth:`qpik.service.server.Service.handle`)."""
@@ -204,19 +199,16 @@ class Loop:
 
     def run(self) -> None:
         """Run until stopped (``shutdown``, or the service process gone), then report."""
-        sender = None
-        if self._requests is not None:
-            threading.Thread(target=self._read_requests, name="qpik-requests", daemon=True).start()
-        if self._events is not None:
-            sender = threading.Thread(target=self._send_out, name="qpik-events", daemon=True)
-            sender.start()
+        for channel in (self._requests, self._events):
+            if channel is not None:
+                channel.nonblocking()
         c = self.driver.controller
         self._send(("controller", c.law.name, c.resolver.name))
         self._loop()
         self._send(("summary", self.summary()))
-        self._send(None)
-        if sender is not None:
-            sender.join(timeout=10.0)
+        if self._events is not None:
+            with contextlib.suppress(OSError):
+                self._events.flush(block=True)
         self.ring.set("done", 1)
 
     def _loop(self) -> None:
@@ -247,8 +239,12 @@ class Loop:
                 if lateness > late_ns:
                     self.late += 1
                 self._max_late = max(self._max_late, lateness)
+                self._take_requests()
                 while inbox:
                     self.post(inbox.popleft())
+                if self._events is not None and self._events.pending:
+                    with contextlib.suppress(OSError):
+                        self._events.flush()  # what the pipe would not take before
                 if (k & 127) == 0 and os.getppid() != self._parent:
                     self._stop.set()  # the service process is gone: stop the arm, exit
                 if self._stop.is_set() and not stopping:

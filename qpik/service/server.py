@@ -91,6 +91,12 @@ class Service:
         """
         cfg = self.cfg
         auth = cfg.auth
+        if cfg.cpu is not None:
+            try:
+                _keep_off(cfg.cpu)  # before Zenoh starts its threads: they inherit the mask
+            except ConfigError:
+                self.ring.close()
+                raise
         self._session = session = open_session(
             cfg.listen,
             cfg.connect,
@@ -175,14 +181,6 @@ class Service:
             alive=lambda: proc.poll() is None, live=live,
         )  # fmt: skip
         pub.start()
-        cpu = self.cfg.cpu
-        if cpu is not None and hasattr(os, "sched_setaffinity"):
-            count = os.cpu_count() or 1
-            if cpu >= count:
-                raise ConfigError(f"service.cpu: this machine has CPUs 0 to {count - 1}")
-            others = set(range(count)) - {cpu}
-            if others:  # this process (Zenoh, requests, states) off the loop's CPU
-                os.sched_setaffinity(0, others)
         if not pub.ready.wait(START_TIMEOUT) or pub.error:
             raise ConfigError(pub.error or "the service's loop process did not start")
         self.ring.unlink()  # both processes have it mapped: no name left behind
@@ -274,7 +272,8 @@ class Service:
         Raises:
             QpikError: The request is refused (the message names the field or cause).
         """
-        msg = api.parse_request(kind, payload)
+        polled = kind == "status" and payload in (b"", b"{}")  # nothing to validate
+        msg = None if polled else api.parse_request(kind, payload)
         if kind == "status":
             pub = self._publisher_thread
             if pub.latest is None:
@@ -441,6 +440,28 @@ class Service:
             data = {k: v for k, v in data.items() if k != "reference"}
         self._data = data
         return {"ok": True, "law": controller.law.name, "resolver": controller.resolver.name}
+
+
+def _keep_off(cpu: int) -> None:
+    """Keep every thread of this process (Zenoh's, the requests', the state stream's) and
+    those it starts later, the loop process among them until it pins itself, off CPU
+    ``cpu``, which the loop process takes (``service.cpu``).
+
+    Raises:
+        ConfigError: This machine has no CPU ``cpu``.
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    count = os.cpu_count() or 1
+    if not 0 <= cpu < count:
+        raise ConfigError(f"service.cpu: this machine has CPUs 0 to {count - 1}")
+    others = set(range(count)) - {cpu}
+    if not others:
+        return
+    tids = os.listdir("/proc/self/task") if os.path.isdir("/proc/self/task") else ["0"]
+    for tid in tids:
+        with contextlib.suppress(OSError):  # a thread that ended meanwhile
+            os.sched_setaffinity(int(tid), others)
 
 
 class RawReply(NamedTuple):
