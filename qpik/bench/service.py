@@ -130,15 +130,16 @@ def _one(
     if pin is not None:
         args += ["--cpu", str(pin)]
     try:
+        mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+        if pin is not None and mine is not None and len(mine) > 1:
+            # The client (and the robot it starts) too keep off the loop's CPU.
+            os.sched_setaffinity(0, mine - {pin})
         if setup == "remote":
             robot_port = _free_port()
             sim = _Proc(["robot-sim", "--listen", f"tcp/127.0.0.1:{robot_port}"])
             procs.append(sim)
             sim.wait_for("robot-sim")
             args += ["--plant", "remote", "--connect", f"tcp/127.0.0.1:{robot_port}"]
-        mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-        if pin is not None and mine is not None and len(mine) > 1:
-            os.sched_setaffinity(0, mine - {pin})  # the client too keeps off the loop's CPU
         service = _Proc(args)
         procs.append(service)
         service.wait_for("listening")
@@ -156,11 +157,12 @@ def _one(
                 sign = 1.0 if (i // 100) % 2 == 0 else -1.0
                 try:
                     client.servo(linear=[0.0, 0.05 * sign, 0.0])
-                except RequestError as exc:  # the loop held after overruns: count, resume
-                    if "overrun" not in str(exc):
+                except RequestError as exc:  # held after overruns or a silent robot
+                    if "overrun" not in str(exc) and "robot_stale" not in str(exc):
                         raise
-                    holds += 1
-                    client.resume()
+                    holds += 1  # counted, resumed (a silent robot may not be back yet)
+                    with contextlib.suppress(RequestError):
+                        client.resume()
                 now = time.monotonic()
                 if now >= next_status:
                     t0 = time.perf_counter()
@@ -223,6 +225,8 @@ def run_service_bench(
         _one("embedded", seconds, True, progress),
         _one("embedded", seconds, True, progress, pin=last_cpu),
         _one("remote", seconds, False, progress),
+        _one("remote", seconds, True, progress),
+        _one("remote", seconds, True, progress, pin=last_cpu),
     ]
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

@@ -7,6 +7,7 @@ import json
 import signal
 import threading
 import time
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
@@ -109,6 +110,13 @@ def serve(
     rerun_grpc_port: Annotated[
         int | None, typer.Option(help="--rerun serve: the stream's gRPC port (default 9876).")
     ] = None,
+    zenoh_config: Annotated[
+        str | None,
+        typer.Option(
+            help="A Zenoh JSON5 config file (TLS certificates, QUIC, ...); default: "
+            "$QPIK_ZENOH_CONFIG."
+        ),
+    ] = None,
 ) -> None:
     """Run the controller online until SIGINT/SIGTERM: robots and clients connect over
     Zenoh. On a signal the arm decelerates to rest, the final state is published, the
@@ -126,6 +134,8 @@ def serve(
             overrides["service.spin"] = True
         if cpu is not None:
             overrides["service.cpu"] = cpu
+        if zenoh_config is not None:  # relative to here, not to the service file
+            overrides["service.zenoh_config"] = str(Path(zenoh_config).expanduser().resolve())
         if rerun is not None:
             overrides["service.rerun"] = rerun
         if rerun_web_port is not None:

@@ -285,8 +285,9 @@ class Service:
             raise QpikError(f"{kind}: the service is shutting down")
         _, mode = self._latest()
         if mode in LATCHED and kind not in ("resume", "estop"):
-            reason = self._formatter.reason
-            raise QpikError(f"{kind}: refused during {mode} ({reason}): send resume first")
+            reason = self._formatter.reason  # may not have come yet, the mode just changed
+            why = f" ({reason})" if reason else ""
+            raise QpikError(f"{kind}: refused during {mode}{why}: send resume first")
         if kind in ("hold", "stop", "estop", "resume"):
             self._post((kind,))
             return {"ok": True}

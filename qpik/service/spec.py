@@ -114,6 +114,13 @@ def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | N
         service = ServiceConfig.model_validate(raw_service)
     except ValidationError as exc:
         raise ConfigError(f"{label}: {format_errors(exc, 'service')}") from None
+    if service.zenoh_config is not None:  # relative to the file that names it
+        zc = Path(service.zenoh_config).expanduser()
+        if not zc.is_absolute() and base_dir is not None:
+            zc = base_dir / zc
+        if not zc.is_file():
+            raise ConfigError(f"{label}: service.zenoh_config: no file {zc}")
+        service.zenoh_config = str(zc)
     has_reference = "reference" in data
     checked = data if has_reference else {**data, "reference": _NO_REFERENCE}
     task = parse_task_config(checked, label)

@@ -26,6 +26,7 @@ from typing import Any
 from qpik.errors import QpikError
 
 __all__ = [
+    "CONFIG_ENV",
     "DEFAULT_ENDPOINT",
     "ServiceUnavailable",
     "TransportError",
@@ -36,6 +37,9 @@ __all__ = [
 
 #: Where a service listens, and a client connects, unless told otherwise.
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: The environment variable naming a Zenoh JSON5 config file that every qpik session
+#: (serve, robot-sim, router, the clients) reads when it is given none.
+CONFIG_ENV = "QPIK_ZENOH_CONFIG"
 
 
 class TransportError(QpikError):
@@ -69,7 +73,10 @@ def open_session(
 ):
     """A Zenoh session: a peer (or router) on ``listen``, connected to ``connect``.
 
-    With ``user`` and ``password`` the session authenticates with them; with
+    ``config_file`` (or, without one, the file named by ``$QPIK_ZENOH_CONFIG``) is a
+    Zenoh JSON5 config read first: TLS certificates, QUIC, timeouts; the arguments
+    override its endpoints and credentials. With ``user`` and ``password`` the session
+    authenticates with them; with
     ``require_auth`` it also refuses every participant that does not present them.
 
     Raises:
@@ -77,6 +84,7 @@ def open_session(
     """
     import zenoh
 
+    config_file = config_file or os.environ.get(CONFIG_ENV) or None
     try:
         conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     except Exception as exc:  # zenoh reports a bad file as a generic error

@@ -3,6 +3,7 @@ password, a router between several services and clients (all on loopback)."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -122,3 +123,111 @@ def test_bad_rerun_mode_is_one_line(launch):
     proc = launch("serve", "--rerun", "hologram", "--listen", endpoint(free_port()), ready=None)
     assert proc.wait(timeout=60) == 2
     assert "service.rerun" in proc.output and "Traceback" not in proc.output
+
+
+def _certificates(folder):
+    """A certificate authority and a server certificate it signs for 127.0.0.1 and
+    localhost (PEM files in ``folder``): (ca, cert, key) paths."""
+    import datetime
+    import ipaddress
+
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    now = datetime.datetime.now(datetime.UTC)
+    valid = (now - datetime.timedelta(days=1), now + datetime.timedelta(days=1))
+
+    def name(cn):
+        return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])
+
+    ca_key, key = ec.generate_private_key(ec.SECP256R1()), ec.generate_private_key(ec.SECP256R1())
+    ca = (
+        x509.CertificateBuilder().subject_name(name("qpik test CA")).issuer_name(name("qpik test CA"))
+        .public_key(ca_key.public_key()).serial_number(x509.random_serial_number())
+        .not_valid_before(valid[0]).not_valid_after(valid[1])
+        .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
+        .sign(ca_key, hashes.SHA256())
+    )  # fmt: skip
+    cert = (
+        x509.CertificateBuilder().subject_name(name("localhost")).issuer_name(ca.subject)
+        .public_key(key.public_key()).serial_number(x509.random_serial_number())
+        .not_valid_before(valid[0]).not_valid_after(valid[1])
+        .add_extension(
+            x509.SubjectAlternativeName(
+                [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
+            ),
+            critical=False,
+        )
+        .sign(ca_key, hashes.SHA256())
+    )  # fmt: skip
+    paths = folder / "ca.pem", folder / "cert.pem", folder / "key.pem"
+    paths[0].write_bytes(ca.public_bytes(serialization.Encoding.PEM))
+    paths[1].write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+    paths[2].write_bytes(
+        key.private_bytes(
+            serialization.Encoding.PEM,
+            serialization.PrivateFormat.PKCS8,
+            serialization.NoEncryption(),
+        )
+    )
+    return paths
+
+
+def test_tls_only_a_client_that_trusts_the_certificate_connects(launch, tmp_path):
+    """A service listening on a TLS endpoint (its certificate in a Zenoh config file given
+    with --zenoh-config): a client whose config trusts the CA commands it; one without the
+    CA, or speaking plain TCP to the port, gets no answer."""
+    import json
+
+    ca, cert, key = _certificates(tmp_path)
+    server_conf = tmp_path / "service.json5"
+    server_conf.write_text(
+        json.dumps(
+            {
+                "transport": {
+                    "link": {
+                        "tls": {
+                            "root_ca_certificate": str(ca),
+                            "listen_certificate": str(cert),
+                            "listen_private_key": str(key),
+                        }
+                    }
+                }
+            }
+        )
+    )
+    client_conf = tmp_path / "client.json5"
+    client_conf.write_text(
+        json.dumps({"transport": {"link": {"tls": {"root_ca_certificate": str(ca)}}}})
+    )
+    port = free_port()
+    tls = f"tls/127.0.0.1:{port}"
+    launch("serve", "--plant", "kinematic", "--listen", tls, "--zenoh-config", str(server_conf))
+    made = []
+    try:
+        c = Client("arm", [tls], config_file=str(client_conf), timeout=2.0)
+        made.append(c)
+        assert c.hold()["ok"]
+        assert c.status()["mode"] == "hold"
+        # The same wait, and the service known to be up: refused for the link alone.
+        c = Client("arm", [tls], timeout=2.0)
+        made.append(c)
+        with pytest.raises(ServiceUnavailable):
+            c.hold()  # no CA: the TLS handshake fails
+        c = Client("arm", [endpoint(port)], timeout=2.0)
+        made.append(c)
+        with pytest.raises(ServiceUnavailable):
+            c.hold()  # plain TCP to the TLS port
+    finally:
+        for c in made:
+            c.close()
+    # The CLI client reads the same file from $QPIK_ZENOH_CONFIG.
+    env = dict(os.environ, QPIK_ZENOH_CONFIG=str(client_conf))
+    out = subprocess.run(
+        [sys.executable, "-m", "qpik", "client", "status", "--connect", tls, "--json"],
+        env=env, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["mode"] == "hold"
