@@ -79,7 +79,7 @@ class ServiceConfig(StrictModel):
     connect: list[Endpoint] = []
     """Zenoh endpoints (peers or a router) the service connects to."""
     zenoh_config: str | None = None
-    """A Zenoh JSON5 config file read first (endpoints and auth then override it)."""
+    """A Zenoh JSON5 config file (relative to this file) read first: TLS certificates, QUIC, timeouts (endpoints and auth override it)."""
     auth: AuthConfig | None = None
     """Require this user/password from every participant."""
     record: str | None = None
