@@ -15,6 +15,31 @@ from qpik.model.robot import Robot
 __all__ = ["LiveRerun", "check_mode"]
 
 
+def _blueprint(name: str):
+    """The arm in 3D beside the errors, the joint velocity commands, manipulability and
+    cond(J), and the mode log: a batch recording's views, for one live stream."""
+    import rerun.blueprint as rrb
+
+    def plots(title: str, key: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=title, origin=f"/{name}/plots/{key}")
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(name="arm", origin="/"),
+            rrb.Vertical(
+                plots("position error [m]", "e_pos"),
+                plots("orientation error [rad]", "e_ori"),
+                plots("joint velocity commands [rad/s]", "qd"),
+                rrb.Horizontal(plots("manipulability", "manipulability"), plots("cond(J)", "cond")),
+                rrb.TextLogView(name="mode", origin=f"/{name}/status"),
+                row_shares=[2, 2, 3, 2, 1],
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
 def check_mode(mode: str) -> str:
     """``off``, ``spawn``, ``serve`` or a viewer's gRPC address (``rerun+http://...``).
 
@@ -79,6 +104,8 @@ class LiveRerun:
                 rec.log(f"{path}/geom_{g}", arch, static=True)
         rec.log(f"{name}/ee", rr.TransformAxes3D(0.1), static=True)
         rec.log("reference/frame", rr.TransformAxes3D(0.15), static=True)
+        rec.send_blueprint(_blueprint(name))
+        self._status = ""
 
     def log(self, state: dict) -> None:
         """One state (the state stream's dict)."""
@@ -112,9 +139,10 @@ class LiveRerun:
                 rec.log(f"{name}/plots/{series}", rr.Scalars(float(value)))
         for i, joint in enumerate(self.robot.joint_names):
             rec.log(f"{name}/plots/qd/{joint}", rr.Scalars(state["qd"][i]))
-        rec.log(
-            f"{name}/status", rr.TextDocument(f"{state['mode']} {state.get('reason', '')}".strip())
-        )
+        status = f"{state['mode']} {state.get('reason', '')}".strip()
+        if status != self._status:  # a text only when it changes
+            self._status = status
+            rec.log(f"{name}/status", rr.TextLog(status))
 
     def close(self) -> None:
         self.rec.flush()

@@ -324,3 +324,38 @@ def test_a_busy_port_is_one_line(launch):
     )
     assert second.wait(timeout=90) == 2
     assert "Address already in use" in second.output and "Traceback" not in second.output
+
+
+def test_a_service_keeps_its_task_files_collision_block(launch, clients, tmp_path):
+    """A service built from a task with a collision block (ur10_obstacle_qp: a line through
+    a sphere) keeps the QP's damper rows: its reference run through the service keeps every
+    link at least d_min (20 mm) from the sphere, by MuJoCo's distance at each published
+    step's joints; the same file with the constraint off goes into the sphere."""
+    import yaml
+
+    from qpik.task import build_collision, load_task
+
+    source = ROOT / "tasks" / "ur10_obstacle_qp.yaml"
+    data = yaml.safe_load(source.read_text())
+    worst = {}
+    for constraint in (True, False):
+        data["collision"]["constraint"] = constraint
+        path = tmp_path / f"obstacle_{constraint}.yaml"
+        path.write_text(yaml.safe_dump(data))
+        proc, port = serve(launch, str(path), "--plant", "kinematic", "--telemetry-hz", "500")
+        arm = clients(port)
+        states: list[dict] = []
+        arm.subscribe(states.append)
+        reply = arm.run_task(data, wait=True, timeout=30.0)
+        assert reply["ok"]
+        task = load_task(str(path))
+        rows = build_collision(task.config, task.robot)
+        d = []
+        for s in list(states):
+            task.robot.update(np.array(s["q"]))
+            d.append(rows.distances().min())
+        worst[constraint] = min(d)
+        assert len(d) > 1000  # the 3 s line at 500 Hz, every step published
+        proc.kill()
+    assert worst[True] >= 0.02 - 1e-4  # [m] d_min, to the first-order damper's slack
+    assert worst[False] < 0.0  # without the rows the arm goes into the sphere
