@@ -100,6 +100,7 @@ class Loop:
         self._sent_events = 0
         self._sent_goal: Any = None
         self._sent_controller: Any = None
+        self._generation = 0  # controllers so far: the ring's resolver column per step
 
     def _deceleration(self, robot) -> np.ndarray:
         d = self.cfg.deceleration
@@ -202,8 +203,6 @@ class Loop:
         for channel in (self._requests, self._events):
             if channel is not None:
                 channel.nonblocking()
-        c = self.driver.controller
-        self._send(("controller", c.law.name, c.resolver.name))
         self._loop()
         self._send(("summary", self.summary()))
         if self._events is not None:
@@ -312,6 +311,11 @@ class Loop:
         else:
             row[c["has_ref"]] = 0
         res = d.controller.resolver
+        if d.controller is not self._sent_controller:  # a new controller: its generation
+            self._sent_controller = d.controller
+            self._generation += 1
+            self._send(("controller", self._generation, d.controller.law.name, res.name))
+        row[c["resolver"]] = self._generation  # which controller computed this step
         if d.problem() is not None and hasattr(res, "n_active"):
             row[c["qp_status"]] = int(res.status)
             row[c["qp_n_active"]] = res.n_active
@@ -331,9 +335,6 @@ class Loop:
         if g is not None and (g.id, g.status) != self._sent_goal:
             self._sent_goal = (g.id, g.status)
             self._send(("goal", g.id, g.kind, g.reason))
-        if d.controller is not self._sent_controller:
-            self._sent_controller = d.controller
-            self._send(("controller", d.controller.law.name, res.name))
         if hasattr(self.plant, "max_gap") and k % 100 == 0:
             self._send(("robot", {"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale}))
         header = ring.header

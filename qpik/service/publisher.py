@@ -4,7 +4,8 @@ of that work competes with the control loop for its interpreter.
 
 Messages from the loop (a pipe, pickled, only when something changes): ``("ready",)`` or
 ``("error", text)`` once, ``("reason", text)``, ``("event", {event, message})``,
-``("goal", id, kind, reason)``, ``("controller", law, resolver)``, ``("robot", dict)``,
+``("goal", id, kind, reason)``, ``("controller", generation, law, resolver)`` (the ring's
+``resolver`` column holds each step's generation), ``("robot", dict)``,
 ``("summary", dict)`` at the end.
 """
 
@@ -143,6 +144,7 @@ class StateFormatter:
         self.goal_reasons: dict[int, str] = {}
         self.goal_kinds: dict[int, str] = {}
         self.law, self.resolver = "", ""
+        self.controllers: dict[int, tuple[str, str]] = {}  # generation: (law, resolver)
         self.robot: dict | None = None
 
     def message(self, msg: tuple) -> None:
@@ -158,9 +160,16 @@ class StateFormatter:
             if reason:
                 self.goal_reasons[gid] = reason
         elif kind == "controller":
-            self.law, self.resolver = msg[1], msg[2]
+            self.controllers[msg[1]] = (msg[2], msg[3])
+            self.law, self.resolver = msg[2], msg[3]
         elif kind == "robot":
             self.robot = msg[1]
+
+    def controller_of(self, row: np.ndarray) -> tuple[str, str]:
+        """The (law, resolver) that computed the step of ``row`` (the latest known if its
+        generation's message has not come yet)."""
+        gen = int(row[self.c["resolver"][0]])
+        return self.controllers.get(gen, (self.law, self.resolver))
 
     def state(self, row: np.ndarray) -> dict:
         def v(name: str):
@@ -171,6 +180,7 @@ class StateFormatter:
         n = self.ring.layout.n
         J = v("jacobian").reshape(6, n)
         s = np.linalg.svd(J, compute_uv=False)
+        law, resolver = self.controller_of(row)
         state: dict[str, Any] = {
             "service": self.service,
             "k": int(v("k")),
@@ -188,8 +198,8 @@ class StateFormatter:
             "mode": MODES[int(v("mode"))],
             "reason": self.reason,
             "goal": None,
-            "law": self.law,
-            "resolver": self.resolver,
+            "law": law,
+            "resolver": resolver,
             "qp": None,
             "safety": None,
             "loop": {

@@ -78,11 +78,13 @@ class RowRecorder:
         ring: The ring the rows come from (its layout).
         dt: Control period [s].
         chunk: Steps per chunk.
+        controller_of: A ring row's (law, resolver) names (steps.csv's ``law`` and
+            ``resolver`` columns); None: no such columns.
     """
 
     def __init__(
         self, folder: str | Path, task: dict, base_dir, ring: StepRing, dt: float,
-        chunk: int = 1000,
+        chunk: int = 1000, controller_of=None,
     ) -> None:  # fmt: skip
         from qpik.service.spec import load_service
 
@@ -91,6 +93,7 @@ class RowRecorder:
         spec.base_dir = None if base_dir is None else Path(base_dir)
         self.robot = spec.robot()
         self.ring, self.dt, self.chunk = ring, float(dt), int(chunk)
+        self.controller_of = controller_of
         self.name = str(task.get("service", {}).get("name", "arm"))
         self._pending: list[np.ndarray] = []
         self._rows = 0
@@ -174,6 +177,10 @@ class RowRecorder:
         cols[0], cols[1] = k, k * self.dt
         header.append("mode")
         cols.append(np.array([MODES[int(i)] for i in self._col(rows, "mode")]))
+        if self.controller_of is not None:  # which controller computed each step
+            names = np.array([self.controller_of(r) for r in rows])
+            header += ["law", "resolver"]
+            cols += [names[:, 0], names[:, 1]]
         text = [
             x.astype(str) if x.dtype.kind in "iuU" else list(map(repr, x.tolist())) for x in cols
         ]

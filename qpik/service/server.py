@@ -162,6 +162,7 @@ class Service:
             recorder = RowRecorder(
                 self.cfg.record, {**self.spec.data, "service": {"name": self.name}},
                 self.spec.base_dir, self.ring, self.dt,
+                controller_of=self._formatter.controller_of,
             )  # fmt: skip
         every = max(1, round(1.0 / (self.cfg.telemetry_hz * self.dt)))
         live = None

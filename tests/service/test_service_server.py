@@ -218,30 +218,33 @@ def test_a_killed_service_loses_at_most_one_chunk(launch, clients, tmp_path):
     assert summary["steps_recorded"] >= 1000
 
 
-def test_configure_at_run_time_is_bumpless(launch, clients):
-    """A resolver change in the middle of a motion (the state stream at every step): with
-    the bumpless transfer the command moves by a few percent of the gap between the two
-    resolvers per step; without it, it jumps by the whole gap."""
+def test_configure_at_run_time_is_bumpless(launch, clients, tmp_path):
+    """A resolver change in the middle of a motion, read from the recording (every step,
+    each with the law and resolver that computed it): with the bumpless transfer the
+    command moves by a few percent of the gap between the two resolvers per step; without
+    it, it jumps by the whole gap. The state stream labels the steps the same way."""
 
     def jump(bumpless: float) -> tuple[float, float]:
         name = f"b{round(bumpless * 100)}"
-        _, port = serve(launch, "--plant", "kinematic", "--name", name, "--telemetry-hz", "1000")
+        rec = tmp_path / name
+        proc, port = serve(launch, "--plant", "kinematic", "--name", name, "--record", str(rec))
         arm = clients(port, name)
         arm.configure(law={"gain": 40.0})  # stiff: the resolvers differ more
         time.sleep(0.2)
-        samples: list[dict] = []
-        arm.subscribe(samples.append)
         arm.move_to([0.6, 0.1, 1.2], duration=2.0)
         time.sleep(0.7)
         arm.configure(resolver={"name": "dls", "damping": 0.5}, bumpless=bumpless)
         time.sleep(0.4)
-        got = sorted(samples, key=lambda s: s["k"])
-        i = next(j for j, s in enumerate(got) if s["resolver"] == "dls")
-        assert all(
-            b["k"] - a["k"] == 1
-            for a, b in zip(got[i - 20 : i + 20], got[i - 19 : i + 21], strict=True)
-        )
-        qd = np.array([s["qd"] for s in got[i - 20 : i + 20]])
+        state = arm.status()
+        assert state["resolver"] == "dls" and state["law"] == "quaternion"
+        proc.signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+        rows = list(csv.DictReader((rec / "steps.csv").open()))
+        assert [int(r["step"]) for r in rows] == list(range(len(rows)))  # every step
+        i = next(j for j, r in enumerate(rows) if r["resolver"] == "dls")
+        assert all(r["resolver"] == "qp" for r in rows[:i])
+        joints = [c for c in rows[0] if c.startswith("qd_") and c not in ("qd_diff", "qd_diff_rel")]
+        qd = np.array([[float(r[c]) for c in joints] for r in rows[i - 20 : i + 20]])
         steps = np.max(np.abs(np.diff(qd, axis=0)), axis=1)
         return float(np.max(steps[:18])), float(np.max(steps[18:]))
 
