@@ -332,8 +332,9 @@ def test_a_busy_port_is_one_line(launch):
 def test_a_service_keeps_its_task_files_collision_block(launch, clients, tmp_path):
     """A service built from a task with a collision block (ur10_obstacle_qp: a line through
     a sphere) keeps the QP's damper rows: its reference run through the service keeps every
-    link at least d_min (20 mm) from the sphere, by MuJoCo's distance at each published
-    step's joints; the same file with the constraint off goes into the sphere."""
+    link at least d_min (20 mm) from the sphere, by MuJoCo's distance at each step's
+    joints in the recording; the same file with the constraint off goes into the
+    sphere."""
     import yaml
 
     from qpik.task import build_collision, load_task
@@ -345,20 +346,22 @@ def test_a_service_keeps_its_task_files_collision_block(launch, clients, tmp_pat
         data["collision"]["constraint"] = constraint
         path = tmp_path / f"obstacle_{constraint}.yaml"
         path.write_text(yaml.safe_dump(data))
-        proc, port = serve(launch, str(path), "--plant", "kinematic", "--telemetry-hz", "500")
+        rec = tmp_path / f"rec_{constraint}"
+        proc, port = serve(launch, str(path), "--plant", "kinematic", "--record", str(rec))
         arm = clients(port)
-        states: list[dict] = []
-        arm.subscribe(states.append)
         reply = arm.run_task(data, wait=True, timeout=30.0)
         assert reply["ok"]
+        proc.signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+        rows = list(csv.DictReader((rec / "steps.csv").open()))
         task = load_task(str(path))
-        rows = build_collision(task.config, task.robot)
+        robot, pairs = task.robot, build_collision(task.config, task.robot)
+        joints = [f"q_{j}" for j in robot.joint_names]
         d = []
-        for s in list(states):
-            task.robot.update(np.array(s["q"]))
-            d.append(rows.distances().min())
+        for r in rows:  # every step the service ran
+            robot.update(np.array([float(r[c]) for c in joints]))
+            d.append(pairs.distances().min())
         worst[constraint] = min(d)
-        assert len(d) > 1000  # the 3 s line at 500 Hz, every step published
-        proc.kill()
+        assert len(d) > 1500  # the 3 s line at 500 Hz, and the approach
     assert worst[True] >= 0.02 - 1e-4  # [m] d_min, to the first-order damper's slack
     assert worst[False] < 0.0  # without the rows the arm goes into the sphere
