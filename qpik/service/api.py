@@ -298,6 +298,9 @@ class StateMsg(StrictModel):
     """QP resolver: {status, n_active} of the step."""
     safety: str | None
     """The safety filter's status of the step (null: no filter)."""
+    collision: dict | None = None
+    """With a collision block: {min_distance [m], pair, minimum_distance [m]}, the closest
+    geom pair at the step's true joints (MuJoCo's signed distance; null: no block)."""
     loop: dict
     """Loop counts: steps, late, overruns, skipped."""
     events: list[dict]

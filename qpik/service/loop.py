@@ -40,6 +40,7 @@ from qpik.service.driver import Goal, ServiceDriver
 from qpik.service.publisher import GOAL_STATUS, MODES, Channel
 from qpik.service.ring import HEADER, StepRing
 from qpik.service.spec import ServiceSpec, build_controller
+from qpik.task import build_collision
 
 __all__ = ["Loop", "main"]
 
@@ -83,7 +84,12 @@ class Loop:
         from qpik.task import build_safety
 
         self.stepper = Stepper(
-            robot, self.driver, self.plant, None, build_safety(spec.task, controller, self.dt)
+            robot,
+            self.driver,
+            self.plant,
+            None,
+            build_safety(spec.task, controller, self.dt),
+            build_collision(spec.task, robot),
         )
         self.ring = ring
         self._row_cols = {k: a for k, (a, _) in ring.cols.items()}
@@ -222,6 +228,12 @@ class Loop:
             stepper.log.safety = ring.safety_record()
         else:
             ring.col("safety")[:] = -1
+        ring.col("min_distance")[:] = math.nan  # no collision block: none measured
+        if stepper.monitor is not None:  # the closest pair at the true joints, every step
+            mon = stepper.monitor
+            names = [mon.pairs.name(i) for i in range(len(mon.pairs))]
+            stepper.log.collision = ring.collision_record(names, mon.d_min)
+            self._send(("collision", names, mon.d_min))
         deadline = _ns() + period
         k = 0
         stopping = False
@@ -256,6 +268,8 @@ class Loop:
                 self.k = k
                 if stepper.robot is not driver.controller.robot:  # configured anew
                     stepper.robot = driver.controller.robot
+                    if stepper.monitor is not None:  # the pairs, on the new robot's data
+                        stepper.monitor = build_collision(self.spec.task, stepper.robot)
                 stepper.log_offset = k - k % ring.size
                 stepper.step(k)
                 end = _ns()

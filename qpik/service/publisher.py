@@ -6,7 +6,8 @@ Messages from the loop (a pipe, pickled, only when something changes): ``("ready
 ``("error", text)`` once, ``("reason", text)``, ``("event", {event, message})``,
 ``("goal", id, kind, reason)``, ``("controller", generation, law, resolver)`` (the ring's
 ``resolver`` column holds each step's generation), ``("robot", dict)``,
-``("summary", dict)`` at the end.
+``("collision", pair names, d_min)`` once with a collision block, ``("summary", dict)``
+at the end.
 """
 
 from __future__ import annotations
@@ -146,6 +147,8 @@ class StateFormatter:
         self.law, self.resolver = "", ""
         self.controllers: dict[int, tuple[str, str]] = {}  # generation: (law, resolver)
         self.robot: dict | None = None
+        self.pairs: list[str] = []  # the collision block's geom pairs, by name
+        self.minimum_distance = math.nan
 
     def message(self, msg: tuple) -> None:
         kind = msg[0]
@@ -164,6 +167,8 @@ class StateFormatter:
             self.law, self.resolver = msg[2], msg[3]
         elif kind == "robot":
             self.robot = msg[1]
+        elif kind == "collision":
+            self.pairs, self.minimum_distance = list(msg[1]), float(msg[2])
 
     def controller_of(self, row: np.ndarray) -> tuple[str, str]:
         """The (law, resolver) that computed the step of ``row`` (the latest known if its
@@ -235,6 +240,14 @@ class StateFormatter:
         safety = int(v("safety"))
         if safety >= 0:
             state["safety"] = SAFETY_NAMES[safety]
+        state["collision"] = None
+        d = float(v("min_distance"))
+        if self.pairs and not math.isnan(d):
+            state["collision"] = {
+                "min_distance": d,
+                "pair": self.pairs[int(v("closest_pair"))],
+                "minimum_distance": self.minimum_distance,
+            }
         return state
 
 

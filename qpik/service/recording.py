@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 
 from qpik.errors import ConfigError
+from qpik.record.collision import CollisionRecord
 from qpik.record.results import Results
 from qpik.reference import Reference
 from qpik.run.safety import SafetyRecord
@@ -80,11 +82,13 @@ class RowRecorder:
         chunk: Steps per chunk.
         controller_of: A ring row's (law, resolver) names (steps.csv's ``law`` and
             ``resolver`` columns); None: no such columns.
+        pairs: The collision block's pair names and d_min, a callable (the loop's
+            message may come after this is built); None or ``([], nan)``: no block.
     """
 
     def __init__(
         self, folder: str | Path, task: dict, base_dir, ring: StepRing, dt: float,
-        chunk: int = 1000, controller_of=None,
+        chunk: int = 1000, controller_of=None, pairs=None,
     ) -> None:  # fmt: skip
         from qpik.service.spec import load_service
 
@@ -93,7 +97,7 @@ class RowRecorder:
         spec.base_dir = None if base_dir is None else Path(base_dir)
         self.robot = spec.robot()
         self.ring, self.dt, self.chunk = ring, float(dt), int(chunk)
-        self.controller_of = controller_of
+        self.controller_of, self.pairs = controller_of, pairs
         self.name = str(task.get("service", {}).get("name", "arm"))
         self._pending: list[np.ndarray] = []
         self._rows = 0
@@ -153,6 +157,14 @@ class RowRecorder:
                 col(rows, "safety_scale").copy(),
                 col(rows, "safety_cond").copy(),
             )
+        collision = None
+        names, d_min = self.pairs() if self.pairs is not None else ([], math.nan)
+        distance = col(rows, "min_distance")
+        if names and not np.isnan(distance).all():
+            collision = CollisionRecord(
+                distance.copy(), col(rows, "closest_pair").astype(np.int64),
+                col(rows, "fromto").copy(), names, d_min,
+            )  # fmt: skip
         return Results(
             robot=self.robot,
             reference=reference,
@@ -166,6 +178,7 @@ class RowRecorder:
             q_final=col(rows, "q")[-1].copy(),
             meta={},
             safety=safety,
+            collision=collision,
         )
 
     def _write(self, rows: np.ndarray) -> None:

@@ -16,6 +16,7 @@ from multiprocessing import shared_memory
 
 import numpy as np
 
+from qpik.record.collision import CollisionRecord
 from qpik.record.steplog import StepLog
 from qpik.run.safety import SafetyRecord
 
@@ -26,6 +27,7 @@ SCALARS = [
     "k", "t", "mode", "goal_id", "goal_status", "goal_e_pos", "goal_e_ori", "law",
     "resolver", "qp_status", "qp_n_active", "safety", "safety_scale", "safety_cond",
     "step_ns", "cycle_ns", "has_ref", "start_ns", "busy_ns", "late_ns",
+    "min_distance", "closest_pair",
 ]  # fmt: skip
 #: The header's counters.
 HEADER = ["head", "late", "overruns", "skipped", "steps", "done", "max_late_ns"]
@@ -42,7 +44,7 @@ class Layout:
         n = self.n
         return {
             "q": n, "qd": n, "qvel": n, "position": 3, "quat": 4, "law_error": 6,
-            "jacobian": 6 * n, "ref": 13,
+            "jacobian": 6 * n, "ref": 13, "fromto": 6,
         }  # fmt: skip
 
     def offsets(self) -> dict[str, tuple[int, int]]:
@@ -117,6 +119,13 @@ class StepRing:
     def safety_record(self) -> SafetyRecord:
         """A SafetyRecord on the ring's columns."""
         return SafetyRecord(self.col("safety"), self.col("safety_scale"), self.col("safety_cond"))
+
+    def collision_record(self, names: list[str], minimum_distance: float) -> CollisionRecord:
+        """A CollisionRecord on the ring's columns (the closest pair's index as a float)."""
+        return CollisionRecord(
+            self.col("min_distance"), self.col("closest_pair"), self.col("fromto"),
+            list(names), minimum_distance,
+        )  # fmt: skip
 
     def set(self, name: str, value: float) -> None:
         self.header[HEADER.index(name)] = value

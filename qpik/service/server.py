@@ -163,6 +163,7 @@ class Service:
                 self.cfg.record, {**self.spec.data, "service": {"name": self.name}},
                 self.spec.base_dir, self.ring, self.dt,
                 controller_of=self._formatter.controller_of,
+                pairs=lambda: (self._formatter.pairs, self._formatter.minimum_distance),
             )  # fmt: skip
         every = max(1, round(1.0 / (self.cfg.telemetry_hz * self.dt)))
         live = None

@@ -333,8 +333,9 @@ def test_a_service_keeps_its_task_files_collision_block(launch, clients, tmp_pat
     """A service built from a task with a collision block (ur10_obstacle_qp: a line through
     a sphere) keeps the QP's damper rows: its reference run through the service keeps every
     link at least d_min (20 mm) from the sphere, by MuJoCo's distance at each step's
-    joints in the recording; the same file with the constraint off goes into the
-    sphere."""
+    joints in the recording, which is the min_distance the service recorded (and the
+    state stream names the closest pair); the same file with the constraint off goes
+    into the sphere."""
     import yaml
 
     from qpik.task import build_collision, load_task
@@ -351,6 +352,8 @@ def test_a_service_keeps_its_task_files_collision_block(launch, clients, tmp_pat
         arm = clients(port)
         reply = arm.run_task(data, wait=True, timeout=30.0)
         assert reply["ok"]
+        clearance = arm.status()["collision"]  # the closest pair, in the state stream
+        assert "ball" in clearance["pair"].split("/") and clearance["minimum_distance"] == 0.02
         proc.signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 0
         rows = list(csv.DictReader((rec / "steps.csv").open()))
@@ -361,6 +364,8 @@ def test_a_service_keeps_its_task_files_collision_block(launch, clients, tmp_pat
         for r in rows:  # every step the service ran
             robot.update(np.array([float(r[c]) for c in joints]))
             d.append(pairs.distances().min())
+        recorded = np.array([float(r["min_distance"]) for r in rows])  # the service's own
+        np.testing.assert_allclose(recorded, d, atol=1e-9)
         worst[constraint] = min(d)
         assert len(d) > 1500  # the 3 s line at 500 Hz, and the approach
     assert worst[True] >= 0.02 - 1e-4  # [m] d_min, to the first-order damper's slack
