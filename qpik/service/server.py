@@ -97,14 +97,18 @@ class Service:
             except ConfigError:
                 self.ring.close()
                 raise
-        self._session = session = open_session(
-            cfg.listen,
-            cfg.connect,
-            cfg.zenoh_config,
-            auth.user if auth else None,
-            auth.password if auth else None,
-            require_auth=auth is not None,
-        )
+        try:
+            self._session = session = open_session(
+                cfg.listen,
+                cfg.connect,
+                cfg.zenoh_config,
+                auth.user if auth else None,
+                auth.password if auth else None,
+                require_auth=auth is not None,
+            )
+        except QpikError:
+            self.ring.close()  # nothing left in /dev/shm
+            raise
         try:
             time.sleep(0.3 if cfg.connect else 0.0)  # let the links come up
             for reply in session.liveliness().get(key(self.name, "alive"), timeout=1.0):

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -119,5 +120,15 @@ def _dictionary(user: str, password: str) -> str:
 
 
 def _first_line(exc: BaseException) -> str:
+    """One line of an error: Zenoh's config errors become ``line L:C: what``, without the
+    pointer drawing and the Rust source location."""
     text = str(exc).strip() or type(exc).__name__
-    return text.splitlines()[0][:300]
+    m = re.search(r'msg: "(.*?)", location: Some\(Location \{ line: (\d+), column: (\d+)', text)
+    if m:  # serde's JSON error
+        return f"line {m[2]}:{m[3]}: {m[1]}"[:300]
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if lines[0].startswith("-->"):  # json5's parse error: where, then "= what"
+        what = next((ln[1:].strip() for ln in lines if ln.startswith("=")), "syntax error")
+        what = re.sub(r" at /\S+\.rs:\d+\.?$", "", what)
+        return f"line {lines[0][3:].strip()}: {what}"[:300]
+    return re.sub(r" at /\S+\.rs:\d+\.?$", "", lines[0])[:300]

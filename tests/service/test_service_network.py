@@ -231,3 +231,16 @@ def test_tls_only_a_client_that_trusts_the_certificate_connects(launch, tmp_path
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["mode"] == "hold"
+
+
+def test_a_bad_zenoh_config_file_is_one_line(launch, tmp_path):
+    """A Zenoh config file that does not parse stops qpik serve before anything starts:
+    one line naming the file, the line and column and what was expected; exit 2."""
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{ transport: { link: { tls: { root_ca_certificate: 5 } } } }")
+    proc = launch(
+        "serve", "--zenoh-config", str(bad), "--listen", endpoint(free_port()), ready=None
+    )
+    assert proc.wait(timeout=60) == 2
+    assert f"zenoh config {bad}: line 1:" in proc.output and "expected a string" in proc.output
+    assert "Traceback" not in proc.output and "leaked" not in proc.output
