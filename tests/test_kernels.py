@@ -378,3 +378,42 @@ def test_safety_common_is_the_filters_general_path(rng):
         q, qd, out, q_min, q_max, 0.1, 0.01, v_max, 1,
     )  # fmt: skip
     assert not done and (out == 7.0).all()
+
+
+def test_finish_command_takes_the_smallest_scale_in_order(rng):
+    """The filter's combination: the singularity's scale, then the joint-limit margin's,
+    then the collision's (the earlier wins a tie), applied to the command, then the
+    velocity limits; the same as composing the kernels by hand."""
+    from qpik.run._kernels import finish_command, joint_limit_scale, limit_velocity
+
+    n = 6
+    q_min, q_max, v_max = -np.ones(n), np.ones(n), np.full(n, 0.5)
+    for trial in range(200):
+        q, qd = rng.uniform(-1.0, 1.0, size=n), rng.normal(scale=0.6, size=n)
+        s0, st0 = (1.0, 0) if trial % 4 == 0 else (float(rng.uniform(0, 1)), 1 + trial % 3)
+        cs, cst = (1.0, 0) if trial % 5 == 0 else (float(rng.uniform(0, 1)), 8)
+        if trial % 7 == 0:
+            s0, cs, cst = 0.0, 0.0, 9  # both halt: the singularity's status stands
+        margin, velocity = (-1.0, 0.1, 0.3)[trial % 3], trial % 3
+        out = np.zeros(n)
+        scale, status = finish_command(
+            qd, out, s0, st0, q, q_min, q_max, margin, 0.01, cs, cst, v_max, velocity
+        )
+        ref, s_ref, st_ref = qd.copy(), s0, st0
+        if margin >= 0:
+            s, code = joint_limit_scale(q, qd, q_min, q_max, margin, 0.01)
+            if s < s_ref:
+                s_ref, st_ref = s, code
+        if cs < s_ref:
+            s_ref, st_ref = cs, cst
+        if s_ref < 1.0:
+            ref *= s_ref
+        if velocity:
+            s = limit_velocity(ref, v_max, velocity == 2)
+            if s < 1.0:
+                s_ref = s_ref * s if velocity == 1 else s_ref
+                st_ref = st_ref or (4 if velocity == 1 else 5)
+        np.testing.assert_array_equal(out, ref)
+        assert (scale, status) == (s_ref, st_ref)
+        if trial % 7 == 0:
+            assert status == st0 and not out.any()

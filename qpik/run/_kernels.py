@@ -11,6 +11,7 @@ from qpik._jit import kernel
 
 __all__ = [
     "collision_scale",
+    "finish_command",
     "integrate",
     "interpolate_sample",
     "joint_limit_scale",
@@ -166,6 +167,48 @@ def limit_velocity(out: np.ndarray, v_max: np.ndarray, clip: bool) -> float:
 
 
 @kernel
+def finish_command(
+    qd: np.ndarray,
+    out: np.ndarray,
+    scale: float,
+    status: int,
+    q: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    margin: float,
+    dt: float,
+    collision: float,
+    collision_status: int,
+    v_max: np.ndarray,
+    velocity: int,
+) -> tuple[float, int]:
+    """The safety filter's command from the checks' scales, into ``out``: the smallest of
+    ``scale`` (the singularity check's, with its ``status``), :func:`joint_limit_scale`'s
+    (``margin >= 0``; negative: off) and ``collision``'s, in that order on ties, applied
+    to ``qd``; then :func:`limit_velocity` (``velocity`` 0 off, 1 scale, 2 clip). Returns
+    the scale applied and the status (the filter's codes)."""
+    for i in range(out.shape[0]):
+        out[i] = qd[i]
+    if margin >= 0.0:
+        s, code = joint_limit_scale(q, qd, q_min, q_max, margin, dt)
+        if s < scale:
+            scale, status = s, code
+    if collision < scale:
+        scale, status = collision, collision_status
+    if scale < 1.0:
+        for i in range(out.shape[0]):
+            out[i] *= scale
+    if velocity != 0:
+        s = limit_velocity(out, v_max, velocity == 2)
+        if s < 1.0:
+            if velocity == 1:
+                scale *= s
+            if status == 0:
+                status = 4 if velocity == 1 else 5
+    return scale, status
+
+
+@kernel
 def safety_common(
     J: np.ndarray,
     u: np.ndarray,
@@ -183,35 +226,22 @@ def safety_common(
     v_max: np.ndarray,
     velocity: int,
 ) -> tuple[bool, float, int, float, float]:
-    """The safety filter's step in one call, for the common case: no singularity near.
+    """The safety filter's step in one call, for the common case: no singularity near and
+    no collision pairs to check.
 
     With ``singularity``, :func:`singular_direction` of ``J`` (into ``u`` and ``V``). If
     cond(J) is past ``lower`` it stops there, touching nothing else, and returns
     ``(False, 1, 0, cond, sigma_min^2)``: the caller's look-ahead decides. Otherwise
-    ``out = qd`` is scaled by :func:`joint_limit_scale` (``margin >= 0``; negative: off)
-    and brought into the velocity limits by :func:`limit_velocity` (``velocity`` 0 off,
-    1 scale, 2 clip), and the result is ``(True, scale, status, cond, sigma_min^2)``
-    with the filter's status codes (cond NaN without ``singularity``)."""
+    :func:`finish_command` with nothing scaled yet, and ``(True, scale, status, cond,
+    sigma_min^2)`` (cond NaN without ``singularity``)."""
     cond, lam_min = np.nan, 0.0
     if singularity:
         cond, lam_min = singular_direction(J, u, V, warm)
         if cond > lower:
             return False, 1.0, 0, cond, lam_min
-    for i in range(out.shape[0]):
-        out[i] = qd[i]
-    scale, status = 1.0, 0
-    if margin >= 0.0:
-        scale, status = joint_limit_scale(q, qd, q_min, q_max, margin, dt)
-        if scale < 1.0:
-            for i in range(out.shape[0]):
-                out[i] *= scale
-    if velocity != 0:
-        s = limit_velocity(out, v_max, velocity == 2)
-        if s < 1.0:
-            if velocity == 1:
-                scale *= s
-            if status == 0:
-                status = 4 if velocity == 1 else 5
+    scale, status = finish_command(
+        qd, out, 1.0, 0, q, q_min, q_max, margin, dt, 1.0, 0, v_max, velocity
+    )
     return True, scale, status, cond, lam_min
 
 

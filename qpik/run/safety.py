@@ -35,6 +35,7 @@ pair within the detection distance ``d_det`` that the command brings closer
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 from functools import cached_property
@@ -47,8 +48,7 @@ from qpik.laws import Problem
 from qpik.model.robot import Robot
 from qpik.run._kernels import (
     collision_scale,
-    joint_limit_scale,
-    limit_velocity,
+    finish_command,
     safety_common,
     singular_direction,
 )
@@ -180,8 +180,10 @@ class SafetyFilter:
             safety_common, np.eye(6, n), self._u, np.eye(6), False, True, 17.0, np.zeros(n),
             np.zeros(n), self._qd, robot.q_min, robot.q_max, 0.1, 0.01, robot.v_max, 1,
         )  # fmt: skip
-        warm_up(joint_limit_scale, np.zeros(n), np.zeros(n), robot.q_min, robot.q_max, 0.1, 0.01)
-        warm_up(limit_velocity, np.zeros(n), robot.v_max, False)
+        warm_up(
+            finish_command, np.zeros(n), np.zeros(n), 1.0, 0, np.zeros(n), robot.q_min,
+            robot.q_max, 0.1, 0.01, 1.0, 0, robot.v_max, 1,
+        )  # fmt: skip
         if self.collision is not None:
             c = self.collision
             warm_up(collision_scale, c.jac, c.distance, 0, np.zeros(n), 0.01, 0.1, self.dt)
@@ -192,9 +194,11 @@ class SafetyFilter:
         singularity check; without one it is skipped.
 
         Away from singularities and without collision pairs the whole filter is one
-        compiled call (:func:`~qpik.run._kernels.safety_common`); the singularity
-        look-ahead and the collision check continue in :meth:`_general`."""
+        compiled call (:func:`~qpik.run._kernels.safety_common`); otherwise Servo's
+        look-ahead and the collision check run here and
+        :func:`~qpik.run._kernels.finish_command` combines their scales the same way."""
         p = self.params
+        lower = p.lower_singularity_threshold
         singularity = p.singularity and problem is not None
         if singularity:
             J = np.ascontiguousarray(problem.J)
@@ -207,61 +211,33 @@ class SafetyFilter:
         # well away from a singularity: there the result agrees with a cold start to
         # rounding. Near one, u's sign (and at a repeated sigma_min, u itself) is
         # arbitrary and the look-ahead decides from it, so a cold start keeps it the same.
-        done, scale, code, cond, lam_min = safety_common(
-            J, self._u, self._V, self._warm, singularity, p.lower_singularity_threshold,
-            q, qd, self._qd, self.robot.q_min, self.robot.q_max, self._margin, self.dt,
-            self.robot.v_max, self._velocity if self.collision is None else 0,
-        )  # fmt: skip
+        robot = self.robot
+        if self.collision is None:
+            done, scale, code, cond, lam_min = safety_common(
+                J, self._u, self._V, self._warm, singularity, lower, q, qd, self._qd,
+                robot.q_min, robot.q_max, self._margin, self.dt, robot.v_max, self._velocity,
+            )  # fmt: skip
+        else:
+            done, scale, code = False, 1.0, 0
+            cond, lam_min = math.nan, 0.0
+            if singularity:
+                cond, lam_min = singular_direction(J, self._u, self._V, self._warm)
         self.cond = cond
-        self._warm = singularity and cond < p.lower_singularity_threshold  # not inf, NaN
-        if done and self.collision is None:
-            self.scale, self.status = scale, _STATUS[code]
-            return self._qd
-        return self._general(q, qd, problem, cond, lam_min, done)
-
-    def _general(
-        self,
-        q: np.ndarray,
-        qd: np.ndarray,
-        problem: Problem | None,
-        cond: float,
-        lam_min: float,
-        below: bool,
-    ) -> np.ndarray:
-        """The filter past the compiled common case: ``cond`` and ``lam_min`` (and
-        :attr:`_u`) are this step's singularity check; ``below``: cond(J) is not past
-        the lower threshold (or the check is off)."""
-        p = self.params
-        out = self._qd
-        out[:] = qd
-        scale, status = 1.0, SafetyStatus.OK
-        if not below:
-            scale, status = self._singularity(q, problem, qd, cond, lam_min)
-        if p.joint_limit_margin is not None:
-            s, code = joint_limit_scale(
-                q, qd, self.robot.q_min, self.robot.q_max, p.joint_limit_margin, self.dt
-            )
-            if s < scale:
-                scale, status = s, _STATUS[code]
-        if self.collision is not None:
-            s, code = self._collision(q, qd, problem)
-            if s < scale:
-                scale, status = s, _STATUS[code]
-        if scale < 1.0:
-            out *= scale
-        if p.velocity != "off":
-            s = limit_velocity(out, self.robot.v_max, p.velocity == "clip")
-            if s < 1.0:
-                if p.velocity == "scale":
-                    scale *= s
-                if status == SafetyStatus.OK:
-                    status = (
-                        SafetyStatus.SCALED_VELOCITY
-                        if p.velocity == "scale"
-                        else SafetyStatus.CLIPPED_VELOCITY
-                    )
-        self.scale, self.status = scale, status
-        return out
+        self._warm = singularity and cond < lower  # not inf, NaN
+        if not done:  # the look-ahead, the collision check; then the same combination
+            status = 0
+            if singularity and cond > lower:
+                scale, s = self._singularity(q, problem, qd, cond, lam_min)
+                status = int(s)
+            c_scale, c_code = 1.0, 0
+            if self.collision is not None:
+                c_scale, c_code = self._collision(q, qd, problem)
+            scale, code = finish_command(
+                qd, self._qd, scale, status, q, robot.q_min, robot.q_max, self._margin,
+                self.dt, c_scale, c_code, robot.v_max, self._velocity,
+            )  # fmt: skip
+        self.scale, self.status = scale, _STATUS[code]
+        return self._qd
 
     def _collision(self, q: np.ndarray, qd: np.ndarray, problem: Problem | None):
         """The collision slow-down's (scale, status) at ``q`` (the robot is there after a
