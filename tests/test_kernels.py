@@ -340,13 +340,41 @@ def test_singular_direction_is_the_svd_cold_and_warm(rng, shape):
         J = J + 1e-3 * rng.normal(size=shape)  # the next step's J, a little further on
 
 
+#: Joint limits for the safety kernels' tests: q in [-1, 1] [rad], |q_dot| <= 0.5 [rad/s].
+LIMITS = (-np.ones(6), np.ones(6), np.full(6, 0.5))
+
+
+def _composed(qd, s0, st0, q, limits, margin, cs, cst, velocity):
+    """The safety filter's command composed by hand from its kernels: the singularity's
+    (s0, st0), then the joint-limit margin's, then the collision's (cs, cst) scale, the
+    earlier winning a tie; applied; then the velocity limits. (command, scale, status)."""
+    from qpik.run._kernels import joint_limit_scale, limit_velocity
+
+    q_min, q_max, v_max = limits
+    ref, s_ref, st_ref = qd.copy(), s0, st0
+    if margin >= 0:
+        s, code = joint_limit_scale(q, qd, q_min, q_max, margin, 0.01)
+        if s < s_ref:
+            s_ref, st_ref = s, code
+    if cs < s_ref:
+        s_ref, st_ref = cs, cst
+    if s_ref < 1.0:
+        ref *= s_ref
+    if velocity:
+        s = limit_velocity(ref, v_max, velocity == 2)
+        if s < 1.0:
+            s_ref = s_ref * s if velocity == 1 else s_ref
+            st_ref = st_ref or (4 if velocity == 1 else 5)
+    return ref, s_ref, st_ref
+
+
 def test_safety_common_is_the_filters_general_path(rng):
     """The compiled common case (no singularity near) gives the general path's command,
     scale and status to the bit, with joint-limit margins and velocity scaling binding."""
-    from qpik.run._kernels import joint_limit_scale, limit_velocity, safety_common
+    from qpik.run._kernels import safety_common
 
     n = 6
-    q_min, q_max, v_max = -np.ones(n), np.ones(n), np.full(n, 0.5)
+    q_min, q_max, v_max = LIMITS
     for trial in range(200):
         q = rng.uniform(-1.0, 1.0, size=n)
         qd = rng.normal(scale=0.6, size=n)
@@ -358,16 +386,7 @@ def test_safety_common_is_the_filters_general_path(rng):
             q, qd, out, q_min, q_max, margin, 0.01, v_max, velocity,
         )  # fmt: skip
         assert done and cond == pytest.approx(1.0)
-        ref, s_ref, st_ref = qd.copy(), 1.0, 0
-        if margin >= 0:
-            s_ref, st_ref = joint_limit_scale(q, qd, q_min, q_max, margin, 0.01)
-            if s_ref < 1.0:
-                ref *= s_ref
-        if velocity:
-            s = limit_velocity(ref, v_max, velocity == 2)
-            if s < 1.0:
-                s_ref = s_ref * s if velocity == 1 else s_ref
-                st_ref = st_ref or (4 if velocity == 1 else 5)
+        ref, s_ref, st_ref = _composed(qd, 1.0, 0, q, LIMITS, margin, 1.0, 0, velocity)
         np.testing.assert_array_equal(out, ref)
         assert (scale, status) == (s_ref, st_ref)
     # Past the lower threshold it stops before touching the command.
@@ -384,35 +403,22 @@ def test_finish_command_takes_the_smallest_scale_in_order(rng):
     """The filter's combination: the singularity's scale, then the joint-limit margin's,
     then the collision's (the earlier wins a tie), applied to the command, then the
     velocity limits; the same as composing the kernels by hand."""
-    from qpik.run._kernels import finish_command, joint_limit_scale, limit_velocity
+    from qpik.run._kernels import finish_command
 
     n = 6
-    q_min, q_max, v_max = -np.ones(n), np.ones(n), np.full(n, 0.5)
+    q_min, q_max, v_max = LIMITS
     for trial in range(200):
         q, qd = rng.uniform(-1.0, 1.0, size=n), rng.normal(scale=0.6, size=n)
         s0, st0 = (1.0, 0) if trial % 4 == 0 else (float(rng.uniform(0, 1)), 1 + trial % 3)
         cs, cst = (1.0, 0) if trial % 5 == 0 else (float(rng.uniform(0, 1)), 8)
         if trial % 7 == 0:
-            s0, cs, cst = 0.0, 0.0, 9  # both halt: the singularity's status stands
+            s0, st0, cs, cst = 0.0, 3, 0.0, 9  # both halt: the singularity's status stands
         margin, velocity = (-1.0, 0.1, 0.3)[trial % 3], trial % 3
         out = np.zeros(n)
         scale, status = finish_command(
             qd, out, s0, st0, q, q_min, q_max, margin, 0.01, cs, cst, v_max, velocity
         )
-        ref, s_ref, st_ref = qd.copy(), s0, st0
-        if margin >= 0:
-            s, code = joint_limit_scale(q, qd, q_min, q_max, margin, 0.01)
-            if s < s_ref:
-                s_ref, st_ref = s, code
-        if cs < s_ref:
-            s_ref, st_ref = cs, cst
-        if s_ref < 1.0:
-            ref *= s_ref
-        if velocity:
-            s = limit_velocity(ref, v_max, velocity == 2)
-            if s < 1.0:
-                s_ref = s_ref * s if velocity == 1 else s_ref
-                st_ref = st_ref or (4 if velocity == 1 else 5)
+        ref, s_ref, st_ref = _composed(qd, s0, st0, q, LIMITS, margin, cs, cst, velocity)
         np.testing.assert_array_equal(out, ref)
         assert (scale, status) == (s_ref, st_ref)
         if trial % 7 == 0:

@@ -91,13 +91,9 @@ class Service:
         """
         cfg = self.cfg
         auth = cfg.auth
-        if cfg.cpu is not None:
-            try:
-                _keep_off(cfg.cpu)  # before Zenoh starts its threads: they inherit the mask
-            except ConfigError:
-                self.ring.close()
-                raise
         try:
+            if cfg.cpu is not None:
+                _keep_off(cfg.cpu)  # before Zenoh starts its threads: they inherit the mask
             self._session = session = open_session(
                 cfg.listen,
                 cfg.connect,
