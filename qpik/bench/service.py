@@ -6,7 +6,9 @@ own process) a ``qpik serve`` process runs at 1 kHz while a client streams twist
 subscribes to the 100 Hz state stream and sends a status request every 0.1 s. Measured:
 the loop period (p50, p99, p99.9, max), late and overrun steps, twist-to-command latency
 (client send to the first step that uses it), request round trip, state-to-command round
-trip with the remote robot, and the CPU each process used.
+trip with the remote robot, and the CPU each process used. One more set-up sends a
+``configure`` every second (dls and the QP in turn) to the pinned, spinning loop: the
+deadlines skipped and the longest period around each, from the recording.
 """
 
 from __future__ import annotations
@@ -117,7 +119,7 @@ def _pct(values, scale: float = 1.0) -> dict:
 
 def _one(
     setup: str, seconds: float, spin: bool, progress: Callable[[str, int, int], None],
-    pin: int | None = None,
+    pin: int | None = None, configure_every: float | None = None,
 ) -> dict:  # fmt: skip
     from qpik.client import Client, RequestError
 
@@ -152,6 +154,8 @@ def _one(
             round_trips: list[float] = []
             n = round(seconds * 100)
             next_status = wall0
+            next_configure = wall0 + (configure_every or 0.0)
+            configures = 0
             holds = 0
             for i in range(n):
                 sign = 1.0 if (i // 100) % 2 == 0 else -1.0
@@ -169,6 +173,12 @@ def _one(
                     client.status()
                     round_trips.append(time.perf_counter() - t0)
                     next_status += 0.1
+                if configure_every is not None and now >= next_configure:
+                    # dls and the QP in turn, while the twists keep coming
+                    qp = configures % 2 == 1
+                    client.configure(resolver={"name": "qp"} if qp else {"name": "dls"})
+                    configures += 1
+                    next_configure += configure_every
                 if i % 50 == 0:
                     progress(f"service ({setup})", i, n)
                 time.sleep(max(0.0, wall0 + (i + 1) / 100 - time.monotonic()))
@@ -184,7 +194,8 @@ def _one(
         row = {
             "setup": setup
             + (" (spin)" if spin else "")
-            + (f" (cpu {pin})" if pin is not None else ""),
+            + (f" (cpu {pin})" if pin is not None else "")
+            + (f" + configure every {configure_every:g} s" if configure_every else ""),
             "seconds": seconds,
             "steps": loop["steps"],
             "late_pct": 100.0 * loop["late"] / max(loop["steps"], 1),
@@ -197,6 +208,8 @@ def _one(
             "state_rate_hz": len(states) / wall,
             "cpu_service": cpu[service.popen.pid],
         }
+        if configure_every is not None:
+            row.update(_configure_timing(record / "rec" / "steps.csv", configures))
         if setup == "remote":
             sim.stop()
             line = next((ln for ln in sim.lines if "robot-sim stopped" in ln), None)
@@ -209,6 +222,30 @@ def _one(
             p.kill()
         if pin is not None and hasattr(os, "sched_setaffinity"):
             os.sched_setaffinity(0, range(os.cpu_count() or 1))
+
+
+def _configure_timing(steps_csv: Path, sent: int, before: int = 2, after: int = 10) -> dict:
+    """How the loop kept time around each run-time configure, from the recording: the
+    steps where the resolver changed, the deadlines skipped and the longest period in the
+    ``before`` + ``after`` steps around each."""
+    import csv
+
+    with steps_csv.open() as f:
+        rows = list(csv.DictReader(f))
+    period = np.array([float(r["period_us"]) for r in rows]) / 1e3  # [ms]
+    resolver = [r["resolver"] for r in rows]
+    at = [i for i in range(1, len(rows)) if resolver[i] != resolver[i - 1]]
+    skipped, longest = 0, 0.0
+    for i in at:
+        window = period[max(i - before, 1) : i + after]
+        skipped += int(np.sum(np.maximum(np.floor(window + 0.1) - 1, 0)))  # 1 kHz: T = 1 ms
+        longest = max(longest, float(np.max(window)))
+    return {
+        "configures": sent,
+        "configures_applied": len(at),
+        "configure_skipped": skipped,
+        "configure_max_period_ms": longest,
+    }
 
 
 def run_service_bench(
@@ -224,6 +261,7 @@ def run_service_bench(
         _one("embedded", seconds, False, progress),
         _one("embedded", seconds, True, progress),
         _one("embedded", seconds, True, progress, pin=last_cpu),
+        _one("embedded", seconds, True, progress, pin=last_cpu, configure_every=1.0),
         _one("remote", seconds, False, progress),
         _one("remote", seconds, True, progress),
         _one("remote", seconds, True, progress, pin=last_cpu),

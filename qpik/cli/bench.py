@@ -213,4 +213,12 @@ def _service_bench(out: Path, seconds: float) -> None:
             met = "-" if v is None else ("yes" if ok(v) else "NO")
             goals.add_row(escape(name), escape(r["setup"]), bfmt(v), target, met)
     console.print(goals)
+    for r in rows:
+        if "configures" in r:
+            console.print(
+                f"{escape(r['setup'])}: {r['configures']} configures sent, "
+                f"{r['configures_applied']} applied; around them "
+                f"{r['configure_skipped']} deadlines skipped, the longest period "
+                f"{bfmt(r['configure_max_period_ms'])} ms"
+            )
     console.print(f"wrote {out}/service.json")

@@ -21,6 +21,7 @@ non-blocking at the step boundary, only when they change.
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import os
 import pickle
@@ -28,19 +29,22 @@ import sys
 import threading
 import time
 from collections import deque
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from qpik.config import TaskConfig
 from qpik.errors import ConfigError
 from qpik.reference import Reference
+from qpik.run.controller import Controller
 from qpik.run.stepper import Stepper
 from qpik.service.driver import Goal, ServiceDriver
 from qpik.service.publisher import GOAL_STATUS, MODES, Channel
 from qpik.service.ring import HEADER, StepRing
-from qpik.service.spec import ServiceSpec, build_controller
-from qpik.task import build_collision
+from qpik.service.spec import ServiceSpec, build_controller, build_law
+from qpik.task import build_collision, build_resolver
 
 __all__ = ["Loop", "main"]
 
@@ -107,6 +111,7 @@ class Loop:
         self._sent_goal: Any = None
         self._sent_controller: Any = None
         self._generation = 0  # controllers so far: the ring's resolver column per step
+        self._build: Iterator[None] | None = None  # a configure being built (_configure)
 
     def _deceleration(self, robot) -> np.ndarray:
         d = self.cfg.deceleration
@@ -170,22 +175,51 @@ class Loop:
             d.post(("pose", goal, ref) if kind == "pose" else ("task", goal, ref, msg[3], None))
         elif kind == "joints":
             d.post(("joints", Goal(msg[1], "joints"), msg[2], msg[3]))
-        elif kind == "configure":
-            _, task, bumpless = msg
-            from qpik.config import parse_task_config
-
-            controller = build_controller(
-                parse_task_config(task, "configure"), self.spec.robot(), self.dt
-            )
-            _warm_up(
-                controller,
-                self.stepper.measurement.q if self.stepper.measurement else self.robot.q_home(),
-            )
-            d.post(("controller", controller, bumpless))
+        elif kind == "configure":  # built in pieces after the next steps (_configure)
+            self._build = self._configure(msg[1], msg[2])
         elif kind == "shutdown":
             self._stop.set()
         else:  # twist, switch, hold, stop, estop, resume
             d.post(msg)
+
+    def _configure(self, task: TaskConfig, bumpless: float | None) -> Iterator[None]:
+        """A configured controller built in pieces, one after each step in the time left
+        before the next deadline (the law; the resolver; three warm-up steps, each well
+        under a period): no deadline is missed for it. The requests after it wait in the
+        inbox until it is handed to the driver, so they keep their order.
+
+        The new controller shares the loop's robot (a configure changes the law and the
+        resolver, never the model): nothing is loaded, the stepper, safety filter and
+        collision monitor keep reading the same robot. The service process built the
+        same controller on its own robot before it replied, so a failure here is not
+        expected; if one comes, the old controller stays and an ``error`` event says why.
+        """
+        robot = self.driver.controller.robot
+        try:
+            law = build_law(task, robot)
+            yield
+            controller = Controller(robot, law, build_resolver(task, robot, self.dt, law.m))
+            yield
+            m = self.stepper.measurement
+            yield from _warm_up_steps(controller, robot.q_home() if m is None else m.q.copy())
+        except Exception as exc:  # reported, the loop goes on
+            self.driver._event("error", f"configure failed: {type(exc).__name__}: {exc}")
+            return
+        self.driver.post(("controller", controller, bumpless))
+        gc.freeze()  # the new controller's objects too (an O(1) move, no collection)
+
+    def _post_inbox(self) -> None:
+        """The requests taken so far, in order, up to a configure being built (those after
+        it wait for it)."""
+        while self.inbox and self._build is None:
+            self.post(self.inbox.popleft())
+
+    def _advance_build(self) -> None:
+        """The configure's next piece (after a step, see :meth:`_configure`)."""
+        try:
+            next(self._build)
+        except StopIteration:
+            self._build = None
 
     def summary(self) -> dict:
         """What the loop process knows of the run: counts, the twist latency."""
@@ -218,7 +252,7 @@ class Loop:
 
     def _loop(self) -> None:
         period = round(self.dt * 1e9)
-        stepper, driver, ring, inbox = self.stepper, self.driver, self.ring, self.inbox
+        stepper, driver, ring = self.stepper, self.driver, self.ring
         late_ns = period // 10
         spin_ns = period if self.cfg.spin else SPIN_NS
         stepper.log = ring.steplog()
@@ -251,8 +285,7 @@ class Loop:
                     self.late += 1
                 self._max_late = max(self._max_late, lateness)
                 self._take_requests()
-                while inbox:
-                    self.post(inbox.popleft())
+                self._post_inbox()
                 if self._events is not None and self._events.pending:
                     with contextlib.suppress(OSError):
                         self._events.flush()  # what the pipe would not take before
@@ -266,10 +299,6 @@ class Loop:
                     driver.stale = True
                     driver.post(("stale", f"no robot state for {self.cfg.robot_timeout:g} s"))
                 self.k = k
-                if stepper.robot is not driver.controller.robot:  # configured anew
-                    stepper.robot = driver.controller.robot
-                    if stepper.monitor is not None:  # the pairs, on the new robot's data
-                        stepper.monitor = build_collision(self.spec.task, stepper.robot)
                 stepper.log_offset = k - k % ring.size
                 stepper.step(k)
                 end = _ns()
@@ -281,6 +310,8 @@ class Loop:
                         driver.post(("overrun", f"{consecutive} overruns in a row"))
                 else:
                     consecutive = 0
+                if self._build is not None:  # a configure's next piece, in the idle time
+                    self._advance_build()
                 deadline += period
                 behind = _ns() - deadline
                 if behind > period:
@@ -367,14 +398,25 @@ class Loop:
 
 
 def _warm_up(controller, q0: np.ndarray) -> None:
-    """One step off the loop: compiled kernels and solver workspaces ready before the
-    first deadline."""
+    """Steps off the loop: compiled kernels and solver workspaces ready before the first
+    deadline."""
+    for _ in _warm_up_steps(controller, q0):
+        pass
+
+
+def _warm_up_steps(controller, q0: np.ndarray) -> Iterator[None]:
+    """Three steps of ``controller`` holding the pose at ``q0``, one per ``next``, then a
+    reset (the controller starts as if new)."""
     from qpik.reference import Sample
 
     r = controller.robot
     r.update(q0)
-    for _ in range(3):
-        controller.step(q0, Sample.from_pose(r.position.copy(), r.quat()))
+    sample = Sample.from_pose(r.position.copy(), r.quat())
+    for i in range(3):
+        if i:
+            yield
+        r.update(q0)
+        controller.step(q0, sample)
     controller.reset()
 
 
@@ -404,6 +446,11 @@ def main() -> None:
         return
     events.send_bytes(pickle.dumps(("ready",)))
     sys.setswitchinterval(1e-4)
+    # What start-up made (the models, compiled kernels, pydantic) is never garbage: out of
+    # the collector's sight, so that no full collection (45 ms over ~10^5 objects) can
+    # fall on a step.
+    gc.collect()
+    gc.freeze()
     if spec.service.cpu is not None and hasattr(os, "sched_setaffinity"):
         with contextlib.suppress(OSError):
             os.sched_setaffinity(0, {spec.service.cpu})

@@ -108,6 +108,7 @@ class RowRecorder:
         # Loop timing of every step seen (for summary.json), bounded.
         self._timing: list[np.ndarray] = []
         self._timing_rows = 0
+        self._last_start = math.nan  # [ns] the last recorded step's start (its period)
 
     def add(self, rows: np.ndarray, dropped: int = 0) -> None:
         """Take rows (copies); a full chunk is written."""
@@ -190,6 +191,13 @@ class RowRecorder:
         cols[0], cols[1] = k, k * self.dt
         header.append("mode")
         cols.append(np.array([MODES[int(i)] for i in self._col(rows, "mode")]))
+        # The loop's timing: start to start (a skipped deadline shows as two periods or
+        # more; the first step has none) and how late after its deadline each step began.
+        start = self._col(rows, "start_ns")
+        period = np.diff(start, prepend=self._last_start) / 1e3  # [us]
+        self._last_start = float(start[-1])
+        header += ["period_us", "late_us"]
+        cols += [period, self._col(rows, "late_ns") / 1e3]
         if self.controller_of is not None:  # which controller computed each step
             names = np.array([self.controller_of(r) for r in rows])
             header += ["law", "resolver"]

@@ -438,7 +438,7 @@ class Service:
             raise QpikError("configure.law.mask: the task rows are fixed while the service runs")
         with self._check_lock:  # built here to refuse what cannot be built (a solver)
             controller = build_controller(task, self.checker, self.dt)
-        self._post(("configure", data, msg.bumpless))
+        self._post(("configure", task, msg.bumpless))  # the loop gets it parsed
         if not self.spec.has_reference:
             data = {k: v for k, v in data.items() if k != "reference"}
         self._data = data

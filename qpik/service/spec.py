@@ -12,14 +12,21 @@ import numpy as np
 
 from qpik.config import TaskConfig, parse_task_config, read_task_dict
 from qpik.errors import ConfigError
-from qpik.laws import LAWS, Gains
+from qpik.laws import LAWS, Gains, Law
 from qpik.model.robot import Robot
 from qpik.paths import data_dir, shipped_file
 from qpik.run.controller import Controller
 from qpik.service.api import ServiceConfig
 from qpik.task import build_reference, build_resolver, build_robot, build_start
 
-__all__ = ["DEFAULT_SERVICE", "ServiceSpec", "build_controller", "load_service", "resolve_service"]
+__all__ = [
+    "DEFAULT_SERVICE",
+    "ServiceSpec",
+    "build_controller",
+    "build_law",
+    "load_service",
+    "resolve_service",
+]
 
 #: The service ``qpik serve`` runs without an argument (services/ur10.yaml).
 DEFAULT_SERVICE = "ur10"
@@ -140,8 +147,13 @@ def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | N
     return ServiceSpec(service, task, data, base_dir, dt, has_reference)
 
 
+def build_law(task: TaskConfig, robot: Robot) -> Law:
+    """The task's law (``law:`` name, gains, mask) on ``robot``."""
+    g = task.law.gains()
+    return LAWS[task.law.name](robot, Gains.of(g.position, g.orientation), mask=task.law.mask)
+
+
 def build_controller(task: TaskConfig, robot: Robot, dt: float) -> Controller:
     """The task's law and resolver on ``robot`` at period ``dt``."""
-    g = task.law.gains()
-    law = LAWS[task.law.name](robot, Gains.of(g.position, g.orientation), mask=task.law.mask)
+    law = build_law(task, robot)
     return Controller(robot, law, build_resolver(task, robot, dt, law.m))

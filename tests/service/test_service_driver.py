@@ -101,6 +101,40 @@ def test_a_tool_frame_twist_moves_along_the_tool_axis_then_times_out(service):
     assert not svc.stepper.last_command.any() or np.max(np.abs(svc.stepper.last_command)) < 1e-6
 
 
+def test_a_configure_is_built_in_pieces_and_the_requests_after_it_wait(service):
+    """A configure is built one piece after each step (law, resolver, three warm-up
+    steps), on the loop's own robot; a request sent after it waits in the inbox until the
+    new controller is handed over, so the driver sees the two in order."""
+    import copy
+
+    from qpik.config import parse_task_config
+
+    svc, d = service, service.driver
+    svc.stepper.reset()
+    data = copy.deepcopy(svc.spec.data)
+    data["reference"] = svc.spec.task.reference.model_dump()
+    data["resolver"] = {"name": "dls", "damping": 0.05}
+    old = d.controller
+    svc.inbox.extend([("configure", parse_task_config(data, "configure"), 0.05), ("estop",)])
+    swapped = estopped = None
+    for k in range(10):
+        svc._post_inbox()  # the step boundary
+        svc.stepper.step(k)
+        if swapped is None and d.controller is not old:
+            swapped = k
+        if estopped is None and d.mode == "estop":
+            estopped = k
+        if svc._build is not None:  # after the step, in the time left
+            svc._advance_build()
+    assert swapped == 5  # five pieces, the controller applied at the next step
+    assert estopped == swapped  # not before: it waited behind the configure
+    assert d.controller.resolver.name == "dls" and d.controller.robot is old.robot
+    assert svc.stepper.robot is old.robot and not svc.inbox
+    d.post(("resume",))
+    svc.stepper.step(10)
+    assert d.mode != "estop"
+
+
 def test_the_state_has_the_documented_fields(service):
     """A published state carries exactly the fields of api.StateMsg (the documented state
     cannot drift from the code)."""

@@ -191,6 +191,10 @@ def test_sigterm_stops_at_rest_and_leaves_a_readable_recording(launch, clients, 
     assert np.array_equal(steps, np.arange(len(rows)))
     summary = json.loads((rec / "summary.json").read_text())
     assert summary["steps_recorded"] == len(rows) and summary["steps_dropped"] == 0
+    period = np.array([float(r["period_us"]) for r in rows])  # the loop's timing per step
+    late = np.array([float(r["late_us"]) for r in rows])
+    assert np.isnan(period[0]) and np.all(period[1:] > 0) and np.all(late >= 0)
+    assert np.median(period[1:]) == pytest.approx(1000.0, abs=50.0)  # [us] absolute deadlines
     import rerun.chunk
 
     rows_e_pos = sum(
