@@ -1,8 +1,9 @@
 """The service's loop process (``python -m qpik.service.loop``): the stepper, the plant and
 the controller, one step per period, nothing else.
 
-It owns its interpreter alone (no Zenoh session unless the robot is remote, no request
-parsing, no telemetry, no files), so nothing competes with it for the GIL. Absolute
+It owns its interpreter alone (no Zenoh session: a remote robot's link is the bridge
+process, :mod:`qpik.service.bridge`; no request parsing, no telemetry, no files), so
+nothing competes with it for the GIL. Absolute
 deadlines ``t_k = t_0 + k T``: it sleeps until ``SPIN_NS`` before one and spins the rest
 (``service.spin``: the whole period); a step that starts more than ``T / 10`` after its
 deadline is *late*, one that ends after the next deadline an *overrun*; a loop more than a
@@ -457,23 +458,26 @@ def main() -> None:
     try:
         loop.run()
     finally:
-        session = getattr(loop, "_session", None)
-        if session is not None:
-            session.close()
+        if hasattr(loop.plant, "close"):
+            loop.plant.close()  # the remote robot's bridge
         ring.close()
 
 
 def _connect_remote(loop: Loop, cfg: dict) -> None:
-    """The remote robot's topics on a session of this process's own."""
-    from qpik.service.transport import open_session
-
+    """The remote robot, through a bridge process of its own (the loop makes no Zenoh
+    call): its endpoints and credentials."""
     c = loop.cfg
     auth = c.auth
-    loop._session = open_session(
-        cfg["listen"], list(c.connect) + list(cfg["service_endpoints"]), c.zenoh_config,
-        auth.user if auth else None, auth.password if auth else None,
-    )  # fmt: skip
-    loop.plant.connect(loop._session, c.name)
+    loop.plant.connect(
+        {
+            "listen": cfg["listen"],
+            "connect": list(c.connect) + list(cfg["service_endpoints"]),
+            "zenoh_config": c.zenoh_config,
+            "user": auth.user if auth else None,
+            "password": auth.password if auth else None,
+        },
+        c.name,
+    )
 
 
 if __name__ == "__main__":

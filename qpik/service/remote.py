@@ -36,7 +36,8 @@ def unpack(payload: bytes, n: int) -> np.ndarray | None:
 
 
 class RemotePlant:
-    """The plant whose state arrives over Zenoh (see the module docstring).
+    """The plant whose state arrives over Zenoh, through the bridge process
+    (:mod:`qpik.service.bridge`): the loop reads and writes shared memory only.
 
     Args:
         n: Joints. dt: Control period [s]. timeout: [s] no state for this long is
@@ -48,62 +49,89 @@ class RemotePlant:
     def __init__(self, n: int, dt: float, timeout: float = 0.1) -> None:
         self.n, self.dt, self.timeout = n, float(dt), float(timeout)
         self._q, self._qvel = np.zeros(n), np.zeros(n)
-        self._seen = 0.0  # [s] monotonic time of the last state
-        self._seq = -1
-        self.max_gap = 0.0  # [s] the longest silence seen
         self._measurement = Measurement(self._q, self._qvel, self._q)
-        self._pub = None
+        self._link = None
+        self._bridge = None
 
-    def connect(self, session, name: str, wait: float = 10.0) -> None:
-        """Subscribe to the robot's state (a ring of one in Zenoh, read by the loop itself:
-        no callback thread competes with it) and wait for the first one.
+    def connect(self, cfg: dict, name: str, wait: float = 10.0) -> None:
+        """Start the bridge (``cfg``: its endpoints and credentials, see
+        :func:`qpik.service.bridge.main`) and wait for the robot's first state.
 
         Raises:
-            QpikError: No state within ``wait`` seconds.
+            QpikError: The bridge cannot open its session, or no state within ``wait``
+                seconds.
         """
-        import zenoh
+        import json
+        import selectors
+        import subprocess
+        import sys
 
-        self._sub = session.declare_subscriber(
-            key(name, "robot", "state"), zenoh.handlers.RingChannel(1)
-        )
-        self._pub = session.declare_publisher(key(name, "robot", "command"))
+        from qpik.service.bridge import RobotLink
+
+        self._link = link = RobotLink(self.n)
+        self._bridge = proc = subprocess.Popen(
+            [sys.executable, "-m", "qpik.service.bridge"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        proc.stdin.write(json.dumps({**cfg, "n": self.n, "link": link.name, "name": name,
+                                     "period": self.dt}))  # fmt: skip
+        proc.stdin.close()
         deadline = time.monotonic() + wait
-        while not self._poll():
-            if time.monotonic() > deadline:
+        with selectors.DefaultSelector() as sel:
+            sel.register(proc.stdout, selectors.EVENT_READ)
+            line = proc.stdout.readline() if sel.select(wait) else ""
+        line = line.strip()
+        if line != "ready":
+            self.close()
+            raise QpikError(
+                line.removeprefix("error: ") or "robot.interface: the robot bridge did not start"
+            )
+        link.unlink()  # both processes have it mapped: nothing left behind in /dev/shm
+        while not link.read_state(self._q, self._qvel):
+            if time.monotonic() > deadline or proc.poll() is not None:
+                self.close()
                 raise QpikError(
                     f"robot.interface: no joint state on {key(name, 'robot', 'state')} within "
                     f"{wait:g} s (start the robot, e.g. qpik robot-sim, connected to this service)"
                 )
             time.sleep(0.01)
 
-    def _poll(self) -> bool:
-        """Take the newest state Zenoh holds, if a new one came; whether one did."""
-        sample = self._sub.try_recv()
-        if sample is None:
-            return False
-        v = unpack(sample.payload.to_bytes(), 2 + 2 * self.n)
-        if v is None:
-            return False  # a malformed state is ignored (the robot goes stale if it persists)
-        n, now = self.n, time.monotonic()
-        if self._seen:
-            self.max_gap = max(self.max_gap, now - self._seen)
-        self._q[:] = v[2 : 2 + n]
-        self._qvel[:] = v[2 + n :]
-        self._seq = int(v[0])
-        self._seen = now
-        return True
+    @property
+    def max_gap(self) -> float:
+        """[s] The longest silence of the robot seen."""
+        return self._link.max_gap if self._link is not None else 0.0
 
     def stale(self) -> bool:
-        """Whether the robot has been silent for longer than the timeout."""
-        return time.monotonic() - self._seen > self.timeout
+        """Whether the robot has been silent for longer than the timeout (a state that
+        came since the last step is taken first)."""
+        self._link.read_state(self._q, self._qvel)
+        return time.monotonic() - self._link.arrival > self.timeout
 
     def measure(self) -> Measurement:
-        self._poll()
+        self._link.read_state(self._q, self._qvel)
         return self._measurement
 
     def apply(self, qd: np.ndarray, k: int) -> None:
-        if self._pub is not None:
-            self._pub.put(pack_command(k, self._seq, qd))
+        self._link.write_command(k, self._link.seq, qd)
+
+    def close(self, timeout: float = 2.0) -> None:
+        """Let the bridge send the last command and end (killed past ``timeout`` s)."""
+        import subprocess
+
+        proc, link = self._bridge, self._link
+        if link is not None:
+            link.stop()
+        if proc is not None:
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            proc.stdout.close()
+        if link is not None:
+            link.unlink()
+            link.close()
+        self._bridge = self._link = None
 
     def final_q(self) -> np.ndarray:
         return self._q.copy()

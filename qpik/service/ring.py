@@ -20,7 +20,7 @@ from qpik.record.collision import CollisionRecord
 from qpik.record.steplog import StepLog
 from qpik.run.safety import SafetyRecord
 
-__all__ = ["HEADER", "SCALARS", "Layout", "StepRing"]
+__all__ = ["HEADER", "SCALARS", "Layout", "StepRing", "shared_block"]
 
 #: The per-step scalars, in column order.
 SCALARS = [
@@ -62,6 +62,27 @@ class Layout:
         return len(SCALARS) + sum(self.arrays.values())
 
 
+_CREATED: set[str] = set()  # the blocks this process made
+
+
+def shared_block(nbytes: int, name: str | None = None) -> tuple[shared_memory.SharedMemory, bool]:
+    """A new shared-memory block of ``nbytes`` (``name`` None), or the existing block
+    ``name``; and whether this process owns it (the owner unlinks it)."""
+    if name is None:
+        shm = shared_memory.SharedMemory(create=True, size=nbytes)
+        _CREATED.add(shm.name)
+        return shm, True
+    shm = shared_memory.SharedMemory(name=name)
+    if name not in _CREATED:
+        # Python < 3.13 registers an attached segment for removal at exit: the owner
+        # removes it, not a reader (in another process: one of its own keeps its record).
+        from multiprocessing import resource_tracker
+
+        with contextlib.suppress(Exception):
+            resource_tracker.unregister(shm._name, "shared_memory")
+    return shm, False
+
+
 class StepRing:
     """The shared ring (create it in the loop process, attach by name in the reader).
 
@@ -74,18 +95,7 @@ class StepRing:
         self.size = size
         w = self.layout.width
         nbytes = 8 * (len(HEADER) + size * w)
-        if name is None:
-            self.shm = shared_memory.SharedMemory(create=True, size=nbytes)
-            self.owner = True
-        else:
-            self.shm = shared_memory.SharedMemory(name=name)
-            self.owner = False
-            # Python < 3.13 registers an attached segment for removal at exit: the owner
-            # removes it, not a reader.
-            from multiprocessing import resource_tracker
-
-            with contextlib.suppress(Exception):
-                resource_tracker.unregister(self.shm._name, "shared_memory")
+        self.shm, self.owner = shared_block(nbytes, name)
         buf = np.ndarray((len(HEADER) + size * w,), dtype=np.float64, buffer=self.shm.buf)
         self.header = buf[: len(HEADER)]
         self.rows = buf[len(HEADER) :].reshape(size, w)

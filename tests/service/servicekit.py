@@ -140,3 +140,39 @@ def wait_until(predicate, timeout: float, step: float = 0.02):
             return value
         time.sleep(step)
     raise AssertionError(f"not within {timeout:g} s")
+
+
+def descendants(pid: int) -> dict[int, str]:
+    """The processes below ``pid`` (children, theirs, ...) and their command lines, from
+    Linux /proc."""
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            with contextlib.suppress(OSError, IndexError):
+                parents[int(entry.name)] = int(
+                    (entry / "stat").read_text().rsplit(")", 1)[1].split()[1]
+                )
+    out: dict[int, str] = {}
+    frontier = [pid]
+    while frontier:
+        parent = frontier.pop()
+        for child, ppid in parents.items():
+            if ppid == parent and child not in out:
+                with contextlib.suppress(OSError):
+                    out[child] = (
+                        (Path("/proc") / str(child) / "cmdline")
+                        .read_bytes()
+                        .replace(b"\0", b" ")
+                        .decode()
+                    )
+                    frontier.append(child)
+    return out
+
+
+def running(pid: int) -> bool:
+    """Whether ``pid`` is a live process (not gone, not a zombie)."""
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"

@@ -3,6 +3,7 @@ password, a router between several services and clients (all on loopback)."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -11,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from servicekit import endpoint, free_port, serve, wait_until
+from servicekit import descendants, endpoint, free_port, running, serve, wait_until
 
 from qpik.client import Client, ServiceUnavailable
 
@@ -33,6 +34,27 @@ def test_remote_robot_tracks_a_goal_and_a_silent_robot_holds(launch, clients):
     assert not np.any(state["qd"]) and "no robot state" in state["reason"]
     with pytest.raises(Exception, match="refused during robot_stale"):
         arm.move_to(goal)
+
+
+def test_a_killed_service_leaves_no_loop_or_bridge_running(launch):
+    """SIGKILL to the service process alone (no handler of its own runs): its loop
+    process sees it gone and exits, and the loop's bridge to the remote robot follows;
+    the robot, without commands, stops on its own watchdog. Nothing is left running."""
+    import signal
+
+    robot_port = free_port()
+    sim = launch("robot-sim", "--listen", endpoint(robot_port), ready="robot-sim")
+    proc, _ = serve(launch, "--plant", "remote", "--connect", endpoint(robot_port))
+    below = descendants(proc.popen.pid)
+    assert any("qpik.service.loop" in c for c in below.values())
+    assert any("qpik.service.bridge" in c for c in below.values())
+    os.kill(proc.popen.pid, signal.SIGKILL)
+    wait_until(lambda: not any(running(pid) for pid in below), 10.0)
+    assert sim.popen.poll() is None  # the robot runs on, holding still
+    sim.signal(signal.SIGTERM)
+    assert sim.wait(timeout=10) == 0
+    report = json.loads(sim.output.split("robot-sim stopped: ", 1)[1].replace("\n", ""))
+    assert report["watchdog_trips"] >= 1  # the commands stopped: its watchdog zeroed them
 
 
 def test_a_client_killed_mid_stream_halts_the_arm(launch, clients, tmp_path):
