@@ -1,4 +1,4 @@
-"""Compiled kernels against the numpy expressions they replace (the kernels beside their users: laws, resolvers, resolvers/qp, model, run)."""
+"""Compiled kernels against the numpy expressions they replace (the kernels beside their users: laws, resolvers, resolvers/qp, model, run, service)."""
 
 from __future__ import annotations
 
@@ -423,3 +423,80 @@ def test_finish_command_takes_the_smallest_scale_in_order(rng):
         assert (scale, status) == (s_ref, st_ref)
         if trial % 7 == 0:
             assert status == st0 and not out.any()
+
+
+def _twist_target_numpy(p_t, q_t, twist, tool_twist, R, tool, p_r, q_r, dt, lead, lead_angle):
+    """The service driver's twist target as numpy and scipy computed it before the kernel."""
+    from qpik.model.rotations import quat_angle
+
+    tw = twist.copy()
+    if tool:
+        tw[:3], tw[3:] = R @ tool_twist[:3], R @ tool_twist[3:]
+    p = p_t + tw[:3] * dt
+    d = p - p_r
+    if np.linalg.norm(d) > lead:
+        p = p_r + d * (lead / np.linalg.norm(d))
+    angle = np.linalg.norm(tw[3:]) * dt
+    q = q_t
+    if angle > 0.0:
+        axis = tw[3:] / np.linalg.norm(tw[3:])
+        q = quat_mul(np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis]), q_t)
+    if quat_angle(q, q_r) > lead_angle:
+        q = q_t
+    return p, q, tw
+
+
+@pytest.mark.parametrize("trial", range(60))
+def test_advance_twist_target_is_the_numpy_target(rng, trial):
+    """The twist's next target (tool or base frame, the position lead clipped or not, the
+    orientation lead held or not, no rotation at all) equals the numpy and scipy
+    expressions it replaces, to 1e-12, and a tool twist is rotated into the world frame."""
+    from qpik.model.rotations import quat2mat
+    from qpik.service._kernels import advance_twist_target
+
+    tool, still = trial % 2 == 0, trial % 5 == 0
+    q_t = _unit(rng, 4)
+    q_r = _unit(rng, 4) if trial % 3 == 0 else q_t + rng.normal(scale=0.01, size=4)
+    q_r /= np.linalg.norm(q_r)
+    R = quat2mat(q_r)
+    p_t, p_r = rng.normal(size=3), rng.normal(size=3) * 0.01
+    p_r = p_t + (p_r if trial % 4 else p_r * 10)
+    twist, tool_twist = rng.normal(size=6), rng.normal(size=6)
+    if still:
+        twist[3:] = tool_twist[3:] = 0.0
+    dt, lead, lead_angle = 0.001 * (1 + 50 * (trial % 2)), 0.02, 0.1
+    p, q, tw = _twist_target_numpy(
+        p_t, q_t, twist, tool_twist, R, tool, p_r, q_r, dt, lead, lead_angle
+    )
+    out_p, out_q, out_tw = np.full(3, np.nan), np.full(4, np.nan), twist.copy()
+    advance_twist_target(
+        p_t, q_t, out_tw, tool_twist, R, tool, p_r, q_r, dt, lead, lead_angle, out_p, out_q
+    )
+    np.testing.assert_allclose(out_p, p, atol=1e-12)
+    np.testing.assert_allclose(out_q, q, atol=1e-12)
+    np.testing.assert_allclose(out_tw, tw, atol=1e-12)
+
+
+@pytest.mark.parametrize("trial", range(60))
+def test_guard_command_is_the_numpy_clip(rng, trial):
+    """The last guard equals np.clip of the command to the velocity limits and the one-step
+    position margin, joints inside and outside their range; a non-finite command (NaN,
+    inf) is all zero and reported."""
+    from qpik.service._kernels import guard_command
+
+    n = 6 + trial % 2
+    q_min, q_max = -rng.uniform(0.5, 3, n), rng.uniform(0.5, 3, n)
+    q = rng.uniform(-3.5, 3.5, n)
+    v_max, dt = rng.uniform(0.5, 3, n), 0.001 * (1 + 100 * (trial % 3))
+    qd = rng.normal(scale=4, size=n)
+    if trial % 7 == 0:
+        qd[trial % n] = (np.nan, np.inf, -np.inf)[trial % 3]
+    out = np.full(n, np.nan)
+    finite = guard_command(q, qd, q_min, q_max, v_max, dt, out)
+    expected = np.clip(
+        qd, np.clip((q_min - q) / dt, -v_max, v_max), np.clip((q_max - q) / dt, -v_max, v_max)
+    )
+    if np.isfinite(qd).all():
+        assert finite and np.array_equal(out, expected)
+    else:
+        assert not finite and not out.any()

@@ -163,6 +163,13 @@ def serve(
         f"({'at rest' if at_rest else 'NOT at rest'}){where}",
         highlight=False,
     )
+    if svc.recording_error:  # the arm is at rest, but the recording is cut short
+        err_console.print(
+            f"[bold red]error:[/] {svc.recording_error} (the recording stopped there)",
+            highlight=False,
+            soft_wrap=True,
+        )
+        raise typer.Exit(code=1)
 
 
 # -- the client ---------------------------------------------------------------------------

@@ -29,18 +29,20 @@ command decays with time constant ``bumpless``), as in :mod:`qpik.run.switching`
 from __future__ import annotations
 
 import math
-import queue
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from qpik._jit import warm_up
 from qpik.errors import ControlError
 from qpik.model.robot import Robot
-from qpik.model.rotations import quat_angle, quat_mul
+from qpik.model.rotations import quat_angle
 from qpik.reference import Reference, Target
 from qpik.run.controller import Controller
 from qpik.run.switching import JointTrajectoryController
+from qpik.service._kernels import advance_twist_target, guard_command
 
 __all__ = ["IK_MODES", "Goal", "ServiceDriver"]
 
@@ -100,12 +102,12 @@ class ServiceDriver:
         self.mode = "hold"
         self.reason = ""  # why the mode was entered (a timeout, a failure, a request)
         self.goal: Goal | None = None
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.inbox: deque = deque()  # requests for the next step (appends are atomic)
         self.events: list[dict] = []  # what happened, for the state stream and the log
         self.event_count = 0  # events so far (the list keeps the last ones)
         self.last = np.zeros(n)  # [rad/s] the last command
         self._zero = np.zeros(n)
-        self._lo, self._hi = np.empty(n), np.empty(n)
+        self._next_p, self._next_q = np.zeros(3), np.zeros(4)  # the twist's next target
         self._jtc = JointTrajectoryController("joint_trajectory", robot, None, 0.5, hold_gain)
         self._ref: Reference | None = None
         self._k0 = 0
@@ -123,6 +125,13 @@ class ServiceDriver:
         self._tau = 0.05  # [s]
         self._ran_ik = False
         self.stale = False
+        z = self._zero
+        warm_up(guard_command, z, z, robot.q_min, robot.q_max, robot.v_max, self.dt, np.zeros(n))
+        warm_up(
+            advance_twist_target, self.target.position, self.target.quat, self._twist,
+            self._twist_tool, robot.rotation, True, robot.position, robot.quat(), self.dt,
+            MAX_LEAD, MAX_LEAD_ANGLE, self._next_p, self._next_q,
+        )  # fmt: skip
 
     # -- the Driver protocol ------------------------------------------------------------
 
@@ -139,18 +148,15 @@ class ServiceDriver:
 
     def post(self, request: tuple) -> None:
         """Hand a request to the loop (any thread); applied at the next step."""
-        self.inbox.put(request)
+        self.inbox.append(request)
 
     def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
         """The guarded command [rad/s] of step ``k`` (a buffer the next step overwrites)."""
         if not self._hold_started:  # the first step: hold until told otherwise
             self._start_hold(q, t)
-        while True:
-            try:
-                request = self.inbox.get_nowait()
-            except queue.Empty:
-                break
-            self._apply(request, q, k, t)
+        inbox = self.inbox
+        while inbox:
+            self._apply(inbox.popleft(), q, k, t)
         self._ran_ik = False
         self._q_now = q
         mode = self.mode
@@ -383,29 +389,14 @@ class ServiceDriver:
             if len(self.twist_latency) < 100_000:
                 self.twist_latency.append(time.time() - self._twist_stamp)
             self._twist_stamp = None
-        robot, target, dt = self.controller.robot, self.target, self.dt
+        robot, target = self.controller.robot, self.target
         robot.update(self._q_now)
-        tw = self._twist
-        if self._twist_frame == "tool":  # rotate into the world frame at the current pose
-            R = robot.rotation
-            tw[:3] = R @ self._twist_tool[:3]
-            tw[3:] = R @ self._twist_tool[3:]
-        p = target.position + tw[:3] * dt
-        lead = p - robot.position
-        dist = float(np.linalg.norm(lead))
-        if dist > MAX_LEAD:  # the arm lags (a limit binds): do not run away from it
-            p = robot.position + lead * (MAX_LEAD / dist)
-        w = tw[3:]
-        angle = float(np.linalg.norm(w)) * dt
-        quat = target.quat
-        if angle > 0.0:
-            axis = w / (angle / dt)
-            h = 0.5 * angle
-            dq = np.array([math.cos(h), *(math.sin(h) * axis)])
-            quat = quat_mul(dq, quat)
-        if float(quat_angle(quat, robot.quat())) > MAX_LEAD_ANGLE:
-            quat = target.quat  # hold the orientation lead where it is
-        target.set(p, quat, tw)
+        advance_twist_target(
+            target.position, target.quat, self._twist, self._twist_tool, robot.rotation,
+            self._twist_frame == "tool", robot.position, robot.quat(), self.dt, MAX_LEAD,
+            MAX_LEAD_ANGLE, self._next_p, self._next_q,
+        )  # fmt: skip
+        target.set(self._next_p, self._next_q, self._twist)
         return target
 
     def _decelerate(self, q: np.ndarray, t: float) -> np.ndarray:
@@ -426,13 +417,7 @@ class ServiceDriver:
 
     def _guard(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Within the velocity limits, never across a position limit in one step."""
-        r, dt = self.robot, self.dt
-        v = r.v_max
-        np.clip((r.q_min - q) / dt, -v, v, out=self._lo)
-        np.clip((r.q_max - q) / dt, -v, v, out=self._hi)
-        out = self.last
-        np.clip(qd, self._lo, self._hi, out=out)
-        if not np.isfinite(out).all():  # never a NaN command
-            out[:] = 0.0
-            self._enter("estop", "non-finite command")
+        r, out = self.robot, self.last
+        if not guard_command(q, qd, r.q_min, r.q_max, r.v_max, self.dt, out):
+            self._enter("estop", "non-finite command")  # never a NaN command: zero
         return out

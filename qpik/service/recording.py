@@ -1,12 +1,17 @@
 """What a service did, recorded as a batch run is (``steps.csv``, ``summary.json``,
 ``run.rrd``), appended in chunks by the io process from the loop's step ring: a killed
-service loses at most the chunk being gathered, and the loop never waits on a file."""
+service loses the chunk being gathered (and one still being written), and neither the loop
+nor the state stream waits on a file: the publisher hands each whole chunk to a writer
+thread (the first chunk, which opens the Rerun recording, took 0.3 s, later ones 30 ms,
+and the state stream and status replies stood still meanwhile)."""
 
 from __future__ import annotations
 
 import csv
 import json
 import math
+import queue
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +113,13 @@ class RowRecorder:
         # Loop timing of every step seen (for summary.json), bounded.
         self._timing: list[np.ndarray] = []
         self._timing_rows = 0
+        self._timing_lock = threading.Lock()
+        self._chunks: queue.SimpleQueue = queue.SimpleQueue()  # whole chunks; None: the end
+        self._writer = threading.Thread(
+            target=self._write_chunks, name="qpik-recorder", daemon=True
+        )
+        self._writer.start()
+        self.error: str | None = None  # why the recording stopped (a full disk), if it did
         self._last_start = math.nan  # [ns] the last recorded step's start (its period)
 
     def add(self, rows: np.ndarray, dropped: int = 0) -> None:
@@ -117,25 +129,44 @@ class RowRecorder:
         self._rows += len(rows)
         c = self.ring.cols
         cols = [c["start_ns"][0], c["busy_ns"][0], c["late_ns"][0]]
-        self._timing.append(rows[:, cols])
-        self._timing_rows += len(rows)
-        while self._timing_rows > 1 << 20:  # keep about the last million steps
-            self._timing_rows -= len(self._timing.pop(0))
+        with self._timing_lock:
+            self._timing.append(rows[:, cols])
+            self._timing_rows += len(rows)
+            while self._timing_rows > 1 << 20:  # keep about the last million steps
+                self._timing_rows -= len(self._timing.pop(0))
         if self._rows >= self.chunk:
             self._flush()
 
     def _flush(self) -> None:
+        """The gathered rows, as one chunk, to the writer thread."""
         if not self._pending:
             return
         rows = np.concatenate(self._pending)
         self._pending, self._rows = [], 0
-        self._write(rows)
-        self._write_summary({})
+        self._chunks.put(rows)
 
-    def close(self, summary: dict) -> None:
-        """Write what is gathered and the final summary."""
+    def _write_chunks(self) -> None:
+        """The writer thread: each chunk to the files, then the summary so far."""
+        while (rows := self._chunks.get()) is not None:
+            if self.error is not None:
+                continue  # the files cannot be written: the service goes on without them
+            try:
+                self._write(rows)
+                self._write_summary({})
+            except OSError as exc:  # a full disk, the folder removed
+                where = f"{exc.filename}: " if exc.filename else ""
+                self.error = f"service.record: {where}{exc.strerror or exc}"
+            except Exception as exc:  # never a silent end of the recording
+                self.error = f"service.record: {type(exc).__name__}: {exc}"
+
+    def close(self, summary: dict, timeout: float = 25.0) -> None:
+        """Write what is gathered (waiting up to ``timeout`` s for the writer) and the
+        final summary."""
         self._flush()
-        self._write_summary(summary)
+        self._chunks.put(None)
+        self._writer.join(timeout)
+        if self.error is None:
+            self._write_summary(summary)
 
     def _col(self, rows: np.ndarray, name: str) -> np.ndarray:
         a, b = self.ring.cols[name]
@@ -227,7 +258,8 @@ class RowRecorder:
         self._rec.flush()
 
     def _write_summary(self, final: dict) -> None:
-        timing = np.concatenate(self._timing) if self._timing else np.zeros((0, 3))
+        with self._timing_lock:
+            timing = np.concatenate(self._timing) if self._timing else np.zeros((0, 3))
         loop = {
             "steps": int(self.ring.get("steps")),
             "late": int(self.ring.get("late")),

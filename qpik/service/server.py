@@ -248,6 +248,12 @@ class Service:
             p.kill()
             p.wait(timeout=10)
 
+    @property
+    def recording_error(self) -> str | None:
+        """Why the recording stopped early (it could not write its files), if it did."""
+        pub = self._publisher_thread
+        return None if pub is None or pub.recorder is None else pub.recorder.error
+
     def summary(self) -> dict:
         """What the loop reported at its end (empty while it runs)."""
         pub = self._publisher_thread

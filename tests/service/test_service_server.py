@@ -205,6 +205,27 @@ def test_sigterm_stops_at_rest_and_leaves_a_readable_recording(launch, clients, 
     assert rows_e_pos == len(rows)  # one row per recorded step, across the chunks
 
 
+def test_a_recording_that_cannot_be_written_is_an_error_not_a_stall(launch, clients, tmp_path):
+    """The recording's folder removed while the service runs: the writer thread stops
+    writing, the arm still stops at rest on SIGTERM, and the service says in one line
+    what failed and exits 1 (a cut recording is not a success)."""
+    import shutil
+
+    rec = tmp_path / "rec"
+    proc, port = serve(launch, "--plant", "kinematic", "--record", str(rec))
+    arm = clients(port)
+    wait_until(lambda: (rec / "steps.csv").exists(), 10.0)
+    shutil.rmtree(rec)
+    k = arm.status()["k"]
+    wait_until(lambda: arm.status()["k"] > k + 1500, 10.0)  # a chunk tried past the removal
+    proc.signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 1
+    assert "stopped (at rest)" in proc.output
+    errors = [ln for ln in proc.lines if ln.startswith("error:")]
+    assert len(errors) == 1 and "service.record:" in errors[0] and str(rec) in errors[0]
+    assert "Traceback" not in proc.output
+
+
 def test_a_killed_service_loses_at_most_one_chunk(launch, clients, tmp_path):
     """SIGKILL (no clean-up at all): the recording holds every step up to the last whole
     chunk (one second), summary.json is whole."""
@@ -238,9 +259,9 @@ def test_configure_at_run_time_is_bumpless(launch, clients, tmp_path):
         arm.move_to([0.6, 0.1, 1.2], duration=2.0)
         time.sleep(0.7)
         arm.configure(resolver={"name": "dls", "damping": 0.5}, bumpless=bumpless)
-        time.sleep(0.4)
-        state = arm.status()
-        assert state["resolver"] == "dls" and state["law"] == "quaternion"
+        state = wait_until(lambda: (s := arm.status())["resolver"] == "dls" and s, 5.0)
+        assert state["law"] == "quaternion"
+        time.sleep(0.3)  # some steps with the new controller, still moving
         proc.signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 0
         rows = list(csv.DictReader((rec / "steps.csv").open()))
