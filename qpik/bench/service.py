@@ -9,6 +9,14 @@ the loop period (p50, p99, p99.9, max), late and overrun steps, twist-to-command
 trip with the remote robot, and the CPU each process used. One more set-up sends a
 ``configure`` every second (dls and the QP in turn) to the pinned, spinning loop: the
 deadlines skipped and the longest period around each, from the recording.
+
+First, the machine, measured the same way with no qpik code: a bare 1 kHz spin loop on
+the loop's CPU (its late steps and periods: the floor, which varies from run to run on a
+shared VM; a target it misses cannot be met in that run), and a bare Zenoh queryable
+answering constant bytes, polled every 0.1 s beside a 100 Hz stream of puts (a
+reference: the service can beat it, its process being busier, so less often asleep).
+Where this process may write ``/dev/cpu_dma_latency`` (root), the pinned set-ups and the
+bare query run once more with the CPUs held awake (``--low-latency``).
 """
 
 from __future__ import annotations
@@ -112,6 +120,7 @@ def _pct(values, scale: float = 1.0) -> dict:
     return {
         "p50": float(np.median(v)),
         "p99": float(np.percentile(v, 99)),
+        "p99.9": float(np.percentile(v, 99.9)),
         "max": float(v.max()),
         "count": len(v),
     }
@@ -119,7 +128,7 @@ def _pct(values, scale: float = 1.0) -> dict:
 
 def _one(
     setup: str, seconds: float, spin: bool, progress: Callable[[str, int, int], None],
-    pin: int | None = None, configure_every: float | None = None,
+    pin: int | None = None, configure_every: float | None = None, low_latency: bool = False,
 ) -> dict:  # fmt: skip
     from qpik.client import Client, RequestError
 
@@ -131,6 +140,8 @@ def _one(
         args += ["--spin"]
     if pin is not None:
         args += ["--cpu", str(pin)]
+    if low_latency:
+        args += ["--low-latency"]
     try:
         mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
         if pin is not None and mine is not None and len(mine) > 1:
@@ -195,6 +206,7 @@ def _one(
             "setup": setup
             + (" (spin)" if spin else "")
             + (f" (cpu {pin})" if pin is not None else "")
+            + (" (low latency)" if low_latency else "")
             + (f" + configure every {configure_every:g} s" if configure_every else ""),
             "seconds": seconds,
             "steps": loop["steps"],
@@ -248,6 +260,123 @@ def _configure_timing(steps_csv: Path, sent: int, before: int = 2, after: int = 
     }
 
 
+# A bare 1 kHz loop with no qpik code, timed as the service's loop is (the machine's floor).
+_SPIN_FLOOR = """
+import json, os, sys, time
+seconds, cpu = float(sys.argv[1]), int(sys.argv[2])
+if cpu >= 0:
+    os.sched_setaffinity(0, {cpu})
+ns = time.perf_counter_ns
+n, period, late = int(seconds * 1000), 1_000_000, 0
+starts = []
+deadline = ns() + period
+for k in range(n):
+    while ns() < deadline:
+        pass
+    start = ns()
+    late += start - deadline > period // 10
+    starts.append(start)
+    deadline += period
+    if ns() - deadline > period:
+        deadline += (ns() - deadline) // period * period
+print(json.dumps({"late": late, "steps": n, "starts": starts}))
+"""
+
+# A bare Zenoh queryable answering constant bytes, and a subscriber (the machine's floor).
+_ZENOH_FLOOR = """
+import json, sys, time, zenoh
+conf = zenoh.Config()
+conf.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
+conf.insert_json5("scouting/multicast/enabled", "false")
+with zenoh.open(conf) as s:
+    s.declare_queryable("floor/q", lambda q: q.reply(q.key_expr, b'{"ok": true}'))
+    s.declare_subscriber("floor/t", lambda sample: None)
+    print("ready", flush=True)
+    time.sleep(float(sys.argv[2]))
+"""
+
+
+def _machine_floor(seconds: float, pin: int | None, low_latency: bool) -> list[dict]:
+    """What this machine allows with no qpik code, measured as the set-ups are: a bare
+    1 kHz spin loop (on the loop's CPU ``pin``) and a bare Zenoh queryable polled every
+    0.1 s beside a 100 Hz stream of puts (the status poll beside the twists); that query
+    again holding the CPUs awake (``low_latency``, where this process may)."""
+    out = _spin_floor(seconds, pin)
+    out.append(_query_reference(seconds, False))
+    if low_latency:
+        out.append(_query_reference(seconds, True))
+    return out
+
+
+def _spin_floor(seconds: float, pin: int | None) -> list[dict]:
+    """The bare spin loop's row (in a process of its own, pinned like the loop)."""
+    spin = subprocess.run(
+        [sys.executable, "-c", _SPIN_FLOOR, str(seconds), str(-1 if pin is None else pin)],
+        capture_output=True, text=True, timeout=seconds + 60, check=True,
+    )  # fmt: skip
+    r = json.loads(spin.stdout)
+    return [
+        {
+            "setup": "machine floor: a bare spin loop"
+            + (f" (cpu {pin})" if pin is not None else ""),
+            "seconds": seconds,
+            "steps": r["steps"],
+            "late_pct": 100.0 * r["late"] / r["steps"],
+            "period_ms": _pct(np.diff(np.asarray(r["starts"], dtype=float)), 1e-6),
+        }
+    ]
+
+
+def _query_reference(seconds: float, low_latency: bool) -> dict:
+    """The bare Zenoh query's row (its queryable in a process of its own)."""
+    import zenoh
+
+    from qpik.service.server import hold_cpu_latency
+    from qpik.service.transport import open_session
+
+    port = _free_port()
+    held = hold_cpu_latency(0) if low_latency else None
+    server = subprocess.Popen(
+        [sys.executable, "-c", _ZENOH_FLOOR, f"tcp/127.0.0.1:{port}", str(seconds + 30)],
+        stdout=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    try:
+        assert server.stdout is not None
+        if server.stdout.readline().strip() != "ready":
+            raise QpikError("bench --service: the bare Zenoh queryable did not start")
+        session = open_session(["tcp/127.0.0.1:0"], [f"tcp/127.0.0.1:{port}"])
+        try:
+            querier = session.declare_querier(
+                "floor/q", express=True, consolidation=zenoh.ConsolidationMode.NONE
+            )
+            pub = session.declare_publisher("floor/t")
+            time.sleep(0.3)  # the link up
+            round_trips: list[float] = []
+            t0 = time.monotonic()
+            for i in range(round(seconds * 100)):
+                pub.put(b'{"linear": [0.0, 0.05, 0.0]}')
+                if i % 10 == 0:
+                    start = time.perf_counter()
+                    for reply in querier.get():
+                        if reply.ok is not None:
+                            round_trips.append(time.perf_counter() - start)
+                        break
+                time.sleep(max(0.0, t0 + (i + 1) / 100 - time.monotonic()))
+        finally:
+            session.close()
+    finally:
+        server.kill()
+        server.wait(timeout=10)
+        if held is not None:
+            os.close(held)
+    return {
+        "setup": "machine reference: a bare Zenoh query"
+        + (" (low latency)" if low_latency else ""),
+        "seconds": seconds,
+        "request_round_trip_ms": _pct(round_trips, 1e3),
+    }
+
+
 def run_service_bench(
     seconds: float = 60.0,
     out: Path | None = None,
@@ -257,7 +386,11 @@ def run_service_bench(
     ``out/service.json``."""
     progress = progress or (lambda *_: None)
     last_cpu = max(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    # --low-latency where this process may hold the CPUs awake (Linux, root)
+    low = os.access("/dev/cpu_dma_latency", os.W_OK)
+    progress("machine floor", 0, 1)
     rows = [
+        *_machine_floor(seconds, last_cpu, low),
         _one("embedded", seconds, False, progress),
         _one("embedded", seconds, True, progress),
         _one("embedded", seconds, True, progress, pin=last_cpu),
@@ -266,6 +399,9 @@ def run_service_bench(
         _one("remote", seconds, True, progress),
         _one("remote", seconds, True, progress, pin=last_cpu),
     ]
+    if low:
+        rows.insert(-3, _one("embedded", seconds, True, progress, pin=last_cpu, low_latency=True))
+        rows.append(_one("remote", seconds, True, progress, pin=last_cpu, low_latency=True))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "service.json").write_text(json.dumps(rows, indent=2) + "\n")

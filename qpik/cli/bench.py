@@ -156,22 +156,22 @@ def bench(
 
 #: The service's targets on a 2-core machine (issue 13).
 SERVICE_TARGETS = [
-    ("late steps [%]", lambda r: r["late_pct"], "< 0.1", lambda v: v < 0.1),
+    ("late steps [%]", lambda r: r.get("late_pct"), "< 0.1", lambda v: v < 0.1),
     (
         "p99 period [ms]",
-        lambda r: r["period_ms"].get("p99"),
+        lambda r: r.get("period_ms", {}).get("p99"),
         "1 +- 0.2",
         lambda v: abs(v - 1) <= 0.2,
     ),
     (
         "twist to command, median [ms]",
-        lambda r: r["twist_to_command_ms"].get("p50"),
+        lambda r: r.get("twist_to_command_ms", {}).get("p50"),
         "< 2",
         lambda v: v < 2,
     ),
     (
         "request round trip, median [ms]",
-        lambda r: r["request_round_trip_ms"].get("p50"),
+        lambda r: r.get("request_round_trip_ms", {}).get("p50"),
         "< 0.5",
         lambda v: v < 0.5,
     ),
@@ -196,12 +196,14 @@ def _service_bench(out: Path, seconds: float) -> None:
     def pair(d: dict, keys=("p50", "p99")) -> str:
         return "/".join(bfmt(d.get(k)) for k in keys) if d else "-"
 
-    for r in rows:
-        cpu = bfmt(r["cpu_service"]) + (f"/{bfmt(r['cpu_robot'])}" if "cpu_robot" in r else "")
+    for r in rows:  # the machine's floor rows have only what they measure
+        cpu = bfmt(r["cpu_service"]) if "cpu_service" in r else "-"
+        cpu += f"/{bfmt(r['cpu_robot'])}" if "cpu_robot" in r else ""
         table.add_row(
-            escape(r["setup"]), bfmt(r["late_pct"]), str(r["overruns"]),
-            pair(r["period_ms"], ("p50", "p99", "p99.9", "max")), pair(r["twist_to_command_ms"]),
-            pair(r["request_round_trip_ms"]), pair(r.get("state_to_command_ms", {})), cpu,
+            escape(r["setup"]), bfmt(r["late_pct"]) if "late_pct" in r else "-",
+            str(r.get("overruns", "-")), pair(r.get("period_ms", {}), ("p50", "p99", "p99.9", "max")),
+            pair(r.get("twist_to_command_ms", {})), pair(r.get("request_round_trip_ms", {})),
+            pair(r.get("state_to_command_ms", {})), cpu,
         )  # fmt: skip
     console.print(table)
     goals = Table(title="service targets (issue 13, 2 cores)")
@@ -210,7 +212,11 @@ def _service_bench(out: Path, seconds: float) -> None:
     for name, get, target, ok in SERVICE_TARGETS:
         for r in rows:
             v = get(r)
-            met = "-" if v is None else ("yes" if ok(v) else "NO")
+            if v is None:
+                continue  # not measured in this set-up
+            met = "yes" if ok(v) else "NO"
+            if r["setup"].startswith("machine floor"):  # can the machine meet it at all now
+                met = f"({met})"
             goals.add_row(escape(name), escape(r["setup"]), bfmt(v), target, met)
     console.print(goals)
     for r in rows:

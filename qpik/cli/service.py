@@ -97,6 +97,14 @@ def serve(
     cpu: Annotated[
         int | None, typer.Option(help="Pin the loop process to this CPU (Linux).")
     ] = None,
+    low_latency: Annotated[
+        bool,
+        typer.Option(
+            "--low-latency",
+            help="Hold /dev/cpu_dma_latency at 0: idle CPUs poll, wake-ups are faster (Linux, "
+            "root).",
+        ),
+    ] = False,
     rerun: Annotated[
         str | None,
         typer.Option(
@@ -134,6 +142,8 @@ def serve(
             overrides["service.spin"] = True
         if cpu is not None:
             overrides["service.cpu"] = cpu
+        if low_latency:
+            overrides["service.low_latency"] = True
         if zenoh_config is not None:  # relative to here, not to the service file
             overrides["service.zenoh_config"] = str(Path(zenoh_config).expanduser().resolve())
         if rerun is not None:

@@ -74,6 +74,7 @@ class Service:
             self.ring, self.name, spec.task.robot.interface == "remote"
         )
         self._session = None
+        self._latency_fd: int | None = None  # service.low_latency: the PM QoS request
         self._loop_proc: subprocess.Popen | None = None
         self._publisher_thread: Publisher | None = None
         self._stopping = False
@@ -92,6 +93,8 @@ class Service:
         cfg = self.cfg
         auth = cfg.auth
         try:
+            if cfg.low_latency:
+                self._latency_fd = hold_cpu_latency(0)
             if cfg.cpu is not None:
                 _keep_off(cfg.cpu)  # before Zenoh starts its threads: they inherit the mask
             self._session = session = open_session(
@@ -104,6 +107,7 @@ class Service:
             )
         except QpikError:
             self.ring.close()  # nothing left in /dev/shm
+            self._release_latency()
             raise
         try:
             time.sleep(0.3 if cfg.connect else 0.0)  # let the links come up
@@ -124,6 +128,7 @@ class Service:
             session.close()
             self._session = None
             self.ring.close()
+            self._release_latency()
             raise
 
     def _start_loop(self) -> None:
@@ -240,7 +245,15 @@ class Service:
             self._session.close()
             self._session = None
         self.ring.close()
+        self._release_latency()
         return at_rest
+
+    def _release_latency(self) -> None:
+        """Let the CPUs sleep again (``service.low_latency``)."""
+        fd, self._latency_fd = self._latency_fd, None
+        if fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(fd)
 
     def _kill_loop(self) -> None:
         p = self._loop_proc
@@ -449,6 +462,38 @@ class Service:
             data = {k: v for k, v in data.items() if k != "reference"}
         self._data = data
         return {"ok": True, "law": controller.law.name, "resolver": controller.resolver.name}
+
+
+#: The Linux PM QoS device: while a process holds it open with a value written, no CPU
+#: enters an idle state whose exit takes longer than that many microseconds.
+CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
+
+
+def hold_cpu_latency(us: int = 0) -> int:
+    """Ask Linux to keep every CPU's wake-up latency at most ``us`` microseconds (0: idle
+    CPUs poll) for as long as the returned descriptor stays open (``service.low_latency``).
+
+    Raises:
+        ConfigError: The device is missing or not writable here (one line, naming the
+            field and what to do).
+    """
+    import struct
+
+    try:
+        fd = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY)
+    except OSError as exc:
+        raise ConfigError(
+            f"service.low_latency: cannot open {CPU_LATENCY_DEVICE} ({exc.strerror}): run as "
+            "root or grant write access to it, or leave low_latency off"
+        ) from None
+    try:
+        os.write(fd, struct.pack("i", int(us)))
+    except OSError as exc:
+        os.close(fd)
+        raise ConfigError(
+            f"service.low_latency: cannot write {CPU_LATENCY_DEVICE} ({exc.strerror})"
+        ) from None
+    return fd
 
 
 def _keep_off(cpu: int) -> None:

@@ -323,6 +323,33 @@ def test_two_services_with_one_name_and_the_list(launch, tmp_path):
     assert json.loads(listed.stdout) == ["solo"]
 
 
+def test_low_latency_holds_the_cpus_awake_while_serving_and_lets_go(launch):
+    """--low-latency: while the service runs, the kernel's PM QoS value is 0 (idle CPUs
+    poll); after it exits, the request is gone. Where the device cannot be written (not
+    root), the service refuses to start in one line naming the field."""
+    import os
+    import struct
+
+    device = "/dev/cpu_dma_latency"
+
+    def current() -> int:
+        with open(device, "rb") as f:
+            return struct.unpack("i", f.read(4))[0]
+
+    if not os.access(device, os.W_OK):
+        refused = launch("serve", "--plant", "kinematic", "--low-latency", ready=None)
+        assert refused.wait(timeout=90) == 2
+        assert "service.low_latency" in refused.output and "Traceback" not in refused.output
+        return
+    before = current()
+    assert before > 0  # nothing else holds the CPUs awake here
+    proc, _ = serve(launch, "--plant", "kinematic", "--low-latency")
+    assert current() == 0
+    proc.signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 0
+    assert current() == before
+
+
 @pytest.mark.parametrize(
     ("args", "expected"),
     [
