@@ -71,7 +71,7 @@ class ServiceConfig(StrictModel):
     cpu: Annotated[int, Field(ge=0, le=4095)] | None = None
     """Pin the loop process to this CPU and keep the service process off it (Linux)."""
     low_latency: bool = False
-    """Hold /dev/cpu_dma_latency at 0 while serving (Linux, as cyclictest does): idle CPUs poll instead of sleeping, so a message wakes its thread sooner (on the 2-core VM a bare Zenoh query's round trip fell 35 to 40 %), at the cost of idle CPU time; needs write access to the device (root)."""
+    """Hold /dev/cpu_dma_latency at 0 while serving (Linux, as cyclictest does): idle CPUs poll instead of sleeping, so a message wakes its thread sooner (on the 2-core VM a bare Zenoh query's round trip fell 35 to 40 %), at the cost of idle CPU time; needs write access to the device (root). Not on a VM whose host caps its CPU time: polling CPUs use up the cap, and the host stops the whole VM (100 ms stalls on the 2-core VM)."""
     max_overruns: Annotated[int, Field(ge=1, le=1_000_000)] = 50
     """Consecutive overrun steps after which the service holds and reports 'overrun'."""
     goal_timeout: Annotated[float, Field(gt=0, le=1e4)] = 2.0
