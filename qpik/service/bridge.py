@@ -87,13 +87,9 @@ class RobotLink:
         """Copy a state that came since the last call into ``q``, ``qvel`` (and
         :attr:`seq`, :attr:`arrival`); False when none did or the bridge was writing it
         (the last one stays: the next step reads it)."""
-        s = self._state
-        v = s[0]
-        if v == self._state_seen or v % 2:
-            return False
         c = self._state_copy
-        c[:] = s
-        if s[0] != v:
+        v = _read_whole(self._state, c, self._state_seen)
+        if v is None:
             return False
         self._state_seen = v
         n = self.n
@@ -138,13 +134,9 @@ class RobotLink:
     def read_command(self) -> np.ndarray | None:
         """``[version, k, echo, written, qd]`` of a command that came since the last
         call, or None."""
-        c = self._command
-        v = c[0]
-        if v == self._command_seen or v % 2:
-            return None
         out = self._command_copy
-        out[:] = c
-        if c[0] != v:
+        v = _read_whole(self._command, out, self._command_seen)
+        if v is None:
             return None
         self._command_seen = v
         return out
@@ -162,6 +154,16 @@ class RobotLink:
     def close(self) -> None:
         self._head = self._state = self._command = None  # type: ignore[assignment]
         self.shm.close()
+
+
+def _read_whole(block: np.ndarray, copy: np.ndarray, seen: float) -> float | None:
+    """Copy ``block`` (its version first) into ``copy`` if its version moved from ``seen``
+    and no write was under way (odd) or began meanwhile; that version, else None."""
+    v = block[0]
+    if v == seen or v % 2:
+        return None
+    copy[:] = block
+    return None if block[0] != v else float(v)
 
 
 def serve_link(link: RobotLink, pub, period_ns: int, parent: int) -> int:

@@ -3,8 +3,8 @@ the controller, one step per period, nothing else.
 
 It owns its interpreter alone (no Zenoh session: a remote robot's link is the bridge
 process, :mod:`qpik.service.bridge`; no request parsing, no telemetry, no files), so
-nothing competes with it for the GIL. Absolute
-deadlines ``t_k = t_0 + k T``: it sleeps until ``SPIN_NS`` before one and spins the rest
+nothing competes with it for the GIL. Absolute deadlines ``t_k = t_0 + k T``: it sleeps
+until ``SPIN_NS`` before one and spins the rest
 (``service.spin``: the whole period); a step that starts more than ``T / 10`` after its
 deadline is *late*, one that ends after the next deadline an *overrun*; a loop more than a
 period behind skips the missed deadlines (counted) instead of running steps back to back;
@@ -16,7 +16,9 @@ The process has no other Python thread: a reader thread woken by a frame would t
 GIL from the loop (in ``service.spin``, from a thread that never releases it on its own)
 at a moment the loop does not choose. Each step is recorded in the shared-memory ring
 (the stepper writes straight into it); strings go back on a second pipe, written
-non-blocking at the step boundary, only when they change.
+non-blocking at the step boundary, only when they change. A ``configure`` is built in
+pieces, one in the idle time after each step (:meth:`Loop._configure`), and start-up's
+objects are frozen out of the garbage collector, so neither takes a deadline.
 """
 
 from __future__ import annotations
@@ -391,11 +393,6 @@ class Loop:
         )
         header[H_STEPS], header[H_MAX_LATE] = k + 1, self._max_late
         header[H_HEAD] = k  # last: the row is complete
-
-    _sent_reason: Any = None
-    _sent_events = 0
-    _sent_goal: Any = None
-    _sent_controller: Any = None
 
 
 def _warm_up(controller, q0: np.ndarray) -> None:
