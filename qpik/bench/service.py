@@ -282,8 +282,8 @@ for k in range(n):
 print(json.dumps({"late": late, "steps": n, "starts": starts}))
 """
 
-# A bare Zenoh queryable answering constant bytes, and a subscriber (the machine's floor).
-_ZENOH_FLOOR = """
+# A bare Zenoh queryable answering constant bytes, and a subscriber (the machine's reference).
+_ZENOH_REFERENCE = """
 import json, sys, time, zenoh
 conf = zenoh.Config()
 conf.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
@@ -337,7 +337,7 @@ def _query_reference(seconds: float, low_latency: bool) -> dict:
     port = _free_port()
     held = hold_cpu_latency(0) if low_latency else None
     server = subprocess.Popen(
-        [sys.executable, "-c", _ZENOH_FLOOR, f"tcp/127.0.0.1:{port}", str(seconds + 30)],
+        [sys.executable, "-c", _ZENOH_REFERENCE, f"tcp/127.0.0.1:{port}", str(seconds + 30)],
         stdout=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     try:
@@ -389,19 +389,21 @@ def run_service_bench(
     # --low-latency where this process may hold the CPUs awake (Linux, root)
     low = os.access("/dev/cpu_dma_latency", os.W_OK)
     progress("machine floor", 0, 1)
-    rows = [
-        *_machine_floor(seconds, last_cpu, low),
-        _one("embedded", seconds, False, progress),
-        _one("embedded", seconds, True, progress),
-        _one("embedded", seconds, True, progress, pin=last_cpu),
-        _one("embedded", seconds, True, progress, pin=last_cpu, configure_every=1.0),
-        _one("remote", seconds, False, progress),
-        _one("remote", seconds, True, progress),
-        _one("remote", seconds, True, progress, pin=last_cpu),
+    pinned = {"pin": last_cpu}
+    low_rows = [{"pin": last_cpu, "low_latency": True}] if low else []  # where it may
+    setups = [
+        ("embedded", False, {}),
+        ("embedded", True, {}),
+        ("embedded", True, pinned),
+        ("embedded", True, {**pinned, "configure_every": 1.0}),
+        *(("embedded", True, kw) for kw in low_rows),
+        ("remote", False, {}),
+        ("remote", True, {}),
+        ("remote", True, pinned),
+        *(("remote", True, kw) for kw in low_rows),
     ]
-    if low:
-        rows.insert(-3, _one("embedded", seconds, True, progress, pin=last_cpu, low_latency=True))
-        rows.append(_one("remote", seconds, True, progress, pin=last_cpu, low_latency=True))
+    rows = _machine_floor(seconds, last_cpu, low)
+    rows += [_one(setup, seconds, spin, progress, **kw) for setup, spin, kw in setups]
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "service.json").write_text(json.dumps(rows, indent=2) + "\n")

@@ -165,6 +165,8 @@ class RowRecorder:
         self._flush()
         self._chunks.put(None)
         self._writer.join(timeout)
+        if self._writer.is_alive() and self.error is None:  # never two writers of one file
+            self.error = f"service.record: the files took over {timeout:g} s to write"
         if self.error is None:
             self._write_summary(summary)
 
