@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import yaml
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
@@ -295,8 +295,28 @@ class ResolverConfig(_Strict):
     scaling: Literal["none", "direction"] = "none"
     """qp: direction scales the feedforward by alpha in [0, 1] (maximised) to keep the path under the limits."""
 
+    #: The fields each resolver takes besides its name: a field given to another one is a
+    #: mistake (``--resolver pinv --solver osqp``), not something to ignore.
+    FIELDS: ClassVar[dict[str, frozenset[str]]] = {
+        "inverse": frozenset(),
+        "pinv": frozenset({"rcond", "nullspace"}),
+        "dls": frozenset({"damping"}),
+        "qp": frozenset({
+            "damping", "nullspace", "solver", "backend", "priority", "weight", "limits",
+            "on_failure", "solver_options", "scaling",
+        }),
+    }  # fmt: skip
+
     @model_validator(mode="after")
     def _consistent(self) -> ResolverConfig:
+        given = {f for f in self.model_fields_set if getattr(self, f) is not None}  # None: unset
+        extra = sorted(given - self.FIELDS[self.name] - {"name"})
+        if extra:
+            takers = [r for r, f in self.FIELDS.items() if extra[0] in f]
+            raise ValueError(
+                f"{extra[0]} is not a field of resolver {self.name!r} (it is "
+                f"{' and '.join(takers)}'s)"
+            )
         if self.nullspace is not None and self.name not in ("pinv", "qp"):
             raise ValueError("nullspace needs resolver 'pinv' (Eq. 6) or 'qp'")
         if self.name == "dls" and self.damping == 0:
@@ -515,6 +535,18 @@ class TaskConfig(_Strict):
                 )
             if self.simulation.script is not None:
                 raise ValueError("reference.timing 'adaptive' does not run a switching script")
+            if self.simulation.type != "kinematic":
+                raise ValueError(
+                    "reference.timing 'adaptive' runs on simulation.type 'kinematic' only"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _collision_needs_block(self) -> TaskConfig:
+        if self.safety.collision and self.collision is None:
+            raise ValueError(
+                "safety.collision needs a collision: block (the obstacles and the geom pairs)"
+            )
         return self
 
     @field_validator("name")
@@ -526,6 +558,19 @@ class TaskConfig(_Strict):
                 "(it names the output folder)"
             )
         return v
+
+
+def change_resolver(data: dict, name: Any) -> None:
+    """Set ``data["resolver"]["name"]`` (a raw task dict) to ``name``, dropping the fields
+    that the new resolver does not take (a task file's QP options do not follow a switch
+    to pinv; the ones it takes, such as damping for dls, stay)."""
+    node = data.get("resolver")
+    if not isinstance(node, dict):
+        node = data["resolver"] = {}
+    keep = ResolverConfig.FIELDS.get(name, frozenset()) if isinstance(name, str) else frozenset()
+    for field in [f for f in node if f != "name" and f not in keep]:
+        del node[field]
+    node["name"] = name
 
 
 def parse_task_config(data: Any, source: str = "task") -> TaskConfig:

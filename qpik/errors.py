@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "ConfigError",
     "ControlError",
+    "InvalidArgument",
     "InvalidTarget",
     "NonFiniteCommand",
     "QpikError",
@@ -36,6 +37,11 @@ class StartError(QpikError):
 
 class InvalidTarget(QpikError, ValueError):
     """A target pose or twist is not finite, has a zero quaternion or the wrong shape."""
+
+
+class InvalidArgument(QpikError, ValueError):
+    """A value given to qpik's Python API has the wrong type, shape or value (the message
+    names the argument)."""
 
 
 class ControlError(QpikError):

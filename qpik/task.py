@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from qpik.config import MAX_STEPS, TaskConfig, parse_task_config, read_task_dict
+from qpik.config import MAX_STEPS, TaskConfig, change_resolver, parse_task_config, read_task_dict
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains
 from qpik.model.collision import DistanceRows, Obstacle, PairSet
@@ -343,6 +343,8 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation), mask=cfg.law.mask)
     controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
     q0 = build_start(cfg, robot, reference)
+    build_safety(cfg, controller, reference.dt)  # refused here, not at the run (each run
+    # builds its own filter: it keeps state)
     task = Task(cfg, robot, reference, controller, q0, collision=build_collision(cfg, robot))
     path = reference.path
     if path is not None and len(path.positions) <= MAX_CHECKED_WAYPOINTS:
@@ -369,7 +371,15 @@ def load_task(source: str | Path | dict, overrides: dict[str, Any] | None = None
     else:
         path = resolve_task(source)  # a file, or a shipped task's name
         data, base_dir, label = read_task_dict(path), path.parent, str(path)
-    for key, value in (overrides or {}).items():
+    given = overrides or {}
+    if not isinstance(given, dict):
+        raise ConfigError(
+            f"overrides: a mapping of dotted fields to values, e.g. {{'law.gain': 5.0}}, got "
+            f"{type(given).__name__}"
+        )
+    if "resolver.name" in given:  # first: the fields the new resolver keeps, then the rest
+        change_resolver(data, given["resolver.name"])
+    for key, value in given.items():
         _set_dotted(data, key, value)
     cfg = parse_task_config(data, source=label)
     return build_task(cfg, base_dir)

@@ -85,6 +85,24 @@ BALL = {"name": "ball", "type": "sphere", "size": [0.05], "position": [0.5, 0.0,
             {"reference": SEED, "collision": {"obstacles": [{**BALL, "name": "floor"}]}},
             "collision.obstacles[0].name",
         ),
+        # A feature without what it needs, a field the resolver does not take, and a
+        # combination that cannot run: refused, not ignored.
+        ({"reference": SEED, "safety": {"collision": True}}, "safety.collision needs"),
+        ({"reference": SEED, "resolver": {"name": "pinv", "solver": "osqp"}}, "resolver"),
+        ({"reference": SEED, "resolver": {"name": "dls", "limits": {}}}, "resolver"),
+        ({"reference": SEED, "resolver": {"name": "inverse", "rcond": 0.1}}, "resolver"),
+        (
+            {
+                "reference": {**SEED, "timing": "adaptive"},
+                "resolver": {"name": "qp", "scaling": "direction"},
+                "simulation": {"type": "physics"},
+            },
+            "reference.timing",
+        ),
+        (
+            {"reference": SEED, "safety": {"joint_limit_margin": 3.5}},
+            "safety.joint_limit_margin",
+        ),
     ],
 )
 def test_bad_configs_name_the_field(data, field):

@@ -18,6 +18,7 @@ app = typer.Typer(
     name="qpik",
     help="Task-space inverse-kinematics control of robot arms (the seed's IK laws).",
     no_args_is_help=True,
+    rich_markup_mode=None,  # help texts carry units in brackets ([s], [m/s]): not markup
     add_completion=False,
     pretty_exceptions_enable=False,
 )

@@ -20,10 +20,11 @@ __all__ = ["client_app", "robot_sim", "serve"]
 client_app = typer.Typer(
     help="Talk to a running service (qpik serve): requests, the state stream, the list.",
     no_args_is_help=True,
+    rich_markup_mode=None,  # help texts carry units in brackets ([s], [m/s]): not markup
 )
 app.add_typer(client_app, name="client")
 
-Listen = Annotated[
+Listen = Annotated[  # qpik serve's
     list[str] | None,
     typer.Option(
         "--listen", help="Zenoh endpoint to listen on (repeat; default tcp/127.0.0.1:7447)."
@@ -31,6 +32,12 @@ Listen = Annotated[
 ]
 Connect = Annotated[
     list[str] | None, typer.Option("--connect", help="Zenoh endpoint to connect to (repeat).")
+]
+ConnectTo = Annotated[  # the clients' and robot-sim's: they connect to a service by default
+    list[str] | None,
+    typer.Option(
+        "--connect", help="Zenoh endpoint to connect to (repeat; default tcp/127.0.0.1:7447)."
+    ),
 ]
 
 
@@ -239,7 +246,7 @@ def _floats(text: str, n: int | None, flag: str) -> list[float]:
 
 @client_app.command("status")
 def client_status(
-    service: Service_ = "arm", connect: Connect = None, user: User = None,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
     """The service's latest state."""
@@ -248,11 +255,12 @@ def client_status(
 
 @client_app.command("list")
 def client_list(
-    connect: Connect = None, user: User = None, password: Password = None,
+    connect: ConnectTo = None, user: User = None, password: Password = None,
     timeout: Timeout = 1.0, json_: Json = False,
 ) -> None:  # fmt: skip
     """The running services reachable from here."""
-    _call("*", connect, user, password, timeout, json_, lambda c: c.list_services(timeout))
+    # The client's own service name plays no part in the list (any valid one does).
+    _call("arm", connect, user, password, timeout, json_, lambda c: c.list_services(timeout))
 
 
 @client_app.command("move")
@@ -263,7 +271,7 @@ def client_move(
     duration: Annotated[float | None, typer.Option(help="[s] time of the motion.")] = None,
     speed: Annotated[float | None, typer.Option(help="[m/s] tool speed (no duration).")] = None,
     wait: Annotated[bool, typer.Option(help="Wait until the goal is reached.")] = False,
-    service: Service_ = "arm", connect: Connect = None, user: User = None,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
     """Move the tool to a pose."""
@@ -283,7 +291,7 @@ def client_servo(
     frame: Annotated[str, typer.Option(help="base or tool.")] = "base",
     seconds: Annotated[float, typer.Option(help="[s] how long to stream it.")] = 1.0,
     hz: Annotated[float, typer.Option(help="[Hz] stream rate.")] = 100.0,
-    service: Service_ = "arm", connect: Connect = None, user: User = None,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
     """Stream a twist for a while (then the service's timeout stops the arm)."""
@@ -306,7 +314,7 @@ def client_servo(
 def client_task(
     task: Annotated[str, typer.Argument(help="A task YAML file (sent as its content) or a shipped task's name.")],
     wait: Annotated[bool, typer.Option(help="Wait until the path is done.")] = False,
-    service: Service_ = "arm", connect: Connect = None, user: User = None,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 10.0, json_: Json = False,
 ) -> None:  # fmt: skip
     """Follow a task's reference path."""
@@ -328,7 +336,7 @@ def client_joints(
     q: Annotated[str, typer.Argument(help="[rad] the joint goal, 'q1 q2 ...'.")],
     duration: Annotated[float | None, typer.Option(help="[s] time of the motion.")] = None,
     wait: Annotated[bool, typer.Option(help="Wait until it is reached.")] = False,
-    service: Service_ = "arm", connect: Connect = None, user: User = None,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
     """The joint trajectory controller to a configuration."""
@@ -344,7 +352,7 @@ def client_switch(
     start: Annotated[list[str] | None, typer.Option("--start", help="Controller to start.")] = None,
     stop: Annotated[list[str] | None, typer.Option("--stop", help="Controller to stop.")] = None,
     best_effort: Annotated[bool, typer.Option(help="Skip unknown names.")] = False,
-    service: Service_ = "arm", connect: Connect = None, user: User = None,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
     """Start and stop controllers (ik, joint_trajectory)."""
@@ -362,7 +370,7 @@ def client_configure(
     resolver: Annotated[str | None, typer.Option(help="Resolver name.")] = None,
     solver: Annotated[str | None, typer.Option(help="QP solver.")] = None,
     damping: Annotated[float | None, typer.Option(help="Damping lambda.")] = None,
-    service: Service_ = "arm", connect: Connect = None, user: User = None,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 5.0, json_: Json = False,
 ) -> None:  # fmt: skip
     """Change the law, resolver, solver, gain or damping at run time (bumpless)."""
@@ -379,7 +387,7 @@ def client_configure(
 
 def _simple(kind: str, doc: str):
     def command(
-        service: Service_ = "arm", connect: Connect = None, user: User = None,
+        service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
         password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
     ) -> None:  # fmt: skip
         _call(service, connect, user, password, timeout, json_, lambda c: c.request(kind))
@@ -398,13 +406,23 @@ _simple("resume", "Leave e-stop, robot_stale or overrun: hold where the arm is."
 def client_watch(
     count: Annotated[int | None, typer.Option(help="Stop after this many states.")] = None,
     seconds: Annotated[float, typer.Option(help="[s] stop when none arrives for this long.")] = 5.0,
-    service: Service_ = "arm", connect: Connect = None, user: User = None,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, json_: Json = False,
 ) -> None:  # fmt: skip
-    """Print the state stream (one line per state)."""
+    """Print the state stream (one line per state); exit 1 if no state came."""
+    from qpik.service.transport import check_seconds
+
+    try:
+        seconds = check_seconds("--seconds", seconds)
+    except QpikError as exc:
+        fail(str(exc))
+    if count is not None and count < 1:
+        fail(f"--count: at least 1, got {count}")
     client = _client(service, connect, user, password, 2.0)
+    seen = 0
     try:
         for state in client.states(timeout=seconds, count=count):
+            seen += 1
             if json_:
                 print(json.dumps(state), flush=True)
             else:
@@ -419,6 +437,13 @@ def client_watch(
         pass
     finally:
         client.close()
+    if not seen:
+        err_console.print(
+            f"[bold red]error:[/] no state from service {service!r} within {seconds:g} s (is "
+            "qpik serve running, and --connect pointing at it?)",
+            highlight=False, soft_wrap=True,
+        )  # fmt: skip
+        raise typer.Exit(code=1)
 
 
 @app.command("robot-sim")
@@ -431,8 +456,11 @@ def robot_sim(
     ] = None,
     name: Annotated[str | None, typer.Option(help="The service it is the robot of.")] = None,
     rate: Annotated[float | None, typer.Option(help="[Hz] the robot's state rate.")] = None,
-    listen: Listen = None,
-    connect: Connect = None,
+    listen: Annotated[
+        list[str] | None,
+        typer.Option("--listen", help="Zenoh endpoint to listen on (repeat; default: none)."),
+    ] = None,
+    connect: ConnectTo = None,
     watchdog: Annotated[
         float, typer.Option(help="[s] no command for this long: zero velocity.")
     ] = 0.05,
@@ -472,7 +500,12 @@ def robot_sim(
 
 @app.command()
 def router(
-    listen: Listen = None,
+    listen: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--listen", help="Zenoh endpoint to listen on (repeat; default tcp/127.0.0.1:7446)."
+        ),
+    ] = None,
     connect: Connect = None,
     user: User = None,
     password: Password = None,

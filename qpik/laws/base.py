@@ -8,7 +8,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from qpik.errors import ConfigError
+from qpik.errors import ConfigError, InvalidArgument
 from qpik.model.robot import Robot
 from qpik.reference import Sample
 
@@ -38,9 +38,23 @@ class Gains(NamedTuple):
 
     @classmethod
     def of(cls, position: float | np.ndarray, orientation: float | np.ndarray) -> Gains:
-        kp = np.broadcast_to(np.asarray(position, dtype=float), (3,)).copy()
-        ko = np.broadcast_to(np.asarray(orientation, dtype=float), (3,)).copy()
-        return cls(kp, ko)
+        """K_p and K_o [1/s], each one value or three (one per axis).
+
+        Raises:
+            ConfigError: A gain that is not a finite non-negative number, or not 1 or 3 of
+                them (the message names which).
+        """
+        return cls(_gain("position", position), _gain("orientation", orientation))
+
+
+def _gain(name: str, value: float | np.ndarray) -> np.ndarray:
+    try:
+        k = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
+    except (TypeError, ValueError):
+        raise ConfigError(f"Gains.{name}: one number or three [1/s], got {value!r}") from None
+    if not np.all(np.isfinite(k)) or np.any(k < 0):
+        raise ConfigError(f"Gains.{name}: finite non-negative gains [1/s], got {k.tolist()}")
+    return k
 
 
 class Law(abc.ABC):
@@ -67,6 +81,13 @@ class Law(abc.ABC):
     m: int = 6
 
     def __init__(self, robot: Robot, gains: Gains, mask: Sequence[int] | None = None) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidArgument(f"{type(self).__name__}: robot must be a qpik.Robot")
+        if not isinstance(gains, Gains):
+            raise InvalidArgument(
+                f"{type(self).__name__}: gains must be a qpik.Gains (Gains.of(K_p, K_o)), got "
+                f"{type(gains).__name__}"
+            )
         self.robot = robot
         self.gains = gains
         self._v = np.zeros(6)

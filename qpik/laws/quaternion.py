@@ -33,6 +33,7 @@ class QuaternionLaw(Law):
         self._buffer = np.zeros(7)
         self._e = self._buffer[:6]
         self._problem: Problem | None = None  # reused while J is the robot's own buffer
+        self._quat = np.zeros(4)  # [w, x, y, z] the measured orientation of the step
         # Compile (or load) the kernel now, not in the first control step.
         quaternion_task(
             np.zeros(3), robot.position, np.array([1.0, 0, 0, 0]), robot.quat(), self._k, np.zeros(6),
@@ -45,7 +46,7 @@ class QuaternionLaw(Law):
         # (qpik.model.rotations.quat_error_matrix), the sign for Delta eta >= 0, and
         # v = x_d' + K e: one compiled call (qpik.laws._kernels.quaternion_task).
         quaternion_task(
-            sample.position, robot.position, sample.quat, robot.quat(), self._k,
+            sample.position, robot.position, sample.quat, robot.quat(self._quat), self._k,
             sample.twist, self._buffer, self._v,
         )  # fmt: skip
         J = robot.jacobian()

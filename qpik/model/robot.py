@@ -15,7 +15,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from qpik.errors import RobotModelError
+from qpik.errors import InvalidArgument, RobotModelError
 from qpik.model._kernels import jacobian_derivative_inner as _jacobian_derivative_inner
 from qpik.model.rotations import euler_rate_matrix, quat2eul, quat_mul
 from qpik.paths import data_dir
@@ -150,6 +150,10 @@ class Robot:
             self.model = model
             self.path: Path | None = None
         else:
+            if not isinstance(model, str | Path):
+                raise RobotModelError(
+                    f"Robot: model must be a file path or a mujoco.MjModel, got {type(model).__name__}"
+                )
             path = Path(model)
             if not path.is_file():
                 raise RobotModelError(f"robot model file not found: {path}")
@@ -181,6 +185,11 @@ class Robot:
         rng = np.array([m.jnt_range[j] for j in self.joint_ids], dtype=float)
         self.q_min = np.where(limited, rng[:, 0], -np.inf)  # [rad]
         self.q_max = np.where(limited, rng[:, 1], np.inf)  # [rad]
+        for name, (lo, hi) in zip(self.joint_names, rng, strict=True):
+            if lo > hi:  # MuJoCo would load it as an unlimited joint, without a word
+                raise RobotModelError(
+                    f"joint {name!r}: its range [{lo:.6g}, {hi:.6g}] has min above max"
+                )
         self.v_max = self._velocity_limits()  # [rad/s] (inf: the model has none)
         if velocity_limits is not None:
             self._override_velocity_limits(velocity_limits)
@@ -194,7 +203,6 @@ class Robot:
         self._jacp = self._jac[:3]
         self._jacr = self._jac[3:]
         self._contiguous = bool(np.array_equal(self.dof_idx, np.arange(self.n)) and m.nv == self.n)
-        self._quat = np.zeros(4)
         # Views into MuJoCo's arrays (fixed buffers), made once for the per-step path.
         self._qpos = self.data.qpos[: self.n] if self._qpos_contiguous() else None
         self._site_xpos = self.data.site_xpos[self.site_id]
@@ -225,6 +233,15 @@ class Robot:
 
     def _velocity_limits(self) -> np.ndarray:
         m = self.model
+        for i in range(m.nnumeric):  # a limit for a joint the model lacks is a typo
+            label = m.numeric(i).name
+            if label.startswith(VELOCITY_LIMIT_PREFIX):
+                joint = label[len(VELOCITY_LIMIT_PREFIX) :]
+                if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint) < 0:
+                    raise RobotModelError(
+                        f"numeric {label!r}: a velocity limit for joint {joint!r}, which the "
+                        "model does not have"
+                    )
         v = np.full(self.n, np.inf)
         urdf = self._urdf_velocity_limits()
         for i, name in enumerate(self.joint_names):
@@ -250,13 +267,25 @@ class Robot:
         out = {}
         for joint in root.iter("joint"):
             limit = joint.find("limit")
-            if limit is not None and limit.get("velocity") is not None:
-                try:
-                    value = float(limit.get("velocity"))
-                except ValueError:
-                    continue
-                if np.isfinite(value) and value > 0:
-                    out[joint.get("name")] = value
+            if limit is None or limit.get("velocity") is None:
+                continue
+            name, text = joint.get("name"), limit.get("velocity")
+            if name not in self.joint_names:
+                continue  # not on the controlled chain (a gripper, the other arm)
+            try:
+                value = float(text)
+            except ValueError:
+                raise RobotModelError(
+                    f"{self.path.name}: joint {name!r}: <limit velocity={text!r}> is not a number "
+                    "[rad/s]"
+                ) from None
+            if not np.isfinite(value) or value < 0:
+                raise RobotModelError(
+                    f"{self.path.name}: joint {name!r}: <limit velocity={text!r}> must be a "
+                    "positive number [rad/s]"
+                )
+            if value > 0:  # 0: ROS's "not given" (the joint is treated as unlimited)
+                out[name] = value
         return out
 
     def _override_velocity_limits(self, limits: list[float] | dict[str, float]) -> None:
@@ -299,11 +328,21 @@ class Robot:
         return self.model.qpos0[self.qpos_idx].copy()
 
     def update(self, q: np.ndarray) -> None:
-        """Set the joint vector and compute forward kinematics (site pose, Jacobian inputs)."""
-        if self._qpos is not None:
-            self._qpos[:] = q
-        else:
-            self.data.qpos[self.qpos_idx] = q
+        """Set the joint vector and compute forward kinematics (site pose, Jacobian inputs).
+
+        Raises:
+            InvalidArgument: ``q`` is not ``n`` joint positions [rad].
+        """
+        try:  # free on the happy path
+            if self._qpos is not None:
+                self._qpos[:] = q
+            else:
+                self.data.qpos[self.qpos_idx] = q
+        except (TypeError, ValueError):
+            raise InvalidArgument(
+                f"Robot.update: q must be {self.n} joint positions [rad], got "
+                f"{type(q).__name__} of shape {np.shape(q)}"
+            ) from None
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)  # mj_jacSite needs it, or returns zeros
 
@@ -322,13 +361,16 @@ class Robot:
         """The same rotation, row-major as 9 values (MuJoCo's own array, a live view)."""
         return self._site_xmat
 
-    def quat(self) -> np.ndarray:
+    def quat(self, out: np.ndarray | None = None) -> np.ndarray:
         """End-effector unit quaternion ``[w, x, y, z]`` at the last :meth:`update`.
 
-        Returns a buffer that the next call overwrites.
+        Returns a new array, or ``out`` (4,) written in place: a per-step caller passes
+        a buffer of its own, so no value anyone keeps is overwritten by a later call.
         """
-        mujoco.mju_mat2Quat(self._quat, self._site_xmat)
-        return self._quat
+        if out is None:
+            out = np.empty(4)
+        mujoco.mju_mat2Quat(out, self._site_xmat)
+        return out
 
     def jacobian(self) -> np.ndarray:
         """Geometric Jacobian ``[J_p; J_o]`` (6 x n, world frame) at the last update.
@@ -343,7 +385,7 @@ class Robot:
     def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics ``k(q)``: (position [m], quaternion ``[w, x, y, z]``), copies."""
         self.update(q)
-        return self.position.copy(), self.quat().copy()
+        return self.position.copy(), self.quat()
 
     def jacobian_at(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian at ``q`` computed on scratch data (the state is untouched)."""

@@ -42,7 +42,7 @@ class StepLog:
         self.q[k] = q
         self.qd[k] = qd
         self.position[k] = robot.position
-        self.quat[k] = robot.quat()
+        robot.quat(self.quat[k])
         self.law_error[k] = error
         self.jacobian[k] = robot.jacobian()
 

@@ -8,6 +8,7 @@ its ``generateReferenceTrajectory``) and :func:`waypoint_reference` (any waypoin
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -70,19 +71,20 @@ class Sample(NamedTuple):
             InvalidTarget: A non-finite or wrongly shaped value, a zero quaternion, or not
                 exactly one orientation.
         """
-        p = np.array(position, dtype=float).reshape(-1)
         given = [x is not None for x in (quat, rotation, euler_zyx)]
         if sum(given) != 1:
             raise InvalidTarget("Sample.from_pose: give exactly one of quat, rotation, euler_zyx")
+        p = _array("position", position, (3,))
         if quat is not None:
-            q = np.array(quat, dtype=float).reshape(-1)
+            q = _array("quat", quat, (4,))
         elif rotation is not None:
-            q = mat2quat(np.asarray(rotation, dtype=float).reshape(3, 3))
+            R = _array("rotation", rotation, (3, 3))
+            if not np.isfinite(R).all():
+                raise InvalidTarget("Sample.from_pose: non-finite rotation")
+            q = mat2quat(R)
         else:
-            q = eul2quat(np.asarray(euler_zyx, dtype=float).reshape(3))
-        tw = np.zeros(6) if twist is None else np.array(twist, dtype=float).reshape(-1)
-        if p.shape != (3,) or q.shape != (4,) or tw.shape != (6,):
-            raise InvalidTarget("Sample.from_pose: position (3,), quat (4,), twist (6,)")
+            q = eul2quat(_array("euler_zyx", euler_zyx, (3,)))
+        tw = np.zeros(6) if twist is None else _array("twist", twist, (6,))
         if not (np.isfinite(p).all() and np.isfinite(q).all() and np.isfinite(tw).all()):
             raise InvalidTarget("Sample.from_pose: non-finite position, orientation or twist")
         norm = float(np.linalg.norm(q))
@@ -90,6 +92,21 @@ class Sample(NamedTuple):
             raise InvalidTarget("Sample.from_pose: the quaternion is zero")
         q /= norm
         return cls(p, q, tw[:3], tw[3:], tw)
+
+
+def _array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a float array of ``shape`` (a copy).
+
+    Raises:
+        InvalidTarget: Not numbers, or another shape (the message names ``name``).
+    """
+    try:
+        out = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidTarget(f"Sample.from_pose: {name} must be numbers, got {value!r}") from None
+    if out.shape != shape and not (len(shape) == 1 and out.size == shape[0]):
+        raise InvalidTarget(f"Sample.from_pose: {name} must have shape {shape}, got {out.shape}")
+    return out.reshape(shape)
 
 
 class Reference:
@@ -112,8 +129,15 @@ class Reference:
         path: WaypointPath | None = None,
     ) -> None:
         self.dt = float(dt)
+        if not math.isfinite(self.dt) or self.dt <= 0:
+            raise InvalidTarget(f"Reference: dt must be a positive time step [s], got {dt!r}")
         self.position = np.ascontiguousarray(position, dtype=float)
         q = np.array(quat, dtype=float)
+        if self.position.ndim != 2 or self.position.shape[1] != 3 or q.shape != (len(q), 4):
+            raise InvalidTarget(
+                f"Reference: position (N, 3) and quat (N, 4), got {self.position.shape} and "
+                f"{q.shape}"
+            )
         # Sign-continuous quaternions (same rotations) so that plots and CSVs do not jump.
         for k in range(1, len(q)):
             if q[k] @ q[k - 1] < 0.0:
@@ -129,7 +153,9 @@ class Reference:
         n = len(self.position)
         for name in ("quat", "linear_velocity"):
             if len(getattr(self, name)) != n:
-                raise ValueError(f"reference {name} has {len(getattr(self, name))} rows, not {n}")
+                raise InvalidTarget(
+                    f"Reference: {name} has {len(getattr(self, name))} rows, not {n}"
+                )
         self.t = np.arange(n) * self.dt
         self._samples = [
             Sample(
@@ -156,9 +182,14 @@ class Reference:
 
     @classmethod
     def constant(cls, position: np.ndarray, quat: np.ndarray, steps: int, dt: float) -> Reference:
-        """A pose held for ``steps`` control steps (``x_d`` constant, ``x_d' = 0``)."""
-        p = np.tile(np.asarray(position, dtype=float), (steps, 1))
-        q = np.tile(np.asarray(quat, dtype=float), (steps, 1))
+        """A pose held for ``steps`` control steps (``x_d`` constant, ``x_d' = 0``).
+
+        Raises:
+            InvalidTarget: Not a position (3,) and a quaternion (4,).
+        """
+        sample = Sample.from_pose(position, quat)  # checked and normalised
+        p = np.tile(sample.position, (steps, 1))
+        q = np.tile(sample.quat, (steps, 1))
         zeros = np.zeros((steps, 3))
         return cls(dt, p, q, zeros, zeros.copy())
 

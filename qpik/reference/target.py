@@ -46,15 +46,24 @@ class Target:
             InvalidTarget: A non-finite value or a zero quaternion; the target keeps its
                 last value.
         """
-        p = position if type(position) is np.ndarray else np.asarray(position, dtype=float)
-        q = quat if type(quat) is np.ndarray else np.asarray(quat, dtype=float)
+        p = position if type(position) is np.ndarray else _floats("position", position)
+        q = quat if type(quat) is np.ndarray else _floats("quat", quat)
         tw = self._zero_twist if twist is None else twist
         if type(tw) is not np.ndarray:
-            tw = np.asarray(tw, dtype=float)
+            tw = _floats("twist", tw)
         if p.shape != (3,) or q.shape != (4,) or tw.shape != (6,):
             raise InvalidTarget("Target: position (3,), quat (4,), twist (6,)")
+        if p.dtype.kind != "f" or q.dtype.kind != "f" or tw.dtype.kind != "f":
+            p, q, tw = p.astype(float), q.astype(float), tw.astype(float)
         code = set_target(p, q, tw, self.position, self.quat, self.twist)
         if code == 1:
             raise InvalidTarget("Target: non-finite position, orientation or twist")
         if code == 2:
             raise InvalidTarget("Target: the quaternion is zero")
+
+
+def _floats(name: str, value: object) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidTarget(f"Target.{name}: numbers, got {value!r}") from None

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import abc
+import math
 from typing import Any, ClassVar
 
 import numpy as np
 
+from qpik.errors import InvalidArgument
 from qpik.laws import Problem
 from qpik.model.robot import Robot
 
@@ -37,19 +39,28 @@ class Resolver(abc.ABC):
     checks_finite: ClassVar[bool] = False
 
     def __init__(self, robot: Robot, dt: float, m: int = 6) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidArgument(f"{type(self).__name__}: robot must be a qpik.Robot")
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            dt = math.nan
+        if not math.isfinite(dt) or dt <= 0:
+            raise InvalidArgument(f"{type(self).__name__}: dt must be a positive time step [s]")
         self.robot = robot
         self.n = robot.n
         self.m = m
-        self.dt = float(dt)
+        self.dt = dt
         self._qd = np.zeros(self.n)
 
     @abc.abstractmethod
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         """Joint velocity [rad/s] for ``problem`` at joint position ``q``."""
 
-    def reset(self) -> None:  # noqa: B027 (a no-op unless the resolver keeps state)
-        """Start a run at rest (a resolver with memory, e.g. acceleration limits, forgets
-        its previous command)."""
+    def reset(self, last: np.ndarray | None = None) -> None:  # noqa: B027 (no state)
+        """Start a run from the command ``last`` [rad/s] that was sent before (None: at
+        rest). A resolver with memory, e.g. acceleration limits, takes it as its previous
+        command."""
 
     def recorder(self, steps: int) -> Any:
         """A per-step diagnostics recorder for ``steps`` steps, or None (see

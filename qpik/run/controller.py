@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from qpik.errors import NonFiniteCommand
+from qpik.errors import InvalidArgument, InvalidTarget, NonFiniteCommand, QpikError
 from qpik.laws import Law, Problem
 from qpik.model.robot import Robot
 from qpik.reference import Sample
@@ -33,6 +33,12 @@ class Controller:
     """
 
     def __init__(self, robot: Robot, law: Law, resolver: Resolver) -> None:
+        for name, value, kind in (("robot", robot, Robot), ("law", law, Law),
+                                  ("resolver", resolver, Resolver)):  # fmt: skip
+            if not isinstance(value, kind):
+                raise InvalidArgument(
+                    f"Controller: {name} must be a qpik.{kind.__name__}, got {type(value).__name__}"
+                )
         self.robot = robot
         self.law = law
         self.resolver = resolver
@@ -44,10 +50,11 @@ class Controller:
         self._feedforward = getattr(resolver, "wants_feedforward", False)
         self._rows = law.rows
 
-    def reset(self) -> None:
-        """Start a run at rest (the resolver forgets its previous command)."""
+    def reset(self, last: np.ndarray | None = None) -> None:
+        """Start a run from the command ``last`` [rad/s] actually sent before (None: at
+        rest): the resolver's acceleration window is centred on it, not on zero."""
         self.last_problem = None
-        self.resolver.reset()
+        self.resolver.reset(last)
 
     def step(self, q: np.ndarray, sample: Sample) -> np.ndarray:
         """Joint velocity command [rad/s] at measured joints ``q`` for a reference sample.
@@ -57,17 +64,25 @@ class Controller:
         Raises:
             SingularConfiguration: The law or resolver has no solution at this state.
             NonFiniteCommand: The command would contain NaN or inf (it is never returned).
+            InvalidArgument: ``q`` is not ``n`` joint positions [rad].
+            InvalidTarget: ``sample`` is not a Sample or Target (position, quat, twist).
         """
-        self.robot.update(q)
-        problem = self.law.problem(sample)
-        self.last_problem = problem
-        if self._feedforward:
-            if self._rows is None:
-                self.resolver.feedforward[:] = sample.twist
-            else:
-                np.take(sample.twist, self._rows, out=self.resolver.feedforward)
-        t0 = _clock()
-        qd = self.resolver.solve(problem, q)
+        try:  # free on the happy path; a wrong argument is named, not a numba error
+            self.robot.update(q)
+            problem = self.law.problem(sample)
+            self.last_problem = problem
+            if self._feedforward:
+                if self._rows is None:
+                    self.resolver.feedforward[:] = sample.twist
+                else:
+                    np.take(sample.twist, self._rows, out=self.resolver.feedforward)
+            t0 = _clock()
+            qd = self.resolver.solve(problem, q)
+        except QpikError:
+            raise
+        except Exception:
+            self._check_arguments(q, sample)
+            raise
         self.solve_ns = _clock() - t0
         # NaN and inf propagate into the dot product (a QP resolver checks its own).
         if self._check_finite and not math.isfinite(qd @ qd):
@@ -76,6 +91,23 @@ class Controller:
                 "(singular Jacobian or non-finite reference)"
             )
         return qd
+
+    def _check_arguments(self, q: object, sample: object) -> None:
+        """Raise the qpik error that names a wrong argument of :meth:`step`, if one is."""
+        n = self.robot.n
+        if not isinstance(q, np.ndarray) or q.shape != (n,) or q.dtype.kind != "f":
+            shape = getattr(q, "shape", None)
+            raise InvalidArgument(
+                f"Controller.step: q must be {n} joint positions [rad] as a float array of "
+                f"shape ({n},), got {type(q).__name__}" + (f" of shape {shape}" if shape else "")
+            )
+        for name, size in (("position", 3), ("quat", 4), ("twist", 6)):
+            value = getattr(sample, name, None)
+            if not isinstance(value, np.ndarray) or value.shape != (size,):
+                raise InvalidTarget(
+                    f"Controller.step: the target must be a qpik.Sample or qpik.Target (its "
+                    f"{name} an array of shape ({size},)), got {type(sample).__name__}"
+                )
 
     def __repr__(self) -> str:
         return f"Controller(law={self.law.name!r}, resolver={self.resolver.name!r})"

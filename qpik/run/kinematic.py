@@ -21,6 +21,7 @@ class KinematicPlant:
     """
 
     exact = True
+    realtime = False  # the arm moves one period a step, in the loop's time
 
     def __init__(self, q0: np.ndarray, dt: float) -> None:
         self.q = np.array(q0, dtype=float)

@@ -213,6 +213,7 @@ class PhysicsPlant:
         self.params = params
         self.dt = float(dt)
         self.exact = params.noise == 0.0
+        self.realtime = False  # MuJoCo advances one period a step, in the loop's time
         self._idx, self._dof = robot.qpos_idx, robot.dof_idx
         self.data.qpos[self._idx] = q0
         mujoco.mj_forward(model, self.data)

@@ -42,6 +42,9 @@ class Plant(Protocol):
     #: Whether ``Measurement.q`` is the true state (no noise), so the stepper can record
     #: the robot as the controller left it.
     exact: bool
+    # Optional: ``realtime = True`` on a plant whose arm moves in real time whatever the
+    # loop does (a remote or real robot): a step after skipped deadlines then spans more
+    # than one period, and a streamed twist moves over all of it (absent: False).
 
     def measure(self) -> Measurement:
         """The state at the start of this control step."""

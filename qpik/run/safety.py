@@ -169,6 +169,14 @@ class SafetyFilter:
         self._warm = False  # was the last step's cond(J) under the lower threshold?
         self._no_J = np.zeros((0, robot.n))  # the check off: an empty J for the kernel
         self._margin = -1.0 if params.joint_limit_margin is None else params.joint_limit_margin
+        half = (robot.q_max - robot.q_min) / 2  # [rad] (inf for an unlimited joint)
+        if self._margin > 0 and np.any(self._margin >= half):
+            j = int(np.argmin(half))
+            raise ConfigError(
+                f"safety.joint_limit_margin: {self._margin:g} rad is at least half the range of "
+                f"joint {robot.joint_names[j]} [{robot.q_min[j]:.4g}, {robot.q_max[j]:.4g}] rad "
+                f"(at most {half[j]:.4g})"
+            )
         self._velocity = {"off": 0, "scale": 1, "clip": 2}[params.velocity]
         self.status = SafetyStatus.OK
         self.scale = 1.0

@@ -14,7 +14,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from qpik.errors import ControlError
+from qpik.errors import ControlError, InvalidArgument
 from qpik.laws import Problem
 from qpik.model.robot import Robot
 from qpik.record.collision import CollisionRecord
@@ -201,7 +201,26 @@ def follow(
 
     Raises:
         ControlError: A step failed (singular, non-finite); the message names the step.
+        InvalidArgument: A controller, reference or ``q0`` of the wrong kind or shape.
     """
+    if not isinstance(controller, Controller):
+        raise InvalidArgument(
+            f"follow: controller must be a qpik.Controller, got {type(controller).__name__}"
+        )
+    if not isinstance(reference, Reference):
+        raise InvalidArgument(
+            f"follow: reference must be a qpik.Reference (e.g. qpik.load_task(NAME).reference), "
+            f"got {type(reference).__name__}"
+        )
+    n = controller.robot.n
+    try:
+        q0 = np.array(q0, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidArgument(f"follow: q0 must be {n} joint positions [rad]") from None
+    if q0.shape != (n,) or not np.isfinite(q0).all():
+        raise InvalidArgument(
+            f"follow: q0 must be {n} finite joint positions [rad], got shape {q0.shape}"
+        )
     steps, dt = len(reference), reference.dt
     if physics is None:
         from qpik.run.kinematic import KinematicPlant

@@ -123,7 +123,7 @@ class IKVelocityController:
         self._t0 = t
         self._last = qvel.copy()
         self._offset = None
-        self.controller.reset()
+        self.controller.reset(qvel)
 
     def sample_index(self, k: int) -> int:
         return min(max(k - self._k0, 0), len(self.reference) - 1)

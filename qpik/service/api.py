@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, Field, ValidationError, field_validator, model_validator
 
 from qpik._schema import (
     Duration,
@@ -41,7 +41,18 @@ Speed = Annotated[float, Field(gt=0, le=10.0)]  # [m/s] or [rad/s]
 Velocity3 = Annotated[
     list[Annotated[float, Field(ge=-10.0, le=10.0)]], Field(min_length=3, max_length=3)
 ]
-Endpoint = Annotated[str, Field(pattern=r"^(tcp|udp|tls|quic|ws|unixsock-stream)/.+$")]
+
+
+def _endpoint(value: str) -> str:
+    from qpik.service.transport import check_endpoint
+
+    try:
+        return check_endpoint("endpoint", value)
+    except ConfigError as exc:
+        raise ValueError(str(exc).removeprefix("endpoint: ")) from None
+
+
+Endpoint = Annotated[str, AfterValidator(_endpoint)]
 
 
 class AuthConfig(StrictModel):
@@ -76,8 +87,8 @@ class ServiceConfig(StrictModel):
     """Consecutive overrun steps after which the service holds and reports 'overrun'."""
     goal_timeout: Annotated[float, Field(gt=0, le=1e4)] = 2.0
     """[s] how long past its duration a goal may take to settle before it fails."""
-    listen: list[Endpoint] = ["tcp/127.0.0.1:7447"]
-    """Zenoh endpoints the service listens on (loopback only unless told otherwise)."""
+    listen: Annotated[list[Endpoint], Field(min_length=1)] = ["tcp/127.0.0.1:7447"]
+    """Zenoh endpoints the service listens on, at least one, each PROTO/HOST:PORT (loopback only unless told otherwise)."""
     connect: list[Endpoint] = []
     """Zenoh endpoints (peers or a router) the service connects to."""
     zenoh_config: str | None = None
@@ -187,7 +198,7 @@ class ConfigureRequest(StrictModel):
     law: dict[str, Any] | None = None
     """Task-file law fields to change (name, gain)."""
     resolver: dict[str, Any] | None = None
-    """Task-file resolver fields to change (name, solver, damping, limits, ...)."""
+    """Task-file resolver fields to change (name, solver, damping, limits, ...); a new name drops the old resolver's own fields, and a field the new one does not take is refused."""
     bumpless: Annotated[float, Field(ge=0, le=10.0)] = 0.05
     """[s] time constant of the transfer from the old command to the new one."""
 
@@ -226,6 +237,8 @@ def parse_request(kind: str, payload: bytes | None) -> StrictModel:
         data = json.loads(payload or b"{}", parse_constant=_refuse_constant)
     except (ValueError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{kind}: the payload is not JSON ({exc})") from None
+    except RecursionError:  # the decoder recurses once per nested array or object
+        raise ConfigError(f"{kind}: the payload's JSON is nested too deeply") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{kind}: the payload must be a JSON object")
     try:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import queue
 import threading
 import time
@@ -23,8 +24,16 @@ from typing import Any
 
 import numpy as np
 
-from qpik.errors import QpikError
-from qpik.service.transport import DEFAULT_ENDPOINT, ServiceUnavailable, dumps, key, open_session
+from qpik.errors import ConfigError, QpikError
+from qpik.service.transport import (
+    DEFAULT_ENDPOINT,
+    ServiceUnavailable,
+    check_seconds,
+    check_service_name,
+    dumps,
+    key,
+    open_session,
+)
 
 __all__ = ["Client", "GoalFailed", "RequestError", "ServiceUnavailable"]
 
@@ -37,6 +46,23 @@ class GoalFailed(QpikError):
     """A goal ended without reaching its target (the message says why)."""
 
 
+def _check_finite(where: str, value: Any) -> None:
+    """Refuse NaN and inf anywhere in a request (JSON has neither: sent as null, the
+    service would take its default instead).
+
+    Raises:
+        ConfigError: The first non-finite number, named by its dotted field.
+    """
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(f"{where}.{k}", v)
+    elif isinstance(value, list | tuple | np.ndarray):
+        for i, v in enumerate(value):
+            _check_finite(f"{where}[{i}]", v)
+    elif isinstance(value, float | np.floating) and not math.isfinite(value):
+        raise ConfigError(f"{where}: {value} is not a finite number")
+
+
 def _list(x: Any) -> Any:
     return np.asarray(x, dtype=float).tolist() if x is not None else None
 
@@ -46,12 +72,15 @@ class Client:
 
     Args:
         service: The service's name (its key prefix ``qpik/<service>/``).
-        connect: Zenoh endpoints to reach it (the service, or a router).
-        user, password: Credentials, for a service that requires them.
-        timeout: [s] how long a request waits for its reply.
+        connect: Zenoh endpoints to reach it (the service, or a router); one string is
+            one endpoint.
+        user, password: Credentials, for a service that requires them (both or neither).
+        timeout: [s] how long a request waits for its reply (finite, positive).
         config_file: A Zenoh JSON5 config file read first.
 
     Raises:
+        ConfigError: A service name with a wildcard, an endpoint that is not one, a
+            timeout that is not a positive number, a user without a password.
         TransportError: Zenoh could not open the session.
     """
 
@@ -64,9 +93,10 @@ class Client:
         timeout: float = 2.0,
         config_file: str | None = None,
     ) -> None:
-        self.service = service
-        self.timeout = float(timeout)
-        self.session = open_session([], list(connect), config_file, user, password)
+        self.service = check_service_name("service", service)
+        self.timeout = check_seconds("timeout", timeout)
+        endpoints = [connect] if isinstance(connect, str) else list(connect)
+        self.session = open_session([], endpoints, config_file, user, password)
         self._states: list[queue.Queue] = []
         self._lock = threading.Lock()
         self._sub = None
@@ -98,8 +128,10 @@ class Client:
             ServiceUnavailable: No reply within the timeout.
             RequestError: The service refused it (its reason).
         """
+        if not isinstance(payload, bytes):
+            _check_finite(kind, payload or {})
         body = payload if isinstance(payload, bytes) else dumps(payload or {})
-        wait = self.timeout if timeout is None else timeout
+        wait = self.timeout if timeout is None else check_seconds("timeout", timeout)
         if timeout is None:  # the client's own timeout: a querier declared once per kind
             replies = self._querier(kind).get(payload=body)
         else:

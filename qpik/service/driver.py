@@ -108,6 +108,10 @@ class ServiceDriver:
         self.last = np.zeros(n)  # [rad/s] the last command
         self._zero = np.zeros(n)
         self._next_p, self._next_q = np.zeros(3), np.zeros(4)  # the twist's next target
+        self._quat_now = np.zeros(4)  # [w, x, y, z] the tool's measured orientation
+        #: [s] the time this step spans: one period, or more after deadlines the loop
+        #: skipped on a real-time plant (the loop sets it); a twist moves over it.
+        self.elapsed = self.dt
         self._jtc = JointTrajectoryController("joint_trajectory", robot, None, 0.5, hold_gain)
         self._ref: Reference | None = None
         self._k0 = 0
@@ -244,7 +248,7 @@ class ServiceDriver:
         elif kind == "controller":  # configure: a new controller, bumpless
             _, controller, tau = request
             self.controller = controller
-            controller.reset()
+            controller.reset(self.last)  # its acceleration window around what was sent
             if self.mode in IK_MODES:
                 self._begin_ik(t, self.mode, tau)
             self._event("configure", repr(controller))
@@ -329,7 +333,7 @@ class ServiceDriver:
 
     def _begin_ik(self, t: float, mode: str, tau: float | None = None) -> None:
         if self.mode not in IK_MODES:
-            self.controller.reset()
+            self.controller.reset(self.last)
         self.mode, self.reason = mode, ""
         self._t0 = t
         self._tau = self._tau if tau is None else tau
@@ -393,7 +397,8 @@ class ServiceDriver:
         robot.update(self._q_now)
         advance_twist_target(
             target.position, target.quat, self._twist, self._twist_tool, robot.rotation,
-            self._twist_frame == "tool", robot.position, robot.quat(), self.dt, MAX_LEAD,
+            self._twist_frame == "tool", robot.position, robot.quat(self._quat_now), self.elapsed,
+            MAX_LEAD,
             MAX_LEAD_ANGLE, self._next_p, self._next_q,
         )  # fmt: skip
         target.set(self._next_p, self._next_q, self._twist)

@@ -40,6 +40,10 @@ def _blueprint(name: str):
     )
 
 
+#: [s] how long closing the live stream waits for the viewer to take what is buffered.
+FLUSH_S = 2.0
+
+
 def check_mode(mode: str) -> str:
     """``off``, ``spawn``, ``serve`` or a viewer's gRPC address (``rerun+http://...``).
 
@@ -52,6 +56,29 @@ def check_mode(mode: str) -> str:
         f"service.rerun: off, spawn, serve or a viewer address rerun+http://HOST:PORT/proxy, "
         f"got {mode!r}"
     )
+
+
+def check_viewer(mode: str, timeout: float = 2.0) -> None:
+    """For a viewer's address: that something listens there (a TCP connection within
+    ``timeout`` [s]), so a wrong address is refused at start, not found at shutdown.
+
+    Raises:
+        ConfigError: Nothing accepts a connection at the address.
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    if not mode.startswith(("rerun+http://", "rerun+https://")):
+        return
+    url = urlsplit(mode.removeprefix("rerun+"))
+    port = url.port or (443 if url.scheme == "https" else 80)
+    try:
+        socket.create_connection((url.hostname or "127.0.0.1", port), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigError(
+            f"service.rerun: no Rerun viewer at {mode} ({exc.strerror or exc}); start one "
+            "(rerun --serve-web, or rerun) or use spawn or serve"
+        ) from None
 
 
 class LiveRerun:
@@ -145,4 +172,11 @@ class LiveRerun:
             rec.log(f"{name}/status", rr.TextLog(status))
 
     def close(self) -> None:
-        self.rec.flush()
+        """Send what is buffered, for at most FLUSH_S: a viewer that went away (or never
+        listened) must not hold the service's shutdown."""
+        import contextlib
+
+        with contextlib.suppress(Exception):
+            self.rec.flush(timeout_sec=FLUSH_S)
+        with contextlib.suppress(Exception):
+            self.rec.disconnect()

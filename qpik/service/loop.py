@@ -39,7 +39,6 @@ from typing import Any
 import numpy as np
 
 from qpik.config import TaskConfig
-from qpik.errors import ConfigError
 from qpik.reference import Reference
 from qpik.run.controller import Controller
 from qpik.run.stepper import Stepper
@@ -59,6 +58,11 @@ H_HEAD, H_LATE, H_OVERRUNS, H_SKIPPED = H["head"], H["late"], H["overruns"], H["
 H_STEPS, H_MAX_LATE = H["steps"], H["max_late_ns"]
 #: The loop sleeps until this long before a deadline and spins the rest.
 SPIN_NS = 150_000
+#: [rad/s] at rest: every joint's *measured* speed below this (a zero command is not
+#: enough: a physics or remote arm coasts on after it).
+AT_REST_QVEL = 1e-3
+#: [s] of loop time that the shutdown waits, after the stop, for the arm to come to rest.
+SETTLE_S = 2.0
 
 
 class Loop:
@@ -84,7 +88,7 @@ class Loop:
         controller = build_controller(spec.task, robot, self.dt)
         _warm_up(controller, q0)
         self.driver = ServiceDriver(
-            robot, controller, self.dt, self._deceleration(robot), self.cfg.twist_timeout,
+            robot, controller, self.dt, spec.deceleration(robot), self.cfg.twist_timeout,
             self.cfg.goal_timeout,
         )  # fmt: skip
         self.plant = self._build_plant(q0)
@@ -116,27 +120,12 @@ class Loop:
         self._generation = 0  # controllers so far: the ring's resolver column per step
         self._build: Iterator[None] | None = None  # a configure being built (_configure)
 
-    def _deceleration(self, robot) -> np.ndarray:
-        d = self.cfg.deceleration
-        if d is None:
-            accel = self.spec.task.resolver.limits.acceleration
-            d = accel if self.spec.task.resolver.name == "qp" and accel is not None else 5.0
-        if isinstance(d, list):
-            if len(d) != robot.n:
-                raise ConfigError(f"service.deceleration: needs {robot.n} values, got {len(d)}")
-            return np.asarray(d, dtype=float)
-        return np.full(robot.n, float(d))
-
     def _build_plant(self, q0: np.ndarray):
         if self.spec.task.robot.interface == "remote":
             from qpik.service.remote import RemotePlant
 
             return RemotePlant(self.robot.n, self.dt, self.cfg.robot_timeout)
         sim = self.spec.task.simulation
-        if sim.script is not None:
-            raise ConfigError(
-                "simulation.script: a service switches on request (switch), not by script"
-            )
         if sim.type == "physics":
             from qpik.run.physics import PhysicsPlant
 
@@ -238,7 +227,9 @@ class Loop:
             s["robot_max_gap_ms"] = self.plant.max_gap * 1e3
         if self._failed:
             s["failed"] = self._failed
-        s["at_rest"] = not self.driver.last.any()
+        m = self.stepper.measurement
+        s["final_qvel_max"] = float(np.max(np.abs(m.qvel), initial=0.0)) if m else 0.0
+        s["at_rest"] = self._resting()
         return s
 
     def run(self) -> None:
@@ -274,7 +265,9 @@ class Loop:
         deadline = _ns() + period
         k = 0
         stopping = False
+        settle_until = -1  # [steps] the last step of the wait for rest, once stopped
         consecutive = 0
+        realtime = getattr(self.plant, "realtime", False)  # optional (qpik.run.plant)
         try:
             while True:
                 wait = deadline - _ns()
@@ -317,18 +310,31 @@ class Loop:
                     self._advance_build()
                 deadline += period
                 behind = _ns() - deadline
+                driver.elapsed = self.dt
                 if behind > period:
                     missed = behind // period
                     self.skipped += missed
                     deadline += missed * period
+                    if realtime:  # the robot moved on through them: so does a twist
+                        driver.elapsed = self.dt * (1 + missed)
                 k += 1
-                if stopping and (driver.mode != "stop" or _ns() > give_up):
-                    break  # at rest (hold, or a latched zero command), or stuck
+                if stopping and settle_until < 0 and (driver.mode != "stop" or _ns() > give_up):
+                    settle_until = k + round(SETTLE_S / self.dt)  # stopped: wait for rest
+                if settle_until >= 0 and (self._resting() or k > settle_until):
+                    break  # the measured joints at rest, or not within SETTLE_S
         except Exception as exc:  # the loop must never die silently
             self._failed = f"the control loop stopped: {type(exc).__name__}: {exc}"
             driver.last[:] = 0.0
         finally:
             pass
+
+    def _resting(self) -> bool:
+        """Whether the arm is at rest: every measured joint speed [rad/s], and every joint's
+        command, under AT_REST_QVEL."""
+        m = self.stepper.measurement
+        moving = 0.0 if m is None else float(np.max(np.abs(m.qvel), initial=0.0))
+        commanded = float(np.max(np.abs(self.driver.last), initial=0.0))
+        return moving < AT_REST_QVEL and commanded < AT_REST_QVEL
 
     def _write_row(self, k: int, start: int, busy: int, lateness: int) -> None:
         """Step ``k``'s row of the ring beside what the stepper wrote (a few stores), and
@@ -409,7 +415,7 @@ def _warm_up_steps(controller, q0: np.ndarray) -> Iterator[None]:
 
     r = controller.robot
     r.update(q0)
-    sample = Sample.from_pose(r.position.copy(), r.quat())
+    sample = Sample.from_pose(r.position, r.quat())  # copies both
     for i in range(3):
         if i:
             yield

@@ -327,7 +327,7 @@ class Publisher(threading.Thread):
             if self.recorder is not None:
                 self.recorder.close(self.summary)
             if self.live is not None:
-                self.live.close()
+                self.live.close()  # bounded, never raises
 
     def _out(self, state: dict) -> None:
         data = dumps(state)

@@ -35,6 +35,10 @@ def unpack(payload: bytes, n: int) -> np.ndarray | None:
     return v if np.isfinite(v).all() else None
 
 
+#: [s] how long the bridge process may take to start (imports, its Zenoh session).
+BRIDGE_START_S = 120.0
+
+
 class RemotePlant:
     """The plant whose state arrives over Zenoh, through the bridge process
     (:mod:`qpik.service.bridge`): the loop reads and writes shared memory only.
@@ -45,6 +49,7 @@ class RemotePlant:
     """
 
     exact = False
+    realtime = True  # the robot keeps moving through deadlines the loop skips
 
     def __init__(self, n: int, dt: float, timeout: float = 0.1) -> None:
         self.n, self.dt, self.timeout = n, float(dt), float(timeout)
@@ -53,7 +58,7 @@ class RemotePlant:
         self._link = None
         self._bridge = None
 
-    def connect(self, cfg: dict, name: str, wait: float = 10.0) -> None:
+    def connect(self, cfg: dict, name: str, wait: float = 10.0) -> None:  # [s]
         """Start the bridge (``cfg``: its endpoints and credentials, see
         :func:`qpik.service.bridge.main`) and wait for the robot's first state.
 
@@ -76,16 +81,24 @@ class RemotePlant:
         proc.stdin.write(json.dumps({**cfg, "n": self.n, "link": link.name, "name": name,
                                      "period": self.dt}))  # fmt: skip
         proc.stdin.close()
-        deadline = time.monotonic() + wait
+        # Readiness, not a guess of how long the imports take: a loaded machine needs
+        # seconds for numpy and zenoh alone. The bridge says "ready" or "error: ...".
         with selectors.DefaultSelector() as sel:
             sel.register(proc.stdout, selectors.EVENT_READ)
-            line = proc.stdout.readline() if sel.select(wait) else ""
-        line = line.strip()
-        if line != "ready":
+            line = proc.stdout.readline() if sel.select(BRIDGE_START_S) else None
+        if line is None or line.strip() != "ready":
+            code = proc.poll()
             self.close()
+            if line is None:
+                raise QpikError(
+                    f"robot.interface: timed out after {BRIDGE_START_S:g} s waiting for the "
+                    "robot bridge process to start (is the machine overloaded?)"
+                )
             raise QpikError(
-                line.removeprefix("error: ") or "robot.interface: the robot bridge did not start"
+                line.strip().removeprefix("error: ")
+                or f"robot.interface: the robot bridge exited (code {code}) before it was ready"
             )
+        deadline = time.monotonic() + wait
         link.unlink()  # both processes have it mapped: nothing left behind in /dev/shm
         while not link.read_state(self._q, self._qvel):
             if time.monotonic() > deadline or proc.poll() is not None:

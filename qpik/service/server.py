@@ -42,7 +42,7 @@ from qpik.service.transport import ServiceUnavailable, dumps, key, open_session
 __all__ = ["Service", "ServiceUnavailable", "find_services"]
 
 #: [s] how long the loop process may take to build its robot and controller.
-START_TIMEOUT = 120.0
+START_TIMEOUT = 180.0  # [s] for the loop process (and a remote robot's bridge, 120 s of it)
 
 
 class Service:
@@ -60,6 +60,7 @@ class Service:
         self.dt = spec.dt
         self.checker = spec.robot()  # the request threads' own robot
         self.q0 = spec.start(self.checker)  # refuses a bad start before any process starts
+        spec.check(self.checker)  # and what the loop process would refuse
         self._check_lock = threading.Lock()
         self._post_lock = threading.Lock()
         self._goal_ids = 0
@@ -93,6 +94,10 @@ class Service:
         cfg = self.cfg
         auth = cfg.auth
         try:
+            if cfg.rerun != "off":
+                from qpik.service.live import check_viewer
+
+                check_viewer(cfg.rerun)  # before anything opens
             if cfg.low_latency:
                 self._latency_fd = hold_cpu_latency(0)
             if cfg.cpu is not None:
@@ -189,7 +194,10 @@ class Service:
         )  # fmt: skip
         pub.start()
         if not pub.ready.wait(START_TIMEOUT) or pub.error:
-            raise ConfigError(pub.error or "the service's loop process did not start")
+            raise ConfigError(
+                pub.error
+                or f"the service's loop process did not start: timed out after {START_TIMEOUT:g} s"
+            )
         self.ring.unlink()  # both processes have it mapped: no name left behind
 
     def _post(self, msg: tuple) -> None:
@@ -330,7 +338,7 @@ class Service:
         with self._check_lock:
             r = self.checker
             r.update(q)
-            p0, quat0 = r.position.copy(), r.quat()
+            p0, quat0 = r.position.copy(), r.quat()  # copies: the IK below moves r
             if msg.quat is not None:
                 quat = np.asarray(msg.quat, dtype=float)
                 quat /= np.linalg.norm(quat)
@@ -440,9 +448,11 @@ class Service:
     def _request_configure(self, msg: api.ConfigureRequest) -> dict:
         import copy
 
-        from qpik.config import parse_task_config
+        from qpik.config import change_resolver, parse_task_config
 
         data = copy.deepcopy(self._data)
+        if msg.resolver and "name" in msg.resolver:  # the old resolver's own fields go
+            change_resolver(data, msg.resolver["name"])
         for part in ("law", "resolver"):
             change = getattr(msg, part)
             if change:

@@ -56,6 +56,42 @@ class ServiceSpec:
     def robot(self) -> Robot:
         return build_robot(self.task, self.base_dir)
 
+    def deceleration(self, robot: Robot) -> np.ndarray:
+        """[rad/s^2] per joint: service.deceleration, else the QP's acceleration limits,
+        else 5.
+
+        Raises:
+            ConfigError: A list that is not one value per joint.
+        """
+        d = self.service.deceleration
+        if d is None:
+            accel = self.task.resolver.limits.acceleration
+            d = accel if self.task.resolver.name == "qp" and accel is not None else 5.0
+        if isinstance(d, list):
+            if len(d) != robot.n:
+                raise ConfigError(f"service.deceleration: needs {robot.n} values, got {len(d)}")
+            return np.asarray(d, dtype=float)
+        return np.full(robot.n, float(d))
+
+    def check(self, robot: Robot) -> None:
+        """Build once what the loop process builds from the file (controller, safety
+        filter, collision pairs, deceleration), so a file that cannot run is refused
+        before any session, process or shared memory exists.
+
+        Raises:
+            ConfigError: What cannot be built, naming the field.
+        """
+        from qpik.task import build_collision, build_safety
+
+        if self.task.simulation.script is not None:
+            raise ConfigError(
+                "simulation.script: a service switches on request (switch), not by script"
+            )
+        controller = build_controller(self.task, robot, self.dt)
+        build_safety(self.task, controller, self.dt)
+        build_collision(self.task, robot)
+        self.deceleration(robot)
+
     def start(self, robot: Robot) -> np.ndarray:
         """Where the arm starts: start.q, the IK of the reference's first pose, or the
         model's qpos0."""

@@ -17,14 +17,14 @@ endpoints it is given, another peer or a Zenoh router. Key expressions, under
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
 import os
 import re
-import tempfile
-from pathlib import Path
 from typing import Any
 
-from qpik.errors import QpikError
+from qpik.errors import ConfigError, QpikError
 
 __all__ = [
     "CONFIG_ENV",
@@ -49,6 +49,60 @@ class TransportError(QpikError):
 
 class ServiceUnavailable(QpikError):
     """No service of that name answered (not running, or not reachable from here)."""
+
+
+#: A service's name: one key chunk, no Zenoh wildcard (``*``, ``$``) or separator.
+SERVICE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
+_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws)/(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d+)(#\S*)?$")
+
+
+def check_service_name(what: str, name: Any) -> str:
+    """``name`` if it names one service (letters, digits, ``_ . -``; no wildcard).
+
+    Raises:
+        ConfigError: It does not (the message names ``what``, a flag or field).
+    """
+    if not isinstance(name, str) or not SERVICE_NAME.match(name):
+        raise ConfigError(
+            f"{what}: {name!r} is not a service name (1 to 64 letters, digits, _ . -; no wildcards)"
+        )
+    return name
+
+
+def check_endpoint(what: str, endpoint: Any) -> str:
+    """``endpoint`` if it is a Zenoh endpoint ``PROTO/HOST:PORT`` (port 1 to 65535) or
+    ``unixsock-stream/PATH``.
+
+    Raises:
+        ConfigError: It is not (the message names ``what``, a flag or field).
+    """
+    if isinstance(endpoint, str) and endpoint.startswith("unixsock-stream/") and endpoint[16:]:
+        return endpoint
+    m = _ENDPOINT.match(endpoint) if isinstance(endpoint, str) else None
+    if m is None:
+        raise ConfigError(
+            f"{what}: {endpoint!r} is not a Zenoh endpoint (PROTO/HOST:PORT with PROTO tcp, "
+            "udp, tls, quic or ws, e.g. tcp/127.0.0.1:7447)"
+        )
+    port = int(m[3])
+    if not 1 <= port <= 65535:
+        raise ConfigError(f"{what}: {endpoint!r}: port {port} is not in 1..65535")
+    return endpoint
+
+
+def check_seconds(what: str, value: Any) -> float:
+    """``value`` [s] as a float if it is a finite positive number.
+
+    Raises:
+        ConfigError: It is not (the message names ``what``).
+    """
+    try:
+        seconds = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{what}: a number of seconds, got {value!r}") from None
+    if not math.isfinite(seconds) or seconds <= 0:
+        raise ConfigError(f"{what}: a finite positive number of seconds, got {value!r}")
+    return seconds
 
 
 def key(service: str, *parts: str) -> str:
@@ -81,9 +135,20 @@ def open_session(
     ``require_auth`` it also refuses every participant that does not present them.
 
     Raises:
+        ConfigError: An endpoint that is not one (names ``listen`` or ``connect``), or a
+            user without a password.
         TransportError: Zenoh refused the config or could not listen (one line).
     """
     import zenoh
+
+    for what, endpoints in (("listen", listen), ("connect", connect)):
+        if endpoints is not None:
+            if isinstance(endpoints, str):
+                raise ConfigError(f"{what}: a list of endpoints, not the string {endpoints!r}")
+            for endpoint in endpoints:
+                check_endpoint(what, endpoint)
+    if (user is None) != (password is None):
+        raise ConfigError("user and password go together: give both or neither")
 
     config_file = config_file or os.environ.get(CONFIG_ENV) or None
     try:
@@ -97,26 +162,35 @@ def open_session(
             conf.insert_json5("listen/endpoints", json.dumps(listen))
         if connect is not None:
             conf.insert_json5("connect/endpoints", json.dumps(connect))
-        if user is not None and password is not None:
-            auth: dict[str, str] = {"user": user, "password": password}
-            if require_auth:
-                auth["dictionary_file"] = _dictionary(user, password)
-            conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
     except Exception as exc:
         raise TransportError(f"zenoh config: {_first_line(exc)}") from None
+    with contextlib.ExitStack() as stack:
+        try:
+            if user is not None and password is not None:
+                auth: dict[str, str] = {"user": user, "password": password}
+                if require_auth:
+                    auth["dictionary_file"] = stack.enter_context(_dictionary(user, password))
+                conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+        except Exception as exc:
+            raise TransportError(f"zenoh config: {_first_line(exc)}") from None
+        try:
+            return zenoh.open(conf)  # reads the dictionary here, before it is closed
+        except Exception as exc:
+            raise TransportError(f"cannot open a zenoh session: {_first_line(exc)}") from None
+
+
+@contextlib.contextmanager
+def _dictionary(user: str, password: str):
+    """The path of the one ``user:password`` line Zenoh checks peers against, for as long
+    as the context lasts: an anonymous in-memory file (``memfd``, read through
+    ``/proc/self/fd``), so the credentials never touch a disk and are gone with the
+    session's opening."""
+    fd = os.memfd_create("qpik-auth", os.MFD_CLOEXEC)
     try:
-        return zenoh.open(conf)
-    except Exception as exc:
-        raise TransportError(f"cannot open a zenoh session: {_first_line(exc)}") from None
-
-
-def _dictionary(user: str, password: str) -> str:
-    """A private file with the one ``user:password`` line Zenoh checks peers against."""
-    fd, path = tempfile.mkstemp(prefix="qpik-auth-", suffix=".txt")
-    with os.fdopen(fd, "w") as f:
-        f.write(f"{user}:{password}\n")
-    Path(path).chmod(0o600)
-    return path
+        os.write(fd, f"{user}:{password}\n".encode())
+        yield f"/proc/self/fd/{fd}"
+    finally:
+        os.close(fd)
 
 
 def _first_line(exc: BaseException) -> str:

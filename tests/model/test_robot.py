@@ -3,6 +3,8 @@ finite differences, limits, base placement and model errors."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import make_robot, random_q
@@ -270,3 +272,62 @@ def test_missing_body_for_a_frame_names_the_bodies(tmp_path):
     (tmp_path / "arm.urdf").write_text(URDF)
     with pytest.raises(RobotModelError, match=r"robot\.frame\.body.*l3"):
         Robot(tmp_path / "arm.urdf", "", frame=("nope", (0.0, 0.0, 0.0)))
+
+
+def test_quat_returns_a_value_no_later_call_changes(ur10, rng):
+    """Robot.quat() gives a new array (or writes the caller's own ``out``): a value kept
+    across another update and another quat() call is not overwritten. The service kept one
+    such buffer as a move's start orientation, and the reachability IK overwrote it."""
+    q0, q1 = random_q(ur10, rng), random_q(ur10, rng)
+    ur10.update(q0)
+    kept = ur10.quat()
+    expected = kept.copy()
+    ur10.update(q1)
+    later = ur10.quat()
+    np.testing.assert_array_equal(kept, expected)
+    assert not np.allclose(later, expected)
+    out = np.zeros(4)
+    assert ur10.quat(out) is out
+    np.testing.assert_array_equal(out, later)
+    ur10.update(q0)  # fk gives copies too
+    p, quat = ur10.fk(q1)
+    ur10.update(q0)
+    np.testing.assert_array_equal(quat, later)
+    assert not np.allclose(p, ur10.position)
+
+
+def _arm(tmp_path, joint: str, extra: str = "") -> Path:
+    xml = tmp_path / "arm.xml"
+    xml.write_text(
+        f"""<mujoco><compiler angle="radian"/><worldbody>
+        <body name="l1">{joint}<geom type="capsule" size="0.05" fromto="0 0 0 0.3 0 0"/>
+          <site name="tip" pos="0.3 0 0"/></body></worldbody>{extra}</mujoco>"""
+    )
+    return xml
+
+
+def test_a_joint_range_with_min_above_max_is_refused(tmp_path):
+    """range="1 -1" on a chain joint (which MuJoCo's autolimits would load as a joint with
+    no limits at all): one line naming the joint and its range."""
+    xml = _arm(tmp_path, '<joint name="j1" axis="0 0 1" range="1 -1"/>')
+    with pytest.raises(RobotModelError, match=r"joint 'j1'.*\[1, -1\].*min above max"):
+        Robot(xml, "tip")
+
+
+def test_a_velocity_limit_for_a_joint_the_model_lacks_is_refused(tmp_path):
+    """A qpik:velocity_limit numeric naming no joint of the model is a typo: refused."""
+    xml = _arm(
+        tmp_path, '<joint name="j1" axis="0 0 1"/>',
+        '<custom><numeric name="qpik:velocity_limit:j9" data="1.0"/></custom>',
+    )  # fmt: skip
+    with pytest.raises(RobotModelError, match="'j9'.*does not have"):
+        Robot(xml, "tip")
+
+
+@pytest.mark.parametrize(("value", "why"), [("fast", "not a number"), ("-1.5", "positive")])
+def test_a_urdf_velocity_limit_that_is_not_a_speed_is_refused(tmp_path, value, why):
+    """<limit velocity="fast"> or a negative one on a chain joint: refused in one line that
+    names the joint, not skipped (the joint would silently run without a limit)."""
+    (tmp_path / "arm.urdf").write_text(URDF.replace('velocity="1.5"', f'velocity="{value}"'))
+    with pytest.raises(RobotModelError, match=f"joint 'j2'.*{why}"):
+        Robot(tmp_path / "arm.urdf", "", frame=("l3", (0.3, 0.0, 0.0)))

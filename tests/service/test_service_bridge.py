@@ -79,3 +79,20 @@ def test_commands_reach_the_bridge_once_and_in_order(link_pair):
     time.sleep(0.02)
     bridge.write_state(2, 0.0, np.zeros(6), np.zeros(6))
     assert loop.max_gap >= 0.02
+
+
+def test_a_bridge_that_does_not_start_in_time_says_it_timed_out(monkeypatch):
+    """The bridge process waits on its readiness line, with a bound: past it, one line
+    that says it timed out and how long it waited, and no bridge process left."""
+    from qpik.errors import QpikError
+    from qpik.service import remote
+
+    monkeypatch.setattr(remote, "BRIDGE_START_S", 0.001)  # [s] less than its imports take
+    plant = remote.RemotePlant(6, 0.001)
+    with pytest.raises(QpikError, match=r"timed out after 0.001 s waiting for the robot bridge"):
+        plant.connect({"connect": ["tcp/127.0.0.1:9"], "listen": []}, "nobody")
+    import os
+
+    from servicekit import descendants
+
+    assert not [c for c in descendants(os.getpid()).values() if "qpik.service.bridge" in c]

@@ -141,6 +141,9 @@ BAD = [
         "task.robot",
     ),
     ("teleport", b"{}", "unknown request"),
+    ("move", b"[" * 100_000 + b"]" * 100_000, "nested too deeply"),
+    ("configure", b'{"resolver": {"name": "pinv", "solver": "osqp"}}', "solver is not a field"),
+    ("configure", b'{"resolver": {"name": "dls", "limits": {}}}', "limits is not a field"),
 ]
 
 
@@ -184,7 +187,8 @@ def test_sigterm_stops_at_rest_and_leaves_a_readable_recording(launch, clients, 
     assert proc.wait(timeout=30) == 0
     assert "at rest" in proc.output and "NOT" not in proc.output
     wait_until(lambda: finals, 2.0)
-    assert not np.any(finals[-1]["qd"])
+    assert np.max(np.abs(finals[-1]["qd"])) < 1e-3  # [rad/s] the loop's AT_REST_QVEL
+    assert np.max(np.abs(finals[-1]["qvel"])) < 1e-3  # measured, not only commanded
     rows = list(csv.DictReader((rec / "steps.csv").open()))
     assert len(rows) > 500 and rows[-1]["mode"] == "hold"
     steps = np.array([int(r["step"]) for r in rows])

@@ -283,9 +283,10 @@ class QPResolver(Resolver):
         """The box of the last :meth:`solve` (buffers)."""
         return self.box.lb, self.box.ub
 
-    def reset(self) -> None:
-        """Start a run at rest: the previous command (for acceleration limits) is zero."""
-        self._prev = np.zeros(self.n)
+    def reset(self, last: np.ndarray | None = None) -> None:
+        """Start a run: the previous command (for acceleration limits) is ``last`` [rad/s],
+        the command actually sent before this resolver took over, or zero (at rest)."""
+        self._prev = np.zeros(self.n) if last is None else np.array(last, dtype=float)
 
     # ------------------------------------------------------------ formulation
     def _least_squares(self, J, v, q0, reg):

@@ -328,6 +328,12 @@ def test_summary_reports_the_comparison():
         ("daqp", {"nope": 1.0}, "daqp has no option 'nope'"),
         ("daqp", {"primal_tol": "x"}, "resolver.solver_options.primal_tol"),
         ("proxqp", {"nope": 1}, "proxqp has no option 'nope'"),
+        # Values each solver takes at set-up, or not, but cannot solve with:
+        ("osqp", {"eps_abs": -1.0}, "resolver.solver_options.eps_abs: osqp refuses -1.0"),
+        ("osqp", {"max_iter": 0}, "resolver.solver_options.max_iter: osqp refuses 0"),
+        ("proxqp", {"eps_abs": -1.0}, "resolver.solver_options.eps_abs: proxqp cannot solve"),
+        ("daqp", {"iter_limit": 0}, "resolver.solver_options.iter_limit: daqp cannot solve"),
+        ("clarabel", {"max_iter": 0}, "resolver.solver_options.max_iter: clarabel cannot"),
     ],
 )
 def test_bad_solver_options_are_config_errors(ur10, solver, options, message):

@@ -117,8 +117,29 @@ def make_backend(
     if backend in ("direct", "auto") and solver in DIRECT:
         for name in DIRECT[solver]:
             try:
-                return BACKENDS[name](solver, options, context)
+                made = BACKENDS[name](solver, options, context)
             except RuntimeError:  # not usable here (e.g. DAQP's C path): the next one
                 continue
-    name = "mink" if backend == "mink" else "qpsolvers"
-    return BACKENDS[name](solver, options, context)
+            return _probed(made, BACKENDS[name], solver, options, context)
+    cls = BACKENDS["mink" if backend == "mink" else "qpsolvers"]
+    return _probed(cls(solver, options, context), cls, solver, options, context)
+
+
+def _probed(made: QPBackend, cls: type[QPBackend], solver: str, options, context) -> QPBackend:
+    """``made``, once it solves :meth:`QPBackend.probe` with the user's options: a value
+    that a solver accepts at set-up but cannot solve with (a negative tolerance, no
+    iterations) is a one-line ConfigError naming the option, not a failed step each step.
+
+    Raises:
+        ConfigError: The options make the solver fail; the first option that fails alone
+            is named.
+    """
+    if not options or cls(solver, options, context).probe():  # a throwaway: no warm start
+        return made
+    for key, value in options.items():
+        alone = cls(solver, {key: value}, context)
+        if not alone.probe():
+            raise ConfigError(
+                f"resolver.solver_options.{key}: {solver} cannot solve with {value!r}"
+            )
+    raise ConfigError(f"resolver.solver_options: {solver} cannot solve with these options")

@@ -16,6 +16,9 @@ place where the resolver has bound them to it (:meth:`QPBackend.bind`).
 from __future__ import annotations
 
 import abc
+import contextlib
+import os
+import sys
 from collections.abc import Iterable
 from typing import Any, ClassVar, NamedTuple
 
@@ -23,7 +26,7 @@ import numpy as np
 
 from qpik.errors import ConfigError
 
-__all__ = ["SOLVER_OPTIONS", "BackendContext", "QPBackend", "check_options"]
+__all__ = ["SOLVER_OPTIONS", "BackendContext", "QPBackend", "check_options", "quiet_stdout"]
 
 #: qpik's tuned options per solver (qpsolvers keyword names), for accuracy at IK scale:
 #: each solver agrees with a closed-form solution to about 1e-10 relative (OSQP 1e-8).
@@ -68,6 +71,21 @@ class BackendContext(NamedTuple):
     model: Any = None
 
 
+@contextlib.contextmanager
+def quiet_stdout():
+    """Send the process's stdout (file descriptor 1, where C libraries print) to
+    /dev/null for the block."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def check_options(solver: str, given: dict[str, Any], known: Iterable[str]) -> None:
     """Raise a one-line ConfigError naming the first option ``solver`` does not know."""
     known = sorted(set(known))
@@ -101,6 +119,19 @@ class QPBackend(abc.ABC):
         self.user_options = dict(options or {})
         self.options = {**SOLVER_OPTIONS.get(solver, {}), **self.user_options}
         self.context = context
+
+    def probe(self) -> bool:
+        """Whether the backend solves ``min 1/2 |x|^2 + 1.x`` s.t. ``-1 <= x <= 1`` (one
+        variable a joint; the minimiser is ``x = -1``) to 1e-3 with its options. The solve
+        may raise or return None for options the solver refuses: both are a no."""
+        n = self.context.n
+        lb, ub = -np.ones(n), np.ones(n)
+        try:
+            with quiet_stdout():  # C solvers print their complaints to file descriptor 1
+                x = self.solve(np.eye(n), np.ones(n), None, None, lb, ub, True)
+        except Exception:
+            return False
+        return x is not None and bool(np.all(np.abs(np.asarray(x) + 1.0) < 1e-3))
 
     def bind(self, data: np.ndarray) -> None:  # noqa: B027 (optional hook)
         """The resolver's bound buffer (2, n + rows) (:class:`~qpik.resolvers.qp.bounds.JointBox`):

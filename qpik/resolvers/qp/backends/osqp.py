@@ -7,7 +7,12 @@ from typing import Any
 import numpy as np
 
 from qpik.errors import ConfigError
-from qpik.resolvers.qp.backends.base import BackendContext, QPBackend, check_options
+from qpik.resolvers.qp.backends.base import (
+    BackendContext,
+    QPBackend,
+    check_options,
+    quiet_stdout,
+)
 
 __all__ = ["OsqpBackend"]
 
@@ -29,7 +34,13 @@ class OsqpBackend(QPBackend):
         self._osqp = osqp
         self._sp = sp
         self._work: dict[tuple[int, int, int], tuple[Any, tuple, tuple]] = {}
-        # Validate the options on a one-variable problem: OSQP checks names and types.
+        # Validate the options on a one-variable problem: OSQP checks names and types (and
+        # prints its complaints from C, which go nowhere here).
+        with quiet_stdout():
+            self._check(osqp, sp)
+
+    def _check(self, osqp, sp) -> None:
+        """Refuse the options OSQP does not know, or refuses at set-up, naming the first."""
         probe = osqp.OSQP()
         one = sp.csc_matrix(np.eye(1))
         try:
@@ -41,8 +52,20 @@ class OsqpBackend(QPBackend):
                 P=one, q=np.zeros(1), A=one, l=-np.ones(1), u=np.ones(1),
                 **{"verbose": False, **self.options},
             )  # fmt: skip
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, osqp.OSQPException) as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            if isinstance(exc, osqp.OSQPException):  # its settings check: name the key
+                for key, value in self.user_options.items():
+                    try:
+                        osqp.OSQP().setup(
+                            P=one, q=np.zeros(1), A=one, l=-np.ones(1), u=np.ones(1),
+                            verbose=False, **{key: value},
+                        )  # fmt: skip
+                    except Exception:
+                        raise ConfigError(
+                            f"resolver.solver_options.{key}: osqp refuses {value!r}"
+                        ) from None
+                first = f"OSQP's settings check failed (code {first})"
             raise ConfigError(f"resolver.solver_options: osqp refuses them: {first}") from None
 
     def _workspace(self, key, H, c, Ac, l, u):

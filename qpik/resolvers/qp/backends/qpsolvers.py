@@ -2,36 +2,18 @@
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
 import warnings
 
 import numpy as np
 
 from qpik.errors import ConfigError
-from qpik.resolvers.qp.backends.base import BackendContext, QPBackend
+from qpik.resolvers.qp.backends.base import BackendContext, QPBackend, quiet_stdout
 
 __all__ = ["QpsolversBackend", "probe_options"]
 
 #: Solvers whose native library prints a banner to stdout on first use (HiGHS: two lines
 #: of copyright): qpik makes that first use at construction, with stdout closed.
 _BANNER_SOLVERS = ("highs",)
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """Send the process's stdout (file descriptor 1, where C libraries print) to
-    /dev/null for the block."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def probe_options(solver: str, options: dict) -> None:
@@ -69,7 +51,7 @@ class QpsolversBackend(QPBackend):
         if self.user_options:
             probe_options(solver, self.options)
         if solver in _BANNER_SOLVERS:
-            with _quiet_stdout():
+            with quiet_stdout():
                 probe_options(solver, self.options)
 
     def solve(self, H, c, A, b, lb, ub, hessian_changed, G=None, h=None):
