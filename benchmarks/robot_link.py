@@ -55,8 +55,7 @@ class _Inline:
     def __init__(self, port: int, n: int) -> None:
         import zenoh
 
-        from qpik.service.remote import pack_command, unpack
-        from qpik.service.transport import key, open_session
+        from qpik.service.transport import key, open_session, pack_command, unpack
 
         self.session = open_session(["tcp/127.0.0.1:0"], [f"tcp/127.0.0.1:{port}"])
         self.sub = self.session.declare_subscriber(

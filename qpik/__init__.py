@@ -15,41 +15,132 @@ Quick use::
     print(results.summary()["max_e_pos"])
 """
 
-from qpik.config import TaskConfig, load_task_config, parse_task_config
-from qpik.errors import (
-    ConfigError,
-    ControlError,
-    InvalidTarget,
-    NonFiniteCommand,
-    QpikError,
-    RobotModelError,
-    SingularConfiguration,
-    StartError,
-)
-from qpik.laws import LAWS, AngleAxisLaw, EulerLaw, Gains, Law, OpenLoopLaw, Problem, QuaternionLaw
-from qpik.model.objectives import OBJECTIVES, ConditionNumber, JointCentering, Manipulability
-from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
-from qpik.record.results import Results
-from qpik.reference import Reference, Sample, Target, seed_reference, waypoint_reference
-from qpik.resolvers import (
-    RESOLVERS,
-    DampedLeastSquares,
-    InverseResolver,
-    PseudoinverseResolver,
-    QPLimits,
-    QPResolver,
-    QPStatus,
-    Resolver,
-)
-from qpik.run.controller import Controller
-from qpik.run.kinematic import KinematicPlant
-from qpik.run.physics import PhysicsParams, PhysicsPlant
-from qpik.run.plant import Measurement, Plant
-from qpik.run.stepper import Stepper, Tracking, follow
-from qpik.sinks.files import write_results
-from qpik.task import Task, build_task, load_task, run_task
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+#: Where each public name lives: imported on first use, so that a script that only
+#: talks to a service (``from qpik.client import Client``) loads neither numba nor
+#: MuJoCo, and ``import qpik`` costs what the names used cost.
+_WHERE: dict[str, str] = {
+    "TaskConfig": "qpik.config",
+    "load_task_config": "qpik.config",
+    "parse_task_config": "qpik.config",
+    "ConfigError": "qpik.errors",
+    "ControlError": "qpik.errors",
+    "InvalidArgument": "qpik.errors",
+    "InvalidTarget": "qpik.errors",
+    "NonFiniteCommand": "qpik.errors",
+    "QpikError": "qpik.errors",
+    "RobotModelError": "qpik.errors",
+    "SingularConfiguration": "qpik.errors",
+    "StartError": "qpik.errors",
+    "AngleAxisLaw": "qpik.laws",
+    "EulerLaw": "qpik.laws",
+    "Gains": "qpik.laws",
+    "LAWS": "qpik.laws",
+    "Law": "qpik.laws",
+    "OpenLoopLaw": "qpik.laws",
+    "Problem": "qpik.laws",
+    "QuaternionLaw": "qpik.laws",
+    "ConditionNumber": "qpik.model.objectives",
+    "JointCentering": "qpik.model.objectives",
+    "Manipulability": "qpik.model.objectives",
+    "OBJECTIVES": "qpik.model.objectives",
+    "BUILTIN_ROBOTS": "qpik.model.robot",
+    "Robot": "qpik.model.robot",
+    "builtin_robot_path": "qpik.model.robot",
+    "Results": "qpik.record.results",
+    "Reference": "qpik.reference",
+    "Sample": "qpik.reference",
+    "Target": "qpik.reference",
+    "seed_reference": "qpik.reference",
+    "waypoint_reference": "qpik.reference",
+    "DampedLeastSquares": "qpik.resolvers",
+    "InverseResolver": "qpik.resolvers",
+    "PseudoinverseResolver": "qpik.resolvers",
+    "QPLimits": "qpik.resolvers",
+    "QPResolver": "qpik.resolvers",
+    "QPStatus": "qpik.resolvers",
+    "RESOLVERS": "qpik.resolvers",
+    "Resolver": "qpik.resolvers",
+    "Controller": "qpik.run.controller",
+    "KinematicPlant": "qpik.run.kinematic",
+    "PhysicsParams": "qpik.run.physics",
+    "PhysicsPlant": "qpik.run.physics",
+    "Measurement": "qpik.run.plant",
+    "Plant": "qpik.run.plant",
+    "Stepper": "qpik.run.stepper",
+    "Tracking": "qpik.run.stepper",
+    "follow": "qpik.run.stepper",
+    "write_results": "qpik.sinks.files",
+    "Task": "qpik.task",
+    "build_task": "qpik.task",
+    "load_task": "qpik.task",
+    "run_task": "qpik.task",
+}
+
+if TYPE_CHECKING:  # the static view, for type checkers and editors
+    from qpik.config import TaskConfig, load_task_config, parse_task_config
+    from qpik.errors import (
+        ConfigError,
+        ControlError,
+        InvalidTarget,
+        NonFiniteCommand,
+        QpikError,
+        RobotModelError,
+        SingularConfiguration,
+        StartError,
+    )
+    from qpik.laws import (
+        LAWS,
+        AngleAxisLaw,
+        EulerLaw,
+        Gains,
+        Law,
+        OpenLoopLaw,
+        Problem,
+        QuaternionLaw,
+    )
+    from qpik.model.objectives import OBJECTIVES, ConditionNumber, JointCentering, Manipulability
+    from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
+    from qpik.record.results import Results
+    from qpik.reference import Reference, Sample, Target, seed_reference, waypoint_reference
+    from qpik.resolvers import (
+        RESOLVERS,
+        DampedLeastSquares,
+        InverseResolver,
+        PseudoinverseResolver,
+        QPLimits,
+        QPResolver,
+        QPStatus,
+        Resolver,
+    )
+    from qpik.run.controller import Controller
+    from qpik.run.kinematic import KinematicPlant
+    from qpik.run.physics import PhysicsParams, PhysicsPlant
+    from qpik.run.plant import Measurement, Plant
+    from qpik.run.stepper import Stepper, Tracking, follow
+    from qpik.sinks.files import write_results
+    from qpik.task import Task, build_task, load_task, run_task
+
+
+def __getattr__(name: str) -> Any:
+    """A public name of :data:`__all__`, imported from its module on first use."""
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module 'qpik' has no attribute {name!r}")
+    value = getattr(importlib.import_module(where), name)
+    globals()[name] = value  # next time without this call
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "BUILTIN_ROBOTS",
@@ -64,6 +155,7 @@ __all__ = [
     "DampedLeastSquares",
     "EulerLaw",
     "Gains",
+    "InvalidArgument",
     "InvalidTarget",
     "InverseResolver",
     "JointCentering",

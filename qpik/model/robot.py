@@ -456,10 +456,6 @@ class Robot:
         _jacobian_derivative_inner(np.ascontiguousarray(J), np.ascontiguousarray(A), g)
         return g
 
-    def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
-        """Whether ``q`` lies inside the position limits (widened by ``tol``)."""
-        return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
-
     def outside_limits(self, q: np.ndarray, tol: float = 0.0) -> str:
         """The joints of ``q`` outside the position limits (widened by ``tol``), each with
         its value and limits, e.g. ``elbow_joint 3.5 outside [-3.142, 3.142] rad``; ``""``

@@ -32,9 +32,8 @@ import time
 import numpy as np
 
 from qpik.errors import QpikError
-from qpik.service.remote import pack_command, unpack
 from qpik.service.ring import shared_block
-from qpik.service.transport import key, open_session
+from qpik.service.transport import key, open_session, pack_command, unpack
 
 __all__ = ["MARGIN_NS", "POLL_NS", "RobotLink", "main"]
 

@@ -100,7 +100,6 @@ class Client:
         self._states: list[queue.Queue] = []
         self._lock = threading.Lock()
         self._sub = None
-        self._last_state: dict | None = None
         self._callbacks: list[Callable[[dict], None]] = []
         self._queriers: dict[str, Any] = {}  # per request kind, declared on first use
 
@@ -339,7 +338,6 @@ class Client:
             state = json.loads(sample.payload.to_bytes())
         except ValueError:
             return
-        self._last_state = state
         with self._lock:
             queues, callbacks = list(self._states), list(self._callbacks)
         for q in queues:

@@ -219,13 +219,13 @@ class ServiceDriver:
             self._start_goal(goal)
             self._track(ref, k, t, "pose")
         elif kind == "task":
-            _, goal, ref, q_start, approach = request
+            _, goal, ref, q_start = request
             self._start_goal(goal)
             if q_start is None:
                 self._track(ref, k, t, "task")
-            else:  # move to the path's start first
+            else:  # move to the path's start first (its duration from the joint speeds)
                 self._pending_ref = ref
-                self._start_joints(q, t, q_start, approach, mode="joints")
+                self._start_joints(q, t, q_start, None, mode="joints")
         elif kind == "joints":
             _, goal, q_goal, duration = request
             self._start_goal(goal)

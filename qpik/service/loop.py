@@ -164,7 +164,7 @@ class Loop:
             gid, arrays = msg[1], msg[2]
             ref = Reference(self.dt, *arrays)
             goal = Goal(gid, "move" if kind == "pose" else "task")
-            d.post(("pose", goal, ref) if kind == "pose" else ("task", goal, ref, msg[3], None))
+            d.post(("pose", goal, ref) if kind == "pose" else ("task", goal, ref, msg[3]))
         elif kind == "joints":
             d.post(("joints", Goal(msg[1], "joints"), msg[2], msg[3]))
         elif kind == "configure":  # built in pieces after the next steps (_configure)
@@ -325,8 +325,6 @@ class Loop:
         except Exception as exc:  # the loop must never die silently
             self._failed = f"the control loop stopped: {type(exc).__name__}: {exc}"
             driver.last[:] = 0.0
-        finally:
-            pass
 
     def _resting(self) -> bool:
         """Whether the arm is at rest: every measured joint speed [rad/s], and every joint's
@@ -338,7 +336,7 @@ class Loop:
 
     def _write_row(self, k: int, start: int, busy: int, lateness: int) -> None:
         """Step ``k``'s row of the ring beside what the stepper wrote (a few stores), and
-        the strings the io process needs when they change."""
+        the strings the service process needs when they change."""
         d, c, ring = self.driver, self._row_cols, self.ring
         row = ring.rows[k % ring.size]
         m = self.stepper.measurement

@@ -36,7 +36,6 @@ __all__ = ["GOAL_STATUS", "MODES", "Channel", "Publisher", "StateFormatter"]
 #: Mode and goal-status codes in the ring.
 MODES = ["hold", "joints", "pose", "twist", "task", "stop", "estop", "robot_stale", "overrun"]
 GOAL_STATUS = ["active", "reached", "done", "failed", "preempted"]
-GOAL_KINDS = ["move", "task", "joints"]
 
 
 class Channel:

@@ -1,5 +1,5 @@
 """What a service did, recorded as a batch run is (``steps.csv``, ``summary.json``,
-``run.rrd``), appended in chunks by the io process from the loop's step ring: a killed
+``run.rrd``), appended in chunks by the service process from the loop's step ring: a killed
 service loses the chunk being gathered (and one still being written), and neither the loop
 nor the state stream waits on a file: the publisher hands each whole chunk to a writer
 thread (the first chunk, which opens the Rerun recording, took 0.3 s, later ones 30 ms,
@@ -107,7 +107,7 @@ class RowRecorder:
         self._pending: list[np.ndarray] = []
         self._rows = 0
         self.rows_written = 0
-        self.dropped = 0  # ring rows the io process could not read in time
+        self.dropped = 0  # ring rows the service process could not read in time
         self._header_done = False
         self._rec = None
         # Loop timing of every step seen (for summary.json), bounded.

@@ -12,27 +12,7 @@ from qpik.errors import QpikError
 from qpik.run.plant import Measurement
 from qpik.service.transport import key
 
-__all__ = ["RemotePlant", "pack_command", "pack_state", "unpack"]
-
-
-def pack_state(seq: int, stamp: float, q: np.ndarray, qvel: np.ndarray) -> bytes:
-    """The robot's state message: little-endian float64 ``[seq, stamp, q (n), qvel (n)]``
-    (seq a step counter, stamp [s] the robot's ``time.time()``, q [rad], qvel [rad/s])."""
-    return np.concatenate(([seq, stamp], q, qvel)).astype("<f8").tobytes()
-
-
-def pack_command(seq: int, echo: int, qd: np.ndarray) -> bytes:
-    """The service's command message: little-endian float64 ``[seq, echo, qd (n)]`` (echo:
-    the seq of the last state it had, for the round trip; qd [rad/s])."""
-    return np.concatenate(([seq, echo], qd)).astype("<f8").tobytes()
-
-
-def unpack(payload: bytes, n: int) -> np.ndarray | None:
-    """The float64 vector of a message of ``n`` values (None if it is not one)."""
-    if len(payload) != 8 * n:
-        return None
-    v = np.frombuffer(payload, dtype="<f8")
-    return v if np.isfinite(v).all() else None
+__all__ = ["RemotePlant"]
 
 
 #: [s] how long the bridge process may take to start (imports, its Zenoh session).

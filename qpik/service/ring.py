@@ -1,5 +1,6 @@
 """The loop's step ring in shared memory: one float64 row per control step, written by the
-loop process, read by the io process (the state stream, status replies, the recording).
+loop process, read by the service process (the state stream, status replies, the
+recording), which creates it.
 
 The loop writes row ``k % size`` (the stepper's :class:`~qpik.record.StepLog` arrays are
 views of the ring's columns, so recording costs the loop nothing beyond the stepper's own
@@ -24,7 +25,7 @@ __all__ = ["HEADER", "SCALARS", "Layout", "StepRing", "shared_block"]
 
 #: The per-step scalars, in column order.
 SCALARS = [
-    "k", "t", "mode", "goal_id", "goal_status", "goal_e_pos", "goal_e_ori", "law",
+    "k", "t", "mode", "goal_id", "goal_status", "goal_e_pos", "goal_e_ori",
     "resolver", "qp_status", "qp_n_active", "safety", "safety_scale", "safety_cond",
     "step_ns", "cycle_ns", "has_ref", "start_ns", "busy_ns", "late_ns",
     "min_distance", "closest_pair",
@@ -84,7 +85,7 @@ def shared_block(nbytes: int, name: str | None = None) -> tuple[shared_memory.Sh
 
 
 class StepRing:
-    """The shared ring (create it in the loop process, attach by name in the reader).
+    """The shared ring (the service process creates it, the loop process attaches by name).
 
     Args:
         n: Joints. size: Rows. name: Attach to an existing ring of this name.

@@ -12,9 +12,8 @@ import time
 import numpy as np
 
 from qpik.run.physics import PhysicsParams, PhysicsPlant
-from qpik.service.remote import pack_state, unpack
 from qpik.service.spec import ServiceSpec
-from qpik.service.transport import key, open_session
+from qpik.service.transport import key, open_session, pack_state, unpack
 
 __all__ = ["RobotSim"]
 

@@ -24,6 +24,8 @@ import os
 import re
 from typing import Any
 
+import numpy as np
+
 from qpik.errors import ConfigError, QpikError
 
 __all__ = [
@@ -34,6 +36,9 @@ __all__ = [
     "dumps",
     "key",
     "open_session",
+    "pack_command",
+    "pack_state",
+    "unpack",
 ]
 
 #: Where a service listens, and a client connects, unless told otherwise.
@@ -70,8 +75,8 @@ def check_service_name(what: str, name: Any) -> str:
 
 
 def check_endpoint(what: str, endpoint: Any) -> str:
-    """``endpoint`` if it is a Zenoh endpoint ``PROTO/HOST:PORT`` (port 1 to 65535) or
-    ``unixsock-stream/PATH``.
+    """``endpoint`` if it is a Zenoh endpoint ``PROTO/HOST:PORT`` (port 0 to 65535; 0 to
+    listen on any free one) or ``unixsock-stream/PATH``.
 
     Raises:
         ConfigError: It is not (the message names ``what``, a flag or field).
@@ -85,8 +90,8 @@ def check_endpoint(what: str, endpoint: Any) -> str:
             "udp, tls, quic or ws, e.g. tcp/127.0.0.1:7447)"
         )
     port = int(m[3])
-    if not 1 <= port <= 65535:
-        raise ConfigError(f"{what}: {endpoint!r}: port {port} is not in 1..65535")
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"{what}: {endpoint!r}: port {port} is not in 0..65535")
     return endpoint
 
 
@@ -105,6 +110,26 @@ def check_seconds(what: str, value: Any) -> float:
     return seconds
 
 
+def pack_state(seq: int, stamp: float, q: np.ndarray, qvel: np.ndarray) -> bytes:
+    """The robot's state message: little-endian float64 ``[seq, stamp, q (n), qvel (n)]``
+    (seq a step counter, stamp [s] the robot's ``time.time()``, q [rad], qvel [rad/s])."""
+    return np.concatenate(([seq, stamp], q, qvel)).astype("<f8").tobytes()
+
+
+def pack_command(seq: int, echo: int, qd: np.ndarray) -> bytes:
+    """The service's command message: little-endian float64 ``[seq, echo, qd (n)]`` (echo:
+    the seq of the last state it had, for the round trip; qd [rad/s])."""
+    return np.concatenate(([seq, echo], qd)).astype("<f8").tobytes()
+
+
+def unpack(payload: bytes, n: int) -> np.ndarray | None:
+    """The float64 vector of a message of ``n`` values (None if it is not one)."""
+    if len(payload) != 8 * n:
+        return None
+    v = np.frombuffer(payload, dtype="<f8")
+    return v if np.isfinite(v).all() else None
+
+
 def key(service: str, *parts: str) -> str:
     """The key expression ``qpik/<service>/<parts...>``."""
     return "/".join(("qpik", service, *parts))
@@ -112,7 +137,7 @@ def key(service: str, *parts: str) -> str:
 
 def dumps(value: Any) -> bytes:
     """Compact JSON (non-finite floats as null)."""
-    from qpik.sinks.files import json_safe
+    from qpik._json import json_safe
 
     return json.dumps(json_safe(value), separators=(",", ":"), allow_nan=False).encode()
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from qpik._json import json_safe
 from qpik.record.results import Results
 
 __all__ = [
@@ -90,14 +91,3 @@ def write_results(results: Results, out: str | Path) -> list[Path]:
     summary = out / "summary.json"
     summary.write_text(json.dumps(json_safe(results.summary()), indent=2, allow_nan=False) + "\n")
     return [summary, steps]
-
-
-def json_safe(value):
-    """Non-finite floats (e.g. cond at a singularity) as null, recursively."""
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value

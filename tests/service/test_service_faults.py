@@ -144,7 +144,7 @@ NOBODY = endpoint(free_port())  # nothing listens there
         (["robot-sim", "--user", "op"], "user and password go together"),
         (["client", "status", "-s", "*"], "service: '*' is not a service name"),
         (["client", "status", "--connect", "bogus"], "connect: 'bogus' is not a Zenoh endpoint"),
-        (["client", "status", "--connect", "tcp/127.0.0.1:99999"], "port 99999 is not in"),
+        (["client", "status", "--connect", "tcp/127.0.0.1:99999"], "port 99999 is not in 0..65535"),
         (["router", "--listen", "tcp/127.0.0.1:99999"], "listen: 'tcp/127.0.0.1:99999'"),
         (["client", "watch", "--seconds", "nan"], "--seconds: a finite positive number"),
         (["client", "move", "0.5 0 1.1", "--duration", "nan", "--connect", NOBODY],

@@ -171,7 +171,6 @@ class QPResolver(Resolver):
         self.limits = limits or QPLimits()
         self.on_failure = on_failure
         self.fallback_damping = float(fallback_damping)
-        self.backend_name = backend
         self.collision = collision
         if scaling not in ("none", "direction"):
             raise ConfigError(f"resolver.scaling: 'none' or 'direction', got {scaling!r}")

@@ -6,7 +6,7 @@ Every backend solves
                                     lb <= x <= ub
 
 and returns ``x`` or ``None`` (infeasible, or the solver failed). The inequality rows
-``G x <= h`` are the collision constraints (:mod:`qpik.resolvers.qp.collision`); a row
+``G x <= h`` are the collision dampers (:class:`qpik.model.collision.DistanceRows`); a row
 with ``h = +inf`` (a pair out of detection range) constrains nothing. A backend keeps one
 workspace per problem shape ``(variables, equality rows, inequality rows)``. The resolver owns every
 array it passes; a backend may keep a workspace across steps, and reads the bounds in
@@ -107,7 +107,8 @@ class QPBackend(abc.ABC):
         context: The problem's sizes, see :class:`BackendContext`.
     """
 
-    #: Registry name (``resolver.backend`` picks by kind, see :mod:`.registry`).
+    #: Registry name (``resolver.backend`` picks by kind, see
+    #: :func:`qpik.resolvers.qp.backends.make_backend`).
     name: ClassVar[str]
     #: Active simple bounds at the last solution, where the solver reports them (else None).
     last_active: int | None = None
