@@ -43,3 +43,42 @@ def random_q(robot: Robot, rng: np.random.Generator) -> np.ndarray:
     lo = np.maximum(robot.q_min, -np.pi)
     hi = np.minimum(robot.q_max, np.pi)
     return rng.uniform(lo, hi)
+
+
+#: The test folders whose tests start processes (services, robots, the CLI's runs and
+#: benchmarks): ``pytest -m "not slow"`` leaves them out for quick feedback.
+SLOW = ("tests/service/", "tests/bench/", "tests/cli/")
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Mark the tests of the :data:`SLOW` folders ``slow``."""
+    for item in items:
+        if item.nodeid.startswith(SLOW):
+            item.add_marker(pytest.mark.slow)
+
+
+@pytest.fixture(scope="session")
+def shipped_run(tmp_path_factory):
+    """``shipped_run(name)``: the output folder of ``qpik run tasks/NAME.yaml`` and the
+    command's output, run once per test session (the golden figures and the CLI's checks
+    of the written files share it: each shipped task runs once)."""
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from qpik.cli import app
+
+    tasks = Path(__file__).resolve().parent.parent / "tasks"
+    done: dict[str, tuple[Path, object]] = {}
+
+    def run(name: str):
+        if name not in done:
+            out = tmp_path_factory.mktemp("shipped") / name
+            result = CliRunner().invoke(
+                app, ["run", str(tasks / f"{name}.yaml"), "--out", str(out)]
+            )
+            assert result.exit_code == 0, result.output
+            done[name] = (out, result)
+        return done[name]
+
+    return run

@@ -40,7 +40,7 @@ import json
 import math
 
 import pytest
-from golden import SPREAD, TABLE, compute_one, shipped_tasks
+from golden import SPREAD, TABLE, compute_one, figures, shipped_tasks
 
 EXPECTED = json.loads(TABLE.read_text())
 MEASURED = json.loads(SPREAD.read_text())
@@ -95,9 +95,11 @@ def test_every_shipped_task_has_figures():
 
 
 @pytest.mark.parametrize("task", sorted(EXPECTED))
-def test_shipped_task_figures_are_unchanged(task):
-    """The task's accuracy figures equal the checked-in ones, within their tolerances."""
-    _compare(compute_one(task), EXPECTED[task], task)
+def test_shipped_task_figures_are_unchanged(task, shipped_run):
+    """The task's accuracy figures, from the summary.json that ``qpik run`` wrote (the run
+    the CLI's tests check too), equal the checked-in ones within their tolerances."""
+    out, _ = shipped_run(task)
+    _compare(figures(json.loads((out / "summary.json").read_text())), EXPECTED[task], task)
 
 
 def test_the_tolerances_hold_the_measured_spread_twice_over():

@@ -7,12 +7,12 @@ import numpy as np
 
 from qpik._jit import warm_up
 from qpik.run._kernels import integrate
-from qpik.run.plant import Measurement
+from qpik.run.plant import Measurement, PlantBase
 
 __all__ = ["KinematicPlant"]
 
 
-class KinematicPlant:
+class KinematicPlant(PlantBase):
     """An ideal arm: joint positions integrate the command over the control period.
 
     Args:
@@ -21,7 +21,6 @@ class KinematicPlant:
     """
 
     exact = True
-    realtime = False  # the arm moves one period a step, in the loop's time
 
     def __init__(self, q0: np.ndarray, dt: float) -> None:
         self.q = np.array(q0, dtype=float)

@@ -27,7 +27,7 @@ from pydantic import Field, ValidationError
 from qpik._schema import Duration, NonNegativeFloat, PositiveFloat, StrictModel, format_errors
 from qpik.errors import ConfigError, ControlError, RobotModelError
 from qpik.model.robot import Robot, load_spec
-from qpik.run.plant import Measurement
+from qpik.run.plant import Measurement, PlantBase
 
 __all__ = ["PhysicsParams", "PhysicsPlant", "PhysicsRecord", "Pulse", "build_physics_model"]
 
@@ -180,7 +180,7 @@ class PhysicsRecord:
         return out
 
 
-class PhysicsPlant:
+class PhysicsPlant(PlantBase):
     """The arm in MuJoCo under joint velocity servos (see the module docstring).
 
     Each :meth:`apply` holds the command (delayed by ``latency`` control steps) on the
@@ -213,7 +213,6 @@ class PhysicsPlant:
         self.params = params
         self.dt = float(dt)
         self.exact = params.noise == 0.0
-        self.realtime = False  # MuJoCo advances one period a step, in the loop's time
         self._idx, self._dof = robot.qpos_idx, robot.dof_idx
         self.data.qpos[self._idx] = q0
         mujoco.mj_forward(model, self.data)

@@ -14,7 +14,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Measurement", "Plant"]
+__all__ = ["Measurement", "Plant", "PlantBase"]
 
 
 class Measurement(NamedTuple):
@@ -42,9 +42,9 @@ class Plant(Protocol):
     #: Whether ``Measurement.q`` is the true state (no noise), so the stepper can record
     #: the robot as the controller left it.
     exact: bool
-    # Optional: ``realtime = True`` on a plant whose arm moves in real time whatever the
-    # loop does (a remote or real robot): a step after skipped deadlines then spans more
-    # than one period, and a streamed twist moves over all of it (absent: False).
+    # The service's loop also reads realtime, remote, max_gap, stale() and close(): qpik's
+    # own plants have them from PlantBase (below); a plant of yours for the stepper alone
+    # needs none of them.
 
     def measure(self) -> Measurement:
         """The state at the start of this control step."""
@@ -61,3 +61,32 @@ class Plant(Protocol):
     def record(self) -> Any:
         """What the plant measured besides the joints (a physics record), or None."""
         ...
+
+
+class PlantBase:
+    """What qpik's own plants offer besides the :class:`Plant` protocol, with the defaults
+    of a simulated arm; the service's loop reads these instead of asking what a plant is.
+
+    A remote or real robot overrides them: it moves in real time (:attr:`realtime`), is
+    reached over a link (:attr:`remote`, connected before the loop starts), can fall
+    silent (:meth:`stale`, :attr:`max_gap`) and holds resources to release
+    (:meth:`close`).
+    """
+
+    #: The arm moves in real time whatever the loop does: a step after skipped deadlines
+    #: spans more than one period.
+    realtime: bool = False
+    #: The robot is reached over a link that the service connects before the loop starts.
+    remote: bool = False
+
+    @property
+    def max_gap(self) -> float:
+        """[s] The longest silence of the robot seen (0: the plant is never silent)."""
+        return 0.0
+
+    def stale(self) -> bool:
+        """Whether the robot has been silent past its timeout (never, for a simulation)."""
+        return False
+
+    def close(self) -> None:
+        """Release what the plant holds (a link, a process)."""

@@ -27,12 +27,22 @@ from qpik.reference import Reference
 from qpik.run.controller import Controller
 
 __all__ = [
+    "CONTROLLER_KINDS",
+    "IK",
+    "JOINT_TRAJECTORY",
     "ControllerManager",
     "IKVelocityController",
     "JointTrajectoryController",
     "SwitchEvent",
     "SwitchRequest",
 ]
+
+
+#: The controller kinds, by name: the switching script's ``type`` and the service's
+#: ``switch`` names (the one place they are spelt).
+IK = "ik"
+JOINT_TRAJECTORY = "joint_trajectory"
+CONTROLLER_KINDS = (IK, JOINT_TRAJECTORY)
 
 
 class JointTrajectoryController:
@@ -44,7 +54,7 @@ class JointTrajectoryController:
         None to hold. duration: Time to reach the goal [s]. gain: Position feedback [1/s].
     """
 
-    kind = "joint_trajectory"
+    kind = JOINT_TRAJECTORY
 
     def __init__(
         self,
@@ -101,7 +111,7 @@ class IKVelocityController:
     """The IK law and resolver following ``reference`` from the step it starts at (then
     holding its last sample)."""
 
-    kind = "ik"
+    kind = IK
 
     def __init__(
         self, name: str, controller: Controller, reference: Reference, bumpless: float = 0.05

@@ -41,7 +41,8 @@ from qpik.model.robot import Robot
 from qpik.model.rotations import quat_angle
 from qpik.reference import Reference, Target
 from qpik.run.controller import Controller
-from qpik.run.switching import JointTrajectoryController
+from qpik.run.switching import IK, JOINT_TRAJECTORY, JointTrajectoryController
+from qpik.service import messages as m
 from qpik.service._kernels import advance_twist_target, guard_command
 
 __all__ = ["IK_MODES", "Goal", "ServiceDriver"]
@@ -112,7 +113,7 @@ class ServiceDriver:
         #: [s] the time this step spans: one period, or more after deadlines the loop
         #: skipped on a real-time plant (the loop sets it); a twist moves over it.
         self.elapsed = self.dt
-        self._jtc = JointTrajectoryController("joint_trajectory", robot, None, 0.5, hold_gain)
+        self._jtc = JointTrajectoryController(JOINT_TRAJECTORY, robot, None, 0.5, hold_gain)
         self._ref: Reference | None = None
         self._k0 = 0
         self._t_end = 0.0
@@ -121,7 +122,10 @@ class ServiceDriver:
         self._twist = np.zeros(6)  # [linear; angular] world frame [m/s, rad/s]
         self._twist_tool = np.zeros(6)
         self._twist_frame = "base"
-        self._twist_seen = 0.0  # [s] monotonic time of the last twist
+        #: [s] the driver's clock: the time its steps have spanned (each one period, or
+        #: more after skipped deadlines on a real-time plant), not the wall clock.
+        self.now = 0.0
+        self._twist_seen = 0.0  # [s] self.now at the last twist
         self.twist_latency: list[float] = []  # [s] send to first use, bounded
         self._twist_stamp: float | None = None
         self._offset: np.ndarray | None = None  # bumpless transfer offset
@@ -146,16 +150,31 @@ class ServiceDriver:
         self.mode = "hold"
         self._hold_started = False
 
+    def reference_row(self, k: int, out: np.ndarray) -> bool:
+        """Write step ``k``'s reference ``[p (3), quat (4), twist (6)]`` into ``out`` (13);
+        whether there is one (a pose or task path, or the twist's target)."""
+        if self.mode in ("pose", "task") and self._ref is not None:
+            ref = self._ref
+            j = min(k - self._k0, len(ref) - 1)
+            out[:3], out[3:7], out[7:] = ref.position[j], ref.quat[j], ref.twist[j]
+            return True
+        if self.mode == "twist":
+            t = self.target
+            out[:3], out[3:7], out[7:] = t.position, t.quat, t.twist
+            return True
+        return False
+
     def problem(self):
         """The IK law's problem of this step (None in the joint-space modes)."""
         return self.controller.last_problem if self._ran_ik else None
 
-    def post(self, request: tuple) -> None:
+    def post(self, request: m.Command) -> None:
         """Hand a request to the loop (any thread); applied at the next step."""
         self.inbox.append(request)
 
     def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
         """The guarded command [rad/s] of step ``k`` (a buffer the next step overwrites)."""
+        self.now += self.elapsed
         if not self._hold_started:  # the first step: hold until told otherwise
             self._start_hold(q, t)
         inbox = self.inbox
@@ -183,99 +202,100 @@ class ServiceDriver:
 
     # -- requests -------------------------------------------------------------------------
 
-    def _apply(self, request: tuple, q: np.ndarray, k: int, t: float) -> None:
-        kind = request[0]
-        if kind == "resume":
-            if self.mode in LATCHED:
-                self._event("resume", f"resumed from {self.mode}")
-                self.stale = False
-                self._start_hold(q, t)
-            return
-        if kind == "estop":
-            self._end_goal("preempted", "e-stop")
-            self._enter("estop", "e-stop requested")
-            return
-        if kind in ("stale", "overrun"):
-            self._end_goal("failed", request[1])
-            self._enter("robot_stale" if kind == "stale" else "overrun", request[1])
-            if kind == "overrun":
-                self._start_hold(q, t, keep_mode=True)
-            else:
+    def _apply(self, request: m.Command, q: np.ndarray, k: int, t: float) -> None:
+        match request:
+            case m.Resume():
+                if self.mode in LATCHED:
+                    self.event("resume", f"resumed from {self.mode}")
+                    self.stale = False
+                    self._start_hold(q, t)
+                return
+            case m.EStop():
+                self._end_goal("preempted", "e-stop")
+                self._enter("estop", "e-stop requested")
+                return
+            case m.Stale(reason):
+                self._end_goal("failed", reason)
+                self._enter("robot_stale", reason)
                 self.stale = True
-            return
+                return
+            case m.Overrun(reason):
+                self._end_goal("failed", reason)
+                self._enter("overrun", reason)
+                self._start_hold(q, t, keep_mode=True)
+                return
         if self.mode in LATCHED:  # refused at the request already; a race lands here
-            if len(request) > 1 and isinstance(request[1], Goal):
-                self.goal = request[1]
+            if isinstance(request, m.Track | m.MoveJoints):
+                self.goal = request.goal
                 self._end_goal("failed", f"refused during {self.mode}")
             return
-        if kind == "stop":
-            self._end_goal("preempted", "stop requested")
-            self._enter("stop", request[1] if len(request) > 1 else "stop requested")
-        elif kind == "hold":
-            self._end_goal("preempted", "hold requested")
-            self._start_hold(q, t)
-        elif kind == "pose":
-            _, goal, ref = request
-            self._start_goal(goal)
-            self._track(ref, k, t, "pose")
-        elif kind == "task":
-            _, goal, ref, q_start = request
-            self._start_goal(goal)
-            if q_start is None:
-                self._track(ref, k, t, "task")
-            else:  # move to the path's start first (its duration from the joint speeds)
+        match request:
+            case m.Stop(reason):
+                self._end_goal("preempted", "stop requested")
+                self._enter("stop", reason)
+            case m.Hold():
+                self._end_goal("preempted", "hold requested")
+                self._start_hold(q, t)
+            case m.Track(goal, ref, mode, None):
+                self._start_goal(goal)
+                self._track(ref, k, t, mode)
+            case m.Track(goal, ref, _, q_start):  # move to the path's start first
+                self._start_goal(goal)
                 self._pending_ref = ref
                 self._start_joints(q, t, q_start, None, mode="joints")
-        elif kind == "joints":
-            _, goal, q_goal, duration = request
-            self._start_goal(goal)
-            self._start_joints(q, t, q_goal, duration)
-        elif kind == "twist":
-            _, twist, frame, stamp = request
-            self._twist_seen = time.monotonic()
-            self._twist_stamp = stamp
-            if frame == "tool":
-                self._twist_tool[:] = twist
-            else:
-                self._twist[:] = twist
-            self._twist_frame = frame
-            if self.mode != "twist":
-                self._end_goal("preempted", "twist stream")
-                r = self.controller.robot
-                r.update(q)
-                self.target.set(r.position, r.quat())
-                self._begin_ik(t, "twist")
-        elif kind == "controller":  # configure: a new controller, bumpless
-            _, controller, tau = request
-            self.controller = controller
-            controller.reset(self.last)  # its acceleration window around what was sent
-            if self.mode in IK_MODES:
-                self._begin_ik(t, self.mode, tau)
-            self._event("configure", repr(controller))
-        elif kind == "switch":
-            _, start, stop = request
-            if ("ik" in stop and self.mode in IK_MODES) or (
-                "joint_trajectory" in stop and (self.mode in ("hold", "joints"))
-            ):
-                self._end_goal("preempted", "controller stopped")
-                self._enter("stop", "controller stopped")
-            if "joint_trajectory" in start:
-                self._end_goal("preempted", "switched to joint_trajectory")
-                self._start_hold(q, t)
-            if "ik" in start:  # the IK law holding the current pose
-                self._end_goal("preempted", "switched to ik")
-                r = self.controller.robot
-                r.update(q)
-                ref = Reference.constant(r.position, r.quat(), 2, self.dt)
-                self._track(ref, k, t, "pose")
+            case m.MoveJoints(goal, q_goal, duration):
+                self._start_goal(goal)
+                self._start_joints(q, t, q_goal, duration)
+            case m.Twist(twist, frame, stamp):
+                self._take_twist(twist, frame, stamp, q, t)
+            case m.NewController(controller, tau):  # configure: bumpless
+                self.controller = controller
+                controller.reset(self.last)  # its acceleration window around what was sent
+                if self.mode in IK_MODES:
+                    self._begin_ik(t, self.mode, tau)
+                self.event("configure", repr(controller))
+            case m.Switch(start, stop):
+                self._switch(start, stop, q, k, t)
+
+    def _take_twist(self, twist, frame: str, stamp: float | None, q, t: float) -> None:
+        self._twist_seen = self.now
+        self._twist_stamp = stamp
+        if frame == "tool":
+            self._twist_tool[:] = twist
+        else:
+            self._twist[:] = twist
+        self._twist_frame = frame
+        if self.mode != "twist":
+            self._end_goal("preempted", "twist stream")
+            r = self.controller.robot
+            r.update(q)
+            self.target.set(r.position, r.quat())
+            self._begin_ik(t, "twist")
+
+    def _switch(self, start: tuple, stop: tuple, q, k: int, t: float) -> None:
+        if (IK in stop and self.mode in IK_MODES) or (
+            JOINT_TRAJECTORY in stop and (self.mode in ("hold", "joints"))
+        ):
+            self._end_goal("preempted", "controller stopped")
+            self._enter("stop", "controller stopped")
+        if JOINT_TRAJECTORY in start:
+            self._end_goal("preempted", "switched to joint_trajectory")
+            self._start_hold(q, t)
+        if IK in start:  # the IK law holding the current pose
+            self._end_goal("preempted", "switched to ik")
+            r = self.controller.robot
+            r.update(q)
+            ref = Reference.constant(r.position, r.quat(), 2, self.dt)
+            self._track(ref, k, t, "pose")
 
     # -- modes ----------------------------------------------------------------------------
 
     def _enter(self, mode: str, reason: str) -> None:
         self.mode, self.reason = mode, reason
-        self._event(mode, reason)
+        self.event(mode, reason)
 
-    def _event(self, kind: str, message: str) -> None:
+    def event(self, kind: str, message: str) -> None:
+        """Record an event ``{event: kind, message}`` (the last 500 to 1000 are kept)."""
         if len(self.events) > 1000:
             del self.events[:500]
         self.events.append({"event": kind, "message": message})
@@ -289,7 +309,7 @@ class ServiceDriver:
         g = self.goal
         if g is not None and g.status == "active":
             g.status, g.reason, g.error = status, reason, error
-            self._event(f"goal_{status}", f"goal {g.id} ({g.kind}): {status} {reason}".strip())
+            self.event(f"goal_{status}", f"goal {g.id} ({g.kind}): {status} {reason}".strip())
 
     def _start_hold(self, q: np.ndarray, t: float, keep_mode: bool = False) -> None:
         self._hold_started = True
@@ -386,7 +406,7 @@ class ServiceDriver:
 
     def _twist_target(self, t: float):
         """Move the target with the twist over one period; None once the stream timed out."""
-        if time.monotonic() - self._twist_seen > self.twist_timeout:
+        if self.now - self._twist_seen > self.twist_timeout:
             self._enter("stop", f"twist stream silent for {self.twist_timeout:g} s")
             return None
         if self._twist_stamp is not None:

@@ -41,7 +41,9 @@ import numpy as np
 from qpik.config import TaskConfig
 from qpik.reference import Reference
 from qpik.run.controller import Controller
+from qpik.run.plant import PlantBase
 from qpik.run.stepper import Stepper
+from qpik.service import messages
 from qpik.service.driver import Goal, ServiceDriver
 from qpik.service.publisher import GOAL_STATUS, MODES, Channel
 from qpik.service.ring import HEADER, StepRing
@@ -120,7 +122,7 @@ class Loop:
         self._generation = 0  # controllers so far: the ring's resolver column per step
         self._build: Iterator[None] | None = None  # a configure being built (_configure)
 
-    def _build_plant(self, q0: np.ndarray):
+    def _build_plant(self, q0: np.ndarray) -> PlantBase:
         if self.spec.task.robot.interface == "remote":
             from qpik.service.remote import RemotePlant
 
@@ -134,7 +136,7 @@ class Loop:
 
         return KinematicPlant(q0, self.dt)
 
-    def _send(self, msg: tuple) -> None:
+    def _send(self, msg: messages.Report) -> None:
         """A message for the service process: written now, as far as the pipe takes it
         (never blocks the loop); kept in :attr:`outbox` without an events channel."""
         if self._events is None:
@@ -152,27 +154,28 @@ class Loop:
             frames = self._requests.frames()
         except (EOFError, OSError):
             self._requests = None
-            self.inbox.append(("shutdown",))
+            self.inbox.append(messages.Shutdown())
             return
         for frame in frames:
             self.inbox.append(pickle.loads(frame))
 
-    def post(self, msg: tuple) -> None:
+    def post(self, msg: messages.Request) -> None:
         """One validated request (see :meth:`qpik.service.server.Service.handle`)."""
-        kind, d = msg[0], self.driver
-        if kind in ("pose", "task"):
-            gid, arrays = msg[1], msg[2]
-            ref = Reference(self.dt, *arrays)
-            goal = Goal(gid, "move" if kind == "pose" else "task")
-            d.post(("pose", goal, ref) if kind == "pose" else ("task", goal, ref, msg[3]))
-        elif kind == "joints":
-            d.post(("joints", Goal(msg[1], "joints"), msg[2], msg[3]))
-        elif kind == "configure":  # built in pieces after the next steps (_configure)
-            self._build = self._configure(msg[1], msg[2])
-        elif kind == "shutdown":
-            self._stop.set()
-        else:  # twist, switch, hold, stop, estop, resume
-            d.post(msg)
+        d = self.driver
+        match msg:
+            case messages.PoseGoal(goal_id, arrays):
+                d.post(messages.Track(Goal(goal_id, "move"), Reference(self.dt, *arrays), "pose"))
+            case messages.TaskGoal(goal_id, arrays, q_start):
+                ref = Reference(self.dt, *arrays)
+                d.post(messages.Track(Goal(goal_id, "task"), ref, "task", q_start))
+            case messages.JointGoal(goal_id, q, duration):
+                d.post(messages.MoveJoints(Goal(goal_id, "joints"), q, duration))
+            case messages.Configure(task, bumpless):  # built in pieces after the next steps
+                self._build = self._configure(task, bumpless)
+            case messages.Shutdown():
+                self._stop.set()
+            case _:  # twist, switch, hold, stop, estop, resume: the driver's own
+                d.post(msg)
 
     def _configure(self, task: TaskConfig, bumpless: float | None) -> Iterator[None]:
         """A configured controller built in pieces, one after each step in the time left
@@ -195,9 +198,9 @@ class Loop:
             m = self.stepper.measurement
             yield from _warm_up_steps(controller, robot.q_home() if m is None else m.q.copy())
         except Exception as exc:  # reported, the loop goes on
-            self.driver._event("error", f"configure failed: {type(exc).__name__}: {exc}")
+            self.driver.event("error", f"configure failed: {type(exc).__name__}: {exc}")
             return
-        self.driver.post(("controller", controller, bumpless))
+        self.driver.post(messages.NewController(controller, bumpless))
         gc.freeze()  # the new controller's objects too (an O(1) move, no collection)
 
     def _post_inbox(self) -> None:
@@ -223,7 +226,7 @@ class Loop:
                 "p99": float(np.percentile(lat, 99)),
                 "count": len(lat),
             }
-        if hasattr(self.plant, "max_gap"):
+        if self.plant.remote:
             s["robot_max_gap_ms"] = self.plant.max_gap * 1e3
         if self._failed:
             s["failed"] = self._failed
@@ -238,7 +241,7 @@ class Loop:
             if channel is not None:
                 channel.nonblocking()
         self._loop()
-        self._send(("summary", self.summary()))
+        self._send(messages.Summary(self.summary()))
         if self._events is not None:
             with contextlib.suppress(OSError):
                 self._events.flush(block=True)
@@ -261,13 +264,13 @@ class Loop:
             mon = stepper.monitor
             names = [mon.pairs.name(i) for i in range(len(mon.pairs))]
             stepper.log.collision = ring.collision_record(names, mon.d_min)
-            self._send(("collision", names, mon.d_min))
+            self._send(messages.CollisionPairs(tuple(names), mon.d_min))
         deadline = _ns() + period
         k = 0
         stopping = False
         settle_until = -1  # [steps] the last step of the wait for rest, once stopped
         consecutive = 0
-        realtime = getattr(self.plant, "realtime", False)  # optional (qpik.run.plant)
+        realtime = self.plant.realtime
         try:
             while True:
                 wait = deadline - _ns()
@@ -290,10 +293,10 @@ class Loop:
                 if self._stop.is_set() and not stopping:
                     stopping = True
                     give_up = _ns() + 30_000_000_000
-                    driver.post(("stop", "shutting down"))
-                if hasattr(self.plant, "stale") and self.plant.stale() and not driver.stale:
+                    driver.post(messages.Stop("shutting down"))
+                if self.plant.stale() and not driver.stale:
                     driver.stale = True
-                    driver.post(("stale", f"no robot state for {self.cfg.robot_timeout:g} s"))
+                    driver.post(messages.Stale(f"no robot state for {self.cfg.robot_timeout:g} s"))
                 self.k = k
                 stepper.log_offset = k - k % ring.size
                 stepper.step(k)
@@ -303,7 +306,7 @@ class Loop:
                     self.overruns += 1
                     consecutive += 1
                     if consecutive == self.cfg.max_overruns:
-                        driver.post(("overrun", f"{consecutive} overruns in a row"))
+                        driver.post(messages.Overrun(f"{consecutive} overruns in a row"))
                 else:
                     consecutive = 0
                 if self._build is not None:  # a configure's next piece, in the idle time
@@ -352,21 +355,12 @@ class Loop:
             row[c["goal_status"]] = GOAL_CODES[g.status]
             e = g.error
             row[c["goal_e_pos"]], row[c["goal_e_ori"]] = (math.nan, math.nan) if e is None else e
-        ref = row[c["ref"] : c["ref"] + 13]
-        if d.mode in ("pose", "task") and d._ref is not None:
-            j = min(k - d._k0, len(d._ref) - 1)
-            ref[:3], ref[3:7], ref[7:] = d._ref.position[j], d._ref.quat[j], d._ref.twist[j]
-            row[c["has_ref"]] = 1
-        elif d.mode == "twist":
-            ref[:3], ref[3:7], ref[7:] = d.target.position, d.target.quat, d.target.twist
-            row[c["has_ref"]] = 1
-        else:
-            row[c["has_ref"]] = 0
+        row[c["has_ref"]] = d.reference_row(k, row[c["ref"] : c["ref"] + 13])
         res = d.controller.resolver
         if d.controller is not self._sent_controller:  # a new controller: its generation
             self._sent_controller = d.controller
             self._generation += 1
-            self._send(("controller", self._generation, d.controller.law.name, res.name))
+            self._send(messages.ControllerLabel(self._generation, d.controller.law.name, res.name))
         row[c["resolver"]] = self._generation  # which controller computed this step
         if d.problem() is not None and hasattr(res, "n_active"):
             row[c["qp_status"]] = int(res.status)
@@ -377,18 +371,20 @@ class Loop:
         # Strings, only on change (rare): the reason, events, goals, the controller.
         if d.reason is not self._sent_reason:
             self._sent_reason = d.reason
-            self._send(("reason", d.reason))
+            self._send(messages.Reason(d.reason))
         if d.event_count != self._sent_events:
             for event in d.events[
                 len(d.events) - min(d.event_count - self._sent_events, len(d.events)) :
             ]:
-                self._send(("event", event))
+                self._send(messages.Event(event))
             self._sent_events = d.event_count
         if g is not None and (g.id, g.status) != self._sent_goal:
             self._sent_goal = (g.id, g.status)
-            self._send(("goal", g.id, g.kind, g.reason))
-        if hasattr(self.plant, "max_gap") and k % 100 == 0:
-            self._send(("robot", {"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale}))
+            self._send(messages.GoalUpdate(g.id, g.kind, g.reason))
+        if self.plant.remote and k % 100 == 0:
+            self._send(
+                messages.RobotLink({"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale})
+            )
         header = ring.header
         header[H_LATE], header[H_OVERRUNS], header[H_SKIPPED] = (
             self.late,
@@ -439,14 +435,14 @@ def main() -> None:
         spec = load_service(cfg["data"])
         spec.base_dir = None if cfg["base_dir"] is None else Path(cfg["base_dir"])
         loop = Loop(spec, ring, requests, events)
-        if loop.plant.__class__.__name__ == "RemotePlant":
+        if loop.plant.remote:
             _connect_remote(loop, cfg)
     except Exception as exc:
         with contextlib.suppress(OSError):
-            events.send_bytes(pickle.dumps(("error", str(exc).splitlines()[0])))
+            events.send_bytes(pickle.dumps(messages.Failed(str(exc).splitlines()[0])))
         ring.close()
         return
-    events.send_bytes(pickle.dumps(("ready",)))
+    events.send_bytes(pickle.dumps(messages.Ready()))
     sys.setswitchinterval(1e-4)
     # What start-up made (the models, compiled kernels, pydantic) is never garbage: out of
     # the collector's sight, so that no full collection (45 ms over ~10^5 objects) can
@@ -459,8 +455,7 @@ def main() -> None:
     try:
         loop.run()
     finally:
-        if hasattr(loop.plant, "close"):
-            loop.plant.close()  # the remote robot's bridge
+        loop.plant.close()  # the remote robot's bridge
         ring.close()
 
 

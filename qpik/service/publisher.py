@@ -28,6 +28,7 @@ import numpy as np
 from qpik.model.rotations import quat_angle
 from qpik.resolvers.qp.status import STATUS_NAMES
 from qpik.run.safety import SAFETY_NAMES
+from qpik.service import messages as m
 from qpik.service.ring import StepRing
 from qpik.service.transport import dumps
 
@@ -149,25 +150,24 @@ class StateFormatter:
         self.pairs: list[str] = []  # the collision block's geom pairs, by name
         self.minimum_distance = math.nan
 
-    def message(self, msg: tuple) -> None:
-        kind = msg[0]
-        if kind == "reason":
-            self.reason = msg[1]
-        elif kind == "event":
-            self.events.append(msg[1])
-        elif kind == "goal":
-            msg = tuple(msg)
-            _, gid, gkind, reason = msg
-            self.goal_kinds[gid] = gkind
-            if reason:
-                self.goal_reasons[gid] = reason
-        elif kind == "controller":
-            self.controllers[msg[1]] = (msg[2], msg[3])
-            self.law, self.resolver = msg[2], msg[3]
-        elif kind == "robot":
-            self.robot = msg[1]
-        elif kind == "collision":
-            self.pairs, self.minimum_distance = list(msg[1]), float(msg[2])
+    def message(self, msg: m.Report) -> None:
+        """Take one of the loop's reports (the strings the ring cannot carry)."""
+        match msg:
+            case m.Reason(reason):
+                self.reason = reason
+            case m.Event(event):
+                self.events.append(event)
+            case m.GoalUpdate(gid, kind, reason):
+                self.goal_kinds[gid] = kind
+                if reason:
+                    self.goal_reasons[gid] = reason
+            case m.ControllerLabel(generation, law, resolver):
+                self.controllers[generation] = (law, resolver)
+                self.law, self.resolver = law, resolver
+            case m.RobotLink(info):
+                self.robot = info
+            case m.CollisionPairs(names, minimum_distance):
+                self.pairs, self.minimum_distance = list(names), float(minimum_distance)
 
     def controller_of(self, row: np.ndarray) -> tuple[str, str]:
         """The (law, resolver) that computed the step of ``row`` (the latest known if its
@@ -283,16 +283,16 @@ class Publisher(threading.Thread):
             except EOFError:
                 self._eof = True
                 return
-            kind = msg[0]
-            if kind == "ready":
-                self.ready.set()
-            elif kind == "error":
-                self.error = msg[1]
-                self.ready.set()
-            elif kind == "summary":
-                self.summary = msg[1]
-            else:
-                self.fmt.message(msg)
+            match msg:
+                case m.Ready():
+                    self.ready.set()
+                case m.Failed(error):
+                    self.error = error
+                    self.ready.set()
+                case m.Summary(summary):
+                    self.summary = summary
+                case _:
+                    self.fmt.message(msg)
 
     def run(self) -> None:
         ring, last, last_row = self.ring, -1, None

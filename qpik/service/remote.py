@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from qpik.errors import QpikError
-from qpik.run.plant import Measurement
+from qpik.run.plant import Measurement, PlantBase
 from qpik.service.transport import key
 
 __all__ = ["RemotePlant"]
@@ -19,7 +19,7 @@ __all__ = ["RemotePlant"]
 BRIDGE_START_S = 120.0
 
 
-class RemotePlant:
+class RemotePlant(PlantBase):
     """The plant whose state arrives over Zenoh, through the bridge process
     (:mod:`qpik.service.bridge`): the loop reads and writes shared memory only.
 
@@ -30,6 +30,7 @@ class RemotePlant:
 
     exact = False
     realtime = True  # the robot keeps moving through deadlines the loop skips
+    remote = True  # connected through the bridge process before the loop starts
 
     def __init__(self, n: int, dt: float, timeout: float = 0.1) -> None:
         self.n, self.dt, self.timeout = n, float(dt), float(timeout)

@@ -32,7 +32,8 @@ import numpy as np
 from qpik.errors import ConfigError, QpikError, StartError
 from qpik.model.rotations import eul2quat, quat_angle
 from qpik.reference import Reference, waypoint_reference
-from qpik.service import api
+from qpik.run.switching import CONTROLLER_KINDS
+from qpik.service import api, messages
 from qpik.service.driver import LATCHED, ORI_TOL, POSE_TOL, Goal
 from qpik.service.publisher import MODES, Channel, Publisher, StateFormatter
 from qpik.service.ring import StepRing
@@ -42,6 +43,11 @@ from qpik.service.transport import ServiceUnavailable, dumps, key, open_session
 __all__ = ["Service", "ServiceUnavailable", "find_services"]
 
 #: [s] how long the loop process may take to build its robot and controller.
+#: The requests without a payload, by kind.
+_PLAIN = {
+    "hold": messages.Hold, "stop": messages.Stop, "estop": messages.EStop,
+    "resume": messages.Resume,
+}  # fmt: skip
 START_TIMEOUT = 180.0  # [s] for the loop process (and a remote robot's bridge, 120 s of it)
 
 
@@ -200,7 +206,7 @@ class Service:
             )
         self.ring.unlink()  # both processes have it mapped: no name left behind
 
-    def _post(self, msg: tuple) -> None:
+    def _post(self, msg: messages.Request) -> None:
         """Hand a validated request to the loop (one frame on its pipe)."""
         with self._post_lock:
             self._requests.send_bytes(pickle.dumps(msg))
@@ -240,7 +246,7 @@ class Service:
         self._stopping = True
         if self.running:
             with contextlib.suppress(OSError):
-                self._post(("shutdown",))
+                self._post(messages.Shutdown())
             try:
                 self._loop_proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
@@ -317,8 +323,8 @@ class Service:
             reason = self._formatter.reason  # may not have come yet, the mode just changed
             why = f" ({reason})" if reason else ""
             raise QpikError(f"{kind}: refused during {mode}{why}: send resume first")
-        if kind in ("hold", "stop", "estop", "resume"):
-            self._post((kind,))
+        if kind in _PLAIN:
+            self._post(_PLAIN[kind]())
             return {"ok": True}
         handler = getattr(self, f"_request_{kind}")
         return handler(msg)
@@ -330,7 +336,7 @@ class Service:
 
     def _request_servo(self, msg: api.TwistCommand) -> dict:
         twist = np.array([*msg.linear, *msg.angular])
-        self._post(("twist", twist, msg.frame, msg.stamp))
+        self._post(messages.Twist(twist, msg.frame, msg.stamp))
         return {"ok": True}
 
     def _request_move(self, msg: api.PoseGoal) -> dict:
@@ -357,7 +363,7 @@ class Service:
             np.array([p0, p1]), np.array([quat0, quat]), np.array([duration]), self.dt, msg.profile
         )
         goal = self._new_goal("move")
-        self._post(("pose", goal.id, _arrays(ref)))
+        self._post(messages.PoseGoal(goal.id, _arrays(ref)))
         return {"ok": True, "goal": goal.id, "duration": duration}
 
     def _reachable(self, p: np.ndarray, quat: np.ndarray, q: np.ndarray, field: str) -> np.ndarray:
@@ -383,7 +389,7 @@ class Service:
         if bad:
             raise QpikError(f"joints.q: {bad}")
         goal = self._new_goal("joints")
-        self._post(("joints", goal.id, q, msg.duration))
+        self._post(messages.JointGoal(goal.id, q, msg.duration))
         return {"ok": True, "goal": goal.id}
 
     def _request_task(self, msg: api.TaskRequest) -> dict:
@@ -419,7 +425,7 @@ class Service:
             )
             q_start = None if near else self._reachable(ref.position[0], ref.quat[0], q, "task")
         goal = self._new_goal("task")
-        self._post(("task", goal.id, _arrays(ref), q_start))
+        self._post(messages.TaskGoal(goal.id, _arrays(ref), q_start))
         return {
             "ok": True,
             "goal": goal.id,
@@ -428,7 +434,7 @@ class Service:
         }
 
     def _request_switch(self, msg: api.SwitchRequestMsg) -> dict:
-        known = ("ik", "joint_trajectory")
+        known = CONTROLLER_KINDS
         unknown = [n for n in (*msg.start, *msg.stop) if n not in known]
         if unknown and msg.strictness == "strict":
             raise QpikError(
@@ -439,7 +445,7 @@ class Service:
             raise QpikError("switch.start: one controller at a time (each claims every joint)")
         start = tuple(n for n in msg.start if n in known)
         stop = tuple(n for n in msg.stop if n in known)
-        self._post(("switch", start, stop))
+        self._post(messages.Switch(start, stop))
         reply: dict[str, Any] = {"ok": True}
         if unknown:
             reply["skipped"] = unknown
@@ -467,7 +473,7 @@ class Service:
             raise QpikError("configure.law.mask: the task rows are fixed while the service runs")
         with self._check_lock:  # built here to refuse what cannot be built (a solver)
             controller = build_controller(task, self.checker, self.dt)
-        self._post(("configure", task, msg.bumpless))  # the loop gets it parsed
+        self._post(messages.Configure(task, msg.bumpless))  # the loop gets it parsed
         if not self.spec.has_reference:
             data = {k: v for k, v in data.items() if k != "reference"}
         self._data = data

@@ -21,12 +21,10 @@ runner = CliRunner()
 
 
 @pytest.mark.parametrize("path", TASKS, ids=lambda p: p.stem)
-def test_each_shipped_task_runs(path, tmp_path):
+def test_each_shipped_task_runs(path, shipped_run):
     """qpik run TASK writes summary.json, steps.csv (one row per step, the documented
-    columns) and both figures."""
-    out = tmp_path / path.stem
-    result = runner.invoke(app, ["run", str(path), "--out", str(out)])
-    assert result.exit_code == 0, result.output
+    columns) and both figures (the run the golden figures are read from)."""
+    out, result = shipped_run(path.stem)
     summary = json.loads((out / "summary.json").read_text())
     with (out / "steps.csv").open() as f:
         rows = list(csv.reader(f))

@@ -3,7 +3,6 @@ kinematic plant, the last guard, the generated reference."""
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +12,7 @@ from hypothesis import strategies as st
 
 from qpik.errors import ConfigError
 from qpik.service import api
+from qpik.service import messages as m
 from qpik.service.driver import ServiceDriver
 from qpik.service.loop import Loop
 from qpik.service.ring import StepRing
@@ -87,15 +87,14 @@ def test_a_tool_frame_twist_moves_along_the_tool_axis_then_times_out(service):
     r.update(svc.plant.q)
     axis = r.rotation[:, 2].copy()
     p0 = r.position.copy()
-    d.twist_timeout = 10.0  # [s] wall clock: no timeout while stepping by hand
-    d.post(("twist", np.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0]), "tool", None))
+    d.twist_timeout = 10.0  # [s] of the driver's clock (steps x dt): one twist lasts 0.5 s
+    d.post(m.Twist(np.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0]), "tool", None))
     _run(svc, 0, 500)  # 0.5 s
     r.update(svc.plant.q)
     moved = r.position - p0
     assert np.dot(moved, axis) == pytest.approx(0.02 * 0.5, rel=0.05)
     assert np.linalg.norm(moved - np.dot(moved, axis) * axis) < 1e-3
-    d.twist_timeout = 1e-3
-    time.sleep(0.01)
+    d.twist_timeout = 0.1  # [s] 0.5 s of steps since the twist: silent from the next step
     _run(svc, 500, 300)
     assert d.mode == "hold" and "silent" in d.reason
     assert not svc.stepper.last_command.any() or np.max(np.abs(svc.stepper.last_command)) < 1e-6
@@ -115,7 +114,7 @@ def test_a_configure_is_built_in_pieces_and_the_requests_after_it_wait(service):
     data["reference"] = svc.spec.task.reference.model_dump()
     data["resolver"] = {"name": "dls", "damping": 0.05}
     old = d.controller
-    svc.inbox.extend([("configure", parse_task_config(data, "configure"), 0.05), ("estop",)])
+    svc.inbox.extend([m.Configure(parse_task_config(data, "configure"), 0.05), m.EStop()])
     swapped = estopped = None
     for k in range(10):
         svc._post_inbox()  # the step boundary
@@ -130,7 +129,7 @@ def test_a_configure_is_built_in_pieces_and_the_requests_after_it_wait(service):
     assert estopped == swapped  # not before: it waited behind the configure
     assert d.controller.resolver.name == "dls" and d.controller.robot is old.robot
     assert svc.stepper.robot is old.robot and not svc.inbox
-    d.post(("resume",))
+    d.post(m.Resume())
     svc.stepper.step(10)
     assert d.mode != "estop"
 
@@ -198,11 +197,11 @@ def test_a_twist_moves_the_target_over_the_time_each_step_spans(service):
         for elapsed in (d.dt, 3 * d.dt):
             svc.stepper.reset()
             d.elapsed = elapsed
-            d.post(("twist", v, "base", None))
+            d.post(m.Twist(v, "base", None))
             svc.stepper.step(0)  # the first step takes the target at the tool's pose
             start = d.target.position.copy()
             for k in range(1, 101):
-                d.post(("twist", v, "base", None))
+                d.post(m.Twist(v, "base", None))
                 svc.stepper.step(k)
             moved.append(d.target.position - start)
     finally:
