@@ -22,7 +22,7 @@ the kernel tests in this mode too.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numba
 
@@ -31,14 +31,14 @@ __all__ = ["JIT_ENABLED", "kernel", "warm_up"]
 F = TypeVar("F", bound=Callable[..., Any])
 
 #: False under ``NUMBA_DISABLE_JIT=1``: the kernels run as Python.
-JIT_ENABLED: bool = not numba.config.DISABLE_JIT
+JIT_ENABLED: bool = not numba.config.DISABLE_JIT  # type: ignore[attr-defined]
 
 _warm: set[tuple[int, tuple]] = set()
 
 
 def kernel(fn: F) -> F:
     """Compile ``fn`` with numba (``nopython``, cached on disk, releasing the GIL)."""
-    return numba.njit(cache=True, nogil=True)(fn)
+    return cast(F, numba.njit(cache=True, nogil=True)(fn))
 
 
 def _signature(args: tuple) -> tuple:

@@ -125,6 +125,8 @@ class RobotConfig(_Strict):
     """[rad/s] joint velocity limits, one per joint or by joint name (default: the model's)."""
     interface: Literal["embedded", "remote"] = "embedded"
     """qpik serve: embedded (the simulation block's plant) or remote (a robot over Zenoh)."""
+    packages: dict[Annotated[str, Field(min_length=1)], str] | None = None
+    """A URDF's ROS packages: NAME -> folder (relative to the task file) for package://NAME/... meshes, besides ROS_PACKAGE_PATH and the folders above the URDF."""
 
     @model_validator(mode="after")
     def _one_tool(self) -> RobotConfig:
@@ -200,8 +202,6 @@ class WaypointsReferenceConfig(_Timing):
         )
         if self.durations is not None and len(self.durations) != segments:
             raise ValueError(f"durations needs {segments} values, one per segment")
-        if self.waypoints[0].euler_zyx is None and self.waypoints[0].quat is None:
-            raise ValueError("the first waypoint needs an orientation (euler_zyx or quat)")
         total = self.duration if self.duration is not None else sum(self.durations or [])
         if self.dt > total:
             raise ValueError(f"dt ({self.dt} s) is longer than the trajectory ({total} s)")
@@ -539,6 +539,19 @@ class TaskConfig(_Strict):
                 raise ValueError(
                     "reference.timing 'adaptive' runs on simulation.type 'kinematic' only"
                 )
+        return self
+
+    @model_validator(mode="after")
+    def _first_orientation(self) -> TaskConfig:
+        ref = self.reference
+        if ref.type != "waypoints" or ref.waypoints[0].euler_zyx or ref.waypoints[0].quat:
+            return self
+        mask = self.law.mask
+        if mask is None or any(mask[3:]):
+            raise ValueError(
+                "reference: the first waypoint needs an orientation (euler_zyx or quat), "
+                "unless law.mask leaves out every orientation row"
+            )
         return self
 
     @model_validator(mode="after")

@@ -198,17 +198,36 @@ def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
             "robot.site: required for a robot model file (the end-effector site), or give "
             "robot.frame: {body: NAME, offset: [x, y, z]}"
         )
-    return Robot(path, rc.site or "", base_p, base_q, **extra)
+    packages = None
+    if rc.packages is not None:
+        packages = {}
+        for name, folder in rc.packages.items():
+            where = Path(folder).expanduser()
+            if not where.is_absolute() and base_dir is not None:
+                where = base_dir / where
+            if not where.is_dir():
+                raise ConfigError(f"robot.packages.{name}: no folder {where}")
+            packages[name] = where
+    return Robot(path, rc.site or "", base_p, base_q, packages=packages, **extra)
 
 
-def build_reference(cfg: TaskConfig) -> Reference:
-    """The task's sampled reference."""
+def build_reference(cfg: TaskConfig, robot: Robot | None = None) -> Reference:
+    """The task's sampled reference. Waypoints without an orientation keep the one
+    before; where the first has none (a law masked to positions), they take the tool's
+    orientation at the start guess of ``robot`` (without one: the identity; the masked law
+    reads no orientation)."""
     rc = cfg.reference
     if rc.type == "seed":
         return seed_reference(rc.zoffset, rc.tfinal, rc.samples_per_segment, rc.substeps)
     positions = np.array([w.position for w in rc.waypoints], dtype=float)
     quats = []
     last = None
+    if _orientation(rc.waypoints[0]) is None:
+        last = np.array([1.0, 0.0, 0.0, 0.0])
+        if robot is not None:
+            guess = cfg.start.ik_guess if cfg.start.ik_guess is not None else cfg.start.q
+            q = robot.q_home() if guess is None else _joint_vector(guess, robot, "start")
+            last = robot.fk(q)[1]
     for w in rc.waypoints:
         q = _orientation(w)
         last = q if q is not None else last
@@ -318,8 +337,11 @@ def _joint_vector(values: list[float], robot: Robot, field: str) -> np.ndarray:
     return np.asarray(values, dtype=float)
 
 
-def build_start(cfg: TaskConfig, robot: Robot, reference: Reference) -> np.ndarray:
-    """The start joint vector: given, or IK of the first reference pose from a guess."""
+def build_start(
+    cfg: TaskConfig, robot: Robot, reference: Reference, rows: np.ndarray | None = None
+) -> np.ndarray:
+    """The start joint vector: given, or IK of the first reference pose from a guess,
+    inside the joint limits, in the law's task ``rows`` (None: all six)."""
     sc = cfg.start
     if sc.q is not None:
         return check_start(robot, _joint_vector(sc.q, robot, "start.q"))
@@ -328,7 +350,7 @@ def build_start(cfg: TaskConfig, robot: Robot, reference: Reference) -> np.ndarr
         if sc.ik_guess is None
         else _joint_vector(sc.ik_guess, robot, "start.ik_guess")
     )
-    return solve_pose(robot, reference.position[0], reference.quat[0], guess)
+    return solve_pose(robot, reference.position[0], reference.quat[0], guess, rows=rows)
 
 
 def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
@@ -338,18 +360,20 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
             "robot.interface: 'remote' drives a robot over the network: run it with qpik serve"
         )
     robot = build_robot(cfg, base_dir)
-    reference = build_reference(cfg)
+    reference = build_reference(cfg, robot)
     g = cfg.law.gains()
     law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation), mask=cfg.law.mask)
     controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
-    q0 = build_start(cfg, robot, reference)
+    q0 = build_start(cfg, robot, reference, law.rows)
     build_safety(cfg, controller, reference.dt)  # refused here, not at the run (each run
     # builds its own filter: it keeps state)
     task = Task(cfg, robot, reference, controller, q0, collision=build_collision(cfg, robot))
     path = reference.path
     if path is not None and len(path.positions) <= MAX_CHECKED_WAYPOINTS:
         times = np.concatenate([[0.0], np.cumsum(path.durations)])[: len(path.positions)]
-        task.unreachable = unreachable_waypoints(robot, path.positions, path.quats, times, q0)
+        task.unreachable = unreachable_waypoints(
+            robot, path.positions, path.quats, times, q0, law.rows
+        )
     return task
 
 

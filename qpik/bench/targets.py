@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import operator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ __all__ = ["TARGETS_FILE", "judge", "load_targets"]
 TARGETS_FILE = Path(__file__).with_name("targets.json")
 
 _OPS = {"<=": operator.le, ">=": operator.ge}
-_COMBINE = {
+_COMBINE: dict[str, Callable[[list[float]], float]] = {
     "value": lambda v: v[0],
     "ratio": lambda v: v[0] / v[1],
     "difference": lambda v: v[0] - v[1],

@@ -208,6 +208,8 @@ def run(
             highlight=False,
             soft_wrap=True,
         )
+    for w in summary.get("model_warnings", []):
+        err_console.print(f"[yellow]warning:[/] {w}", highlight=False, soft_wrap=True)
     unlimited = summary["joints_without_velocity_limit"]
     if unlimited:
         err_console.print(

@@ -100,7 +100,7 @@ class Law(abc.ABC):
             if len(self.mask) != 6 or not any(self.mask):
                 raise ConfigError(
                     f"law.mask: six 0/1 values with at least one 1 ([x, y, z, rx, ry, rz]), "
-                    f"got {list(mask)}"
+                    f"got {list(self.mask)}"
                 )
             self._rows = self.rows = np.flatnonzero(self.mask)
             self.m = len(self._rows)

@@ -41,17 +41,30 @@ def load_spec(
     path: Path,
     frame: tuple[str, tuple[float, float, float]] | None = None,
     obstacles: Sequence = (),
+    packages: dict[str, Path] | None = None,
+    warnings: list[str] | None = None,
 ):
     """The model file (MJCF or URDF) as a ``mujoco.MjSpec``, with the site
     :data:`FRAME_SITE` added at ``frame = (body, offset [m])`` if given, and the
-    :class:`~qpik.model.collision.Obstacle` geoms in its world body.
+    :class:`~qpik.model.collision.Obstacle` geoms in its world body. A URDF's meshes are
+    resolved as ROS resolves them (``package://``, ``packages``: NAME -> folder), see
+    :func:`qpik.model.urdf.prepare_urdf`; what it drops is appended to ``warnings``.
 
     Raises:
-        RobotModelError: The file does not parse, or the body does not exist.
+        RobotModelError: The file does not parse, a mesh or package is missing, or the
+            body does not exist.
         ConfigError: An obstacle is malformed or its name is taken.
     """
     try:
-        spec = mujoco.MjSpec.from_file(str(path))
+        if path.suffix.lower() == ".urdf":
+            from qpik.model.urdf import prepare_urdf
+
+            text, dropped = prepare_urdf(path, packages)
+            if warnings is not None:
+                warnings.extend(dropped)
+            spec = mujoco.MjSpec.from_string(text)
+        else:
+            spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:  # MuJoCo's parse errors
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
         raise RobotModelError(f"cannot load robot model {path}: {first}") from None
@@ -125,6 +138,8 @@ class Robot:
             name) replacing the model's.
         obstacles: :class:`~qpik.model.collision.Obstacle` geoms added to the world body
             (a model file only).
+        packages: A URDF's ROS packages, NAME -> folder (besides ``ROS_PACKAGE_PATH`` and
+            the folders above the file).
 
     Raises:
         RobotModelError: The file cannot be read, the site does not exist, or the chain
@@ -141,9 +156,13 @@ class Robot:
         frame: tuple[str, tuple[float, float, float]] | None = None,
         velocity_limits: list[float] | dict[str, float] | None = None,
         obstacles: Sequence = (),
+        packages: dict[str, Path] | None = None,
     ) -> None:
         self.frame = frame
         self.obstacles = tuple(obstacles)
+        self.packages = packages
+        #: What loading the model dropped or assumed (one line each), for the user.
+        self.warnings: list[str] = []
         if isinstance(model, mujoco.MjModel):
             if obstacles:
                 raise RobotModelError("obstacles are added to a model file, not a compiled model")
@@ -158,7 +177,9 @@ class Robot:
             if not path.is_file():
                 raise RobotModelError(f"robot model file not found: {path}")
             try:
-                self.model = load_spec(path, frame, self.obstacles).compile()
+                self.model = load_spec(
+                    path, frame, self.obstacles, packages, self.warnings
+                ).compile()
             except ValueError as exc:  # MuJoCo's compile errors
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else "compile error"
                 raise RobotModelError(f"cannot load robot model {path}: {first}") from None
@@ -269,7 +290,7 @@ class Robot:
             limit = joint.find("limit")
             if limit is None or limit.get("velocity") is None:
                 continue
-            name, text = joint.get("name"), limit.get("velocity")
+            name, text = joint.get("name"), limit.get("velocity", "")
             if name not in self.joint_names:
                 continue  # not on the controlled chain (a gripper, the other arm)
             try:

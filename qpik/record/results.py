@@ -100,6 +100,7 @@ class Results:
             "limit_violations": self.limit_violations(),
             # Speeds of these joints are not checked: the model gave them no limit.
             "joints_without_velocity_limit": self.robot.joints_without_velocity_limit,
+            "model_warnings": list(self.robot.warnings),
             **({"qp": self.qp.summary()} if self.qp is not None else {}),
             **({"physics": self.physics.summary(self.qd)} if self.physics is not None else {}),
             **({"safety": self.safety.summary()} if self.safety is not None else {}),

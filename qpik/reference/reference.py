@@ -16,7 +16,7 @@ import numpy as np
 from qpik.errors import InvalidTarget
 from qpik.model.rotations import eul2quat, mat2quat
 from qpik.reference.path import WaypointPath
-from qpik.reference.profiles import PROFILES, triangular
+from qpik.reference.profiles import PROFILES, Profile, trapezoidal, triangular
 
 __all__ = [
     "SEED_CORNERS",
@@ -254,13 +254,12 @@ def waypoint_reference(
     if closed and len(positions) > 1:
         positions = np.vstack([positions, positions[:1]])
         quats = np.vstack([quats, quats[:1]])
+    prof: Profile = PROFILES[profile]
     if profile == "trapezoidal":
-        base = PROFILES["trapezoidal"]
 
         def prof(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return base(u, accel_fraction)  # type: ignore[call-arg]
-    else:
-        prof = PROFILES[profile]
+            return trapezoidal(u, accel_fraction)
+
     path = WaypointPath(positions, quats, durations, prof)
     steps = int(np.floor(path.duration / dt + 1e-9)) + 1
     tau = np.arange(steps) * dt

@@ -103,7 +103,7 @@ def build_physics_model(robot: Robot, params: PhysicsParams) -> mujoco.MjModel:
     """The robot's model with dynamics and velocity servos (see the module docstring)."""
     if robot.path is None:
         raise RobotModelError("physics needs the robot's model file")
-    spec = load_spec(robot.path, robot.frame)
+    spec = load_spec(robot.path, robot.frame, packages=robot.packages)
     spec.option.timestep = params.timestep
     # Velocity servos are stiff damping terms: the implicit-in-velocity integrator keeps
     # them stable at any gain (explicit Euler needs kv dt / I < 2).
@@ -158,7 +158,7 @@ class PhysicsRecord:
 
     def summary(self, qd_command: np.ndarray) -> dict:
         track = np.abs(self.qvel - qd_command)
-        out = {
+        out: dict[str, Any] = {
             "max_velocity_tracking_error": float(track.max()),
             "median_velocity_tracking_error": float(np.median(track)),
             "max_actuator_force": float(np.abs(self.actuator_force).max()),

@@ -10,6 +10,9 @@ from qpik.model.rotations import quat_error
 
 __all__ = ["check_start", "solve_pose", "unreachable_waypoints"]
 
+#: Bounded IK iterations without 1 % of progress after which a start is given up.
+STALL = 30
+
 
 def solve_pose(
     robot: Robot,
@@ -18,44 +21,106 @@ def solve_pose(
     guess: np.ndarray,
     tol: float = 1e-10,
     max_iter: int = 500,
+    rows: np.ndarray | None = None,
+    retries: int = 8,
 ) -> np.ndarray:
-    """Joint vector placing the end effector at a pose, by damped Newton steps from a guess.
+    """Joint vector inside the limits placing the end effector at a pose (its ``rows`` of
+    ``[x, y, z, rx, ry, rz]`` only, for a masked law), by damped Newton steps.
 
     The guess picks the arm's IK branch (elbow up or down, wrist flip). Each iteration
     solves ``(J J^T + mu^2 I) y = e``, ``q += J^T y`` with ``e = [p - p(q); 2 e_o]``
-    (Eq. 25), ``mu`` shrinking as the error does.
+    (Eq. 25), ``mu`` shrinking as the error does. Where that lands inside the limits it is
+    the answer. Otherwise the same iteration runs bounded: a step that would leave the
+    limits is instead the box-constrained least-squares step ``min |J s - e|^2 + mu^2 |s|^2``
+    with ``q_min <= q + s <= q_max`` (scipy's ``lsq_linear``), from the guess, then from the
+    home pose, the centre of the ranges and ``retries`` seeded random configurations:
+    a solution inside the limits is found wherever one of those reaches it.
 
     Raises:
-        StartError: No convergence (the pose is likely out of reach) or the solution lies
-            outside the joint limits.
+        StartError: No start inside the limits reaches the pose (it is likely out of
+            reach, or only reachable outside the limits).
     """
-    q = np.array(guess, dtype=float)
-    err = np.inf
+    guess = np.array(guess, dtype=float)
+    q, err = _newton(robot, position, quat, guess.copy(), tol, max_iter, rows, bounded=False)
+    if err < tol and not robot.outside_limits(q, tol=1e-9):
+        return q
+    first_bad = robot.outside_limits(q, tol=1e-9) if err < tol else ""
+    tried: list[np.ndarray] = []
+    for start in _starts(robot, guess, retries):
+        if any(np.array_equal(start, t) for t in tried):
+            continue
+        tried.append(start.copy())
+        q, err = _newton(robot, position, quat, start, tol, max_iter, rows, bounded=True)
+        if err < tol:
+            return q
+    if first_bad:
+        raise StartError(
+            f"start: the IK solution from the guess has {first_bad}, and no start inside the "
+            "limits reaches the pose; give another start.ik_guess"
+        )
+    raise StartError(
+        f"start: IK did not reach the first reference pose (residual {err:.3g}) from any "
+        "start; the pose may be out of reach: give start.q or another start.ik_guess"
+    )
+
+
+def _starts(robot: Robot, guess: np.ndarray, retries: int):
+    """Where the bounded iteration starts: the guess (clipped into the limits), the home
+    pose, the centre of the ranges, then seeded random joint vectors inside them."""
+    lo = np.maximum(robot.q_min, -np.pi)  # [rad] an unlimited joint: one turn
+    hi = np.minimum(robot.q_max, np.pi)
+    yield np.clip(guess, robot.q_min, robot.q_max)
+    yield np.clip(robot.q_home(), robot.q_min, robot.q_max)
+    yield (lo + hi) / 2
+    rng = np.random.default_rng(0)  # the same starts every run
+    for _ in range(retries):
+        yield rng.uniform(lo, hi)
+
+
+def _newton(
+    robot: Robot, position, quat, q: np.ndarray, tol: float, max_iter: int, rows, bounded: bool
+) -> tuple[np.ndarray, float]:
+    """Damped Newton from ``q`` (modified in place); the last joints and residual. The
+    bounded iteration gives up on a start whose residual has not fallen by 1 % in
+    :data:`STALL` iterations (stuck against a limit: another start will do better)."""
+    err = best = np.inf
+    since = 0
     for _ in range(max_iter):
         p, qe = robot.fk(q)
         e = np.concatenate([position - p, 2.0 * quat_error(quat, qe)])
+        J = robot.jacobian()
+        if rows is not None:
+            e, J = e[rows], J[rows]
         err = float(np.linalg.norm(e))
         if err < tol:
             break
-        J = robot.jacobian()
+        if err < 0.99 * best:
+            best, since = err, 0
+        else:
+            since += 1
+            if bounded and since > STALL:
+                break
         mu2 = min(1e-2, err**2)
-        y = np.linalg.solve(J @ J.T + mu2 * np.eye(6), e)
+        y = np.linalg.solve(J @ J.T + mu2 * np.eye(len(e)), e)
         step = J.T @ y
         norm = np.linalg.norm(step)
         if norm > 0.5:  # [rad] keep Newton steps local
             step *= 0.5 / norm
+        if bounded and robot.outside_limits(q + step):
+            step = _bounded_step(J, e, mu2, robot.q_min - q, robot.q_max - q)
         q += step
-    else:
-        raise StartError(
-            f"start: IK from the guess did not reach the first reference pose (residual "
-            f"{err:.3g}); the pose may be out of reach: give start.q or another start.ik_guess"
-        )
-    bad = robot.outside_limits(q, tol=1e-9)
-    if bad:
-        raise StartError(
-            f"start: the IK solution from the guess has {bad}; give another start.ik_guess"
-        )
-    return q
+    return q, err
+
+
+def _bounded_step(J, e, mu2: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``min |J s - e|^2 + mu2 |s|^2`` s.t. ``lo <= s <= hi`` and ``|s_i| <= 0.5`` [rad]."""
+    from scipy.optimize import lsq_linear
+
+    n = J.shape[1]
+    A = np.vstack([J, np.sqrt(mu2) * np.eye(n)])
+    b = np.concatenate([e, np.zeros(n)])
+    low, high = np.maximum(lo, -0.5), np.minimum(hi, 0.5)
+    return lsq_linear(A, b, bounds=(low, np.maximum(high, low)), method="bvls").x
 
 
 def check_start(robot: Robot, q: np.ndarray, field: str = "start.q") -> np.ndarray:
@@ -75,22 +140,28 @@ def check_start(robot: Robot, q: np.ndarray, field: str = "start.q") -> np.ndarr
 
 
 def unreachable_waypoints(
-    robot: Robot, positions: np.ndarray, quats: np.ndarray, times: np.ndarray, q0: np.ndarray
+    robot: Robot,
+    positions: np.ndarray,
+    quats: np.ndarray,
+    times: np.ndarray,
+    q0: np.ndarray,
+    rows: np.ndarray | None = None,
 ) -> list[dict]:
     """The waypoints no joint configuration inside the limits reaches, each with the
     stretch of the reference around it (from the previous waypoint to the next).
 
-    Each waypoint is solved by :func:`solve_pose` from the previous one's solution (from
-    ``q0`` for the first), so the check follows the arm's branch along the path; a pose
-    that fails is retried from ``q0`` and from the home pose before it counts as out of
-    reach.
+    Each waypoint is solved by :func:`solve_pose` (inside the limits, in the law's
+    ``rows``) from the previous one's solution (from ``q0`` for the first), so the check
+    follows the arm's branch along the path; a pose that fails is retried from ``q0``
+    before it counts as out of reach (solve_pose itself restarts from the home pose, the
+    centre of the ranges and seeded random ones).
     """
     out = []
     q = np.array(q0, dtype=float)
     for i, (p, quat) in enumerate(zip(positions, quats, strict=True)):
-        for guess in (q, q0, robot.q_home()):
+        for guess in (q, q0):
             try:
-                q = solve_pose(robot, p, quat, guess, tol=1e-8, max_iter=300)
+                q = solve_pose(robot, p, quat, guess, tol=1e-8, max_iter=300, rows=rows)
                 break
             except StartError:
                 continue

@@ -370,7 +370,7 @@ class Service:
         from qpik.run.start import solve_pose
 
         try:
-            return solve_pose(self.checker, p, quat, q, tol=1e-8, max_iter=200)
+            return solve_pose(self.checker, p, quat, q, tol=1e-8, max_iter=200, retries=0)
         except StartError as exc:
             why = "outside the joint limits" if "limit" in str(exc) else "out of reach"
             raise QpikError(

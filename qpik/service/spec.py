@@ -99,7 +99,9 @@ class ServiceSpec:
 
         sc = self.task.start
         if self.has_reference:
-            return build_start(self.task, robot, build_reference(self.task))
+            mask = self.task.law.mask
+            rows = None if mask is None else np.flatnonzero(mask)
+            return build_start(self.task, robot, build_reference(self.task, robot), rows)
         if sc.ik_guess is not None:
             raise ConfigError("start.ik_guess: needs a reference (its first pose); give start.q")
         if sc.q is not None:

@@ -59,6 +59,7 @@ def test_masked_qp_equals_its_closed_form(robot_name, rng):
     assert checked >= 10
 
 
+@pytest.mark.slow  # a whole Sawyer run
 def test_sawyer_position_task_uses_its_redundancy():
     """The Sawyer's seed path as a position-only task with the manipulability objective:
     the position tracks as well, the orientation is left free, and the freed joints raise

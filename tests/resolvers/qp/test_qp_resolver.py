@@ -153,6 +153,7 @@ def _limit_run(robot, resolver, seed, steps=150):
     return follow(Controller(robot, law, resolver), ref, q0)
 
 
+@pytest.mark.slow  # a whole run per solver and robot
 @pytest.mark.parametrize("robot_name", ["ur10", "sawyer"])
 @pytest.mark.parametrize("solver", [s for s in ("daqp", "osqp", "proxqp") if s in SOLVERS])
 def test_limits_are_never_crossed_where_the_closed_form_crosses(robot_name, solver):

@@ -122,6 +122,7 @@ def _run(cfg, dt, steps, backend="auto", solver=None, physics=None):
         return None
 
 
+@pytest.mark.slow  # 300 random runs
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(cfg=configs)
 def test_kinematic_commands_never_leave_the_velocity_limits(cfg):
@@ -143,6 +144,7 @@ def test_other_backends_keep_the_velocity_limits(backend, cfg):
         _check(ROBOTS[cfg["robot"]], out, cfg["start"], kinematic=True)
 
 
+@pytest.mark.slow  # 60 random physics runs
 @settings(max_examples=60, deadline=None)
 @given(cfg=configs, noise=st.sampled_from([0.0, 0.01, 0.05]))
 def test_physics_commands_never_leave_the_velocity_limits(cfg, noise):

@@ -256,9 +256,10 @@ class DaqpCBackend(QPBackend):
 
     def __init__(self, solver: str, options: dict | None, context: BackendContext) -> None:
         super().__init__("daqp", options, context)
-        self._lib = available()
-        if self._lib is None or self.user_options:
+        lib = available()
+        if lib is None or self.user_options:
             raise RuntimeError("DAQP's C path is not available here (or options were given)")
+        self._lib: ctypes.CDLL = lib
         # Per (n, m, p): [workspace, H source, f source, A source, lam of bounds]
         self._slots: dict[tuple[int, int, int], list] = {}
         self._bound: np.ndarray | None = None
@@ -283,9 +284,10 @@ class DaqpCBackend(QPBackend):
         return p == 0 and n == self.context.n and bound is not None and bound.shape[1] >= n + m
 
     def _bind_slot(self, w: Workspace, key: tuple[int, int, int]) -> None:
-        if self._in_place(key):
-            w.use("blower", self._bound[0])
-            w.use("bupper", self._bound[1])
+        bound = self._bound
+        if bound is not None and self._in_place(key):
+            w.use("blower", bound[0])
+            w.use("bupper", bound[1])
 
     def _slot(self, key: tuple[int, int, int]) -> list:
         w = Workspace(self._lib, *key)
