@@ -232,10 +232,21 @@ def test_a_recording_that_cannot_be_written_is_an_error_not_a_stall(launch, clie
 
 def test_a_killed_service_loses_at_most_one_chunk(launch, clients, tmp_path):
     """SIGKILL (no clean-up at all): the recording holds every step up to the last whole
-    chunk (one second), summary.json is whole."""
+    chunk (one second), summary.json is whole. The killing waits until the recording runs
+    in its steady state (two chunks written: the first also opens the Rerun file and logs
+    the robot's meshes, 2 s on this machine, while the second waits) and 2600 steps are
+    past, then the loss is counted in the loop's steps, not in seconds of the wall clock."""
     rec = tmp_path / "rec"
     proc, port = serve(launch, "--plant", "kinematic", "--record", str(rec))
     arm = clients(port)
+
+    def recorded() -> int:
+        try:  # the writer may be replacing the file right now
+            return json.loads((rec / "summary.json").read_text())["steps_recorded"]
+        except (OSError, ValueError, KeyError):
+            return 0
+
+    wait_until(lambda: recorded() >= 2000, 30.0)
     wait_until(lambda: arm.status()["k"] > 2600, 10.0)
     k_killed = arm.status()["k"]
     proc.kill()
