@@ -106,7 +106,8 @@ def _newton(
         norm = np.linalg.norm(step)
         if norm > 0.5:  # [rad] keep Newton steps local
             step *= 0.5 / norm
-        if bounded and robot.outside_limits(q + step):
+        nxt = q + step
+        if bounded and (np.any(nxt < robot.q_min) or np.any(nxt > robot.q_max)):
             step = _bounded_step(J, e, mu2, robot.q_min - q, robot.q_max - q)
         q += step
     return q, err
