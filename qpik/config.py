@@ -16,6 +16,7 @@ import yaml
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from qpik._schema import (
+    LARGE,
     Angle,
     Coordinate,
     Duration,
@@ -27,26 +28,26 @@ from qpik._schema import (
     format_errors,
 )
 from qpik.errors import ConfigError
-from qpik.laws import LAWS
-from qpik.model.objectives import OBJECTIVES
-from qpik.reference import PROFILES
-from qpik.resolvers import RESOLVERS
-from qpik.resolvers.qp.backends import BACKEND_CHOICES
-from qpik.resolvers.qp.resolver import FAILURE_POLICIES, PRIORITIES
-from qpik.run.physics import PhysicsParams
+from qpik.names import (
+    BACKEND_CHOICES,
+    FAILURE_POLICIES,
+    LAW_NAMES,
+    OBJECTIVE_NAMES,
+    PRIORITIES,
+    PROFILE_NAMES,
+    RESOLVER_NAMES,
+)
+from qpik.run.physics_params import PhysicsParams
 
-# The choices below come from the registries, so a new law, resolver, objective, profile
-# or backend is a valid config value as soon as it is registered.
-LAW_NAMES = tuple(LAWS)
-RESOLVER_NAMES = tuple(RESOLVERS)
-OBJECTIVE_NAMES = tuple(OBJECTIVES)
-PROFILE_NAMES = tuple(PROFILES)
+# The choices below are qpik.names' tuples (no implementation is loaded to validate a
+# file); tests/test_imports.py checks each against its registry.
 
 __all__ = [
     "MAX_STEPS",
     "MAX_TASK_BYTES",
     "CollisionConfig",
     "FrameConfig",
+    "FrameTaskConfig",
     "GainConfig",
     "LawConfig",
     "LimitsConfig",
@@ -57,6 +58,8 @@ __all__ = [
     "SafetyConfig",
     "SeedReferenceConfig",
     "SimulationConfig",
+    "StackConstraintConfig",
+    "StackTaskConfig",
     "StartConfig",
     "TaskConfig",
     "WaypointConfig",
@@ -499,6 +502,168 @@ class StartConfig(_Strict):
         return self
 
 
+# -- several tasks at once (qpik.stack) ---------------------------------------------------
+
+Priority = Annotated[int, Field(ge=0, le=99)]
+TaskName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")]
+Mask6 = Annotated[list[Annotated[int, Field(ge=0, le=1)]], Field(min_length=6, max_length=6)]
+
+
+class TaskFrameConfig(_Strict):
+    """A frame of the robot: a site or a body (omitted: the robot's tool)."""
+
+    site: Annotated[str, Field(min_length=1)] | None = None
+    """A site of the model."""
+    body: Annotated[str, Field(min_length=1)] | None = None
+    """A body of the model (its frame's origin)."""
+
+    @model_validator(mode="after")
+    def _one(self) -> TaskFrameConfig:
+        if (self.site is None) == (self.body is None):
+            raise ValueError("give exactly one of site or body")
+        return self
+
+
+class PoseTargetConfig(_Orientation):
+    """A fixed pose: position [m], orientation (omitted: the frame's at the start)."""
+
+    position: Vec3 | None = None
+    """[m] (omitted: the frame's at the start)."""
+
+
+class _StackTask(_Strict):
+    name: TaskName
+    """The task's name (in the summary and the messages)."""
+    priority: Priority = 0
+    """Its level: 0 is the highest; a lower level acts in the optimal set of those above."""
+    weight: PositiveFloat = 1.0
+    """Its weight among the tasks of its level."""
+
+
+class FrameTaskConfig(_StackTask):
+    """A frame's pose, with a law's error representation, gains and mask."""
+
+    type: Literal["frame"]
+    """The task's kind: frame."""
+    frame: TaskFrameConfig | None = None
+    """The frame (omitted: the tool)."""
+    law: LawConfig | None = None
+    """The law on the frame (omitted: the task file's law:)."""
+    target: Literal["path", "start"] | PoseTargetConfig = "path"
+    """path: the task file's reference (the tool only); start: hold the start pose; or a fixed pose."""
+
+
+class RelativeFrameTaskConfig(_StackTask):
+    """Frame A held at a pose in frame B's coordinates (both may move)."""
+
+    type: Literal["relative_frame"]
+    """The task's kind: relative_frame."""
+    frame: TaskFrameConfig | None = None
+    """A (omitted: the tool)."""
+    relative_to: TaskFrameConfig | None = None
+    """B (omitted: the tool)."""
+    target: Literal["start"] | PoseTargetConfig = "start"
+    """A's pose in B: start (as at the start), or a pose (position [m], orientation)."""
+    gain: PositiveFloat | GainConfig = 10.0
+    """[1/s] K: one number or {position, orientation}."""
+    mask: Mask6 | None = None
+    """Rows to keep, [x, y, z, rx, ry, rz] in B's axes."""
+
+
+class PostureTaskConfig(_StackTask):
+    """Joint targets with per-joint weights."""
+
+    type: Literal["posture"]
+    """The task's kind: posture."""
+    target: Literal["home", "start"] | JointVector = "home"
+    """home (the model's qpos0), start, or one value per joint [rad]."""
+    gain: PositiveFloat = 1.0
+    """[1/s] K of v = K (q_t - q)."""
+    joint_weights: (
+        list[Annotated[float, Field(ge=0, le=LARGE)]]
+        | dict[str, Annotated[float, Field(ge=0, le=LARGE)]]
+        | None
+    ) = None
+    """One weight per joint (a list in chain order, or by name; a name left out: 0)."""
+
+
+class ObjectiveTaskConfig(_StackTask):
+    """A nullspace objective (Eq. 10-11, joint centering) as a task."""
+
+    type: Literal["objective"]
+    """The task's kind: objective."""
+    objective: Literal[OBJECTIVE_NAMES]
+    """manipulability (Eq. 10), condition_number (Eq. 11) or joint_centering."""
+    gain: PositiveFloat = 1.0
+    """eta of q0_dot = eta grad f."""
+    priority: Priority = 1
+    """Its level (default 1: below a tool at 0, as Eq. 6 puts it)."""
+
+
+class DampingTaskConfig(_StackTask):
+    """The damping lambda of its level (singularity-robust priority)."""
+
+    type: Literal["damping"]
+    """The task's kind: damping."""
+    damping: Annotated[float, Field(ge=0, le=100.0)]
+    """lambda."""
+
+
+StackTaskConfig = Annotated[
+    FrameTaskConfig
+    | RelativeFrameTaskConfig
+    | PostureTaskConfig
+    | ObjectiveTaskConfig
+    | DampingTaskConfig,
+    Field(discriminator="type"),
+]
+
+
+class JointLimitsConstraintConfig(LimitsConfig):
+    """Joint position, velocity and acceleration limits (the default constraint)."""
+
+    type: Literal["joint_limits"]
+    """The constraint's kind: joint_limits."""
+
+
+class FrozenJointsConstraintConfig(_Strict):
+    """Joints that must not move."""
+
+    type: Literal["frozen_joints"]
+    """The constraint's kind: frozen_joints."""
+    joints: Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1)]
+    """The joints' names."""
+
+
+class LinearConstraintConfig(_Strict):
+    """A linear inequality A q_dot <= b over the joints in chain order."""
+
+    type: Literal["linear"]
+    """The constraint's kind: linear."""
+    name: TaskName = "linear"
+    """A name for messages."""
+    A: Annotated[list[list[Annotated[float, Field(ge=-LARGE, le=LARGE)]]], Field(min_length=1)]
+    """p rows of n values."""
+    b: Annotated[list[Annotated[float, Field(ge=0, le=LARGE)]], Field(min_length=1)]
+    """[rad/s] p values, each >= 0 (stopping must stay allowed)."""
+
+
+class CollisionConstraintConfig(_Strict):
+    """The collision: block's velocity dampers as a constraint."""
+
+    type: Literal["collision"]
+    """The constraint's kind: collision."""
+
+
+StackConstraintConfig = Annotated[
+    JointLimitsConstraintConfig
+    | FrozenJointsConstraintConfig
+    | LinearConstraintConfig
+    | CollisionConstraintConfig,
+    Field(discriminator="type"),
+]
+
+
 class TaskConfig(_Strict):
     """A whole task: what runs when you call ``qpik run TASK.yaml``."""
 
@@ -524,6 +689,58 @@ class TaskConfig(_Strict):
     """Runtime safety after the resolver (singularities, velocity and joint limits, collisions)."""
     collision: CollisionConfig | None = None
     """Obstacles and geom pairs kept apart (QP constraint; closed form: safety.collision)."""
+    tasks: Annotated[list[StackTaskConfig], Field(min_length=1, max_length=100)] | None = None
+    """Several tasks at once, with priorities and weights (the tool on the path is one)."""
+    constraints: Annotated[list[StackConstraintConfig], Field(max_length=100)] | None = None
+    """The stack's hard constraints (default: joint_limits from resolver.limits, and collision)."""
+
+    @model_validator(mode="after")
+    def _stack(self) -> TaskConfig:
+        if self.tasks is None:
+            if self.constraints is not None:
+                raise ValueError("constraints: go with a tasks: list")
+            return self
+        names = [t.name for t in self.tasks]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise ValueError(f"tasks: two tasks named {name!r}")
+        on_path = [t for t in self.tasks if t.type == "frame" and t.target == "path"]
+        if len(on_path) > 1:
+            raise ValueError(
+                f"tasks: one frame task follows the path, got {len(on_path)} "
+                f"({', '.join(t.name for t in on_path)})"
+            )
+        if on_path and on_path[0].frame is not None:
+            raise ValueError(
+                f"tasks.{on_path[0].name}.frame: the task on the path is the tool's (leave "
+                "frame out, or give the task a fixed target)"
+            )
+        rc = self.resolver
+        if rc.nullspace is not None:
+            raise ValueError(
+                "resolver.nullspace: with tasks:, give the objective as a task "
+                "{type: objective, objective: NAME, priority: 1}"
+            )
+        if rc.priority != "strict" or rc.scaling != "none":
+            raise ValueError(
+                "resolver.priority and resolver.scaling: with tasks:, priorities and weights "
+                "are the tasks' own"
+            )
+        if rc.name == "inverse":
+            raise ValueError("resolver.name: with tasks:, use pinv or dls (closed form) or qp")
+        if rc.name != "qp" and self.constraints:
+            raise ValueError(
+                f"constraints: a closed-form resolver ({rc.name}) keeps no constraint; use "
+                "resolver.name: qp"
+            )
+        if self.reference.timing == "adaptive":
+            raise ValueError("reference.timing 'adaptive' runs one task, not tasks:")
+        if self.simulation.script is not None:
+            raise ValueError("simulation.script runs one IK task, not tasks:")
+        wants_rows = any(c.type == "collision" for c in self.constraints or ())
+        if wants_rows and self.collision is None:
+            raise ValueError("constraints: collision needs a collision: block")
+        return self
 
     @model_validator(mode="after")
     def _adaptive_needs_scaling(self) -> TaskConfig:
@@ -546,7 +763,7 @@ class TaskConfig(_Strict):
         ref = self.reference
         if ref.type != "waypoints" or ref.waypoints[0].euler_zyx or ref.waypoints[0].quat:
             return self
-        mask = self.law.mask
+        mask = self.path_law().mask
         if mask is None or any(mask[3:]):
             raise ValueError(
                 "reference: the first waypoint needs an orientation (euler_zyx or quat), "
@@ -561,6 +778,13 @@ class TaskConfig(_Strict):
                 "safety.collision needs a collision: block (the obstacles and the geom pairs)"
             )
         return self
+
+    def path_law(self) -> LawConfig:
+        """The law of the tool on the path: the path task's own, else ``law:``."""
+        for t in self.tasks or ():
+            if t.type == "frame" and t.target == "path" and t.law is not None:
+                return t.law
+        return self.law
 
     @field_validator("name")
     @classmethod

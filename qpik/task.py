@@ -50,7 +50,9 @@ class Task:
     def meta(self) -> dict:
         """What the summary says about the run's set-up."""
         cfg = self.config
-        meta = {"task": cfg.name, "law": cfg.law.name, "resolver": cfg.resolver.name}
+        meta = {"task": cfg.name, "law": cfg.path_law().name, "resolver": cfg.resolver.name}
+        if cfg.tasks is not None:
+            meta["tasks"] = [t.name for t in self.controller.tasks]
         rc = cfg.resolver
         if rc.nullspace is not None:
             meta["nullspace"] = rc.nullspace.objective
@@ -361,9 +363,16 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
         )
     robot = build_robot(cfg, base_dir)
     reference = build_reference(cfg, robot)
-    g = cfg.law.gains()
-    law = LAWS[cfg.law.name](robot, Gains.of(g.position, g.orientation), mask=cfg.law.mask)
-    controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
+    lc = cfg.path_law()
+    g = lc.gains()
+    law = LAWS[lc.name](robot, Gains.of(g.position, g.orientation), mask=lc.mask)
+    controller: Any
+    if cfg.tasks is not None:  # several tasks at once (qpik.stack)
+        from qpik.stack.build import build_stack
+
+        controller = build_stack(cfg, robot, reference.dt, law, build_collision(cfg, robot))
+    else:
+        controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
     q0 = build_start(cfg, robot, reference, law.rows)
     build_safety(cfg, controller, reference.dt)  # refused here, not at the run (each run
     # builds its own filter: it keeps state)

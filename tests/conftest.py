@@ -5,17 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import settings
+from robotkit import make_robot, random_q  # noqa: F401 (tests import them from here)
 
-from qpik import BUILTIN_ROBOTS, Robot, builtin_robot_path
+from qpik import Robot
 
 # Property tests draw the same examples on every run (CI included): a failure reproduces.
 settings.register_profile("qpik", derandomize=True, deadline=None)
 settings.load_profile("qpik")
-
-
-def make_robot(name: str, **kwargs) -> Robot:
-    """A shipped robot at its default site."""
-    return Robot(builtin_robot_path(name), BUILTIN_ROBOTS[name].site, name=name, **kwargs)
 
 
 @pytest.fixture
@@ -36,13 +32,6 @@ def robot(request) -> Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)
-
-
-def random_q(robot: Robot, rng: np.random.Generator) -> np.ndarray:
-    """A random joint vector inside the limits (and within +-pi for unbounded spans)."""
-    lo = np.maximum(robot.q_min, -np.pi)
-    hi = np.minimum(robot.q_max, np.pi)
-    return rng.uniform(lo, hi)
 
 
 #: The test folders whose tests start processes (services, robots, the CLI's runs and

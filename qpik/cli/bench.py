@@ -10,9 +10,17 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from qpik.bench.report import fmt as bfmt
 from qpik.cli.app import app, console, fail
 from qpik.errors import QpikError
+
+
+def bfmt(v: object) -> str:
+    """A benchmark figure as the report writes it (qpik.bench.report.fmt, loaded with the
+    benchmark, not with the command line)."""
+    from qpik.bench.report import fmt
+
+    return fmt(v)
+
 
 __all__ = ["bench"]
 

@@ -11,12 +11,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from qpik.cli.app import app, console
-from qpik.config import TaskConfig
-from qpik.laws import LAWS
-from qpik.model.objectives import OBJECTIVES
-from qpik.model.robot import BUILTIN_ROBOTS
 from qpik.paths import data_dir, shipped_tasks
-from qpik.resolvers import RESOLVERS
 
 __all__ = ["laws", "robots", "schema", "solvers", "tasks"]
 
@@ -40,7 +35,7 @@ def _emit(title: str, columns: tuple[str, ...], rows: list[tuple], as_json: bool
 @app.command()
 def robots(as_json: JsonFlag = False) -> None:
     """List the shipped robots."""
-    from qpik.model.robot import Robot, builtin_robot_path
+    from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
 
     rows = []
     for spec in BUILTIN_ROBOTS.values():
@@ -52,6 +47,10 @@ def robots(as_json: JsonFlag = False) -> None:
 @app.command()
 def laws(as_json: JsonFlag = False) -> None:
     """List the IK laws, resolvers and nullspace objectives, with the seed's equations."""
+    from qpik.laws import LAWS
+    from qpik.model.objectives import OBJECTIVES
+    from qpik.resolvers import RESOLVERS
+
     catalogues = {
         "laws (law.name)": [(c.name, c.equations, c.summary) for c in LAWS.values()],
         "resolvers (resolver.name)": [(c.name, c.equations, c.summary) for c in RESOLVERS.values()],
@@ -134,4 +133,6 @@ def schema(
 
         sys.stdout.write(fields_markdown() + "\n")
         return
+    from qpik.config import TaskConfig
+
     sys.stdout.write(json.dumps(TaskConfig.model_json_schema(), indent=2) + "\n")

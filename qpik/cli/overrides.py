@@ -8,7 +8,6 @@ from typing import Any
 
 from qpik.config import read_task_dict
 from qpik.errors import ConfigError
-from qpik.resolvers import RESOLVERS
 
 __all__ = ["FLAG_FIELDS", "build_overrides", "check_applies", "name_the_flag"]
 
@@ -75,6 +74,8 @@ def check_applies(path: Path, flags: dict[str, Any]) -> dict[str, Any]:
     Raises:
         ConfigError: The first flag that does not apply, naming it and why.
     """
+    from qpik.resolvers import RESOLVERS
+
     raw = read_task_dict(path)
     rc = raw.get("resolver") if isinstance(raw.get("resolver"), dict) else {}
     name = flags.get("--resolver") or rc.get("name", "pinv")

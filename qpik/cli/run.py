@@ -11,13 +11,11 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
+from qpik._json import json_safe
 from qpik.cli.app import app, console, err_console, fail, fmt, run_label, task_path
 from qpik.cli.overrides import build_overrides, check_applies, name_the_flag
 from qpik.errors import QpikError
-from qpik.laws import LAWS
-from qpik.model.objectives import OBJECTIVES
-from qpik.resolvers import RESOLVERS
-from qpik.sinks.files import json_safe, write_results
+from qpik.names import LAW_NAMES, OBJECTIVE_NAMES, RESOLVER_NAMES
 from qpik.sinks.folder import staged_output
 
 __all__ = ["compare", "run"]
@@ -99,15 +97,17 @@ def run(
     task: Annotated[
         str | None, typer.Argument(help="Task YAML file or shipped task name (default: ur10_seed).")
     ] = None,
-    law: Annotated[str | None, typer.Option(help=f"Override the law: {', '.join(LAWS)}.")] = None,
+    law: Annotated[
+        str | None, typer.Option(help=f"Override the law: {', '.join(LAW_NAMES)}.")
+    ] = None,
     resolver: Annotated[
-        str | None, typer.Option(help=f"Override the resolver: {', '.join(RESOLVERS)}.")
+        str | None, typer.Option(help=f"Override the resolver: {', '.join(RESOLVER_NAMES)}.")
     ] = None,
     gain: Annotated[float | None, typer.Option(help="Override K (both K_p and K_o) [1/s].")] = None,
     damping: Annotated[float | None, typer.Option(help="Override the DLS damping lambda.")] = None,
     nullspace: Annotated[
         str | None,
-        typer.Option(help=f"Nullspace objective for pinv: {', '.join(OBJECTIVES)} or none."),
+        typer.Option(help=f"Nullspace objective for pinv: {', '.join(OBJECTIVE_NAMES)} or none."),
     ] = None,
     nullspace_gain: Annotated[float | None, typer.Option(help="Nullspace gain eta.")] = None,
     substeps: Annotated[
@@ -157,6 +157,7 @@ def run(
     """Run a task: print the summary table; write summary.json, steps.csv, figure3/4.png
     and run.rrd (open it with `rerun DIR/run.rrd`). The folder is written whole or not at
     all: a failed run leaves it as it was."""
+    from qpik.sinks.files import write_results
     from qpik.task import load_task
 
     path = task_path(task)
@@ -242,7 +243,7 @@ def _json_ready(value):
 
 #: What ``--resolvers`` items may name: the registered resolvers and ``mink`` (the QP
 #: through mink.solve_ik).
-_RESOLVER_SPECS = (*RESOLVERS, "mink")
+_RESOLVER_SPECS = (*RESOLVER_NAMES, "mink")
 
 
 def _compare_overrides(spec: str, task_damping: float | None = None) -> tuple[str, dict]:

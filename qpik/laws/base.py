@@ -9,6 +9,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from qpik.errors import ConfigError, InvalidArgument
+from qpik.model.frames import Frame
 from qpik.model.robot import Robot
 from qpik.reference import Sample
 
@@ -66,7 +67,8 @@ class Law(abc.ABC):
     overwrites.
 
     Args:
-        robot: The robot (already updated to the measured joint state at each call).
+        robot: The robot (already updated to the measured joint state at each call), whose
+            tool the law tracks, or a :class:`~qpik.model.frames.Frame` of it.
         gains: K, see :class:`Gains`.
         mask: Which of the six task rows ``[x, y, z, rx, ry, rz]`` the problem keeps (six
             0/1 values; e.g. ``[1, 1, 1, 0, 0, 0]`` for position only), or None for all.
@@ -81,8 +83,11 @@ class Law(abc.ABC):
     m: int = 6
 
     def __init__(self, robot: Robot, gains: Gains, mask: Sequence[int] | None = None) -> None:
-        if not isinstance(robot, Robot):
-            raise InvalidArgument(f"{type(self).__name__}: robot must be a qpik.Robot")
+        if not isinstance(robot, Robot | Frame):
+            raise InvalidArgument(
+                f"{type(self).__name__}: robot must be a qpik.Robot (its tool) or a "
+                "qpik.model.frames.Frame (another frame of it)"
+            )
         if not isinstance(gains, Gains):
             raise InvalidArgument(
                 f"{type(self).__name__}: gains must be a qpik.Gains (Gains.of(K_p, K_o)), got "

@@ -68,6 +68,7 @@ from qpik.errors import ConfigError, ControlError, NonFiniteCommand
 from qpik.laws import Problem
 from qpik.model.objectives import NullspaceObjective
 from qpik.model.robot import Robot
+from qpik.names import FAILURE_POLICIES, PRIORITIES
 from qpik.resolvers._kernels import dls_velocity
 from qpik.resolvers.base import Resolver
 from qpik.resolvers.qp._kernels import clip_finite, least_squares_qp
@@ -80,8 +81,7 @@ __all__ = ["QPResolver"]
 
 _clock = time.perf_counter_ns
 
-PRIORITIES = ("strict", "weighted")
-FAILURE_POLICIES = ("hold", "fallback", "abort")
+# PRIORITIES, FAILURE_POLICIES: the resolver.priority and resolver.on_failure choices.
 
 
 class QPResolver(Resolver):

@@ -1,0 +1,226 @@
+"""From a task file's ``tasks:`` and ``constraints:`` to the stack's objects."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from qpik.errors import ConfigError, RobotModelError
+from qpik.laws import LAWS, Gains, Law
+from qpik.model.frames import Frame
+from qpik.model.objectives import OBJECTIVES
+from qpik.model.robot import Robot
+from qpik.model.rotations import eul2quat
+from qpik.reference import Sample
+from qpik.resolvers.qp.bounds import QPLimits
+from qpik.stack.constraints import (
+    CollisionAvoidance,
+    Constraint,
+    FrozenJoints,
+    JointLimits,
+    LinearInequality,
+)
+from qpik.stack.controller import StackController
+from qpik.stack.resolver import StackResolver
+from qpik.stack.tasks import (
+    DampingTask,
+    FrameTask,
+    ObjectiveTask,
+    PostureTask,
+    RelativeFrameTask,
+    Task,
+)
+
+__all__ = ["build_stack"]
+
+
+def build_stack(
+    cfg: Any, robot: Robot, dt: float, path_law: Law, collision: Any
+) -> StackController:
+    """The stack controller of a validated :class:`~qpik.config.TaskConfig` with ``tasks:``.
+
+    ``path_law`` is the tool's law on the run's path: the path task's (a frame task with
+    ``target: path``), or, where no task follows the path, a task ``tool`` at priority 0
+    added first. ``collision`` is the task's :class:`~qpik.model.collision.DistanceRows`
+    (None: no collision block).
+
+    Raises:
+        ConfigError: A frame, joint or value the robot does not have; the message names the
+            field (``tasks.NAME.frame``, ``constraints[i].joints``).
+    """
+    tasks: list[Task] = []
+    if not any(t.type == "frame" and t.target == "path" for t in cfg.tasks):
+        tasks.append(FrameTask("tool", path_law))
+    for tc in cfg.tasks:
+        tasks.append(_task(tc, cfg, robot, path_law))
+    constraints = _constraints(cfg, robot, dt, collision)
+    rc = cfg.resolver
+    qp = rc.name == "qp"
+    resolver = StackResolver(
+        robot,
+        dt,
+        tasks,
+        constraints if qp else (),
+        solver=rc.solver,
+        backend=rc.backend,
+        solver_options=rc.solver_options or None,
+        qp=qp,
+        damping=rc.lambda_(),
+        rcond=rc.rcond,
+        on_failure=rc.on_failure,
+    )
+    return StackController(robot, resolver)
+
+
+def _frame(fc: Any, robot: Robot, field: str) -> Robot | Frame:
+    if fc is None:
+        return robot
+    try:
+        return Frame(robot, site=fc.site, body=fc.body)
+    except RobotModelError as exc:
+        raise ConfigError(f"{field}: {exc}") from None
+
+
+def _quat(o: Any) -> np.ndarray | None:
+    if o.quat is not None:
+        q = np.asarray(o.quat, dtype=float)
+        return q / np.linalg.norm(q)
+    if o.euler_zyx is not None:
+        return eul2quat(np.asarray(o.euler_zyx, dtype=float))
+    return None
+
+
+def _gains(gain: Any) -> Gains:
+    if isinstance(gain, float | int):
+        return Gains.of(gain, gain)
+    return Gains.of(gain.position, gain.orientation)
+
+
+def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law) -> Task:
+    where = f"tasks.{tc.name}"
+    if tc.type == "frame":
+        if tc.target == "path":
+            return FrameTask(tc.name, path_law, None, tc.priority, tc.weight)
+        frame = _frame(tc.frame, robot, f"{where}.frame")
+        lc = tc.law or cfg.law
+        g = lc.gains()
+        law = LAWS[lc.name](frame, Gains.of(g.position, g.orientation), mask=lc.mask)
+        return _HeldFrameTask(tc.name, law, tc.target, tc.priority, tc.weight)
+    if tc.type == "relative_frame":
+        a = _frame(tc.frame, robot, f"{where}.frame")
+        b = _frame(tc.relative_to, robot, f"{where}.relative_to")
+        if a is b or (isinstance(a, Frame) and isinstance(b, Frame) and
+                      (a.kind, a.id) == (b.kind, b.id)):  # fmt: skip
+            raise ConfigError(f"{where}: frame and relative_to are the same frame")
+        p = quat = None
+        if tc.target != "start":
+            p, quat = tc.target.position, _quat(tc.target)
+        return RelativeFrameTask(
+            tc.name, a, b, _gains(tc.gain), p, quat, tc.mask, tc.priority, tc.weight
+        )
+    if tc.type == "posture":
+        target: Any
+        if tc.target == "home":
+            target = robot.q_home()
+        elif tc.target == "start":
+            target = None
+        else:
+            if len(tc.target) != robot.n:
+                raise ConfigError(f"{where}.target: needs {robot.n} joint positions [rad]")
+            target = tc.target
+        weights = tc.joint_weights
+        if isinstance(weights, dict):
+            unknown = [j for j in weights if j not in robot.joint_names]
+            if unknown:
+                raise ConfigError(
+                    f"{where}.joint_weights: unknown joint {unknown[0]!r}; the robot's joints "
+                    f"are {', '.join(robot.joint_names)}"
+                )
+            weights = [weights.get(j, 0.0) for j in robot.joint_names]
+        elif weights is not None and len(weights) != robot.n:
+            raise ConfigError(f"{where}.joint_weights: needs {robot.n} values, one per joint")
+        try:
+            return PostureTask(tc.name, robot.n, target, tc.gain, weights, tc.priority, tc.weight)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {str(exc).split(': ', 1)[-1]}") from None
+    if tc.type == "objective":
+        return ObjectiveTask(
+            tc.name, OBJECTIVES[tc.objective](robot, tc.gain), tc.priority, tc.weight
+        )
+    return DampingTask(tc.name, tc.damping, tc.priority)
+
+
+class _HeldFrameTask(FrameTask):
+    """A frame task on a fixed target; ``start`` (or a pose's missing parts) take the
+    frame's pose at the run's start."""
+
+    def __init__(self, name: str, law: Law, target: Any, priority: int, weight: float) -> None:
+        self._spec = target
+        super().__init__(name, law, Sample.from_pose(np.zeros(3), np.array([1.0, 0, 0, 0])),
+                         priority, weight)  # fmt: skip
+        if target != "start":
+            self._fill(position=target.position, quat=_quat(target))
+
+    def _fill(self, position: Any, quat: Any) -> None:
+        assert self.target is not None
+        if position is not None:
+            self.target.position[:] = position
+        if quat is not None:
+            self.target.quat[:] = quat
+
+    def reset(self, q: np.ndarray) -> None:
+        spec = self._spec
+        fixed_p = spec != "start" and spec.position is not None
+        fixed_q = spec != "start" and _quat(spec) is not None
+        if fixed_p and fixed_q:
+            return
+        robot = self.frame if isinstance(self.frame, Robot) else self.frame.robot
+        robot.update(q)
+        self._fill(
+            None if fixed_p else self.frame.position.copy(),
+            None if fixed_q else self.frame.quat(),
+        )
+
+
+def _constraints(cfg: Any, robot: Robot, dt: float, collision: Any) -> list[Constraint]:
+    out: list[Constraint] = []
+    given = cfg.constraints
+    if given is None:  # the default: the resolver's limits, and the collision block's rows
+        lim = cfg.resolver.limits
+        out.append(JointLimits(robot, dt, _limits(lim, robot, "resolver.limits")))
+        if collision is not None and cfg.collision.constraint:
+            out.append(CollisionAvoidance(collision, dt))
+        return out
+    for i, cc in enumerate(given):
+        where = f"constraints[{i}]"
+        if cc.type == "joint_limits":
+            out.append(JointLimits(robot, dt, _limits(cc, robot, where)))
+        elif cc.type == "frozen_joints":
+            try:
+                out.append(FrozenJoints(robot, cc.joints))
+            except ConfigError as exc:
+                raise ConfigError(f"{where}.joints: {str(exc).split(': ', 1)[-1]}") from None
+        elif cc.type == "linear":
+            try:
+                out.append(LinearInequality(robot.n, cc.A, cc.b, cc.name))
+            except ConfigError as exc:
+                raise ConfigError(f"{where}: {exc}") from None
+        else:
+            out.append(CollisionAvoidance(collision, dt))
+    if not any(isinstance(c, JointLimits) for c in out):  # never without the robot's limits
+        out.insert(
+            0, JointLimits(robot, dt, _limits(cfg.resolver.limits, robot, "resolver.limits"))
+        )
+    if sum(isinstance(c, JointLimits) for c in out) > 1:
+        raise ConfigError("constraints: at most one joint_limits")
+    return out
+
+
+def _limits(lim: Any, robot: Robot, where: str) -> QPLimits:
+    accel = lim.acceleration
+    if isinstance(accel, list):
+        if len(accel) != robot.n:
+            raise ConfigError(f"{where}.acceleration: needs {robot.n} values, one per joint")
+        accel = tuple(float(a) for a in accel)
+    return QPLimits(lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale)

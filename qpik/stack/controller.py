@@ -1,0 +1,91 @@
+"""The stack controller: every task's rows and the stack resolver, one call per step."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from qpik.errors import InvalidArgument, NonFiniteCommand, QpikError
+from qpik.laws import Problem
+from qpik.model.robot import Robot
+from qpik.reference import Sample
+from qpik.stack.resolver import StackResolver
+from qpik.stack.tasks import FrameTask
+
+__all__ = ["StackController"]
+
+_clock = time.perf_counter_ns
+
+
+class StackController:
+    """``step(q, sample) -> q_dot`` for a stack of tasks, where :class:`~qpik.run.controller.Controller`
+    runs one law: the same interface, so the batch run, the physics plant and the recording
+    use it unchanged.
+
+    The task that follows the run's path (a :class:`~qpik.stack.tasks.FrameTask` on the
+    tool with no fixed target) is the *path task*: its law's problem is the step's
+    ``last_problem``, whose error the recording keeps as ``e_pos``/``e_ori``.
+
+    Args:
+        robot: The robot. resolver: The stack (its tasks and constraints).
+    """
+
+    def __init__(self, robot: Robot, resolver: StackResolver) -> None:
+        if not isinstance(resolver, StackResolver):
+            raise InvalidArgument("StackController: resolver must be a qpik.stack.StackResolver")
+        self.robot = robot
+        self.resolver = resolver
+        self.tasks = resolver.tasks
+        path = [t for t in self.tasks if isinstance(t, FrameTask) and t.follows_path]
+        if len(path) != 1:
+            raise InvalidArgument(
+                f"StackController: exactly one frame task follows the path, got {len(path)}"
+            )
+        self.path_task: FrameTask = path[0]
+        self.law = self.path_task.law
+        self.last_problem: Problem | None = None
+        self.solve_ns = 0
+        self._fresh = True
+
+    def reset(self, last: np.ndarray | None = None) -> None:
+        """Start a run from the command ``last`` [rad/s] sent before (None: at rest); each
+        task takes its start value (a ``start`` target) at the first step's joints."""
+        self.last_problem = None
+        self.resolver.reset(last)
+        self._fresh = True
+
+    def step(self, q: np.ndarray, sample: Sample) -> np.ndarray:
+        """Joint velocity command [rad/s] at measured joints ``q``; ``sample`` is the run's
+        path sample. Returns a buffer that the next call overwrites.
+
+        Raises:
+            NonFiniteCommand: The command would contain NaN or inf (it is never returned).
+            InvalidArgument: ``q`` is not ``n`` joint positions [rad].
+        """
+        if not isinstance(q, np.ndarray) or q.shape != (self.robot.n,):
+            raise InvalidArgument(
+                f"StackController.step: q must be {self.robot.n} joint positions [rad]"
+            )
+        if self._fresh:
+            for task in self.tasks:
+                task.reset(q)
+            self._fresh = False
+        self.robot.update(q)
+        t0 = _clock()
+        try:
+            qd = self.resolver.solve(q, sample)
+        except QpikError:
+            raise
+        self.solve_ns = _clock() - t0
+        self.last_problem = self.path_task.last_problem
+        if not math.isfinite(qd @ qd):
+            raise NonFiniteCommand(
+                "the task stack produced a non-finite joint velocity (singular Jacobian or "
+                "non-finite reference)"
+            )
+        return qd
+
+    def __repr__(self) -> str:
+        return f"StackController({self.resolver!r})"

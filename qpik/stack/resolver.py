@@ -1,0 +1,422 @@
+"""Any number of strict priority levels: a lexicographic QP, and its closed-form twin.
+
+The tasks of one level are stacked with their weights into ``A_k x ~= b_k`` (rows
+``sqrt(w) J_i``, ``sqrt(w) v_i``). Level k is solved in the optimal set of the levels
+above, with every constraint at every level. With ``x_(k-1)`` the solution so far and
+``Z`` an orthonormal basis of the directions the levels above leave free (``Z = I`` at
+the first level, ``E`` the locked ones, ``E Z = 0``), the SVD ``A_k Z = U S V^T`` splits
+the free directions into the level's own, ``R = Z V_r`` (singular values above
+``rcond ||A_k||_F``), and the rest ``N = Z V_0``. Level k's QP over the step ``d``:
+
+    min 1/2 ||A_k d - r||^2 + 1/2 lambda_k^2 ||R^T d||^2 + 1/2 mu ||N^T d||^2 + 1/2 ||E d||^2
+    s.t. E d = 0,   lb - x <= d <= ub - x,   G d <= h - G x,
+
+with ``r = b_k - A_k x`` and ``lambda_k`` the level's damping. Then ``x_k = x + d``; the
+rows of ``R^T`` join ``E`` and ``N`` becomes the next ``Z``. The optimal set of a
+least-squares level over a convex set is the feasible ``x`` with the same ``A_k x``, so
+that is exactly strict priority; ``x = x_(k-1)`` is always feasible for level k, so a level
+below the first never makes the problem infeasible. The ``mu ||N^T d||^2`` term makes the
+Hessian definite: with no bound active, ``N^T d = 0`` and mu plays no part (the first
+solve has mu = 1, well conditioned); where a bound or row is active at that solution,
+the level is solved again with mu = 1e-7, so that a bound which forces a move in the
+directions N costs the level's own rows at most mu / sigma^2 of their residual. ``E``'s
+term is constant where ``E d = 0``. Frozen joints are no variables: the first level's
+``Z`` leaves them out and ``E`` holds them from the start.
+
+**The closed-form twin** where no bound is active (the task-priority pseudoinverse,
+Nakamura 1987; Siciliano & Slotine 1991; damped per level, Chiaverini 1997):
+
+    x_k = x_(k-1) + (A_k N_(k-1))^#lambda_k (b_k - A_k x_(k-1)),
+    N_k = N_(k-1) - (A_k N_(k-1))^+ (A_k N_(k-1)),
+
+``M^#lambda = M^T (M M^T + lambda^2 I)^-1`` (``M^+`` for ``lambda = 0``): for two
+undamped levels ``J1^+ v1 + (J2 N1)^+ (v2 - J2 J1^+ v1)``. For one level it is Eq. 7
+(pinv) or Eq. 14 (DLS), and a task at level 0 with an objective task at level 1 gives
+Eq. 6. Each step computes both; :attr:`StackResolver.last_closed_form` is the twin.
+
+Failure (no QP solution at the first level, which only rows ``G x <= h`` that exclude
+the whole box can cause): the policies of :class:`~qpik.resolvers.qp.QPResolver`
+(``hold``: zero, clipped into the box; ``fallback``: the closed form clipped into the box,
+``hold`` with a row constraint; ``abort``). A lower level's solver failure keeps the
+levels above (status ``limited``). Never NaN.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from qpik._jit import warm_up
+from qpik.errors import ConfigError, ControlError, NonFiniteCommand
+from qpik.model.robot import Robot
+from qpik.reference import Sample
+from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
+from qpik.resolvers.qp.status import QPStatus
+from qpik.stack._kernels import level_setup
+from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
+from qpik.stack.record import StackRecord
+from qpik.stack.tasks import DampingTask, Task
+
+__all__ = ["Level", "StackResolver"]
+
+_clock = time.perf_counter_ns
+
+
+class Level:
+    """The tasks of one priority, stacked: buffers ``A`` (m x n) and ``b`` (m,)."""
+
+    def __init__(self, priority: int, tasks: list[Task], n: int, damping: float) -> None:
+        self.priority = priority
+        self.tasks = [t for t in tasks if t.locks]
+        damping_tasks = [t for t in tasks if isinstance(t, DampingTask)]
+        if len(damping_tasks) > 1:
+            raise ConfigError(f"priority {priority}: at most one damping task a level")
+        #: lambda of the level [-] (its damping task's, else the resolver's default).
+        self.damping = damping_tasks[0].damping if damping_tasks else float(damping)
+        self.m = sum(t.m for t in self.tasks)
+        self.A = np.zeros((self.m, n))
+        self.b = np.zeros(self.m)
+        self._slices = []
+        start = 0
+        for t in self.tasks:
+            self._slices.append((slice(start, start + t.m), np.sqrt(t.weight * t.row_weights)))
+            start += t.m
+
+    def assemble(self, q: np.ndarray, sample: Sample) -> None:
+        """Each task's rows at ``q``, weighted, into :attr:`A` and :attr:`b`."""
+        for task, (rows, scale) in zip(self.tasks, self._slices, strict=True):
+            J, v = task.rows(q, sample)
+            np.multiply(J, scale[:, None], out=self.A[rows])
+            np.multiply(v, scale, out=self.b[rows])
+
+    def non_finite(self) -> str:
+        """The name of the first task whose rows are not finite."""
+        for task, (rows, _) in zip(self.tasks, self._slices, strict=True):
+            if not (np.all(np.isfinite(self.A[rows])) and np.all(np.isfinite(self.b[rows]))):
+                return task.name
+        return self.tasks[0].name
+
+
+class StackResolver:
+    """Strict levels of weighted tasks under hard constraints, solved each step.
+
+    Args:
+        robot: The robot (joints, the backend's model).
+        dt: Control step [s].
+        tasks: The tasks; their priorities make the levels (0 first).
+        constraints: Boxes and rows that hold at every level.
+        solver, backend, solver_options: The QP solver (see
+            :func:`~qpik.resolvers.qp.backends.make_backend`; not ``mink``).
+        qp: False: the closed form alone (resolvers ``pinv``/``dls``; no constraints).
+        damping: lambda of every level without a damping task.
+        rcond: Singular values below ``rcond ||A_k||_F`` count as zero (both forms).
+        on_failure: ``hold``, ``fallback`` or ``abort``.
+    """
+
+    name = "stack"
+    #: A bound counts as active within this distance [rad/s].
+    active_tol = 1e-6
+    #: mu of ``mu ||N^T d||^2``, which makes a level's Hessian definite: 1 for the first
+    #: solve (well conditioned; exact where no bound is active, since then N^T d = 0) ...
+    null_weight = 1.0
+    #: ... and, where a bound or row is active at that solution, the level is solved again
+    #: with this mu, so that a bound forcing a move in the directions N costs the level's
+    #: own rows no more than mu / sigma^2 of their residual (near lexicographic).
+    null_weight_active = 1e-7
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        tasks: Sequence[Task],
+        constraints: Sequence[Constraint] = (),
+        solver: str = "daqp",
+        backend: str = "auto",
+        solver_options: dict[str, Any] | None = None,
+        qp: bool = True,
+        damping: float = 0.0,
+        rcond: float = 1e-10,
+        on_failure: str = "fallback",
+    ) -> None:
+        if not tasks or not any(t.locks for t in tasks):
+            raise ConfigError("tasks: give at least one task with rows (frame, posture, ...)")
+        names = [t.name for t in tasks]
+        dup = next((x for x in names if names.count(x) > 1), None)
+        if dup is not None:
+            raise ConfigError(f"tasks: two tasks named {dup!r}")
+        if not qp and constraints:
+            raise ConfigError(
+                f"constraints: a closed-form resolver keeps no constraint ({constraints[0].type}"
+                "); use resolver.name: qp"
+            )
+        if on_failure not in ("hold", "fallback", "abort"):
+            raise ConfigError(
+                f"resolver.on_failure: 'hold', 'fallback' or 'abort', got {on_failure!r}"
+            )
+        self.robot, self.n, self.dt = robot, robot.n, float(dt)
+        n = self.n
+        self.tasks = list(tasks)
+        self.levels = [
+            Level(p, [t for t in tasks if t.priority == p], n, damping)
+            for p in sorted({t.priority for t in tasks})
+        ]
+        self.levels = [lv for lv in self.levels if lv.m]  # a level of damping alone: nothing
+        self.constraints = list(constraints)
+        self.boxes = [c for c in constraints if c.kind == "box"]
+        self.row_constraints = [c for c in constraints if c.kind == "rows"]
+        # Frozen joints are no variables: the first level's free directions leave them out
+        # (both forms), and they are locked from the start.
+        frozen = sorted(
+            {int(i) for c in constraints if isinstance(c, FrozenJoints) for i in c.index}
+        )
+        self._free = np.ones(n, dtype=bool)
+        self._free[frozen] = False
+        self._Z0 = np.ascontiguousarray(np.eye(n)[:, self._free])
+        self._nfrozen = len(frozen)
+        self._E0 = np.eye(n)[frozen]
+        limits = [c for c in constraints if isinstance(c, JointLimits)]
+        self.joint_limits: JointLimits | None = limits[0] if limits else None
+        hits = [c for c in constraints if isinstance(c, CollisionAvoidance)]
+        #: The collision dampers' rows, when a constraint keeps the pairs apart (None: none).
+        self.collision = hits[0].rows if hits else None
+        self.qp = qp
+        self.solver = solver
+        self.rcond = float(rcond)
+        self.on_failure = on_failure
+        self.backend: QPBackend | None = None
+        if qp:
+            self.backend = make_backend(
+                solver, backend, solver_options, BackendContext(n, n, self.dt, robot.model)
+            )
+            if self.backend.name == "mink":
+                raise ConfigError(
+                    "resolver.backend: 'mink' solves one weighted problem; the stack needs "
+                    "'auto', 'direct' or 'qpsolvers'"
+                )
+        rows = sum(len(c.G) for c in self.row_constraints) if self.row_constraints else 0
+        self._G = np.zeros((rows, n))
+        self._h = np.zeros(rows)
+        self._p = 0  # rows this step
+        self._collision_rows: slice | None = None  # the collision constraint's, this step
+        self.lb, self.ub = np.full(n, -np.inf), np.full(n, np.inf)
+        self._lbd, self._ubd = np.zeros(n), np.zeros(n)
+        self._E = np.zeros((n, n))
+        self._zeros = np.zeros(n)
+        self._x = np.zeros(n)
+        self._cf = np.zeros(n)
+        self._eye = np.eye(n)
+        self._H = np.zeros((n, n))
+        self._c = np.zeros(n)
+        self._qd = np.zeros(n)
+        self._prev: np.ndarray | None = None
+        self._needs_prev = any(getattr(c, "uses_previous", False) for c in constraints)
+        self._failure_status = QPStatus.OK
+        self._solved = True
+        self.failed_levels = 0  # lower levels whose solver failed at the last step
+        self.solve_ns = 0
+        #: The closed-form twin of the last step (n,) [rad/s].
+        self.last_closed_form = self._cf
+        # Compile (or load) the level kernel now, not in the first control step.
+        warm_up(
+            level_setup, np.zeros((1, n)), np.zeros(1), self._eye, self._x, np.zeros(n), 0.0,
+            self.null_weight, self.rcond, self._E, 0, self._H, self._c,
+        )  # fmt: skip
+
+    # ----------------------------------------------------------- run control
+    def reset(self, last: np.ndarray | None = None) -> None:
+        """Start a run from the command ``last`` [rad/s] sent before (None: at rest)."""
+        self._prev = np.zeros(self.n) if last is None else np.array(last, dtype=float)
+        for c in self.constraints:
+            c.reset()
+
+    # ----------------------------------------------------------- constraints
+    def _constraints(self, q: np.ndarray) -> None:
+        lb, ub = self.lb, self.ub
+        lb[:] = -np.inf
+        ub[:] = np.inf
+        for c in self.constraints:
+            c.update(q, self._prev)
+        for c in self.boxes:
+            np.maximum(lb, c.lb, out=lb)
+            np.minimum(ub, c.ub, out=ub)
+        if self.joint_limits is not None:  # where the boxes leave nothing, the limits win
+            empty = lb > ub
+            if np.any(empty):
+                lb[empty] = self.joint_limits.lb[empty]
+                ub[empty] = self.joint_limits.ub[empty]
+        else:
+            empty = lb > ub
+            if np.any(empty):
+                lb[empty] = ub[empty] = 0.5 * (lb[empty] + ub[empty])
+        p = 0
+        self._collision_rows = None
+        for c in self.row_constraints:
+            k = c.count
+            if k:
+                self._G[p : p + k] = c.G[:k]
+                self._h[p : p + k] = c.h[:k]
+                if isinstance(c, CollisionAvoidance):
+                    self._collision_rows = slice(p, p + k)
+                p += k
+        self._p = p
+
+    # ----------------------------------------------------------------- solve
+    def solve(self, q: np.ndarray, sample: Sample) -> np.ndarray:
+        """Joint velocity [rad/s] at joints ``q`` (the robot already updated there) for the
+        run's path sample. Returns a buffer that the next call overwrites."""
+        t0 = _clock()
+        n = self.n
+        for level in self.levels:
+            level.assemble(q, sample)
+            if not math.isfinite(float(level.A.sum() + level.b.sum())):
+                raise NonFiniteCommand(
+                    f"task {level.non_finite()!r} has non-finite rows (a NaN or infinite "
+                    "target, or non-finite joints): no command"
+                )
+        if self.qp:
+            self._constraints(q)
+        x, cf, E = self._x, self._cf, self._E
+        x[:] = 0.0
+        cf[:] = 0.0
+        Z = self._Z0
+        locked = self._nfrozen
+        E[:locked] = self._E0
+        qp_ok = self.qp
+        self._solved = True
+        self.failed_levels = 0
+        H, c = self._H, self._c
+        for k, level in enumerate(self.levels):
+            if Z.shape[1] == 0:
+                break
+            lam2 = level.damping**2
+            r, R, N = level_setup(
+                level.A, level.b, Z, x, cf, lam2, self.null_weight, self.rcond, E, locked, H, c
+            )
+            if qp_ok and r:
+                step = self._level_qp(H, c, locked)
+                if step is not None and N.shape[1] and self._any_active(step):
+                    H -= (self.null_weight - self.null_weight_active) * (N @ N.T)
+                    step = self._level_qp(H, c, locked)
+                if step is None:
+                    qp_ok = False
+                    if k == 0:
+                        self._solved = False
+                    else:
+                        self.failed_levels = len(self.levels) - k
+                else:
+                    x += step
+                    np.clip(x, self.lb, self.ub, out=x)
+            if r:
+                E[locked : locked + r] = R.T
+                locked += r
+            Z = N
+        qd = self._qd
+        if not self.qp:
+            qd[:] = cf
+        elif self._solved and np.all(np.isfinite(x)):
+            qd[:] = x
+        else:
+            self._solved = False
+            self._failure()
+        self.solve_ns = _clock() - t0
+        if self._needs_prev:
+            if self._prev is None:
+                self._prev = np.empty(n)
+            self._prev[:] = qd
+        return qd
+
+    def _level_qp(self, H: np.ndarray, c: np.ndarray, locked: int) -> np.ndarray | None:
+        """The step d of one level's QP (module docstring; H and c from its kernel), or
+        None."""
+        x = self._x
+        Aeq = beq = None
+        if locked:
+            Aeq, beq = self._E[:locked], self._zeros[:locked]
+        np.subtract(self.lb, x, out=self._lbd)
+        np.subtract(self.ub, x, out=self._ubd)
+        G = h = None
+        if self._p:
+            G = self._G[: self._p]
+            h = np.maximum(self._h[: self._p] - G @ x, 0.0)
+        assert self.backend is not None
+        step = self.backend.solve(H, c, Aeq, beq, self._lbd, self._ubd, True, G, h)
+        if step is None or not np.isfinite(step @ step):
+            return None
+        return step
+
+    def _any_active(self, step: np.ndarray) -> bool:
+        """Whether ``x + step`` lies on a bound (not a frozen joint's) or a row."""
+        tol = self.active_tol
+        free = self._free
+        if np.any(((step <= self._lbd + tol) | (step >= self._ubd - tol)) & free):
+            return True
+        if self._p:
+            G = self._G[: self._p]
+            return bool(np.any(G @ (self._x + step) >= self._h[: self._p] - tol))
+        return False
+
+    def _failure(self) -> None:
+        qd = self._qd
+        if self.on_failure == "abort":
+            raise ControlError(f"resolver 'qp' (stack): solver {self.solver!r} found no solution")
+        if self.on_failure == "hold" or self._p:
+            qd[:] = 0.0
+            self._failure_status = QPStatus.FAILED
+        else:
+            qd[:] = self._cf
+            self._failure_status = QPStatus.FALLBACK
+        if not np.all(np.isfinite(qd)):
+            qd[:] = 0.0
+            self._failure_status = QPStatus.FAILED
+        np.clip(qd, self.lb, self.ub, out=qd)
+        if not np.all(np.isfinite(qd)):
+            raise NonFiniteCommand(
+                "resolver 'qp' (stack): no QP solution, and no finite command inside the bounds"
+            )
+
+    # ----------------------------------------------------------- diagnostics
+    def recorder(self, steps: int) -> StackRecord:
+        """A :class:`~qpik.stack.record.StackRecord` for ``steps`` steps."""
+        return StackRecord.empty(steps, self.n, self.tasks)
+
+    @property
+    def last_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box of the last solve (buffers)."""
+        return self.lb, self.ub
+
+    @property
+    def n_active(self) -> int:
+        """Box bounds and rows active at the last command (0 after a failed solve)."""
+        if not self._solved or not self.qp:
+            return 0
+        qd, tol = self._qd, self.active_tol
+        count = int(np.count_nonzero(((qd - self.lb <= tol) | (self.ub - qd <= tol)) & self._free))
+        if self._p:
+            count += int(np.count_nonzero(self._G[: self._p] @ qd >= self._h[: self._p] - tol))
+        return count
+
+    @property
+    def status(self) -> QPStatus:
+        """Outcome of the last solve, see :class:`~qpik.resolvers.qp.QPStatus`."""
+        if not self.qp:
+            return QPStatus.OK
+        if not self._solved:
+            return self._failure_status
+        if self.joint_limits is not None and self.joint_limits.recovering:
+            return QPStatus.RECOVERING
+        rows = self._collision_rows
+        if rows is not None and np.any(self._G[rows] @ self._qd >= self._h[rows] - self.active_tol):
+            return QPStatus.COLLISION
+        if self.failed_levels or self.n_active:
+            return QPStatus.LIMITED
+        return QPStatus.OK
+
+    def __repr__(self) -> str:
+        levels = ", ".join(
+            f"{lv.priority}: [{', '.join(t.name for t in lv.tasks)}]" for lv in self.levels
+        )
+        return f"StackResolver({'qp ' + self.solver if self.qp else 'closed form'}; {levels})"

@@ -1,0 +1,69 @@
+"""The task interface: rows ``(J_i, v_i)`` of one control step, a priority and a weight."""
+
+from __future__ import annotations
+
+import abc
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from qpik.errors import ConfigError
+from qpik.reference import Sample
+
+__all__ = ["Task"]
+
+
+class Task(abc.ABC):
+    """One objective of the stack: find ``q_dot`` with ``J q_dot ~= v``.
+
+    At each step, after the robot's :meth:`~qpik.model.robot.Robot.update` to the measured
+    joints, :meth:`rows` gives the task's Jacobian ``J`` (m x n) and desired velocity
+    ``v`` (m,) from its own reference. The resolver stacks the tasks of one priority level
+    as ``sqrt(weight * w_r) J`` and ``sqrt(weight * w_r) v`` (``w_r``: :attr:`row_weights`),
+    so that inside a level it minimises ``sum_i weight_i ||W_i^1/2 (J_i q_dot - v_i)||^2``.
+
+    Args:
+        name: The task's name (in the summary and the error messages).
+        priority: Its level: 0 is the highest, then 1, 2, ... (strict: a lower level acts
+            only in the optimal set of the levels above).
+        weight: Its weight inside its level, positive.
+    """
+
+    #: The ``type:`` of the task in a task file.
+    type: ClassVar[str]
+    #: Rows of the problem.
+    m: int
+    #: Whether the level's solution locks this task's rows for the levels below (a damping
+    #: task regularises its level and locks nothing).
+    locks: ClassVar[bool] = True
+    #: Names of the two error norms the record keeps (units in brackets).
+    error_names: ClassVar[tuple[str, str]] = ("e_pos", "e_ori")
+
+    def __init__(self, name: str, priority: int = 0, weight: float = 1.0) -> None:
+        if not isinstance(priority, int) or priority < 0:
+            raise ConfigError(f"task {name!r}: priority must be an integer >= 0, got {priority!r}")
+        weight = float(weight)
+        if not math.isfinite(weight) or weight <= 0:
+            raise ConfigError(f"task {name!r}: weight must be positive, got {weight!r}")
+        self.name = name
+        self.priority = priority
+        self.weight = weight
+        #: Per-row weights w_r (m,), ones unless the task sets them.
+        self.row_weights: np.ndarray = np.ones(0)
+
+    @abc.abstractmethod
+    def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
+        """``(J, v)`` at joints ``q`` (the robot already updated there); ``sample`` is the
+        run's path sample of the step (a task on the path reads it, others ignore it).
+        Returns buffers that the next call overwrites."""
+
+    def reset(self, q: np.ndarray) -> None:  # noqa: B027 (most tasks keep no state)
+        """Start a run at joints ``q`` (a target of ``start`` takes its value here)."""
+
+    @abc.abstractmethod
+    def error_norms(self) -> tuple[float, float]:
+        """The two norms of the last step's task error, see :attr:`error_names`."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r}, priority={self.priority}, weight={self.weight:g})"

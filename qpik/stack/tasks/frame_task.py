@@ -1,0 +1,62 @@
+"""A frame's pose in any of the seed's four error representations (Eq. 2, 4, 23, 26)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from qpik.laws import Law
+from qpik.reference import Sample
+from qpik.stack.tasks.base import Task
+
+__all__ = ["FrameTask"]
+
+
+class FrameTask(Task):
+    """Track a pose with a frame: the rows are the law's problem ``(J, v = x_d' + K e)``.
+
+    The law (open loop, Euler, angle-axis or quaternion, with its gains and mask) is built
+    on the frame: the robot itself for its tool, or a :class:`~qpik.model.frames.Frame`.
+
+    Args:
+        name, priority, weight: See :class:`~qpik.stack.tasks.base.Task`.
+        law: The law on the frame.
+        target: A fixed pose (a :class:`~qpik.reference.Sample`, its twist the
+            feedforward), or None to follow the run's path sample of each step.
+    """
+
+    type = "frame"
+
+    def __init__(
+        self, name: str, law: Law, target: Sample | None = None, priority: int = 0,
+        weight: float = 1.0,
+    ) -> None:  # fmt: skip
+        super().__init__(name, priority, weight)
+        self.law = law
+        self.frame = law.robot
+        self.target = target
+        self.m = law.m
+        self.row_weights = np.ones(self.m)
+        self.last_problem = None
+        self._error = np.zeros(6)
+        # The error rows the task keeps (its law's mask): the norms measure those only.
+        self._kept = np.ones(6) if law.mask is None else np.asarray(law.mask, dtype=float)
+
+    @property
+    def follows_path(self) -> bool:
+        """Whether the task tracks the run's path (else its fixed target)."""
+        return self.target is None
+
+    def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
+        problem = self.law.problem(sample if self.target is None else self.target)
+        self.last_problem = problem
+        return problem.J, problem.v
+
+    def error_norms(self) -> tuple[float, float]:
+        e = self.last_problem.error if self.last_problem is not None else self._error
+        kept = self._kept
+        return (
+            float(np.sqrt(np.sum((e[:3] * kept[:3]) ** 2))),
+            float(np.sqrt(np.sum((e[3:] * kept[3:]) ** 2))) if kept[3:].any() else math.nan,
+        )

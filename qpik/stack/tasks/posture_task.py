@@ -1,0 +1,73 @@
+"""Joint targets with per-joint weights: a posture, or a subset of joints held."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from qpik.errors import ConfigError
+from qpik.reference import Sample
+from qpik.stack.tasks.base import Task
+
+__all__ = ["PostureTask"]
+
+
+class PostureTask(Task):
+    """``J = I``, ``v = K (q_t - q)``: each joint driven to its target, ``e' = -K e``.
+
+    Args:
+        name, priority, weight: See :class:`~qpik.stack.tasks.base.Task`.
+        n: Joints.
+        target: q_t [rad] (n,), or None: the joints at :meth:`reset` (hold the start).
+        gain: K [1/s], positive.
+        joint_weights: Per-joint weights w_j >= 0 (n,) (0: the joint is free of this task).
+    """
+
+    type = "posture"
+    error_names = ("e_q_max", "e_q")
+
+    def __init__(
+        self,
+        name: str,
+        n: int,
+        target: Sequence[float] | None = None,
+        gain: float = 1.0,
+        joint_weights: Sequence[float] | None = None,
+        priority: int = 0,
+        weight: float = 1.0,
+    ) -> None:
+        super().__init__(name, priority, weight)
+        if not math.isfinite(gain) or gain <= 0:
+            raise ConfigError(f"task {name!r}: gain must be positive [1/s], got {gain!r}")
+        self.n = self.m = n
+        self.gain = float(gain)  # [1/s]
+        self._given = None if target is None else np.asarray(target, dtype=float)
+        if self._given is not None and self._given.shape != (n,):
+            raise ConfigError(f"task {name!r}: target needs {n} joint positions [rad]")
+        self.target = np.zeros(n) if self._given is None else self._given.copy()  # [rad]
+        w = np.ones(n) if joint_weights is None else np.asarray(joint_weights, dtype=float)
+        if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w):
+            raise ConfigError(
+                f"task {name!r}: joint_weights needs {n} finite values >= 0, not all zero"
+            )
+        keep = np.flatnonzero(w)
+        self._keep = keep
+        self.m = len(keep)
+        self.row_weights = w[keep]
+        self._J = np.eye(n)[keep]
+        self._v = np.zeros(self.m)
+        self.error = np.zeros(self.m)  # [rad]
+
+    def reset(self, q: np.ndarray) -> None:
+        if self._given is None:
+            self.target[:] = q
+
+    def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
+        np.subtract(self.target[self._keep], q[self._keep], out=self.error)
+        np.multiply(self.error, self.gain, out=self._v)
+        return self._J, self._v
+
+    def error_norms(self) -> tuple[float, float]:
+        return float(np.max(np.abs(self.error))), float(np.linalg.norm(self.error))

@@ -1,0 +1,293 @@
+"""The stack resolver against the closed forms it twins: Eq. 7, 14 and 6 for one level,
+the task-priority recursion (Nakamura; Siciliano & Slotine 1991; Chiaverini 1997) for
+several; strict priority, frozen joints and linear rows under active bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from robotkit import random_q
+
+from qpik import ConfigError, Gains, NonFiniteCommand, QPLimits, QPResolver
+from qpik.laws import LAWS, Problem
+from qpik.model.frames import Frame
+from qpik.model.objectives import Manipulability
+from qpik.reference import Sample
+from qpik.stack.constraints import FrozenJoints, JointLimits, LinearInequality
+from qpik.stack.resolver import StackResolver
+from qpik.stack.tasks import DampingTask, FrameTask, ObjectiveTask, PostureTask
+
+DT = 0.01  # [s]
+NO_LIMITS = QPLimits(position=False, velocity=False)
+RCOND = 1e-10
+
+
+def _sample(robot, rng, scale=0.05):
+    """A target near the tool's pose, with a random twist."""
+    p, quat = robot.position.copy(), robot.quat()
+    return Sample.from_pose(
+        p + rng.normal(scale=scale, size=3), quat, rng.normal(scale=0.1, size=6)
+    )
+
+
+def _tool(robot, mask=None, priority=0, name="tool"):
+    return FrameTask(name, LAWS["quaternion"](robot, Gains.of(5, 5), mask=mask), None, priority)
+
+
+def _frame_task(robot, body, mask, priority, target, name):
+    law = LAWS["quaternion"](Frame(robot, body=body), Gains.of(3, 3), mask=mask)
+    return FrameTask(name, law, target, priority)
+
+
+def _damped_pinv(M, lam, tol):
+    """M^#lambda over the singular values above tol (M^+ for lambda = 0)."""
+    U, S, Vt = np.linalg.svd(M, full_matrices=False)
+    keep = tol < S
+    s = S[keep]
+    return Vt[keep].T @ np.diag(s / (s * s + lam * lam)) @ U[:, keep].T
+
+
+def _textbook(levels, n, dampings=None):
+    """x = sum_k (A_k N_(k-1))^#lambda_k (b_k - A_k x_(k-1)), N_k from the undamped M^+."""
+    x, N = np.zeros(n), np.eye(n)
+    for k, (A, b) in enumerate(levels):
+        lam = 0.0 if dampings is None else dampings[k]
+        M = A @ N
+        tol = RCOND * np.linalg.norm(A)
+        x = x + _damped_pinv(M, lam, tol) @ (b - A @ x)
+        N = N - _damped_pinv(M, 0.0, tol) @ M
+    return x
+
+
+def _rows(task, q, sample):
+    J, v = task.rows(q, sample)
+    w = np.sqrt(task.weight * task.row_weights)
+    return w[:, None] * J, w * v
+
+
+@pytest.mark.parametrize("name", ["ur10", "sawyer"])
+def test_a_one_task_stack_is_the_single_task_qp_and_eq7(name, request, rng):
+    """One frame task: the stack's QP equals qpik's QPResolver (pinv twin) and its closed
+    form equals J^+ v (Eq. 7), both to 1e-8 relative, where no bound is active."""
+    robot = request.getfixturevalue(name)
+    task = _tool(robot)
+    stack = StackResolver(robot, DT, [task], [JointLimits(robot, DT, QPLimits())], rcond=RCOND)
+    single = QPResolver(robot, DT, limits=QPLimits())
+    checked = 0
+    for _ in range(20):
+        q = random_q(robot, rng)
+        robot.update(q)
+        sample = _sample(robot, rng, 0.005)
+        qd = stack.solve(q, sample).copy()
+        J, v = task.last_problem.J.copy(), task.last_problem.v.copy()
+        if stack.n_active:
+            continue
+        checked += 1
+        ref = single.solve(Problem(J, v, np.zeros(6)), q)
+        scale = np.linalg.norm(ref)
+        np.testing.assert_allclose(qd, ref, atol=1e-8 * scale)
+        np.testing.assert_allclose(stack.last_closed_form, np.linalg.pinv(J) @ v, atol=1e-8 * scale)
+    assert checked >= 10
+
+
+def test_a_damping_task_gives_dls_eq14(sawyer, rng):
+    """Tool + damping lambda in one level: both forms are J^T (J J^T + lambda^2 I)^-1 v."""
+    lam = 0.1
+    task = _tool(sawyer)
+    stack = StackResolver(
+        sawyer, DT, [task, DampingTask("d", lam)], [JointLimits(sawyer, DT, NO_LIMITS)]
+    )
+    for _ in range(10):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        qd = stack.solve(q, _sample(sawyer, rng)).copy()
+        J, v = task.last_problem.J, task.last_problem.v
+        dls = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(6), v)
+        np.testing.assert_allclose(stack.last_closed_form, dls, atol=1e-10 * np.linalg.norm(dls))
+        np.testing.assert_allclose(qd, dls, atol=1e-8 * np.linalg.norm(dls))
+
+
+def test_an_objective_task_below_the_tool_is_eq6(sawyer, rng):
+    """Tool at 0, manipulability at 1: J^+ v + (I - J^+ J) q0_dot (Eq. 6), both forms."""
+    task = _tool(sawyer)
+    objective = Manipulability(sawyer, 20.0)
+    stack = StackResolver(
+        sawyer, DT, [task, ObjectiveTask("w", objective, 1)], [JointLimits(sawyer, DT, NO_LIMITS)]
+    )
+    for _ in range(10):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        qd = stack.solve(q, _sample(sawyer, rng)).copy()
+        J, v = task.last_problem.J.copy(), task.last_problem.v.copy()
+        q0 = objective.velocity(q).copy()
+        P = np.linalg.pinv(J)
+        eq6 = P @ v + (np.eye(7) - P @ J) @ q0
+        scale = np.linalg.norm(eq6)
+        np.testing.assert_allclose(stack.last_closed_form, eq6, atol=1e-9 * scale)
+        np.testing.assert_allclose(qd, eq6, atol=1e-8 * scale)
+
+
+def _three_levels(sawyer, rng, dampings=None):
+    sawyer.update(sawyer.q_home())
+    elbow_target = Sample.from_pose(
+        Frame(sawyer, body="right_l3").position + [0.02, 0.0, 0.03], np.array([1.0, 0, 0, 0])
+    )
+    tasks = [
+        _frame_task(sawyer, "right_l3", [1, 1, 1, 0, 0, 0], 0, elbow_target, "elbow"),
+        _tool(sawyer, [1, 1, 1, 0, 0, 0], 1),
+        PostureTask("posture", 7, sawyer.q_home(), 1.0, [1, 2, 1, 1, 3, 1, 1], 2, 0.5),
+    ]
+    if dampings is not None:
+        tasks += [DampingTask(f"d{k}", lam, k) for k, lam in enumerate(dampings)]
+    return tasks
+
+
+@pytest.mark.parametrize("solver,rel", [("daqp", 1e-8), ("proxqp", 1e-8), ("osqp", 1e-6)])
+def test_three_levels_are_the_task_priority_recursion(sawyer, rng, solver, rel):
+    """Elbow position (0), tool position (1), weighted posture (2): the closed form is
+    J1^+ v1 + (J2 N1)^+ (v2 - J2 x1) + ... computed independently, and the QP equals it
+    (DAQP, ProxQP to 1e-8, OSQP to 1e-6 relative) where no bound is active."""
+    tasks = _three_levels(sawyer, rng)
+    stack = StackResolver(
+        sawyer, DT, tasks, [JointLimits(sawyer, DT, NO_LIMITS)], solver=solver, rcond=RCOND
+    )
+    for _ in range(10):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        sample = _sample(sawyer, rng)
+        qd = stack.solve(q, sample).copy()
+        levels = [_rows(t, q, sample) for t in tasks]
+        x = _textbook(levels, 7)
+        scale = np.linalg.norm(x)
+        np.testing.assert_allclose(stack.last_closed_form, x, atol=1e-9 * scale)
+        np.testing.assert_allclose(qd, x, atol=rel * scale)
+        # The levels above are met exactly (their rows are consistent here).
+        for A, b in levels[:2]:
+            np.testing.assert_allclose(A @ qd, b, atol=rel * 10 * np.linalg.norm(b))
+
+
+def test_damped_levels_are_chiaverinis_recursion(sawyer, rng):
+    """Per-level damping: x_k = x_(k-1) + (A_k N)^#lambda_k (b_k - A_k x_(k-1)) with the
+    undamped N, both forms."""
+    dampings = [0.05, 0.2, 0.0]
+    tasks = _three_levels(sawyer, rng, dampings)
+    stack = StackResolver(sawyer, DT, tasks, [JointLimits(sawyer, DT, NO_LIMITS)], rcond=RCOND)
+    for _ in range(10):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        sample = _sample(sawyer, rng)
+        qd = stack.solve(q, sample).copy()
+        levels = [_rows(t, q, sample) for t in tasks[:3]]
+        x = _textbook(levels, 7, dampings)
+        scale = np.linalg.norm(x)
+        np.testing.assert_allclose(stack.last_closed_form, x, atol=1e-9 * scale)
+        np.testing.assert_allclose(qd, x, atol=1e-8 * scale)
+
+
+def test_a_lower_level_never_changes_what_a_higher_one_achieves(sawyer, rng):
+    """With tight velocity limits active, adding the posture task at level 2 leaves the
+    elbow's and the tool's achieved task velocities A_k q_dot as they were (1e-9), and
+    every command inside the box."""
+    tasks = _three_levels(sawyer, rng)
+    tight = QPLimits(position=True, velocity=True, velocity_scale=0.05)
+    with_posture = StackResolver(sawyer, DT, tasks, [JointLimits(sawyer, DT, tight)])
+    without = StackResolver(sawyer, DT, tasks[:2], [JointLimits(sawyer, DT, tight)])
+    limited = 0
+    for _ in range(20):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        sample = _sample(sawyer, rng, 0.2)
+        a = with_posture.solve(q, sample).copy()
+        b = without.solve(q, sample).copy()
+        limited += with_posture.n_active > 0
+        lb, ub = with_posture.last_bounds
+        assert np.all(a >= lb - 1e-12) and np.all(a <= ub + 1e-12)
+        for task in tasks[:2]:
+            A, _ = _rows(task, q, sample)
+            np.testing.assert_allclose(A @ a, A @ b, atol=1e-9)
+    assert limited >= 10  # the claim is about active bounds
+
+
+def test_frozen_joints_do_not_move_and_the_tool_still_tracks(sawyer, rng):
+    """Freezing one of the Sawyer's seven joints: its command is exactly 0, and the tool's
+    six rows are still met (six joints left)."""
+    task = _tool(sawyer)
+    frozen = FrozenJoints(sawyer, ["right_j2"])
+    stack = StackResolver(sawyer, DT, [task], [JointLimits(sawyer, DT, NO_LIMITS), frozen])
+    for _ in range(10):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        qd = stack.solve(q, _sample(sawyer, rng, 0.002)).copy()
+        assert qd[2] == 0.0
+        J, v = task.last_problem.J, task.last_problem.v
+        np.testing.assert_allclose(J @ qd, v, atol=1e-7 * np.linalg.norm(v))
+
+
+def test_a_linear_inequality_holds_at_every_step(sawyer, rng):
+    """q_dot_0 + q_dot_1 <= 0.01 rad/s and -q_dot_3 <= 0: every command satisfies them
+    (1e-9), and they are active (status limited)."""
+    row = LinearInequality(7, [[1, 1, 0, 0, 0, 0, 0], [0, 0, 0, -1, 0, 0, 0]], [0.01, 0.0])
+    stack = StackResolver(sawyer, DT, [_tool(sawyer)], [JointLimits(sawyer, DT, QPLimits()), row])
+    active = 0
+    for _ in range(20):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        qd = stack.solve(q, _sample(sawyer, rng, 0.1)).copy()
+        assert np.all(row.G @ qd <= row.h + 1e-9)
+        active += int(stack.status) == 1
+    assert active >= 5
+
+
+def test_non_finite_rows_name_the_task(ur10):
+    """A NaN posture target: NonFiniteCommand naming the task, no command."""
+    bad = PostureTask("bad_posture", 6, [np.nan] * 6, 1.0, priority=1)
+    stack = StackResolver(ur10, DT, [_tool(ur10), bad], [JointLimits(ur10, DT)])
+    ur10.update(ur10.q_home())
+    with pytest.raises(NonFiniteCommand, match="bad_posture"):
+        stack.solve(ur10.q_home(), Sample.from_pose(ur10.position.copy(), ur10.quat()))
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"qp": False, "constraints": "limits"}, "closed-form resolver keeps no constraint"),
+        ({"backend": "mink"}, "'mink' solves one weighted problem"),
+        ({"tasks": []}, "at least one task with rows"),
+        ({"tasks": "twice"}, "two tasks named 'tool'"),
+        ({"on_failure": "pray"}, "on_failure"),
+    ],
+)
+def test_bad_stacks_are_refused(ur10, kwargs, match):
+    """Each mistake is one ConfigError that names it."""
+    args = {"tasks": [_tool(ur10)], "constraints": ()}
+    args.update(kwargs)
+    if args["constraints"] == "limits":
+        args["constraints"] = [JointLimits(ur10, DT)]
+    if args["tasks"] == "twice":
+        args["tasks"] = [_tool(ur10), _tool(ur10, priority=1)]
+    with pytest.raises(ConfigError, match=match):
+        StackResolver(ur10, DT, **args)
+
+
+def test_under_an_active_bound_the_first_level_is_the_bounded_least_squares(sawyer, rng):
+    """Tight velocity limits: the first level's residual ||J q_dot - v|| is the smallest
+    any command in the box achieves (scipy's bounded least squares, BVLS), to 1e-6 of
+    ||v||, though the bound forces the arm's seventh direction to move."""
+    from scipy.optimize import lsq_linear
+
+    task = _tool(sawyer)
+    tight = QPLimits(position=False, velocity=True, velocity_scale=0.1)
+    posture = PostureTask("posture", 7, sawyer.q_home(), 1.0, priority=1)
+    stack = StackResolver(sawyer, DT, [task, posture], [JointLimits(sawyer, DT, tight)])
+    active = 0
+    for _ in range(20):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        qd = stack.solve(q, _sample(sawyer, rng, 0.1)).copy()
+        J, v = task.last_problem.J.copy(), task.last_problem.v.copy()
+        lb, ub = stack.last_bounds
+        best = lsq_linear(J, v, bounds=(lb, ub), method="bvls", tol=1e-14).x
+        active += stack.n_active > 0
+        achieved = np.linalg.norm(J @ qd - v)
+        assert achieved <= np.linalg.norm(J @ best - v) + 1e-6 * np.linalg.norm(v)
+    assert active >= 15
