@@ -54,9 +54,10 @@ from qpik._jit import warm_up
 from qpik.errors import ConfigError, ControlError, NonFiniteCommand
 from qpik.model.robot import Robot
 from qpik.reference import Sample
+from qpik.resolvers.qp._kernels import clip_finite
 from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
 from qpik.resolvers.qp.status import QPStatus
-from qpik.stack._kernels import level_setup
+from qpik.stack._kernels import any_active, stack_setup
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
 from qpik.stack.record import StackRecord
 from qpik.stack.tasks import DampingTask, Task
@@ -67,9 +68,10 @@ _clock = time.perf_counter_ns
 
 
 class Level:
-    """The tasks of one priority, stacked: buffers ``A`` (m x n) and ``b`` (m,)."""
+    """The tasks of one priority, stacked: ``A`` (m x n) and ``b`` (m,), views into the
+    resolver's buffers of all levels."""
 
-    def __init__(self, priority: int, tasks: list[Task], n: int, damping: float) -> None:
+    def __init__(self, priority: int, tasks: list[Task], damping: float) -> None:
         self.priority = priority
         self.tasks = [t for t in tasks if t.locks]
         damping_tasks = [t for t in tasks if isinstance(t, DampingTask)]
@@ -78,13 +80,17 @@ class Level:
         #: lambda of the level [-] (its damping task's, else the resolver's default).
         self.damping = damping_tasks[0].damping if damping_tasks else float(damping)
         self.m = sum(t.m for t in self.tasks)
-        self.A = np.zeros((self.m, n))
-        self.b = np.zeros(self.m)
+        self.A = np.zeros((0, 0))
+        self.b = np.zeros(0)
         self._slices = []
         start = 0
         for t in self.tasks:
             self._slices.append((slice(start, start + t.m), np.sqrt(t.weight * t.row_weights)))
             start += t.m
+
+    def bind(self, A: np.ndarray, b: np.ndarray) -> None:
+        """Write the level's rows into ``A`` (m x n) and ``b`` (m,) (views)."""
+        self.A, self.b = A, b
 
     def assemble(self, q: np.ndarray, sample: Sample) -> None:
         """Each task's rows at ``q``, weighted, into :attr:`A` and :attr:`b`."""
@@ -161,10 +167,25 @@ class StackResolver:
         n = self.n
         self.tasks = list(tasks)
         self.levels = [
-            Level(p, [t for t in tasks if t.priority == p], n, damping)
+            Level(p, [t for t in tasks if t.priority == p], damping)
             for p in sorted({t.priority for t in tasks})
         ]
         self.levels = [lv for lv in self.levels if lv.m]  # a level of damping alone: nothing
+        L = len(self.levels)
+        starts = np.cumsum([0] + [lv.m for lv in self.levels])
+        self._starts = starts.astype(np.int64)
+        self._A = np.zeros((int(starts[-1]), n))  # every level's rows, stacked
+        self._b = np.zeros(int(starts[-1]))
+        for k, lv in enumerate(self.levels):
+            lv.bind(self._A[starts[k] : starts[k + 1]], self._b[starts[k] : starts[k + 1]])
+        self._lam2 = np.array([lv.damping**2 for lv in self.levels])
+        self._Hs = np.zeros((L, n, n))
+        self._PN = np.zeros((L, n, n))
+        self._M = np.zeros((L, n, n))
+        self._g = np.zeros((L, n))
+        self._ranks = np.zeros(L, dtype=np.int64)
+        self._nulls = np.zeros(L, dtype=np.int64)
+        self._locked = np.zeros(L, dtype=np.int64)
         self.constraints = list(constraints)
         self.boxes = [c for c in constraints if c.kind == "box"]
         self.row_constraints = [c for c in constraints if c.kind == "rows"]
@@ -218,13 +239,12 @@ class StackResolver:
         self._solved = True
         self.failed_levels = 0  # lower levels whose solver failed at the last step
         self.solve_ns = 0
+        self._E[: self._nfrozen] = self._E0
         #: The closed-form twin of the last step (n,) [rad/s].
         self.last_closed_form = self._cf
-        # Compile (or load) the level kernel now, not in the first control step.
-        warm_up(
-            level_setup, np.zeros((1, n)), np.zeros(1), self._eye, self._x, np.zeros(n), 0.0,
-            self.null_weight, self.rcond, self._E, 0, self._H, self._c,
-        )  # fmt: skip
+        # Compile (or load) the kernels now, not in the first control step.
+        self._setup()
+        warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
 
     # ----------------------------------------------------------- run control
     def reset(self, last: np.ndarray | None = None) -> None:
@@ -236,10 +256,20 @@ class StackResolver:
     # ----------------------------------------------------------- constraints
     def _constraints(self, q: np.ndarray) -> None:
         lb, ub = self.lb, self.ub
-        lb[:] = -np.inf
-        ub[:] = np.inf
         for c in self.constraints:
             c.update(q, self._prev)
+        if len(self.boxes) == 1:  # the joint limits alone: their box (never empty)
+            lb[:] = self.boxes[0].lb
+            ub[:] = self.boxes[0].ub
+        else:
+            self._intersect(lb, ub)
+        if self.row_constraints:
+            self._rows()
+
+    def _intersect(self, lb: np.ndarray, ub: np.ndarray) -> None:
+        """The boxes' intersection; where it is empty, the joint limits' box."""
+        lb[:] = -np.inf
+        ub[:] = np.inf
         for c in self.boxes:
             np.maximum(lb, c.lb, out=lb)
             np.minimum(ub, c.ub, out=ub)
@@ -252,6 +282,9 @@ class StackResolver:
             empty = lb > ub
             if np.any(empty):
                 lb[empty] = ub[empty] = 0.5 * (lb[empty] + ub[empty])
+
+    def _rows(self) -> None:
+        """The row constraints of the step, stacked."""
         p = 0
         self._collision_rows = None
         for c in self.row_constraints:
@@ -272,52 +305,49 @@ class StackResolver:
         n = self.n
         for level in self.levels:
             level.assemble(q, sample)
-            if not math.isfinite(float(level.A.sum() + level.b.sum())):
-                raise NonFiniteCommand(
-                    f"task {level.non_finite()!r} has non-finite rows (a NaN or infinite "
-                    "target, or non-finite joints): no command"
-                )
+        count = self._setup()  # SVDs, the closed form, each level's QP data
+        if count < 0:  # a row is not finite: name the task
+            bad = next(
+                lv
+                for lv in self.levels
+                if not np.all(np.isfinite(lv.A)) or not np.all(np.isfinite(lv.b))
+            )
+            raise NonFiniteCommand(
+                f"task {bad.non_finite()!r} has non-finite rows (a NaN or infinite target, "
+                "or non-finite joints): no command"
+            )
         if self.qp:
             self._constraints(q)
-        x, cf, E = self._x, self._cf, self._E
+        x, c = self._x, self._c
         x[:] = 0.0
-        cf[:] = 0.0
-        Z = self._Z0
-        locked = self._nfrozen
-        E[:locked] = self._E0
-        qp_ok = self.qp
         self._solved = True
         self.failed_levels = 0
-        H, c = self._H, self._c
-        for k, level in enumerate(self.levels):
-            if Z.shape[1] == 0:
-                break
-            lam2 = level.damping**2
-            r, R, N = level_setup(
-                level.A, level.b, Z, x, cf, lam2, self.null_weight, self.rcond, E, locked, H, c
-            )
-            if qp_ok and r:
+        finite = True
+        for k in range(count if self.qp else 0):
+            if not self._ranks[k]:
+                continue
+            np.matmul(self._M[k], x, out=c)  # the linear term at x: A^T A x - A^T b
+            c -= self._g[k]
+            H = self._Hs[k]
+            locked = int(self._locked[k])
+            step = self._level_qp(H, c, locked)
+            if step is not None and self._nulls[k] and self._any_active(step):
+                H = self._H
+                np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
+                np.subtract(self._Hs[k], H, out=H)
                 step = self._level_qp(H, c, locked)
-                if step is not None and N.shape[1] and self._any_active(step):
-                    H -= (self.null_weight - self.null_weight_active) * (N @ N.T)
-                    step = self._level_qp(H, c, locked)
-                if step is None:
-                    qp_ok = False
-                    if k == 0:
-                        self._solved = False
-                    else:
-                        self.failed_levels = len(self.levels) - k
+            if step is None:
+                if k == 0:
+                    self._solved = False
                 else:
-                    x += step
-                    np.clip(x, self.lb, self.ub, out=x)
-            if r:
-                E[locked : locked + r] = R.T
-                locked += r
-            Z = N
+                    self.failed_levels = count - k
+                break
+            x += step
+            finite = clip_finite(x, self.lb, self.ub, x)  # the solver's last ~1e-10
         qd = self._qd
         if not self.qp:
-            qd[:] = cf
-        elif self._solved and np.all(np.isfinite(x)):
+            qd[:] = self._cf
+        elif self._solved and finite:
             qd[:] = x
         else:
             self._solved = False
@@ -328,6 +358,15 @@ class StackResolver:
                 self._prev = np.empty(n)
             self._prev[:] = qd
         return qd
+
+    def _setup(self) -> int:
+        """:func:`~qpik.stack._kernels.stack_setup` on the step's rows; the levels set up."""
+        self._cf[:] = 0.0
+        return stack_setup(
+            self._A, self._b, self._starts, self._lam2, self.null_weight, self.rcond, self._Z0,
+            self._E, self._nfrozen, self._cf, self._Hs, self._PN, self._M, self._g,
+            self._ranks, self._nulls, self._locked,
+        )  # fmt: skip
 
     def _level_qp(self, H: np.ndarray, c: np.ndarray, locked: int) -> np.ndarray | None:
         """The step d of one level's QP (module docstring; H and c from its kernel), or
@@ -344,15 +383,14 @@ class StackResolver:
             h = np.maximum(self._h[: self._p] - G @ x, 0.0)
         assert self.backend is not None
         step = self.backend.solve(H, c, Aeq, beq, self._lbd, self._ubd, True, G, h)
-        if step is None or not np.isfinite(step @ step):
+        if step is None or not math.isfinite(step @ step):
             return None
         return step
 
     def _any_active(self, step: np.ndarray) -> bool:
         """Whether ``x + step`` lies on a bound (not a frozen joint's) or a row."""
         tol = self.active_tol
-        free = self._free
-        if np.any(((step <= self._lbd + tol) | (step >= self._ubd - tol)) & free):
+        if any_active(step, self._lbd, self._ubd, self._free, tol):
             return True
         if self._p:
             G = self._G[: self._p]

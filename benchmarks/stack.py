@@ -1,0 +1,104 @@
+"""Several tasks at once: the stack's step against one task and against mink.
+
+``python benchmarks/stack.py [STEPS]`` times, in one process and at the same joint states
+(the Sawyer along ``sawyer_stack_qp``'s path), the median of STEPS control steps (default
+2000) of:
+
+* ``qpik QP, 1 task``: the tool's pose, qpik's single-task QP (QPResolver, DAQP);
+* ``qpik stack, 1 level``: the same task through the stack resolver;
+* ``qpik stack, 3 levels``: ``sawyer_stack_qp`` (tool position, elbow height, posture:
+  three strict levels, three QPs and the closed form each step);
+* ``qpik stack closed form, 3 levels``: the same stack, resolver ``pinv``;
+* ``mink, 3 tasks``: mink's ``solve_ik`` on the same three tasks as one weighted QP
+  (weights 1, 1, 1e-2; DAQP), with its configuration and velocity limits.
+
+Each row's time is the controller's whole step (kinematics, rows, solve). Ratios are to
+the first row. The machine's load moves every row; the ratios hold better.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from qpik.config import read_task_dict
+from qpik.paths import data_dir
+from qpik.task import load_task
+
+_clock = time.perf_counter_ns
+
+
+def _states(task, steps):
+    """The run's joint states and samples (the path driven once, kinematically)."""
+    results = task.run()
+    idx = np.linspace(0, len(results.q) - 1, steps).astype(int)
+    return [(results.q[i].copy(), task.reference.sample(int(i))) for i in idx]
+
+
+def _time(step, states) -> float:
+    step(*states[0])
+    times = []
+    for q, s in states:
+        t0 = _clock()
+        step(q, s)
+        times.append(_clock() - t0)
+    return statistics.median(times) / 1e3  # [us]
+
+
+def _mink_step(task):
+    import mink
+
+    robot, model = task.robot, task.robot.model
+    cfg = mink.Configuration(model)
+    tool = mink.FrameTask(robot.site_name, "site", position_cost=1.0, orientation_cost=0.0)
+    elbow = mink.FrameTask("right_l3", "body", position_cost=[0, 0, 1], orientation_cost=0.0)
+    posture = mink.PostureTask(model, cost=1e-1)
+    cfg.update(task.q0)
+    elbow.set_target(cfg.get_transform_frame_to_world("right_l3", "body"))
+    posture.set_target(cfg.q)
+    limits = [
+        mink.ConfigurationLimit(model),
+        mink.VelocityLimit(model, dict(zip(robot.joint_names, robot.v_max, strict=True))),
+    ]
+    dt = task.reference.dt
+
+    def step(q, sample):
+        cfg.update(q)
+        tool.set_target(mink.SE3.from_rotation_and_translation(
+            mink.SO3(sample.quat), sample.position))  # fmt: skip
+        return mink.solve_ik(cfg, [tool, elbow, posture], dt, "daqp", limits=limits)
+
+    return step
+
+
+def main() -> None:
+    steps = int(sys.argv[1]) if len(sys.argv) > 1 else 2000
+    stack = load_task("sawyer_stack_qp")
+    states = _states(stack, steps)
+    single = load_task("sawyer_stack_qp", {"tasks": None, "constraints": None})
+    one = read_task_dict(data_dir("tasks") / "sawyer_stack_qp.yaml")
+    one["tasks"] = [{"name": "tool", "type": "frame", "target": "path"}]
+    pinv = load_task("sawyer_stack_qp", {"resolver.name": "pinv", "constraints": None})
+    rows = {
+        "qpik QP, 1 task": single.controller,
+        "qpik stack, 1 level": load_task(one).controller,
+        "qpik stack, 3 levels": stack.controller,
+        "qpik stack closed form, 3 levels": pinv.controller,
+    }
+    print(f"| {steps} steps, Sawyer | median step [us] | ratio |")
+    print("|---|---|---|")
+    first = None
+    for name, controller in rows.items():
+        controller.reset()
+        us = _time(controller.step, states)
+        first = first or us
+        print(f"| {name} | {us:.1f} | {us / first:.2f} |")
+    us = _time(_mink_step(stack), states)
+    print(f"| mink, 3 tasks (one weighted QP) | {us:.1f} | {us / first:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,122 @@
+"""Task files with tasks: and constraints:, from YAML to a run: one-line errors that name
+the field, the README's example, and the recording."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qpik import ConfigError
+from qpik.config import read_task_dict
+from qpik.paths import data_dir
+from qpik.task import load_task
+
+
+def _base() -> dict:
+    return read_task_dict(data_dir("tasks") / "sawyer_stack_qp.yaml")
+
+
+def _with(**fields) -> dict:
+    data = _base()
+    data.update(fields)
+    return data
+
+
+ELBOW = {"name": "elbow", "type": "frame", "frame": {"body": "right_l3"}, "target": "start",
+         "law": {"name": "quaternion", "mask": [0, 0, 1, 0, 0, 0]}, "priority": 1}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "fields,match",
+    [
+        ({"tasks": [{**ELBOW, "frame": {"body": "right_l9"}}]},
+         r"tasks\.elbow\.frame: robot model has no body 'right_l9'; its bodies are: world"),
+        ({"tasks": [ELBOW, ELBOW]}, "tasks: two tasks named 'elbow'"),
+        ({"tasks": [{"name": "a", "type": "frame"}, {"name": "b", "type": "frame"}]},
+         "one frame task follows the path, got 2"),
+        ({"tasks": [{"name": "a", "type": "frame", "frame": {"body": "right_l3"}}]},
+         r"tasks\.a\.frame: the task on the path is the tool's"),
+        ({"tasks": [{"name": "p", "type": "posture", "target": [0.0, 1.0]}]},
+         r"tasks\.p\.target: needs 7 joint positions"),
+        ({"tasks": [{"name": "p", "type": "posture", "joint_weights": {"elbow": 1.0}}]},
+         r"tasks\.p\.joint_weights: unknown joint 'elbow'; the robot's joints are right_j0"),
+        ({"tasks": [{"name": "p", "type": "postures"}]}, r"tasks\.0"),
+        ({"tasks": [ELBOW], "constraints": [{"type": "frozen_joints", "joints": ["j9"]}]},
+         r"constraints\[0\]\.joints: unknown joint 'j9'"),
+        ({"tasks": [ELBOW], "constraints": [{"type": "linear", "A": [[1, 0]], "b": [1.0]}]},
+         r"constraints\[0\]: linear: A must be p rows of 7 values"),
+        ({"tasks": [ELBOW], "constraints": [{"type": "linear", "A": [[1] * 7], "b": [-1.0]}]},
+         r"constraints\.0\.linear\.b\.0"),
+        ({"tasks": [ELBOW], "constraints": [{"type": "collision"}]},
+         "constraints: collision needs a collision: block"),
+        ({"tasks": None, "constraints": [{"type": "joint_limits"}]},
+         "constraints: go with a tasks: list"),
+        ({"tasks": [ELBOW], "resolver": {"name": "pinv"}, "constraints": [{"type": "joint_limits"}]},
+         r"a closed-form resolver \(pinv\) keeps no constraint"),
+        ({"tasks": [ELBOW], "resolver": {"name": "qp", "nullspace": {"objective": "manipulability"}}},
+         "give the objective as a task"),
+        ({"tasks": [ELBOW], "resolver": {"name": "qp", "backend": "mink"}},
+         "'mink' solves one weighted problem"),
+        ({"tasks": [{**ELBOW, "frame": {"body": "right_l3", "site": "right_hand"}}]},
+         "give exactly one of site or body"),
+    ],
+)  # fmt: skip
+def test_bad_stacks_are_one_line_naming_the_field(fields, match):
+    """Each mistake is one ConfigError line that names the field and the cause."""
+    with pytest.raises(ConfigError, match=match) as info:
+        load_task(_with(**fields))
+    assert "\n" not in str(info.value)
+
+
+def test_the_readme_example_runs_within_its_constraints():
+    """The README's stack (tool on the path, elbow height, posture; joint limits, a frozen
+    joint and a linear row): every command keeps the frozen joint still, the row and the
+    velocity limits, and the elbow holds its height within 1 mm."""
+    data = _with(
+        constraints=[
+            {"type": "joint_limits", "position": True, "velocity": True},
+            {"type": "frozen_joints", "joints": ["right_j6"]},
+            {"type": "linear", "A": [[1, 1, 0, 0, 0, 0, 0]], "b": [0.5]},
+        ]
+    )
+    task = load_task(data)
+    results = task.run()
+    qd = results.qd
+    assert np.all(qd[:, 6] == 0.0)
+    assert np.all(qd[:, 0] + qd[:, 1] <= 0.5 + 1e-9)
+    assert np.all(np.abs(qd) <= task.robot.v_max + 1e-12)
+    summary = results.summary()
+    assert summary["qp"]["tasks"]["elbow"]["max_e_pos"] < 1e-3
+    assert set(summary["qp"]["tasks"]) == {"tool", "elbow", "posture"}
+
+
+def test_without_a_path_task_the_law_on_the_tool_is_added_first():
+    """tasks: with no task on the path: a task 'tool' from law: at priority 0, first."""
+    task = load_task(_with(tasks=[ELBOW]))
+    names = [(t.name, t.priority) for t in task.controller.tasks]
+    assert names == [("tool", 0), ("elbow", 1)]
+
+
+def test_a_closed_form_stack_runs_as_pinv():
+    """resolver pinv with tasks: the task-priority pseudoinverse alone, no QP; the run's
+    commands equal the QP run's where the QP had no bound active (same steps)."""
+    cf = load_task(_with(resolver={"name": "pinv"}, constraints=None)).run()
+    qp = load_task(_with(constraints=[{"type": "joint_limits", "position": False,
+                                       "velocity": False}])).run()  # fmt: skip
+    np.testing.assert_allclose(cf.qd, qp.qd, atol=1e-8 * np.abs(cf.qd).max())
+
+
+def test_the_objective_task_reproduces_sawyer_seed_qp():
+    """sawyer_seed_qp (QP, strict + manipulability, Eq. 6) written as a stack, a tool at 0
+    and the objective at 1, gives the same commands over the whole run (1e-8 relative),
+    both without bounds (where a bound binds, the single QP relaxes its task first and the
+    stack holds the levels strictly, and the runs part)."""
+    free = {"resolver.limits": {"position": False, "velocity": False}}
+    single = load_task("sawyer_seed_qp", free).run()
+    data = read_task_dict(data_dir("tasks") / "sawyer_seed_qp.yaml")
+    data["resolver"]["limits"] = free["resolver.limits"]
+    del data["resolver"]["nullspace"], data["resolver"]["priority"]
+    data["tasks"] = [{"name": "w", "type": "objective", "objective": "manipulability",
+                      "gain": 50.0, "priority": 1}]  # fmt: skip
+    stack = load_task(data).run()
+    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-8 * np.abs(single.qd).max())
