@@ -124,6 +124,22 @@ class Task:
         )
 
 
+def check_rows(robot: Robot, rows: int, mask: list[int] | None) -> None:
+    """Refuse a tool task with more rows than the arm has joints (it could track none of
+    them exactly): a short arm needs ``law.mask``.
+
+    Raises:
+        ConfigError: Naming ``law.mask`` and how many rows the arm can take.
+    """
+    if rows <= robot.n:
+        return
+    given = "its mask keeps" if mask is not None else "the law has"
+    raise ConfigError(
+        f"law.mask: {robot.name} has {robot.n} joints and {given} {rows} task rows; keep at "
+        f"most {robot.n}, e.g. law.mask: [1, 1, 1, 0, 0, 0] for the position"
+    )
+
+
 def build_safety(cfg: TaskConfig, controller: Controller, dt: float) -> SafetyFilter | None:
     """The task's safety filter (None when every feature is off). Its collision check
     runs where the resolver does not already keep the pairs apart (a closed form, or a QP
@@ -366,6 +382,7 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     lc = cfg.path_law()
     g = lc.gains()
     law = LAWS[lc.name](robot, Gains.of(g.position, g.orientation), mask=lc.mask)
+    check_rows(robot, law.m, lc.mask)
     controller: Any
     if cfg.tasks is not None:  # several tasks at once (qpik.stack)
         from qpik.stack.build import build_stack

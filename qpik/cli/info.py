@@ -136,3 +136,94 @@ def schema(
     from qpik.config import TaskConfig
 
     sys.stdout.write(json.dumps(TaskConfig.model_json_schema(), indent=2) + "\n")
+
+
+@app.command()
+def robot(
+    model: Annotated[str, typer.Argument(help="A URDF or MJCF file, or a shipped robot's name.")],
+    as_json: JsonFlag = False,
+    png: Annotated[
+        str | None, typer.Option(help="Write a PNG of the arm at home here (MuJoCo offscreen).")
+    ] = None,
+    package: Annotated[
+        list[str] | None,
+        typer.Option(help="NAME=FOLDER: a ROS package for package://NAME/ meshes (repeatable)."),
+    ] = None,
+) -> None:
+    """Inspect a robot model: its joints (kind; position, velocity and effort limits;
+    mimics), the chains, the frames a task can use as its tool, their poses at home, and
+    a task file to start from."""
+    import os
+    from pathlib import Path
+
+    from qpik.cli.app import fail
+    from qpik.errors import QpikError
+
+    os.environ.setdefault("MUJOCO_GL", "egl")  # the PNG without a display
+    from qpik.model.inspect import inspect_model, render_home
+    from qpik.model.robot import BUILTIN_ROBOTS, builtin_robot_path
+
+    packages = {}
+    for item in package or []:
+        name, sep, folder = item.partition("=")
+        if not sep or not name or not folder:
+            fail(f"--package: NAME=FOLDER, got {item!r}")
+        if not Path(folder).expanduser().is_dir():
+            fail(f"--package: no folder {folder}")
+        packages[name] = Path(folder).expanduser()
+    path = builtin_robot_path(model) if model in BUILTIN_ROBOTS else Path(model)
+    try:
+        report = inspect_model(path, packages or None)
+        if png is not None:
+            render_home(path, png, packages or None)
+    except QpikError as exc:
+        fail(str(exc))
+        return
+    if as_json:
+        sys.stdout.write(json.dumps(report) + "\n")
+        return
+    table = Table(title=f"joints of {report['name']} ({report['file']})")
+    for col in ("joint", "type", "body", "range [rad|m]", "velocity", "effort", "mimic"):
+        table.add_column(col)
+    for j in report["joints"]:
+        rng = "-" if j["range"] is None else f"[{j['range'][0]:.4g}, {j['range'][1]:.4g}]"
+        mimic = "-" if j["mimic"] is None else (
+            f"{j['mimic']['offset']:+g} + {j['mimic']['multiplier']:g} {j['mimic']['joint']}"
+        )  # fmt: skip
+        table.add_row(*(escape(str(v)) for v in (
+            j["name"], j["type"], j["body"], rng,
+            "none" if j["velocity"] is None else f"{j['velocity']:g}",
+            "-" if j["effort"] is None else f"{j['effort']:g}", mimic,
+        )))  # fmt: skip
+    console.print(table)
+    if report["floating_base"]:
+        console.print(
+            f"floating base: joint {report['floating_base']} (qpik refuses it: fix the base)"
+        )
+    if report["no_velocity_limit"]:
+        console.print(
+            "no velocity limit (give robot.velocity_limits): "
+            + ", ".join(report["no_velocity_limit"]), highlight=False,
+        )  # fmt: skip
+    if report["fixed_joints"]:
+        console.print("fixed joints (their links stay frames): " + ", ".join(report["fixed_joints"]),
+                      highlight=False)  # fmt: skip
+    chains = Table(title="chains (the tool picks one: robot.frame.body)")
+    chains.add_column("tool")
+    chains.add_column("joints")
+    for c in report["chains"]:
+        chains.add_row(escape(c["tool"]), escape(f"{len(c['joints'])}: " + ", ".join(c["joints"])))
+    console.print(chains)
+    frames = Table(title="frames usable as tools, at home")
+    for col in ("kind", "name", "position [m]", "quat [w, x, y, z]"):
+        frames.add_column(col)
+    for f in report["frames"]:
+        frames.add_row(f["kind"], escape(f["name"]), str(f["position"]), str(f["quat"]))
+    console.print(frames)
+    for w in report["warnings"]:
+        console.print(f"warning: {w}", highlight=False)
+    if report["task"]:
+        console.print("a task file to start from:", highlight=False)
+        console.print(report["task"], highlight=False, markup=False)
+    if png is not None:
+        console.print(f"wrote {png}", highlight=False)

@@ -104,8 +104,7 @@ class Frame:
             mujoco.mj_jacSite(r.model, r.data, jacp, jacr, self.id)
         else:
             mujoco.mj_jacBody(r.model, r.data, jacp, jacr, self.id)
-        np.take(self._jac, r.dof_idx, axis=1, out=self._out)
-        return self._out
+        return r.reduce_jacobian(self._jac, self._out)
 
     def __repr__(self) -> str:
         return f"Frame({self.kind}={self.name!r})"

@@ -66,8 +66,7 @@ def load_spec(
         else:
             spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:  # MuJoCo's parse errors
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
-        raise RobotModelError(f"cannot load robot model {path}: {first}") from None
+        raise model_error(path, exc) from None
     if frame is not None:
         body_name, offset = frame
         body = spec.body(body_name)
@@ -83,6 +82,18 @@ def load_spec(
 
         add_obstacles(spec, obstacles)
     return spec
+
+
+def model_error(path: Path, exc: Exception) -> RobotModelError:
+    """MuJoCo's parse or compile error as one line (a floating joint it cannot place said
+    in qpik's words)."""
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else "compile error"
+    if "free joint can only be used on top level" in first:
+        first = (
+            "a floating joint below the root link: qpik controls fixed-base arms; fix the "
+            "base (drop the floating joint)"
+        )
+    return RobotModelError(f"cannot load robot model {path}: {first}")
 
 
 @dataclass(frozen=True)
@@ -181,8 +192,7 @@ class Robot:
                     path, frame, self.obstacles, packages, self.warnings
                 ).compile()
             except ValueError as exc:  # MuJoCo's compile errors
-                first = str(exc).strip().splitlines()[0] if str(exc).strip() else "compile error"
-                raise RobotModelError(f"cannot load robot model {path}: {first}") from None
+                raise model_error(path, exc) from None
             self.path = path
             if frame is not None:
                 site = FRAME_SITE
@@ -196,6 +206,10 @@ class Robot:
                 f"robot model has no site {site!r}; its sites are: {', '.join(sites) or 'none'}"
             )
         self.joint_ids = self._chain_joints()
+        #: Joints that follow another (a URDF's <mimic>, MuJoCo's joint equality):
+        #: (name, qpos address, dof address, master's chain index or -1, y0, x0, coefficients).
+        self.mimics: list[tuple[str, int, int, int, float, float, np.ndarray]] = []
+        self._find_mimics()
         if not self.joint_ids:
             raise RobotModelError(f"site {site!r} is not moved by any hinge or slide joint")
         self.joint_names = [m.joint(j).name or f"joint{j}" for j in self.joint_ids]
@@ -223,7 +237,11 @@ class Robot:
         self._jac = np.zeros((6, m.nv))
         self._jacp = self._jac[:3]
         self._jacr = self._jac[3:]
-        self._contiguous = bool(np.array_equal(self.dof_idx, np.arange(self.n)) and m.nv == self.n)
+        self._contiguous = bool(
+            np.array_equal(self.dof_idx, np.arange(self.n)) and m.nv == self.n and not self.mimics
+        )
+        self._slopes = np.zeros(len(self.mimics))  # d q_mimic / d q_master at the last update
+        self._jred = np.zeros((6, self.n))  # the Jacobian with the mimics folded in
         # Views into MuJoCo's arrays (fixed buffers), made once for the per-step path.
         self._qpos = self.data.qpos[: self.n] if self._qpos_contiguous() else None
         self._site_xpos = self.data.site_xpos[self.site_id]
@@ -232,6 +250,53 @@ class Robot:
         self.update(self.q_home())
 
     # ------------------------------------------------------------------ set-up
+    def _find_mimics(self) -> None:
+        """Take the chain's joints that an active joint equality ties to another (a URDF
+        ``<mimic>``: ``q = offset + multiplier q_master``; MuJoCo's polynomial in general)
+        out of the controlled joints: they follow their master (or their constant, when the
+        master is not on the chain) in :meth:`update` and in the Jacobian's columns."""
+        m = self.model
+        chain = list(self.joint_ids)
+        tied = {}
+        for i in range(m.neq):
+            if int(m.eq_type[i]) != int(mujoco.mjtEq.mjEQ_JOINT) or not m.eq_active0[i]:
+                continue
+            j1, j2 = int(m.eq_obj1id[i]), int(m.eq_obj2id[i])
+            if j1 in chain:
+                tied[j1] = (j2, m.eq_data[i, :5].copy())
+        if not tied:
+            return
+        free = [j for j in chain if j not in tied]
+        for j1, (j2, coef) in tied.items():
+            if j2 in tied:
+                raise RobotModelError(
+                    f"joint {m.joint(j1).name!r} mimics {m.joint(j2).name!r}, which mimics "
+                    "another: qpik follows one level of mimic joints"
+                )
+            master = free.index(j2) if j2 in free else -1
+            x0 = float(m.qpos0[m.jnt_qposadr[j2]]) if j2 >= 0 else 0.0
+            self.mimics.append(
+                (m.joint(j1).name, int(m.jnt_qposadr[j1]), int(m.jnt_dofadr[j1]), master,
+                 float(m.qpos0[m.jnt_qposadr[j1]]), x0, coef)
+            )  # fmt: skip
+        self.joint_ids = free
+
+    def _set_mimics(self, qpos: np.ndarray, q: np.ndarray, slopes: np.ndarray) -> None:
+        """The mimic joints' positions in ``qpos`` from the chain's ``q``, and their slopes."""
+        for k, (_n, adr, _dof, master, y0, x0, c) in enumerate(self.mimics):
+            dx = (q[master] - x0) if master >= 0 else 0.0  # an off-chain master stays put
+            qpos[adr] = y0 + c[0] + dx * (c[1] + dx * (c[2] + dx * (c[3] + dx * c[4])))
+            slopes[k] = c[1] + dx * (2 * c[2] + dx * (3 * c[3] + dx * 4 * c[4]))
+
+    def reduce_jacobian(self, full: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``out`` (k x n): the columns of a k x nv Jacobian ``full`` for the chain's joints,
+        a mimic joint's column added to its master's, times its slope."""
+        np.take(full, self.dof_idx, axis=1, out=out)
+        for k, (_n, _adr, dof, master, _y0, _x0, _c) in enumerate(self.mimics):
+            if master >= 0:
+                out[:, master] += self._slopes[k] * full[:, dof]
+        return out
+
     def _qpos_contiguous(self) -> bool:
         return bool(np.array_equal(self.qpos_idx, np.arange(self.n)))
 
@@ -242,8 +307,14 @@ class Robot:
         while body > 0:
             for j in range(m.body_jntadr[body], m.body_jntadr[body] + m.body_jntnum[body]):
                 jtype = int(m.jnt_type[j])
-                if jtype in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
-                    kind = "free" if jtype == int(mujoco.mjtJoint.mjJNT_FREE) else "ball"
+                if jtype == int(mujoco.mjtJoint.mjJNT_FREE):
+                    raise RobotModelError(
+                        f"joint {m.joint(j).name!r} makes the base float (a free joint): qpik "
+                        "controls fixed-base arms; fix the base (drop the URDF's floating "
+                        "joint or the MJCF's freejoint)"
+                    )
+                if jtype == int(mujoco.mjtJoint.mjJNT_BALL):
+                    kind = "ball"
                     raise RobotModelError(
                         f"joint {m.joint(j).name!r} on the chain to site {self.site_name!r} is a "
                         f"{kind} joint; qpik controls hinge and slide joints only"
@@ -364,6 +435,8 @@ class Robot:
                 f"Robot.update: q must be {self.n} joint positions [rad], got "
                 f"{type(q).__name__} of shape {np.shape(q)}"
             ) from None
+        if self.mimics:
+            self._set_mimics(self.data.qpos, q, self._slopes)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)  # mj_jacSite needs it, or returns zeros
 
@@ -401,6 +474,8 @@ class Robot:
         mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site_id)
         if self._contiguous:
             return self._jac
+        if self.mimics:
+            return self.reduce_jacobian(self._jac, self._jred)
         return self._jac[:, self.dof_idx]
 
     def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -412,11 +487,18 @@ class Robot:
         """Geometric Jacobian at ``q`` computed on scratch data (the state is untouched)."""
         d = self._scratch
         d.qpos[self.qpos_idx] = q
+        slopes = self._slopes.copy()
+        if self.mimics:
+            self._set_mimics(d.qpos, q, slopes)
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_comPos(self.model, d)
         jac = np.zeros((6, self.model.nv))
         mujoco.mj_jacSite(self.model, d, jac[:3], jac[3:], self.site_id)
-        return jac[:, self.dof_idx]
+        out = jac[:, self.dof_idx]
+        for k, (_n, _adr, dof, master, _y0, _x0, _c) in enumerate(self.mimics):
+            if master >= 0:
+                out[:, master] += slopes[k] * jac[:, dof]
+        return out
 
     def analytical_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Analytical Jacobian ``J_A = d k(q) / dq`` for ``x = [p; phi_ZYX]`` (Eq. 3).
@@ -435,6 +517,8 @@ class Robot:
         """Whether the chain is hinge joints only, each moving the next (then
         :meth:`jacobian_derivative` applies)."""
         m = self.model
+        if self.mimics:  # a mimic joint's column rides on its master's
+            return False
         if any(int(m.jnt_type[j]) != int(mujoco.mjtJoint.mjJNT_HINGE) for j in self.joint_ids):
             return False
         bodies = [int(m.jnt_bodyid[j]) for j in self.joint_ids]

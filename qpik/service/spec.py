@@ -17,7 +17,7 @@ from qpik.model.robot import Robot
 from qpik.paths import data_dir, shipped_file
 from qpik.run.controller import Controller
 from qpik.service.api import ServiceConfig
-from qpik.task import build_reference, build_resolver, build_robot, build_start
+from qpik.task import build_reference, build_resolver, build_robot, build_start, check_rows
 
 __all__ = [
     "DEFAULT_SERVICE",
@@ -169,6 +169,11 @@ def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | N
     has_reference = "reference" in data
     checked = data if has_reference else {**data, "reference": _NO_REFERENCE}
     task = parse_task_config(checked, label)
+    if task.tasks is not None:  # refused, not ignored
+        raise ConfigError(
+            f"{label}: tasks: qpik serve drives one task, the tool's (several tasks at once "
+            "run with qpik run); leave tasks: and constraints: out of a service file"
+        )
     if service.rate is not None:
         dt = 1.0 / service.rate
     elif has_reference:
@@ -188,7 +193,9 @@ def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | N
 def build_law(task: TaskConfig, robot: Robot) -> Law:
     """The task's law (``law:`` name, gains, mask) on ``robot``."""
     g = task.law.gains()
-    return LAWS[task.law.name](robot, Gains.of(g.position, g.orientation), mask=task.law.mask)
+    law = LAWS[task.law.name](robot, Gains.of(g.position, g.orientation), mask=task.law.mask)
+    check_rows(robot, law.m, task.law.mask)
+    return law
 
 
 def build_controller(task: TaskConfig, robot: Robot, dt: float) -> Controller:

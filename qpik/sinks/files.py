@@ -56,6 +56,10 @@ def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
         header += QP_COLUMNS
         qp = results.qp
         cols += [qp.qd_diff, qp.qd_diff_rel, qp.n_active, qp.names, qp.solve_us]
+        if hasattr(qp, "series"):  # a stack: each task's errors (qpik.stack.record)
+            for (task, error), values in qp.series().items():
+                header.append(f"task_{task}_{error}")
+                cols.append(values)
     if results.safety is not None:  # the safety filter's status and scale
         header += SAFETY_COLUMNS
         cols += [results.safety.names, results.safety.scale]

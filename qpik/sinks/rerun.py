@@ -261,6 +261,9 @@ def _log_series(rec, label: str, results: Results, times, color) -> None:
                 "qp/solve_us": qp.solve_us,
             }
         )
+        if hasattr(qp, "series"):  # a stack: each task's errors, tasks/<name>/<error>
+            for (task, error), values in qp.series().items():
+                series[f"tasks/{task}/{error}"] = values
     if results.safety is not None:  # what the safety filter did
         series["safety/status"] = results.safety.status.astype(float)
         series["safety/scale"] = results.safety.scale

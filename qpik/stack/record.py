@@ -52,6 +52,18 @@ class StackRecord:
         for i, task in enumerate(self.tasks):
             self.errors[k, i] = task.error_norms()
 
+    def series(self) -> dict[tuple[str, str], np.ndarray]:
+        """Each task's two error norms per step, by ``(task, error)`` (steps.csv's
+        ``task_<name>_<error>`` columns, the Rerun recording's ``tasks/<name>/<error>``
+        series); a norm of rows the task does not keep is left out."""
+        out: dict[tuple[str, str], np.ndarray] = {}
+        for i, task in enumerate(self.tasks):
+            for j, label in enumerate(task.error_names):
+                values = self.errors[:, i, j]
+                if not np.all(np.isnan(values)):
+                    out[(task.name, label)] = values
+        return out
+
     @cached_property
     def names(self) -> np.ndarray:
         """The status of each step by name."""

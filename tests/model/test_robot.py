@@ -258,7 +258,8 @@ def test_urdf_with_a_frame_and_its_velocity_limits(tmp_path):
         "robot": {"model": "arm.urdf", "frame": {"body": "l3", "offset": [0.3, 0, 0]},
                   "velocity_limits": {"j3": 1.0}},
         "reference": {"type": "waypoints", "dt": 0.01, "duration": 1.0,
-                      "waypoints": [{"position": [0.6, 0.1, 0.6], "quat": [1, 0, 0, 0]}]},
+                      "waypoints": [{"position": [0.6, 0.1, 0.6]}]},
+        "law": {"mask": [1, 1, 1, 0, 0, 0]},  # three joints: three rows at most
         "start": {"q": [0.0, 0.0, 0.0]},
     }  # fmt: skip
     (tmp_path / "task.yaml").write_text(__import__("yaml").safe_dump(task))

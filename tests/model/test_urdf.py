@@ -169,7 +169,7 @@ def test_a_tool_link_on_a_fixed_joint_stays_a_frame(tmp_path):
                                  "packages": {"arm_description": "../share/arm_description"}},
         "reference": {"type": "waypoints", "dt": 0.01, "duration": 1.0,
                       "waypoints": [{"position": [0.3, 0.0, 0.0]}, {"position": [0.0, 0.3, 0.0]}]},
-        "law": {"mask": [1, 1, 0, 0, 0, 0]},
+        "law": {"mask": [1, 0, 0, 0, 0, 0]},  # one joint: one row
     }  # fmt: skip
     (flat.parent / "task.yaml").write_text(__import__("yaml").safe_dump(task))
     assert qpik.load_task(flat.parent / "task.yaml").robot.n == 1

@@ -153,6 +153,23 @@ def test_qp_runs_log_the_comparison(tmp_path):
         assert rows[f"/qp/plots/qp/{name}"] == len(results.q)
 
 
+def test_a_stack_run_logs_one_series_per_task_error(tmp_path):
+    """A stack run adds each task's error norms, tasks/<name>/<error>, one row a step, and
+    steps.csv the same columns with the recorded values."""
+    from qpik.sinks.files import step_table
+
+    results = load_task("sawyer_stack_qp").run()
+    rows, _, _, _ = _read(write_recording({"s": results}, tmp_path / "s.rrd"))
+    expected = {("tool", "e_pos"), ("elbow", "e_pos"), ("posture", "e_q_max"), ("posture", "e_q")}
+    assert set(results.qp.series()) == expected
+    for task, error in expected:
+        assert rows[f"/s/plots/tasks/{task}/{error}"] == len(results.q)
+    header, cols = step_table(results)
+    col = cols[header.index("task_elbow_e_pos")]
+    np.testing.assert_array_equal(col, results.qp.series()[("elbow", "e_pos")])
+    assert np.max(col) < 1e-3  # the elbow holds its height
+
+
 def test_run_writes_run_rrd_unless_told_not_to(tmp_path):
     """qpik run writes DIR/run.rrd by default; --no-rerun writes none."""
     out = tmp_path / "a"

@@ -120,3 +120,13 @@ def test_the_objective_task_reproduces_sawyer_seed_qp():
                       "gain": 50.0, "priority": 1}]  # fmt: skip
     stack = load_task(data).run()
     np.testing.assert_allclose(stack.qd, single.qd, atol=1e-8 * np.abs(single.qd).max())
+
+
+def test_a_service_file_with_tasks_is_refused_not_ignored():
+    """qpik serve drives one task: a service file with tasks: is one line naming it."""
+    from qpik.service.spec import load_service
+
+    data = read_task_dict(data_dir("services") / "ur10.yaml")
+    data["tasks"] = [{"name": "p", "type": "posture", "priority": 1}]
+    with pytest.raises(ConfigError, match="tasks: qpik serve drives one task"):
+        load_service(data)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from robotkit import random_q
 
 from qpik import ConfigError, Gains, NonFiniteCommand, QPLimits, QPResolver
@@ -15,7 +17,13 @@ from qpik.model.objectives import Manipulability
 from qpik.reference import Sample
 from qpik.stack.constraints import FrozenJoints, JointLimits, LinearInequality
 from qpik.stack.resolver import StackResolver
-from qpik.stack.tasks import DampingTask, FrameTask, ObjectiveTask, PostureTask
+from qpik.stack.tasks import (
+    DampingTask,
+    FrameTask,
+    ObjectiveTask,
+    PostureTask,
+    RelativeFrameTask,
+)
 
 DT = 0.01  # [s]
 NO_LIMITS = QPLimits(position=False, velocity=False)
@@ -291,3 +299,58 @@ def test_under_an_active_bound_the_first_level_is_the_bounded_least_squares(sawy
         achieved = np.linalg.norm(J @ qd - v)
         assert achieved <= np.linalg.norm(J @ best - v) + 1e-6 * np.linalg.norm(v)
     assert active >= 15
+
+
+_BODIES = {"ur10": ["forearm_link", "wrist_1_link"], "sawyer": ["right_l3", "right_l5"]}
+
+
+@pytest.mark.parametrize("name", ["ur10", "sawyer"])
+@settings(max_examples=40)
+@given(data=st.data())
+def test_any_stack_is_the_task_priority_recursion(name, data):
+    """Random joint states and random stacks (the tool with or without a mask, a frame on
+    the arm, a relative frame, a weighted posture, over 1 to 3 levels): the closed form is
+    the textbook recursion (1e-9) and the QP equals it where no bound binds (1e-8 of the
+    command's norm, 1e-9 rad/s at least)."""
+    from robotkit import make_robot
+
+    robot = _ROBOTS.setdefault(name, make_robot(name))
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**31), label="seed"))
+    q = random_q(robot, rng)
+    robot.update(q)
+    pool = data.draw(st.permutations(range(4)), label="order")[: data.draw(st.integers(1, 4))]
+    levels = data.draw(st.lists(st.integers(0, 2), min_size=len(pool), max_size=len(pool)))
+    tasks = [_tool(robot, [1, 1, 1, 1, 1, 1] if rng.random() < 0.5 else [1, 1, 1, 0, 0, 0])]
+    for which, level in zip(pool, levels, strict=True):
+        body = _BODIES[name][int(rng.integers(2))]
+        if which == 0:
+            tasks.append(_frame_task(robot, body, [1, 1, 1, 0, 0, 0], level, _SAMPLE, f"f{which}"))
+        elif which == 1:
+            tasks.append(RelativeFrameTask(f"r{which}", Frame(robot, body=body), robot,
+                                           Gains.of(2, 2), priority=level))  # fmt: skip
+        elif which == 2:
+            w = rng.uniform(0.1, 3.0, robot.n)
+            tasks.append(PostureTask(f"p{which}", robot.n, robot.q_home(), 1.0, w, level, 0.3))
+        else:
+            tasks.append(ObjectiveTask(f"o{which}", Manipulability(robot, 5.0), level))
+    for t in tasks:
+        t.reset(q)
+    robot.update(q)
+    sample = _sample(robot, rng)
+    stack = StackResolver(robot, DT, tasks, [JointLimits(robot, DT, NO_LIMITS)], rcond=RCOND)
+    qd = stack.solve(q, sample).copy()
+    by_level: dict[int, list] = {}
+    for t in tasks:
+        by_level.setdefault(t.priority, []).append(_rows(t, q, sample))
+    stacked = [
+        (np.vstack([a for a, _ in rows]), np.concatenate([b for _, b in rows]))
+        for _, rows in sorted(by_level.items())
+    ]
+    x = _textbook(stacked, robot.n)
+    scale = max(np.linalg.norm(x), 0.1)
+    np.testing.assert_allclose(stack.last_closed_form, x, atol=1e-9 * scale)
+    np.testing.assert_allclose(qd, x, atol=1e-8 * scale)
+
+
+_ROBOTS: dict = {}
+_SAMPLE = Sample.from_pose(np.array([0.3, 0.2, 0.6]), np.array([1.0, 0, 0, 0]))
