@@ -381,9 +381,12 @@ def run_service_bench(
     seconds: float = 60.0,
     out: Path | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    quick: bool = False,
 ) -> list[dict]:
     """Measure the service (see the module docstring); rows per set-up, also written to
-    ``out/service.json``."""
+    ``out/service.json``. ``quick``: a smoke run of the harness end to end, three set-ups
+    (the embedded plant pinned, the configure set-up, the remote robot pinned) and the
+    machine's floor, no low-latency repeats."""
     progress = progress or (lambda *_: None)
     last_cpu = max(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     # --low-latency where this process may hold the CPUs awake (Linux, root)
@@ -402,6 +405,13 @@ def run_service_bench(
         ("remote", True, pinned),
         *(("remote", True, kw) for kw in low_rows),
     ]
+    if quick:
+        low = False
+        setups = [
+            ("embedded", True, pinned),
+            ("embedded", True, {**pinned, "configure_every": 1.0}),
+            ("remote", True, pinned),
+        ]
     rows = _machine_floor(seconds, last_cpu, low)
     rows += [_one(setup, seconds, spin, progress, **kw) for setup, spin, kw in setups]
     if out is not None:

@@ -93,7 +93,7 @@ def bench(
         typer.Option(
             "--service",
             help="Measure the controller service instead (qpik serve with a streaming "
-            "client, embedded and remote robot; 60 s each, 5 s with --quick).",
+            "client, embedded and remote robot; 60 s each; --quick: three set-ups, 5 s each).",
         ),
     ] = False,
 ) -> None:
@@ -107,7 +107,7 @@ def bench(
 
     _check_paths(out, report)
     if service:
-        _service_bench(out, 5.0 if quick else 60.0)
+        _service_bench(out, 5.0 if quick else 60.0, quick)
         return
     if jobs == 0 or jobs < -1:
         fail(f"--jobs: a number of workers >= 1, or -1 for all cores; got {jobs}")
@@ -186,12 +186,12 @@ SERVICE_TARGETS = [
 ]
 
 
-def _service_bench(out: Path, seconds: float) -> None:
+def _service_bench(out: Path, seconds: float, quick: bool = False) -> None:
     from qpik.bench.service import run_service_bench
 
     with _progress() as progress:
         try:
-            rows = run_service_bench(seconds, out, progress)
+            rows = run_service_bench(seconds, out, progress, quick=quick)
         except QpikError as exc:
             fail(str(exc))
             return

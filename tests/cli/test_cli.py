@@ -36,6 +36,12 @@ def test_each_shipped_task_runs(path, shipped_run):
         rest = rest[len(QP_COLUMNS) :]
         status = [row[header.index("status")] for row in rows[1:]]
         assert set(status) <= set(STATUS_NAMES.values())
+        tasks = summary["qp"].get("tasks")  # a stack: each task's error norms
+        if tasks is not None:
+            named = [h for h in rest if h.startswith("task_")]
+            assert named and {h.split("_")[1] for h in named} <= set(tasks)
+            assert rest[: len(named)] == named
+            rest = rest[len(named) :]
     if "safety" in summary:  # the safety filter's columns
         assert rest[: len(SAFETY_COLUMNS)] == SAFETY_COLUMNS
         rest = rest[len(SAFETY_COLUMNS) :]
