@@ -5,6 +5,8 @@
 * ``client``: ``from qpik.client import Client`` (a dashboard or a script that only talks
   to a service);
 * ``package``: ``import qpik`` (its names load on first use);
+* ``cli``: ``import qpik.cli`` (what every ``qpik`` command loads before it runs: ``qpik
+  client``, ``--help``, a bad flag need nothing more);
 * ``controller``: ``import qpik; qpik.Controller; qpik.run_task`` (the whole controller:
   numba, MuJoCo, the solvers).
 
@@ -21,6 +23,7 @@ import sys
 CASES = {
     "client": "from qpik.client import Client",
     "package": "import qpik",
+    "cli": "import qpik.cli",
     "controller": "import qpik; qpik.Controller; qpik.run_task",
 }
 

@@ -162,7 +162,7 @@ def build_obstacles(cfg: TaskConfig) -> list[Obstacle]:
         return []
     out = []
     for o in cfg.collision.obstacles:
-        quat = _orientation(o)
+        quat = orientation(o)
         quat = (1.0, 0.0, 0.0, 0.0) if quat is None else tuple(float(c) for c in quat)
         out.append(Obstacle(o.name, o.type, tuple(o.size), tuple(o.position), quat))
     return out
@@ -179,7 +179,9 @@ def build_collision(cfg: TaskConfig, robot: Robot) -> DistanceRows | None:
     return DistanceRows(robot, pairs, cc.minimum_distance, cc.detection_distance, cc.gain)
 
 
-def _orientation(o: Any) -> np.ndarray | None:
+def orientation(o: Any) -> np.ndarray | None:
+    """A config's orientation (``quat``, normalised, or ``euler_zyx``) as ``[w, x, y, z]``,
+    or None where it gives none."""
     if o.quat is not None:
         q = np.asarray(o.quat, dtype=float)
         return q / np.linalg.norm(q)
@@ -191,7 +193,7 @@ def _orientation(o: Any) -> np.ndarray | None:
 def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
     """The task's robot, with its base placed, its tool frame and velocity limits."""
     rc = cfg.robot
-    base_q = _orientation(rc.base)
+    base_q = orientation(rc.base)
     base_p = np.asarray(rc.base.position, dtype=float)
     frame = None if rc.frame is None else (rc.frame.body, tuple(rc.frame.offset))
     extra = {
@@ -240,14 +242,14 @@ def build_reference(cfg: TaskConfig, robot: Robot | None = None) -> Reference:
     positions = np.array([w.position for w in rc.waypoints], dtype=float)
     quats = []
     last = None
-    if _orientation(rc.waypoints[0]) is None:
+    if orientation(rc.waypoints[0]) is None:
         last = np.array([1.0, 0.0, 0.0, 0.0])
         if robot is not None:
             guess = cfg.start.ik_guess if cfg.start.ik_guess is not None else cfg.start.q
             q = robot.q_home() if guess is None else _joint_vector(guess, robot, "start")
             last = robot.fk(q)[1]
     for w in rc.waypoints:
-        q = _orientation(w)
+        q = orientation(w)
         last = q if q is not None else last
         quats.append(last)
     m = len(rc.waypoints)

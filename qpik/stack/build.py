@@ -11,7 +11,6 @@ from qpik.laws import LAWS, Gains, Law
 from qpik.model.frames import Frame
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import Robot
-from qpik.model.rotations import eul2quat
 from qpik.reference import Sample
 from qpik.resolvers.qp.bounds import QPLimits
 from qpik.stack.constraints import (
@@ -31,6 +30,7 @@ from qpik.stack.tasks import (
     RelativeFrameTask,
     Task,
 )
+from qpik.task import orientation
 
 __all__ = ["build_stack"]
 
@@ -82,15 +82,6 @@ def _frame(fc: Any, robot: Robot, field: str) -> Robot | Frame:
         raise ConfigError(f"{field}: {exc}") from None
 
 
-def _quat(o: Any) -> np.ndarray | None:
-    if o.quat is not None:
-        q = np.asarray(o.quat, dtype=float)
-        return q / np.linalg.norm(q)
-    if o.euler_zyx is not None:
-        return eul2quat(np.asarray(o.euler_zyx, dtype=float))
-    return None
-
-
 def _gains(gain: Any) -> Gains:
     if isinstance(gain, float | int):
         return Gains.of(gain, gain)
@@ -115,7 +106,7 @@ def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law) -> Task:
             raise ConfigError(f"{where}: frame and relative_to are the same frame")
         p = quat = None
         if tc.target != "start":
-            p, quat = tc.target.position, _quat(tc.target)
+            p, quat = tc.target.position, orientation(tc.target)
         return RelativeFrameTask(
             tc.name, a, b, _gains(tc.gain), p, quat, tc.mask, tc.priority, tc.weight
         )
@@ -160,7 +151,7 @@ class _HeldFrameTask(FrameTask):
         super().__init__(name, law, Sample.from_pose(np.zeros(3), np.array([1.0, 0, 0, 0])),
                          priority, weight)  # fmt: skip
         if target != "start":
-            self._fill(position=target.position, quat=_quat(target))
+            self._fill(position=target.position, quat=orientation(target))
 
     def _fill(self, position: Any, quat: Any) -> None:
         assert self.target is not None
@@ -172,7 +163,7 @@ class _HeldFrameTask(FrameTask):
     def reset(self, q: np.ndarray) -> None:
         spec = self._spec
         fixed_p = spec != "start" and spec.position is not None
-        fixed_q = spec != "start" and _quat(spec) is not None
+        fixed_q = spec != "start" and orientation(spec) is not None
         if fixed_p and fixed_q:
             return
         robot = self.frame if isinstance(self.frame, Robot) else self.frame.robot

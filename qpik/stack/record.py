@@ -3,24 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
-from typing import ClassVar
 
 import numpy as np
 
-from qpik.resolvers.qp.status import STATUS_NAMES
+from qpik.resolvers.qp.record import Comparison
 
 __all__ = ["StackRecord"]
 
 
 @dataclass
-class StackRecord:
+class StackRecord(Comparison):
     """What :class:`~qpik.resolvers.qp.QPRecord` records for one task (``qd_diff``,
     ``n_active``, ``status``, ``solve_us``), for the stack's command against the
     task-priority closed form, and two error norms of every task at every step
     (``errors``: steps x tasks x 2, named by each task's ``error_names``)."""
-
-    rel_floor: ClassVar[float] = 1e-6  # [rad/s]
 
     n_active: np.ndarray
     status: np.ndarray
@@ -64,43 +60,16 @@ class StackRecord:
                     out[(task.name, label)] = values
         return out
 
-    @cached_property
-    def names(self) -> np.ndarray:
-        """The status of each step by name."""
-        return np.array([STATUS_NAMES[int(s)] for s in self.status])
-
-    @cached_property
-    def qd_diff(self) -> np.ndarray:
-        """``|q_dot - q_dot_cf|`` [rad/s] per step."""
-        return np.linalg.norm(self.qd - self.cf, axis=1)
-
-    @cached_property
-    def qd_diff_rel(self) -> np.ndarray:
-        norm = np.linalg.norm(self.cf, axis=1)
-        return self.qd_diff / np.maximum(norm, self.rel_floor)
-
-    @cached_property
-    def constrained(self) -> np.ndarray:
-        """Steps with an active bound, a closed form outside the bounds, or no QP solution."""
-        outside = np.any((self.cf < self.lb - 1e-9) | (self.cf > self.ub + 1e-9), axis=1)
-        return (self.n_active > 0) | outside | (self.status >= 2)
+    @property
+    def qd_closed_form(self) -> np.ndarray:
+        """The task-priority closed form at each step (N, n) [rad/s]."""
+        return self.cf
 
     def summary(self) -> dict:
         """The QP summary's keys (differences where no bound was active and over all
         steps, steps per status) and, under ``tasks``, each task's final and largest
         errors."""
-        free = ~self.constrained
-        out: dict = {}
-        for label, mask in (("inactive", free), ("all", np.ones_like(free))):
-            for key in ("qd_diff", "qd_diff_rel"):
-                values = getattr(self, key)[mask]
-                out[f"max_{key}_{label}"] = float(values.max()) if values.size else None
-                out[f"median_{key}_{label}"] = float(np.median(values)) if values.size else None
-        out["steps_inactive"] = int(free.sum())
-        out["status_counts"] = {
-            name: int(np.count_nonzero(self.status == code)) for code, name in STATUS_NAMES.items()
-        }
-        out["median_solve_us"] = float(np.median(self.solve_us)) if len(self.solve_us) else None
+        out = super().summary()
         tasks: dict = {}
         for i, task in enumerate(self.tasks):
             entry: dict = {"type": task.type, "priority": task.priority, "weight": task.weight}

@@ -134,6 +134,7 @@ def test_a_two_joint_arm_gets_a_flat_ellipsoid(tmp_path):
     task.write_text(
         "name: planar\nrobot: {model: arm.xml, site: tip}\nreference: {type: seed}\n"
         "start: {q: [0.1, 0.2]}\nresolver: {name: dls}\n"
+        "law: {mask: [1, 1, 0, 0, 0, 0]}\n"  # two joints: two task rows at most
     )
     results = load_task(task).run()
     path = write_recording({"run": results}, tmp_path / "run.rrd")  # strict mode: no error
