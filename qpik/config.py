@@ -797,6 +797,26 @@ class TaskConfig(_Strict):
         return v
 
 
+def set_dotted(data: dict, key: str, value: Any, label: str = "task") -> None:
+    """``data[a][b][c] = value`` for the dotted field ``a.b.c`` of a raw task dict (the one
+    implementation of the overrides of ``load_task``, ``qpik run``'s flags and service
+    files). A missing or null node on the way becomes a mapping.
+
+    Raises:
+        ConfigError: A node on the way is a value, not a mapping (naming both).
+    """
+    node = data
+    *parents, last = key.split(".")
+    for part in parents:
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        elif not isinstance(nxt, dict):
+            raise ConfigError(f"{key}: {part} is not a mapping in {label}")
+        node = nxt
+    node[last] = value
+
+
 def change_resolver(data: dict, name: Any) -> None:
     """Set ``data["resolver"]["name"]`` (a raw task dict) to ``name``, dropping the fields
     that the new resolver does not take (a task file's QP options do not follow a switch

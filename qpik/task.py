@@ -9,7 +9,14 @@ from typing import Any
 
 import numpy as np
 
-from qpik.config import MAX_STEPS, TaskConfig, change_resolver, parse_task_config, read_task_dict
+from qpik.config import (
+    MAX_STEPS,
+    TaskConfig,
+    change_resolver,
+    parse_task_config,
+    read_task_dict,
+    set_dotted,
+)
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains
 from qpik.model.collision import DistanceRows, Obstacle, PairSet
@@ -432,7 +439,7 @@ def load_task(source: str | Path | dict, overrides: dict[str, Any] | None = None
     if "resolver.name" in given:  # first: the fields the new resolver keeps, then the rest
         change_resolver(data, given["resolver.name"])
     for key, value in given.items():
-        _set_dotted(data, key, value)
+        set_dotted(data, key, value, label)
     cfg = parse_task_config(data, source=label)
     return build_task(cfg, base_dir)
 
@@ -448,15 +455,3 @@ def _deepcopy(d: Any) -> Any:
     if isinstance(d, list):
         return [_deepcopy(v) for v in d]
     return d
-
-
-def _set_dotted(data: dict, key: str, value: Any) -> None:
-    node = data
-    parts = key.split(".")
-    for p in parts[:-1]:
-        nxt = node.get(p)
-        if not isinstance(nxt, dict):
-            nxt = {}
-            node[p] = nxt
-        node = nxt
-    node[parts[-1]] = value

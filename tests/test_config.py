@@ -158,6 +158,7 @@ def test_user_robot_file_relative_to_the_task(tmp_path):
         load_task(task)
     task.write_text(
         "name: planar\nrobot: {model: arm.xml, site: tip}\nreference: {type: seed}\nstart: {q: [0.1, 0.2]}\n"
+        "law: {mask: [1, 1, 0, 0, 0, 0]}\n"  # two joints: two task rows at most
     )
     assert load_task(task).robot.n == 2
 

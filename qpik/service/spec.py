@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from qpik.config import TaskConfig, parse_task_config, read_task_dict
+from qpik.config import TaskConfig, parse_task_config, read_task_dict, set_dotted
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains, Law
 from qpik.model.robot import Robot
@@ -141,13 +141,7 @@ def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | N
         path = resolve_service(source)
         data, base_dir, label = read_task_dict(path), path.parent, str(path)
     for dotted, value in (overrides or {}).items():
-        node = data
-        *parents, last = dotted.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise ConfigError(f"{dotted}: {part} is not a mapping in {label}")
-        node[last] = value
+        set_dotted(data, dotted, value, label)
     raw_service = data.pop("service", None) or {}
     if not isinstance(raw_service, dict):
         raise ConfigError(f"{label}: service: must be a mapping")

@@ -177,3 +177,17 @@ def test_qpik_robot_prints_json_and_refuses_a_missing_file(tmp_path):
     else:
         assert "offscreen renderer cannot start" in done.stderr
         assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_continuous_joints_have_no_position_limits():
+    """The Jaco's three continuous joints: reported as continuous with no range, and the
+    robot leaves them unbounded (-inf, inf) while the revolute ones keep the URDF's."""
+    path = ROBOTS / "kinova_description/robots/kinova.urdf"
+    kinds = {j["name"]: (j["type"], j["range"]) for j in inspect_model(path)["joints"]}
+    continuous = [n for n, (t, _) in kinds.items() if t == "continuous"]
+    assert continuous == ["j2s6s200_joint_1", "j2s6s200_joint_4", "j2s6s200_joint_6"]
+    assert all(kinds[n][1] is None for n in continuous)
+    robot = qpik.Robot(path, "", frame=("j2s6s200_end_effector", (0.0, 0.0, 0.0)))
+    free = np.isinf(robot.q_min) & np.isinf(robot.q_max)
+    assert [robot.joint_names[i] for i in np.flatnonzero(free)] == continuous
+    assert robot.q_min[1] == pytest.approx(0.820304748437)
