@@ -1,14 +1,23 @@
-"""From a validated :class:`~qpik.config.TaskConfig` to runnable objects, and running it."""
+"""A task: built from a validated :class:`~qpik.config.TaskConfig` (with
+:mod:`qpik.build`'s functions), and run."""
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from qpik.build import (
+    build_collision,
+    build_controller,
+    build_reference,
+    build_robot,
+    build_safety,
+    build_start,
+    joint_vector,
+)
 from qpik.config import (
     MAX_STEPS,
     TaskConfig,
@@ -18,21 +27,16 @@ from qpik.config import (
     set_dotted,
 )
 from qpik.errors import ConfigError
-from qpik.laws import LAWS, Gains
-from qpik.model.collision import DistanceRows, Obstacle, PairSet
-from qpik.model.objectives import OBJECTIVES
-from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
-from qpik.model.rotations import eul2quat
+from qpik.model.collision import DistanceRows
+from qpik.model.robot import Robot
 from qpik.paths import resolve_task
 from qpik.record.results import Results
 from qpik.record.steplog import StepLog
-from qpik.reference import Reference, seed_reference, waypoint_reference
-from qpik.resolvers import RESOLVERS, QPLimits, Resolver
+from qpik.reference import Reference
 from qpik.run.adaptive import AdaptiveTracking, adaptive_steps
 from qpik.run.controller import Controller
 from qpik.run.kinematic import KinematicPlant
-from qpik.run.safety import SafetyFilter, SafetyParams
-from qpik.run.start import check_start, solve_pose, unreachable_waypoints
+from qpik.run.start import check_start, unreachable_waypoints
 from qpik.run.stepper import Stepper, Tracking
 from qpik.run.switching import ControllerManager
 
@@ -131,177 +135,6 @@ class Task:
         )
 
 
-def check_rows(robot: Robot, rows: int, mask: list[int] | None) -> None:
-    """Refuse a tool task with more rows than the arm has joints (it could track none of
-    them exactly): a short arm needs ``law.mask``.
-
-    Raises:
-        ConfigError: Naming ``law.mask`` and how many rows the arm can take.
-    """
-    if rows <= robot.n:
-        return
-    given = "its mask keeps" if mask is not None else "the law has"
-    raise ConfigError(
-        f"law.mask: {robot.name} has {robot.n} joints and {given} {rows} task rows; keep at "
-        f"most {robot.n}, e.g. law.mask: [1, 1, 1, 0, 0, 0] for the position"
-    )
-
-
-def build_safety(cfg: TaskConfig, controller: Controller, dt: float) -> SafetyFilter | None:
-    """The task's safety filter (None when every feature is off). Its collision check
-    runs where the resolver does not already keep the pairs apart (a closed form, or a QP
-    with ``collision.constraint: false``)."""
-    params = SafetyParams(**cfg.safety.model_dump())
-    rows = None
-    constrained = getattr(controller.resolver, "collision", None) is not None
-    if params.collision and cfg.collision is not None and not constrained:
-        rows = build_collision(cfg, controller.robot)
-    if params.collision and rows is None:  # nothing for it to do
-        params = dataclasses.replace(params, collision=False)
-    if not params.enabled:
-        return None
-    return SafetyFilter(controller.robot, params, dt, controller.law.rows, rows)
-
-
-def build_obstacles(cfg: TaskConfig) -> list[Obstacle]:
-    """The task's obstacles (collision.obstacles), orientations as ``[w, x, y, z]``."""
-    if cfg.collision is None:
-        return []
-    out = []
-    for o in cfg.collision.obstacles:
-        quat = orientation(o)
-        quat = (1.0, 0.0, 0.0, 0.0) if quat is None else tuple(float(c) for c in quat)
-        out.append(Obstacle(o.name, o.type, tuple(o.size), tuple(o.position), quat))
-    return out
-
-
-def build_collision(cfg: TaskConfig, robot: Robot) -> DistanceRows | None:
-    """The task's geom pairs and their damper rows (None without a collision block)."""
-    cc = cfg.collision
-    if cc is None:
-        return None
-    pairs = PairSet(
-        robot.model, robot.joint_ids, [o.name for o in cc.obstacles], [tuple(p) for p in cc.pairs]
-    )
-    return DistanceRows(robot, pairs, cc.minimum_distance, cc.detection_distance, cc.gain)
-
-
-def orientation(o: Any) -> np.ndarray | None:
-    """A config's orientation (``quat``, normalised, or ``euler_zyx``) as ``[w, x, y, z]``,
-    or None where it gives none."""
-    if o.quat is not None:
-        q = np.asarray(o.quat, dtype=float)
-        return q / np.linalg.norm(q)
-    if o.euler_zyx is not None:
-        return eul2quat(np.asarray(o.euler_zyx, dtype=float))
-    return None
-
-
-def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
-    """The task's robot, with its base placed, its tool frame and velocity limits."""
-    rc = cfg.robot
-    base_q = orientation(rc.base)
-    base_p = np.asarray(rc.base.position, dtype=float)
-    frame = None if rc.frame is None else (rc.frame.body, tuple(rc.frame.offset))
-    extra = {
-        "frame": frame, "velocity_limits": rc.velocity_limits, "obstacles": build_obstacles(cfg),
-    }  # fmt: skip
-    if rc.model in BUILTIN_ROBOTS:
-        spec = BUILTIN_ROBOTS[rc.model]
-        return Robot(
-            builtin_robot_path(rc.model), rc.site or spec.site, base_p, base_q, name=spec.name,
-            **extra,
-        )  # fmt: skip
-    path = Path(rc.model)
-    if not path.is_absolute() and base_dir is not None:
-        path = base_dir / path
-    if not path.is_file():
-        raise ConfigError(
-            f"robot.model: unknown robot {rc.model!r}: not one of {', '.join(BUILTIN_ROBOTS)} "
-            "and no such MJCF or URDF file"
-        )
-    if rc.site is None and rc.frame is None:
-        raise ConfigError(
-            "robot.site: required for a robot model file (the end-effector site), or give "
-            "robot.frame: {body: NAME, offset: [x, y, z]}"
-        )
-    packages = None
-    if rc.packages is not None:
-        packages = {}
-        for name, folder in rc.packages.items():
-            where = Path(folder).expanduser()
-            if not where.is_absolute() and base_dir is not None:
-                where = base_dir / where
-            if not where.is_dir():
-                raise ConfigError(f"robot.packages.{name}: no folder {where}")
-            packages[name] = where
-    return Robot(path, rc.site or "", base_p, base_q, packages=packages, **extra)
-
-
-def build_reference(cfg: TaskConfig, robot: Robot | None = None) -> Reference:
-    """The task's sampled reference. Waypoints without an orientation keep the one
-    before; where the first has none (a law masked to positions), they take the tool's
-    orientation at the start guess of ``robot`` (without one: the identity; the masked law
-    reads no orientation)."""
-    rc = cfg.reference
-    if rc.type == "seed":
-        return seed_reference(rc.zoffset, rc.tfinal, rc.samples_per_segment, rc.substeps)
-    positions = np.array([w.position for w in rc.waypoints], dtype=float)
-    quats = []
-    last = None
-    if orientation(rc.waypoints[0]) is None:
-        last = np.array([1.0, 0.0, 0.0, 0.0])
-        if robot is not None:
-            guess = cfg.start.ik_guess if cfg.start.ik_guess is not None else cfg.start.q
-            q = robot.q_home() if guess is None else _joint_vector(guess, robot, "start")
-            last = robot.fk(q)[1]
-    for w in rc.waypoints:
-        q = orientation(w)
-        last = q if q is not None else last
-        quats.append(last)
-    m = len(rc.waypoints)
-    segments = 1 if m == 1 else m - 1 + int(rc.closed)
-    durations = rc.durations if rc.durations is not None else [rc.duration / segments] * segments
-    return waypoint_reference(
-        positions,
-        np.array(quats),
-        np.array(durations),
-        rc.dt,
-        rc.profile,
-        rc.closed,
-        rc.accel_fraction,
-    )
-
-
-def build_resolver(cfg: TaskConfig, robot: Robot, dt: float, m: int = 6) -> Resolver:
-    """The task's resolver: ``RESOLVERS[name](robot, dt, m, **options)`` with the
-    ``resolver:`` fields the resolver names in its ``options`` (the others are left
-    unused, so that ``--resolver`` can switch a QP task to a closed form)."""
-    rc = cfg.resolver
-    cls = RESOLVERS[rc.name]
-    values: dict[str, Any] = {}
-    for key in cls.options:
-        if key == "objective":
-            ns = rc.nullspace
-            values[key] = None if ns is None else OBJECTIVES[ns.objective](robot, ns.gain)
-        elif key == "damping":
-            values[key] = rc.lambda_()
-        elif key == "collision":
-            cc = cfg.collision
-            values[key] = build_collision(cfg, robot) if cc is not None and cc.constraint else None
-        elif key == "limits":
-            lim = rc.limits
-            accel = lim.acceleration
-            if isinstance(accel, list):
-                accel = tuple(_joint_vector(accel, robot, "resolver.limits.acceleration"))
-            values[key] = QPLimits(
-                lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale
-            )
-        else:
-            values[key] = getattr(rc, key)
-    return cls(robot, dt, m=m, **values)
-
-
 def build_script(task: Task, sim):
     """The controllers, the run-long reference (the IK reference from when the first IK
     controller starts, its first and last samples before and after) and the start."""
@@ -323,7 +156,7 @@ def build_script(task: Task, sim):
         elif spec.target == "hold":
             target = None
         else:
-            target = _joint_vector(
+            target = joint_vector(
                 spec.target, robot, f"simulation.script.controllers.{spec.name}.target"
             )
         controllers.append(
@@ -348,36 +181,12 @@ def build_script(task: Task, sim):
     if sim.initial_q is not None:
         q_initial = check_start(
             robot,
-            _joint_vector(sim.initial_q, robot, "simulation.initial_q"),
+            joint_vector(sim.initial_q, robot, "simulation.initial_q"),
             "simulation.initial_q",
         )
     else:
         q_initial = robot.q_home()
     return ControllerManager(controllers, requests), run_ref, q_initial
-
-
-def _joint_vector(values: list[float], robot: Robot, field: str) -> np.ndarray:
-    if len(values) != robot.n:
-        raise ConfigError(
-            f"{field}: needs {robot.n} values, one per joint of {robot.name}, got {len(values)}"
-        )
-    return np.asarray(values, dtype=float)
-
-
-def build_start(
-    cfg: TaskConfig, robot: Robot, reference: Reference, rows: np.ndarray | None = None
-) -> np.ndarray:
-    """The start joint vector: given, or IK of the first reference pose from a guess,
-    inside the joint limits, in the law's task ``rows`` (None: all six)."""
-    sc = cfg.start
-    if sc.q is not None:
-        return check_start(robot, _joint_vector(sc.q, robot, "start.q"))
-    guess = (
-        robot.q_home()
-        if sc.ik_guess is None
-        else _joint_vector(sc.ik_guess, robot, "start.ik_guess")
-    )
-    return solve_pose(robot, reference.position[0], reference.quat[0], guess, rows=rows)
 
 
 def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
@@ -388,17 +197,8 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
         )
     robot = build_robot(cfg, base_dir)
     reference = build_reference(cfg, robot)
-    lc = cfg.path_law()
-    g = lc.gains()
-    law = LAWS[lc.name](robot, Gains.of(g.position, g.orientation), mask=lc.mask)
-    check_rows(robot, law.m, lc.mask)
-    controller: Any
-    if cfg.tasks is not None:  # several tasks at once (qpik.stack)
-        from qpik.stack.build import build_stack
-
-        controller = build_stack(cfg, robot, reference.dt, law, build_collision(cfg, robot))
-    else:
-        controller = Controller(robot, law, build_resolver(cfg, robot, reference.dt, law.m))
+    controller = build_controller(cfg, robot, reference.dt)
+    law = controller.law
     q0 = build_start(cfg, robot, reference, law.rows)
     build_safety(cfg, controller, reference.dt)  # refused here, not at the run (each run
     # builds its own filter: it keeps state)

@@ -206,8 +206,8 @@ def test_every_resolver_builds_from_its_options(ur10):
     """One constructor shape: each registered resolver is built by build_resolver from a
     config, with exactly the config fields it names in ``options`` (the nullspace
     objective and the collision rows come from their own blocks)."""
+    from qpik.build import build_resolver
     from qpik.resolvers import RESOLVERS
-    from qpik.task import build_resolver
 
     for name, cls in RESOLVERS.items():
         cfg = parse_task_config({"reference": {"type": "seed"}, "resolver": {"name": name}})

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from qpik.build import build_collision, build_controller, build_law, build_resolver
 from qpik.config import TaskConfig
 from qpik.reference import Reference
 from qpik.run.controller import Controller
@@ -47,8 +48,7 @@ from qpik.service import messages
 from qpik.service.driver import Goal, ServiceDriver
 from qpik.service.publisher import GOAL_STATUS, MODES, Channel
 from qpik.service.ring import HEADER, StepRing
-from qpik.service.spec import ServiceSpec, build_controller, build_law
-from qpik.task import build_collision, build_resolver
+from qpik.service.spec import ServiceSpec
 
 __all__ = ["Loop", "main"]
 
@@ -94,7 +94,7 @@ class Loop:
             self.cfg.goal_timeout,
         )  # fmt: skip
         self.plant = self._build_plant(q0)
-        from qpik.task import build_safety
+        from qpik.build import build_safety
 
         self.stepper = Stepper(
             robot,

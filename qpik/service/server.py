@@ -395,9 +395,9 @@ class Service:
     def _request_task(self, msg: api.TaskRequest) -> dict:
         # Only the reference is built here (numpy): a whole task (a robot, a controller)
         # would hold the interpreter long enough to delay the loop.
+        from qpik.build import build_reference
         from qpik.config import parse_task_config, read_task_dict
         from qpik.paths import resolve_task
-        from qpik.task import build_reference
 
         source = msg.task
         if isinstance(source, str):

@@ -10,20 +10,16 @@ from typing import Any
 
 import numpy as np
 
+from qpik.build import build_controller, build_reference, build_robot, build_start
 from qpik.config import TaskConfig, parse_task_config, read_task_dict, set_dotted
 from qpik.errors import ConfigError
-from qpik.laws import LAWS, Gains, Law
 from qpik.model.robot import Robot
 from qpik.paths import data_dir, shipped_file
-from qpik.run.controller import Controller
 from qpik.service.api import ServiceConfig
-from qpik.task import build_reference, build_resolver, build_robot, build_start, check_rows
 
 __all__ = [
     "DEFAULT_SERVICE",
     "ServiceSpec",
-    "build_controller",
-    "build_law",
     "load_service",
     "resolve_service",
 ]
@@ -81,7 +77,7 @@ class ServiceSpec:
         Raises:
             ConfigError: What cannot be built, naming the field.
         """
-        from qpik.task import build_collision, build_safety
+        from qpik.build import build_collision, build_safety
 
         if self.task.simulation.script is not None:
             raise ConfigError(
@@ -182,17 +178,3 @@ def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | N
             f"{1 / dt:g} Hz"
         )
     return ServiceSpec(service, task, data, base_dir, dt, has_reference)
-
-
-def build_law(task: TaskConfig, robot: Robot) -> Law:
-    """The task's law (``law:`` name, gains, mask) on ``robot``."""
-    g = task.law.gains()
-    law = LAWS[task.law.name](robot, Gains.of(g.position, g.orientation), mask=task.law.mask)
-    check_rows(robot, law.m, task.law.mask)
-    return law
-
-
-def build_controller(task: TaskConfig, robot: Robot, dt: float) -> Controller:
-    """The task's law and resolver on ``robot`` at period ``dt``."""
-    law = build_law(task, robot)
-    return Controller(robot, law, build_resolver(task, robot, dt, law.m))

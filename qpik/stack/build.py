@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from qpik.build import orientation
 from qpik.errors import ConfigError, RobotModelError
 from qpik.laws import LAWS, Gains, Law
 from qpik.model.frames import Frame
@@ -30,7 +31,6 @@ from qpik.stack.tasks import (
     RelativeFrameTask,
     Task,
 )
-from qpik.task import orientation
 
 __all__ = ["build_stack"]
 
