@@ -136,35 +136,20 @@ def serve(
     """Run the controller online until SIGINT/SIGTERM: robots and clients connect over
     Zenoh. On a signal the arm decelerates to rest, the final state is published, the
     recording written; exit code 0."""
-    from qpik.service.server import Service
-    from qpik.service.spec import load_service
-
     if plant is not None and plant not in ("kinematic", "physics", "remote"):
         fail(f"--plant: kinematic, physics or remote, got {plant!r}")
+    from qpik.service.prestart import LoopStart
+
+    early = LoopStart()  # its imports overlap this process's (killed if nothing starts)
     try:
-        overrides = _serve_overrides(name, rate, listen, connect, record, plant, user, password)
-        if telemetry_hz is not None:
-            overrides["service.telemetry_hz"] = telemetry_hz
-        if spin:
-            overrides["service.spin"] = True
-        if cpu is not None:
-            overrides["service.cpu"] = cpu
-        if low_latency:
-            overrides["service.low_latency"] = True
-        if zenoh_config is not None:  # relative to here, not to the service file
-            overrides["service.zenoh_config"] = str(Path(zenoh_config).expanduser().resolve())
-        if rerun is not None:
-            overrides["service.rerun"] = rerun
-        if rerun_web_port is not None:
-            overrides["service.rerun_web_port"] = rerun_web_port
-        if rerun_grpc_port is not None:
-            overrides["service.rerun_grpc_port"] = rerun_grpc_port
-        spec = load_service(service, overrides)
-        svc = Service(spec)
-        svc.start()
-    except QpikError as exc:
-        fail(str(exc))
-        return
+        svc = _start_service(
+            early, service, name, rate, listen, connect, record, plant, user, password,
+            telemetry_hz, spin, cpu, low_latency, zenoh_config, rerun, rerun_web_port,
+            rerun_grpc_port,
+        )  # fmt: skip
+    finally:
+        early.cancel()  # a no-op once the service took it
+    spec = svc.spec
     stop = threading.Event()
     _on_signals(lambda *_: stop.set())
     console.print(svc.where(), highlight=False, soft_wrap=True)
@@ -187,6 +172,42 @@ def serve(
             soft_wrap=True,
         )
         raise typer.Exit(code=1)
+
+
+def _start_service(
+    early, service, name, rate, listen, connect, record, plant, user, password,
+    telemetry_hz, spin, cpu, low_latency, zenoh_config, rerun, rerun_web_port,
+    rerun_grpc_port,
+):  # fmt: skip
+    """The service of ``qpik serve``'s flags, started with the loop process ``early``;
+    a bad flag or file is one error line (exit 2)."""
+    from qpik.service.server import Service
+    from qpik.service.spec import load_service
+
+    try:
+        overrides = _serve_overrides(name, rate, listen, connect, record, plant, user, password)
+        if telemetry_hz is not None:
+            overrides["service.telemetry_hz"] = telemetry_hz
+        if spin:
+            overrides["service.spin"] = True
+        if cpu is not None:
+            overrides["service.cpu"] = cpu
+        if low_latency:
+            overrides["service.low_latency"] = True
+        if zenoh_config is not None:  # relative to here, not to the service file
+            overrides["service.zenoh_config"] = str(Path(zenoh_config).expanduser().resolve())
+        if rerun is not None:
+            overrides["service.rerun"] = rerun
+        if rerun_web_port is not None:
+            overrides["service.rerun_web_port"] = rerun_web_port
+        if rerun_grpc_port is not None:
+            overrides["service.rerun_grpc_port"] = rerun_grpc_port
+        spec = load_service(service, overrides)
+        svc = Service(spec, early)
+        svc.start()
+    except QpikError as exc:
+        fail(str(exc))
+    return svc
 
 
 # -- the client ---------------------------------------------------------------------------

@@ -427,7 +427,10 @@ def main() -> None:
         signal.signal(sig, signal.SIG_IGN)
     requests = Channel(int(sys.argv[1]), None)
     events = Channel(None, int(sys.argv[2]))
-    cfg = pickle.loads(requests.recv_bytes())
+    try:
+        cfg = pickle.loads(requests.recv_bytes())
+    except (EOFError, OSError):  # started early, and the service did not start: nothing to do
+        return
     from qpik.service.spec import load_service
 
     ring = StepRing(cfg["n"], cfg["size"], cfg["ring"])

@@ -22,7 +22,6 @@ import math
 import os
 import pickle
 import subprocess
-import sys
 import threading
 import time
 from typing import Any, NamedTuple
@@ -59,7 +58,10 @@ class Service:
         spec: The validated service file.
     """
 
-    def __init__(self, spec: ServiceSpec) -> None:
+    def __init__(self, spec: ServiceSpec, prestarted: Any = None) -> None:
+        #: A :class:`~qpik.service.prestart.LoopStart` begun before the controller loaded
+        #: (``qpik serve`` starts one first), or None: the loop process starts in start().
+        self.prestarted = prestarted
         self.spec = spec
         self.cfg = spec.service
         self.name = self.cfg.name
@@ -143,14 +145,12 @@ class Service:
             raise
 
     def _start_loop(self) -> None:
-        """The loop process, and the publisher thread reading what it writes."""
-        r1, w1 = os.pipe()  # requests: here -> loop
-        r2, w2 = os.pipe()  # events: loop -> here
-        self._loop_proc = subprocess.Popen(
-            [sys.executable, "-m", "qpik.service.loop", str(r1), str(w2)], pass_fds=(r1, w2)
-        )
-        os.close(r1)
-        os.close(w2)
+        """The loop process (the one started early, :attr:`prestarted`, if given), and the
+        publisher thread reading what it writes."""
+        from qpik.service.prestart import LoopStart
+
+        start = self.prestarted if self.prestarted is not None else LoopStart()
+        self._loop_proc, w1, r2 = start.take()
         self._requests, events = Channel(None, w1), Channel(r2, None)
         host = (
             self.cfg.listen[0].split("/", 1)[1].rsplit(":", 1)[0]

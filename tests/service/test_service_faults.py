@@ -205,7 +205,8 @@ def test_credentials_never_touch_the_disk(launch, clients, tmp_path, monkeypatch
 
 def test_a_service_file_that_cannot_run_is_refused_before_anything_opens(tmp_path):
     """A file the loop process would refuse (a deceleration per joint of the wrong size, a
-    switching script): one line, exit 2, and no shared memory left in /dev/shm."""
+    switching script): one line, exit 2, no shared memory left in /dev/shm, and no loop
+    process left (qpik serve starts it before it reads the file)."""
     shm = Path("/dev/shm")
     before = set(shm.iterdir())
     for extra, field in (
@@ -220,7 +221,24 @@ def test_a_service_file_that_cannot_run_is_refused_before_anything_opens(tmp_pat
                 "    switches: [{at: 0.0, start: [a]}]\n",
             )
         (tmp_path / "bad.yaml").write_text(text + extra)
+        loops = _loop_processes()
         done = _cli("serve", str(tmp_path / "bad.yaml"), "--listen", endpoint(free_port()))
         assert done.returncode == 2, done.stdout + done.stderr
         assert field in done.stderr and len(done.stderr.strip().splitlines()) == 1
+        # the loop process qpik serve starts first is gone with it, not left importing
+        assert _loop_processes() <= loops
     assert set(shm.iterdir()) <= before
+
+
+def _loop_processes() -> set[int]:
+    """The pids of the running ``python -m qpik.service.loop`` processes (Linux /proc)."""
+    out = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmd = (entry / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if b"qpik.service.loop" in cmd:
+                out.add(int(entry.name))
+    return out

@@ -130,3 +130,27 @@ def test_a_service_file_with_tasks_is_refused_not_ignored():
     data["tasks"] = [{"name": "p", "type": "posture", "priority": 1}]
     with pytest.raises(ConfigError, match="tasks: qpik serve drives one task"):
         load_service(data)
+
+
+def test_the_acceleration_window_holds_between_every_two_commands():
+    """joint_limits with an acceleration of 5 rad/s^2: no command differs from the one
+    before by more than a dt on any joint (from rest), on the three-level stack."""
+    a_max = 5.0  # [rad/s^2]
+    data = _with(constraints=[{"type": "joint_limits", "acceleration": a_max}])
+    task = load_task(data)
+    results = task.run()
+    dt = task.reference.dt
+    steps = np.diff(np.vstack([np.zeros(task.robot.n), results.qd]), axis=0)
+    assert np.max(np.abs(steps)) <= a_max * dt + 1e-9
+    assert np.max(np.abs(steps)) > 0.9 * a_max * dt  # the window binds
+
+
+def test_a_stack_runs_on_the_physics_plant():
+    """simulation.type physics (velocity servos with gravity compensation, as a real arm's
+    velocity interface has it): the stack drives MuJoCo; the elbow still holds its height
+    within 2 mm (0.7 mm measured) and the tool follows to 1 cm (4.8 mm measured)."""
+    data = _with(simulation={"type": "physics", "gravity_compensation": True})
+    data["reference"]["substeps"] = 10  # 200 Hz control for the servos
+    summary = load_task(data).run().summary()
+    assert summary["qp"]["tasks"]["elbow"]["max_e_pos"] < 2e-3
+    assert summary["max_e_pos"] < 1e-2
