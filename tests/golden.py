@@ -3,6 +3,9 @@
 Run as a script to write ``tests/data/shipped_figures.json`` (only when a change of
 behaviour is intended, and say so in the commit): ``python tests/golden.py``.
 
+``python tests/golden.py --check`` computes the table here and compares it with the stored
+one as the golden test does (CI runs it on numba's generic target with an empty cache).
+
 ``python tests/golden.py --spread`` measures how far each figure moves when the
 floating-point path changes on this machine: it computes the table again in fresh
 processes under each of :data:`VARIANTS` (numba's generic and other targets with an empty
@@ -127,6 +130,15 @@ def spread() -> dict:
 if __name__ == "__main__":
     if "--print" in sys.argv:
         print(json.dumps(compute()))
+    elif "--check" in sys.argv:  # the golden test's comparison, in one process (CI's
+        # generic-target pass: its time is numba compiling, not writing run folders)
+        from test_shipped_figures import EXPECTED, _compare
+
+        table = compute()
+        assert sorted(table) == sorted(EXPECTED), f"tasks {sorted(table)} != {sorted(EXPECTED)}"
+        for task, want in EXPECTED.items():
+            _compare(table[task], want, task)
+        print(f"{len(EXPECTED)} shipped tasks: every figure within its tolerance", file=sys.stderr)
     elif "--spread" in sys.argv:
         result = spread()
         SPREAD.write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")

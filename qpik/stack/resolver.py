@@ -229,7 +229,6 @@ class StackResolver:
         self._zeros = np.zeros(n)
         self._x = np.zeros(n)
         self._cf = np.zeros(n)
-        self._eye = np.eye(n)
         self._H = np.zeros((n, n))
         self._c = np.zeros(n)
         self._qd = np.zeros(n)
