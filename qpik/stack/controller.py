@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from qpik.errors import InvalidArgument, NonFiniteCommand, QpikError
+from qpik.errors import InvalidArgument, NonFiniteCommand
 from qpik.laws import Problem
 from qpik.model.robot import Robot
 from qpik.reference import Sample
@@ -74,10 +74,7 @@ class StackController:
             self._fresh = False
         self.robot.update(q)
         t0 = _clock()
-        try:
-            qd = self.resolver.solve(q, sample)
-        except QpikError:
-            raise
+        qd = self.resolver.solve(q, sample)
         self.solve_ns = _clock() - t0
         self.last_problem = self.path_task.last_problem
         if not math.isfinite(qd @ qd):
