@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from qpik.build import orientation
 from qpik.errors import ConfigError, RobotModelError
 from qpik.laws import LAWS, Gains, Law
 from qpik.model.frames import Frame
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import Robot
-from qpik.reference import Sample
 from qpik.resolvers.qp.bounds import QPLimits
 from qpik.stack.constraints import (
     CollisionAvoidance,
@@ -26,6 +23,7 @@ from qpik.stack.resolver import StackResolver
 from qpik.stack.tasks import (
     DampingTask,
     FrameTask,
+    HeldFrameTask,
     ObjectiveTask,
     PostureTask,
     RelativeFrameTask,
@@ -97,7 +95,10 @@ def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law) -> Task:
         lc = tc.law or cfg.law
         g = lc.gains()
         law = LAWS[lc.name](frame, Gains.of(g.position, g.orientation), mask=lc.mask)
-        return _HeldFrameTask(tc.name, law, tc.target, tc.priority, tc.weight)
+        p = quat = None
+        if tc.target != "start":
+            p, quat = tc.target.position, orientation(tc.target)
+        return HeldFrameTask(tc.name, law, p, quat, tc.priority, tc.weight)
     if tc.type == "relative_frame":
         a = _frame(tc.frame, robot, f"{where}.frame")
         b = _frame(tc.relative_to, robot, f"{where}.relative_to")
@@ -140,38 +141,6 @@ def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law) -> Task:
             tc.name, OBJECTIVES[tc.objective](robot, tc.gain), tc.priority, tc.weight
         )
     return DampingTask(tc.name, tc.damping, tc.priority)
-
-
-class _HeldFrameTask(FrameTask):
-    """A frame task on a fixed target; ``start`` (or a pose's missing parts) take the
-    frame's pose at the run's start."""
-
-    def __init__(self, name: str, law: Law, target: Any, priority: int, weight: float) -> None:
-        self._spec = target
-        super().__init__(name, law, Sample.from_pose(np.zeros(3), np.array([1.0, 0, 0, 0])),
-                         priority, weight)  # fmt: skip
-        if target != "start":
-            self._fill(position=target.position, quat=orientation(target))
-
-    def _fill(self, position: Any, quat: Any) -> None:
-        assert self.target is not None
-        if position is not None:
-            self.target.position[:] = position
-        if quat is not None:
-            self.target.quat[:] = quat
-
-    def reset(self, q: np.ndarray) -> None:
-        spec = self._spec
-        fixed_p = spec != "start" and spec.position is not None
-        fixed_q = spec != "start" and orientation(spec) is not None
-        if fixed_p and fixed_q:
-            return
-        robot = self.frame if isinstance(self.frame, Robot) else self.frame.robot
-        robot.update(q)
-        self._fill(
-            None if fixed_p else self.frame.position.copy(),
-            None if fixed_q else self.frame.quat(),
-        )
 
 
 def _constraints(cfg: Any, robot: Robot, dt: float, collision: Any) -> list[Constraint]:

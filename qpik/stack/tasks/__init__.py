@@ -1,7 +1,7 @@
 """Tasks of the stack: each gives its rows ``(J_i, v_i)`` for the step (one module a task)."""
 
 from qpik.stack.tasks.base import Task
-from qpik.stack.tasks.frame_task import FrameTask
+from qpik.stack.tasks.frame_task import FrameTask, HeldFrameTask
 from qpik.stack.tasks.objective_task import DampingTask, ObjectiveTask
 from qpik.stack.tasks.posture_task import PostureTask
 from qpik.stack.tasks.relative_frame_task import RelativeFrameTask
@@ -10,6 +10,7 @@ __all__ = [
     "TASKS",
     "DampingTask",
     "FrameTask",
+    "HeldFrameTask",
     "ObjectiveTask",
     "PostureTask",
     "RelativeFrameTask",

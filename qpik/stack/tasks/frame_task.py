@@ -7,10 +7,11 @@ import math
 import numpy as np
 
 from qpik.laws import Law
+from qpik.model.frames import Frame
 from qpik.reference import Sample
 from qpik.stack.tasks.base import Task
 
-__all__ = ["FrameTask"]
+__all__ = ["FrameTask", "HeldFrameTask"]
 
 
 class FrameTask(Task):
@@ -60,3 +61,36 @@ class FrameTask(Task):
             float(np.sqrt(np.sum((e[:3] * kept[:3]) ** 2))),
             float(np.sqrt(np.sum((e[3:] * kept[3:]) ** 2))) if kept[3:].any() else math.nan,
         )
+
+
+class HeldFrameTask(FrameTask):
+    """A frame task on a fixed pose. A part not given, the position or the orientation
+    (both, for a task file's ``target: start``), is the frame's own at the run's start
+    (:meth:`reset`): the task holds it there.
+
+    Args:
+        name, law, priority, weight: See :class:`FrameTask`.
+        position: [m] the target position, or None. quat: ``[w, x, y, z]``, or None.
+    """
+
+    def __init__(
+        self, name: str, law: Law, position: np.ndarray | None = None,
+        quat: np.ndarray | None = None, priority: int = 0, weight: float = 1.0,
+    ) -> None:  # fmt: skip
+        target = Sample.from_pose(
+            np.zeros(3) if position is None else np.asarray(position, dtype=float),
+            np.array([1.0, 0, 0, 0]) if quat is None else np.asarray(quat, dtype=float),
+        )
+        super().__init__(name, law, target, priority, weight)
+        self._hold_position, self._hold_quat = position is None, quat is None
+
+    def reset(self, q: np.ndarray) -> None:
+        if not (self._hold_position or self._hold_quat):
+            return
+        robot = self.frame.robot if isinstance(self.frame, Frame) else self.frame
+        robot.update(q)
+        assert self.target is not None
+        if self._hold_position:
+            self.target.position[:] = self.frame.position
+        if self._hold_quat:
+            self.frame.quat(self.target.quat)
