@@ -28,6 +28,7 @@ __all__ = [
     "build_collision",
     "build_controller",
     "build_law",
+    "build_limits",
     "build_obstacles",
     "build_reference",
     "build_resolver",
@@ -220,16 +221,19 @@ def build_resolver(cfg: TaskConfig, robot: Robot, dt: float, m: int = 6) -> Reso
             cc = cfg.collision
             values[key] = build_collision(cfg, robot) if cc is not None and cc.constraint else None
         elif key == "limits":
-            lim = rc.limits
-            accel = lim.acceleration
-            if isinstance(accel, list):
-                accel = tuple(joint_vector(accel, robot, "resolver.limits.acceleration"))
-            values[key] = QPLimits(
-                lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale
-            )
+            values[key] = build_limits(rc.limits, robot, "resolver.limits")
         else:
             values[key] = getattr(rc, key)
     return cls(robot, dt, m=m, **values)
+
+
+def build_limits(lim: Any, robot: Robot, field: str) -> QPLimits:
+    """The :class:`~qpik.resolvers.QPLimits` of a limits block (``resolver.limits``, a
+    stack's ``joint_limits`` constraint); ``field`` names it in errors."""
+    accel = lim.acceleration
+    if isinstance(accel, list):
+        accel = tuple(joint_vector(accel, robot, f"{field}.acceleration"))
+    return QPLimits(lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale)
 
 
 def joint_vector(values: list[float], robot: Robot, field: str) -> np.ndarray:

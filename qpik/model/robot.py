@@ -288,13 +288,17 @@ class Robot:
             qpos[adr] = y0 + c[0] + dx * (c[1] + dx * (c[2] + dx * (c[3] + dx * c[4])))
             slopes[k] = c[1] + dx * (2 * c[2] + dx * (3 * c[3] + dx * 4 * c[4]))
 
-    def reduce_jacobian(self, full: np.ndarray, out: np.ndarray) -> np.ndarray:
+    def reduce_jacobian(
+        self, full: np.ndarray, out: np.ndarray, slopes: np.ndarray | None = None
+    ) -> np.ndarray:
         """``out`` (k x n): the columns of a k x nv Jacobian ``full`` for the chain's joints,
-        a mimic joint's column added to its master's, times its slope."""
+        a mimic joint's column added to its master's, times its slope (``slopes``, default:
+        those of the last :meth:`update`)."""
         np.take(full, self.dof_idx, axis=1, out=out)
+        slopes = self._slopes if slopes is None else slopes
         for k, (_n, _adr, dof, master, _y0, _x0, _c) in enumerate(self.mimics):
             if master >= 0:
-                out[:, master] += self._slopes[k] * full[:, dof]
+                out[:, master] += slopes[k] * full[:, dof]
         return out
 
     def _qpos_contiguous(self) -> bool:
@@ -494,11 +498,7 @@ class Robot:
         mujoco.mj_comPos(self.model, d)
         jac = np.zeros((6, self.model.nv))
         mujoco.mj_jacSite(self.model, d, jac[:3], jac[3:], self.site_id)
-        out = jac[:, self.dof_idx]
-        for k, (_n, _adr, dof, master, _y0, _x0, _c) in enumerate(self.mimics):
-            if master >= 0:
-                out[:, master] += slopes[k] * jac[:, dof]
-        return out
+        return self.reduce_jacobian(jac, np.empty((6, self.n)), slopes)
 
     def analytical_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Analytical Jacobian ``J_A = d k(q) / dq`` for ``x = [p; phi_ZYX]`` (Eq. 3).

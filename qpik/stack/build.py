@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from qpik.build import orientation
+from qpik.build import build_limits, orientation
 from qpik.errors import ConfigError, RobotModelError
 from qpik.laws import LAWS, Gains, Law
 from qpik.model.frames import Frame
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import Robot
-from qpik.resolvers.qp.bounds import QPLimits
 from qpik.stack.constraints import (
     CollisionAvoidance,
     Constraint,
@@ -148,14 +147,14 @@ def _constraints(cfg: Any, robot: Robot, dt: float, collision: Any) -> list[Cons
     given = cfg.constraints
     if given is None:  # the default: the resolver's limits, and the collision block's rows
         lim = cfg.resolver.limits
-        out.append(JointLimits(robot, dt, _limits(lim, robot, "resolver.limits")))
+        out.append(JointLimits(robot, dt, build_limits(lim, robot, "resolver.limits")))
         if collision is not None and cfg.collision.constraint:
             out.append(CollisionAvoidance(collision, dt))
         return out
     for i, cc in enumerate(given):
         where = f"constraints[{i}]"
         if cc.type == "joint_limits":
-            out.append(JointLimits(robot, dt, _limits(cc, robot, where)))
+            out.append(JointLimits(robot, dt, build_limits(cc, robot, where)))
         elif cc.type == "frozen_joints":
             try:
                 out.append(FrozenJoints(robot, cc.joints))
@@ -170,17 +169,8 @@ def _constraints(cfg: Any, robot: Robot, dt: float, collision: Any) -> list[Cons
             out.append(CollisionAvoidance(collision, dt))
     if not any(isinstance(c, JointLimits) for c in out):  # never without the robot's limits
         out.insert(
-            0, JointLimits(robot, dt, _limits(cfg.resolver.limits, robot, "resolver.limits"))
+            0, JointLimits(robot, dt, build_limits(cfg.resolver.limits, robot, "resolver.limits"))
         )
     if sum(isinstance(c, JointLimits) for c in out) > 1:
         raise ConfigError("constraints: at most one joint_limits")
     return out
-
-
-def _limits(lim: Any, robot: Robot, where: str) -> QPLimits:
-    accel = lim.acceleration
-    if isinstance(accel, list):
-        if len(accel) != robot.n:
-            raise ConfigError(f"{where}.acceleration: needs {robot.n} values, one per joint")
-        accel = tuple(float(a) for a in accel)
-    return QPLimits(lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale)

@@ -99,12 +99,12 @@ class Level:
             np.multiply(J, scale[:, None], out=self.A[rows])
             np.multiply(v, scale, out=self.b[rows])
 
-    def non_finite(self) -> str:
-        """The name of the first task whose rows are not finite."""
+    def non_finite(self) -> str | None:
+        """The name of the first task whose rows are not finite (None: all are)."""
         for task, (rows, _) in zip(self.tasks, self._slices, strict=True):
             if not (np.all(np.isfinite(self.A[rows])) and np.all(np.isfinite(self.b[rows]))):
                 return task.name
-        return self.tasks[0].name
+        return None
 
 
 class StackResolver:
@@ -198,7 +198,6 @@ class StackResolver:
         self._free[frozen] = False
         self._Z0 = np.ascontiguousarray(np.eye(n)[:, self._free])
         self._nfrozen = len(frozen)
-        self._E0 = np.eye(n)[frozen]
         limits = [c for c in constraints if isinstance(c, JointLimits)]
         self.joint_limits: JointLimits | None = limits[0] if limits else None
         hits = [c for c in constraints if isinstance(c, CollisionAvoidance)]
@@ -238,7 +237,7 @@ class StackResolver:
         self._solved = True
         self.failed_levels = 0  # lower levels whose solver failed at the last step
         self.solve_ns = 0
-        self._E[: self._nfrozen] = self._E0
+        self._E[: self._nfrozen] = np.eye(n)[frozen]  # locked from the start, every step
         #: The closed-form twin of the last step (n,) [rad/s].
         self.last_closed_form = self._cf
         # Compile (or load) the kernels now, not in the first control step.
@@ -272,15 +271,14 @@ class StackResolver:
         for c in self.boxes:
             np.maximum(lb, c.lb, out=lb)
             np.minimum(ub, c.ub, out=ub)
+        empty = lb > ub
+        if not np.any(empty):
+            return
         if self.joint_limits is not None:  # where the boxes leave nothing, the limits win
-            empty = lb > ub
-            if np.any(empty):
-                lb[empty] = self.joint_limits.lb[empty]
-                ub[empty] = self.joint_limits.ub[empty]
+            lb[empty] = self.joint_limits.lb[empty]
+            ub[empty] = self.joint_limits.ub[empty]
         else:
-            empty = lb > ub
-            if np.any(empty):
-                lb[empty] = ub[empty] = 0.5 * (lb[empty] + ub[empty])
+            lb[empty] = ub[empty] = 0.5 * (lb[empty] + ub[empty])
 
     def _rows(self) -> None:
         """The row constraints of the step, stacked."""
@@ -306,13 +304,9 @@ class StackResolver:
             level.assemble(q, sample)
         count = self._setup()  # SVDs, the closed form, each level's QP data
         if count < 0:  # a row is not finite: name the task
-            bad = next(
-                lv
-                for lv in self.levels
-                if not np.all(np.isfinite(lv.A)) or not np.all(np.isfinite(lv.b))
-            )
+            bad = next(name for lv in self.levels if (name := lv.non_finite()) is not None)
             raise NonFiniteCommand(
-                f"task {bad.non_finite()!r} has non-finite rows (a NaN or infinite target, "
+                f"task {bad!r} has non-finite rows (a NaN or infinite target, "
                 "or non-finite joints): no command"
             )
         if self.qp:
