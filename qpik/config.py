@@ -126,8 +126,12 @@ class RobotConfig(_Strict):
     """Pose of the robot's base in the world."""
     velocity_limits: list[PositiveFloat] | dict[str, PositiveFloat] | None = None
     """[rad/s] joint velocity limits, one per joint or by joint name (default: the model's)."""
-    interface: Literal["embedded", "remote"] = "embedded"
-    """qpik serve: embedded (the simulation block's plant) or remote (a robot over Zenoh)."""
+    interface: Literal["embedded", "remote", "franka"] = "embedded"
+    """embedded (the simulation block's plant), remote (qpik serve: a robot over Zenoh) or franka (a Franka arm through libfranka, at address)."""
+    address: Annotated[str, Field(min_length=1)] | None = None
+    """robot.interface franka: the robot's (or franky-sim's) hostname or IP address."""
+    realtime: Literal["enforce", "ignore"] = "enforce"
+    """robot.interface franka: libfranka's RealtimeConfig; ignore on a kernel without real-time scheduling (a simulator, never a real arm)."""
     packages: dict[Annotated[str, Field(min_length=1)], str] | None = None
     """A URDF's ROS packages: NAME -> folder (relative to the task file) for package://NAME/... meshes, besides ROS_PACKAGE_PATH and the folders above the URDF."""
 
@@ -135,6 +139,10 @@ class RobotConfig(_Strict):
     def _one_tool(self) -> RobotConfig:
         if self.site is not None and self.frame is not None:
             raise ValueError("give either site or frame, not both")
+        if self.interface == "franka" and self.address is None:
+            raise ValueError("interface franka needs robot.address (the robot's hostname or IP)")
+        if self.address is not None and self.interface != "franka":
+            raise ValueError("robot.address is for interface franka")
         return self
 
 

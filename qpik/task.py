@@ -92,10 +92,16 @@ class Task:
                     f"reference.max_delay: {steps:,} control steps in all; at most {MAX_STEPS:,}"
                 )
             driver = AdaptiveTracking(self.controller, reference, steps)
-        if sim.type == "physics":
+        rc = self.config.robot
+        if rc.interface == "franka":
+            from qpik.run.franka import FrankaPlant
+
+            plant: Any = FrankaPlant(self.robot, rc.address, reference.dt, rc.realtime)
+            self._start = q_start
+        elif sim.type == "physics":
             from qpik.run.physics import PhysicsPlant
 
-            plant: Any = PhysicsPlant(self.robot, sim, q_start, reference.dt, steps)
+            plant = PhysicsPlant(self.robot, sim, q_start, reference.dt, steps)
         else:
             plant = KinematicPlant(q_start, reference.dt)
         log = StepLog(steps, self.robot.n)
@@ -107,6 +113,8 @@ class Task:
         """Run the task on its plant (kinematic or physics) and return the results."""
         stepper, reference, steps = self.stepper()
         driver = stepper.driver
+        if stepper.plant.paced:  # a real arm: connect, move to the start, then the task
+            return self._run_on_robot(stepper, reference, steps)
         if isinstance(driver, AdaptiveTracking):
             return self._run_adaptive(stepper, driver, reference, steps)
         results = stepper.run(steps, reference, self._meta)
@@ -114,6 +122,30 @@ class Task:
             results.physics.controllers = driver.names
             results.physics.active = np.asarray(driver.active_log, dtype=np.int64)
             results.physics.events = driver.events
+        return results
+
+    def _run_on_robot(self, stepper, reference, steps) -> Results:
+        """The task on a robot that paces the loop (:class:`~qpik.run.franka.FrankaPlant`):
+        a joint move from where the arm is to the task's start, then the task's steps,
+        one per robot state, then a braked stop. A fault on the robot is a one-line
+        error, after the plant has let go of the arm."""
+        plant = stepper.plant
+        try:
+            plant.connect()
+            plant.start()
+            plant.move_to(self._start)
+            if isinstance(stepper.driver, AdaptiveTracking):
+                results = self._run_adaptive(stepper, stepper.driver, reference, steps)
+            else:
+                results = stepper.run(steps, reference, self._meta)
+        finally:
+            plant.close()
+        results.meta["plant"] = {
+            "interface": "franka",
+            "address": plant.address,
+            "states": plant.states,
+            "missed": plant.missed,
+        }
         return results
 
     def _run_adaptive(self, stepper, driver, reference, steps) -> Results:

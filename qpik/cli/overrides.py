@@ -26,6 +26,9 @@ FLAG_FIELDS = {
     "--limits": "resolver.limits",
     "--sim": "simulation.type",
     "--safety": "safety",
+    "--plant": "robot.interface",
+    "--robot-address": "robot.address",
+    "--robot-realtime": "robot.realtime",
 }
 #: Resolver flags and the resolver option that must exist for them to apply.
 _RESOLVER_OPTION = {
@@ -53,6 +56,13 @@ def build_overrides(flags: dict[str, Any]) -> dict[str, Any]:
             out["resolver.nullspace"]["gain"] = value
         elif flag == "--limits":
             out[field] = {"position": value, "velocity": value}
+        elif flag == "--plant":
+            if value in ("kinematic", "physics"):
+                out["simulation.type"] = value
+            elif value == "franka":
+                out[field] = value
+            else:
+                raise ConfigError(f"--plant: kinematic, physics or franka, got {value!r}")
         elif flag == "--safety":
             if value:  # every feature with MoveIt Servo's values
                 out[field] = {

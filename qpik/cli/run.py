@@ -136,6 +136,20 @@ def run(
             "halt, velocity scaling, 0.1 rad joint-limit margins), or none.",
         ),
     ] = None,
+    plant: Annotated[
+        str | None,
+        typer.Option(
+            help="kinematic or physics (a simulation), or franka (a Franka arm through "
+            "libfranka at --robot-address, after a joint move to the task's start)."
+        ),
+    ] = None,
+    robot_address: Annotated[
+        str | None, typer.Option(help="--plant franka: the robot's hostname or IP.")
+    ] = None,
+    robot_realtime: Annotated[
+        str | None,
+        typer.Option(help="--plant franka: enforce (a real arm) or ignore (franky-sim)."),
+    ] = None,
     out: Annotated[
         Path | None, typer.Option(help="Output folder (default: runs/<task name>).")
     ] = None,
@@ -165,7 +179,8 @@ def run(
         "--law": law, "--resolver": resolver, "--gain": gain, "--damping": damping,
         "--nullspace": nullspace, "--nullspace-gain": nullspace_gain, "--substeps": substeps,
         "--solver": solver, "--backend": backend, "--priority": priority, "--limits": limits,
-        "--sim": sim, "--safety": safety,
+        "--sim": sim, "--safety": safety, "--plant": plant, "--robot-address": robot_address,
+        "--robot-realtime": robot_realtime,
     }  # fmt: skip
     try:
         overrides = {**check_applies(path, flags), **build_overrides(flags)}

@@ -33,6 +33,10 @@ __all__ = [
 #: A joint's velocity limit in an MJCF: ``<numeric name="qpik:velocity_limit:JOINT"
 #: data="3.14"/>`` [rad/s] (MuJoCo has no such attribute); a URDF's ``<limit velocity>``.
 VELOCITY_LIMIT_PREFIX = "qpik:velocity_limit:"
+#: A joint's acceleration [rad/s^2] and jerk [rad/s^3] limits in an MJCF, the same way
+#: (a real arm's controller enforces them: the Franka's reflexes).
+ACCELERATION_LIMIT_PREFIX = "qpik:acceleration_limit:"
+JERK_LIMIT_PREFIX = "qpik:jerk_limit:"
 #: The site qpik adds for ``frame=(body, offset)``.
 FRAME_SITE = "qpik_tool"
 
@@ -108,6 +112,9 @@ class RobotSpec:
 
 BUILTIN_ROBOTS: dict[str, RobotSpec] = {
     "ur10": RobotSpec("ur10", "ur10.xml", "tool0", "Universal Robots UR10 (CB series), 6 joints"),
+    "fr3": RobotSpec(
+        "fr3", "fr3.xml", "fr3_hand_tcp", "Franka Research 3, 7 joints, hand TCP (libfranka's EE)"
+    ),
     "sawyer": RobotSpec(
         "sawyer", "sawyer.xml", "right_hand", "Rethink Sawyer, 7 joints (redundant)"
     ),
@@ -226,6 +233,8 @@ class Robot:
                     f"joint {name!r}: its range [{lo:.6g}, {hi:.6g}] has min above max"
                 )
         self.v_max = self._velocity_limits()  # [rad/s] (inf: the model has none)
+        self.a_max = self._numeric_limits(ACCELERATION_LIMIT_PREFIX, "acceleration")  # [rad/s^2]
+        self.j_max = self._numeric_limits(JERK_LIMIT_PREFIX, "jerk")  # [rad/s^3]
         if velocity_limits is not None:
             self._override_velocity_limits(velocity_limits)
         if base_position is not None or base_quat is not None:
@@ -328,27 +337,36 @@ class Robot:
         return sorted(joints)
 
     def _velocity_limits(self) -> np.ndarray:
-        m = self.model
-        for i in range(m.nnumeric):  # a limit for a joint the model lacks is a typo
-            label = m.numeric(i).name
-            if label.startswith(VELOCITY_LIMIT_PREFIX):
-                joint = label[len(VELOCITY_LIMIT_PREFIX) :]
-                if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint) < 0:
-                    raise RobotModelError(
-                        f"numeric {label!r}: a velocity limit for joint {joint!r}, which the "
-                        "model does not have"
-                    )
         v = np.full(self.n, np.inf)
         urdf = self._urdf_velocity_limits()
         for i, name in enumerate(self.joint_names):
             if name in urdf:
                 v[i] = urdf[name]
-            nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, VELOCITY_LIMIT_PREFIX + name)
+        return self._numeric_limits(VELOCITY_LIMIT_PREFIX, "velocity", v)
+
+    def _numeric_limits(
+        self, prefix: str, what: str, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Per-joint limits from the model's ``<numeric name="PREFIX<joint>">`` entries
+        into ``out`` (inf where none is given)."""
+        m = self.model
+        for i in range(m.nnumeric):  # a limit for a joint the model lacks is a typo
+            label = m.numeric(i).name
+            if label.startswith(prefix):
+                joint = label[len(prefix) :]
+                if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint) < 0:
+                    raise RobotModelError(
+                        f"numeric {label!r}: a {what} limit for joint {joint!r}, which the "
+                        "model does not have"
+                    )
+        v = np.full(self.n, np.inf) if out is None else out
+        for i, name in enumerate(self.joint_names):
+            nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, prefix + name)
             if nid >= 0:
                 value = float(m.numeric_data[m.numeric_adr[nid]])
                 if not np.isfinite(value) or value <= 0.0:
                     raise RobotModelError(
-                        f"velocity limit of joint {name!r} must be a positive number, got {value}"
+                        f"{what} limit of joint {name!r} must be a positive number, got {value}"
                     )
                 v[i] = value
         return v

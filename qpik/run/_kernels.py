@@ -16,6 +16,7 @@ __all__ = [
     "interpolate_sample",
     "joint_limit_scale",
     "limit_velocity",
+    "rate_limit",
     "safety_common",
     "singular_direction",
 ]
@@ -303,3 +304,39 @@ def interpolate_sample(
     norm = math.sqrt(norm)
     for c in range(4):
         quat_out[c] /= norm
+
+
+@kernel
+def rate_limit(
+    u: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    v_max: np.ndarray,
+    a_max: np.ndarray,
+    j_max: np.ndarray,
+    dt: float,
+    out: np.ndarray,
+) -> None:
+    """The command nearest ``u`` [rad/s] that keeps velocity, acceleration and jerk inside
+    their limits against the last command ``v`` and its acceleration ``a``, into ``out``;
+    ``v`` and ``a`` are advanced to it, in place.
+
+    Per joint: the acceleration asked for, ``(u - v) / dt``, is clipped first to the jerk
+    window ``a -+ j_max dt``, then to the window from which the velocity can still stop at
+    its limit without exceeding the jerk, ``(j_max / a_max) (-v_max - v) <= a <=
+    (j_max / a_max) (v_max - v)``, and to ``|a| <= a_max``. That window moves by at most
+    ``j_max dt`` a step, so the two always meet; the velocity stays inside ``v_max``
+    while ``j_max dt <= a_max``.
+    """
+    for i in range(u.shape[0]):
+        ai = (u[i] - v[i]) / dt
+        lo_j = a[i] - j_max[i] * dt
+        hi_j = a[i] + j_max[i] * dt
+        ai = min(max(ai, lo_j), hi_j)
+        ratio = j_max[i] / a_max[i]
+        hi = min(ratio * (v_max[i] - v[i]), a_max[i])
+        lo = max(ratio * (-v_max[i] - v[i]), -a_max[i])
+        ai = min(max(ai, lo), hi)
+        v[i] += ai * dt
+        a[i] = ai
+        out[i] = v[i]

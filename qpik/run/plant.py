@@ -78,6 +78,14 @@ class PlantBase:
     realtime: bool = False
     #: The robot is reached over a link that the service connects before the loop starts.
     remote: bool = False
+    #: The robot's states set the period: :meth:`wait` blocks until the next one, and the
+    #: loop runs a step per state instead of keeping deadlines of its own (a Franka).
+    paced: bool = False
+
+    def wait(self) -> int:
+        """Block until the robot's next state; the states missed since the last one (a
+        paced plant's; never called on the others)."""
+        return 0
 
     @property
     def max_gap(self) -> float:

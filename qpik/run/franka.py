@@ -1,0 +1,270 @@
+"""A Franka arm through libfranka as a plant (``robot.interface: franka``).
+
+libfranka's Python binding (pylibfranka, the ``franka`` extra) runs the arm in joint
+velocity control through ``ActiveControl``: :meth:`FrankaPlant.wait` is ``readOnce``
+(it blocks until the robot's next state, 1 kHz), :meth:`FrankaPlant.apply` is
+``writeOnce``. So the robot's clock paces the loop: one command for every state, never
+two and never none; a state the loop was too late for shows in ``readOnce``'s duration
+and is counted (:attr:`FrankaPlant.missed`).
+
+libfranka's own rate limiter is not in this path: every command goes through
+:class:`~qpik.run.rate_limit.RateLimiter` with the model's velocity, acceleration and jerk
+limits (``robots/fr3.xml``), so what the robot receives is inside them on every step.
+
+The same plant serves ``qpik run --plant franka`` (the task after a joint move to its
+start) and ``qpik serve`` (the loop's robot-paced mode). franky-sim, which speaks
+libfranka's protocol on MuJoCo, stands in for the arm in the tests.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from qpik.errors import ConfigError, QpikError
+from qpik.model.robot import Robot
+from qpik.run.plant import Measurement, PlantBase
+from qpik.run.rate_limit import RateLimiter
+
+__all__ = ["FRANKA_DT", "FrankaPlant", "RobotError", "import_pylibfranka"]
+
+#: [s] libfranka's control period (1 kHz); the robot sends a state every period.
+FRANKA_DT = 0.001
+#: [rad] how close the joint move to a task's start must come, and [rad/s] how small its
+#: command must have become. (The command, not the measured speed: a joint's measured
+#: velocity carries noise of several 0.01 rad/s at rest.)
+START_TOL, START_CMD = 2e-3, 0.02
+
+
+class RobotError(QpikError):
+    """The robot stopped the motion or the link to it failed (libfranka's reason, in one
+    line)."""
+
+
+def import_pylibfranka() -> Any:
+    """libfranka's Python binding, or one line on how to install it."""
+    try:
+        import pylibfranka
+    except ImportError:
+        raise ConfigError(
+            "robot.interface: franka needs libfranka's Python binding: "
+            "pip install 'qpik[franka]' (pylibfranka)"
+        ) from None
+    return pylibfranka
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return f"libfranka: {text}"
+
+
+class FrankaPlant(PlantBase):
+    """The arm at ``address``, driven by joint velocity commands every millisecond.
+
+    Args:
+        robot: The arm's model (a 7-joint chain with velocity, acceleration and jerk
+            limits: ``fr3``). address: The robot's hostname or IP. dt: Control period [s]
+            (must be libfranka's 1 ms). realtime: ``"enforce"`` (a real-time kernel, as a
+            real arm needs) or ``"ignore"`` (franky-sim).
+
+    Raises:
+        ConfigError: pylibfranka is missing, the period is not 1 ms, or the model lacks
+            the limits the robot enforces.
+    """
+
+    exact = False
+    realtime = True  # the robot keeps moving whatever the loop does
+    paced = True  # the robot's states set the loop's period (see PlantBase.paced)
+
+    def __init__(self, robot: Robot, address: str, dt: float, realtime: str = "enforce") -> None:
+        if abs(dt - FRANKA_DT) > 1e-12:
+            raise ConfigError(
+                f"control.dt: a Franka runs at 1 kHz, so the period must be 0.001 s, got {dt:g}"
+            )
+        if robot.n != 7:
+            raise ConfigError(f"robot.model: a Franka arm has 7 joints, the model has {robot.n}")
+        for name, lim in (("acceleration", robot.a_max), ("jerk", robot.j_max)):
+            if not np.all(np.isfinite(lim)):
+                raise ConfigError(
+                    f"robot.model: interface franka needs the joints' {name} limits in the "
+                    "model (qpik:<kind>_limit:<joint> numerics, as robots/fr3.xml has)"
+                )
+        self._pf = import_pylibfranka()
+        self.robot, self.address, self.dt = robot, address, float(dt)
+        self.realtime_config = realtime
+        self.limiter = RateLimiter(robot.v_max, robot.a_max, robot.j_max, self.dt)
+        self._q, self._qvel = np.zeros(7), np.zeros(7)
+        self._measurement = Measurement(self._q, self._qvel, self._q)
+        self.O_T_EE = np.eye(4)  # the robot's own tool pose at the last state
+        self._arm: Any = None  # pylibfranka.Robot
+        self._ctrl: Any = None  # its ActiveControl
+        self._fresh = False  # a state was read and no command written for it yet
+        #: States the loop was too late for (a period with no command of ours), and
+        #: states read, since control started.
+        self.missed = 0
+        self.states = 0
+
+    # -- the link ------------------------------------------------------------------
+    def connect(self) -> None:
+        """Connect to the robot and read its joints (no motion yet).
+
+        Raises:
+            RobotError: libfranka cannot connect (no robot at the address, FCI off, a
+                version mismatch).
+        """
+        pf = self._pf
+        rt = pf.RealtimeConfig.kEnforce if self.realtime_config == "enforce" else (
+            pf.RealtimeConfig.kIgnore
+        )  # fmt: skip
+        try:
+            self._arm = pf.Robot(self.address, rt)
+            self._take(self._arm.read_once())
+        except Exception as exc:  # pybind's libfranka exceptions
+            self._arm = None
+            raise RobotError(f"robot.address {self.address}: {_one_line(exc)}") from None
+
+    def start(self) -> None:
+        """Start joint velocity control, from rest.
+
+        Raises:
+            RobotError: The robot refuses (a reflex to recover first, user stop pressed).
+        """
+        if self._arm is None:
+            self.connect()
+        try:
+            self._ctrl = self._arm.start_joint_velocity_control(
+                self._pf.ControllerMode.JointImpedance
+            )
+        except Exception as exc:
+            self._ctrl = None
+            raise RobotError(_one_line(exc)) from None
+        self.limiter.reset()
+        self._fresh = False
+
+    def recover(self) -> None:
+        """libfranka's automatic error recovery, then control again (``resume``)."""
+        self._ctrl = None
+        try:
+            if self._arm is None:
+                self.connect()
+            self._arm.automatic_error_recovery()
+        except RobotError:
+            raise
+        except Exception as exc:
+            raise RobotError(_one_line(exc)) from None
+        self.start()
+
+    @property
+    def controlling(self) -> bool:
+        """Whether joint velocity control is running (False after a fault)."""
+        return self._ctrl is not None
+
+    # -- each step -----------------------------------------------------------------
+    def _take(self, state: Any) -> None:
+        self._q[:] = state.q
+        self._qvel[:] = state.dq
+        self.O_T_EE[:] = np.asarray(state.O_T_EE).reshape(4, 4).T  # column-major
+
+    def wait(self) -> int:
+        """Block until the robot's next state; return how many states came in between
+        that no command answered (0 when the loop keeps up).
+
+        Raises:
+            RobotError: The robot stopped the motion (a reflex, a discontinuity) or the
+                link failed.
+        """
+        try:
+            state, duration = self._ctrl.readOnce()
+        except Exception as exc:
+            self._ctrl = None
+            raise RobotError(_one_line(exc)) from None
+        self._take(state)
+        self.states += 1
+        missed = max(round(duration.to_sec() / self.dt) - 1, 0) if self.states > 1 else 0
+        self.missed += missed
+        self._fresh = True
+        return missed
+
+    def measure(self) -> Measurement:
+        if not self._fresh:
+            self.wait()
+        return self._measurement
+
+    def apply(self, qd: np.ndarray, k: int) -> None:
+        """Send ``qd`` [rad/s] as the answer to the last state, rate limited (a
+        non-finite command is sent as a stop)."""
+        u = qd if np.all(np.isfinite(qd)) else np.zeros(7)
+        cmd = self.limiter(u)
+        try:
+            self._ctrl.writeOnce(self._pf.JointVelocities(cmd))
+        except Exception as exc:
+            self._ctrl = None
+            raise RobotError(_one_line(exc)) from None
+        self._fresh = False
+
+    # -- whole motions -------------------------------------------------------------
+    def move_to(self, q_goal: np.ndarray, max_s: float = 60.0) -> int:
+        """Move to ``q_goal`` [rad] along a quintic timed by the arm's limits (at most
+        half of each), then come to rest there; return the steps it took.
+
+        Raises:
+            RobotError: The robot faulted, or the arm did not settle within ``max_s``.
+        """
+        from qpik.run.switching import JointTrajectoryController
+
+        q = self.measure().q.copy()
+        d = np.abs(np.asarray(q_goal, dtype=float) - q)
+        r = self.robot
+        # A quintic's peaks: velocity 1.875 d/T, acceleration 5.77 d/T^2, jerk 60 d/T^3.
+        T = max(
+            0.5,
+            float(np.max(1.875 * d / (0.5 * r.v_max))),
+            float(np.sqrt(np.max(5.774 * d / (0.5 * r.a_max)))),
+            float(np.cbrt(np.max(60.0 * d / (0.5 * r.j_max)))),
+        )
+        traj = JointTrajectoryController("start", r, q_goal, T, gain=5.0)
+        traj.start(q, np.zeros(7), 0.0)
+        for k in range(round(max_s / self.dt)):
+            m = self.measure()
+            self.apply(traj.step(m.q, m.qvel, k, k * self.dt), k)
+            if (
+                k * self.dt > T
+                and np.max(np.abs(q_goal - m.q)) < START_TOL
+                and np.max(np.abs(self.limiter.v)) < START_CMD
+            ):
+                return k + 1
+        raise RobotError(f"the joint move to the start did not settle within {max_s:g} s")
+
+    def stop(self, max_s: float = 5.0) -> None:
+        """Brake to rest within the limits, then end the motion (``motion_finished``)."""
+        if self._ctrl is None:
+            return
+        zero = np.zeros(7)
+        for k in range(round(max_s / self.dt)):
+            self.measure()
+            if self.limiter.at_rest():
+                break
+            self.apply(zero, k)
+        try:
+            self.measure()
+            done = self._pf.JointVelocities(self.limiter(zero))
+            done.motion_finished = True
+            self._ctrl.writeOnce(done)
+        except Exception:  # the motion had ended already: nothing more to send
+            pass
+        self._ctrl = None
+
+    def close(self) -> None:
+        """Stop (if moving) and drop the link."""
+        try:
+            self.stop()
+        except RobotError:
+            pass
+        self._arm = None
+
+    def final_q(self) -> np.ndarray:
+        return self._q.copy()
+
+    def record(self) -> None:
+        return None
