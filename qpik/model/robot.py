@@ -344,9 +344,7 @@ class Robot:
                 v[i] = urdf[name]
         return self._numeric_limits(VELOCITY_LIMIT_PREFIX, "velocity", v)
 
-    def _numeric_limits(
-        self, prefix: str, what: str, out: np.ndarray | None = None
-    ) -> np.ndarray:
+    def _numeric_limits(self, prefix: str, what: str, out: np.ndarray | None = None) -> np.ndarray:
         """Per-joint limits from the model's ``<numeric name="PREFIX<joint>">`` entries
         into ``out`` (inf where none is given)."""
         m = self.model

@@ -18,6 +18,7 @@ libfranka's protocol on MuJoCo, stands in for the arm in the tests.
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 import numpy as np
@@ -252,15 +253,14 @@ class FrankaPlant(PlantBase):
             done.motion_finished = True
             self._ctrl.writeOnce(done)
         except Exception:  # the motion had ended already: nothing more to send
-            pass
+            self._ctrl = None
+            return
         self._ctrl = None
 
     def close(self) -> None:
         """Stop (if moving) and drop the link."""
-        try:
+        with contextlib.suppress(RobotError):
             self.stop()
-        except RobotError:
-            pass
         self._arm = None
 
     def final_q(self) -> np.ndarray:
