@@ -13,6 +13,7 @@ __all__ = [
     "InvalidTarget",
     "NonFiniteCommand",
     "QpikError",
+    "RobotError",
     "RobotModelError",
     "SingularConfiguration",
     "StartError",
@@ -29,6 +30,11 @@ class ConfigError(QpikError):
 
 class RobotModelError(QpikError):
     """A robot model file is missing, unreadable or unsuitable (no site, free joints...)."""
+
+
+class RobotError(QpikError):
+    """A real robot stopped the motion or the link to it failed (the robot's own reason, in
+    one line: a Franka's reflex, a network loss)."""
 
 
 class StartError(QpikError):

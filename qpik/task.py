@@ -145,6 +145,7 @@ class Task:
             "address": plant.address,
             "states": plant.states,
             "missed": plant.missed,
+            "final_O_T_EE": plant.O_T_EE.tolist(),  # the robot's own tool pose at the end
         }
         return results
 

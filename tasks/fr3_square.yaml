@@ -18,7 +18,7 @@ reference:
   durations: [1.0, 1.0, 1.0, 1.0]   # [s]
   profile: quintic
   dt: 0.001                          # [s] libfranka's period
-law: {name: quaternion, gain: 20.0}
+law: {name: quaternion, gain: 10.0}   # [1/s]
 resolver:
   name: qp
   damping: 0.001

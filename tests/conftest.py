@@ -36,7 +36,7 @@ def rng() -> np.random.Generator:
 
 #: The test folders whose tests start processes (services, robots, the CLI's runs and
 #: benchmarks): ``pytest -m "not slow"`` leaves them out for quick feedback.
-SLOW = ("tests/service/", "tests/bench/", "tests/cli/")
+SLOW = ("tests/service/", "tests/bench/", "tests/cli/", "tests/franka/")
 
 
 def pytest_collection_modifyitems(config, items) -> None:

@@ -80,8 +80,20 @@ def compute_one(name: str, overrides: dict | None = None) -> dict:
     return figures(qpik.run_task(ROOT / "tasks" / f"{name}.yaml", overrides=overrides).summary())
 
 
+def _only() -> set[str] | None:
+    """``--only A,B``: the tasks to compute (a new task's spread, merged into the file)."""
+    if "--only" not in sys.argv:
+        return None
+    return set(sys.argv[sys.argv.index("--only") + 1].split(","))
+
+
+def _only_args() -> list[str]:
+    return sys.argv[sys.argv.index("--only") :][:2] if "--only" in sys.argv else []
+
+
 def compute() -> dict:
-    return {p.stem: compute_one(p.stem) for p in shipped_tasks()}
+    only = _only()
+    return {p.stem: compute_one(p.stem) for p in shipped_tasks() if only is None or p.stem in only}
 
 
 def deviations(got, want, where: str = "") -> dict[str, float]:
@@ -105,7 +117,8 @@ def _variant(name: str, env: dict[str, str]) -> tuple[str, dict]:
     with tempfile.TemporaryDirectory() as cache:
         full = {**os.environ, "NUMBA_CACHE_DIR": cache, **env}
         out = subprocess.run(
-            [sys.executable, __file__, "--print"], env=full, capture_output=True, text=True,
+            [sys.executable, __file__, "--print", *_only_args()], env=full,
+            capture_output=True, text=True,
             check=False, timeout=3 * 3600,
         )  # fmt: skip
     if out.returncode:
@@ -117,6 +130,9 @@ def spread() -> dict:
     """Each figure's largest deviation from the stored table over :data:`VARIANTS`, with
     the variant that gave it."""
     stored = json.loads(TABLE.read_text())
+    only = _only()
+    if only is not None:
+        stored = {k: v for k, v in stored.items() if k in only}
     with ThreadPoolExecutor(max_workers=2) as pool:
         tables = dict(pool.map(lambda kv: _variant(*kv), VARIANTS.items()))
     worst: dict[str, dict] = {}
@@ -141,6 +157,8 @@ if __name__ == "__main__":
         print(f"{len(EXPECTED)} shipped tasks: every figure within its tolerance", file=sys.stderr)
     elif "--spread" in sys.argv:
         result = spread()
+        if _only() is not None:  # merged into the spread of the other tasks
+            result = {**json.loads(SPREAD.read_text()), **result}
         SPREAD.write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")
         moved = sorted(result.items(), key=lambda kv: -kv[1]["deviation"])[:15]
         for figure, row in moved:

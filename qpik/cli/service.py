@@ -41,7 +41,10 @@ ConnectTo = Annotated[  # the clients' and robot-sim's: they connect to a servic
 ]
 
 
-def _serve_overrides(name, rate, listen, connect, record, plant, user, password) -> dict[str, Any]:
+def _serve_overrides(
+    name, rate, listen, connect, record, plant, user, password, robot_address=None,
+    robot_realtime=None,
+) -> dict[str, Any]:  # fmt: skip
     o: dict[str, Any] = {}
     if name is not None:
         o["service.name"] = name
@@ -54,10 +57,14 @@ def _serve_overrides(name, rate, listen, connect, record, plant, user, password)
     if record is not None:
         o["service.record"] = record
     if plant is not None:
-        if plant == "remote":
-            o["robot.interface"] = "remote"
+        if plant in ("remote", "franka"):
+            o["robot.interface"] = plant
         else:
             o["simulation.type"] = plant
+    if robot_address is not None:
+        o["robot.address"] = robot_address
+    if robot_realtime is not None:
+        o["robot.realtime"] = robot_realtime
     if (user is None) != (password is None):
         fail("--user and --password go together")
     if user is not None:
@@ -92,7 +99,18 @@ def serve(
         ),
     ] = None,
     plant: Annotated[
-        str | None, typer.Option(help="kinematic, physics, or remote (a robot over Zenoh).")
+        str | None,
+        typer.Option(
+            help="kinematic, physics, remote (a robot over Zenoh) or franka (a Franka arm "
+            "through libfranka at --robot-address, paced by its 1 kHz clock)."
+        ),
+    ] = None,
+    robot_address: Annotated[
+        str | None, typer.Option(help="--plant franka: the robot's hostname or IP.")
+    ] = None,
+    robot_realtime: Annotated[
+        str | None,
+        typer.Option(help="--plant franka: enforce (a real arm) or ignore (franky-sim)."),
     ] = None,
     user: Annotated[
         str | None, typer.Option(help="Require this Zenoh user (with --password).")
@@ -136,8 +154,8 @@ def serve(
     """Run the controller online until SIGINT/SIGTERM: robots and clients connect over
     Zenoh. On a signal the arm decelerates to rest, the final state is published, the
     recording written; exit code 0."""
-    if plant is not None and plant not in ("kinematic", "physics", "remote"):
-        fail(f"--plant: kinematic, physics or remote, got {plant!r}")
+    if plant is not None and plant not in ("kinematic", "physics", "remote", "franka"):
+        fail(f"--plant: kinematic, physics, remote or franka, got {plant!r}")
     from qpik.service.prestart import LoopStart
 
     early = LoopStart()  # its imports overlap this process's (killed if nothing starts)
@@ -145,7 +163,7 @@ def serve(
         svc = _start_service(
             early, service, name, rate, listen, connect, record, plant, user, password,
             telemetry_hz, spin, cpu, low_latency, zenoh_config, rerun, rerun_web_port,
-            rerun_grpc_port,
+            rerun_grpc_port, robot_address, robot_realtime,
         )  # fmt: skip
     finally:
         early.cancel()  # a no-op once the service took it
@@ -177,7 +195,7 @@ def serve(
 def _start_service(
     early, service, name, rate, listen, connect, record, plant, user, password,
     telemetry_hz, spin, cpu, low_latency, zenoh_config, rerun, rerun_web_port,
-    rerun_grpc_port,
+    rerun_grpc_port, robot_address=None, robot_realtime=None,
 ):  # fmt: skip
     """The service of ``qpik serve``'s flags, started with the loop process ``early``;
     a bad flag or file is one error line (exit 2)."""
@@ -185,7 +203,10 @@ def _start_service(
     from qpik.service.spec import load_service
 
     try:
-        overrides = _serve_overrides(name, rate, listen, connect, record, plant, user, password)
+        overrides = _serve_overrides(
+            name, rate, listen, connect, record, plant, user, password, robot_address,
+            robot_realtime,
+        )  # fmt: skip
         if telemetry_hz is not None:
             overrides["service.telemetry_hz"] = telemetry_hz
         if spin:
@@ -420,7 +441,11 @@ def _simple(kind: str, doc: str):
 _simple("hold", "Hold the joints where they are.")
 _simple("stop", "Decelerate to rest within the limits, then hold.")
 _simple("estop", "Zero command now (then only resume is accepted).")
-_simple("resume", "Leave e-stop, robot_stale or overrun: hold where the arm is.")
+_simple(
+    "resume",
+    "Leave e-stop, robot_stale, robot_error (recovering the robot first) or overrun: hold "
+    "where the arm is.",
+)
 
 
 @client_app.command("watch")

@@ -23,12 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from qpik.errors import ConfigError, QpikError
+from qpik.errors import ConfigError, RobotError
 from qpik.model.robot import Robot
 from qpik.run.plant import Measurement, PlantBase
 from qpik.run.rate_limit import RateLimiter
 
-__all__ = ["FRANKA_DT", "FrankaPlant", "RobotError", "import_pylibfranka"]
+__all__ = ["FRANKA_DT", "FrankaPlant", "import_pylibfranka"]
 
 #: [s] libfranka's control period (1 kHz); the robot sends a state every period.
 FRANKA_DT = 0.001
@@ -36,11 +36,6 @@ FRANKA_DT = 0.001
 #: command must have become. (The command, not the measured speed: a joint's measured
 #: velocity carries noise of several 0.01 rad/s at rest.)
 START_TOL, START_CMD = 2e-3, 0.02
-
-
-class RobotError(QpikError):
-    """The robot stopped the motion or the link to it failed (libfranka's reason, in one
-    line)."""
 
 
 def import_pylibfranka() -> Any:
@@ -57,7 +52,7 @@ def import_pylibfranka() -> Any:
 
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split()) or type(exc).__name__
-    return f"libfranka: {text}"
+    return text if text.startswith("libfranka") else f"libfranka: {text}"
 
 
 class FrankaPlant(PlantBase):
@@ -105,6 +100,12 @@ class FrankaPlant(PlantBase):
         #: states read, since control started.
         self.missed = 0
         self.states = 0
+        #: After :meth:`keep_trace`: every state's robot time [s], q [rad], dq_d (the
+        #: velocity command as the robot last received it) [rad/s] and O_T_EE, and every
+        #: command sent [rad/s], appended per step (for tests and diagnostics; None, the
+        #: default, records nothing).
+        self.trace: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] | None = None
+        self.sent: list[np.ndarray] | None = None
 
     # -- the link ------------------------------------------------------------------
     def connect(self) -> None:
@@ -147,14 +148,21 @@ class FrankaPlant(PlantBase):
         """libfranka's automatic error recovery, then control again (``resume``)."""
         self._ctrl = None
         try:
-            if self._arm is None:
-                self.connect()
-            self._arm.automatic_error_recovery()
-        except RobotError:
-            raise
-        except Exception as exc:
-            raise RobotError(_one_line(exc)) from None
+            if self._arm is not None:
+                self._arm.automatic_error_recovery()
+        except Exception:  # the link itself is gone (a restarted robot): connect anew
+            self._arm = None
+        if self._arm is None:
+            self.connect()
+            try:
+                self._arm.automatic_error_recovery()
+            except Exception as exc:
+                raise RobotError(_one_line(exc)) from None
         self.start()
+
+    def keep_trace(self) -> None:
+        """Start recording :attr:`trace` and :attr:`sent` (empty lists)."""
+        self.trace, self.sent = [], []
 
     @property
     def controlling(self) -> bool:
@@ -166,6 +174,10 @@ class FrankaPlant(PlantBase):
         self._q[:] = state.q
         self._qvel[:] = state.dq
         self.O_T_EE[:] = np.asarray(state.O_T_EE).reshape(4, 4).T  # column-major
+        if self.trace is not None:
+            self.trace.append(
+                (state.time.to_sec(), self._q.copy(), np.array(state.dq_d), self.O_T_EE.copy())
+            )
 
     def wait(self) -> int:
         """Block until the robot's next state; return how many states came in between
@@ -188,13 +200,15 @@ class FrankaPlant(PlantBase):
         return missed
 
     def measure(self) -> Measurement:
-        if not self._fresh:
+        if not self._fresh and self._ctrl is not None:  # after a fault: the last state
             self.wait()
         return self._measurement
 
     def apply(self, qd: np.ndarray, k: int) -> None:
         """Send ``qd`` [rad/s] as the answer to the last state, rate limited (a
         non-finite command is sent as a stop)."""
+        if self._ctrl is None:  # control ended (a fault): nothing to answer
+            return
         u = qd if np.all(np.isfinite(qd)) else np.zeros(7)
         cmd = self.limiter(u)
         try:
@@ -203,6 +217,8 @@ class FrankaPlant(PlantBase):
             self._ctrl = None
             raise RobotError(_one_line(exc)) from None
         self._fresh = False
+        if self.sent is not None:
+            self.sent.append(cmd.copy())
 
     # -- whole motions -------------------------------------------------------------
     def move_to(self, q_goal: np.ndarray, max_s: float = 60.0) -> int:
@@ -249,9 +265,12 @@ class FrankaPlant(PlantBase):
             self.apply(zero, k)
         try:
             self.measure()
-            done = self._pf.JointVelocities(self.limiter(zero))
+            cmd = self.limiter(zero)
+            done = self._pf.JointVelocities(cmd)
             done.motion_finished = True
             self._ctrl.writeOnce(done)
+            if self.sent is not None:
+                self.sent.append(cmd.copy())
         except Exception:  # the motion had ended already: nothing more to send
             self._ctrl = None
             return

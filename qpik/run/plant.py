@@ -88,6 +88,15 @@ class PlantBase:
         return 0
 
     @property
+    def controlling(self) -> bool:
+        """Whether the plant takes commands (a paced robot after a fault does not, until
+        :meth:`recover`)."""
+        return True
+
+    def recover(self) -> None:
+        """Clear a fault and take commands again (a paced robot's ``resume``)."""
+
+    @property
     def max_gap(self) -> float:
         """[s] The longest silence of the robot seen (0: the plant is never silent)."""
         return 0.0

@@ -300,7 +300,7 @@ class StateMsg(StrictModel):
     cond: float | None
     """cond(J): largest over smallest singular value (null: singular)."""
     mode: str
-    """hold, joints, pose, twist, task, stop, estop, robot_stale or overrun."""
+    """hold, joints, pose, twist, task, stop, estop, robot_stale, robot_error or overrun."""
     reason: str
     """Why the mode was entered (a timeout, a failure), or empty."""
     goal: GoalState | None

@@ -266,7 +266,8 @@ class Client:
         return self.request("estop")
 
     def resume(self) -> dict:
-        """Leave e-stop, robot_stale or overrun: hold where the arm is."""
+        """Leave e-stop, robot_stale, robot_error (recovering the robot first) or overrun: hold
+        where the arm is."""
         return self.request("resume")
 
     # -- the state stream -----------------------------------------------------------------

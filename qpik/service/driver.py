@@ -17,6 +17,8 @@ so a step never sees half of one. Modes:
 * ``stop``: decelerate every joint to rest within the deceleration limits (the
   direction of the command kept), then ``hold``.
 * ``estop``: zero command now, until ``resume``.
+* ``robot_error``: the robot stopped the motion (a Franka's reflex, a lost link): zero
+  command until ``resume``, which recovers the robot first.
 * ``robot_stale`` / ``overrun``: zero command (a silent robot) or hold (a loop that
   cannot keep its period), until ``resume``.
 
@@ -50,7 +52,7 @@ __all__ = ["IK_MODES", "Goal", "ServiceDriver"]
 #: Modes in which the IK law commands the arm.
 IK_MODES = ("pose", "twist", "task")
 #: Modes a request other than resume cannot leave.
-LATCHED = ("estop", "robot_stale", "overrun")
+LATCHED = ("estop", "robot_stale", "robot_error", "overrun")
 #: A pose goal is reached within these of its pose.
 POSE_TOL = 1e-3  # [m]
 ORI_TOL = math.radians(0.5)  # [rad]
@@ -196,7 +198,7 @@ class ServiceDriver:
                 self._check_joints(q, t)
         elif mode == "stop":
             qd = self._decelerate(q, t)
-        else:  # estop, robot_stale
+        else:  # estop, robot_stale, robot_error
             qd = self._zero
         return self._guard(q, qd)
 
@@ -218,6 +220,10 @@ class ServiceDriver:
                 self._end_goal("failed", reason)
                 self._enter("robot_stale", reason)
                 self.stale = True
+                return
+            case m.RobotFault(reason):
+                self._end_goal("failed", reason)
+                self._enter("robot_error", reason)
                 return
             case m.Overrun(reason):
                 self._end_goal("failed", reason)

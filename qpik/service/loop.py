@@ -40,6 +40,7 @@ import numpy as np
 
 from qpik.build import build_collision, build_controller, build_law, build_resolver
 from qpik.config import TaskConfig
+from qpik.errors import QpikError, RobotError
 from qpik.reference import Reference
 from qpik.run.controller import Controller
 from qpik.run.plant import PlantBase
@@ -123,7 +124,12 @@ class Loop:
         self._build: Iterator[None] | None = None  # a configure being built (_configure)
 
     def _build_plant(self, q0: np.ndarray) -> PlantBase:
-        if self.spec.task.robot.interface == "remote":
+        rc = self.spec.task.robot
+        if rc.interface == "franka":  # connected in main(), before the loop starts
+            from qpik.run.franka import FrankaPlant
+
+            return FrankaPlant(self.robot, rc.address, self.dt, rc.realtime)
+        if rc.interface == "remote":
             from qpik.service.remote import RemotePlant
 
             return RemotePlant(self.robot.n, self.dt, self.cfg.robot_timeout)
@@ -174,6 +180,13 @@ class Loop:
                 self._build = self._configure(task, bumpless)
             case messages.Shutdown():
                 self._stop.set()
+            case messages.Resume() if self.plant.paced and not self.plant.controlling:
+                try:  # the robot's error recovery first; still faulted: stay latched
+                    self.plant.recover()
+                except QpikError as exc:
+                    d.event("error", f"resume: the robot did not recover: {exc}")
+                    return
+                d.post(msg)
             case _:  # twist, switch, hold, stop, estop, resume: the driver's own
                 d.post(msg)
 
@@ -228,6 +241,8 @@ class Loop:
             }
         if self.plant.remote:
             s["robot_max_gap_ms"] = self.plant.max_gap * 1e3
+        if self.plant.paced:  # robot states, and those no command answered
+            s["robot_states"], s["robot_missed"] = self.plant.states, self.plant.missed
         if self._failed:
             s["failed"] = self._failed
         m = self.stepper.measurement
@@ -271,15 +286,21 @@ class Loop:
         settle_until = -1  # [steps] the last step of the wait for rest, once stopped
         consecutive = 0
         realtime = self.plant.realtime
+        plant = self.plant
         try:
             while True:
-                wait = deadline - _ns()
-                if wait > spin_ns:
-                    time.sleep((wait - spin_ns) / 1e9)
-                while _ns() < deadline:
-                    pass
-                start = _ns()
-                lateness = start - deadline
+                paced = plant.paced and plant.controlling
+                if paced:  # the robot's state is the deadline (its clock paces the loop)
+                    start, lateness = self._wait_robot(period)
+                    deadline = start
+                else:
+                    wait = deadline - _ns()
+                    if wait > spin_ns:
+                        time.sleep((wait - spin_ns) / 1e9)
+                    while _ns() < deadline:
+                        pass
+                    start = _ns()
+                    lateness = start - deadline
                 if lateness > late_ns:
                     self.late += 1
                 self._max_late = max(self._max_late, lateness)
@@ -299,7 +320,10 @@ class Loop:
                     driver.post(messages.Stale(f"no robot state for {self.cfg.robot_timeout:g} s"))
                 self.k = k
                 stepper.log_offset = k - k % ring.size
-                stepper.step(k)
+                try:
+                    stepper.step(k)
+                except RobotError as exc:  # the robot ended the motion: latched, zero
+                    driver.post(messages.RobotFault(str(exc)))
                 end = _ns()
                 self._write_row(k, start, end - start, lateness)
                 if end > deadline + period:
@@ -313,7 +337,11 @@ class Loop:
                     self._advance_build()
                 deadline += period
                 behind = _ns() - deadline
-                driver.elapsed = self.dt
+                if paced:  # the next wait is for the robot's state
+                    deadline = _ns() + period  # should control end: its own clock from now
+                    behind = 0
+                else:
+                    driver.elapsed = self.dt
                 if behind > period:
                     missed = behind // period
                     self.skipped += missed
@@ -328,6 +356,20 @@ class Loop:
         except Exception as exc:  # the loop must never die silently
             self._failed = f"the control loop stopped: {type(exc).__name__}: {exc}"
             driver.last[:] = 0.0
+
+    def _wait_robot(self, period: int) -> tuple[int, int]:
+        """The robot's next state (a paced plant): ``(start, lateness)`` [ns], lateness
+        being the periods the loop missed; the states missed also count as skipped, and
+        a twist moves on through them. A fault ends control: latched ``robot_error``."""
+        driver = self.driver
+        try:
+            missed = self.plant.wait()
+        except RobotError as exc:
+            driver.post(messages.RobotFault(str(exc)))
+            missed = 0
+        self.skipped += missed
+        driver.elapsed = self.dt * (1 + missed)
+        return _ns(), missed * period
 
     def _resting(self) -> bool:
         """Whether the arm is at rest: every measured joint speed [rad/s], and every joint's
@@ -385,6 +427,13 @@ class Loop:
             self._send(
                 messages.RobotLink({"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale})
             )
+        elif self.plant.paced and k % 100 == 0:  # a Franka: its states, those missed
+            p = self.plant
+            self._send(
+                messages.RobotLink(
+                    {"states": p.states, "missed": p.missed, "controlling": p.controlling}
+                )
+            )
         header = ring.header
         header[H_LATE], header[H_OVERRUNS], header[H_SKIPPED] = (
             self.late,
@@ -440,6 +489,9 @@ def main() -> None:
         loop = Loop(spec, ring, requests, events)
         if loop.plant.remote:
             _connect_remote(loop, cfg)
+        if loop.plant.paced:  # a Franka: connected and in joint velocity control
+            loop.plant.connect()
+            loop.plant.start()
     except Exception as exc:
         with contextlib.suppress(OSError):
             events.send_bytes(pickle.dumps(messages.Failed(str(exc).splitlines()[0])))

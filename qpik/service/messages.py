@@ -9,7 +9,7 @@ Three families, each read with ``match`` by the one object that handles it:
 * **driver commands**, the loop to its :class:`~qpik.service.driver.ServiceDriver` (in the
   loop process): the requests above that the driver acts on, with goals and references
   built (:class:`Track`, :class:`MoveJoints`, :class:`NewController`), and the loop's own
-  findings (:class:`Stale`, :class:`Overrun`);
+  findings (:class:`Stale`, :class:`RobotFault`, :class:`Overrun`);
 * **reports**, loop process -> service process (pickled on the event pipe):
   :class:`Ready`, :class:`Failed`, :class:`Summary`, :class:`Reason`, :class:`Event`,
   :class:`GoalUpdate`, :class:`ControllerLabel`, :class:`RobotLink`,
@@ -46,6 +46,7 @@ __all__ = [
     "Report",
     "Request",
     "Resume",
+    "RobotFault",
     "RobotLink",
     "Shutdown",
     "Stale",
@@ -187,6 +188,14 @@ class Stale:
 
 
 @dataclass(frozen=True, slots=True)
+class RobotFault:
+    """The robot stopped the motion or its link failed (libfranka's reason): zero command
+    until resume, which recovers the robot first."""
+
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
 class Overrun:
     """Too many steps in a row overran their period: hold until resume."""
 
@@ -205,6 +214,7 @@ Command = (
     | MoveJoints
     | NewController
     | Stale
+    | RobotFault
     | Overrun
 )
 

@@ -35,7 +35,10 @@ from qpik.service.transport import dumps
 __all__ = ["GOAL_STATUS", "MODES", "Channel", "Publisher", "StateFormatter"]
 
 #: Mode and goal-status codes in the ring.
-MODES = ["hold", "joints", "pose", "twist", "task", "stop", "estop", "robot_stale", "overrun"]
+MODES = [
+    "hold", "joints", "pose", "twist", "task", "stop", "estop", "robot_stale", "overrun",
+    "robot_error",
+]  # fmt: skip
 GOAL_STATUS = ["active", "reached", "done", "failed", "preempted"]
 
 

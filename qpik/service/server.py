@@ -80,7 +80,7 @@ class Service:
         self.ring = StepRing(self.checker.n)
         self.ring.rows[:, self.ring.cols["mode"][0]] = 0
         self._formatter = StateFormatter(
-            self.ring, self.name, spec.task.robot.interface == "remote"
+            self.ring, self.name, spec.task.robot.interface in ("remote", "franka")
         )
         self._session = None
         self._latency_fd: int | None = None  # service.low_latency: the PM QoS request
