@@ -129,7 +129,11 @@ class Task:
         a joint move from where the arm is to the task's start, then the task's steps,
         one per robot state, then a braked stop. A fault on the robot is a one-line
         error, after the plant has let go of the arm."""
+        import gc
+
         plant = stepper.plant
+        gc.collect()  # no collection may fall on a step (45 ms over ~1e5 objects)
+        gc.disable()
         try:
             plant.connect()
             plant.start()
@@ -140,12 +144,14 @@ class Task:
                 results = stepper.run(steps, reference, self._meta)
         finally:
             plant.close()
+            gc.enable()
         results.meta["plant"] = {
             "interface": "franka",
             "address": plant.address,
             "states": plant.states,
             "missed": plant.missed,
             "final_O_T_EE": plant.O_T_EE.tolist(),  # the robot's own tool pose at the end
+            "command_peak": dict(plant.peak),  # of each limit: velocity, acceleration, jerk
         }
         return results
 

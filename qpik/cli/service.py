@@ -427,6 +427,30 @@ def client_configure(
     _call(service, connect, user, password, timeout, json_, lambda c: c.configure(law_d, res_d))
 
 
+@client_app.command("gripper")
+def client_gripper(
+    action: Annotated[str, typer.Argument(help="move, grasp or homing.")],
+    width: Annotated[float | None, typer.Option(help="[m] move, grasp: the opening.")] = None,
+    speed: Annotated[float, typer.Option(help="[m/s] the fingers' speed.")] = 0.05,
+    force: Annotated[float, typer.Option(help="[N] grasp: the holding force.")] = 20.0,
+    epsilon_inner: Annotated[
+        float, typer.Option(help="[m] grasp: how much narrower the object may be.")
+    ] = 0.005,
+    epsilon_outer: Annotated[
+        float, typer.Option(help="[m] grasp: how much wider the object may be.")
+    ] = 0.005,
+    wait: Annotated[bool, typer.Option(help="Wait until it ends; print its result.")] = False,
+    service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
+    password: Password = None, timeout: Timeout = 20.0, json_: Json = False,
+) -> None:  # fmt: skip
+    """The Franka Hand (a service with --plant franka): move, grasp or homing."""
+    _call(
+        service, connect, user, password, timeout, json_,
+        lambda c: c.gripper(action, width, speed, force, epsilon_inner, epsilon_outer,
+                            wait=wait, timeout=timeout),
+    )  # fmt: skip
+
+
 def _simple(kind: str, doc: str):
     def command(
         service: Service_ = "arm", connect: ConnectTo = None, user: User = None,

@@ -106,6 +106,11 @@ class FrankaPlant(PlantBase):
         #: default, records nothing).
         self.trace: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] | None = None
         self.sent: list[np.ndarray] | None = None
+        #: The largest velocity, acceleration and jerk of the commands sent by this plant,
+        #: each as a fraction of the model's limit (at most 1: what the robot
+        #: checks), by finite differences of consecutive commands.
+        self.peak = {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0}
+        self._a_prev = np.zeros(7)
 
     # -- the link ------------------------------------------------------------------
     def connect(self) -> None:
@@ -210,7 +215,14 @@ class FrankaPlant(PlantBase):
         if self._ctrl is None:  # control ended (a fault): nothing to answer
             return
         u = qd if np.all(np.isfinite(qd)) else np.zeros(7)
-        cmd = self.limiter(u)
+        lim = self.limiter
+        np.copyto(self._a_prev, lim.a)
+        cmd = lim(u)
+        r, peak = self.robot, self.peak
+        peak["velocity"] = max(peak["velocity"], float(np.max(np.abs(cmd) / r.v_max)))
+        peak["acceleration"] = max(peak["acceleration"], float(np.max(np.abs(lim.a) / r.a_max)))
+        jerk = np.abs(lim.a - self._a_prev) / (self.dt * r.j_max)
+        peak["jerk"] = max(peak["jerk"], float(np.max(jerk)))
         try:
             self._ctrl.writeOnce(self._pf.JointVelocities(cmd))
         except Exception as exc:

@@ -203,6 +203,34 @@ class ConfigureRequest(StrictModel):
     """[s] time constant of the transfer from the old command to the new one."""
 
 
+class GripperRequest(StrictModel):
+    """``gripper``: the Franka Hand (robot.interface franka): move to a width, grasp or
+    homing, one at a time."""
+
+    action: Literal["move", "grasp", "homing"]
+    """move (to width at speed), grasp (close to width with force), homing (calibrate the width)."""
+    width: Annotated[float, Field(ge=0.0, le=0.08)] | None = None
+    """[m] move, grasp: the opening between the fingers."""
+    speed: Annotated[float, Field(gt=0.0, le=0.1)] = 0.05
+    """[m/s] move, grasp: the fingers' speed."""
+    force: Annotated[float, Field(gt=0.0, le=140.0)] = 20.0
+    """[N] grasp: the force to hold with."""
+    epsilon_inner: Annotated[float, Field(ge=0.0, le=0.08)] = 0.005
+    """[m] grasp: how much narrower than width the object may be."""
+    epsilon_outer: Annotated[float, Field(ge=0.0, le=0.08)] = 0.005
+    """[m] grasp: how much wider than width the object may be."""
+    wait: bool = False
+    """Reply when the command ends, with its outcome (else at once; the state stream says)."""
+    timeout: Annotated[float, Field(gt=0.0, le=60.0)] = 20.0
+    """[s] wait: the longest wait for the command to end."""
+
+    @model_validator(mode="after")
+    def _width_given(self) -> GripperRequest:
+        if self.action in ("move", "grasp") and self.width is None:
+            raise ValueError(f"action {self.action} needs width")
+        return self
+
+
 class EmptyRequest(StrictModel):
     """A request without fields (status, hold, stop, estop, resume)."""
 
@@ -220,6 +248,7 @@ REQUESTS: dict[str, type[StrictModel]] = {
     "stop": EmptyRequest,
     "estop": EmptyRequest,
     "resume": EmptyRequest,
+    "gripper": GripperRequest,
 }
 
 
@@ -321,6 +350,8 @@ class StateMsg(StrictModel):
     events: list[dict]
     """The last events: {event, message} (mode changes, goal outcomes, configure)."""
     robot: dict | None
-    """Remote robot: {max_gap_ms, stale}."""
+    """Remote robot: {max_gap_ms, stale}; a Franka: {states, missed, controlling, peak {velocity, acceleration, jerk}: the commands' largest, as fractions of the limits}."""
+    gripper: dict | None = None
+    """A Franka's hand: {width [m], max_width [m], is_grasped, busy (the running command or null), last {action, ok, error}}."""
     final: bool = False
     """The last state, published at shutdown."""

@@ -232,6 +232,24 @@ class Client:
             payload["duration"] = duration
         return self._goal("joints", payload, wait, timeout)
 
+    def gripper(
+        self, action: str, width: float | None = None, speed: float = 0.05,
+        force: float = 20.0, epsilon_inner: float = 0.005, epsilon_outer: float = 0.005,
+        wait: bool = False, timeout: float = 20.0,
+    ) -> dict:  # fmt: skip
+        """The Franka Hand: ``move`` to ``width`` [m] at ``speed`` [m/s], ``grasp`` (close
+        to ``width`` with ``force`` [N]; the object within ``width - epsilon_inner`` and
+        ``width + epsilon_outer``) or ``homing``. With ``wait``, the reply comes
+        when it ends, ``result`` True on success (a grasp that closed on nothing is
+        False)."""
+        payload: dict[str, Any] = {
+            "action": action, "speed": speed, "force": force, "epsilon_inner": epsilon_inner,
+            "epsilon_outer": epsilon_outer, "wait": wait, "timeout": timeout,
+        }  # fmt: skip
+        if width is not None:
+            payload["width"] = width
+        return self.request("gripper", payload, timeout=timeout + 2.0 if wait else None)
+
     def switch(
         self, start: Sequence[str] = (), stop: Sequence[str] = (), strictness: str = "strict"
     ) -> dict:

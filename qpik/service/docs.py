@@ -20,7 +20,8 @@ _DOING = {
     "hold": "Hold where the arm is.",
     "stop": "Decelerate to rest, then hold.",
     "estop": "Zero command now; only resume is accepted after it.",
-    "resume": "Leave estop, robot_stale or overrun (hold).",
+    "resume": "Leave estop, robot_stale, robot_error (the robot recovered first) or overrun (hold).",
+    "gripper": "The Franka Hand: move, grasp, homing (reply {ok[, result]}).",
 }
 
 

@@ -243,6 +243,7 @@ class Loop:
             s["robot_max_gap_ms"] = self.plant.max_gap * 1e3
         if self.plant.paced:  # robot states, and those no command answered
             s["robot_states"], s["robot_missed"] = self.plant.states, self.plant.missed
+            s["robot_command_peak"] = dict(self.plant.peak)  # of each limit
         if self._failed:
             s["failed"] = self._failed
         m = self.stepper.measurement
@@ -431,7 +432,12 @@ class Loop:
             p = self.plant
             self._send(
                 messages.RobotLink(
-                    {"states": p.states, "missed": p.missed, "controlling": p.controlling}
+                    {
+                        "states": p.states,
+                        "missed": p.missed,
+                        "controlling": p.controlling,
+                        "peak": dict(p.peak),
+                    }
                 )
             )
         header = ring.header

@@ -21,6 +21,7 @@ import struct
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -142,6 +143,8 @@ class StateFormatter:
 
     def __init__(self, ring: StepRing, service: str, remote: bool) -> None:
         self.ring, self.service, self.remote = ring, service, remote
+        #: The hand's state for the stream (a Franka's gripper), or None.
+        self.gripper: Callable[[], dict] | None = None
         self.c = {k: v for k, v in ring.cols.items()}
         self.reason = ""
         self.events: deque[dict] = deque(maxlen=5)
@@ -217,6 +220,7 @@ class StateFormatter:
             },
             "events": list(self.events),
             "robot": self.robot if self.remote else None,
+            "gripper": None if self.gripper is None else self.gripper(),
         }
         if v("has_ref") > 0:
             ref = v("ref")

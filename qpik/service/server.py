@@ -87,6 +87,8 @@ class Service:
         self._loop_proc: subprocess.Popen | None = None
         self._publisher_thread: Publisher | None = None
         self._stopping = False
+        self._gripper: Any = None  # a Franka's hand (qpik.service.gripper.GripperLink)
+        self._gripper_error = "the service's robot has no gripper (robot.interface franka)"
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -132,6 +134,7 @@ class Service:
                     )
             self._state_pub = session.declare_publisher(key(self.name, "state"))
             self._start_loop()
+            self._connect_gripper()
             self._token = session.liveliness().declare_token(key(self.name, "alive"))
             self._queryable = session.declare_queryable(
                 key(self.name, "request", "*"), self._on_query
@@ -254,6 +257,9 @@ class Service:
         pub = self._publisher_thread
         if pub is not None:
             pub.join(timeout=30.0)
+        if self._gripper is not None:
+            self._gripper.close()
+            self._gripper = None
         at_rest = bool(pub is not None and pub.summary.get("at_rest"))
         if self._session is not None:
             self._session.close()
@@ -328,6 +334,39 @@ class Service:
             return {"ok": True}
         handler = getattr(self, f"_request_{kind}")
         return handler(msg)
+
+    def _connect_gripper(self) -> None:
+        """A Franka's hand, when it answers (an arm without one runs on: the gripper
+        requests then say why)."""
+        rc = self.spec.task.robot
+        if rc.interface != "franka":
+            return
+        from qpik.service.gripper import GripperLink
+
+        try:
+            self._gripper = GripperLink(rc.address)
+        except QpikError as exc:
+            self._gripper_error = str(exc)
+            return
+        self._formatter.gripper = self._gripper.state
+
+    def _request_gripper(self, msg: api.GripperRequest) -> dict:
+        hand = self._gripper
+        if hand is None:
+            raise QpikError(f"gripper: {self._gripper_error}")
+        done = hand.command(
+            msg.action, width=msg.width, speed=msg.speed, force=msg.force,
+            epsilon_inner=msg.epsilon_inner, epsilon_outer=msg.epsilon_outer,
+        )  # fmt: skip
+        if not msg.wait:
+            return {"ok": True}
+        try:
+            result = done.result(timeout=msg.timeout)
+        except TimeoutError:
+            raise QpikError(f"gripper {msg.action}: not done within {msg.timeout:g} s") from None
+        if result.get("error"):
+            raise QpikError(f"gripper {msg.action}: {result['error']}")
+        return {"ok": True, "result": bool(result["ok"])}
 
     def _new_goal(self, kind: str) -> Goal:
         with self._check_lock:

@@ -14,9 +14,9 @@ import pytest
 from frankakit import ADDRESS
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "service"))
-from servicekit import Proc, endpoint, free_port, wait_until  # noqa: E402
+from servicekit import Proc, endpoint, free_port, wait_until
 
-from qpik.model.rotations import eul2quat, quat_angle  # noqa: E402
+from qpik.model.rotations import eul2quat, quat_angle
 
 HAND_DOWN = [0.0, 0.0, math.pi]  # euler_zyx [z, y, x]: the hand pointing down
 
@@ -44,14 +44,6 @@ def franka_service(franky, tmp_path):
         proc.kill()
 
 
-def _robot_pose(trace_free: bool = True) -> np.ndarray:
-    """The robot's own O_T_EE, read by a second libfranka connection (no motion)."""
-    import pylibfranka
-
-    r = pylibfranka.Robot(ADDRESS, pylibfranka.RealtimeConfig.kIgnore)
-    return np.asarray(r.read_once().O_T_EE).reshape(4, 4).T
-
-
 def test_pose_goal_on_franky_sim(franka_service):
     """A pose goal through the service is reached: the published state within 1 mm and
     0.5 deg; the robot's states are counted, and those no command answered (a loaded
@@ -67,6 +59,66 @@ def test_pose_goal_on_franky_sim(franka_service):
     robot = wait_until(lambda: arm.status()["robot"], 10.0)
     assert robot["controlling"] and robot["states"] > 1500
     assert 0 <= robot["missed"] <= 0.01 * robot["states"]
+
+
+def _peaks_inside(arm) -> dict:
+    """The robot dict of the state, after the commands' peaks are reported inside every
+    limit (velocity, acceleration, jerk as fractions of the model's)."""
+    robot = wait_until(lambda: arm.status()["robot"], 10.0)
+    assert set(robot["peak"]) == {"velocity", "acceleration", "jerk"}
+    assert all(0.0 <= v <= 1.0 for v in robot["peak"].values()), robot["peak"]
+    return robot
+
+
+def test_every_request_on_franky_sim(franka_service):
+    """On the Franka: a joint goal, a twist stream, a task, configure, stop, estop and
+    resume all do what they do on a simulation, and no command sent in the whole session
+    left the velocity, acceleration or jerk limits (estop's zero is braked, not a jump)."""
+    _, arm = franka_service
+    q = np.array(arm.status()["q"])
+    target = q + np.array([0.2, -0.1, 0.1, 0.15, -0.1, 0.1, 0.2])
+    reply = arm.move_joints(target.tolist(), duration=1.5, wait=True, timeout=120)
+    assert reply["outcome"]["status"] == "reached"
+    assert np.max(np.abs(np.array(arm.status()["q"]) - target)) < 5e-3
+    p0 = np.array(arm.status()["position"])
+    for _ in range(30):  # 0.05 m/s along y for about 0.6 s (one twist every 20 ms)
+        arm.servo([0.0, 0.05, 0.0], [0.0, 0.0, 0.0])
+        wait_until(lambda: True, 0.02)
+    moved = wait_until(lambda: arm.status()["mode"] == "hold" and arm.status()["position"], 10)
+    assert np.array(moved)[1] - p0[1] > 0.005  # it moved along +y
+    assert arm.configure(law={"gain": 8.0})["ok"]
+    reply = arm.run_task("fr3_square", wait=True, timeout=180)
+    assert reply["outcome"]["status"] == "done"
+    arm.move_joints(target.tolist(), duration=1.0)
+    wait_until(lambda: arm.status()["mode"] == "joints", 10)
+    arm.estop()
+    assert wait_until(lambda: arm.status()["mode"] == "estop", 10)
+    arm.resume()
+    assert wait_until(lambda: arm.status()["mode"] == "hold", 10)
+    _peaks_inside(arm)
+
+
+def test_gripper_on_franky_sim(franka_service):
+    """The hand through the service: homing, a move to a width (within 3 mm), a grasp
+    that holds, its state in the stream; a second command while one runs, and a move
+    without a width, are refused in one line."""
+    from qpik.client import RequestError
+
+    _, arm = franka_service
+    assert arm.gripper("homing", wait=True)["result"] is True
+    assert arm.gripper("move", width=0.06, wait=True)["result"] is True
+    hand = wait_until(lambda: (g := arm.status()["gripper"])["last"]["action"] == "move" and g, 10)
+    assert abs(hand["width"] - 0.06) < 3e-3 and hand["max_width"] > 0.07
+    assert arm.gripper("move", width=0.01)["ok"]
+    with pytest.raises(RequestError, match="running"):
+        arm.gripper("move", width=0.05)
+    # Done when the stream shows the fingers there (a state may predate the request).
+    wait_until(lambda: (g := arm.status()["gripper"])["busy"] is None and g["width"] < 0.015, 20)
+    with pytest.raises(RequestError, match="width"):
+        arm.gripper("grasp")
+    assert arm.gripper("grasp", width=0.03, force=30.0, wait=True)["result"] is True
+    hand = wait_until(lambda: (g := arm.status()["gripper"])["last"]["action"] == "grasp" and g, 10)
+    assert hand["is_grasped"] and hand["last"]["ok"] and abs(hand["width"] - 0.03) < 5e-3
 
 
 def test_robot_killed_then_resume(franka_service, franky):
