@@ -115,6 +115,9 @@ BUILTIN_ROBOTS: dict[str, RobotSpec] = {
     "fr3": RobotSpec(
         "fr3", "fr3.xml", "fr3_hand_tcp", "Franka Research 3, 7 joints, hand TCP (libfranka's EE)"
     ),
+    "panda": RobotSpec(
+        "panda", "panda.xml", "panda_hand_tcp", "Franka Emika Panda, 7 joints, hand TCP"
+    ),
     "sawyer": RobotSpec(
         "sawyer", "sawyer.xml", "right_hand", "Rethink Sawyer, 7 joints (redundant)"
     ),

@@ -161,14 +161,17 @@ def test_no_robot_at_the_address(tmp_path):
 )  # fmt: skip
 def test_bad_franka_flags(args, field):
     """A franka plant without an address, a bad realtime mode or plant name, or an address
-    without the franka plant: one line naming the field, a non-zero exit."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "qpik", "run", "fr3_square", *args],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert proc.returncode != 0
-    assert "Traceback" not in proc.stderr
-    assert field in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    without the franka plant: one line naming the field, a non-zero exit, nothing run."""
+    from typer.testing import CliRunner
+
+    from qpik.cli import app
+
+    result = CliRunner().invoke(app, ["run", "fr3_square", *args])
+    assert (result.exit_code != 0 and result.exception is None) or isinstance(
+        result.exception, SystemExit
+    )
+    lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and field in lines[0], result.output
 
 
 def test_non_franka_model_refused():
