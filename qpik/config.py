@@ -117,7 +117,7 @@ class RobotConfig(_Strict):
     """The arm: a shipped robot or a model file, its end effector and base."""
 
     model: str = "ur10"
-    """A shipped robot (ur10, sawyer) or a path to an MJCF or URDF file (relative to the task file)."""
+    """A shipped robot (ur10, sawyer, fr3, panda) or a path to an MJCF or URDF file (relative to the task file)."""
     site: str | None = None
     """The end-effector site (default: the shipped robot's)."""
     frame: FrameConfig | None = None

@@ -4,7 +4,7 @@
 # simulation as is; on an arm, or franky-sim (add --robot-realtime ignore):
 #   qpik run fr3_square --plant franka --robot-address HOST
 name: fr3_square
-description: "FR3 hand-down square, quintic profile, 1 kHz, QP with limits"
+description: "FR3 hand-down 10 cm square in 2.4 s, quintic profile, 1 kHz, QP with limits"
 robot:
   model: fr3
 reference:
@@ -15,7 +15,7 @@ reference:
     - {position: [0.55, 0.05, 0.45]}
     - {position: [0.45, 0.05, 0.45]}
   closed: true
-  durations: [1.0, 1.0, 1.0, 1.0]   # [s]
+  durations: [0.6, 0.6, 0.6, 0.6]   # [s]
   profile: quintic
   dt: 0.001                          # [s] libfranka's period
 law: {name: quaternion, gain: 10.0}   # [1/s]

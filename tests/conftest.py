@@ -71,3 +71,18 @@ def shipped_run(tmp_path_factory):
         return done[name]
 
     return run
+
+
+@pytest.fixture(scope="session")
+def franky():
+    """A running franky-sim on 127.0.0.1 for the Franka tests (see frankakit.py; a test
+    that kills it restarts it). Here, not in tests/franka/conftest.py: a second conftest
+    module would shadow this one for the modules that import from it."""
+    from frankakit import FrankySim
+
+    sim = FrankySim()
+    sim.start()
+    try:
+        yield sim
+    finally:
+        sim.stop()

@@ -5,6 +5,7 @@ reached by the robot's own O_T_EE, a robot that vanishes, and resume."""
 from __future__ import annotations
 
 import math
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +15,7 @@ import pytest
 from frankakit import ADDRESS
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "service"))
-from servicekit import Proc, endpoint, free_port, wait_until
+from servicekit import Proc, descendants, endpoint, free_port, wait_until
 
 from qpik.model.rotations import eul2quat, quat_angle
 
@@ -91,6 +92,10 @@ def test_every_request_on_franky_sim(franka_service):
     assert reply["outcome"]["status"] == "done"
     arm.move_joints(target.tolist(), duration=1.0)
     wait_until(lambda: arm.status()["mode"] == "joints", 10)
+    arm.stop()  # braked to rest within the limits, then hold
+    assert wait_until(lambda: arm.status()["mode"] == "hold", 10)
+    arm.move_joints(q.tolist(), duration=1.0)
+    wait_until(lambda: arm.status()["mode"] == "joints", 10)
     arm.estop()
     assert wait_until(lambda: arm.status()["mode"] == "estop", 10)
     arm.resume()
@@ -124,7 +129,8 @@ def test_gripper_on_franky_sim(franka_service):
 def test_robot_killed_then_resume(franka_service, franky):
     """franky-sim killed under a running service: the service enters robot_error with
     libfranka's reason in one line and keeps answering; with the robot back, resume
-    recovers it and a goal is reached again."""
+    recovers it and a goal is reached again; SIGTERM then ends the service with exit 0
+    and leaves none of its processes behind."""
     proc, arm = franka_service
     franky.kill()
     state = wait_until(lambda: (s := arm.status())["mode"] == "robot_error" and s, 60.0)
@@ -137,6 +143,13 @@ def test_robot_killed_then_resume(franka_service, franky):
     goal = [0.5, -0.1, 0.45]
     reply = arm.move_to(goal, euler_zyx=HAND_DOWN, duration=1.5, wait=True, timeout=120)
     assert reply["outcome"]["status"] == "reached"
+    children = descendants(proc.popen.pid)  # the loop and the hand's process
+    assert any("qpik.service.loop" in c for c in children.values())
+    assert any("qpik.service.gripper" in c for c in children.values())
+    proc.signal(signal.SIGTERM)
+    assert proc.wait(60) == 0, proc.output
+    left = [pid for pid in children if Path(f"/proc/{pid}").exists()]
+    assert not left, [children[p] for p in left]  # nothing left behind
 
 
 def test_serve_without_a_robot():
