@@ -200,7 +200,9 @@ class FrankaPlant(PlantBase):
         self._take(state)
         self.states += 1
         missed = max(round(duration.to_sec() / self.dt) - 1, 0) if self.states > 1 else 0
-        self.missed += missed
+        if missed:  # the robot held the last command through them: at zero acceleration
+            self.missed += missed
+            self.limiter.a[:] = 0.0
         self._fresh = True
         return missed
 
