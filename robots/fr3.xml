@@ -14,11 +14,15 @@
   F_T_EE = Rz(-pi/4), 0.1034 m along z (what the robot reports as F_T_EE, and O_T_EE is
   the pose of this site).
 
-  Limits, from the same documentation (joint space, FR3): positions q_min/q_max [rad] as the
-  ranges; velocity [rad/s], acceleration [rad/s^2] and jerk [rad/s^3] in the custom
-  numerics "qpik:<kind>_limit:<joint>". The velocity limits are the constant maxima (the
-  robot also bounds them by position near the ends of the ranges); the robot stops with a
-  reflex when a command leaves any of them.
+  Limits, from the same documentation (joint space limits of the FR3, the same values as
+  libfranka's rate limiter for the FR3): positions q_min/q_max [rad] as the ranges; velocity [rad/s], acceleration [rad/s^2] and jerk [rad/s^3] in the custom
+  numerics "qpik:<kind>_limit:<joint>". The velocity limits are the constant maxima; near
+  the ends of the ranges the robot bounds them by position, libfranka's
+  upper(q) = min(v_max, max(0, -offset + sqrt(max(0, 2 deceleration (q_upper - q))))) and
+  the mirror image below, with franka_description's position_based_velocity_limits and
+  the joint ranges they go with ("qpik:braking_limit:<joint>": deceleration [rad/s^2],
+  offset [rad/s], q_lower, q_upper [rad]). The robot stops with a reflex when a command
+  leaves any of them.
 -->
 <mujoco model="fr3">
   <compiler angle="radian" autolimits="true"/>
@@ -51,6 +55,13 @@
     <numeric name="qpik:jerk_limit:fr3_joint5" data="5000"/>
     <numeric name="qpik:jerk_limit:fr3_joint6" data="5000"/>
     <numeric name="qpik:jerk_limit:fr3_joint7" data="5000"/>
+    <numeric name="qpik:braking_limit:fr3_joint1" data="6.0 0.652 -2.9007 2.9007"/>
+    <numeric name="qpik:braking_limit:fr3_joint2" data="2.585 0.25 -1.8361 1.8361"/>
+    <numeric name="qpik:braking_limit:fr3_joint3" data="3.5 0.2005 -2.9007 2.9007"/>
+    <numeric name="qpik:braking_limit:fr3_joint4" data="4.0 0.3542 -3.077 -0.1169"/>
+    <numeric name="qpik:braking_limit:fr3_joint5" data="17.0 0.5738 -2.8763 2.8763"/>
+    <numeric name="qpik:braking_limit:fr3_joint6" data="5.5 0.4885 0.4398 4.6216"/>
+    <numeric name="qpik:braking_limit:fr3_joint7" data="17.0 0.4592 -3.0508 3.0508"/>
   </custom>
 
   <worldbody>

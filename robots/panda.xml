@@ -3,10 +3,12 @@
 
   Kinematics: the same Denavit-Hartenberg parameters as the FR3 (robots/fr3.xml; Franka's
   "Robot and interface specifications"), the same flange and hand TCP (panda_hand_tcp:
-  F_T_EE = Rz(-pi/4), 0.1034 m). Limits: the Panda's joint space limits from the same
-  documentation: positions q_min/q_max [rad] as the ranges; velocity [rad/s],
-  acceleration [rad/s^2] and jerk [rad/s^3] in the custom numerics
-  "qpik:<kind>_limit:<joint>" (libfranka's rate limiter uses the same maxima).
+  F_T_EE = Rz(-pi/4), 0.1034 m). Limits: positions [rad], the Panda's soft limits from the
+  same documentation (q_min soft / q_max soft) as the ranges; velocity [rad/s],
+  acceleration [rad/s^2] and jerk [rad/s^3], in the custom numerics
+  "qpik:<kind>_limit:<joint>", are libfranka's rate-limiting maxima for the Panda
+  (franka/rate_limiting.h: the soft joint velocity, kMaxJointAcceleration, kMaxJointJerk),
+  under the documented hard limits (2.3925 / 2.871 rad/s, 8.25 to 22 rad/s^2).
 -->
 <mujoco model="panda">
   <compiler angle="radian" autolimits="true"/>

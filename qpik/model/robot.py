@@ -37,6 +37,9 @@ VELOCITY_LIMIT_PREFIX = "qpik:velocity_limit:"
 #: (a real arm's controller enforces them: the Franka's reflexes).
 ACCELERATION_LIMIT_PREFIX = "qpik:acceleration_limit:"
 JERK_LIMIT_PREFIX = "qpik:jerk_limit:"
+#: A joint's position-dependent velocity limit (a Franka's): ``data="deceleration offset
+#: q_lower q_upper"`` [rad/s^2, rad/s, rad, rad], see :attr:`Robot.braking`.
+BRAKING_LIMIT_PREFIX = "qpik:braking_limit:"
 #: The site qpik adds for ``frame=(body, offset)``.
 FRAME_SITE = "qpik_tool"
 
@@ -238,6 +241,11 @@ class Robot:
         self.v_max = self._velocity_limits()  # [rad/s] (inf: the model has none)
         self.a_max = self._numeric_limits(ACCELERATION_LIMIT_PREFIX, "acceleration")  # [rad/s^2]
         self.j_max = self._numeric_limits(JERK_LIMIT_PREFIX, "jerk")  # [rad/s^3]
+        #: Per joint (deceleration [rad/s^2], offset [rad/s], q_lower, q_upper [rad]) of a
+        #: position-dependent velocity limit, ``min(v_max, max(0, -offset + sqrt(2
+        #: deceleration (q_upper - q))))`` above and its mirror below; None where the model
+        #: gives none (every joint or none).
+        self.braking = self._braking_limits()
         if velocity_limits is not None:
             self._override_velocity_limits(velocity_limits)
         if base_position is not None or base_quat is not None:
@@ -346,6 +354,30 @@ class Robot:
             if name in urdf:
                 v[i] = urdf[name]
         return self._numeric_limits(VELOCITY_LIMIT_PREFIX, "velocity", v)
+
+    def _braking_limits(self) -> np.ndarray | None:
+        m = self.model
+        rows = []
+        for name in self.joint_names:
+            nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, BRAKING_LIMIT_PREFIX + name)
+            if nid < 0:
+                rows.append(None)
+                continue
+            adr, size = m.numeric_adr[nid], m.numeric_size[nid]
+            row = np.array(m.numeric_data[adr : adr + size], dtype=float)
+            if size != 4 or not np.all(np.isfinite(row)) or row[0] <= 0 or row[2] >= row[3]:
+                raise RobotModelError(
+                    f"numeric {BRAKING_LIMIT_PREFIX + name!r}: four numbers, deceleration > 0, "
+                    "offset, q_lower < q_upper"
+                )
+            rows.append(row)
+        given = [r is not None for r in rows]
+        if not any(given):
+            return None
+        if not all(given):
+            missing = [n for n, g in zip(self.joint_names, given, strict=True) if not g]
+            raise RobotModelError(f"braking limits for some joints only: none for {missing}")
+        return np.array(rows)
 
     def _numeric_limits(self, prefix: str, what: str, out: np.ndarray | None = None) -> np.ndarray:
         """Per-joint limits from the model's ``<numeric name="PREFIX<joint>">`` entries

@@ -311,7 +311,8 @@ def rate_limit(
     u: np.ndarray,
     v: np.ndarray,
     a: np.ndarray,
-    v_max: np.ndarray,
+    v_lo: np.ndarray,
+    v_hi: np.ndarray,
     a_max: np.ndarray,
     j_max: np.ndarray,
     dt: float,
@@ -323,19 +324,19 @@ def rate_limit(
 
     Per joint: the acceleration asked for, ``(u - v) / dt``, is clipped first to the jerk
     window ``a -+ j_max dt``, then to the window from which the velocity can still stop at
-    its limit without exceeding the jerk, ``(j_max / a_max) (-v_max - v) <= a <=
-    (j_max / a_max) (v_max - v)``, and to ``|a| <= a_max``. That window moves by at most
-    ``j_max dt`` a step, so the two always meet; the velocity stays inside ``v_max``
-    while ``j_max dt <= a_max``.
+    its bound without exceeding the jerk, ``(j_max / a_max) (v_lo - v) <= a <=
+    (j_max / a_max) (v_hi - v)``, each end within ``|a| <= a_max``. With fixed bounds
+    ``v_lo = -v_max``, ``v_hi = v_max`` that window moves by at most ``j_max dt`` a step,
+    so the two always meet, and the velocity stays inside while ``j_max dt <= a_max``.
+    Bounds that shrink (a position-dependent velocity limit near a joint's end) brake at
+    up to ``a_max``.
     """
     for i in range(u.shape[0]):
         ai = (u[i] - v[i]) / dt
-        lo_j = a[i] - j_max[i] * dt
-        hi_j = a[i] + j_max[i] * dt
-        ai = min(max(ai, lo_j), hi_j)
+        ai = min(max(ai, a[i] - j_max[i] * dt), a[i] + j_max[i] * dt)
         ratio = j_max[i] / a_max[i]
-        hi = min(ratio * (v_max[i] - v[i]), a_max[i])
-        lo = max(ratio * (-v_max[i] - v[i]), -a_max[i])
+        hi = min(max(ratio * (v_hi[i] - v[i]), -a_max[i]), a_max[i])
+        lo = min(max(ratio * (v_lo[i] - v[i]), -a_max[i]), a_max[i])
         ai = min(max(ai, lo), hi)
         v[i] += ai * dt
         a[i] = ai

@@ -28,7 +28,7 @@ from qpik.model.robot import Robot
 from qpik.run.plant import Measurement, PlantBase
 from qpik.run.rate_limit import RateLimiter
 
-__all__ = ["FRANKA_DT", "FrankaPlant", "import_pylibfranka"]
+__all__ = ["FRANKA_DT", "FrankaPlant", "import_pylibfranka", "velocity_bounds"]
 
 #: [s] libfranka's control period (1 kHz); the robot sends a state every period.
 FRANKA_DT = 0.001
@@ -53,6 +53,31 @@ def import_pylibfranka() -> Any:
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split()) or type(exc).__name__
     return text if text.startswith("libfranka") else f"libfranka: {text}"
+
+
+def velocity_bounds(
+    robot: Robot, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, own: bool = True
+) -> None:
+    """A Franka's position-dependent velocity limits [rad/s] at ``q`` into ``lo``, ``hi``.
+
+    The robot's own (``own=False``): libfranka's ``getUpper/LowerJointVelocityLimits``,
+    the speed from which the joint can still brake at a deceleration ``d`` before the end
+    of its range, less an offset, within ``+-v_max``: ``hi = min(v_max, max(0, -offset +
+    sqrt(2 d (q_upper - q))))`` and its mirror, from
+    :attr:`~qpik.model.robot.Robot.braking`.
+
+    qpik's (``own=True``, what the rate limiter is given): the same curve at half of
+    ``d``, or of the acceleration limit where that is lower (the FR3's joints 5 and 7 give
+    17 rad/s^2 against 10). A limiter that brakes at most at the acceleration limit lags a
+    curve it follows; half the deceleration keeps that lag under the robot's own curve.
+    """
+    d, off, q_lo, q_hi = robot.braking.T
+    if own:
+        d = 0.5 * np.minimum(d, robot.a_max)
+    np.minimum(robot.v_max, np.maximum(0.0, -off + np.sqrt(np.maximum(0.0, 2 * d * (q_hi - q)))),
+               out=hi)  # fmt: skip
+    np.maximum(-robot.v_max, np.minimum(0.0, off - np.sqrt(np.maximum(0.0, 2 * d * (q - q_lo)))),
+               out=lo)  # fmt: skip
 
 
 class FrankaPlant(PlantBase):
@@ -111,6 +136,7 @@ class FrankaPlant(PlantBase):
         #: checks), by finite differences of consecutive commands.
         self.peak = {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0}
         self._a_prev = np.zeros(7)
+        self._v_lo, self._v_hi = np.zeros(7), np.zeros(7)  # [rad/s] this step's bounds
 
     # -- the link ------------------------------------------------------------------
     def connect(self) -> None:
@@ -219,7 +245,11 @@ class FrankaPlant(PlantBase):
         u = qd if np.all(np.isfinite(qd)) else np.zeros(7)
         lim = self.limiter
         np.copyto(self._a_prev, lim.a)
-        cmd = lim(u)
+        if self.robot.braking is None:
+            cmd = lim(u)
+        else:  # the robot's position-dependent velocity limits at the measured joints
+            velocity_bounds(self.robot, self._q, self._v_lo, self._v_hi)
+            cmd = lim(u, self._v_lo, self._v_hi)
         r, peak = self.robot, self.peak
         peak["velocity"] = max(peak["velocity"], float(np.max(np.abs(cmd) / r.v_max)))
         peak["acceleration"] = max(peak["acceleration"], float(np.max(np.abs(lim.a) / r.a_max)))

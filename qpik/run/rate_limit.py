@@ -48,10 +48,12 @@ class RateLimiter:
         if np.any(self.j_max * self.dt > self.a_max):
             raise ValueError("jerk limit x dt exceeds the acceleration limit")
         n = len(self.v_max)
+        self.margin = float(margin)
         self.v = np.zeros(n)  # [rad/s] the last command
         self.a = np.zeros(n)  # [rad/s^2] its acceleration
         self.out = np.zeros(n)
-        warm_up(rate_limit, self.out.copy(), self.v.copy(), self.a.copy(), self.v_max,
+        self._lo, self._hi = -self.v_max, self.v_max.copy()  # [rad/s] this step's bounds
+        warm_up(rate_limit, self.out.copy(), self.v.copy(), self.a.copy(), self._lo, self._hi,
                 self.a_max, self.j_max, self.dt, self.out.copy())  # fmt: skip
 
     def reset(self, v: np.ndarray | None = None) -> None:
@@ -59,10 +61,20 @@ class RateLimiter:
         self.v[:] = 0.0 if v is None else v
         self.a[:] = 0.0
 
-    def __call__(self, u: np.ndarray) -> np.ndarray:
+    def __call__(
+        self, u: np.ndarray, v_lo: np.ndarray | None = None, v_hi: np.ndarray | None = None
+    ) -> np.ndarray:
         """The command to send for the wanted ``u`` [rad/s] (a buffer, overwritten next
-        call)."""
-        rate_limit(u, self.v, self.a, self.v_max, self.a_max, self.j_max, self.dt, self.out)
+        call). ``v_lo``, ``v_hi`` [rad/s]: this step's velocity bounds where they are
+        narrower than ``-+v_max`` (a position-dependent limit; the margin applies)."""
+        lo, hi = self._lo, self._hi
+        if v_lo is None:
+            np.negative(self.v_max, out=lo)
+            np.copyto(hi, self.v_max)
+        else:
+            np.maximum(v_lo * self.margin, -self.v_max, out=lo)
+            np.minimum(v_hi * self.margin, self.v_max, out=hi)
+        rate_limit(u, self.v, self.a, lo, hi, self.a_max, self.j_max, self.dt, self.out)
         return self.out
 
     def at_rest(self, tol: float = 1e-9) -> bool:

@@ -87,3 +87,22 @@ def test_limits_are_franka_s(name, q_min, q_max, v, a, j):
     np.testing.assert_array_equal(r.j_max, j)
     assert np.all(r.j_max * 1e-3 <= r.a_max)
     assert np.all(make_robot("ur10").a_max == np.inf)  # no such limits on the others
+
+
+def test_fr3_braking_limits_are_franka_description_s():
+    """robots/fr3.xml's position-dependent velocity limits are franka_description's
+    (position_based_velocity_limits with the joint ranges they go with, in the FR3 URDF
+    franky-sim ships); the Panda has none."""
+    import xml.etree.ElementTree as ET
+
+    from franky_sim import FR3_URDF
+
+    root = ET.fromstring(FR3_URDF)
+    want = []
+    for i in range(1, 8):
+        joint = root.find(f"joint[@name='joint{i}']")
+        pb, lim = joint.find("position_based_velocity_limits"), joint.find("limit")
+        want.append([float(pb.get("deceleration_limit")), float(pb.get("velocity_offset")),
+                     float(lim.get("lower")), float(lim.get("upper"))])  # fmt: skip
+    np.testing.assert_array_equal(make_robot("fr3").braking, want)
+    assert make_robot("panda").braking is None

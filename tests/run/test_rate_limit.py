@@ -66,3 +66,38 @@ def test_limits_checked():
         RateLimiter(V, A, J * 10, DT)
     with pytest.raises(ValueError, match="acceleration"):
         RateLimiter(V, np.full(7, np.inf), J, DT)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_position_dependent_bounds_brake_before_the_end_of_the_range(sign):
+    """qpik's bounds from the FR3's position-dependent velocity limits (robots/fr3.xml)
+    fed to the limiter each step at the joints reached, an arm integrating the commands
+    and asked for 3x the velocity limit toward the upper, then the lower, ends: every command stays inside
+    the robot's own bound (libfranka's curve) at the joints it is sent at, no joint passes
+    the end of the range, the acceleration stays inside its limit, and the arm comes to
+    rest near the end."""
+    from robotkit import make_robot
+
+    from qpik.run.franka import velocity_bounds
+
+    robot = make_robot("fr3")
+    limiter = RateLimiter(robot.v_max, robot.a_max, robot.j_max, DT)
+    q = (robot.q_min + robot.q_max) / 2
+    lo, hi, r_lo, r_hi = np.zeros(7), np.zeros(7), np.zeros(7), np.zeros(7)
+    sent, bound, qs = [], [], []
+    for _ in range(4000):
+        velocity_bounds(robot, q, lo, hi)
+        velocity_bounds(robot, q, r_lo, r_hi, own=False)  # what the robot checks
+        cmd = limiter(sign * 3.0 * robot.v_max, lo, hi).copy()
+        sent.append(cmd)
+        bound.append(r_hi.copy() if sign > 0 else -r_lo)
+        q = q + cmd * DT
+        qs.append(q.copy())
+    sent, bound, qs = np.array(sent), np.array(bound), np.array(qs)
+    end = robot.braking[:, 3] if sign > 0 else robot.braking[:, 2]
+    assert np.all(sign * (qs - end) <= 1e-6)  # [rad] never past the range's end
+    assert np.all(sign * sent <= bound + 1e-9)
+    a = np.diff(np.vstack([np.zeros(7), sent]), axis=0) / DT
+    assert np.all(np.abs(a) <= limiter.a_max + 1e-6)
+    assert np.all(sign * (qs[-1] - end) > -0.1)  # it did go there, and stopped
+    assert np.all(np.abs(sent[-1]) < 1e-3)
