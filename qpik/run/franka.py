@@ -23,8 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from qpik._jit import warm_up
 from qpik.errors import ConfigError, RobotError
 from qpik.model.robot import Robot
+from qpik.run._kernels import braking_bounds, command_peaks
 from qpik.run.plant import Measurement, PlantBase
 from qpik.run.rate_limit import RateLimiter
 
@@ -66,18 +68,17 @@ def velocity_bounds(
     sqrt(2 d (q_upper - q))))`` and its mirror, from
     :attr:`~qpik.model.robot.Robot.braking`.
 
-    qpik's (``own=True``, what the rate limiter is given): the same curve at half of
-    ``d``, or of the acceleration limit where that is lower (the FR3's joints 5 and 7 give
-    17 rad/s^2 against 10). A limiter that brakes at most at the acceleration limit lags a
-    curve it follows; half the deceleration keeps that lag under the robot's own curve.
+    qpik's (``own=True``, what the rate limiter is given, before its margin): the same
+    curve at half of ``d``, or of the acceleration limit where that is lower (the FR3's
+    joints 5 and 7 give 17 rad/s^2 against 10). A limiter that brakes at most at the
+    acceleration limit lags a curve it follows; half the deceleration keeps that lag
+    under the robot's own curve.
     """
-    d, off, q_lo, q_hi = robot.braking.T
     if own:
-        d = 0.5 * np.minimum(d, robot.a_max)
-    np.minimum(robot.v_max, np.maximum(0.0, -off + np.sqrt(np.maximum(0.0, 2 * d * (q_hi - q)))),
-               out=hi)  # fmt: skip
-    np.maximum(-robot.v_max, np.minimum(0.0, off - np.sqrt(np.maximum(0.0, 2 * d * (q - q_lo)))),
-               out=lo)  # fmt: skip
+        braking_bounds(q, robot.braking, robot.v_max, robot.a_max, 0.5, robot.v_max, lo, hi)
+    else:
+        inf = np.full(len(q), np.inf)
+        braking_bounds(q, robot.braking, robot.v_max, inf, 1.0, robot.v_max, lo, hi)
 
 
 class FrankaPlant(PlantBase):
@@ -131,12 +132,15 @@ class FrankaPlant(PlantBase):
         #: default, records nothing).
         self.trace: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] | None = None
         self.sent: list[np.ndarray] | None = None
-        #: The largest velocity, acceleration and jerk of the commands sent by this plant,
-        #: each as a fraction of the model's limit (at most 1: what the robot
-        #: checks), by finite differences of consecutive commands.
-        self.peak = {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0}
+        self._peak = np.zeros(3)  # velocity, acceleration, jerk (see peak)
         self._a_prev = np.zeros(7)
         self._v_lo, self._v_hi = np.zeros(7), np.zeros(7)  # [rad/s] this step's bounds
+        self._zero = np.zeros(7)
+        if robot.braking is not None:  # compiled before the first step
+            warm_up(braking_bounds, self._q, robot.braking, robot.v_max, robot.a_max, 0.5,
+                    self.limiter.v_max, self._v_lo.copy(), self._v_hi.copy())  # fmt: skip
+        warm_up(command_peaks, self._zero, self._zero, self._zero, robot.v_max, robot.a_max,
+                robot.j_max, self.dt, np.zeros(3))  # fmt: skip
 
     # -- the link ------------------------------------------------------------------
     def connect(self) -> None:
@@ -196,6 +200,14 @@ class FrankaPlant(PlantBase):
         self.trace, self.sent = [], []
 
     @property
+    def peak(self) -> dict[str, float]:
+        """The largest velocity, acceleration and jerk of the commands sent by this plant,
+        each as a fraction of the model's limit (at most 1: what the robot checks), by
+        finite differences of consecutive commands."""
+        v, a, j = (float(x) for x in self._peak)
+        return {"velocity": v, "acceleration": a, "jerk": j}
+
+    @property
     def controlling(self) -> bool:
         """Whether joint velocity control is running (False after a fault)."""
         return self._ctrl is not None
@@ -237,24 +249,28 @@ class FrankaPlant(PlantBase):
             self.wait()
         return self._measurement
 
+    def limit(self, qd: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
+        """The command to send for ``qd`` [rad/s] at joints ``q`` [rad] (default: the
+        last measured): rate limited, inside the position-dependent velocity bounds, a
+        non-finite ``qd`` taken as a stop; the peaks updated. A buffer, overwritten by the
+        next call."""
+        u = qd if np.all(np.isfinite(qd)) else self._zero
+        lim, r = self.limiter, self.robot
+        np.copyto(self._a_prev, lim.a)
+        if r.braking is None:
+            cmd = lim(u)
+        else:  # the robot's position-dependent velocity limits at the joints
+            braking_bounds(self._q if q is None else q, r.braking, r.v_max, r.a_max, 0.5,
+                           lim.v_max, self._v_lo, self._v_hi)  # fmt: skip
+            cmd = lim.bounded(u, self._v_lo, self._v_hi)
+        command_peaks(cmd, lim.a, self._a_prev, r.v_max, r.a_max, r.j_max, self.dt, self._peak)
+        return cmd
+
     def apply(self, qd: np.ndarray, k: int) -> None:
-        """Send ``qd`` [rad/s] as the answer to the last state, rate limited (a
-        non-finite command is sent as a stop)."""
+        """Send ``qd`` [rad/s] as the answer to the last state, through :meth:`limit`."""
         if self._ctrl is None:  # control ended (a fault): nothing to answer
             return
-        u = qd if np.all(np.isfinite(qd)) else np.zeros(7)
-        lim = self.limiter
-        np.copyto(self._a_prev, lim.a)
-        if self.robot.braking is None:
-            cmd = lim(u)
-        else:  # the robot's position-dependent velocity limits at the measured joints
-            velocity_bounds(self.robot, self._q, self._v_lo, self._v_hi)
-            cmd = lim(u, self._v_lo, self._v_hi)
-        r, peak = self.robot, self.peak
-        peak["velocity"] = max(peak["velocity"], float(np.max(np.abs(cmd) / r.v_max)))
-        peak["acceleration"] = max(peak["acceleration"], float(np.max(np.abs(lim.a) / r.a_max)))
-        jerk = np.abs(lim.a - self._a_prev) / (self.dt * r.j_max)
-        peak["jerk"] = max(peak["jerk"], float(np.max(jerk)))
+        cmd = self.limit(qd)
         try:
             self._ctrl.writeOnce(self._pf.JointVelocities(cmd))
         except Exception as exc:

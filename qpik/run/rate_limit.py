@@ -61,20 +61,18 @@ class RateLimiter:
         self.v[:] = 0.0 if v is None else v
         self.a[:] = 0.0
 
-    def __call__(
-        self, u: np.ndarray, v_lo: np.ndarray | None = None, v_hi: np.ndarray | None = None
-    ) -> np.ndarray:
-        """The command to send for the wanted ``u`` [rad/s] (a buffer, overwritten next
-        call). ``v_lo``, ``v_hi`` [rad/s]: this step's velocity bounds where they are
-        narrower than ``-+v_max`` (a position-dependent limit; the margin applies)."""
-        lo, hi = self._lo, self._hi
-        if v_lo is None:
-            np.negative(self.v_max, out=lo)
-            np.copyto(hi, self.v_max)
-        else:
-            np.maximum(v_lo * self.margin, -self.v_max, out=lo)
-            np.minimum(v_hi * self.margin, self.v_max, out=hi)
-        rate_limit(u, self.v, self.a, lo, hi, self.a_max, self.j_max, self.dt, self.out)
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        """The command to send for the wanted ``u`` [rad/s] within ``-+v_max`` (a buffer,
+        overwritten next call)."""
+        rate_limit(u, self.v, self.a, self._lo, self._hi, self.a_max, self.j_max, self.dt,
+                   self.out)  # fmt: skip
+        return self.out
+
+    def bounded(self, u: np.ndarray, v_lo: np.ndarray, v_hi: np.ndarray) -> np.ndarray:
+        """As a call, within this step's velocity bounds ``v_lo``, ``v_hi`` [rad/s]
+        (narrower than ``-+v_max``, the margin already applied: a position-dependent
+        limit from :func:`~qpik.run._kernels.braking_bounds`)."""
+        rate_limit(u, self.v, self.a, v_lo, v_hi, self.a_max, self.j_max, self.dt, self.out)
         return self.out
 
     def at_rest(self, tol: float = 1e-9) -> bool:

@@ -78,17 +78,17 @@ def test_position_dependent_bounds_brake_before_the_end_of_the_range(sign):
     rest near the end."""
     from robotkit import make_robot
 
-    from qpik.run.franka import velocity_bounds
+    from qpik.run.franka import FrankaPlant, velocity_bounds
 
     robot = make_robot("fr3")
-    limiter = RateLimiter(robot.v_max, robot.a_max, robot.j_max, DT)
+    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore")  # not connected: its limit()
+    limiter = plant.limiter
     q = (robot.q_min + robot.q_max) / 2
-    lo, hi, r_lo, r_hi = np.zeros(7), np.zeros(7), np.zeros(7), np.zeros(7)
+    r_lo, r_hi = np.zeros(7), np.zeros(7)
     sent, bound, qs = [], [], []
     for _ in range(4000):
-        velocity_bounds(robot, q, lo, hi)
         velocity_bounds(robot, q, r_lo, r_hi, own=False)  # what the robot checks
-        cmd = limiter(sign * 3.0 * robot.v_max, lo, hi).copy()
+        cmd = plant.limit(sign * 3.0 * robot.v_max, q).copy()
         sent.append(cmd)
         bound.append(r_hi.copy() if sign > 0 else -r_lo)
         q = q + cmd * DT
@@ -101,3 +101,4 @@ def test_position_dependent_bounds_brake_before_the_end_of_the_range(sign):
     assert np.all(np.abs(a) <= limiter.a_max + 1e-6)
     assert np.all(sign * (qs[-1] - end) > -0.1)  # it did go there, and stopped
     assert np.all(np.abs(sent[-1]) < 1e-3)
+    assert all(0.0 < p <= 1.0 for p in plant.peak.values())  # the plant's own account
