@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -24,6 +25,15 @@ app = typer.Typer(
 )
 console = Console()
 err_console = Console(stderr=True)
+
+
+#: A Franka's address and real-time mode (``--plant franka``), for qpik run and qpik serve.
+RobotAddress = Annotated[
+    str | None, typer.Option(help="--plant franka: the robot's hostname or IP.")
+]
+RobotRealtime = Annotated[
+    str | None, typer.Option(help="--plant franka: enforce (a real arm) or ignore (franky-sim).")
+]
 
 
 def _version(value: bool) -> None:

@@ -12,7 +12,17 @@ from rich.markup import escape
 from rich.table import Table
 
 from qpik._json import json_safe
-from qpik.cli.app import app, console, err_console, fail, fmt, run_label, task_path
+from qpik.cli.app import (
+    RobotAddress,
+    RobotRealtime,
+    app,
+    console,
+    err_console,
+    fail,
+    fmt,
+    run_label,
+    task_path,
+)
 from qpik.cli.overrides import build_overrides, check_applies, name_the_flag
 from qpik.errors import QpikError
 from qpik.names import LAW_NAMES, OBJECTIVE_NAMES, RESOLVER_NAMES
@@ -143,13 +153,8 @@ def run(
             "libfranka at --robot-address, after a joint move to the task's start)."
         ),
     ] = None,
-    robot_address: Annotated[
-        str | None, typer.Option(help="--plant franka: the robot's hostname or IP.")
-    ] = None,
-    robot_realtime: Annotated[
-        str | None,
-        typer.Option(help="--plant franka: enforce (a real arm) or ignore (franky-sim)."),
-    ] = None,
+    robot_address: RobotAddress = None,
+    robot_realtime: RobotRealtime = None,
     out: Annotated[
         Path | None, typer.Option(help="Output folder (default: runs/<task name>).")
     ] = None,

@@ -12,7 +12,7 @@ from typing import Annotated, Any
 
 import typer
 
-from qpik.cli.app import app, console, err_console, fail
+from qpik.cli.app import RobotAddress, RobotRealtime, app, console, err_console, fail
 from qpik.errors import QpikError
 
 __all__ = ["client_app", "robot_sim", "serve"]
@@ -105,13 +105,8 @@ def serve(
             "through libfranka at --robot-address, paced by its 1 kHz clock)."
         ),
     ] = None,
-    robot_address: Annotated[
-        str | None, typer.Option(help="--plant franka: the robot's hostname or IP.")
-    ] = None,
-    robot_realtime: Annotated[
-        str | None,
-        typer.Option(help="--plant franka: enforce (a real arm) or ignore (franky-sim)."),
-    ] = None,
+    robot_address: RobotAddress = None,
+    robot_realtime: RobotRealtime = None,
     user: Annotated[
         str | None, typer.Option(help="Require this Zenoh user (with --password).")
     ] = None,
