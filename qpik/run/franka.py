@@ -65,8 +65,8 @@ def velocity_bounds(
     The robot's own (``own=False``): libfranka's ``getUpper/LowerJointVelocityLimits``,
     the speed from which the joint can still brake at a deceleration ``d`` before the end
     of its range, less an offset, within ``+-v_max``: ``hi = min(v_max, max(0, -offset +
-    sqrt(2 d (q_upper - q))))`` and its mirror, from
-    :attr:`~qpik.model.robot.Robot.braking`.
+    sqrt(2 d (q_upper - q))))`` and its mirror, from the robot's ``braking`` rows
+    (:class:`~qpik.model.robot.Robot`).
 
     qpik's (``own=True``, what the rate limiter is given, before its margin): the same
     curve at half of ``d``, or of the acceleration limit where that is lower (the FR3's
