@@ -115,7 +115,9 @@ def test_two_services_and_two_clients_through_a_router(launch):
     made = []
     try:
         for name, goal in (("left", [0.55, -0.2, 1.1]), ("right", [0.5, -0.15, 1.1])):
-            c = Client(name, [endpoint(router_port)])
+            # A request bound of 10 s, not the default 2: the route to a service through
+            # the router can take seconds to form on a loaded machine (a CI run missed it).
+            c = Client(name, [endpoint(router_port)], timeout=10.0)
             made.append(c)
             c.move_to(goal, duration=0.5, wait=True)
             assert np.linalg.norm(np.subtract(c.status()["position"], goal)) < 1e-3
