@@ -17,6 +17,7 @@ __all__ = [
     "RobotModelError",
     "SingularConfiguration",
     "StartError",
+    "libfranka_reason",
 ]
 
 
@@ -66,3 +67,9 @@ class SingularConfiguration(ControlError):
 
 class NonFiniteCommand(ControlError):
     """A law or resolver produced NaN or inf; the command is refused, never sent."""
+
+
+def libfranka_reason(exc: BaseException) -> str:
+    """A libfranka exception's text on one line, said to be libfranka's."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if text.startswith("libfranka") else f"libfranka: {text}"

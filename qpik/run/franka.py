@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from qpik._jit import warm_up
-from qpik.errors import ConfigError, RobotError
+from qpik.errors import ConfigError, RobotError, libfranka_reason
 from qpik.model.robot import Robot
 from qpik.run._kernels import braking_bounds, command_peaks
 from qpik.run.plant import Measurement, PlantBase
@@ -50,11 +50,6 @@ def import_pylibfranka() -> Any:
             "pip install 'qpik[franka]' (pylibfranka)"
         ) from None
     return pylibfranka
-
-
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if text.startswith("libfranka") else f"libfranka: {text}"
 
 
 def velocity_bounds(
@@ -159,7 +154,7 @@ class FrankaPlant(PlantBase):
             self._take(self._arm.read_once())
         except Exception as exc:  # pybind's libfranka exceptions
             self._arm = None
-            raise RobotError(f"robot.address {self.address}: {_one_line(exc)}") from None
+            raise RobotError(f"robot.address {self.address}: {libfranka_reason(exc)}") from None
 
     def start(self) -> None:
         """Start joint velocity control, from rest.
@@ -175,7 +170,7 @@ class FrankaPlant(PlantBase):
             )
         except Exception as exc:
             self._ctrl = None
-            raise RobotError(_one_line(exc)) from None
+            raise RobotError(libfranka_reason(exc)) from None
         self.limiter.reset()
         self._fresh = False
 
@@ -192,7 +187,7 @@ class FrankaPlant(PlantBase):
             try:
                 self._arm.automatic_error_recovery()
             except Exception as exc:
-                raise RobotError(_one_line(exc)) from None
+                raise RobotError(libfranka_reason(exc)) from None
         self.start()
 
     def keep_trace(self) -> None:
@@ -234,7 +229,7 @@ class FrankaPlant(PlantBase):
             state, duration = self._ctrl.readOnce()
         except Exception as exc:
             self._ctrl = None
-            raise RobotError(_one_line(exc)) from None
+            raise RobotError(libfranka_reason(exc)) from None
         self._take(state)
         self.states += 1
         missed = max(round(duration.to_sec() / self.dt) - 1, 0) if self.states > 1 else 0
@@ -275,7 +270,7 @@ class FrankaPlant(PlantBase):
             self._ctrl.writeOnce(self._pf.JointVelocities(cmd))
         except Exception as exc:
             self._ctrl = None
-            raise RobotError(_one_line(exc)) from None
+            raise RobotError(libfranka_reason(exc)) from None
         self._fresh = False
         if self.sent is not None:
             self.sent.append(cmd.copy())

@@ -27,7 +27,7 @@ import threading
 from concurrent.futures import Future
 from typing import Any
 
-from qpik.errors import QpikError
+from qpik.errors import QpikError, libfranka_reason
 
 __all__ = ["GripperLink", "main"]
 
@@ -35,11 +35,6 @@ __all__ = ["GripperLink", "main"]
 POLL_S = 0.05
 #: [s] how long a child may take to import pylibfranka and connect.
 START_S = 60.0
-
-
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if text.startswith("libfranka") else f"libfranka: {text}"
 
 
 class _Child:
@@ -170,7 +165,7 @@ def _run(hand: Any, cmd: dict) -> tuple[bool, str | None]:
             return bool(hand.homing()), None
         return False, f"unknown action {action!r}"
     except Exception as exc:
-        return False, _one_line(exc)
+        return False, libfranka_reason(exc)
 
 
 def main() -> None:
@@ -181,7 +176,7 @@ def main() -> None:
 
         hand = pylibfranka.Gripper(address)
     except Exception as exc:
-        _emit({"error": _one_line(exc)})
+        _emit({"error": libfranka_reason(exc)})
         return
     _emit({"ready": True})
     sel = selectors.DefaultSelector()
@@ -204,7 +199,7 @@ def _emit_state(hand: Any) -> None:
     try:
         s = hand.read_once()
     except Exception as exc:
-        _emit({"state": {"error": _one_line(exc)}})
+        _emit({"state": {"error": libfranka_reason(exc)}})
         return
     state = {"width": float(s.width), "max_width": float(s.max_width)}
     _emit({"state": {**state, "is_grasped": bool(s.is_grasped), "error": None}})
