@@ -100,9 +100,10 @@ def build_obstacles(cfg: TaskConfig) -> list[Obstacle]:
         return []
     out = []
     for o in cfg.collision.obstacles:
-        quat = orientation(o)
-        quat = (1.0, 0.0, 0.0, 0.0) if quat is None else tuple(float(c) for c in quat)
-        out.append(Obstacle(o.name, o.type, tuple(o.size), tuple(o.position), quat))
+        q = orientation(o)
+        w, x, y, z = (1.0, 0.0, 0.0, 0.0) if q is None else (float(c) for c in q)
+        px, py, pz = (float(c) for c in o.position)
+        out.append(Obstacle(o.name, o.type, tuple(o.size), (px, py, pz), (w, x, y, z)))
     return out
 
 
@@ -112,7 +113,7 @@ def build_collision(cfg: TaskConfig, robot: Robot) -> DistanceRows | None:
     if cc is None:
         return None
     pairs = PairSet(
-        robot.model, robot.joint_ids, [o.name for o in cc.obstacles], [tuple(p) for p in cc.pairs]
+        robot.model, robot.joint_ids, [o.name for o in cc.obstacles], [(a, b) for a, b in cc.pairs]
     )
     return DistanceRows(robot, pairs, cc.minimum_distance, cc.detection_distance, cc.gain)
 
@@ -133,15 +134,16 @@ def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
     rc = cfg.robot
     base_q = orientation(rc.base)
     base_p = np.asarray(rc.base.position, dtype=float)
-    frame = None if rc.frame is None else (rc.frame.body, tuple(rc.frame.offset))
-    extra = {
-        "frame": frame, "velocity_limits": rc.velocity_limits, "obstacles": build_obstacles(cfg),
-    }  # fmt: skip
+    frame = None
+    if rc.frame is not None:
+        ox, oy, oz = (float(c) for c in rc.frame.offset)
+        frame = (rc.frame.body, (ox, oy, oz))
+    limits, obstacles = rc.velocity_limits, build_obstacles(cfg)
     if rc.model in BUILTIN_ROBOTS:
         spec = BUILTIN_ROBOTS[rc.model]
         return Robot(
             builtin_robot_path(rc.model), rc.site or spec.site, base_p, base_q, name=spec.name,
-            **extra,
+            frame=frame, velocity_limits=limits, obstacles=obstacles,
         )  # fmt: skip
     path = Path(rc.model)
     if not path.is_absolute() and base_dir is not None:
@@ -166,7 +168,10 @@ def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
             if not where.is_dir():
                 raise ConfigError(f"robot.packages.{name}: no folder {where}")
             packages[name] = where
-    return Robot(path, rc.site or "", base_p, base_q, packages=packages, **extra)
+    return Robot(
+        path, rc.site or "", base_p, base_q, packages=packages,
+        frame=frame, velocity_limits=limits, obstacles=obstacles,
+    )  # fmt: skip
 
 
 def build_reference(cfg: TaskConfig, robot: Robot | None = None) -> Reference:
@@ -179,7 +184,7 @@ def build_reference(cfg: TaskConfig, robot: Robot | None = None) -> Reference:
         return seed_reference(rc.zoffset, rc.tfinal, rc.samples_per_segment, rc.substeps)
     positions = np.array([w.position for w in rc.waypoints], dtype=float)
     quats = []
-    last = None
+    last: np.ndarray | None = None
     if orientation(rc.waypoints[0]) is None:
         last = np.array([1.0, 0.0, 0.0, 0.0])
         if robot is not None:
@@ -187,12 +192,16 @@ def build_reference(cfg: TaskConfig, robot: Robot | None = None) -> Reference:
             q = robot.q_home() if guess is None else joint_vector(guess, robot, "start")
             last = robot.fk(q)[1]
     for w in rc.waypoints:
-        q = orientation(w)
-        last = q if q is not None else last
+        qw = orientation(w)
+        last = qw if qw is not None else last
         quats.append(last)
     m = len(rc.waypoints)
     segments = 1 if m == 1 else m - 1 + int(rc.closed)
-    durations = rc.durations if rc.durations is not None else [rc.duration / segments] * segments
+    if rc.durations is not None:
+        durations = rc.durations
+    else:
+        assert rc.duration is not None  # the schema asks for one of the two
+        durations = [rc.duration / segments] * segments
     return waypoint_reference(
         positions,
         np.array(quats),

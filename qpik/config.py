@@ -29,17 +29,17 @@ from qpik._schema import (
 )
 from qpik.errors import ConfigError
 from qpik.names import (
-    BACKEND_CHOICES,
-    FAILURE_POLICIES,
-    LAW_NAMES,
-    OBJECTIVE_NAMES,
-    PRIORITIES,
-    PROFILE_NAMES,
-    RESOLVER_NAMES,
+    BackendChoice,
+    FailurePolicy,
+    LawName,
+    ObjectiveName,
+    PriorityMode,
+    ProfileName,
+    ResolverName,
 )
 from qpik.run.physics_params import PhysicsParams
 
-# The choices below are qpik.names' tuples (no implementation is loaded to validate a
+# The choices below are qpik.names' Literal types (no implementation is loaded to validate a
 # file); tests/test_imports.py checks each against its registry.
 
 __all__ = [
@@ -195,7 +195,7 @@ class WaypointsReferenceConfig(_Timing):
     """[s] total, split evenly over the segments."""
     durations: list[Duration] | None = None
     """[s] one per segment."""
-    profile: Literal[PROFILE_NAMES] = "triangular"
+    profile: ProfileName = "triangular"
     """Velocity profile along each segment (triangular is the seed's)."""
     accel_fraction: Annotated[float, Field(gt=0, le=0.5)] = 0.25
     """Trapezoidal profile: fraction of a segment spent accelerating."""
@@ -233,7 +233,7 @@ class GainConfig(_Strict):
 class LawConfig(_Strict):
     """The IK law (error representation) and its gain K (a number sets both parts)."""
 
-    name: Literal[LAW_NAMES] = "quaternion"
+    name: LawName = "quaternion"
     """The law: open_loop (Eq. 2), euler (Eq. 3-5), angle_axis (Eq. 16-23), quaternion (Eq. 24-27)."""
     gain: PositiveFloat | GainConfig = 10.0
     """[1/s] K: one number for both parts, or {position, orientation}."""
@@ -257,7 +257,7 @@ class LawConfig(_Strict):
 class NullspaceConfig(_Strict):
     """Secondary objective for the nullspace term of Eq. 6 and its gain eta."""
 
-    objective: Literal[OBJECTIVE_NAMES]
+    objective: ObjectiveName
     """manipulability (Eq. 10), condition (Eq. 11) or joint_centering."""
     gain: PositiveFloat = 1.0
     """eta, the objective's gain."""
@@ -281,7 +281,7 @@ class LimitsConfig(_Strict):
 class ResolverConfig(_Strict):
     """How the task problem becomes joint velocities: closed form or a QP."""
 
-    name: Literal[RESOLVER_NAMES] = "pinv"
+    name: ResolverName = "pinv"
     """inverse (Eq. 4), pinv (Eq. 6-8), dls (Eq. 12-15) or qp."""
     damping: Annotated[float, Field(ge=0, le=100.0)] | None = None
     """lambda: dls (default 0.05) or the QP's DLS twin (default 0)."""
@@ -291,15 +291,15 @@ class ResolverConfig(_Strict):
     """pinv or qp: a secondary objective in the nullspace (Eq. 6)."""
     solver: str = "daqp"
     """qp: the QP solver, by qpsolvers' name (qpik solvers lists them)."""
-    backend: Literal[BACKEND_CHOICES] = "auto"
+    backend: BackendChoice = "auto"
     """qp: auto, direct, qpsolvers or mink."""
-    priority: Literal[PRIORITIES] = "strict"
+    priority: PriorityMode = "strict"
     """qp with a nullspace objective: strict (Eq. 6 exactly) or weighted."""
     weight: PositiveFloat = 1e-3
     """qp, weighted priority: weight of the secondary cost."""
     limits: LimitsConfig = LimitsConfig()
     """qp: the hard joint bounds."""
-    on_failure: Literal[FAILURE_POLICIES] = "fallback"
+    on_failure: FailurePolicy = "fallback"
     """qp: what a step does when the solver finds no solution (hold, fallback, abort)."""
     solver_options: dict[str, float | int | bool | str] = {}
     """qp: solver settings replacing qpik's tuned ones (unknown keys are refused)."""
@@ -600,7 +600,7 @@ class ObjectiveTaskConfig(_StackTask):
 
     type: Literal["objective"]
     """The task's kind: objective."""
-    objective: Literal[OBJECTIVE_NAMES]
+    objective: ObjectiveName
     """manipulability (Eq. 10), condition_number (Eq. 11) or joint_centering."""
     gain: PositiveFloat = 1.0
     """eta of q0_dot = eta grad f."""
@@ -947,7 +947,7 @@ def _type_text(annotation: Any) -> str:
 def field_rows(model: type[BaseModel] = TaskConfig, prefix: str = "") -> list[tuple[str, ...]]:
     """(field path, type, default, description) of every field of a task, depth first;
     the same descriptions the JSON schema carries."""
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for name, info in model.model_fields.items():
         path = f"{prefix}{name}"
         default = (

@@ -8,6 +8,8 @@ tuple here by ``tests/test_imports.py``.
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 __all__ = [
     "BACKEND_CHOICES",
     "FAILURE_POLICIES",
@@ -16,19 +18,33 @@ __all__ = [
     "PRIORITIES",
     "PROFILE_NAMES",
     "RESOLVER_NAMES",
+    "BackendChoice",
+    "FailurePolicy",
+    "LawName",
+    "ObjectiveName",
+    "PriorityMode",
+    "ProfileName",
+    "ResolverName",
 ]
 
 #: ``law.name``: qpik.laws.LAWS.
-LAW_NAMES = ("open_loop", "euler", "angle_axis", "quaternion")
+LawName = Literal["open_loop", "euler", "angle_axis", "quaternion"]
+LAW_NAMES: tuple[str, ...] = get_args(LawName)
 #: ``resolver.name``: qpik.resolvers.RESOLVERS.
-RESOLVER_NAMES = ("inverse", "pinv", "dls", "qp")
+ResolverName = Literal["inverse", "pinv", "dls", "qp"]
+RESOLVER_NAMES: tuple[str, ...] = get_args(ResolverName)
 #: ``resolver.nullspace.objective``: qpik.model.objectives.OBJECTIVES.
-OBJECTIVE_NAMES = ("manipulability", "condition", "joint_centering")
+ObjectiveName = Literal["manipulability", "condition", "joint_centering"]
+OBJECTIVE_NAMES: tuple[str, ...] = get_args(ObjectiveName)
 #: ``reference.profile``: qpik.reference.PROFILES.
-PROFILE_NAMES = ("triangular", "trapezoidal", "quintic")
+ProfileName = Literal["triangular", "trapezoidal", "quintic"]
+PROFILE_NAMES: tuple[str, ...] = get_args(ProfileName)
 #: ``resolver.backend``: qpik.resolvers.qp.backends.BACKEND_CHOICES.
-BACKEND_CHOICES = ("auto", "direct", "qpsolvers", "mink")
+BackendChoice = Literal["auto", "direct", "qpsolvers", "mink"]
+BACKEND_CHOICES: tuple[str, ...] = get_args(BackendChoice)
 #: ``resolver.priority``.
-PRIORITIES = ("strict", "weighted")
+PriorityMode = Literal["strict", "weighted"]
+PRIORITIES: tuple[str, ...] = get_args(PriorityMode)
 #: ``resolver.on_failure``.
-FAILURE_POLICIES = ("hold", "fallback", "abort")
+FailurePolicy = Literal["hold", "fallback", "abort"]
+FAILURE_POLICIES: tuple[str, ...] = get_args(FailurePolicy)

@@ -36,9 +36,11 @@ from qpik.reference import Reference
 from qpik.run.adaptive import AdaptiveTracking, adaptive_steps
 from qpik.run.controller import Controller
 from qpik.run.kinematic import KinematicPlant
+from qpik.run.plant import PlantBase
 from qpik.run.start import check_start, unreachable_waypoints
 from qpik.run.stepper import Stepper, Tracking
 from qpik.run.switching import ControllerManager
+from qpik.stack.controller import StackController
 
 __all__ = ["Task", "build_task", "load_task", "run_task"]
 
@@ -50,7 +52,7 @@ class Task:
     config: TaskConfig
     robot: Robot
     reference: Reference
-    controller: Controller
+    controller: Controller  # or the stack (StackController), which steps alike
     q0: np.ndarray
     #: Waypoints out of reach (see qpik.run.start.unreachable_waypoints), reported in the
     #: summary.
@@ -61,8 +63,10 @@ class Task:
     def meta(self) -> dict:
         """What the summary says about the run's set-up."""
         cfg = self.config
-        meta = {"task": cfg.name, "law": cfg.path_law().name, "resolver": cfg.resolver.name}
-        if cfg.tasks is not None:
+        meta: dict[str, Any] = {
+            "task": cfg.name, "law": cfg.path_law().name, "resolver": cfg.resolver.name,
+        }  # fmt: skip
+        if isinstance(self.controller, StackController):
             meta["tasks"] = [t.name for t in self.controller.tasks]
         rc = cfg.resolver
         if rc.nullspace is not None:
@@ -96,6 +100,7 @@ class Task:
         if rc.interface == "franka":
             from qpik.run.franka import FrankaPlant
 
+            assert rc.address is not None  # the schema asks for it with interface franka
             plant: Any = FrankaPlant(self.robot, rc.address, reference.dt, rc.realtime)
             self._start = q_start
         elif sim.type == "physics":
@@ -113,7 +118,9 @@ class Task:
         """Run the task on its plant (kinematic or physics) and return the results."""
         stepper, reference, steps = self.stepper()
         driver = stepper.driver
-        if stepper.plant.paced:  # a real arm: connect, move to the start, then the task
+        if (
+            isinstance(stepper.plant, PlantBase) and stepper.plant.paced
+        ):  # a real arm: connect, move to the start, then the task
             return self._run_on_robot(stepper, reference, steps)
         if isinstance(driver, AdaptiveTracking):
             return self._run_adaptive(stepper, driver, reference, steps)
@@ -151,7 +158,7 @@ class Task:
             "states": plant.states,
             "missed": plant.missed,
             "final_O_T_EE": plant.O_T_EE.tolist(),  # the robot's own tool pose at the end
-            "command_peak": dict(plant.peak),  # of each limit: velocity, acceleration, jerk
+            "command_peak": plant.peak,  # of each limit: velocity, acceleration, jerk
         }
         return results
 
@@ -181,11 +188,12 @@ def build_script(task: Task, sim):
         ControllerManager,
         IKVelocityController,
         JointTrajectoryController,
+        SwitchedController,
         SwitchRequest,
     )
 
     script, robot, ref = sim.script, task.robot, task.reference
-    controllers = []
+    controllers: list[SwitchedController] = []
     for spec in script.controllers:
         if spec.type == "ik":
             controllers.append(IKVelocityController(spec.name, task.controller, ref, spec.bumpless))

@@ -19,6 +19,7 @@ from qpik.bench.cases import BenchConfig, Case, chain_task, seed_task
 from qpik.bench.runner import CaseRunner, make_runner
 from qpik.config import parse_task_config
 from qpik.laws._kernels import quaternion_task
+from qpik.resolvers.qp import QPResolver
 from qpik.resolvers.qp._kernels import clip_finite
 from qpik.task import build_task
 
@@ -151,7 +152,10 @@ def breakdown(
     """Where one UR10 step's time goes (median of ``calls`` calls each) [us]."""
     data = seed_task("ur10", 100)
     out: list[dict[str, Any]] = []
-    resolvers = (("dls", {"name": "dls", "damping": 0.05}), ("qp daqp", {"name": "qp"}))
+    resolvers: tuple[tuple[str, dict[str, Any]], ...] = (
+        ("dls", {"name": "dls", "damping": 0.05}),
+        ("qp daqp", {"name": "qp"}),
+    )
     for i, (label, resolver) in enumerate(resolvers):
         out += _breakdown_for(label, resolver, data, calls)
         if progress is not None:
@@ -167,6 +171,7 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
 
     t = build_task(parse_task_config({**data, "resolver": resolver}))
     robot, law, res = t.robot, t.controller.law, t.controller.resolver
+    qp = res if isinstance(res, QPResolver) else None
     q, s = t.q0, t.reference.sample(100)
     robot.update(q)
     pb = law.problem(s)
@@ -185,18 +190,18 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         ),
         f"resolver.solve ({label})": lambda: res.solve(pb, q),
     }
-    if res.name == "qp":
-        lb, ub = res.bounds(q)
+    if qp is not None:
+        lb, ub = qp.bounds(q)
         up, lo = np.concatenate([ub, pb.v]), np.concatenate([lb, pb.v])
         sense = np.zeros(12, dtype=ctypes.c_int)
         sense[6:] = 5
         eye, zero = np.eye(6), np.zeros(6)
         model = daqp.Model()
         model.setup(eye, zero, pb.J.copy(), up.copy(), lo.copy(), sense)
-        backend, qd = res.backend, np.empty(6)
+        backend, qd = qp.backend, np.empty(6)
         path = backend.name
-        parts["  bounds (position, velocity: velocity_box kernel)"] = lambda: res.bounds(q)
-        eye6, c0, b = np.eye(6), np.zeros(6), res.box.rhs[0]
+        parts["  bounds (position, velocity: velocity_box kernel)"] = lambda: qp.bounds(q)
+        eye6, c0, b = np.eye(6), np.zeros(6), qp.box.rhs[0]
         parts[f"  backend.solve ({path}: update + solve)"] = lambda: backend.solve(
             eye6, c0, pb.J, b, lb, ub, False
         )

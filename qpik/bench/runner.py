@@ -43,7 +43,9 @@ class CaseRunner:
         self.controller = t.controller
         self.solve = np.zeros(self.N, dtype=np.int64)
         self.stepper = self._stepper(t)
-        self.log = self.stepper.log
+        log = self.stepper.log
+        assert log is not None  # _stepper gives it one
+        self.log: StepLog = log
         self.stepper.reset()
 
     def _stepper(self, t) -> Stepper:
@@ -63,7 +65,7 @@ class CaseRunner:
 
     def step(self, k: int) -> None:
         self.stepper.step(k)
-        self.solve[k] = self.stepper.driver.controller.solve_ns
+        self.solve[k] = self.controller.solve_ns
 
     def results(self) -> Results:
         """What was recorded, as a run's Results (accuracy and safety come from there)."""

@@ -33,6 +33,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -392,9 +393,9 @@ def run_service_bench(
     # --low-latency where this process may hold the CPUs awake (Linux, root)
     low = os.access("/dev/cpu_dma_latency", os.W_OK)
     progress("machine floor", 0, 1)
-    pinned = {"pin": last_cpu}
-    low_rows = [{"pin": last_cpu, "low_latency": True}] if low else []  # where it may
-    setups = [
+    pinned: dict[str, Any] = {"pin": last_cpu}
+    low_rows: list[dict[str, Any]] = [{"pin": last_cpu, "low_latency": True}] if low else []
+    setups: list[tuple[str, bool, dict[str, Any]]] = [
         ("embedded", False, {}),
         ("embedded", True, {}),
         ("embedded", True, pinned),

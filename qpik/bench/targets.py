@@ -36,8 +36,8 @@ def judge(latency: list[dict[str, Any]], targets: dict[str, Any] | None = None) 
     rows = {r["case"]: r for r in latency if r.get("status") == "ok"}
     out = []
     for g in targets["goals"]:
-        values = [rows[c].get(g["key"]) for c in g["cases"] if c in rows]
-        values = [v for v in values if v is not None]
+        found = [rows[c].get(g["key"]) for c in g["cases"] if c in rows]
+        values = [float(v) for v in found if v is not None]
         complete = len(values) == len(g["cases"]) or (g["combine"] == "max" and values)
         measured = _COMBINE[g["combine"]](values) if complete else None
         op = _OPS.get(g["op"])

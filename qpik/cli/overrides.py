@@ -87,7 +87,8 @@ def check_applies(path: Path, flags: dict[str, Any]) -> dict[str, Any]:
     from qpik.resolvers import RESOLVERS
 
     raw = read_task_dict(path)
-    rc = raw.get("resolver") if isinstance(raw.get("resolver"), dict) else {}
+    rc_raw = raw.get("resolver")
+    rc = rc_raw if isinstance(rc_raw, dict) else {}
     name = flags.get("--resolver") or rc.get("name", "pinv")
     cls = RESOLVERS.get(name)
     extra: dict[str, Any] = {}
@@ -101,7 +102,8 @@ def check_applies(path: Path, flags: dict[str, Any]) -> dict[str, Any]:
             )
     if flags.get("--resolver") is not None and "objective" not in cls.options:
         extra["resolver.nullspace"] = None
-    ref = raw.get("reference") if isinstance(raw.get("reference"), dict) else {}
+    ref_raw = raw.get("reference")
+    ref = ref_raw if isinstance(ref_raw, dict) else {}
     if flags.get("--substeps") is not None and ref.get("type") != "seed":
         raise ConfigError("--substeps: applies to the seed reference only")
     return extra

@@ -38,7 +38,11 @@ class Gains(NamedTuple):
     orientation: np.ndarray  # [1/s] (3,)
 
     @classmethod
-    def of(cls, position: float | np.ndarray, orientation: float | np.ndarray) -> Gains:
+    def of(
+        cls,
+        position: float | Sequence[float] | np.ndarray,
+        orientation: float | Sequence[float] | np.ndarray,
+    ) -> Gains:
         """K_p and K_o [1/s], each one value or three (one per axis).
 
         Raises:
@@ -48,7 +52,7 @@ class Gains(NamedTuple):
         return cls(_gain("position", position), _gain("orientation", orientation))
 
 
-def _gain(name: str, value: float | np.ndarray) -> np.ndarray:
+def _gain(name: str, value: float | Sequence[float] | np.ndarray) -> np.ndarray:
     try:
         k = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
     except (TypeError, ValueError):
@@ -82,7 +86,9 @@ class Law(abc.ABC):
     #: Task rows of the problem (``len(mask)`` for a masked law): ``[linear; angular]``.
     m: int = 6
 
-    def __init__(self, robot: Robot, gains: Gains, mask: Sequence[int] | None = None) -> None:
+    def __init__(
+        self, robot: Robot | Frame, gains: Gains, mask: Sequence[int] | None = None
+    ) -> None:
         if not isinstance(robot, Robot | Frame):
             raise InvalidArgument(
                 f"{type(self).__name__}: robot must be a qpik.Robot (its tool) or a "

@@ -137,7 +137,8 @@ def _chains(m: mujoco.MjModel) -> list[dict]:
     for leaf in range(1, m.nbody):
         if children[leaf]:
             continue
-        joints, body = [], leaf
+        joints: list[int] = []
+        body = leaf
         while body > 0:
             adr, num = m.body_jntadr[body], m.body_jntnum[body]
             joints[:0] = [j for j in range(adr, adr + num) if j not in tied]

@@ -357,7 +357,7 @@ class Robot:
 
     def _braking_limits(self) -> np.ndarray | None:
         m = self.model
-        rows = []
+        rows: list[np.ndarray | None] = []
         for name in self.joint_names:
             nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, BRAKING_LIMIT_PREFIX + name)
             if nid < 0:
@@ -411,12 +411,12 @@ class Robot:
             root = ET.parse(self.path).getroot()
         except ET.ParseError:
             return {}
-        out = {}
+        out: dict[str, float] = {}
         for joint in root.iter("joint"):
             limit = joint.find("limit")
             if limit is None or limit.get("velocity") is None:
                 continue
-            name, text = joint.get("name"), limit.get("velocity", "")
+            name, text = joint.get("name", ""), limit.get("velocity", "")
             if name not in self.joint_names:
                 continue  # not on the controlled chain (a gripper, the other arm)
             try:

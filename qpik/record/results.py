@@ -4,13 +4,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from qpik.model.robot import Robot, condition_number, manipulability
 from qpik.model.rotations import quat_angle
 from qpik.reference import Reference
+
+if TYPE_CHECKING:
+    from qpik.record.collision import CollisionRecord
+    from qpik.resolvers.qp.record import QPRecord
+    from qpik.run.physics import PhysicsRecord
+    from qpik.run.safety import SafetyRecord
+    from qpik.stack.record import StackRecord
 
 __all__ = ["Results"]
 
@@ -36,10 +43,14 @@ class Results:
     step_us: np.ndarray
     q_final: np.ndarray
     meta: dict = field(default_factory=dict)
-    qp: Any = None  # the resolver's per-step diagnostics (a QPRecord for QP runs)
-    physics: Any = None  # a qpik.run.physics.PhysicsRecord for physics runs
-    safety: Any = None  # the safety filter's per-step record (a qpik.run.safety.SafetyRecord)
-    collision: Any = None  # the closest geom pair per step (a qpik.record.CollisionRecord)
+    #: The resolver's per-step diagnostics against its closed form (QP runs, the stack).
+    qp: QPRecord | StackRecord | None = None
+    #: What the physics plant measured besides the joints (physics runs).
+    physics: PhysicsRecord | None = None
+    #: The safety filter's per-step record (runs with a safety block).
+    safety: SafetyRecord | None = None
+    #: The closest geom pair per step (runs with a collision block).
+    collision: CollisionRecord | None = None
 
     @property
     def t(self) -> np.ndarray:

@@ -37,6 +37,11 @@ class Resolver(abc.ABC):
     options: ClassVar[tuple[str, ...]] = ()
     #: Whether :meth:`solve` itself guarantees a finite command (else the controller checks).
     checks_finite: ClassVar[bool] = False
+    #: The law's feedforward v_ff (m,) [m/s, rad/s], which the controller writes before each
+    #: solve into a resolver that scales it (the QP's direction scaling); None: not asked.
+    feedforward: np.ndarray | None = None
+    #: The feedforward scale alpha of the last solve (1: not scaled).
+    last_alpha: float = 1.0
 
     def __init__(self, robot: Robot, dt: float, m: int = 6) -> None:
         if not isinstance(robot, Robot):

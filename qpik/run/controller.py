@@ -47,7 +47,7 @@ class Controller:
         self._check_finite = not resolver.checks_finite
         # A resolver that scales the feedforward (QP direction scaling) gets the
         # reference twist, in the law's task rows, before each solve.
-        self._feedforward = getattr(resolver, "wants_feedforward", False)
+        self._feedforward = resolver.feedforward
         self._rows = law.rows
 
     def reset(self, last: np.ndarray | None = None) -> None:
@@ -71,11 +71,12 @@ class Controller:
             self.robot.update(q)
             problem = self.law.problem(sample)
             self.last_problem = problem
-            if self._feedforward:
+            ff = self._feedforward
+            if ff is not None:
                 if self._rows is None:
-                    self.resolver.feedforward[:] = sample.twist
+                    ff[:] = sample.twist
                 else:
-                    np.take(sample.twist, self._rows, out=self.resolver.feedforward)
+                    np.take(sample.twist, self._rows, out=ff)
             t0 = _clock()
             qd = self.resolver.solve(problem, q)
         except QpikError:

@@ -69,6 +69,10 @@ def velocity_bounds(
     acceleration limit lags a curve it follows; half the deceleration keeps that lag
     under the robot's own curve.
     """
+    if robot.braking is None:  # no braking curves in the model: the constant limits
+        np.negative(robot.v_max, out=lo)
+        hi[:] = robot.v_max
+        return
     if own:
         braking_bounds(q, robot.braking, robot.v_max, robot.a_max, 0.5, robot.v_max, lo, hi)
     else:
@@ -184,8 +188,9 @@ class FrankaPlant(PlantBase):
             self._arm = None
         if self._arm is None:
             self.connect()
+            arm: Any = self._arm  # connected (connect raises otherwise)
             try:
-                self._arm.automatic_error_recovery()
+                arm.automatic_error_recovery()
             except Exception as exc:
                 raise RobotError(libfranka_reason(exc)) from None
         self.start()
@@ -206,6 +211,14 @@ class FrankaPlant(PlantBase):
     def controlling(self) -> bool:
         """Whether joint velocity control is running (False after a fault)."""
         return self._ctrl is not None
+
+    def link_status(self) -> dict[str, Any]:
+        return {
+            "states": self.states,
+            "missed": self.missed,
+            "controlling": self.controlling,
+            "peak": self.peak,
+        }
 
     # -- each step -----------------------------------------------------------------
     def _take(self, state: Any) -> None:

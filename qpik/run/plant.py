@@ -10,6 +10,7 @@ over the network.
 
 from __future__ import annotations
 
+import abc
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -63,15 +64,34 @@ class Plant(Protocol):
         ...
 
 
-class PlantBase:
-    """What qpik's own plants offer besides the :class:`Plant` protocol, with the defaults
-    of a simulated arm; the service's loop reads these instead of asking what a plant is.
+class PlantBase(abc.ABC):
+    """qpik's own plants: the :class:`Plant` protocol, and besides it what the service's
+    loop reads instead of asking what a plant is, with the defaults of a simulated arm.
 
     A remote or real robot overrides them: it moves in real time (:attr:`realtime`), is
     reached over a link (:attr:`remote`, connected before the loop starts), can fall
     silent (:meth:`stale`, :attr:`max_gap`) and holds resources to release
     (:meth:`close`).
     """
+
+    dt: float
+    exact: bool
+
+    @abc.abstractmethod
+    def measure(self) -> Measurement:
+        """The state at the start of this control step."""
+
+    @abc.abstractmethod
+    def apply(self, qd: np.ndarray, k: int) -> None:
+        """Command ``qd`` [rad/s] for control step ``k`` and advance one period."""
+
+    @abc.abstractmethod
+    def final_q(self) -> np.ndarray:
+        """The true joint positions after the last step [rad] (a copy)."""
+
+    @abc.abstractmethod
+    def record(self) -> Any:
+        """What the plant measured besides the joints (a physics record), or None."""
 
     #: The arm moves in real time whatever the loop does: a step after skipped deadlines
     #: spans more than one period.
@@ -81,6 +101,20 @@ class PlantBase:
     #: The robot's states set the period: :meth:`wait` blocks until the next one, and the
     #: loop runs a step per state instead of keeping deadlines of its own (a Franka).
     paced: bool = False
+
+    def connect(self, *args: Any, **kwargs: Any) -> None:  # noqa: B027 (a default)
+        """Open the link to a remote or paced robot, before the loop starts (each such
+        plant names its own arguments); a simulation has none."""
+
+    def start(self) -> None:  # noqa: B027 (a default)
+        """Begin taking commands on a connected paced robot (a Franka's joint velocity
+        control); a simulation takes them from the start."""
+
+    def link_status(self) -> dict[str, Any]:
+        """What a paced robot's link reports for the state stream and the summary: its
+        ``states``, the ``missed`` ones no command answered, whether it is
+        ``controlling`` and the commands' ``peak`` against each limit (empty otherwise)."""
+        return {}
 
     def wait(self) -> int:
         """Block until the robot's next state; the states missed since the last one (a
@@ -93,7 +127,7 @@ class PlantBase:
         :meth:`recover`)."""
         return True
 
-    def recover(self) -> None:
+    def recover(self) -> None:  # noqa: B027 (a default)
         """Clear a fault and take commands again (a paced robot's ``resume``)."""
 
     @property
@@ -105,5 +139,5 @@ class PlantBase:
         """Whether the robot has been silent past its timeout (never, for a simulation)."""
         return False
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 (a default)
         """Release what the plant holds (a link, a process)."""

@@ -208,7 +208,7 @@ class SafetyFilter:
         p = self.params
         lower = p.lower_singularity_threshold
         singularity = p.singularity and problem is not None
-        if singularity:
+        if singularity and problem is not None:
             J = np.ascontiguousarray(problem.J)
             if len(self._u) != J.shape[0]:  # a masked task: its own row count
                 self._u, self._V = np.zeros(J.shape[0]), np.eye(J.shape[0])
@@ -234,7 +234,7 @@ class SafetyFilter:
         self._warm = singularity and cond < lower  # not inf, NaN
         if not done:  # the look-ahead, the collision check; then the same combination
             status = 0
-            if singularity and cond > lower:
+            if singularity and problem is not None and cond > lower:
                 scale, s = self._singularity(q, problem, qd, cond, lam_min)
                 status = int(s)
             c_scale, c_code = 1.0, 0
@@ -247,10 +247,13 @@ class SafetyFilter:
         self.scale, self.status = scale, _STATUS[code]
         return self._qd
 
-    def _collision(self, q: np.ndarray, qd: np.ndarray, problem: Problem | None):
+    def _collision(
+        self, q: np.ndarray, qd: np.ndarray, problem: Problem | None
+    ) -> tuple[float, int]:
         """The collision slow-down's (scale, status) at ``q`` (the robot is there after a
         law ran; it is moved there otherwise)."""
         c = self.collision
+        assert c is not None, "only with collision rows"
         if problem is None:
             self.robot.update(q)
         count = c.update(self.dt)

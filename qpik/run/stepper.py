@@ -22,7 +22,7 @@ from qpik.record.results import Results
 from qpik.record.steplog import StepLog
 from qpik.reference import Reference
 from qpik.run.controller import Controller
-from qpik.run.plant import Plant
+from qpik.run.plant import Measurement, Plant
 from qpik.run.safety import SafetyFilter, SafetyRecord
 
 __all__ = ["Driver", "Stepper", "Tracking", "follow"]
@@ -34,8 +34,10 @@ _clock = time.perf_counter_ns
 class Driver(Protocol):
     """What turns a measurement into a joint velocity command, step by step."""
 
-    #: The controller whose law and resolver run this step (None when none does).
-    controller: Controller | None
+    @property
+    def controller(self) -> Controller | None:
+        """The controller whose law and resolver run this step (None when none does)."""
+        ...
 
     def reset(self) -> None:
         """Start a run at rest (the plant is not measured here: a measurement may cost a
@@ -105,7 +107,7 @@ class Stepper:
         self.safety = safety
         self.dt = plant.dt
         self.last_command: np.ndarray | None = None
-        self.measurement = None  # the last step's plant measurement
+        self.measurement: Measurement | None = None  # the last step's plant measurement
         #: The step the log's row 0 records (a service records in chunks).
         self.log_offset = 0
         self._no_error = np.zeros(6)
@@ -160,9 +162,10 @@ class Stepper:
         log.step_ns[k] = step_ns
         driver = self.driver
         problem = driver.problem()
-        if log.diagnostics is not None and problem is not None:
+        controller = driver.controller
+        if log.diagnostics is not None and problem is not None and controller is not None:
             # The resolver's own command (before the safety filter) against its closed form.
-            log.diagnostics.record(k, resolved, problem, driver.controller.resolver)
+            log.diagnostics.record(k, resolved, problem, controller.resolver)
         # The pose the arm really has: the robot as the law left it where the measurement
         # is exact and the law ran at it, else updated to the true joints.
         if problem is None or not self.plant.exact:

@@ -18,6 +18,7 @@ whole request, changing nothing, if a name is unknown; ``best_effort`` skips unk
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -122,8 +123,8 @@ class IKVelocityController:
         self.bumpless = float(bumpless)  # [s] time constant of the transfer offset
         self._k0 = 0
         self._t0 = 0.0
-        self._last = None
-        self._offset = None
+        self._last: np.ndarray | None = None
+        self._offset: np.ndarray | None = None
 
     def start(self, q: np.ndarray, qvel: np.ndarray, t: float) -> None:
         """Start the reference clock; ``qvel`` is the last command, which the first
@@ -147,6 +148,10 @@ class IKVelocityController:
         cmd = qd + self._offset * np.exp(-(t - self._t0) / self.bumpless)
         v = self.controller.robot.v_max
         return np.clip(cmd, -v, v)
+
+
+#: A controller the manager switches between.
+SwitchedController = JointTrajectoryController | IKVelocityController
 
 
 @dataclass(frozen=True)
@@ -181,10 +186,12 @@ class ControllerManager:
     #: No resolver diagnostics while switching (the IK controller runs only part time).
     controller = None
 
-    def __init__(self, controllers: list, requests: list[SwitchRequest]) -> None:
+    def __init__(
+        self, controllers: Sequence[SwitchedController], requests: list[SwitchRequest]
+    ) -> None:
         self.controllers = {c.name: c for c in controllers}
         self.requests = sorted(requests, key=lambda r: r.at)
-        self.active = None
+        self.active: SwitchedController | None = None
         self.events: list[SwitchEvent] = []
         self.active_log: list[int] = []
         self._next = 0

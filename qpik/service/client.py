@@ -194,9 +194,9 @@ class Client:
         for name, value in (("quat", quat), ("euler_zyx", euler_zyx)):
             if value is not None:
                 payload[name] = _list(value)
-        for name, value in (("duration", duration), ("speed", speed), ("profile", profile)):
-            if value is not None:
-                payload[name] = value
+        for name, option in (("duration", duration), ("speed", speed), ("profile", profile)):
+            if option is not None:
+                payload[name] = option
         return self._goal("move", payload, wait, timeout)
 
     def servo(

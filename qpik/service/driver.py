@@ -245,7 +245,7 @@ class ServiceDriver:
             case m.Track(goal, ref, mode, None):
                 self._start_goal(goal)
                 self._track(ref, k, t, mode)
-            case m.Track(goal, ref, _, q_start):  # move to the path's start first
+            case m.Track(goal, ref, _, q_start) if q_start is not None:  # its start first
                 self._start_goal(goal)
                 self._pending_ref = ref
                 self._start_joints(q, t, q_start, None, mode="joints")
@@ -350,7 +350,8 @@ class ServiceDriver:
                 self._end_goal("reached", error=(err, 0.0))
             else:
                 self._end_goal("failed", f"not reached: max joint error {err:.3g} rad")
-            self._jtc.target = self._jtc.target.copy()  # keeps holding the goal
+            if self._jtc.target is not None:
+                self._jtc.target = self._jtc.target.copy()  # keeps holding the goal
 
     def _track(self, ref: Reference, k: int, t: float, mode: str) -> None:
         self._ref, self._k0 = ref, k
@@ -374,8 +375,9 @@ class ServiceDriver:
             if sample is None:
                 return self._decelerate(q, t)
         else:
-            i = min(k - self._k0, len(self._ref) - 1)
-            sample = self._ref.sample(i)
+            ref = self._ref
+            assert ref is not None  # a path mode tracks one
+            sample = ref.sample(min(k - self._k0, len(ref) - 1))
         qd = c.step(q, sample)
         self._ran_ik = True
         if self._offset is not None:

@@ -45,9 +45,11 @@ class _Child:
             [sys.executable, "-m", "qpik.service.gripper", address],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1,
         )  # fmt: skip
+        assert self.proc.stdin is not None and self.proc.stdout is not None  # both are pipes
+        self.stdin, self.stdout = self.proc.stdin, self.proc.stdout
         with selectors.DefaultSelector() as sel:
-            sel.register(self.proc.stdout, selectors.EVENT_READ)
-            line = self.proc.stdout.readline() if sel.select(START_S) else ""
+            sel.register(self.stdout, selectors.EVENT_READ)
+            line = self.stdout.readline() if sel.select(START_S) else ""
         reply = json.loads(line) if line.strip().startswith("{") else {}
         if "ready" not in reply:
             self.close()
@@ -56,21 +58,21 @@ class _Child:
 
     def send(self, msg: dict) -> None:
         try:
-            self.proc.stdin.write(json.dumps(msg) + "\n")
-            self.proc.stdin.flush()
+            self.stdin.write(json.dumps(msg) + "\n")
+            self.stdin.flush()
         except (BrokenPipeError, OSError, ValueError):
             raise QpikError("gripper: its process has ended") from None
 
     def close(self) -> None:
         with contextlib.suppress(OSError, ValueError):
-            self.proc.stdin.close()
+            self.stdin.close()
         try:
             self.proc.wait(2.0)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
         with contextlib.suppress(OSError, ValueError):
-            self.proc.stdout.close()
+            self.stdout.close()
 
 
 class GripperLink:
@@ -92,7 +94,7 @@ class GripperLink:
         self._reader.start()
 
     def _read(self) -> None:
-        for line in self._worker.proc.stdout:
+        for line in self._worker.stdout:
             try:
                 msg = json.loads(line)
             except ValueError:

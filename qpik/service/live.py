@@ -98,7 +98,7 @@ class LiveRerun:
     ) -> None:  # fmt: skip
         import rerun as rr
 
-        from qpik.sinks.rerun import _geom_archetype, _xyzw
+        from qpik.sinks.rerun import _geom_archetype, _geom_pose, _xyzw
 
         self._rr, self._xyzw = rr, _xyzw
         self.robot, self.name = robot, name
@@ -125,7 +125,7 @@ class LiveRerun:
                     continue
                 rec.log(
                     f"{path}/geom_{g}",
-                    rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])),
+                    _geom_pose(model, g),
                     static=True,
                 )  # fmt: skip
                 rec.log(f"{path}/geom_{g}", arch, static=True)

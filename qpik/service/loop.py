@@ -42,6 +42,7 @@ from qpik.build import build_collision, build_controller, build_law, build_resol
 from qpik.config import TaskConfig
 from qpik.errors import QpikError, RobotError
 from qpik.reference import Reference
+from qpik.resolvers.qp import QPResolver
 from qpik.run.controller import Controller
 from qpik.run.plant import PlantBase
 from qpik.run.stepper import Stepper
@@ -128,6 +129,7 @@ class Loop:
         if rc.interface == "franka":  # connected in main(), before the loop starts
             from qpik.run.franka import FrankaPlant
 
+            assert rc.address is not None  # the schema asks for it with interface franka
             return FrankaPlant(self.robot, rc.address, self.dt, rc.realtime)
         if rc.interface == "remote":
             from qpik.service.remote import RemotePlant
@@ -224,6 +226,8 @@ class Loop:
 
     def _advance_build(self) -> None:
         """The configure's next piece (after a step, see :meth:`_configure`)."""
+        if self._build is None:
+            return
         try:
             next(self._build)
         except StopIteration:
@@ -242,8 +246,9 @@ class Loop:
         if self.plant.remote:
             s["robot_max_gap_ms"] = self.plant.max_gap * 1e3
         if self.plant.paced:  # robot states, and those no command answered
-            s["robot_states"], s["robot_missed"] = self.plant.states, self.plant.missed
-            s["robot_command_peak"] = dict(self.plant.peak)  # of each limit
+            link = self.plant.link_status()
+            s["robot_states"], s["robot_missed"] = link["states"], link["missed"]
+            s["robot_command_peak"] = link["peak"]  # of each limit
         if self._failed:
             s["failed"] = self._failed
         m = self.stepper.measurement
@@ -386,6 +391,7 @@ class Loop:
         d, c, ring = self.driver, self._row_cols, self.ring
         row = ring.rows[k % ring.size]
         m = self.stepper.measurement
+        assert m is not None  # a row is written after its step
         row[c["k"]] = k
         row[c["t"]] = k * self.dt
         row[c["mode"]] = MODE_CODES.get(d.mode, 0)
@@ -405,7 +411,7 @@ class Loop:
             self._generation += 1
             self._send(messages.ControllerLabel(self._generation, d.controller.law.name, res.name))
         row[c["resolver"]] = self._generation  # which controller computed this step
-        if d.problem() is not None and hasattr(res, "n_active"):
+        if d.problem() is not None and isinstance(res, QPResolver):
             row[c["qp_status"]] = int(res.status)
             row[c["qp_n_active"]] = res.n_active
         else:
@@ -429,17 +435,7 @@ class Loop:
                 messages.RobotLink({"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale})
             )
         elif self.plant.paced and k % 100 == 0:  # a Franka: its states, those missed
-            p = self.plant
-            self._send(
-                messages.RobotLink(
-                    {
-                        "states": p.states,
-                        "missed": p.missed,
-                        "controlling": p.controlling,
-                        "peak": dict(p.peak),
-                    }
-                )
-            )
+            self._send(messages.RobotLink(self.plant.link_status()))
         header = ring.header
         header[H_LATE], header[H_OVERRUNS], header[H_SKIPPED] = (
             self.late,

@@ -77,6 +77,7 @@ class Channel:
         return self._read(n)
 
     def poll(self, timeout: float = 0.0) -> bool:
+        assert self.r is not None, "a channel with a read end"
         return bool(select.select([self.r], [], [], timeout)[0])
 
     def nonblocking(self) -> None:

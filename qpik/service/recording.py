@@ -13,6 +13,7 @@ import math
 import queue
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from qpik.reference import Reference
 from qpik.run.safety import SafetyRecord
 from qpik.service.ring import StepRing
 from qpik.sinks.files import json_safe, step_table
+
+if TYPE_CHECKING:
+    import rerun
 
 __all__ = ["RowRecorder", "check_folder", "loop_summary"]
 
@@ -109,7 +113,7 @@ class RowRecorder:
         self.rows_written = 0
         self.dropped = 0  # ring rows the service process could not read in time
         self._header_done = False
-        self._rec = None
+        self._rec: rerun.RecordingStream | None = None
         # Loop timing of every step seen (for summary.json), bounded.
         self._timing: list[np.ndarray] = []
         self._timing_rows = 0
@@ -252,12 +256,12 @@ class RowRecorder:
 
         from qpik.sinks.rerun import _log_run
 
-        first = self._rec is None
-        if first:
-            self._rec = rr.RecordingStream("qpik")
-            self._rec.save(self.folder / "run.rrd")
-        _log_run(self._rec, self.name, results, 0, False, False, offset=start, statics=first)
-        self._rec.flush()
+        rec, first = self._rec, self._rec is None
+        if rec is None:
+            rec = self._rec = rr.RecordingStream("qpik")
+            rec.save(self.folder / "run.rrd")
+        _log_run(rec, self.name, results, 0, False, False, offset=start, statics=first)
+        rec.flush()
 
     def _write_summary(self, final: dict) -> None:
         with self._timing_lock:

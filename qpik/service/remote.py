@@ -4,13 +4,18 @@ velocity commands on ``qpik/<name>/robot/command``. ``qpik robot-sim`` is such a
 
 from __future__ import annotations
 
+import subprocess
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from qpik.errors import QpikError
 from qpik.run.plant import Measurement, PlantBase
 from qpik.service.transport import key
+
+if TYPE_CHECKING:
+    from qpik.service.bridge import RobotLink
 
 __all__ = ["RemotePlant"]
 
@@ -36,8 +41,8 @@ class RemotePlant(PlantBase):
         self.n, self.dt, self.timeout = n, float(dt), float(timeout)
         self._q, self._qvel = np.zeros(n), np.zeros(n)
         self._measurement = Measurement(self._q, self._qvel, self._q)
-        self._link = None
-        self._bridge = None
+        self._link: RobotLink | None = None
+        self._bridge: subprocess.Popen[str] | None = None
 
     def connect(self, cfg: dict, name: str, wait: float = 10.0) -> None:  # [s]
         """Start the bridge (``cfg``: its endpoints and credentials, see
@@ -49,7 +54,6 @@ class RemotePlant(PlantBase):
         """
         import json
         import selectors
-        import subprocess
         import sys
 
         from qpik.service.bridge import RobotLink
@@ -59,6 +63,7 @@ class RemotePlant(PlantBase):
             [sys.executable, "-m", "qpik.service.bridge"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
         )  # fmt: skip
+        assert proc.stdin is not None and proc.stdout is not None  # both are pipes
         proc.stdin.write(json.dumps({**cfg, "n": self.n, "link": link.name, "name": name,
                                      "period": self.dt}))  # fmt: skip
         proc.stdin.close()
@@ -98,20 +103,24 @@ class RemotePlant(PlantBase):
     def stale(self) -> bool:
         """Whether the robot has been silent for longer than the timeout (a state that
         came since the last step is taken first)."""
-        self._link.read_state(self._q, self._qvel)
-        return time.monotonic() - self._link.arrival > self.timeout
+        link = self._link
+        assert link is not None, "connect() first"
+        link.read_state(self._q, self._qvel)
+        return time.monotonic() - link.arrival > self.timeout
 
     def measure(self) -> Measurement:
-        self._link.read_state(self._q, self._qvel)
+        link = self._link
+        assert link is not None, "connect() first"
+        link.read_state(self._q, self._qvel)
         return self._measurement
 
     def apply(self, qd: np.ndarray, k: int) -> None:
-        self._link.write_command(k, self._link.seq, qd)
+        link = self._link
+        assert link is not None, "connect() first"
+        link.write_command(k, link.seq, qd)
 
     def close(self, timeout: float = 2.0) -> None:
         """Let the bridge send the last command and end (killed past ``timeout`` s)."""
-        import subprocess
-
         proc, link = self._bridge, self._link
         if link is not None:
             link.stop()
@@ -121,7 +130,8 @@ class RemotePlant(PlantBase):
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
-            proc.stdout.close()
+            if proc.stdout is not None:
+                proc.stdout.close()
         if link is not None:
             link.unlink()
             link.close()

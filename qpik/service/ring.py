@@ -80,7 +80,7 @@ def shared_block(nbytes: int, name: str | None = None) -> tuple[shared_memory.Sh
         from multiprocessing import resource_tracker
 
         with contextlib.suppress(Exception):
-            resource_tracker.unregister(shm._name, "shared_memory")
+            resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
     return shm, False
 
 

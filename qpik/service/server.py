@@ -184,7 +184,9 @@ class Service:
                 controller_of=self._formatter.controller_of,
                 pairs=lambda: (self._formatter.pairs, self._formatter.minimum_distance),
             )  # fmt: skip
-        every = max(1, round(1.0 / (self.cfg.telemetry_hz * self.dt)))
+        hz = self.cfg.telemetry_hz
+        assert hz is not None  # the spec sets it (qpik.service.spec)
+        every = max(1, round(1.0 / (hz * self.dt)))
         live = None
         if self.cfg.rerun != "off":
             from qpik.service.live import LiveRerun
@@ -247,11 +249,12 @@ class Service:
         """Decelerate to rest within the limits, publish the final state, write the
         recording, close. Returns whether the arm came to rest."""
         self._stopping = True
-        if self.running:
+        proc = self._loop_proc
+        if proc is not None and proc.poll() is None:
             with contextlib.suppress(OSError):
                 self._post(messages.Shutdown())
             try:
-                self._loop_proc.wait(timeout=timeout)
+                proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
                 self._kill_loop()
         pub = self._publisher_thread
@@ -307,7 +310,7 @@ class Service:
         with contextlib.suppress(Exception):  # the querier may be gone
             query.reply(query.key_expr, body)
 
-    def handle(self, kind: str, payload: bytes) -> dict:
+    def handle(self, kind: str, payload: bytes) -> dict | RawReply:
         """Validate one request and hand it to the loop; the reply.
 
         Raises:
@@ -317,6 +320,7 @@ class Service:
         msg = None if polled else api.parse_request(kind, payload)
         if kind == "status":
             pub = self._publisher_thread
+            assert pub is not None  # requests are served once the service has started
             if pub.latest is None:
                 pub.got_state.wait(2.0)
             if pub.latest is None:
@@ -343,6 +347,7 @@ class Service:
             return
         from qpik.service.gripper import GripperLink
 
+        assert rc.address is not None  # the schema asks for it with interface franka
         try:
             self._gripper = GripperLink(rc.address)
         except QpikError as exc:

@@ -73,7 +73,7 @@ def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
         header += [f"qm_{j}" for j in names]
         cols += [*results.physics.qvel.T, *results.physics.actuator_force.T]
         cols += [*results.physics.q_measured.T]
-        if results.physics.controllers is not None:
+        if results.physics.controllers is not None and results.physics.active is not None:
             header.append("controller")
             labels = [*results.physics.controllers, "none"]
             cols.append(np.array([labels[i] for i in results.physics.active]))

@@ -30,11 +30,15 @@ Rerun's ``[x, y, z, w]`` here and nowhere else.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from qpik.record.results import Results
+
+if TYPE_CHECKING:
+    import rerun
 
 __all__ = ["ELLIPSOID_SCALE", "write_recording"]
 
@@ -55,6 +59,14 @@ _RUN_COLORS = [
 def _xyzw(wxyz: np.ndarray) -> np.ndarray:
     """MuJoCo/qpik ``[w, x, y, z]`` -> Rerun ``[x, y, z, w]`` (stacks)."""
     return np.concatenate([wxyz[..., 1:], wxyz[..., :1]], axis=-1)
+
+
+def _geom_pose(model: mujoco.MjModel, g: int) -> rerun.Transform3D:
+    """Geom ``g``'s pose in its body (Rerun's quaternion is ``[x, y, z, w]``)."""
+    import rerun as rr
+
+    xyzw = _xyzw(model.geom_quat[g])
+    return rr.Transform3D(translation=model.geom_pos[g], quaternion=rr.Quaternion(xyzw=xyzw))
 
 
 def _mat_to_xyzw(R: np.ndarray) -> np.ndarray:
@@ -157,7 +169,7 @@ def _log_run(
             gpath = f"{path}/geom_{g}"
             rec.log(
                 gpath,
-                rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])),
+                _geom_pose(model, g),
                 static=True,
             )
             rec.log(gpath, arch, static=True)
@@ -197,12 +209,14 @@ def _log_collision(rec, label: str, results: Results, times, statics: bool) -> N
             path = f"{label}/obstacles/{ob.name}"
             rec.log(
                 path,
-                rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])),
+                _geom_pose(model, g),
                 static=True,
             )
             if arch is not None:
                 rec.log(path, arch, static=True)
     col = results.collision
+    if col is None:
+        return
     N = len(col.distance)
     below = col.distance < col.minimum_distance
     colors = np.where(below[:, None], [[230, 40, 40]], [[40, 160, 230]]).astype(np.uint8)
@@ -275,7 +289,7 @@ def _log_series(rec, label: str, results: Results, times, color) -> None:
         for i, joint in enumerate(results.robot.joint_names):
             series[f"physics/qv/{joint}"] = ph.qvel[:, i]
             series[f"physics/tau/{joint}"] = ph.actuator_force[:, i]
-        if ph.controllers is not None:
+        if ph.controllers is not None and ph.active is not None:
             series["physics/active_controller"] = ph.active.astype(float)
             for event in ph.events:
                 rec.set_time("step", sequence=event.step)

@@ -26,7 +26,11 @@ class Comparison:
     n_active: np.ndarray
     status: np.ndarray
     solve_us: np.ndarray
-    qd_closed_form: np.ndarray
+
+    @property
+    def qd_closed_form(self) -> np.ndarray:
+        """The closed form's command at each step (N, n) [rad/s]: each record's own."""
+        raise NotImplementedError
 
     @cached_property
     def names(self) -> np.ndarray:

@@ -224,7 +224,6 @@ class QPResolver(Resolver):
         """Buffers of the scaled QP over ``z = [x; alpha]``."""
         #: The law's feedforward v_ff (m,), set by the controller before each solve.
         self.feedforward = np.zeros(m)
-        self.wants_feedforward = True
         self._Hz = np.eye(n + 1)
         self._Hz[n, n] = self.scaling_curvature
         self._cz = np.zeros(n + 1)
@@ -233,11 +232,6 @@ class QPResolver(Resolver):
         self._bz = np.zeros(m)
         self._lbz, self._ubz = np.zeros(n + 1), np.ones(n + 1)
         self._Gz: np.ndarray | None = None
-
-    #: The controller hands the reference twist over only to a resolver that asks.
-    wants_feedforward = False
-    #: The feedforward scale of the last solve (1 without direction scaling).
-    last_alpha = 1.0
 
     # ----------------------------------------------------------- diagnostics
     @property
@@ -261,8 +255,8 @@ class QPResolver(Resolver):
             return self._failure_status
         if self.box.recovering:
             return QPStatus.RECOVERING
-        G = self._G
-        if G is not None and np.any(G @ self._qd >= self._h - self.active_tol):
+        G, h = self._G, self._h
+        if G is not None and h is not None and np.any(G @ self._qd >= h - self.active_tol):
             return QPStatus.COLLISION
         scaled = self._scaled and self.last_alpha < 1.0 - 1e-9
         return QPStatus.LIMITED if (self._relaxed or scaled or self.n_active) else QPStatus.OK

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from qpik.laws import Law
+from qpik.laws.base import Problem
 from qpik.model.frames import Frame
 from qpik.reference import Sample
 from qpik.stack.tasks.base import Task
@@ -39,7 +40,7 @@ class FrameTask(Task):
         self.target = target
         self.m = law.m
         self.row_weights = np.ones(self.m)
-        self.last_problem = None
+        self.last_problem: Problem | None = None
         self._error = np.zeros(6)
         # The error rows the task keeps (its law's mask): the norms measure those only.
         self._kept = np.ones(6) if law.mask is None else np.asarray(law.mask, dtype=float)
