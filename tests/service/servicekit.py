@@ -142,6 +142,16 @@ def wait_until(predicate, timeout: float, step: float = 0.02):
     raise AssertionError(f"not within {timeout:g} s")
 
 
+def wait_loop(arm, seconds: float, timeout: float | None = None) -> dict:
+    """Let the service's loop run ``seconds`` [s] of its own time (its state's ``t``, k dt)
+    from now, and return the state then. A test that must let the arm move for a while
+    reads the loop's clock, not the wall clock: a loaded machine runs the loop late.
+    Bounded by ``timeout`` [s] of wall clock (10 s plus 5x ``seconds`` unless given)."""
+    t0 = arm.status()["t"]
+    bound = 10.0 + 5.0 * seconds if timeout is None else timeout
+    return wait_until(lambda: (s := arm.status())["t"] >= t0 + seconds and s, bound)
+
+
 def descendants(pid: int) -> dict[int, str]:
     """The processes below ``pid`` (children, theirs, ...) and their command lines, from
     Linux /proc."""

@@ -8,7 +8,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
 import pytest
@@ -82,11 +81,12 @@ def test_a_client_killed_mid_stream_halts_the_arm(launch, clients, tmp_path):
         wait_until(lambda: arm.status()["mode"] == "twist", 10.0)
         streamer.kill()
         streamer.wait(timeout=10)
-        killed = time.monotonic()
+        killed = arm.status()["t"]  # [s] the loop's clock, after the kill
         state = wait_until(
-            lambda: (s := arm.status())["mode"] == "hold" and not np.any(s["qd"]) and s, 3.0
+            lambda: (s := arm.status())["mode"] == "hold" and not np.any(s["qd"]) and s, 10.0
         )
-        assert time.monotonic() - killed < 1.0
+        # The twist timeout (0.1 s) and the deceleration, on the loop's own clock.
+        assert state["t"] - killed < 1.0
         assert "silent" in state["reason"]
     finally:
         if streamer.poll() is None:

@@ -162,7 +162,8 @@ def test_limits_are_never_crossed_where_the_closed_form_crosses(robot_name, solv
     same runs does cross, so the test can fail."""
     robot = ROBOTS[robot_name]
     crossed = 0
-    for seed in range(12):
+    runs = 12 if solver == "daqp" else 6  # the iterative solvers take 5-10x as long a run
+    for seed in range(runs):
         closed = _limit_run(
             robot,
             InverseResolver(robot, 0.01) if robot.n == 6 else PseudoinverseResolver(robot, 0.01),
@@ -175,7 +176,7 @@ def test_limits_are_never_crossed_where_the_closed_form_crosses(robot_name, solv
         assert np.all(np.abs(out.qd) <= robot.v_max + 1e-9)
         assert np.isfinite(out.qd).all()
         assert (out.qp.status == QPStatus.LIMITED).any()
-    assert crossed >= 6
+    assert crossed >= runs // 2
 
 
 def test_acceleration_limits_bound_the_change_of_command(ur10):

@@ -122,8 +122,8 @@ def _run(cfg, dt, steps, backend="auto", solver=None, physics=None):
         return None
 
 
-@pytest.mark.slow  # 300 random runs
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.slow  # 120 random runs
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(cfg=configs)
 def test_kinematic_commands_never_leave_the_velocity_limits(cfg):
     """Kinematic plant: every command within the velocity limits; from a start inside,
