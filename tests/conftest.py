@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import settings
-from robotkit import make_robot, random_q  # noqa: F401 (tests import them from here)
+from robotkit import make_robot
 
 from qpik import Robot
 

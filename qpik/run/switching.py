@@ -18,6 +18,7 @@ whole request, changing nothing, if a name is unknown; ``best_effort`` skips unk
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -31,6 +32,7 @@ __all__ = [
     "CONTROLLER_KINDS",
     "IK",
     "JOINT_TRAJECTORY",
+    "BumplessBlend",
     "ControllerManager",
     "IKVelocityController",
     "JointTrajectoryController",
@@ -44,6 +46,59 @@ __all__ = [
 IK = "ik"
 JOINT_TRAJECTORY = "joint_trajectory"
 CONTROLLER_KINDS = (IK, JOINT_TRAJECTORY)
+
+
+class BumplessBlend:
+    """The bumpless transfer into a controller that starts while the arm moves, written
+    once for the switching script (:class:`IKVelocityController`) and the service's
+    driver (:class:`~qpik.service.driver.ServiceDriver`).
+
+    At the start the offset is the last command sent, ``last``; at the first step the new
+    controller's command ``qd_0`` is taken from it, so that the first command sent is
+    ``last`` itself; after that ``q_dot = q_dot_new + (last - qd_0) exp(-(t - t0) / tau)``.
+    From rest (``last`` all zero) or with ``tau <= 0`` there is nothing to blend: the new
+    controller starts as a run from rest does. Once the decay is under 1e-12 the offset is
+    dropped.
+
+    Args:
+        n: Number of joints.
+    """
+
+    #: The decay under which the offset is dropped (its share is rounding by then).
+    CUTOFF = 1e-12
+
+    def __init__(self, n: int) -> None:
+        self.offset = np.zeros(n)  # [rad/s] last - qd_0
+        self.active = False
+        self._pending = False
+        self._t0 = 0.0
+        self._tau = 0.0
+
+    def start(self, last: np.ndarray, t: float, tau: float) -> None:
+        """Blend out of ``last`` [rad/s] from time ``t`` [s] with time constant ``tau`` [s]."""
+        self._t0, self._tau = float(t), float(tau)
+        self.active = self._tau > 0 and bool(np.any(last))
+        if self.active:
+            self.offset[:] = last
+            self._pending = True
+
+    def stop(self) -> None:
+        """No blend (the next controller starts on its own)."""
+        self.active = False
+
+    def __call__(self, qd: np.ndarray, t: float) -> np.ndarray:
+        """The command at time ``t`` [s] for the new controller's ``qd`` [rad/s] (``qd``
+        itself when nothing is blended, else a new array)."""
+        if not self.active:
+            return qd
+        if self._pending:  # the first step: old minus new
+            self.offset -= qd
+            self._pending = False
+        decay = math.exp(-(t - self._t0) / self._tau)
+        if decay < self.CUTOFF:
+            self.active = False
+            return qd
+        return qd + self.offset * decay
 
 
 class JointTrajectoryController:
@@ -122,18 +177,14 @@ class IKVelocityController:
         self.reference = reference
         self.bumpless = float(bumpless)  # [s] time constant of the transfer offset
         self._k0 = 0
-        self._t0 = 0.0
-        self._last: np.ndarray | None = None
-        self._offset: np.ndarray | None = None
+        self._blend = BumplessBlend(controller.robot.n)
 
     def start(self, q: np.ndarray, qvel: np.ndarray, t: float) -> None:
         """Start the reference clock; ``qvel`` is the last command, which the first
         commands blend out of (bumpless transfer: the difference decays with time constant
         ``bumpless``)."""
         self._k0 = round(t / self.reference.dt)
-        self._t0 = t
-        self._last = qvel.copy()
-        self._offset = None
+        self._blend.start(qvel, t, self.bumpless)
         self.controller.reset(qvel)
 
     def sample_index(self, k: int) -> int:
@@ -141,13 +192,10 @@ class IKVelocityController:
 
     def step(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
         qd = self.controller.step(q, self.reference.sample(self.sample_index(k)))
-        if self.bumpless <= 0 or self._last is None:
+        if self.bumpless <= 0:
             return qd
-        if self._offset is None:
-            self._offset = self._last - qd
-        cmd = qd + self._offset * np.exp(-(t - self._t0) / self.bumpless)
-        v = self.controller.robot.v_max
-        return np.clip(cmd, -v, v)
+        v = self.controller.robot.v_max  # the transfer's command, within the limits
+        return np.clip(self._blend(qd, t), -v, v)
 
 
 #: A controller the manager switches between.

@@ -43,7 +43,7 @@ from qpik.model.robot import Robot
 from qpik.model.rotations import quat_angle
 from qpik.reference import Reference, Target
 from qpik.run.controller import Controller
-from qpik.run.switching import IK, JOINT_TRAJECTORY, JointTrajectoryController
+from qpik.run.switching import IK, JOINT_TRAJECTORY, BumplessBlend, JointTrajectoryController
 from qpik.service import messages as m
 from qpik.service._kernels import advance_twist_target, guard_command
 
@@ -130,8 +130,7 @@ class ServiceDriver:
         self._twist_seen = 0.0  # [s] self.now at the last twist
         self.twist_latency: list[float] = []  # [s] send to first use, bounded
         self._twist_stamp: float | None = None
-        self._offset: np.ndarray | None = None  # bumpless transfer offset
-        self._t0 = 0.0
+        self._blend = BumplessBlend(n)  # the transfer between controllers
         self._tau = 0.05  # [s]
         self._ran_ik = False
         self.stale = False
@@ -362,11 +361,9 @@ class ServiceDriver:
         if self.mode not in IK_MODES:
             self.controller.reset(self.last)
         self.mode, self.reason = mode, ""
-        self._t0 = t
         self._tau = self._tau if tau is None else tau
         # Bumpless only out of motion: from rest the law starts as a batch run does.
-        self._offset = None if not self.last.any() else self.last.copy()
-        self._offset_pending = self._offset is not None
+        self._blend.start(self.last, t, self._tau)
 
     def _ik(self, q: np.ndarray, k: int, t: float) -> np.ndarray:
         c = self.controller
@@ -378,17 +375,8 @@ class ServiceDriver:
             ref = self._ref
             assert ref is not None  # a path mode tracks one
             sample = ref.sample(min(k - self._k0, len(ref) - 1))
-        qd = c.step(q, sample)
+        qd = self._blend(c.step(q, sample), t)
         self._ran_ik = True
-        if self._offset is not None:
-            if self._offset_pending:  # the first step: old minus new
-                self._offset -= qd
-                self._offset_pending = False
-            decay = math.exp(-(t - self._t0) / self._tau) if self._tau > 0 else 0.0
-            if decay < 1e-6:
-                self._offset = None
-            else:
-                qd = qd + self._offset * decay
         if self.mode != "twist" and t >= self._t_end:
             self._check_goal(sample, t)
         return qd

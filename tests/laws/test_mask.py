@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_robot, random_q
+from robotkit import make_robot, random_q
 
 from qpik import LAWS, ConfigError, Gains, PseudoinverseResolver, QPResolver, load_task
 from qpik.reference import Sample

@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from conftest import make_robot, random_q
+from robotkit import make_robot, random_q
 
 from qpik.errors import ConfigError
 from qpik.model.collision import RECOVERY_SPEED, DistanceRows, Obstacle, PairSet, robot_geoms

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import random_q
+from robotkit import random_q
 
 from qpik import ConditionNumber, ConfigError, JointCentering, Manipulability, load_task
 from qpik.model.robot import condition_number, manipulability

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import make_robot, random_q
 from published_kinematics import (
     SAWYER_DH,
     SAWYER_LIMITS,
@@ -16,6 +15,7 @@ from published_kinematics import (
     dh_chain,
     sawyer_urdf_chain,
 )
+from robotkit import make_robot, random_q
 
 from qpik import Robot, RobotModelError
 from qpik.model.rotations import eul2quat, quat2eul, quat2mat, quat_conj, quat_log, quat_mul

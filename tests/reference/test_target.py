@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_robot
+from robotkit import make_robot
 
 from qpik import LAWS, Controller, Gains, QPResolver, Sample, Target
 from qpik.model.rotations import eul2quat, quat2mat

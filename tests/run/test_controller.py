@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_robot
+from robotkit import make_robot
 
 import qpik
 from qpik import LAWS, Controller, Gains, QPResolver, Sample, Target

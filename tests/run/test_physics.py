@@ -6,7 +6,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from conftest import make_robot, random_q
+from robotkit import make_robot, random_q
 from typer.testing import CliRunner
 
 from qpik import ConfigError, load_task

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import make_robot
+from robotkit import make_robot
 from typer.testing import CliRunner
 
 from qpik import ConfigError, load_task

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_robot
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from robotkit import make_robot
 
 from qpik import LAWS, Controller, Gains, Problem, Reference, follow
 from qpik.model.collision import DistanceRows, Obstacle, PairSet

@@ -7,9 +7,9 @@ import re
 
 import numpy as np
 import pytest
-from conftest import make_robot, random_q
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from robotkit import make_robot, random_q
 
 from qpik import (
     LAWS,

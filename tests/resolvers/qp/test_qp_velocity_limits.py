@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_robot
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from robotkit import make_robot
 
 from qpik import (
     LAWS,
