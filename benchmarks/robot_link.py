@@ -5,8 +5,8 @@
 each step checks the robot's silence, takes its newest joint state and hands off a joint
 velocity command:
 
-* ``bridge``: through :class:`qpik.service.remote.RemotePlant`, which reads and writes a
-  shared block that the bridge process (``qpik/service/bridge.py``) serves over Zenoh;
+* ``bridge``: through :class:`qpik.service.robot.remote.RemotePlant`, which reads and writes a
+  shared block that the bridge process (``qpik/service/robot/bridge.py``) serves over Zenoh;
 * ``inline``: a Zenoh session in the loop's own process, a ring channel of one for the
   state and a publisher ``put`` for the command (what the loop did before the bridge).
 
@@ -55,7 +55,7 @@ class _Inline:
     def __init__(self, port: int, n: int) -> None:
         import zenoh
 
-        from qpik.service.transport import key, open_session, pack_command, unpack
+        from qpik.service.wire.transport import key, open_session, pack_command, unpack
 
         self.session = open_session(["tcp/127.0.0.1:0"], [f"tcp/127.0.0.1:{port}"])
         self.sub = self.session.declare_subscriber(
@@ -96,7 +96,7 @@ def main() -> None:
     pin = cpus[-1] if len(cpus) > 1 else None
     try:
         time.sleep(3.0)  # the robot up
-        from qpik.service.remote import RemotePlant
+        from qpik.service.robot.remote import RemotePlant
 
         if pin is not None:  # Zenoh's threads, the bridge: off the loop's CPU
             os.sched_setaffinity(0, set(cpus) - {pin})

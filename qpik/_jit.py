@@ -5,7 +5,7 @@ nanoseconds of arithmetic, so a control step's time is set by how many calls it 
 not by what they compute. A kernel replaces a run of numpy calls by one call into machine
 code compiled by numba (about 0.2 us of dispatch plus the arithmetic). Kernels live
 beside their users (``laws/_kernels.py``, ``resolvers/_kernels.py``,
-``resolvers/qp/_kernels.py``, ``model/_kernels.py``, ``service/_kernels.py``,
+``resolvers/qp/_kernels.py``, ``model/_kernels.py``, ``service/loop/_kernels.py``,
 ``stack/_kernels.py``) and write into caller-owned buffers.
 
 :func:`kernel` compiles with ``cache=True`` (next to the source, or in the user's cache

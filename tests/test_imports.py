@@ -26,7 +26,7 @@ def _loaded(code: str) -> list[str]:
     [
         "from qpik.client import Client, GoalFailed, RequestError, ServiceUnavailable",
         "import qpik",
-        "import qpik.service.transport, qpik.errors",
+        "import qpik.service.wire.transport, qpik.errors",
     ],
 )
 def test_a_client_script_loads_no_controller(code):

@@ -452,7 +452,7 @@ def test_advance_twist_target_is_the_numpy_target(rng, trial):
     orientation lead held or not, no rotation at all) equals the numpy and scipy
     expressions it replaces, to 1e-12, and a tool twist is rotated into the world frame."""
     from qpik.model.rotations import quat2mat
-    from qpik.service._kernels import advance_twist_target
+    from qpik.service.loop._kernels import advance_twist_target
 
     tool, still = trial % 2 == 0, trial % 5 == 0
     q_t = _unit(rng, 4)
@@ -482,7 +482,7 @@ def test_guard_command_is_the_numpy_clip(rng, trial):
     """The last guard equals np.clip of the command to the velocity limits and the one-step
     position margin, joints inside and outside their range; a non-finite command (NaN,
     inf) is all zero and reported."""
-    from qpik.service._kernels import guard_command
+    from qpik.service.loop._kernels import guard_command
 
     n = 6 + trial % 2
     q_min, q_max = -rng.uniform(0.5, 3, n), rng.uniform(0.5, 3, n)

@@ -332,8 +332,8 @@ def _query_reference(seconds: float, low_latency: bool) -> dict:
     """The bare Zenoh query's row (its queryable in a process of its own)."""
     import zenoh
 
-    from qpik.service.server import hold_cpu_latency
-    from qpik.service.transport import open_session
+    from qpik.service.server.service import hold_cpu_latency
+    from qpik.service.wire.transport import open_session
 
     port = _free_port()
     held = hold_cpu_latency(0) if low_latency else None

@@ -115,8 +115,8 @@ def schema(
 ) -> None:
     """Print the task config's JSON schema (for editors), every field described."""
     if service:
-        from qpik.service import api
-        from qpik.service.docs import service_markdown
+        from qpik.service.wire import api
+        from qpik.service.wire.docs import service_markdown
 
         if markdown:
             sys.stdout.write(service_markdown())

@@ -151,7 +151,7 @@ def serve(
     recording written; exit code 0."""
     if plant is not None and plant not in ("kinematic", "physics", "remote", "franka"):
         fail(f"--plant: kinematic, physics, remote or franka, got {plant!r}")
-    from qpik.service.prestart import LoopStart
+    from qpik.service.server.prestart import LoopStart
 
     early = LoopStart()  # its imports overlap this process's (killed if nothing starts)
     try:
@@ -194,7 +194,7 @@ def _start_service(
 ):  # fmt: skip
     """The service of ``qpik serve``'s flags, started with the loop process ``early``;
     a bad flag or file is one error line (exit 2)."""
-    from qpik.service.server import Service
+    from qpik.service.server.service import Service
     from qpik.service.spec import load_service
 
     try:
@@ -236,7 +236,7 @@ Timeout = Annotated[float, typer.Option(help="[s] how long to wait for a reply."
 
 
 def _client(service, connect, user, password, timeout):
-    from qpik.service.client import Client
+    from qpik.service.wire.client import Client
 
     try:
         return Client(service, connect or ["tcp/127.0.0.1:7447"], user, password, timeout)
@@ -475,7 +475,7 @@ def client_watch(
     password: Password = None, json_: Json = False,
 ) -> None:  # fmt: skip
     """Print the state stream (one line per state); exit 1 if no state came."""
-    from qpik.service.transport import check_seconds
+    from qpik.service.wire.transport import check_seconds
 
     try:
         seconds = check_seconds("--seconds", seconds)
@@ -534,7 +534,7 @@ def robot_sim(
 ) -> None:
     """A simulated robot (MuJoCo) on the network, for a service with --plant remote:
     publishes its joint state, applies the service's velocity commands, until a signal."""
-    from qpik.service.robot_sim import RobotSim
+    from qpik.service.robot.sim import RobotSim
     from qpik.service.spec import load_service
 
     overrides: dict[str, Any] = {"simulation.type": "physics"}
@@ -577,7 +577,7 @@ def router(
 ) -> None:
     """A Zenoh router (for services, robots and clients on several machines): listens on
     --listen (default tcp/127.0.0.1:7446) until a signal."""
-    from qpik.service.transport import open_session
+    from qpik.service.wire.transport import open_session
 
     if (user is None) != (password is None):
         fail("--user and --password go together")

@@ -51,7 +51,7 @@ CONTROLLER_KINDS = (IK, JOINT_TRAJECTORY)
 class BumplessBlend:
     """The bumpless transfer into a controller that starts while the arm moves, written
     once for the switching script (:class:`IKVelocityController`) and the service's
-    driver (:class:`~qpik.service.driver.ServiceDriver`).
+    driver (:class:`~qpik.service.loop.driver.ServiceDriver`).
 
     At the start the offset is the last command sent, ``last``; at the first step the new
     controller's command ``qd_0`` is taken from it, so that the first command sent is

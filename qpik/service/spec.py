@@ -15,7 +15,7 @@ from qpik.config import TaskConfig, parse_task_config, read_task_dict, set_dotte
 from qpik.errors import ConfigError
 from qpik.model.robot import Robot
 from qpik.paths import data_dir, shipped_file
-from qpik.service.api import ServiceConfig
+from qpik.service.wire.api import ServiceConfig
 
 __all__ = [
     "DEFAULT_SERVICE",

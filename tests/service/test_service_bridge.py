@@ -1,4 +1,4 @@
-"""The remote robot's link between the loop and the bridge process (service/bridge.py):
+"""The remote robot's link between the loop and the bridge process (service/robot/bridge.py):
 the shared block read and written from two attachments, as the two processes do."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qpik.service.bridge import RobotLink
+from qpik.service.robot.bridge import RobotLink
 
 
 @pytest.fixture
@@ -85,7 +85,7 @@ def test_a_bridge_that_does_not_start_in_time_says_it_timed_out(monkeypatch):
     """The bridge process waits on its readiness line, with a bound: past it, one line
     that says it timed out and how long it waited, and no bridge process left."""
     from qpik.errors import QpikError
-    from qpik.service import remote
+    from qpik.service.robot import remote
 
     monkeypatch.setattr(remote, "BRIDGE_START_S", 0.001)  # [s] less than its imports take
     plant = remote.RemotePlant(6, 0.001)
@@ -95,4 +95,4 @@ def test_a_bridge_that_does_not_start_in_time_says_it_timed_out(monkeypatch):
 
     from servicekit import descendants
 
-    assert not [c for c in descendants(os.getpid()).values() if "qpik.service.bridge" in c]
+    assert not [c for c in descendants(os.getpid()).values() if "qpik.service.robot.bridge" in c]

@@ -11,12 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from qpik.errors import ConfigError
-from qpik.service import api
-from qpik.service import messages as m
-from qpik.service.driver import ServiceDriver
-from qpik.service.loop import Loop
-from qpik.service.ring import StepRing
+from qpik.service.loop.driver import ServiceDriver
+from qpik.service.loop.process import Loop
 from qpik.service.spec import load_service
+from qpik.service.wire import api
+from qpik.service.wire import messages as m
+from qpik.service.wire.ring import StepRing
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -137,7 +137,7 @@ def test_a_configure_is_built_in_pieces_and_the_requests_after_it_wait(service):
 def test_the_state_has_the_documented_fields(service):
     """A published state carries exactly the fields of api.StateMsg (the documented state
     cannot drift from the code)."""
-    from qpik.service.publisher import StateFormatter
+    from qpik.service.server.publisher import StateFormatter
 
     st = service.stepper
     st.log, st.log_offset = service.ring.steplog(), 0
@@ -151,7 +151,7 @@ def test_the_state_has_the_documented_fields(service):
 
 def test_docs_service_md_is_the_generated_reference():
     """docs/service.md's reference section is `qpik schema --service --markdown`."""
-    from qpik.service.docs import service_markdown
+    from qpik.service.wire.docs import service_markdown
 
     text = (ROOT / "docs" / "service.md").read_text()
     marker = "<!-- generated: qpik schema --service --markdown -->\n"

@@ -1,4 +1,4 @@
-"""The remote robot's Zenoh link in a process of its own (``python -m qpik.service.bridge``,
+"""The remote robot's Zenoh link in a process of its own (``python -m qpik.service.robot.bridge``,
 started by the loop process for ``robot.interface: remote``), so that the loop makes no
 Zenoh call and no system call for the robot at all.
 
@@ -32,8 +32,8 @@ import time
 import numpy as np
 
 from qpik.errors import QpikError
-from qpik.service.ring import shared_block
-from qpik.service.transport import key, open_session, pack_command, unpack
+from qpik.service.wire.ring import shared_block
+from qpik.service.wire.transport import key, open_session, pack_command, unpack
 
 __all__ = ["MARGIN_NS", "POLL_NS", "RobotLink", "main"]
 
@@ -187,7 +187,7 @@ def serve_link(link: RobotLink, pub, period_ns: int, parent: int) -> int:
 
 
 def main() -> None:
-    """``python -m qpik.service.bridge``: its config as JSON on standard input (the
+    """``python -m qpik.service.robot.bridge``: its config as JSON on standard input (the
     block's name, joints, period, service name, Zenoh endpoints and credentials); prints
     ``ready`` or ``error: <one line>``."""
     import signal

@@ -2,7 +2,7 @@
 the controller, one step per period, nothing else.
 
 It owns its interpreter alone (no Zenoh session: a remote robot's link is the bridge
-process, :mod:`qpik.service.bridge`; no request parsing, no telemetry, no files), so
+process, :mod:`qpik.service.robot.bridge`; no request parsing, no telemetry, no files), so
 nothing competes with it for the GIL. Absolute deadlines ``t_k = t_0 + k T``: it sleeps
 until ``SPIN_NS`` before one and spins the rest
 (``service.spin``: the whole period); a step that starts more than ``T / 10`` after its
@@ -46,11 +46,11 @@ from qpik.resolvers.qp import QPResolver
 from qpik.run.controller import Controller
 from qpik.run.plant import PlantBase
 from qpik.run.stepper import Stepper
-from qpik.service import messages
-from qpik.service.driver import Goal, ServiceDriver
-from qpik.service.publisher import GOAL_STATUS, MODES, Channel
-from qpik.service.ring import HEADER, StepRing
+from qpik.service.loop.driver import Goal, ServiceDriver
+from qpik.service.server.publisher import GOAL_STATUS, MODES, Channel
 from qpik.service.spec import ServiceSpec
+from qpik.service.wire import messages
+from qpik.service.wire.ring import HEADER, StepRing
 
 __all__ = ["Loop", "main"]
 
@@ -132,7 +132,7 @@ class Loop:
             assert rc.address is not None  # the schema asks for it with interface franka
             return FrankaPlant(self.robot, rc.address, self.dt, rc.realtime)
         if rc.interface == "remote":
-            from qpik.service.remote import RemotePlant
+            from qpik.service.robot.remote import RemotePlant
 
             return RemotePlant(self.robot.n, self.dt, self.cfg.robot_timeout)
         sim = self.spec.task.simulation
@@ -168,7 +168,7 @@ class Loop:
             self.inbox.append(pickle.loads(frame))
 
     def post(self, msg: messages.Request) -> None:
-        """One validated request (see :meth:`qpik.service.server.Service.handle`)."""
+        """One validated request (see :meth:`qpik.service.server.service.Service.handle`)."""
         d = self.driver
         match msg:
             case messages.PoseGoal(goal_id, arrays):
@@ -531,7 +531,3 @@ def _connect_remote(loop: Loop, cfg: dict) -> None:
         },
         c.name,
     )
-
-
-if __name__ == "__main__":
-    main()

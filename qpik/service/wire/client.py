@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from qpik.errors import ConfigError, QpikError
-from qpik.service.transport import (
+from qpik.service.wire.transport import (
     DEFAULT_ENDPOINT,
     ServiceUnavailable,
     check_seconds,
@@ -368,6 +368,6 @@ class Client:
 
     def list_services(self, timeout: float = 1.0) -> list[str]:
         """The running services this client can reach."""
-        from qpik.service.server import find_services
+        from qpik.service.server.service import find_services
 
         return find_services(self.session, timeout)

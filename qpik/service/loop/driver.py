@@ -44,8 +44,8 @@ from qpik.model.rotations import quat_angle
 from qpik.reference import Reference, Target
 from qpik.run.controller import Controller
 from qpik.run.switching import IK, JOINT_TRAJECTORY, BumplessBlend, JointTrajectoryController
-from qpik.service import messages as m
-from qpik.service._kernels import advance_twist_target, guard_command
+from qpik.service.loop._kernels import advance_twist_target, guard_command
+from qpik.service.wire import messages as m
 
 __all__ = ["IK_MODES", "Goal", "ServiceDriver"]
 

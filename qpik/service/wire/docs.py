@@ -1,11 +1,11 @@
 """The generated part of ``docs/service.md`` (``qpik schema --service --markdown``): the
 service block, every request's payload and the state, from the models in
-:mod:`qpik.service.api`."""
+:mod:`qpik.service.wire.api`."""
 
 from __future__ import annotations
 
 from qpik.config import fields_markdown
-from qpik.service import api
+from qpik.service.wire import api
 
 __all__ = ["service_markdown"]
 

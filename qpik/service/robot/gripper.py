@@ -3,7 +3,7 @@
 
 libfranka's gripper calls block, holding Python's GIL, until the fingers stop (during a
 one-second move no other thread of the calling process ran: measured). So the hand is
-driven from a small child process (``python -m qpik.service.gripper ADDRESS``) that runs
+driven from a small child process (``python -m qpik.service.robot.gripper ADDRESS``) that runs
 one command at a time (move, grasp, homing) and, while idle, reads the hand's state every
 :data:`POLL_S`. It speaks JSON lines: commands on its standard input; ``ready`` or
 ``error`` at start, then ``state`` and ``done`` lines on its output. :class:`GripperLink`
@@ -42,7 +42,7 @@ class _Child:
 
     def __init__(self, address: str) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "qpik.service.gripper", address],
+            [sys.executable, "-m", "qpik.service.robot.gripper", address],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1,
         )  # fmt: skip
         assert self.proc.stdin is not None and self.proc.stdout is not None  # both are pipes
@@ -171,7 +171,7 @@ def _run(hand: Any, cmd: dict) -> tuple[bool, str | None]:
 
 
 def main() -> None:
-    """``python -m qpik.service.gripper ADDRESS`` (see the module doc)."""
+    """``python -m qpik.service.robot.gripper ADDRESS`` (see the module doc)."""
     address = sys.argv[1]
     try:
         import pylibfranka

@@ -3,10 +3,10 @@
 Three families, each read with ``match`` by the one object that handles it:
 
 * **requests**, service process -> loop process (pickled on the request pipe), validated
-  by :mod:`qpik.service.api` first: :class:`Hold`, :class:`Stop`, :class:`EStop`,
+  by :mod:`qpik.service.wire.api` first: :class:`Hold`, :class:`Stop`, :class:`EStop`,
   :class:`Resume`, :class:`Twist`, :class:`PoseGoal`, :class:`TaskGoal`,
   :class:`JointGoal`, :class:`Switch`, :class:`Configure`, :class:`Shutdown`;
-* **driver commands**, the loop to its :class:`~qpik.service.driver.ServiceDriver` (in the
+* **driver commands**, the loop to its :class:`~qpik.service.loop.driver.ServiceDriver` (in the
   loop process): the requests above that the driver acts on, with goals and references
   built (:class:`Track`, :class:`MoveJoints`, :class:`NewController`), and the loop's own
   findings (:class:`Stale`, :class:`RobotFault`, :class:`Overrun`);
@@ -157,7 +157,7 @@ class Track:
     """Follow ``reference`` (a :class:`~qpik.reference.Reference`) for ``goal`` in mode
     ``mode`` (pose or task), after a joint move to ``q_start`` [rad] if given."""
 
-    goal: Any  # qpik.service.driver.Goal
+    goal: Any  # qpik.service.loop.driver.Goal
     reference: Any
     mode: str
     q_start: np.ndarray | None = None
@@ -167,7 +167,7 @@ class Track:
 class MoveJoints:
     """The joint trajectory controller to ``q`` [rad] for ``goal``."""
 
-    goal: Any  # qpik.service.driver.Goal
+    goal: Any  # qpik.service.loop.driver.Goal
     q: np.ndarray
     duration: float | None
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from qpik.run.physics import PhysicsParams, PhysicsPlant
 from qpik.service.spec import ServiceSpec
-from qpik.service.transport import key, open_session, pack_state, unpack
+from qpik.service.wire.transport import key, open_session, pack_state, unpack
 
 __all__ = ["RobotSim"]
 

@@ -44,7 +44,7 @@ Velocity3 = Annotated[
 
 
 def _endpoint(value: str) -> str:
-    from qpik.service.transport import check_endpoint
+    from qpik.service.wire.transport import check_endpoint
 
     try:
         return check_endpoint("endpoint", value)
@@ -109,7 +109,7 @@ class ServiceConfig(StrictModel):
     @field_validator("rerun")
     @classmethod
     def _rerun(cls, v: str) -> str:
-        from qpik.service.live import check_mode
+        from qpik.service.server.live import check_mode
 
         try:
             return check_mode(v)

@@ -12,10 +12,10 @@ import numpy as np
 
 from qpik.errors import QpikError
 from qpik.run.plant import Measurement, PlantBase
-from qpik.service.transport import key
+from qpik.service.wire.transport import key
 
 if TYPE_CHECKING:
-    from qpik.service.bridge import RobotLink
+    from qpik.service.robot.bridge import RobotLink
 
 __all__ = ["RemotePlant"]
 
@@ -26,7 +26,7 @@ BRIDGE_START_S = 120.0
 
 class RemotePlant(PlantBase):
     """The plant whose state arrives over Zenoh, through the bridge process
-    (:mod:`qpik.service.bridge`): the loop reads and writes shared memory only.
+    (:mod:`qpik.service.robot.bridge`): the loop reads and writes shared memory only.
 
     Args:
         n: Joints. dt: Control period [s]. timeout: [s] no state for this long is
@@ -46,7 +46,7 @@ class RemotePlant(PlantBase):
 
     def connect(self, cfg: dict, name: str, wait: float = 10.0) -> None:  # [s]
         """Start the bridge (``cfg``: its endpoints and credentials, see
-        :func:`qpik.service.bridge.main`) and wait for the robot's first state.
+        :func:`qpik.service.robot.bridge.main`) and wait for the robot's first state.
 
         Raises:
             QpikError: The bridge cannot open its session, or no state within ``wait``
@@ -56,11 +56,11 @@ class RemotePlant(PlantBase):
         import selectors
         import sys
 
-        from qpik.service.bridge import RobotLink
+        from qpik.service.robot.bridge import RobotLink
 
         self._link = link = RobotLink(self.n)
         self._bridge = proc = subprocess.Popen(
-            [sys.executable, "-m", "qpik.service.bridge"],
+            [sys.executable, "-m", "qpik.service.robot.bridge"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
         )  # fmt: skip
         assert proc.stdin is not None and proc.stdout is not None  # both are pipes

@@ -22,7 +22,7 @@ from qpik.record.collision import CollisionRecord
 from qpik.record.results import Results
 from qpik.reference import Reference
 from qpik.run.safety import SafetyRecord
-from qpik.service.ring import StepRing
+from qpik.service.wire.ring import StepRing
 from qpik.sinks.files import json_safe, step_table
 
 if TYPE_CHECKING:
@@ -220,7 +220,7 @@ class RowRecorder:
         )
 
     def _write(self, rows: np.ndarray) -> None:
-        from qpik.service.publisher import MODES
+        from qpik.service.server.publisher import MODES
 
         results = self._results(rows)
         header, cols = step_table(results)

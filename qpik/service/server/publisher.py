@@ -1,4 +1,4 @@
-"""The service process's side of the step ring (:mod:`qpik.service.ring`): it formats the
+"""The service process's side of the step ring (:mod:`qpik.service.wire.ring`): it formats the
 state stream and feeds the recording from the rows the loop process writes, so that none
 of that work competes with the control loop for its interpreter.
 
@@ -29,9 +29,9 @@ import numpy as np
 from qpik.model.rotations import quat_angle
 from qpik.resolvers.qp.status import STATUS_NAMES
 from qpik.run.safety import SAFETY_NAMES
-from qpik.service import messages as m
-from qpik.service.ring import StepRing
-from qpik.service.transport import dumps
+from qpik.service.wire import messages as m
+from qpik.service.wire.ring import StepRing
+from qpik.service.wire.transport import dumps
 
 __all__ = ["GOAL_STATUS", "MODES", "Channel", "Publisher", "StateFormatter"]
 
@@ -140,7 +140,7 @@ class Channel:
 
 
 class StateFormatter:
-    """Ring rows to state dicts (the fields of :class:`qpik.service.api.StateMsg`)."""
+    """Ring rows to state dicts (the fields of :class:`qpik.service.wire.api.StateMsg`)."""
 
     def __init__(self, ring: StepRing, service: str, remote: bool) -> None:
         self.ring, self.service, self.remote = ring, service, remote
@@ -266,7 +266,7 @@ class Publisher(threading.Thread):
     Args:
         ring: The step ring. fmt: The formatter. events: The loop's message channel.
         every: A state every this many steps. publish: Called with each state's JSON.
-        recorder: A :class:`~qpik.service.recording.RowRecorder`, or None.
+        recorder: A :class:`~qpik.service.server.recording.RowRecorder`, or None.
         alive: Whether the loop process still runs.
     """
 
@@ -274,7 +274,7 @@ class Publisher(threading.Thread):
         self, ring, fmt, events, every, publish, recorder=None, alive=lambda: True, live=None
     ):
         super().__init__(name="qpik-publisher", daemon=True)
-        self.live = live  # a qpik.service.live.LiveRerun, or None
+        self.live = live  # a qpik.service.server.live.LiveRerun, or None
         self.ring, self.fmt, self.events = ring, fmt, events
         self.every, self.publish, self.recorder, self.alive = every, publish, recorder, alive
         self.summary: dict = {}

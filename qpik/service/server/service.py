@@ -2,9 +2,9 @@
 
 Two processes:
 
-* **the loop process** (:mod:`qpik.service.loop`) owns the stepper, the plant and the
+* **the loop process** (:mod:`qpik.service.loop.process`) owns the stepper, the plant and the
   controller and does nothing else: absolute deadlines, a step per period, every step
-  recorded into a shared-memory ring (:mod:`qpik.service.ring`).
+  recorded into a shared-memory ring (:mod:`qpik.service.wire.ring`).
 * **this process** holds the Zenoh session. Zenoh's callback threads validate each
   request (pydantic, then the checks that need kinematics: IK reachability, limits, on a
   robot model of their own, at the last recorded joints) and hand it to the loop as a
@@ -32,12 +32,12 @@ from qpik.errors import ConfigError, QpikError, StartError
 from qpik.model.rotations import eul2quat, quat_angle
 from qpik.reference import Reference, waypoint_reference
 from qpik.run.switching import CONTROLLER_KINDS
-from qpik.service import api, messages
-from qpik.service.driver import LATCHED, ORI_TOL, POSE_TOL, Goal
-from qpik.service.publisher import MODES, Channel, Publisher, StateFormatter
-from qpik.service.ring import StepRing
+from qpik.service.loop.driver import LATCHED, ORI_TOL, POSE_TOL, Goal
+from qpik.service.server.publisher import MODES, Channel, Publisher, StateFormatter
 from qpik.service.spec import ServiceSpec, build_controller
-from qpik.service.transport import ServiceUnavailable, dumps, key, open_session
+from qpik.service.wire import api, messages
+from qpik.service.wire.ring import StepRing
+from qpik.service.wire.transport import ServiceUnavailable, dumps, key, open_session
 
 __all__ = ["Service", "ServiceUnavailable", "find_services"]
 
@@ -59,7 +59,7 @@ class Service:
     """
 
     def __init__(self, spec: ServiceSpec, prestarted: Any = None) -> None:
-        #: A :class:`~qpik.service.prestart.LoopStart` begun before the controller loaded
+        #: A :class:`~qpik.service.server.prestart.LoopStart` begun before the controller loaded
         #: (``qpik serve`` starts one first), or None: the loop process starts in start().
         self.prestarted = prestarted
         self.spec = spec
@@ -74,7 +74,7 @@ class Service:
         self._goal_ids = 0
         self._data = spec.data  # the task fields configure edits (a copy per request)
         if self.cfg.record:
-            from qpik.service.recording import check_folder
+            from qpik.service.server.recording import check_folder
 
             check_folder(self.cfg.record)
         self.ring = StepRing(self.checker.n)
@@ -87,7 +87,7 @@ class Service:
         self._loop_proc: subprocess.Popen | None = None
         self._publisher_thread: Publisher | None = None
         self._stopping = False
-        self._gripper: Any = None  # a Franka's hand (qpik.service.gripper.GripperLink)
+        self._gripper: Any = None  # a Franka's hand (qpik.service.robot.gripper.GripperLink)
         self._gripper_error = "the service's robot has no gripper (robot.interface franka)"
 
     # -- set-up ---------------------------------------------------------------------------
@@ -105,7 +105,7 @@ class Service:
         auth = cfg.auth
         try:
             if cfg.rerun != "off":
-                from qpik.service.live import check_viewer
+                from qpik.service.server.live import check_viewer
 
                 check_viewer(cfg.rerun)  # before anything opens
             if cfg.low_latency:
@@ -150,7 +150,7 @@ class Service:
     def _start_loop(self) -> None:
         """The loop process (the one started early, :attr:`prestarted`, if given), and the
         publisher thread reading what it writes."""
-        from qpik.service.prestart import LoopStart
+        from qpik.service.server.prestart import LoopStart
 
         start = self.prestarted if self.prestarted is not None else LoopStart()
         self._loop_proc, w1, r2 = start.take()
@@ -176,7 +176,7 @@ class Service:
         )
         recorder = None
         if self.cfg.record:
-            from qpik.service.recording import RowRecorder
+            from qpik.service.server.recording import RowRecorder
 
             recorder = RowRecorder(
                 self.cfg.record, {**self.spec.data, "service": {"name": self.name}},
@@ -189,7 +189,7 @@ class Service:
         every = max(1, round(1.0 / (hz * self.dt)))
         live = None
         if self.cfg.rerun != "off":
-            from qpik.service.live import LiveRerun
+            from qpik.service.server.live import LiveRerun
 
             try:
                 live = LiveRerun(
@@ -345,7 +345,7 @@ class Service:
         rc = self.spec.task.robot
         if rc.interface != "franka":
             return
-        from qpik.service.gripper import GripperLink
+        from qpik.service.robot.gripper import GripperLink
 
         assert rc.address is not None  # the schema asks for it with interface franka
         try:

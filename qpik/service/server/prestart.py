@@ -27,7 +27,8 @@ class LoopStart:
         r2, w2 = os.pipe()  # events: loop -> service
         try:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "qpik.service.loop", str(r1), str(w2)], pass_fds=(r1, w2)
+                [sys.executable, "-m", "qpik.service.loop", str(r1), str(w2)],
+                pass_fds=(r1, w2),
             )
         finally:
             os.close(r1)

@@ -1,0 +1,5 @@
+"""``python -m qpik.service.loop READ_FD WRITE_FD``: the service's loop process."""
+
+from qpik.service.loop.process import main
+
+main()
