@@ -1,0 +1,79 @@
+"""The robot, its base and tool frame (``robot:``), and the start (``start:``)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from qpik._schema import (
+    JointVector,
+    PositiveFloat,
+    Vec3,
+)
+from qpik.config.common import _Orientation, _Strict
+
+
+class BaseConfig(_Orientation):
+    """Pose of the robot's base (the chain's root body) in the world."""
+
+    position: Vec3 = [0.0, 0.0, 0.0]
+    """[m] base position in the world frame."""
+
+
+class FrameConfig(_Strict):
+    """An end-effector frame on a body, for models without a site (a URDF)."""
+
+    body: Annotated[str, Field(min_length=1)]
+    """The body the tool frame is fixed to."""
+    offset: Vec3 = [0.0, 0.0, 0.0]
+    """[m] the frame's position in the body's frame."""
+
+
+class RobotConfig(_Strict):
+    """The arm: a shipped robot or a model file, its end effector and base."""
+
+    model: str = "ur10"
+    """A shipped robot (ur10, sawyer, fr3, panda) or a path to an MJCF or URDF file (relative to the task file)."""
+    site: str | None = None
+    """The end-effector site (default: the shipped robot's)."""
+    frame: FrameConfig | None = None
+    """Instead of a site: a frame on a body (added to the model), e.g. for a URDF."""
+    base: BaseConfig = BaseConfig()
+    """Pose of the robot's base in the world."""
+    velocity_limits: list[PositiveFloat] | dict[str, PositiveFloat] | None = None
+    """[rad/s] joint velocity limits, one per joint or by joint name (default: the model's)."""
+    interface: Literal["embedded", "remote", "franka"] = "embedded"
+    """embedded (the simulation block's plant), remote (qpik serve: a robot over Zenoh) or franka (a Franka arm through libfranka, at address)."""
+    address: Annotated[str, Field(min_length=1)] | None = None
+    """robot.interface franka: the robot's (or franky-sim's) hostname or IP address."""
+    realtime: Literal["enforce", "ignore"] = "enforce"
+    """robot.interface franka: libfranka's RealtimeConfig; ignore on a kernel without real-time scheduling (a simulator, never a real arm)."""
+    packages: dict[Annotated[str, Field(min_length=1)], str] | None = None
+    """A URDF's ROS packages: NAME -> folder (relative to the task file) for package://NAME/... meshes, besides ROS_PACKAGE_PATH and the folders above the URDF."""
+
+    @model_validator(mode="after")
+    def _one_tool(self) -> RobotConfig:
+        if self.site is not None and self.frame is not None:
+            raise ValueError("give either site or frame, not both")
+        if self.interface == "franka" and self.address is None:
+            raise ValueError("interface franka needs robot.address (the robot's hostname or IP)")
+        if self.address is not None and self.interface != "franka":
+            raise ValueError("robot.address is for interface franka")
+        return self
+
+
+class StartConfig(_Strict):
+    """Start at ``q`` [rad], or at the IK solution of the first reference pose found
+    from ``ik_guess`` (which picks the arm's branch; default: the model's qpos0)."""
+
+    q: JointVector | None = None
+    """[rad] start exactly here (inside the limits)."""
+    ik_guess: JointVector | None = None
+    """[rad] start at the IK solution of the first reference pose found from here."""
+
+    @model_validator(mode="after")
+    def _one_start(self) -> StartConfig:
+        if self.q is not None and self.ik_guess is not None:
+            raise ValueError("give either q or ik_guess, not both")
+        return self

@@ -1,0 +1,180 @@
+"""Several tasks at once (``tasks:``, ``constraints:``; :mod:`qpik.stack`)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from qpik._schema import (
+    LARGE,
+    JointVector,
+    PositiveFloat,
+    Vec3,
+)
+from qpik.config.common import _Orientation, _Strict
+from qpik.config.control import GainConfig, LawConfig, LimitsConfig
+from qpik.names import (
+    ObjectiveName,
+)
+
+# -- several tasks at once (qpik.stack) ---------------------------------------------------
+
+Priority = Annotated[int, Field(ge=0, le=99)]
+TaskName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")]
+Mask6 = Annotated[list[Annotated[int, Field(ge=0, le=1)]], Field(min_length=6, max_length=6)]
+
+
+class TaskFrameConfig(_Strict):
+    """A frame of the robot: a site or a body (omitted: the robot's tool)."""
+
+    site: Annotated[str, Field(min_length=1)] | None = None
+    """A site of the model."""
+    body: Annotated[str, Field(min_length=1)] | None = None
+    """A body of the model (its frame's origin)."""
+
+    @model_validator(mode="after")
+    def _one(self) -> TaskFrameConfig:
+        if (self.site is None) == (self.body is None):
+            raise ValueError("give exactly one of site or body")
+        return self
+
+
+class PoseTargetConfig(_Orientation):
+    """A fixed pose: position [m], orientation (omitted: the frame's at the start)."""
+
+    position: Vec3 | None = None
+    """[m] (omitted: the frame's at the start)."""
+
+
+class _StackTask(_Strict):
+    name: TaskName
+    """The task's name (in the summary and the messages)."""
+    priority: Priority = 0
+    """Its level: 0 is the highest; a lower level acts in the optimal set of those above."""
+    weight: PositiveFloat = 1.0
+    """Its weight among the tasks of its level."""
+
+
+class FrameTaskConfig(_StackTask):
+    """A frame's pose, with a law's error representation, gains and mask."""
+
+    type: Literal["frame"]
+    """The task's kind: frame."""
+    frame: TaskFrameConfig | None = None
+    """The frame (omitted: the tool)."""
+    law: LawConfig | None = None
+    """The law on the frame (omitted: the task file's law:)."""
+    target: Literal["path", "start"] | PoseTargetConfig = "path"
+    """path: the task file's reference (the tool only); start: hold the start pose; or a fixed pose."""
+
+
+class RelativeFrameTaskConfig(_StackTask):
+    """Frame A held at a pose in frame B's coordinates (both may move)."""
+
+    type: Literal["relative_frame"]
+    """The task's kind: relative_frame."""
+    frame: TaskFrameConfig | None = None
+    """A (omitted: the tool)."""
+    relative_to: TaskFrameConfig | None = None
+    """B (omitted: the tool)."""
+    target: Literal["start"] | PoseTargetConfig = "start"
+    """A's pose in B: start (as at the start), or a pose (position [m], orientation)."""
+    gain: PositiveFloat | GainConfig = 10.0
+    """[1/s] K: one number or {position, orientation}."""
+    mask: Mask6 | None = None
+    """Rows to keep, [x, y, z, rx, ry, rz] in B's axes."""
+
+
+class PostureTaskConfig(_StackTask):
+    """Joint targets with per-joint weights."""
+
+    type: Literal["posture"]
+    """The task's kind: posture."""
+    target: Literal["home", "start"] | JointVector = "home"
+    """home (the model's qpos0), start, or one value per joint [rad]."""
+    gain: PositiveFloat = 1.0
+    """[1/s] K of v = K (q_t - q)."""
+    joint_weights: (
+        list[Annotated[float, Field(ge=0, le=LARGE)]]
+        | dict[str, Annotated[float, Field(ge=0, le=LARGE)]]
+        | None
+    ) = None
+    """One weight per joint (a list in chain order, or by name; a name left out: 0)."""
+
+
+class ObjectiveTaskConfig(_StackTask):
+    """A nullspace objective (Eq. 10-11, joint centering) as a task."""
+
+    type: Literal["objective"]
+    """The task's kind: objective."""
+    objective: ObjectiveName
+    """manipulability (Eq. 10), condition_number (Eq. 11) or joint_centering."""
+    gain: PositiveFloat = 1.0
+    """eta of q0_dot = eta grad f."""
+    priority: Priority = 1
+    """Its level (default 1: below a tool at 0, as Eq. 6 puts it)."""
+
+
+class DampingTaskConfig(_StackTask):
+    """The damping lambda of its level (singularity-robust priority)."""
+
+    type: Literal["damping"]
+    """The task's kind: damping."""
+    damping: Annotated[float, Field(ge=0, le=100.0)]
+    """lambda."""
+
+
+StackTaskConfig = Annotated[
+    FrameTaskConfig
+    | RelativeFrameTaskConfig
+    | PostureTaskConfig
+    | ObjectiveTaskConfig
+    | DampingTaskConfig,
+    Field(discriminator="type"),
+]
+
+
+class JointLimitsConstraintConfig(LimitsConfig):
+    """Joint position, velocity and acceleration limits (the default constraint)."""
+
+    type: Literal["joint_limits"]
+    """The constraint's kind: joint_limits."""
+
+
+class FrozenJointsConstraintConfig(_Strict):
+    """Joints that must not move."""
+
+    type: Literal["frozen_joints"]
+    """The constraint's kind: frozen_joints."""
+    joints: Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1)]
+    """The joints' names."""
+
+
+class LinearConstraintConfig(_Strict):
+    """A linear inequality A q_dot <= b over the joints in chain order."""
+
+    type: Literal["linear"]
+    """The constraint's kind: linear."""
+    name: TaskName = "linear"
+    """A name for messages."""
+    A: Annotated[list[list[Annotated[float, Field(ge=-LARGE, le=LARGE)]]], Field(min_length=1)]
+    """p rows of n values."""
+    b: Annotated[list[Annotated[float, Field(ge=0, le=LARGE)]], Field(min_length=1)]
+    """[rad/s] p values, each >= 0 (stopping must stay allowed)."""
+
+
+class CollisionConstraintConfig(_Strict):
+    """The collision: block's velocity dampers as a constraint."""
+
+    type: Literal["collision"]
+    """The constraint's kind: collision."""
+
+
+StackConstraintConfig = Annotated[
+    JointLimitsConstraintConfig
+    | FrozenJointsConstraintConfig
+    | LinearConstraintConfig
+    | CollisionConstraintConfig,
+    Field(discriminator="type"),
+]

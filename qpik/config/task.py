@@ -1,0 +1,267 @@
+"""A whole task file (:class:`TaskConfig`), and reading one: the YAML loader, dotted
+overrides, one-line errors."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Annotated, Any
+
+import yaml
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from qpik._schema import (
+    format_errors,
+)
+from qpik.config.collision import CollisionConfig
+from qpik.config.common import MAX_TASK_BYTES, _Strict
+from qpik.config.control import LawConfig, ResolverConfig
+from qpik.config.reference import (
+    SeedReferenceConfig,
+    WaypointsReferenceConfig,
+)
+from qpik.config.robot import RobotConfig, StartConfig
+from qpik.config.simulation import (
+    SafetyConfig,
+    SimulationConfig,
+)
+from qpik.config.stack import (
+    StackConstraintConfig,
+    StackTaskConfig,
+)
+from qpik.errors import ConfigError
+
+
+class TaskConfig(_Strict):
+    """A whole task: what runs when you call ``qpik run TASK.yaml``."""
+
+    name: str = "task"
+    """The run's name: its output folder runs/NAME (letters, digits, _ . -; no leading dot)."""
+    description: Annotated[str, Field(max_length=2000)] = ""
+    """One line on what the task shows."""
+    robot: RobotConfig = RobotConfig()
+    """The arm."""
+    reference: Annotated[
+        SeedReferenceConfig | WaypointsReferenceConfig, Field(discriminator="type")
+    ]
+    """The path to follow: the seed's or waypoints."""
+    law: LawConfig = LawConfig()
+    """The IK law and its gain."""
+    resolver: ResolverConfig = ResolverConfig()
+    """How the law's task becomes joint velocities."""
+    start: StartConfig = StartConfig()
+    """Where the arm starts."""
+    simulation: SimulationConfig = SimulationConfig()
+    """The plant: kinematic or physics."""
+    safety: SafetyConfig = SafetyConfig()
+    """Runtime safety after the resolver (singularities, velocity and joint limits, collisions)."""
+    collision: CollisionConfig | None = None
+    """Obstacles and geom pairs kept apart (QP constraint; closed form: safety.collision)."""
+    tasks: Annotated[list[StackTaskConfig], Field(min_length=1, max_length=100)] | None = None
+    """Several tasks at once, with priorities and weights (the tool on the path is one)."""
+    constraints: Annotated[list[StackConstraintConfig], Field(max_length=100)] | None = None
+    """The stack's hard constraints (default: joint_limits from resolver.limits, and collision)."""
+
+    @model_validator(mode="after")
+    def _stack(self) -> TaskConfig:
+        if self.tasks is None:
+            if self.constraints is not None:
+                raise ValueError("constraints: go with a tasks: list")
+            return self
+        names = [t.name for t in self.tasks]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise ValueError(f"tasks: two tasks named {name!r}")
+        on_path = [t for t in self.tasks if t.type == "frame" and t.target == "path"]
+        if len(on_path) > 1:
+            raise ValueError(
+                f"tasks: one frame task follows the path, got {len(on_path)} "
+                f"({', '.join(t.name for t in on_path)})"
+            )
+        if on_path and on_path[0].frame is not None:
+            raise ValueError(
+                f"tasks.{on_path[0].name}.frame: the task on the path is the tool's (leave "
+                "frame out, or give the task a fixed target)"
+            )
+        rc = self.resolver
+        if rc.nullspace is not None:
+            raise ValueError(
+                "resolver.nullspace: with tasks:, give the objective as a task "
+                "{type: objective, objective: NAME, priority: 1}"
+            )
+        if rc.priority != "strict" or rc.scaling != "none":
+            raise ValueError(
+                "resolver.priority and resolver.scaling: with tasks:, priorities and weights "
+                "are the tasks' own"
+            )
+        if rc.name == "inverse":
+            raise ValueError("resolver.name: with tasks:, use pinv or dls (closed form) or qp")
+        if rc.name != "qp" and self.constraints:
+            raise ValueError(
+                f"constraints: a closed-form resolver ({rc.name}) keeps no constraint; use "
+                "resolver.name: qp"
+            )
+        if self.reference.timing == "adaptive":
+            raise ValueError("reference.timing 'adaptive' runs one task, not tasks:")
+        if self.simulation.script is not None:
+            raise ValueError("simulation.script runs one IK task, not tasks:")
+        wants_rows = any(c.type == "collision" for c in self.constraints or ())
+        if wants_rows and self.collision is None:
+            raise ValueError("constraints: collision needs a collision: block")
+        return self
+
+    @model_validator(mode="after")
+    def _adaptive_needs_scaling(self) -> TaskConfig:
+        if self.reference.timing == "adaptive":
+            if self.resolver.scaling != "direction":
+                raise ValueError(
+                    "reference.timing 'adaptive' needs resolver.scaling 'direction' (the QP's "
+                    "alpha is what advances the clock)"
+                )
+            if self.simulation.script is not None:
+                raise ValueError("reference.timing 'adaptive' does not run a switching script")
+            if self.simulation.type != "kinematic":
+                raise ValueError(
+                    "reference.timing 'adaptive' runs on simulation.type 'kinematic' only"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _first_orientation(self) -> TaskConfig:
+        ref = self.reference
+        if ref.type != "waypoints" or ref.waypoints[0].euler_zyx or ref.waypoints[0].quat:
+            return self
+        mask = self.path_law().mask
+        if mask is None or any(mask[3:]):
+            raise ValueError(
+                "reference: the first waypoint needs an orientation (euler_zyx or quat), "
+                "unless law.mask leaves out every orientation row"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _collision_needs_block(self) -> TaskConfig:
+        if self.safety.collision and self.collision is None:
+            raise ValueError(
+                "safety.collision needs a collision: block (the obstacles and the geom pairs)"
+            )
+        return self
+
+    def path_law(self) -> LawConfig:
+        """The law of the tool on the path: the path task's own, else ``law:``."""
+        for t in self.tasks or ():
+            if t.type == "frame" and t.target == "path" and t.law is not None:
+                return t.law
+        return self.law
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}", v):
+            raise ValueError(
+                "must be 1 to 100 letters, digits, '_', '.' or '-', not starting with '.' "
+                "(it names the output folder)"
+            )
+        return v
+
+
+def set_dotted(data: dict, key: str, value: Any, label: str = "task") -> None:
+    """``data[a][b][c] = value`` for the dotted field ``a.b.c`` of a raw task dict (the one
+    implementation of the overrides of ``load_task``, ``qpik run``'s flags and service
+    files). A missing or null node on the way becomes a mapping.
+
+    Raises:
+        ConfigError: A node on the way is a value, not a mapping (naming both).
+    """
+    node = data
+    *parents, last = key.split(".")
+    for part in parents:
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        elif not isinstance(nxt, dict):
+            raise ConfigError(f"{key}: {part} is not a mapping in {label}")
+        node = nxt
+    node[last] = value
+
+
+def change_resolver(data: dict, name: Any) -> None:
+    """Set ``data["resolver"]["name"]`` (a raw task dict) to ``name``, dropping the fields
+    that the new resolver does not take (a task file's QP options do not follow a switch
+    to pinv; the ones it takes, such as damping for dls, stay)."""
+    node = data.get("resolver")
+    if not isinstance(node, dict):
+        node = data["resolver"] = {}
+    keep = ResolverConfig.FIELDS.get(name, frozenset()) if isinstance(name, str) else frozenset()
+    for field in [f for f in node if f != "name" and f not in keep]:
+        del node[field]
+    node["name"] = name
+
+
+def parse_task_config(data: Any, source: str = "task") -> TaskConfig:
+    """Validate a task dict.
+
+    Raises:
+        ConfigError: One line naming each offending field.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"{source}: a task must be a mapping of fields, got {type(data).__name__}"
+        )
+    try:
+        return TaskConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(f"{source}: {format_errors(exc)}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: nested too deeply for a task") from None
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key given twice in one mapping."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+def read_task_dict(path: str | Path) -> dict:
+    """Read a task YAML file into a dict (not yet validated).
+
+    Raises:
+        ConfigError: A missing, oversized, non-text or invalid file (duplicate keys and
+            nesting too deep for a task included), or one that is not a mapping.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"task file not found: {path}")
+    size = path.stat().st_size
+    if size > MAX_TASK_BYTES:
+        raise ConfigError(f"{path}: {size:,} bytes; a task file has at most {MAX_TASK_BYTES:,}")
+    try:
+        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "invalid YAML"
+        raise ConfigError(f"{path}: invalid YAML{where}: {problem}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply for a task file") from None
+    if data is None:
+        raise ConfigError(f"{path}: the file is empty")
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a task must be a mapping of fields, got {type(data).__name__}")
+    return data
+
+
+def load_task_config(path: str | Path) -> TaskConfig:
+    """Read and validate a task YAML file."""
+    return parse_task_config(read_task_dict(path), source=str(path))
