@@ -1,12 +1,16 @@
 """The ``qpik`` command line: run tasks, compare and benchmark them, list what exists.
 
-One module per group of commands (``run``, ``bench``, ``info``), all on the Typer app of
-:mod:`qpik.cli.app`.
+One module per group of commands (``run``, ``bench``, ``info``, ``serve``, ``client``,
+``network`` for robot-sim and the router), all on the Typer app of :mod:`qpik.cli.app`.
 """
 
 from __future__ import annotations
 
-from qpik.cli import bench, info, run, service  # noqa: F401 (the commands register on import)
+# The commands register on import, in the order `qpik --help` lists them.
+# isort: off
+from qpik.cli import bench, info, run, serve, client, network  # noqa: F401
+
+# isort: on
 from qpik.cli.app import app, err_console
 
 __all__ = ["app", "main"]
