@@ -332,7 +332,7 @@ def _query_reference(seconds: float, low_latency: bool) -> dict:
     """The bare Zenoh query's row (its queryable in a process of its own)."""
     import zenoh
 
-    from qpik.service.server.service import hold_cpu_latency
+    from qpik.service.server.cpu import hold_cpu_latency
     from qpik.service.wire.transport import open_session
 
     port = _free_port()

@@ -18,7 +18,6 @@ interpreter, so none of them can delay a step.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import pickle
 import subprocess
@@ -28,13 +27,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from qpik.errors import ConfigError, QpikError, StartError
-from qpik.model.rotations import eul2quat, quat_angle
-from qpik.reference import Reference, waypoint_reference
-from qpik.run.switching import CONTROLLER_KINDS
-from qpik.service.loop.driver import LATCHED, ORI_TOL, POSE_TOL, Goal
+from qpik.errors import ConfigError, QpikError
+from qpik.service.loop.driver import LATCHED
+from qpik.service.server.cpu import hold_cpu_latency, keep_off
 from qpik.service.server.publisher import MODES, Channel, Publisher, StateFormatter
-from qpik.service.spec import ServiceSpec, build_controller
+from qpik.service.server.requests import GoalChecks
+from qpik.service.spec import ServiceSpec
 from qpik.service.wire import api, messages
 from qpik.service.wire.ring import StepRing
 from qpik.service.wire.transport import ServiceUnavailable, dumps, key, open_session
@@ -69,10 +67,9 @@ class Service:
         self.checker = spec.robot()  # the request threads' own robot
         self.q0 = spec.start(self.checker)  # refuses a bad start before any process starts
         spec.check(self.checker)  # and what the loop process would refuse
-        self._check_lock = threading.Lock()
         self._post_lock = threading.Lock()
-        self._goal_ids = 0
-        self._data = spec.data  # the task fields configure edits (a copy per request)
+        #: The goal requests' checks and posting (:mod:`qpik.service.server.requests`).
+        self.goals = GoalChecks(spec, self.checker, self._post, self._latest)
         if self.cfg.record:
             from qpik.service.server.recording import check_folder
 
@@ -111,7 +108,7 @@ class Service:
             if cfg.low_latency:
                 self._latency_fd = hold_cpu_latency(0)
             if cfg.cpu is not None:
-                _keep_off(cfg.cpu)  # before Zenoh starts its threads: they inherit the mask
+                keep_off(cfg.cpu)  # before Zenoh starts its threads: they inherit the mask
             self._session = session = open_session(
                 cfg.listen,
                 cfg.connect,
@@ -336,8 +333,12 @@ class Service:
         if kind in _PLAIN:
             self._post(_PLAIN[kind]())
             return {"ok": True}
-        handler = getattr(self, f"_request_{kind}")
-        return handler(msg)
+        g = self.goals
+        handlers: dict[str, Any] = {
+            "gripper": self._request_gripper, "servo": g.servo, "move": g.move,
+            "joints": g.joints, "task": g.task, "switch": g.switch, "configure": g.configure,
+        }  # fmt: skip
+        return handlers[kind](msg)
 
     def _connect_gripper(self) -> None:
         """A Franka's hand, when it answers (an arm without one runs on: the gripper
@@ -373,234 +374,11 @@ class Service:
             raise QpikError(f"gripper {msg.action}: {result['error']}")
         return {"ok": True, "result": bool(result["ok"])}
 
-    def _new_goal(self, kind: str) -> Goal:
-        with self._check_lock:
-            self._goal_ids += 1
-            return Goal(self._goal_ids, kind)
-
-    def _request_servo(self, msg: api.TwistCommand) -> dict:
-        twist = np.array([*msg.linear, *msg.angular])
-        self._post(messages.Twist(twist, msg.frame, msg.stamp))
-        return {"ok": True}
-
-    def _request_move(self, msg: api.PoseGoal) -> dict:
-        q, _ = self._latest()
-        with self._check_lock:
-            r = self.checker
-            r.update(q)
-            p0, quat0 = r.position.copy(), r.quat()  # copies: the IK below moves r
-            if msg.quat is not None:
-                quat = np.asarray(msg.quat, dtype=float)
-                quat /= np.linalg.norm(quat)
-            elif msg.euler_zyx is not None:
-                quat = eul2quat(np.asarray(msg.euler_zyx, dtype=float))
-            else:
-                quat = quat0
-            p1 = np.asarray(msg.position, dtype=float)
-            self._reachable(p1, quat, q, "move")
-        dist = float(np.linalg.norm(p1 - p0))
-        angle = float(quat_angle(quat, quat0))
-        duration = msg.duration or max(dist / msg.speed, angle / msg.angular_speed, 0.1)
-        if duration / self.dt > 1e6:
-            raise QpikError(f"move.duration: {duration:g} s is over 1e6 control steps")
-        ref = waypoint_reference(
-            np.array([p0, p1]), np.array([quat0, quat]), np.array([duration]), self.dt, msg.profile
-        )
-        goal = self._new_goal("move")
-        self._post(messages.PoseGoal(goal.id, _arrays(ref)))
-        return {"ok": True, "goal": goal.id, "duration": duration}
-
-    def _reachable(self, p: np.ndarray, quat: np.ndarray, q: np.ndarray, field: str) -> np.ndarray:
-        from qpik.run.start import solve_pose
-
-        try:
-            return solve_pose(self.checker, p, quat, q, tol=1e-8, max_iter=200, retries=0)
-        except StartError as exc:
-            why = "outside the joint limits" if "limit" in str(exc) else "out of reach"
-            raise QpikError(
-                f"{field}: the pose {np.round(p, 4).tolist()} is {why} from the current "
-                "configuration"
-            ) from None
-
-    def _request_joints(self, msg: api.JointGoal) -> dict:
-        r = self.checker
-        if len(msg.q) != r.n:
-            raise QpikError(
-                f"joints.q: needs {r.n} values, one per joint of {r.name}, got {len(msg.q)}"
-            )
-        q = np.asarray(msg.q, dtype=float)
-        bad = r.outside_limits(q)
-        if bad:
-            raise QpikError(f"joints.q: {bad}")
-        goal = self._new_goal("joints")
-        self._post(messages.JointGoal(goal.id, q, msg.duration))
-        return {"ok": True, "goal": goal.id}
-
-    def _request_task(self, msg: api.TaskRequest) -> dict:
-        # Only the reference is built here (numpy): a whole task (a robot, a controller)
-        # would hold the interpreter long enough to delay the loop.
-        from qpik.build import build_reference
-        from qpik.config import parse_task_config, read_task_dict
-        from qpik.paths import resolve_task
-
-        source = msg.task
-        if isinstance(source, str):
-            if "/" in source or source.startswith("."):
-                raise QpikError(
-                    "task.task: a shipped task's name or the task's content, not a path"
-                )
-            source = read_task_dict(resolve_task(source))
-        cfg = parse_task_config(source, "task")
-        mine = self.spec.task.robot
-        if cfg.robot.model != mine.model or cfg.robot.base != mine.base:
-            raise QpikError(
-                f"task.robot: the task's robot ({cfg.robot.model}, base "
-                f"{cfg.robot.base.position}) is not the service's ({mine.model}, base "
-                f"{mine.base.position})"
-            )
-        ref = _resampled(build_reference(cfg), self.dt)
-        q, _ = self._latest()
-        with self._check_lock:
-            r = self.checker
-            r.update(q)
-            near = (
-                float(np.linalg.norm(ref.position[0] - r.position)) < POSE_TOL
-                and float(quat_angle(ref.quat[0], r.quat())) < ORI_TOL
-            )
-            q_start = None if near else self._reachable(ref.position[0], ref.quat[0], q, "task")
-        goal = self._new_goal("task")
-        self._post(messages.TaskGoal(goal.id, _arrays(ref), q_start))
-        return {
-            "ok": True,
-            "goal": goal.id,
-            "duration": (len(ref) - 1) * self.dt,
-            "approach": not near,
-        }
-
-    def _request_switch(self, msg: api.SwitchRequestMsg) -> dict:
-        known = CONTROLLER_KINDS
-        unknown = [n for n in (*msg.start, *msg.stop) if n not in known]
-        if unknown and msg.strictness == "strict":
-            raise QpikError(
-                f"switch: unknown controller(s) {', '.join(unknown)} (the service has "
-                f"{', '.join(known)}): nothing switched"
-            )
-        if len([n for n in msg.start if n in known]) > 1:
-            raise QpikError("switch.start: one controller at a time (each claims every joint)")
-        start = tuple(n for n in msg.start if n in known)
-        stop = tuple(n for n in msg.stop if n in known)
-        self._post(messages.Switch(start, stop))
-        reply: dict[str, Any] = {"ok": True}
-        if unknown:
-            reply["skipped"] = unknown
-        return reply
-
-    def _request_configure(self, msg: api.ConfigureRequest) -> dict:
-        import copy
-
-        from qpik.config import change_resolver, parse_task_config
-
-        data = copy.deepcopy(self._data)
-        if msg.resolver and "name" in msg.resolver:  # the old resolver's own fields go
-            change_resolver(data, msg.resolver["name"])
-        for part in ("law", "resolver"):
-            change = getattr(msg, part)
-            if change:
-                node = data.setdefault(part, {})
-                if not isinstance(node, dict):
-                    node = data[part] = {}
-                node.update(change)
-        if not self.spec.has_reference:
-            data["reference"] = self.spec.task.reference.model_dump()
-        task = parse_task_config(data, "configure")
-        if task.law.mask != self.spec.task.law.mask:
-            raise QpikError("configure.law.mask: the task rows are fixed while the service runs")
-        with self._check_lock:  # built here to refuse what cannot be built (a solver)
-            controller = build_controller(task, self.checker, self.dt)
-        self._post(messages.Configure(task, msg.bumpless))  # the loop gets it parsed
-        if not self.spec.has_reference:
-            data = {k: v for k, v in data.items() if k != "reference"}
-        self._data = data
-        return {"ok": True, "law": controller.law.name, "resolver": controller.resolver.name}
-
-
-#: The Linux PM QoS device: while a process holds it open with a value written, no CPU
-#: enters an idle state whose exit takes longer than that many microseconds.
-CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
-
-
-def hold_cpu_latency(us: int = 0) -> int:
-    """Ask Linux to keep every CPU's wake-up latency at most ``us`` microseconds (0: idle
-    CPUs poll) for as long as the returned descriptor stays open (``service.low_latency``).
-
-    Raises:
-        ConfigError: The device is missing or not writable here (one line, naming the
-            field and what to do).
-    """
-    import struct
-
-    try:
-        fd = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY)
-    except OSError as exc:
-        raise ConfigError(
-            f"service.low_latency: cannot open {CPU_LATENCY_DEVICE} ({exc.strerror}): run as "
-            "root or grant write access to it, or leave low_latency off"
-        ) from None
-    try:
-        os.write(fd, struct.pack("i", int(us)))
-    except OSError as exc:
-        os.close(fd)
-        raise ConfigError(
-            f"service.low_latency: cannot write {CPU_LATENCY_DEVICE} ({exc.strerror})"
-        ) from None
-    return fd
-
-
-def _keep_off(cpu: int) -> None:
-    """Keep every thread of this process (Zenoh's, the requests', the state stream's) and
-    those it starts later, the loop process among them until it pins itself, off CPU
-    ``cpu``, which the loop process takes (``service.cpu``).
-
-    Raises:
-        ConfigError: This machine has no CPU ``cpu``.
-    """
-    if not hasattr(os, "sched_setaffinity"):
-        return
-    count = os.cpu_count() or 1
-    if not 0 <= cpu < count:
-        raise ConfigError(f"service.cpu: this machine has CPUs 0 to {count - 1}")
-    others = set(range(count)) - {cpu}
-    if not others:
-        return
-    tids = os.listdir("/proc/self/task") if os.path.isdir("/proc/self/task") else ["0"]
-    for tid in tids:
-        with contextlib.suppress(OSError):  # a thread that ended meanwhile
-            os.sched_setaffinity(int(tid), others)
-
 
 class RawReply(NamedTuple):
     """A reply already encoded (the status reply embeds the latest state's JSON)."""
 
     data: bytes
-
-
-def _arrays(ref: Reference) -> tuple:
-    """A reference as the arrays the loop rebuilds it from."""
-    return (ref.position, ref.quat, ref.linear_velocity, ref.angular_velocity)
-
-
-def _resampled(ref: Reference, dt: float) -> Reference:
-    """``ref`` at the service's period (its path evaluated every ``dt``)."""
-    if abs(ref.dt - dt) <= 1e-12 * dt:
-        return ref
-    if ref.path is None:
-        raise QpikError(f"task.reference: its dt {ref.dt:g} s is not the service's {dt:g} s")
-    steps = math.floor(ref.path.duration / dt + 1e-9) + 1
-    if steps > 1_000_000:
-        raise QpikError("task.reference: over 1e6 control steps at the service's rate")
-    tau = np.arange(steps) * dt
-    p, q, v, w = ref.path.evaluate(tau)
-    return Reference(dt, p, q, v, w, path=ref.path)
 
 
 def find_services(session, timeout: float = 1.0) -> list[str]:

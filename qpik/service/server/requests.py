@@ -1,0 +1,217 @@
+"""The goal requests' checks in the service process: each request that moves the arm is
+checked on a robot model of its own (IK reachability from the last recorded joints, the
+joint limits, a configure that can be built), numbered, and posted to the loop as a typed
+message (:mod:`qpik.service.wire.messages`). A refused request changes nothing."""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from qpik.errors import QpikError, StartError
+from qpik.model.robot import Robot
+from qpik.model.rotations import eul2quat, quat_angle
+from qpik.reference import Reference, waypoint_reference
+from qpik.run.switching import CONTROLLER_KINDS
+from qpik.service.loop.driver import ORI_TOL, POSE_TOL, Goal
+from qpik.service.spec import ServiceSpec, build_controller
+from qpik.service.wire import api, messages
+
+__all__ = ["GoalChecks"]
+
+
+class GoalChecks:
+    """The goal requests (move, joints, task, servo, switch, configure), checked and posted.
+
+    Args:
+        spec: The service file. checker: The request threads' own robot (never the loop's).
+        post: Hands a message to the loop. latest: The last recorded step's joints and mode.
+    """
+
+    def __init__(
+        self,
+        spec: ServiceSpec,
+        checker: Robot,
+        post: Callable[[messages.Request], None],
+        latest: Callable[[], tuple[np.ndarray, str]],
+    ) -> None:
+        self.spec = spec
+        self.dt = spec.dt
+        self.checker = checker
+        self.post, self.latest = post, latest
+        self._check_lock = threading.Lock()  # one request at a time on the checker
+        self._goal_ids = 0
+        self._data = spec.data  # the task fields configure edits (a copy per request)
+
+    def new_goal(self, kind: str) -> Goal:
+        with self._check_lock:
+            self._goal_ids += 1
+            return Goal(self._goal_ids, kind)
+
+    def servo(self, msg: api.TwistCommand) -> dict:
+        twist = np.array([*msg.linear, *msg.angular])
+        self.post(messages.Twist(twist, msg.frame, msg.stamp))
+        return {"ok": True}
+
+    def move(self, msg: api.PoseGoal) -> dict:
+        q, _ = self.latest()
+        with self._check_lock:
+            r = self.checker
+            r.update(q)
+            p0, quat0 = r.position.copy(), r.quat()  # copies: the IK below moves r
+            if msg.quat is not None:
+                quat = np.asarray(msg.quat, dtype=float)
+                quat /= np.linalg.norm(quat)
+            elif msg.euler_zyx is not None:
+                quat = eul2quat(np.asarray(msg.euler_zyx, dtype=float))
+            else:
+                quat = quat0
+            p1 = np.asarray(msg.position, dtype=float)
+            self.reachable(p1, quat, q, "move")
+        dist = float(np.linalg.norm(p1 - p0))
+        angle = float(quat_angle(quat, quat0))
+        duration = msg.duration or max(dist / msg.speed, angle / msg.angular_speed, 0.1)
+        if duration / self.dt > 1e6:
+            raise QpikError(f"move.duration: {duration:g} s is over 1e6 control steps")
+        ref = waypoint_reference(
+            np.array([p0, p1]), np.array([quat0, quat]), np.array([duration]), self.dt, msg.profile
+        )
+        goal = self.new_goal("move")
+        self.post(messages.PoseGoal(goal.id, _arrays(ref)))
+        return {"ok": True, "goal": goal.id, "duration": duration}
+
+    def reachable(self, p: np.ndarray, quat: np.ndarray, q: np.ndarray, field: str) -> np.ndarray:
+        from qpik.run.start import solve_pose
+
+        try:
+            return solve_pose(self.checker, p, quat, q, tol=1e-8, max_iter=200, retries=0)
+        except StartError as exc:
+            why = "outside the joint limits" if "limit" in str(exc) else "out of reach"
+            raise QpikError(
+                f"{field}: the pose {np.round(p, 4).tolist()} is {why} from the current "
+                "configuration"
+            ) from None
+
+    def joints(self, msg: api.JointGoal) -> dict:
+        r = self.checker
+        if len(msg.q) != r.n:
+            raise QpikError(
+                f"joints.q: needs {r.n} values, one per joint of {r.name}, got {len(msg.q)}"
+            )
+        q = np.asarray(msg.q, dtype=float)
+        bad = r.outside_limits(q)
+        if bad:
+            raise QpikError(f"joints.q: {bad}")
+        goal = self.new_goal("joints")
+        self.post(messages.JointGoal(goal.id, q, msg.duration))
+        return {"ok": True, "goal": goal.id}
+
+    def task(self, msg: api.TaskRequest) -> dict:
+        # Only the reference is built here (numpy): a whole task (a robot, a controller)
+        # would hold the interpreter long enough to delay the loop.
+        from qpik.build import build_reference
+        from qpik.config import parse_task_config, read_task_dict
+        from qpik.paths import resolve_task
+
+        source = msg.task
+        if isinstance(source, str):
+            if "/" in source or source.startswith("."):
+                raise QpikError(
+                    "task.task: a shipped task's name or the task's content, not a path"
+                )
+            source = read_task_dict(resolve_task(source))
+        cfg = parse_task_config(source, "task")
+        mine = self.spec.task.robot
+        if cfg.robot.model != mine.model or cfg.robot.base != mine.base:
+            raise QpikError(
+                f"task.robot: the task's robot ({cfg.robot.model}, base "
+                f"{cfg.robot.base.position}) is not the service's ({mine.model}, base "
+                f"{mine.base.position})"
+            )
+        ref = _resampled(build_reference(cfg), self.dt)
+        q, _ = self.latest()
+        with self._check_lock:
+            r = self.checker
+            r.update(q)
+            near = (
+                float(np.linalg.norm(ref.position[0] - r.position)) < POSE_TOL
+                and float(quat_angle(ref.quat[0], r.quat())) < ORI_TOL
+            )
+            q_start = None if near else self.reachable(ref.position[0], ref.quat[0], q, "task")
+        goal = self.new_goal("task")
+        self.post(messages.TaskGoal(goal.id, _arrays(ref), q_start))
+        return {
+            "ok": True,
+            "goal": goal.id,
+            "duration": (len(ref) - 1) * self.dt,
+            "approach": not near,
+        }
+
+    def switch(self, msg: api.SwitchRequestMsg) -> dict:
+        known = CONTROLLER_KINDS
+        unknown = [n for n in (*msg.start, *msg.stop) if n not in known]
+        if unknown and msg.strictness == "strict":
+            raise QpikError(
+                f"switch: unknown controller(s) {', '.join(unknown)} (the service has "
+                f"{', '.join(known)}): nothing switched"
+            )
+        if len([n for n in msg.start if n in known]) > 1:
+            raise QpikError("switch.start: one controller at a time (each claims every joint)")
+        start = tuple(n for n in msg.start if n in known)
+        stop = tuple(n for n in msg.stop if n in known)
+        self.post(messages.Switch(start, stop))
+        reply: dict[str, Any] = {"ok": True}
+        if unknown:
+            reply["skipped"] = unknown
+        return reply
+
+    def configure(self, msg: api.ConfigureRequest) -> dict:
+        import copy
+
+        from qpik.config import change_resolver, parse_task_config
+
+        data = copy.deepcopy(self._data)
+        if msg.resolver and "name" in msg.resolver:  # the old resolver's own fields go
+            change_resolver(data, msg.resolver["name"])
+        for part in ("law", "resolver"):
+            change = getattr(msg, part)
+            if change:
+                node = data.setdefault(part, {})
+                if not isinstance(node, dict):
+                    node = data[part] = {}
+                node.update(change)
+        if not self.spec.has_reference:
+            data["reference"] = self.spec.task.reference.model_dump()
+        task = parse_task_config(data, "configure")
+        if task.law.mask != self.spec.task.law.mask:
+            raise QpikError("configure.law.mask: the task rows are fixed while the service runs")
+        with self._check_lock:  # built here to refuse what cannot be built (a solver)
+            controller = build_controller(task, self.checker, self.dt)
+        self.post(messages.Configure(task, msg.bumpless))  # the loop gets it parsed
+        if not self.spec.has_reference:
+            data = {k: v for k, v in data.items() if k != "reference"}
+        self._data = data
+        return {"ok": True, "law": controller.law.name, "resolver": controller.resolver.name}
+
+
+def _arrays(ref: Reference) -> tuple:
+    """A reference as the arrays the loop rebuilds it from."""
+    return (ref.position, ref.quat, ref.linear_velocity, ref.angular_velocity)
+
+
+def _resampled(ref: Reference, dt: float) -> Reference:
+    """``ref`` at the service's period (its path evaluated every ``dt``)."""
+    if abs(ref.dt - dt) <= 1e-12 * dt:
+        return ref
+    if ref.path is None:
+        raise QpikError(f"task.reference: its dt {ref.dt:g} s is not the service's {dt:g} s")
+    steps = math.floor(ref.path.duration / dt + 1e-9) + 1
+    if steps > 1_000_000:
+        raise QpikError("task.reference: over 1e6 control steps at the service's rate")
+    tau = np.arange(steps) * dt
+    p, q, v, w = ref.path.evaluate(tau)
+    return Reference(dt, p, q, v, w, path=ref.path)
