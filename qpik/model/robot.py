@@ -7,9 +7,7 @@ world frame; Jacobian rows are ``[linear; angular]`` (geometric Jacobian, Eq. 20
 from __future__ import annotations
 
 import itertools
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -17,114 +15,36 @@ import numpy as np
 
 from qpik.errors import InvalidArgument, RobotModelError
 from qpik.model._kernels import jacobian_derivative_inner as _jacobian_derivative_inner
+from qpik.model.limits import (
+    ACCELERATION_LIMIT_PREFIX,
+    JERK_LIMIT_PREFIX,
+    VELOCITY_LIMIT_PREFIX,
+    braking_limits,
+    numeric_limits,
+)
+from qpik.model.limits import velocity_limits as model_velocity_limits
+from qpik.model.loading import (
+    BUILTIN_ROBOTS,
+    FRAME_SITE,
+    RobotSpec,
+    builtin_robot_path,
+    load_spec,
+    model_error,
+)
 from qpik.model.rotations import euler_rate_matrix, quat2eul, quat_mul
-from qpik.paths import data_dir
 
 __all__ = [
     "BUILTIN_ROBOTS",
     "FRAME_SITE",
+    "VELOCITY_LIMIT_PREFIX",
     "Robot",
     "RobotSpec",
+    "builtin_robot_path",
     "condition_number",
     "load_spec",
     "manipulability",
+    "model_error",
 ]
-
-#: A joint's velocity limit in an MJCF: ``<numeric name="qpik:velocity_limit:JOINT"
-#: data="3.14"/>`` [rad/s] (MuJoCo has no such attribute); a URDF's ``<limit velocity>``.
-VELOCITY_LIMIT_PREFIX = "qpik:velocity_limit:"
-#: A joint's acceleration [rad/s^2] and jerk [rad/s^3] limits in an MJCF, the same way
-#: (a real arm's controller enforces them: the Franka's reflexes).
-ACCELERATION_LIMIT_PREFIX = "qpik:acceleration_limit:"
-JERK_LIMIT_PREFIX = "qpik:jerk_limit:"
-#: A joint's position-dependent velocity limit (a Franka's): ``data="deceleration offset
-#: q_lower q_upper"`` [rad/s^2, rad/s, rad, rad], see :attr:`Robot.braking`.
-BRAKING_LIMIT_PREFIX = "qpik:braking_limit:"
-#: The site qpik adds for ``frame=(body, offset)``.
-FRAME_SITE = "qpik_tool"
-
-
-def load_spec(
-    path: Path,
-    frame: tuple[str, tuple[float, float, float]] | None = None,
-    obstacles: Sequence = (),
-    packages: dict[str, Path] | None = None,
-    warnings: list[str] | None = None,
-):
-    """The model file (MJCF or URDF) as a ``mujoco.MjSpec``, with the site
-    :data:`FRAME_SITE` added at ``frame = (body, offset [m])`` if given, and the
-    :class:`~qpik.model.collision.Obstacle` geoms in its world body. A URDF's meshes are
-    resolved as ROS resolves them (``package://``, ``packages``: NAME -> folder), see
-    :func:`qpik.model.urdf.prepare_urdf`; what it drops is appended to ``warnings``.
-
-    Raises:
-        RobotModelError: The file does not parse, a mesh or package is missing, or the
-            body does not exist.
-        ConfigError: An obstacle is malformed or its name is taken.
-    """
-    try:
-        if path.suffix.lower() == ".urdf":
-            from qpik.model.urdf import prepare_urdf
-
-            text, dropped = prepare_urdf(path, packages)
-            if warnings is not None:
-                warnings.extend(dropped)
-            spec = mujoco.MjSpec.from_string(text)
-        else:
-            spec = mujoco.MjSpec.from_file(str(path))
-    except ValueError as exc:  # MuJoCo's parse errors
-        raise model_error(path, exc) from None
-    if frame is not None:
-        body_name, offset = frame
-        body = spec.body(body_name)
-        if body is None:
-            names = [b.name for b in spec.bodies if b.name]
-            raise RobotModelError(
-                f"robot.frame.body: the model has no body {body_name!r}; its bodies are: "
-                f"{', '.join(names) or 'none'}"
-            )
-        body.add_site(name=FRAME_SITE, pos=list(offset))
-    if obstacles:
-        from qpik.model.collision import add_obstacles
-
-        add_obstacles(spec, obstacles)
-    return spec
-
-
-def model_error(path: Path, exc: Exception) -> RobotModelError:
-    """MuJoCo's parse or compile error as one line (a floating joint it cannot place said
-    in qpik's words)."""
-    first = str(exc).strip().splitlines()[0] if str(exc).strip() else "compile error"
-    if "free joint can only be used on top level" in first:
-        first = (
-            "a floating joint below the root link: qpik controls fixed-base arms; fix the "
-            "base (drop the floating joint)"
-        )
-    return RobotModelError(f"cannot load robot model {path}: {first}")
-
-
-@dataclass(frozen=True)
-class RobotSpec:
-    """A robot shipped in ``robots/``: its model file and end-effector site."""
-
-    name: str
-    file: str
-    site: str
-    description: str
-
-
-BUILTIN_ROBOTS: dict[str, RobotSpec] = {
-    "ur10": RobotSpec("ur10", "ur10.xml", "tool0", "Universal Robots UR10 (CB series), 6 joints"),
-    "fr3": RobotSpec(
-        "fr3", "fr3.xml", "fr3_hand_tcp", "Franka Research 3, 7 joints, hand TCP (libfranka's EE)"
-    ),
-    "panda": RobotSpec(
-        "panda", "panda.xml", "panda_hand_tcp", "Franka Emika Panda, 7 joints, hand TCP"
-    ),
-    "sawyer": RobotSpec(
-        "sawyer", "sawyer.xml", "right_hand", "Rethink Sawyer, 7 joints (redundant)"
-    ),
-}
 
 
 def manipulability(J: np.ndarray) -> np.ndarray:
@@ -238,14 +158,17 @@ class Robot:
                 raise RobotModelError(
                     f"joint {name!r}: its range [{lo:.6g}, {hi:.6g}] has min above max"
                 )
-        self.v_max = self._velocity_limits()  # [rad/s] (inf: the model has none)
-        self.a_max = self._numeric_limits(ACCELERATION_LIMIT_PREFIX, "acceleration")  # [rad/s^2]
-        self.j_max = self._numeric_limits(JERK_LIMIT_PREFIX, "jerk")  # [rad/s^3]
+        m, names = self.model, self.joint_names
+        self.v_max = model_velocity_limits(m, names, self.path)  # [rad/s] (inf: none given)
+        self.a_max = numeric_limits(
+            m, names, ACCELERATION_LIMIT_PREFIX, "acceleration"
+        )  # [rad/s^2]
+        self.j_max = numeric_limits(m, names, JERK_LIMIT_PREFIX, "jerk")  # [rad/s^3]
         #: Per joint (deceleration [rad/s^2], offset [rad/s], q_lower, q_upper [rad]) of a
         #: position-dependent velocity limit, ``min(v_max, max(0, -offset + sqrt(2
         #: deceleration (q_upper - q))))`` above and its mirror below; None where the model
         #: gives none (every joint or none).
-        self.braking = self._braking_limits()
+        self.braking = braking_limits(m, names)
         if velocity_limits is not None:
             self._override_velocity_limits(velocity_limits)
         if base_position is not None or base_quat is not None:
@@ -346,94 +269,6 @@ class Robot:
                 joints.append(j)
             body = int(m.body_parentid[body])
         return sorted(joints)
-
-    def _velocity_limits(self) -> np.ndarray:
-        v = np.full(self.n, np.inf)
-        urdf = self._urdf_velocity_limits()
-        for i, name in enumerate(self.joint_names):
-            if name in urdf:
-                v[i] = urdf[name]
-        return self._numeric_limits(VELOCITY_LIMIT_PREFIX, "velocity", v)
-
-    def _braking_limits(self) -> np.ndarray | None:
-        m = self.model
-        rows: list[np.ndarray | None] = []
-        for name in self.joint_names:
-            nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, BRAKING_LIMIT_PREFIX + name)
-            if nid < 0:
-                rows.append(None)
-                continue
-            adr, size = m.numeric_adr[nid], m.numeric_size[nid]
-            row = np.array(m.numeric_data[adr : adr + size], dtype=float)
-            if size != 4 or not np.all(np.isfinite(row)) or row[0] <= 0 or row[2] >= row[3]:
-                raise RobotModelError(
-                    f"numeric {BRAKING_LIMIT_PREFIX + name!r}: four numbers, deceleration > 0, "
-                    "offset, q_lower < q_upper"
-                )
-            rows.append(row)
-        given = [r is not None for r in rows]
-        if not any(given):
-            return None
-        if not all(given):
-            missing = [n for n, g in zip(self.joint_names, given, strict=True) if not g]
-            raise RobotModelError(f"braking limits for some joints only: none for {missing}")
-        return np.array(rows)
-
-    def _numeric_limits(self, prefix: str, what: str, out: np.ndarray | None = None) -> np.ndarray:
-        """Per-joint limits from the model's ``<numeric name="PREFIX<joint>">`` entries
-        into ``out`` (inf where none is given)."""
-        m = self.model
-        for i in range(m.nnumeric):  # a limit for a joint the model lacks is a typo
-            label = m.numeric(i).name
-            if label.startswith(prefix):
-                joint = label[len(prefix) :]
-                if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint) < 0:
-                    raise RobotModelError(
-                        f"numeric {label!r}: a {what} limit for joint {joint!r}, which the "
-                        "model does not have"
-                    )
-        v = np.full(self.n, np.inf) if out is None else out
-        for i, name in enumerate(self.joint_names):
-            nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, prefix + name)
-            if nid >= 0:
-                value = float(m.numeric_data[m.numeric_adr[nid]])
-                if not np.isfinite(value) or value <= 0.0:
-                    raise RobotModelError(
-                        f"{what} limit of joint {name!r} must be a positive number, got {value}"
-                    )
-                v[i] = value
-        return v
-
-    def _urdf_velocity_limits(self) -> dict[str, float]:
-        if self.path is None or self.path.suffix.lower() != ".urdf":
-            return {}
-        try:
-            root = ET.parse(self.path).getroot()
-        except ET.ParseError:
-            return {}
-        out: dict[str, float] = {}
-        for joint in root.iter("joint"):
-            limit = joint.find("limit")
-            if limit is None or limit.get("velocity") is None:
-                continue
-            name, text = joint.get("name", ""), limit.get("velocity", "")
-            if name not in self.joint_names:
-                continue  # not on the controlled chain (a gripper, the other arm)
-            try:
-                value = float(text)
-            except ValueError:
-                raise RobotModelError(
-                    f"{self.path.name}: joint {name!r}: <limit velocity={text!r}> is not a number "
-                    "[rad/s]"
-                ) from None
-            if not np.isfinite(value) or value < 0:
-                raise RobotModelError(
-                    f"{self.path.name}: joint {name!r}: <limit velocity={text!r}> must be a "
-                    "positive number [rad/s]"
-                )
-            if value > 0:  # 0: ROS's "not given" (the joint is treated as unlimited)
-                out[name] = value
-        return out
 
     def _override_velocity_limits(self, limits: list[float] | dict[str, float]) -> None:
         if isinstance(limits, dict):
@@ -625,8 +460,3 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, site={self.site_name!r}, n={self.n})"
-
-
-def builtin_robot_path(name: str) -> Path:
-    """Path of a robot model shipped in ``robots/``."""
-    return data_dir("robots") / BUILTIN_ROBOTS[name].file

@@ -1,0 +1,140 @@
+"""A robot's joint limits as its model file gives them: MJCF ``<numeric>`` entries for
+what MuJoCo has no attribute for (velocity, acceleration, jerk, a Franka's braking curves),
+and a URDF's ``<limit velocity>``."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from qpik.errors import RobotModelError
+
+__all__ = [
+    "ACCELERATION_LIMIT_PREFIX",
+    "BRAKING_LIMIT_PREFIX",
+    "JERK_LIMIT_PREFIX",
+    "VELOCITY_LIMIT_PREFIX",
+    "braking_limits",
+    "numeric_limits",
+    "urdf_velocity_limits",
+    "velocity_limits",
+]
+
+#: A joint's velocity limit in an MJCF: ``<numeric name="qpik:velocity_limit:JOINT"
+#: data="3.14"/>`` [rad/s] (MuJoCo has no such attribute); a URDF's ``<limit velocity>``.
+VELOCITY_LIMIT_PREFIX = "qpik:velocity_limit:"
+#: A joint's acceleration [rad/s^2] and jerk [rad/s^3] limits in an MJCF, the same way
+#: (a real arm's controller enforces them: the Franka's reflexes).
+ACCELERATION_LIMIT_PREFIX = "qpik:acceleration_limit:"
+JERK_LIMIT_PREFIX = "qpik:jerk_limit:"
+#: A joint's position-dependent velocity limit (a Franka's): ``data="deceleration offset
+#: q_lower q_upper"`` [rad/s^2, rad/s, rad, rad], see :attr:`Robot.braking`.
+BRAKING_LIMIT_PREFIX = "qpik:braking_limit:"
+
+
+def velocity_limits(
+    model: mujoco.MjModel, joint_names: Sequence[str], path: Path | None
+) -> np.ndarray:
+    """Per-joint velocity limits [rad/s]: a URDF's ``<limit velocity>``, then the model's
+    ``qpik:velocity_limit:`` numerics (inf where neither gives one)."""
+    v = np.full(len(joint_names), np.inf)
+    urdf = urdf_velocity_limits(path, joint_names)
+    for i, name in enumerate(joint_names):
+        if name in urdf:
+            v[i] = urdf[name]
+    return numeric_limits(model, joint_names, VELOCITY_LIMIT_PREFIX, "velocity", v)
+
+
+def braking_limits(model: mujoco.MjModel, joint_names: Sequence[str]) -> np.ndarray | None:
+    """The joints' braking rows ``[deceleration, offset, q_lower, q_upper]`` (n, 4), or None
+    when the model gives none (see :data:`BRAKING_LIMIT_PREFIX`)."""
+    m = model
+    rows: list[np.ndarray | None] = []
+    for name in joint_names:
+        nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, BRAKING_LIMIT_PREFIX + name)
+        if nid < 0:
+            rows.append(None)
+            continue
+        adr, size = m.numeric_adr[nid], m.numeric_size[nid]
+        row = np.array(m.numeric_data[adr : adr + size], dtype=float)
+        if size != 4 or not np.all(np.isfinite(row)) or row[0] <= 0 or row[2] >= row[3]:
+            raise RobotModelError(
+                f"numeric {BRAKING_LIMIT_PREFIX + name!r}: four numbers, deceleration > 0, "
+                "offset, q_lower < q_upper"
+            )
+        rows.append(row)
+    given = [r is not None for r in rows]
+    if not any(given):
+        return None
+    if not all(given):
+        missing = [n for n, g in zip(joint_names, given, strict=True) if not g]
+        raise RobotModelError(f"braking limits for some joints only: none for {missing}")
+    return np.array(rows)
+
+
+def numeric_limits(
+    model: mujoco.MjModel,
+    joint_names: Sequence[str],
+    prefix: str,
+    what: str,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Per-joint limits from the model's ``<numeric name="PREFIX<joint>">`` entries
+    into ``out`` (inf where none is given)."""
+    m = model
+    for i in range(m.nnumeric):  # a limit for a joint the model lacks is a typo
+        label = m.numeric(i).name
+        if label.startswith(prefix):
+            joint = label[len(prefix) :]
+            if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint) < 0:
+                raise RobotModelError(
+                    f"numeric {label!r}: a {what} limit for joint {joint!r}, which the "
+                    "model does not have"
+                )
+    v = np.full(len(joint_names), np.inf) if out is None else out
+    for i, name in enumerate(joint_names):
+        nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, prefix + name)
+        if nid >= 0:
+            value = float(m.numeric_data[m.numeric_adr[nid]])
+            if not np.isfinite(value) or value <= 0.0:
+                raise RobotModelError(
+                    f"{what} limit of joint {name!r} must be a positive number, got {value}"
+                )
+            v[i] = value
+    return v
+
+
+def urdf_velocity_limits(path: Path | None, joint_names: Sequence[str]) -> dict[str, float]:
+    """A URDF's ``<limit velocity>`` of the named joints [rad/s] (0: ROS's "not given")."""
+    if path is None or path.suffix.lower() != ".urdf":
+        return {}
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError:
+        return {}
+    out: dict[str, float] = {}
+    for joint in root.iter("joint"):
+        limit = joint.find("limit")
+        if limit is None or limit.get("velocity") is None:
+            continue
+        name, text = joint.get("name", ""), limit.get("velocity", "")
+        if name not in joint_names:
+            continue  # not on the controlled chain (a gripper, the other arm)
+        try:
+            value = float(text)
+        except ValueError:
+            raise RobotModelError(
+                f"{path.name}: joint {name!r}: <limit velocity={text!r}> is not a number [rad/s]"
+            ) from None
+        if not np.isfinite(value) or value < 0:
+            raise RobotModelError(
+                f"{path.name}: joint {name!r}: <limit velocity={text!r}> must be a "
+                "positive number [rad/s]"
+            )
+        if value > 0:  # 0: ROS's "not given" (the joint is treated as unlimited)
+            out[name] = value
+    return out
