@@ -142,7 +142,7 @@ def test_the_state_has_the_documented_fields(service):
     st = service.stepper
     st.log, st.log_offset = service.ring.steplog(), 0
     st.step(0)
-    service._write_row(0, 0, 0, 0)
+    service.report.write(0, service.driver, st.measurement, service.plant, 0, 0, 0, 0, 0, 0, 0)
     state = StateFormatter(service.ring, "arm", remote=False).state(service.ring.rows[0])
     assert set(state) | {"final"} == set(api.StateMsg.model_fields)
     api.StateMsg.model_validate(state)

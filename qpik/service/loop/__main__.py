@@ -1,5 +1,5 @@
 """``python -m qpik.service.loop READ_FD WRITE_FD``: the service's loop process."""
 
-from qpik.service.loop.process import main
+from qpik.service.loop.start import main
 
 main()

@@ -4,11 +4,11 @@ the controller, one step per period, nothing else.
 It owns its interpreter alone (no Zenoh session: a remote robot's link is the bridge
 process, :mod:`qpik.service.robot.bridge`; no request parsing, no telemetry, no files), so
 nothing competes with it for the GIL. Absolute deadlines ``t_k = t_0 + k T``: it sleeps
-until ``SPIN_NS`` before one and spins the rest
-(``service.spin``: the whole period); a step that starts more than ``T / 10`` after its
-deadline is *late*, one that ends after the next deadline an *overrun*; a loop more than a
-period behind skips the missed deadlines (counted) instead of running steps back to back;
-``max_overruns`` in a row: hold, report ``overrun``.
+until ``SPIN_NS`` before one and spins the rest (``service.spin``: the whole period); a
+step that starts more than ``T / 10`` after its deadline is *late*, one that ends after the
+next deadline an *overrun*; a loop more than a period behind skips the missed deadlines
+(counted); ``max_overruns`` in a row: hold, report ``overrun``. Each step's row and reports:
+:class:`~qpik.service.loop.report.StepReport`; the start: :mod:`qpik.service.loop.start`.
 
 Requests arrive validated from the service process as frames on a pipe that the loop
 reads itself, non-blocking, at each step boundary (one ``read`` syscall when none came).
@@ -28,12 +28,10 @@ import gc
 import math
 import os
 import pickle
-import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -42,24 +40,19 @@ from qpik.build import build_collision, build_controller, build_law, build_resol
 from qpik.config import TaskConfig
 from qpik.errors import QpikError, RobotError
 from qpik.reference import Reference
-from qpik.resolvers.qp import QPResolver
 from qpik.run.controller import Controller
 from qpik.run.plant import PlantBase
 from qpik.run.stepper import Stepper
 from qpik.service.loop.driver import Goal, ServiceDriver
-from qpik.service.server.publisher import GOAL_STATUS, MODES, Channel
+from qpik.service.loop.report import StepReport
 from qpik.service.spec import ServiceSpec
 from qpik.service.wire import messages
-from qpik.service.wire.ring import HEADER, StepRing
+from qpik.service.wire.channel import Channel
+from qpik.service.wire.ring import StepRing
 
-__all__ = ["Loop", "main"]
+__all__ = ["Loop"]
 
 _ns = time.perf_counter_ns
-MODE_CODES = {m: i for i, m in enumerate(MODES)}
-GOAL_CODES = {s: i for i, s in enumerate(GOAL_STATUS)}
-H = {name: i for i, name in enumerate(HEADER)}
-H_HEAD, H_LATE, H_OVERRUNS, H_SKIPPED = H["head"], H["late"], H["overruns"], H["skipped"]
-H_STEPS, H_MAX_LATE = H["steps"], H["max_late_ns"]
 #: The loop sleeps until this long before a deadline and spins the rest.
 SPIN_NS = 150_000
 #: [rad/s] at rest: every joint's *measured* speed below this (a zero command is not
@@ -90,7 +83,8 @@ class Loop:
         self.robot = robot
         q0 = spec.start(robot)
         controller = build_controller(spec.task, robot, self.dt)
-        _warm_up(controller, q0)
+        for _ in _warm_up_steps(controller, q0):  # compiled and ready before a deadline
+            pass
         self.driver = ServiceDriver(
             robot, controller, self.dt, spec.deceleration(robot), self.cfg.twist_timeout,
             self.cfg.goal_timeout,
@@ -107,7 +101,7 @@ class Loop:
             build_collision(spec.task, robot),
         )
         self.ring = ring
-        self._row_cols = {k: a for k, (a, _) in ring.cols.items()}
+        self.report = StepReport(ring, self.dt, self._send)  # each step's row, the reports
         self._requests, self._events = requests, events
         self.inbox: deque = deque()
         self._parent = os.getppid()
@@ -117,11 +111,6 @@ class Loop:
         self.k = 0
         self.late = self.overruns = self.skipped = 0
         self._max_late = 0
-        self._sent_reason: Any = None
-        self._sent_events = 0
-        self._sent_goal: Any = None
-        self._sent_controller: Any = None
-        self._generation = 0  # controllers so far: the ring's resolver column per step
         self._build: Iterator[None] | None = None  # a configure being built (_configure)
 
     def _build_plant(self, q0: np.ndarray) -> PlantBase:
@@ -331,7 +320,12 @@ class Loop:
                 except RobotError as exc:  # the robot ended the motion: latched, zero
                     driver.post(messages.RobotFault(str(exc)))
                 end = _ns()
-                self._write_row(k, start, end - start, lateness)
+                m = self.stepper.measurement
+                assert m is not None  # a row is written after its step
+                self.report.write(
+                    k, self.driver, m, self.plant, start, end - start, lateness,
+                    self.late, self.overruns, self.skipped, self._max_late,
+                )  # fmt: skip
                 if end > deadline + period:
                     self.overruns += 1
                     consecutive += 1
@@ -385,73 +379,6 @@ class Loop:
         commanded = float(np.max(np.abs(self.driver.last), initial=0.0))
         return moving < AT_REST_QVEL and commanded < AT_REST_QVEL
 
-    def _write_row(self, k: int, start: int, busy: int, lateness: int) -> None:
-        """Step ``k``'s row of the ring beside what the stepper wrote (a few stores), and
-        the strings the service process needs when they change."""
-        d, c, ring = self.driver, self._row_cols, self.ring
-        row = ring.rows[k % ring.size]
-        m = self.stepper.measurement
-        assert m is not None  # a row is written after its step
-        row[c["k"]] = k
-        row[c["t"]] = k * self.dt
-        row[c["mode"]] = MODE_CODES.get(d.mode, 0)
-        row[c["qvel"] : c["qvel"] + len(m.qvel)] = m.qvel
-        g = d.goal
-        if g is None:
-            row[c["goal_id"]] = -1
-        else:
-            row[c["goal_id"]] = g.id
-            row[c["goal_status"]] = GOAL_CODES[g.status]
-            e = g.error
-            row[c["goal_e_pos"]], row[c["goal_e_ori"]] = (math.nan, math.nan) if e is None else e
-        row[c["has_ref"]] = d.reference_row(k, row[c["ref"] : c["ref"] + 13])
-        res = d.controller.resolver
-        if d.controller is not self._sent_controller:  # a new controller: its generation
-            self._sent_controller = d.controller
-            self._generation += 1
-            self._send(messages.ControllerLabel(self._generation, d.controller.law.name, res.name))
-        row[c["resolver"]] = self._generation  # which controller computed this step
-        if d.problem() is not None and isinstance(res, QPResolver):
-            row[c["qp_status"]] = int(res.status)
-            row[c["qp_n_active"]] = res.n_active
-        else:
-            row[c["qp_status"]] = -1
-        row[c["start_ns"]], row[c["busy_ns"]], row[c["late_ns"]] = start, busy, lateness
-        # Strings, only on change (rare): the reason, events, goals, the controller.
-        if d.reason is not self._sent_reason:
-            self._sent_reason = d.reason
-            self._send(messages.Reason(d.reason))
-        if d.event_count != self._sent_events:
-            for event in d.events[
-                len(d.events) - min(d.event_count - self._sent_events, len(d.events)) :
-            ]:
-                self._send(messages.Event(event))
-            self._sent_events = d.event_count
-        if g is not None and (g.id, g.status) != self._sent_goal:
-            self._sent_goal = (g.id, g.status)
-            self._send(messages.GoalUpdate(g.id, g.kind, g.reason))
-        if self.plant.remote and k % 100 == 0:
-            self._send(
-                messages.RobotLink({"max_gap_ms": self.plant.max_gap * 1e3, "stale": d.stale})
-            )
-        elif self.plant.paced and k % 100 == 0:  # a Franka: its states, those missed
-            self._send(messages.RobotLink(self.plant.link_status()))
-        header = ring.header
-        header[H_LATE], header[H_OVERRUNS], header[H_SKIPPED] = (
-            self.late,
-            self.overruns,
-            self.skipped,
-        )
-        header[H_STEPS], header[H_MAX_LATE] = k + 1, self._max_late
-        header[H_HEAD] = k  # last: the row is complete
-
-
-def _warm_up(controller, q0: np.ndarray) -> None:
-    """Steps off the loop: compiled kernels and solver workspaces ready before the first
-    deadline."""
-    for _ in _warm_up_steps(controller, q0):
-        pass
-
 
 def _warm_up_steps(controller, q0: np.ndarray) -> Iterator[None]:
     """Three steps of ``controller`` holding the pose at ``q0``, one per ``next``, then a
@@ -467,67 +394,3 @@ def _warm_up_steps(controller, q0: np.ndarray) -> Iterator[None]:
         r.update(q0)
         controller.step(q0, sample)
     controller.reset()
-
-
-def main() -> None:
-    """``python -m qpik.service.loop READ_FD WRITE_FD``: the first frame is the config."""
-    import signal
-
-    # The service process handles the signals and tells this one to stop.
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, signal.SIG_IGN)
-    requests = Channel(int(sys.argv[1]), None)
-    events = Channel(None, int(sys.argv[2]))
-    try:
-        cfg = pickle.loads(requests.recv_bytes())
-    except (EOFError, OSError):  # started early, and the service did not start: nothing to do
-        return
-    from qpik.service.spec import load_service
-
-    ring = StepRing(cfg["n"], cfg["size"], cfg["ring"])
-    try:
-        spec = load_service(cfg["data"])
-        spec.base_dir = None if cfg["base_dir"] is None else Path(cfg["base_dir"])
-        loop = Loop(spec, ring, requests, events)
-        if loop.plant.remote:
-            _connect_remote(loop, cfg)
-        if loop.plant.paced:  # a Franka: connected and in joint velocity control
-            loop.plant.connect()
-            loop.plant.start()
-    except Exception as exc:
-        with contextlib.suppress(OSError):
-            events.send_bytes(pickle.dumps(messages.Failed(str(exc).splitlines()[0])))
-        ring.close()
-        return
-    events.send_bytes(pickle.dumps(messages.Ready()))
-    sys.setswitchinterval(1e-4)
-    # What start-up made (the models, compiled kernels, pydantic) is never garbage: out of
-    # the collector's sight, so that no full collection (45 ms over ~10^5 objects) can
-    # fall on a step.
-    gc.collect()
-    gc.freeze()
-    if spec.service.cpu is not None and hasattr(os, "sched_setaffinity"):
-        with contextlib.suppress(OSError):
-            os.sched_setaffinity(0, {spec.service.cpu})
-    try:
-        loop.run()
-    finally:
-        loop.plant.close()  # the remote robot's bridge
-        ring.close()
-
-
-def _connect_remote(loop: Loop, cfg: dict) -> None:
-    """The remote robot, through a bridge process of its own (the loop makes no Zenoh
-    call): its endpoints and credentials."""
-    c = loop.cfg
-    auth = c.auth
-    loop.plant.connect(
-        {
-            "listen": cfg["listen"],
-            "connect": list(c.connect) + list(cfg["service_endpoints"]),
-            "zenoh_config": c.zenoh_config,
-            "user": auth.user if auth else None,
-            "password": auth.password if auth else None,
-        },
-        c.name,
-    )

@@ -220,7 +220,7 @@ class RowRecorder:
         )
 
     def _write(self, rows: np.ndarray) -> None:
-        from qpik.service.server.publisher import MODES
+        from qpik.service.wire.ring import MODES
 
         results = self._results(rows)
         header, cols = step_table(results)

@@ -21,7 +21,14 @@ from qpik.record.collision import CollisionRecord
 from qpik.record.steplog import StepLog
 from qpik.run.safety import SafetyRecord
 
-__all__ = ["HEADER", "SCALARS", "Layout", "StepRing", "shared_block"]
+__all__ = ["GOAL_STATUS", "HEADER", "MODES", "SCALARS", "Layout", "StepRing", "shared_block"]
+
+#: Mode and goal-status codes in the ring.
+MODES = [
+    "hold", "joints", "pose", "twist", "task", "stop", "estop", "robot_stale", "overrun",
+    "robot_error",
+]  # fmt: skip
+GOAL_STATUS = ["active", "reached", "done", "failed", "preempted"]
 
 #: The per-step scalars, in column order.
 SCALARS = [
