@@ -13,7 +13,7 @@ from rich.console import Console
 from qpik.errors import QpikError
 from qpik.paths import resolve_task
 
-__all__ = ["app", "console", "err_console", "fail", "fmt", "run_label", "task_path"]
+__all__ = ["app", "console", "err_console", "fail", "fmt", "open_viewer", "run_label", "task_path"]
 
 app = typer.Typer(
     name="qpik",
@@ -76,3 +76,17 @@ def fmt(x: float, scale: float = 1.0, digits: int = 3) -> str:
 def run_label(text: str) -> str:
     """An entity-path-safe run label."""
     return "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in text) or "run"
+
+
+def open_viewer(rrd: Path) -> None:
+    """Open the Rerun viewer on ``rrd``; where none can be started, say so in one line
+    (the recording is kept)."""
+    from qpik.sinks.rerun import open_viewer as start_viewer
+
+    problem = start_viewer(rrd)
+    if problem:
+        err_console.print(
+            f"[yellow]warning:[/] no viewer could be started ({problem}); the recording is {rrd}",
+            highlight=False,
+            soft_wrap=True,
+        )
