@@ -144,7 +144,7 @@ def test_robot_killed_then_resume(franka_service, franky):
     reply = arm.move_to(goal, euler_zyx=HAND_DOWN, duration=1.5, wait=True, timeout=120)
     assert reply["outcome"]["status"] == "reached"
     children = descendants(proc.popen.pid)  # the loop and the hand's process
-    assert any("qpik.service.loop.process" in c for c in children.values())
+    assert any("-m qpik.service.loop" in c for c in children.values())
     assert any("qpik.service.robot.gripper" in c for c in children.values())
     proc.signal(signal.SIGTERM)
     assert proc.wait(60) == 0, proc.output

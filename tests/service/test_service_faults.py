@@ -239,6 +239,6 @@ def _loop_processes() -> set[int]:
                 cmd = (entry / "cmdline").read_bytes()
             except OSError:
                 continue
-            if b"qpik.service.loop.process" in cmd:
+            if b"qpik.service.loop" in cmd:
                 out.add(int(entry.name))
     return out

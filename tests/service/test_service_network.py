@@ -45,7 +45,7 @@ def test_a_killed_service_leaves_no_loop_or_bridge_running(launch):
     sim = launch("robot-sim", "--listen", endpoint(robot_port), ready="robot-sim")
     proc, _ = serve(launch, "--plant", "remote", "--connect", endpoint(robot_port))
     below = descendants(proc.popen.pid)
-    assert any("qpik.service.loop.process" in c for c in below.values())
+    assert any("-m qpik.service.loop" in c for c in below.values())
     assert any("qpik.service.robot.bridge" in c for c in below.values())
     os.kill(proc.popen.pid, signal.SIGKILL)
     wait_until(lambda: not any(running(pid) for pid in below), 10.0)
