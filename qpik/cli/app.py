@@ -81,7 +81,7 @@ def run_label(text: str) -> str:
 def open_viewer(rrd: Path) -> None:
     """Open the Rerun viewer on ``rrd``; where none can be started, say so in one line
     (the recording is kept)."""
-    from qpik.sinks.rerun import open_viewer as start_viewer
+    from qpik.sinks.rerun_view import open_viewer as start_viewer
 
     problem = start_viewer(rrd)
     if problem:

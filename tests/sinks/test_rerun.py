@@ -253,7 +253,7 @@ def test_the_ellipsoid_can_be_left_out(tmp_path, seed_run):
 def test_blueprint_has_the_joint_velocities_and_the_qp_tab():
     """The default layout shows joint velocity commands, and a QP run gets its own tab
     with the status, active bounds and the closed-form difference."""
-    from qpik.sinks.rerun import _blueprint
+    from qpik.sinks.rerun_view import blueprint
 
     def views(node):
         if hasattr(node, "origin"):
@@ -264,9 +264,9 @@ def test_blueprint_has_the_joint_velocities_and_the_qp_tab():
 
     qp = load_task("ur10_seed_qp").run()
     shown = set()
-    for view in views(_blueprint(["qp"], qp).root_container):
+    for view in views(blueprint(["qp"], qp).root_container):
         shown.add(str(view.origin))
         shown.update(str(c) for c in (view.contents or ()) if isinstance(c, str))
-    tabs = [t.name for t in _blueprint(["qp"], qp).root_container.contents[1].contents]
+    tabs = [t.name for t in blueprint(["qp"], qp).root_container.contents[1].contents]
     assert tabs == ["Figure 3", "Figure 4", "QP"]
     assert {"/qp/plots/qd", "/qp/plots/qp/status", "/qp/plots/qp/n_active"} <= shown
