@@ -14,7 +14,8 @@ import numpy as np
 from qpik.config import TaskConfig
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains, Law
-from qpik.model.collision import DistanceRows, Obstacle, PairSet
+from qpik.model.collision import DistanceRows, PairSet
+from qpik.model.obstacles import Obstacle
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
 from qpik.model.rotations import eul2quat

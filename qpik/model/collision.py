@@ -1,8 +1,7 @@
 """Obstacles and geom-pair distances: the collision constraint's kinematics.
 
-Obstacles are geoms added to the robot's world body with ``MjSpec`` (keep-out volumes:
-``contype = conaffinity = 0``, so the physics plant never pushes on them; they exist for
-distances and display). A :class:`PairSet` is the list of geom pairs to keep apart, each
+Obstacles are geoms added to the robot's world body (:mod:`qpik.model.obstacles`). A
+:class:`PairSet` is the list of geom pairs to keep apart, each
 resolved to MuJoCo geom ids: robot-obstacle pairs and self pairs (pairs on one body, on
 welded bodies or on a parent and its child are dropped, as mink does).
 
@@ -34,13 +33,13 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from qpik._jit import kernel, warm_up
 from qpik.errors import ConfigError
+from qpik.model.obstacles import OBSTACLE_TYPES, Obstacle, add_obstacles
 
 __all__ = [
     "OBSTACLE_TYPES",
@@ -53,64 +52,8 @@ __all__ = [
     "robot_geoms",
 ]
 
-#: Obstacle shapes and how many ``size`` values each takes (MuJoCo's meaning: box half
-#: extents [m]; sphere radius; capsule and cylinder radius and half length).
-OBSTACLE_TYPES: dict[str, tuple[mujoco.mjtGeom, int]] = {
-    "box": (mujoco.mjtGeom.mjGEOM_BOX, 3),
-    "sphere": (mujoco.mjtGeom.mjGEOM_SPHERE, 1),
-    "capsule": (mujoco.mjtGeom.mjGEOM_CAPSULE, 2),
-    "cylinder": (mujoco.mjtGeom.mjGEOM_CYLINDER, 2),
-}
-
 #: [m/s] The fastest a pair below d_min is asked to open again.
 RECOVERY_SPEED = 0.05
-
-#: Colour of obstacles in MuJoCo and Rerun (RGBA).
-OBSTACLE_RGBA = (0.85, 0.45, 0.1, 0.6)
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A keep-out volume in the world frame.
-
-    Attributes:
-        name: Its geom name (unique in the model).
-        type: ``box``, ``sphere``, ``capsule`` or ``cylinder``.
-        size: MuJoCo's size values for the type (see :data:`OBSTACLE_TYPES`) [m].
-        position: [m] centre. quat: ``[w, x, y, z]`` orientation.
-    """
-
-    name: str
-    type: str
-    size: tuple[float, ...]
-    position: tuple[float, float, float]
-    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-
-
-def add_obstacles(spec: mujoco.MjSpec, obstacles: Sequence[Obstacle]) -> None:
-    """Add ``obstacles`` to ``spec``'s world body (before compiling).
-
-    Raises:
-        ConfigError: An unknown type, a wrong number of sizes, or a name the model has.
-    """
-    taken = {g.name for g in spec.geoms if g.name}
-    for i, ob in enumerate(obstacles):
-        field = f"collision.obstacles[{i}]"
-        if ob.type not in OBSTACLE_TYPES:
-            raise ConfigError(f"{field}.type: one of {', '.join(OBSTACLE_TYPES)}, got {ob.type!r}")
-        gtype, count = OBSTACLE_TYPES[ob.type]
-        if len(ob.size) != count:
-            raise ConfigError(
-                f"{field}.size: a {ob.type} takes {count} value(s) [m], got {len(ob.size)}"
-            )
-        if ob.name in taken:
-            raise ConfigError(f"{field}.name: the model already has a geom {ob.name!r}")
-        taken.add(ob.name)
-        size = list(ob.size) + [0.0] * (3 - count)
-        spec.worldbody.add_geom(
-            name=ob.name, type=gtype, size=size, pos=list(ob.position), quat=list(ob.quat),
-            contype=0, conaffinity=0, rgba=list(OBSTACLE_RGBA), group=3,
-        )  # fmt: skip
 
 
 def robot_geoms(model: mujoco.MjModel, joint_ids: Sequence[int]) -> list[int]:

@@ -66,7 +66,7 @@ def load_spec(
             )
         body.add_site(name=FRAME_SITE, pos=list(offset))
     if obstacles:
-        from qpik.model.collision import add_obstacles
+        from qpik.model.obstacles import add_obstacles
 
         add_obstacles(spec, obstacles)
     return spec
