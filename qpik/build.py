@@ -15,8 +15,8 @@ from qpik.config import TaskConfig
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains, Law
 from qpik.model.collision import DistanceRows, PairSet
-from qpik.model.obstacles import Obstacle
 from qpik.model.objectives import OBJECTIVES
+from qpik.model.obstacles import Obstacle
 from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
 from qpik.model.rotations import eul2quat
 from qpik.reference import Reference, seed_reference, waypoint_reference
