@@ -59,52 +59,13 @@ from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
 from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import any_active, stack_setup
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
+from qpik.stack.level import Level, check_stack
 from qpik.stack.record import StackRecord
-from qpik.stack.tasks import DampingTask, Task
+from qpik.stack.tasks import Task
 
 __all__ = ["Level", "StackResolver"]
 
 _clock = time.perf_counter_ns
-
-
-class Level:
-    """The tasks of one priority, stacked: ``A`` (m x n) and ``b`` (m,), views into the
-    resolver's buffers of all levels."""
-
-    def __init__(self, priority: int, tasks: list[Task], damping: float) -> None:
-        self.priority = priority
-        self.tasks = [t for t in tasks if t.locks]
-        damping_tasks = [t for t in tasks if isinstance(t, DampingTask)]
-        if len(damping_tasks) > 1:
-            raise ConfigError(f"priority {priority}: at most one damping task a level")
-        #: lambda of the level [-] (its damping task's, else the resolver's default).
-        self.damping = damping_tasks[0].damping if damping_tasks else float(damping)
-        self.m = sum(t.m for t in self.tasks)
-        self.A = np.zeros((0, 0))
-        self.b = np.zeros(0)
-        self._slices = []
-        start = 0
-        for t in self.tasks:
-            self._slices.append((slice(start, start + t.m), np.sqrt(t.weight * t.row_weights)))
-            start += t.m
-
-    def bind(self, A: np.ndarray, b: np.ndarray) -> None:
-        """Write the level's rows into ``A`` (m x n) and ``b`` (m,) (views)."""
-        self.A, self.b = A, b
-
-    def assemble(self, q: np.ndarray, sample: Sample) -> None:
-        """Each task's rows at ``q``, weighted, into :attr:`A` and :attr:`b`."""
-        for task, (rows, scale) in zip(self.tasks, self._slices, strict=True):
-            J, v = task.rows(q, sample)
-            np.multiply(J, scale[:, None], out=self.A[rows])
-            np.multiply(v, scale, out=self.b[rows])
-
-    def non_finite(self) -> str | None:
-        """The name of the first task whose rows are not finite (None: all are)."""
-        for task, (rows, _) in zip(self.tasks, self._slices, strict=True):
-            if not (np.all(np.isfinite(self.A[rows])) and np.all(np.isfinite(self.b[rows]))):
-                return task.name
-        return None
 
 
 class StackResolver:
@@ -148,21 +109,7 @@ class StackResolver:
         rcond: float = 1e-10,
         on_failure: str = "fallback",
     ) -> None:
-        if not tasks or not any(t.locks for t in tasks):
-            raise ConfigError("tasks: give at least one task with rows (frame, posture, ...)")
-        names = [t.name for t in tasks]
-        dup = next((x for x in names if names.count(x) > 1), None)
-        if dup is not None:
-            raise ConfigError(f"tasks: two tasks named {dup!r}")
-        if not qp and constraints:
-            raise ConfigError(
-                f"constraints: a closed-form resolver keeps no constraint ({constraints[0].type}"
-                "); use resolver.name: qp"
-            )
-        if on_failure not in ("hold", "fallback", "abort"):
-            raise ConfigError(
-                f"resolver.on_failure: 'hold', 'fallback' or 'abort', got {on_failure!r}"
-            )
+        check_stack(tasks, constraints, qp, on_failure)
         self.robot, self.n, self.dt = robot, robot.n, float(dt)
         n = self.n
         self.tasks = list(tasks)
