@@ -25,22 +25,10 @@ measurement noise at a limit) that one step at ``v_max`` cannot bring it back mo
 at ``v_max`` with status ``recovering``. The returned command is clipped into the box
 (removing the solver's last 1e-10 of slack), so a bound is never crossed by rounding.
 
-Direction scaling (``scaling = "direction"``, strict form only; Drake's
-DifferentialInverseKinematics keeps the commanded direction the same way): one more
-variable ``alpha`` in ``[0, 1]`` scales the law's feedforward ``v_ff`` (the reference
-twist, handed over in :attr:`QPResolver.feedforward`) and leaves its feedback
-``v_fb = v - v_ff`` whole,
-
-    min 1/2 ||x - q0_dot||^2 + 1/2 delta alpha^2 - W alpha
-    s.t. J x - alpha v_ff = v_fb,   the bounds,   0 <= alpha <= 1,
-
-with ``W = 1e4`` and ``delta = 1e-6``: alpha as large as the bounds allow, then the
-smallest command. Where ``alpha = 1`` is feasible this is the strict QP above (the same
-minimiser); where the limits bind, the arm keeps the path and slows along it instead of
-leaving it. :attr:`QPResolver.last_alpha` is the step's alpha (``reference.timing:
-adaptive`` advances the reference's clock by it). Where even ``alpha = 0`` is infeasible
-(the feedback alone is out of reach) the step falls back to the strict solve above and
-reports alpha 0.
+Direction scaling (``scaling = "direction"``, strict form only): one more variable
+``alpha`` scales the law's feedforward, as large as the bounds allow, so that where the
+limits bind the arm slows along the path instead of leaving it
+(:class:`~qpik.resolvers.qp.scaling.DirectionScaling`).
 
 Collision rows (:mod:`qpik.model.collision`): with ``collision`` given, each step adds
 one inequality ``-j_d x <= gain (d - d_min) / dt`` per geom pair within the
@@ -75,6 +63,7 @@ from qpik.resolvers.qp._kernels import clip_finite, least_squares_qp
 from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
 from qpik.resolvers.qp.bounds import JointBox, QPLimits
 from qpik.resolvers.qp.record import QPRecord
+from qpik.resolvers.qp.scaling import DirectionScaling
 from qpik.resolvers.qp.status import QPStatus
 
 __all__ = ["QPResolver"]
@@ -116,10 +105,6 @@ class QPResolver(Resolver):
         "solver", "backend", "damping", "objective", "priority", "weight", "limits",
         "on_failure", "solver_options", "collision", "scaling",
     )  # fmt: skip
-
-    #: Direction scaling: the weight W of -alpha and the curvature delta of alpha^2.
-    scaling_weight = 1e4
-    scaling_curvature = 1e-6
 
     #: Weight of ||x - q0_dot||^2 in the strict first stage (only when J x = v is infeasible).
     stage_one_regularization = 1e-9
@@ -184,7 +169,9 @@ class QPResolver(Resolver):
                     "resolver.scaling: 'direction' needs the strict form (damping 0, priority "
                     "'strict')"
                 )
-            self._init_scaling(robot.n, m)
+            self._scaling = DirectionScaling(robot.n, m)
+            #: The law's feedforward v_ff (m,), set by the controller before each solve.
+            self.feedforward = self._scaling.feedforward
         # The resolver owns the box; rows for the strict task's equality right-hand side.
         rows = m if self._strict else 0
         self.box = JointBox(robot, self.limits, self.dt, rows)
@@ -219,19 +206,6 @@ class QPResolver(Resolver):
         warm_up(least_squares_qp, np.eye(m, self.n), np.zeros(m), self._zeros, 1.0, 0.0)
         if self.on_failure == "fallback":
             warm_up(dls_velocity, np.eye(m, self.n), np.zeros(m), 1.0, np.empty(self.n))
-
-    def _init_scaling(self, n: int, m: int) -> None:
-        """Buffers of the scaled QP over ``z = [x; alpha]``."""
-        #: The law's feedforward v_ff (m,), set by the controller before each solve.
-        self.feedforward = np.zeros(m)
-        self._Hz = np.eye(n + 1)
-        self._Hz[n, n] = self.scaling_curvature
-        self._cz = np.zeros(n + 1)
-        self._cz[n] = -self.scaling_weight
-        self._Az = np.zeros((m, n + 1))
-        self._bz = np.zeros(m)
-        self._lbz, self._ubz = np.zeros(n + 1), np.ones(n + 1)
-        self._Gz: np.ndarray | None = None
 
     # ----------------------------------------------------------- diagnostics
     @property
@@ -312,31 +286,6 @@ class QPResolver(Resolver):
         x2 = backend.solve(self._eye, neg_q0, J, b, lb, ub, False, G, h)
         return (x2 if x2 is not None else x1), True
 
-    def _solve_scaled(self, J, v, q0, lb, ub):
-        """The direction-scaled QP of the module docstring; its ``x`` (alpha in
-        :attr:`last_alpha`), or None when it is infeasible."""
-        n = self.n
-        Az, ff = self._Az, self.feedforward
-        Az[:, :n] = J
-        np.negative(ff, out=Az[:, n])
-        np.subtract(v, ff, out=self._bz)
-        self._lbz[:n], self._ubz[:n] = lb, ub
-        cz = self._cz
-        if self.objective is not None:
-            np.negative(q0, out=cz[:n])
-        G = None
-        if self._G is not None:
-            count = len(self._G)
-            if self._Gz is None or len(self._Gz) < count:
-                self._Gz = np.zeros((len(self.collision.G), n + 1))
-            G = self._Gz[:count]
-            G[:, :n] = self._G
-        z = self.backend.solve(self._Hz, cz, Az, self._bz, self._lbz, self._ubz, False, G, self._h)
-        if z is None:
-            return None
-        self.last_alpha = float(min(max(z[n], 0.0), 1.0))
-        return z[:n]
-
     def closed_form(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         """The same QP's unconstrained optimum (the closed-form law it twins):
         Eq. 6/7 (strict, damping 0), Eq. 14 (DLS), or the weighted formula. Uses the
@@ -378,8 +327,11 @@ class QPResolver(Resolver):
         x = None
         self._scaled = False
         if self.scaling == "direction":
-            x = self._solve_scaled(problem.J, problem.v, self._q0, lb, ub)
+            sc = self._scaling
+            q0 = self._q0 if self.objective is not None else None
+            x = sc.solve(self.backend, problem.J, problem.v, q0, lb, ub, self._G, self._h)
             self._scaled = x is not None
+            self.last_alpha = sc.alpha
             self._relaxed = False
         if x is None:
             x, self._relaxed = self._solve_qp(problem.J, problem.v, self._q0, lb, ub)
