@@ -25,7 +25,6 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -37,15 +36,10 @@ from typing import Any
 
 import numpy as np
 
+from qpik.bench.machine import free_port, machine_floor, pct
 from qpik.errors import QpikError
 
 __all__ = ["run_service_bench"]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _stat(pid: int) -> list[str] | None:
@@ -114,26 +108,13 @@ class _Proc:
             self.popen.wait(timeout=10)
 
 
-def _pct(values, scale: float = 1.0) -> dict:
-    v = np.asarray(values, dtype=float) * scale
-    if not len(v):
-        return {}
-    return {
-        "p50": float(np.median(v)),
-        "p99": float(np.percentile(v, 99)),
-        "p99.9": float(np.percentile(v, 99.9)),
-        "max": float(v.max()),
-        "count": len(v),
-    }
-
-
 def _one(
     setup: str, seconds: float, spin: bool, progress: Callable[[str, int, int], None],
     pin: int | None = None, configure_every: float | None = None, low_latency: bool = False,
 ) -> dict:  # fmt: skip
     from qpik.client import Client, RequestError
 
-    port = _free_port()
+    port = free_port()
     record = Path(tempfile.mkdtemp(prefix="qpik-bench-service-"))
     procs: list[_Proc] = []
     args = ["serve", "--listen", f"tcp/127.0.0.1:{port}", "--record", str(record / "rec")]
@@ -149,7 +130,7 @@ def _one(
             # The client (and the robot it starts) too keep off the loop's CPU.
             os.sched_setaffinity(0, mine - {pin})
         if setup == "remote":
-            robot_port = _free_port()
+            robot_port = free_port()
             sim = _Proc(["robot-sim", "--listen", f"tcp/127.0.0.1:{robot_port}"])
             procs.append(sim)
             sim.wait_for("robot-sim")
@@ -217,7 +198,7 @@ def _one(
             "skipped": loop["skipped"],
             "period_ms": loop.get("period_ms", {}),
             "twist_to_command_ms": summary.get("twist_to_command_ms", {}),
-            "request_round_trip_ms": _pct(round_trips, 1e3),
+            "request_round_trip_ms": pct(round_trips, 1e3),
             "state_rate_hz": len(states) / wall,
             "cpu_service": cpu[service.popen.pid],
         }
@@ -261,123 +242,6 @@ def _configure_timing(steps_csv: Path, sent: int, before: int = 2, after: int = 
     }
 
 
-# A bare 1 kHz loop with no qpik code, timed as the service's loop is (the machine's floor).
-_SPIN_FLOOR = """
-import json, os, sys, time
-seconds, cpu = float(sys.argv[1]), int(sys.argv[2])
-if cpu >= 0:
-    os.sched_setaffinity(0, {cpu})
-ns = time.perf_counter_ns
-n, period, late = int(seconds * 1000), 1_000_000, 0
-starts = []
-deadline = ns() + period
-for k in range(n):
-    while ns() < deadline:
-        pass
-    start = ns()
-    late += start - deadline > period // 10
-    starts.append(start)
-    deadline += period
-    if ns() - deadline > period:
-        deadline += (ns() - deadline) // period * period
-print(json.dumps({"late": late, "steps": n, "starts": starts}))
-"""
-
-# A bare Zenoh queryable answering constant bytes, and a subscriber (the machine's reference).
-_ZENOH_REFERENCE = """
-import json, sys, time, zenoh
-conf = zenoh.Config()
-conf.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
-conf.insert_json5("scouting/multicast/enabled", "false")
-with zenoh.open(conf) as s:
-    s.declare_queryable("floor/q", lambda q: q.reply(q.key_expr, b'{"ok": true}'))
-    s.declare_subscriber("floor/t", lambda sample: None)
-    print("ready", flush=True)
-    time.sleep(float(sys.argv[2]))
-"""
-
-
-def _machine_floor(seconds: float, pin: int | None, low_latency: bool) -> list[dict]:
-    """What this machine allows with no qpik code, measured as the set-ups are: a bare
-    1 kHz spin loop (on the loop's CPU ``pin``) and a bare Zenoh queryable polled every
-    0.1 s beside a 100 Hz stream of puts (the status poll beside the twists); that query
-    again holding the CPUs awake (``low_latency``, where this process may)."""
-    out = _spin_floor(seconds, pin)
-    out.append(_query_reference(seconds, False))
-    if low_latency:
-        out.append(_query_reference(seconds, True))
-    return out
-
-
-def _spin_floor(seconds: float, pin: int | None) -> list[dict]:
-    """The bare spin loop's row (in a process of its own, pinned like the loop)."""
-    spin = subprocess.run(
-        [sys.executable, "-c", _SPIN_FLOOR, str(seconds), str(-1 if pin is None else pin)],
-        capture_output=True, text=True, timeout=seconds + 60, check=True,
-    )  # fmt: skip
-    r = json.loads(spin.stdout)
-    return [
-        {
-            "setup": "machine floor: a bare spin loop"
-            + (f" (cpu {pin})" if pin is not None else ""),
-            "seconds": seconds,
-            "steps": r["steps"],
-            "late_pct": 100.0 * r["late"] / r["steps"],
-            "period_ms": _pct(np.diff(np.asarray(r["starts"], dtype=float)), 1e-6),
-        }
-    ]
-
-
-def _query_reference(seconds: float, low_latency: bool) -> dict:
-    """The bare Zenoh query's row (its queryable in a process of its own)."""
-    import zenoh
-
-    from qpik.service.server.cpu import hold_cpu_latency
-    from qpik.service.wire.transport import open_session
-
-    port = _free_port()
-    held = hold_cpu_latency(0) if low_latency else None
-    server = subprocess.Popen(
-        [sys.executable, "-c", _ZENOH_REFERENCE, f"tcp/127.0.0.1:{port}", str(seconds + 30)],
-        stdout=subprocess.PIPE, text=True, start_new_session=True,
-    )  # fmt: skip
-    try:
-        assert server.stdout is not None
-        if server.stdout.readline().strip() != "ready":
-            raise QpikError("bench --service: the bare Zenoh queryable did not start")
-        session = open_session(["tcp/127.0.0.1:0"], [f"tcp/127.0.0.1:{port}"])
-        try:
-            querier = session.declare_querier(
-                "floor/q", express=True, consolidation=zenoh.ConsolidationMode.NONE
-            )
-            pub = session.declare_publisher("floor/t")
-            time.sleep(0.3)  # the link up
-            round_trips: list[float] = []
-            t0 = time.monotonic()
-            for i in range(round(seconds * 100)):
-                pub.put(b'{"linear": [0.0, 0.05, 0.0]}')
-                if i % 10 == 0:
-                    start = time.perf_counter()
-                    for reply in querier.get():
-                        if reply.ok is not None:
-                            round_trips.append(time.perf_counter() - start)
-                        break
-                time.sleep(max(0.0, t0 + (i + 1) / 100 - time.monotonic()))
-        finally:
-            session.close()
-    finally:
-        server.kill()
-        server.wait(timeout=10)
-        if held is not None:
-            os.close(held)
-    return {
-        "setup": "machine reference: a bare Zenoh query"
-        + (" (low latency)" if low_latency else ""),
-        "seconds": seconds,
-        "request_round_trip_ms": _pct(round_trips, 1e3),
-    }
-
-
 def run_service_bench(
     seconds: float = 60.0,
     out: Path | None = None,
@@ -413,7 +277,7 @@ def run_service_bench(
             ("embedded", True, {**pinned, "configure_every": 1.0}),
             ("remote", True, pinned),
         ]
-    rows = _machine_floor(seconds, last_cpu, low)
+    rows = machine_floor(seconds, last_cpu, low)
     rows += [_one(setup, seconds, spin, progress, **kw) for setup, spin, kw in setups]
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

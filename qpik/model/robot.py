@@ -15,6 +15,7 @@ import numpy as np
 
 from qpik.errors import InvalidArgument, RobotModelError
 from qpik.model._kernels import jacobian_derivative_inner as _jacobian_derivative_inner
+from qpik.model.chain import chain_joints, find_mimics
 from qpik.model.limits import (
     ACCELERATION_LIMIT_PREFIX,
     JERK_LIMIT_PREFIX,
@@ -31,6 +32,7 @@ from qpik.model.loading import (
     load_spec,
     model_error,
 )
+from qpik.model.measures import condition_number, manipulability
 from qpik.model.rotations import euler_rate_matrix, quat2eul, quat_mul
 
 __all__ = [
@@ -45,21 +47,6 @@ __all__ = [
     "manipulability",
     "model_error",
 ]
-
-
-def manipulability(J: np.ndarray) -> np.ndarray:
-    """Yoshikawa's manipulability ``w = sqrt(det(J J^T))`` (Eq. 9, corrected).
-
-    Computed as the product of the singular values; accepts a stack ``(..., m, n)``.
-    """
-    return np.prod(np.linalg.svd(J, compute_uv=False), axis=-1)
-
-
-def condition_number(J: np.ndarray) -> np.ndarray:
-    """``cond(J) = sigma_max / sigma_min`` (inf at a singularity); stacks allowed."""
-    s = np.linalg.svd(J, compute_uv=False)
-    with np.errstate(divide="ignore"):
-        return s[..., 0] / s[..., -1]
 
 
 class Robot:
@@ -138,11 +125,10 @@ class Robot:
             raise RobotModelError(
                 f"robot model has no site {site!r}; its sites are: {', '.join(sites) or 'none'}"
             )
-        self.joint_ids = self._chain_joints()
+        self.joint_ids = chain_joints(m, self.site_id, self.site_name)
         #: Joints that follow another (a URDF's <mimic>, MuJoCo's joint equality):
         #: (name, qpos address, dof address, master's chain index or -1, y0, x0, coefficients).
-        self.mimics: list[tuple[str, int, int, int, float, float, np.ndarray]] = []
-        self._find_mimics()
+        self.joint_ids, self.mimics = find_mimics(m, self.joint_ids)
         if not self.joint_ids:
             raise RobotModelError(f"site {site!r} is not moved by any hinge or slide joint")
         self.joint_names = [m.joint(j).name or f"joint{j}" for j in self.joint_ids]
@@ -193,37 +179,6 @@ class Robot:
         self.update(self.q_home())
 
     # ------------------------------------------------------------------ set-up
-    def _find_mimics(self) -> None:
-        """Take the chain's joints that an active joint equality ties to another (a URDF
-        ``<mimic>``: ``q = offset + multiplier q_master``; MuJoCo's polynomial in general)
-        out of the controlled joints: they follow their master (or their constant, when the
-        master is not on the chain) in :meth:`update` and in the Jacobian's columns."""
-        m = self.model
-        chain = list(self.joint_ids)
-        tied = {}
-        for i in range(m.neq):
-            if int(m.eq_type[i]) != int(mujoco.mjtEq.mjEQ_JOINT) or not m.eq_active0[i]:
-                continue
-            j1, j2 = int(m.eq_obj1id[i]), int(m.eq_obj2id[i])
-            if j1 in chain:
-                tied[j1] = (j2, m.eq_data[i, :5].copy())
-        if not tied:
-            return
-        free = [j for j in chain if j not in tied]
-        for j1, (j2, coef) in tied.items():
-            if j2 in tied:
-                raise RobotModelError(
-                    f"joint {m.joint(j1).name!r} mimics {m.joint(j2).name!r}, which mimics "
-                    "another: qpik follows one level of mimic joints"
-                )
-            master = free.index(j2) if j2 in free else -1
-            x0 = float(m.qpos0[m.jnt_qposadr[j2]]) if j2 >= 0 else 0.0
-            self.mimics.append(
-                (m.joint(j1).name, int(m.jnt_qposadr[j1]), int(m.jnt_dofadr[j1]), master,
-                 float(m.qpos0[m.jnt_qposadr[j1]]), x0, coef)
-            )  # fmt: skip
-        self.joint_ids = free
-
     def _set_mimics(self, qpos: np.ndarray, q: np.ndarray, slopes: np.ndarray) -> None:
         """The mimic joints' positions in ``qpos`` from the chain's ``q``, and their slopes."""
         for k, (_n, adr, _dof, master, y0, x0, c) in enumerate(self.mimics):
@@ -246,29 +201,6 @@ class Robot:
 
     def _qpos_contiguous(self) -> bool:
         return bool(np.array_equal(self.qpos_idx, np.arange(self.n)))
-
-    def _chain_joints(self) -> list[int]:
-        m = self.model
-        joints: list[int] = []
-        body = int(m.site_bodyid[self.site_id])
-        while body > 0:
-            for j in range(m.body_jntadr[body], m.body_jntadr[body] + m.body_jntnum[body]):
-                jtype = int(m.jnt_type[j])
-                if jtype == int(mujoco.mjtJoint.mjJNT_FREE):
-                    raise RobotModelError(
-                        f"joint {m.joint(j).name!r} makes the base float (a free joint): qpik "
-                        "controls fixed-base arms; fix the base (drop the URDF's floating "
-                        "joint or the MJCF's freejoint)"
-                    )
-                if jtype == int(mujoco.mjtJoint.mjJNT_BALL):
-                    kind = "ball"
-                    raise RobotModelError(
-                        f"joint {m.joint(j).name!r} on the chain to site {self.site_name!r} is a "
-                        f"{kind} joint; qpik controls hinge and slide joints only"
-                    )
-                joints.append(j)
-            body = int(m.body_parentid[body])
-        return sorted(joints)
 
     def _override_velocity_limits(self, limits: list[float] | dict[str, float]) -> None:
         if isinstance(limits, dict):
