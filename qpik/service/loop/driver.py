@@ -31,9 +31,7 @@ command decays with time constant ``bumpless``), as in :mod:`qpik.run.switching`
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,32 +42,12 @@ from qpik.model.rotations import quat_angle
 from qpik.reference import Reference, Target
 from qpik.run.controller import Controller
 from qpik.run.switching import IK, JOINT_TRAJECTORY, BumplessBlend, JointTrajectoryController
-from qpik.service.loop._kernels import advance_twist_target, guard_command
+from qpik.service.loop._kernels import guard_command
+from qpik.service.loop.twist import TwistTarget
 from qpik.service.wire import messages as m
+from qpik.service.wire.goals import IK_MODES, LATCHED, ORI_TOL, POSE_TOL, Goal
 
-__all__ = ["IK_MODES", "Goal", "ServiceDriver"]
-
-#: Modes in which the IK law commands the arm.
-IK_MODES = ("pose", "twist", "task")
-#: Modes a request other than resume cannot leave.
-LATCHED = ("estop", "robot_stale", "robot_error", "overrun")
-#: A pose goal is reached within these of its pose.
-POSE_TOL = 1e-3  # [m]
-ORI_TOL = math.radians(0.5)  # [rad]
-#: The twist target never leads the tool by more than this (the arm cannot follow).
-MAX_LEAD = 0.02  # [m]
-MAX_LEAD_ANGLE = 0.1  # [rad]
-
-
-@dataclass
-class Goal:
-    """A goal's progress, as the state stream reports it."""
-
-    id: int
-    kind: str
-    status: str = "active"  # active | reached | done | failed | preempted
-    reason: str = ""
-    error: tuple[float, float] | None = None  # (e_pos [m], e_ori [rad]) when it ended
+__all__ = ["IK_MODES", "LATCHED", "Goal", "ServiceDriver"]
 
 
 class ServiceDriver:
@@ -110,8 +88,6 @@ class ServiceDriver:
         self.event_count = 0  # events so far (the list keeps the last ones)
         self.last = np.zeros(n)  # [rad/s] the last command
         self._zero = np.zeros(n)
-        self._next_p, self._next_q = np.zeros(3), np.zeros(4)  # the twist's next target
-        self._quat_now = np.zeros(4)  # [w, x, y, z] the tool's measured orientation
         #: [s] the time this step spans: one period, or more after deadlines the loop
         #: skipped on a real-time plant (the loop sets it); a twist moves over it.
         self.elapsed = self.dt
@@ -120,27 +96,17 @@ class ServiceDriver:
         self._k0 = 0
         self._t_end = 0.0
         self._pending_ref: Reference | None = None  # a task's path after its approach
-        self.target = Target(robot.position.copy(), robot.quat())
-        self._twist = np.zeros(6)  # [linear; angular] world frame [m/s, rad/s]
-        self._twist_tool = np.zeros(6)
-        self._twist_frame = "base"
+        #: The twist stream's moving target (MoveIt Servo's twist command).
+        self.twist = TwistTarget(robot, self.dt)
         #: [s] the driver's clock: the time its steps have spanned (each one period, or
         #: more after skipped deadlines on a real-time plant), not the wall clock.
         self.now = 0.0
-        self._twist_seen = 0.0  # [s] self.now at the last twist
-        self.twist_latency: list[float] = []  # [s] send to first use, bounded
-        self._twist_stamp: float | None = None
         self._blend = BumplessBlend(n)  # the transfer between controllers
         self._tau = 0.05  # [s]
         self._ran_ik = False
         self.stale = False
         z = self._zero
         warm_up(guard_command, z, z, robot.q_min, robot.q_max, robot.v_max, self.dt, np.zeros(n))
-        warm_up(
-            advance_twist_target, self.target.position, self.target.quat, self._twist,
-            self._twist_tool, robot.rotation, True, robot.position, robot.quat(), self.dt,
-            MAX_LEAD, MAX_LEAD_ANGLE, self._next_p, self._next_q,
-        )  # fmt: skip
 
     # -- the Driver protocol ------------------------------------------------------------
 
@@ -160,10 +126,20 @@ class ServiceDriver:
             out[:3], out[3:7], out[7:] = ref.position[j], ref.quat[j], ref.twist[j]
             return True
         if self.mode == "twist":
-            t = self.target
+            t = self.twist.target
             out[:3], out[3:7], out[7:] = t.position, t.quat, t.twist
             return True
         return False
+
+    @property
+    def target(self) -> Target:
+        """The twist's target (its pose and twist this step)."""
+        return self.twist.target
+
+    @property
+    def twist_latency(self) -> list[float]:
+        """[s] From a twist's send stamp to the first step that used it (bounded)."""
+        return self.twist.latency
 
     def problem(self):
         """The IK law's problem of this step (None in the joint-space modes)."""
@@ -263,18 +239,10 @@ class ServiceDriver:
                 self._switch(start, stop, q, k, t)
 
     def _take_twist(self, twist, frame: str, stamp: float | None, q, t: float) -> None:
-        self._twist_seen = self.now
-        self._twist_stamp = stamp
-        if frame == "tool":
-            self._twist_tool[:] = twist
-        else:
-            self._twist[:] = twist
-        self._twist_frame = frame
+        self.twist.take(twist, frame, stamp, self.now)
         if self.mode != "twist":
             self._end_goal("preempted", "twist stream")
-            r = self.controller.robot
-            r.update(q)
-            self.target.set(r.position, r.quat())
+            self.twist.begin(self.controller.robot, q)
             self._begin_ik(t, "twist")
 
     def _switch(self, start: tuple, stop: tuple, q, k: int, t: float) -> None:
@@ -401,24 +369,11 @@ class ServiceDriver:
             )
 
     def _twist_target(self, t: float):
-        """Move the target with the twist over one period; None once the stream timed out."""
-        if self.now - self._twist_seen > self.twist_timeout:
+        """Move the target with the twist over this step; None once the stream timed out."""
+        if self.now - self.twist.seen > self.twist_timeout:
             self._enter("stop", f"twist stream silent for {self.twist_timeout:g} s")
             return None
-        if self._twist_stamp is not None:
-            if len(self.twist_latency) < 100_000:
-                self.twist_latency.append(time.time() - self._twist_stamp)
-            self._twist_stamp = None
-        robot, target = self.controller.robot, self.target
-        robot.update(self._q_now)
-        advance_twist_target(
-            target.position, target.quat, self._twist, self._twist_tool, robot.rotation,
-            self._twist_frame == "tool", robot.position, robot.quat(self._quat_now), self.elapsed,
-            MAX_LEAD,
-            MAX_LEAD_ANGLE, self._next_p, self._next_q,
-        )  # fmt: skip
-        target.set(self._next_p, self._next_q, self._twist)
-        return target
+        return self.twist.advance(self.controller.robot, self._q_now, self.elapsed)
 
     def _decelerate(self, q: np.ndarray, t: float) -> np.ndarray:
         """The last command shrunk by at most decel * dt per joint, its direction kept;

@@ -17,9 +17,9 @@ from qpik.model.robot import Robot
 from qpik.model.rotations import eul2quat, quat_angle
 from qpik.reference import Reference, waypoint_reference
 from qpik.run.switching import CONTROLLER_KINDS
-from qpik.service.loop.driver import ORI_TOL, POSE_TOL, Goal
 from qpik.service.spec import ServiceSpec, build_controller
 from qpik.service.wire import api, messages
+from qpik.service.wire.goals import ORI_TOL, POSE_TOL, Goal
 
 __all__ = ["GoalChecks"]
 

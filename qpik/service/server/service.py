@@ -28,13 +28,13 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from qpik.errors import ConfigError, QpikError
-from qpik.service.loop.driver import LATCHED
 from qpik.service.server.cpu import hold_cpu_latency, keep_off
 from qpik.service.server.publisher import Publisher, StateFormatter
 from qpik.service.server.requests import GoalChecks
 from qpik.service.spec import ServiceSpec
 from qpik.service.wire import api, messages
 from qpik.service.wire.channel import Channel
+from qpik.service.wire.goals import LATCHED
 from qpik.service.wire.ring import MODES, StepRing
 from qpik.service.wire.transport import ServiceUnavailable, dumps, key, open_session
 
