@@ -7,7 +7,7 @@ import numpy as np
 from qpik.errors import SingularConfiguration
 from qpik.laws._kernels import angle_axis_task
 from qpik.laws.base import Law, Problem
-from qpik.reference import Sample
+from qpik.reference import Sample, Target
 
 __all__ = ["AngleAxisLaw"]
 
@@ -41,7 +41,7 @@ class AngleAxisLaw(Law):
             self._k, np.zeros(6), self.min_det_l, np.zeros(6), np.zeros(6),
         )  # fmt: skip
 
-    def problem(self, sample: Sample) -> Problem:
+    def problem(self, sample: Sample | Target) -> Problem:
         robot = self.robot
         # e = [p_d - p; r sin(theta)], L (Eq. 18) and v_o = L^-1 (L^T omega_d + K_o e_o)
         # (Eq. 23): one compiled call (qpik.laws._kernels.angle_axis_task, with the formulas).

@@ -11,7 +11,7 @@ import numpy as np
 from qpik.errors import ConfigError, InvalidArgument
 from qpik.model.frames import Frame
 from qpik.model.robot import Robot
-from qpik.reference import Sample
+from qpik.reference import Sample, Target
 
 __all__ = ["Gains", "Law", "Problem"]
 
@@ -121,7 +121,7 @@ class Law(abc.ABC):
             self._full_problem = self.problem
             self.problem = self._masked_problem  # type: ignore[method-assign]
 
-    def _masked_problem(self, sample: Sample) -> Problem:
+    def _masked_problem(self, sample: Sample | Target) -> Problem:
         """The full problem's masked rows, in the preallocated buffers."""
         full = self._full_problem(sample)
         np.take(full.J, self._rows, axis=0, out=self._Jm)
@@ -129,5 +129,5 @@ class Law(abc.ABC):
         return Problem(self._Jm, self._vm, full.error)
 
     @abc.abstractmethod
-    def problem(self, sample: Sample) -> Problem:
+    def problem(self, sample: Sample | Target) -> Problem:
         """The task problem at the robot's current state for reference ``sample``."""

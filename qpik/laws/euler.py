@@ -6,7 +6,7 @@ import numpy as np
 
 from qpik.laws._kernels import euler_task, euler_zyx_of_matrix, wrap_angle
 from qpik.laws.base import Law, Problem
-from qpik.reference import Sample
+from qpik.reference import Sample, Target
 
 __all__ = ["EulerLaw", "euler_zyx_of_matrix", "wrap_angle"]
 
@@ -50,7 +50,7 @@ class EulerLaw(Law):
             self._k, np.zeros(6), self.euler_damping, np.zeros(6), np.zeros(6),
         )  # fmt: skip
 
-    def problem(self, sample: Sample) -> Problem:
+    def problem(self, sample: Sample | Target) -> Problem:
         robot = self.robot
         # e, and v = [p_d' + K_p e_p; T(phi_e)(phi_d' + K_o e_o)]: one compiled call
         # (qpik.laws._kernels.euler_task, which has the formulas).

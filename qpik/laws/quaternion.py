@@ -6,7 +6,7 @@ import numpy as np
 
 from qpik.laws._kernels import quaternion_task
 from qpik.laws.base import Law, Problem
-from qpik.reference import Sample
+from qpik.reference import Sample, Target
 
 __all__ = ["QuaternionLaw"]
 
@@ -40,7 +40,7 @@ class QuaternionLaw(Law):
             np.zeros(7), np.zeros(6),
         )  # fmt: skip
 
-    def problem(self, sample: Sample) -> Problem:
+    def problem(self, sample: Sample | Target) -> Problem:
         robot = self.robot
         # e_p = p_d - p, [Delta eps; -Delta eta] = E(Q_d) Q_e
         # (qpik.model.rotations.quat_error_matrix), the sign for Delta eta >= 0, and

@@ -10,7 +10,7 @@ import numpy as np
 from qpik.errors import InvalidArgument, InvalidTarget, NonFiniteCommand, QpikError
 from qpik.laws import Law, Problem
 from qpik.model.robot import Robot
-from qpik.reference import Sample
+from qpik.reference import Sample, Target
 from qpik.resolvers import Resolver
 
 __all__ = ["Controller"]
@@ -56,7 +56,7 @@ class Controller:
         self.last_problem = None
         self.resolver.reset(last)
 
-    def step(self, q: np.ndarray, sample: Sample) -> np.ndarray:
+    def step(self, q: np.ndarray, sample: Sample | Target) -> np.ndarray:
         """Joint velocity command [rad/s] at measured joints ``q`` for a reference sample.
 
         Returns a buffer that the next call overwrites.

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -226,7 +227,10 @@ class SwitchEvent:
 
 class ControllerManager:
     """Holds named controllers, runs the active one, applies switch requests: a
-    :class:`~qpik.run.stepper.Driver` for the stepper.
+    :class:`~qpik.run.stepper.Driver` for the stepper. A controller is anything with a
+    ``name``, ``start(q, last, t)`` and ``step(q, qvel, k, t)``: the switching script's
+    (:data:`SwitchedController`) or the service driver's modes
+    (:mod:`qpik.service.loop.modes`).
 
     Per step it records which controller was active (:attr:`active_log`, indices into
     :attr:`names`, -1 for none)."""
@@ -234,12 +238,10 @@ class ControllerManager:
     #: No resolver diagnostics while switching (the IK controller runs only part time).
     controller = None
 
-    def __init__(
-        self, controllers: Sequence[SwitchedController], requests: list[SwitchRequest]
-    ) -> None:
+    def __init__(self, controllers: Sequence[Any], requests: list[SwitchRequest]) -> None:
         self.controllers = {c.name: c for c in controllers}
         self.requests = sorted(requests, key=lambda r: r.at)
-        self.active: SwitchedController | None = None
+        self.active: Any = None  # a SwitchedController here; the service's driver: a mode
         self.events: list[SwitchEvent] = []
         self.active_log: list[int] = []
         self._next = 0
@@ -286,15 +288,21 @@ class ControllerManager:
             if name in self.controllers and self.active is self.controllers[name]:
                 self.active = None
                 event.stopped.append(name)
-        last = self._last_command if self._last_command is not None else np.zeros_like(q)
         for name in start:
             if name in self.controllers:
-                self.active = self.controllers[name]
-                # From the measured position, and the last command for continuity.
-                self.active.start(q, last, t)
+                self.activate(name, q, t)
                 event.started.append(name)
         self.events.append(event)
         return event
+
+    def activate(self, name: str, q: np.ndarray, t: float, last: np.ndarray | None = None) -> None:
+        """Make controller ``name`` the active one now (at a step boundary), started from
+        the measured ``q`` and, for continuity, ``last`` [rad/s] (None: the last command
+        this manager sent)."""
+        if last is None:
+            last = self._last_command if self._last_command is not None else np.zeros_like(q)
+        self.active = self.controllers[name]
+        self.active.start(q, last, t)
 
     def step(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
         """Apply the requests due at this step, then the active controller's command (zero

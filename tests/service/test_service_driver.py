@@ -44,11 +44,12 @@ def test_stop_decelerates_within_the_limit_keeping_the_direction(service):
     service.stepper.reset()
     qd0 = np.array([0.5, -0.3, 0.2, 0.0, 0.4, -0.6])  # [rad/s]
     d.last[:] = qd0
-    d.mode = "stop"
-    d._hold_started = True
+    d.post(m.Stop("stop requested"))
     cmds = _run(service, 0, 200)
+    assert d.modes.active.name == "hold"  # the stop's controller ran, then the hold's
     a = d.decel * d.dt
     prev = qd0
+    assert np.any(cmds[0])  # it decelerates from qd0, not from rest
     for c in cmds:
         if not c.any():
             break
@@ -209,3 +210,21 @@ def test_a_twist_moves_the_target_over_the_time_each_step_spans(service):
     for (x, y, z), elapsed in zip(moved, (d.dt, 3 * d.dt), strict=True):
         assert x == pytest.approx(0.02 * elapsed * 100, abs=1e-9)  # [m]
         assert abs(y) < 1e-12 and abs(z) < 1e-12
+
+
+def test_every_mode_is_a_controller_of_the_manager(service):
+    """Each mode the ring reports (MODES) is one controller of the driver's
+    ControllerManager, and entering a mode makes that controller the active one."""
+    from qpik.service.wire.ring import MODES
+
+    d = service.driver
+    assert set(d.modes.names) == set(MODES)
+    service.stepper.reset()
+    _run(service, 0, 1)
+    assert d.mode == "hold" and d.modes.active.name == "hold"
+    d.post(m.EStop())
+    _run(service, 1, 1)
+    assert d.mode == "estop" and d.modes.active.name == "estop"
+    d.post(m.Resume())
+    _run(service, 2, 1)
+    assert d.mode == "hold" and d.modes.active.name == "hold"

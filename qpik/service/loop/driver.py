@@ -22,10 +22,15 @@ so a step never sees half of one. Modes:
 * ``robot_stale`` / ``overrun``: zero command (a silent robot) or hold (a loop that
   cannot keep its period), until ``resume``.
 
+Each mode is a controller of :mod:`qpik.service.loop.modes`, run by a
+:class:`~qpik.run.switching.ControllerManager` (the one that runs the switching script):
+entering a mode activates it, from the measured joints and the last command. The driver
+keeps what modes do not: the requests, the goals, the events, and when a mode ends.
+
 Every command passes a last guard: within the velocity limits and never across a
-position limit within the step, whatever the law and resolver; a transfer between
-controllers while the arm moves is bumpless (the difference between the old and the new
-command decays with time constant ``bumpless``), as in :mod:`qpik.run.switching`.
+position limit within the step, whatever the law and resolver; a transfer into the IK
+law while the arm moves is bumpless (the difference between the old and the new command
+decays with time constant ``bumpless``: :class:`~qpik.run.switching.BumplessBlend`).
 """
 
 from __future__ import annotations
@@ -41,8 +46,9 @@ from qpik.model.robot import Robot
 from qpik.model.rotations import quat_angle
 from qpik.reference import Reference, Target
 from qpik.run.controller import Controller
-from qpik.run.switching import IK, JOINT_TRAJECTORY, BumplessBlend, JointTrajectoryController
+from qpik.run.switching import IK, JOINT_TRAJECTORY, ControllerManager
 from qpik.service.loop._kernels import guard_command
+from qpik.service.loop.modes import IKCore, JointMode, PathMode, StopMode, TwistMode, ZeroMode
 from qpik.service.loop.twist import TwistTarget
 from qpik.service.wire import messages as m
 from qpik.service.wire.goals import IK_MODES, LATCHED, ORI_TOL, POSE_TOL, Goal
@@ -58,7 +64,7 @@ class ServiceDriver:
         controller: The IK controller (law + resolver) for the pose, twist and task modes.
         dt: Control period [s].
         deceleration: [rad/s^2] per joint, for ``stop`` and a twist timeout.
-        twist_timeout: [s] (wall clock) after the last twist, the stream stops.
+        twist_timeout: [s] of the driver's clock after the last twist, the stream stops.
         goal_timeout: [s] a goal may settle this long after its reference ends.
         hold_gain: [1/s] the hold's position feedback.
     """
@@ -74,7 +80,6 @@ class ServiceDriver:
         hold_gain: float = 10.0,
     ) -> None:
         self.robot = robot
-        self.controller = controller
         self.dt = float(dt)
         self.decel = np.asarray(deceleration, dtype=float)  # [rad/s^2]
         self.twist_timeout = float(twist_timeout)  # [s]
@@ -87,26 +92,38 @@ class ServiceDriver:
         self.events: list[dict] = []  # what happened, for the state stream and the log
         self.event_count = 0  # events so far (the list keeps the last ones)
         self.last = np.zeros(n)  # [rad/s] the last command
-        self._zero = np.zeros(n)
         #: [s] the time this step spans: one period, or more after deadlines the loop
         #: skipped on a real-time plant (the loop sets it); a twist moves over it.
         self.elapsed = self.dt
-        self._jtc = JointTrajectoryController(JOINT_TRAJECTORY, robot, None, 0.5, hold_gain)
-        self._ref: Reference | None = None
-        self._k0 = 0
-        self._t_end = 0.0
-        self._pending_ref: Reference | None = None  # a task's path after its approach
-        #: The twist stream's moving target (MoveIt Servo's twist command).
-        self.twist = TwistTarget(robot, self.dt)
         #: [s] the driver's clock: the time its steps have spanned (each one period, or
         #: more after skipped deadlines on a real-time plant), not the wall clock.
         self.now = 0.0
-        self._blend = BumplessBlend(n)  # the transfer between controllers
-        self._tau = 0.05  # [s]
-        self._ran_ik = False
         self.stale = False
-        z = self._zero
+        self._pending_ref: Reference | None = None  # a task's path after its approach
+        self._q_now, self._t_now = robot.q_home(), 0.0  # the step being computed
+        #: The twist stream's moving target (MoveIt Servo's twist command).
+        self.twist = TwistTarget(robot, self.dt)
+        self.ik = IKCore(controller, n)
+        self._joints = JointMode("joints", robot, hold_gain)
+        self._paths = {name: PathMode(name, self.ik, self.dt) for name in ("pose", "task")}
+        self._twist_mode = TwistMode(self.ik, self.twist, self.dt)
+        #: One controller a mode, by its name (the ring's MODES), run by the manager.
+        self.modes = ControllerManager(
+            [
+                JointMode("hold", robot, hold_gain), self._joints,
+                JointMode("overrun", robot, hold_gain), *self._paths.values(),
+                self._twist_mode, StopMode(self.last, self.decel, self.dt),
+                *(ZeroMode(name, n) for name in ("estop", "robot_stale", "robot_error")),
+            ],
+            [],
+        )  # fmt: skip
+        z = np.zeros(n)
         warm_up(guard_command, z, z, robot.q_min, robot.q_max, robot.v_max, self.dt, np.zeros(n))
+
+    @property
+    def controller(self) -> Controller:
+        """The IK law and resolver of the pose, twist and task modes."""
+        return self.ik.controller
 
     # -- the Driver protocol ------------------------------------------------------------
 
@@ -120,11 +137,8 @@ class ServiceDriver:
     def reference_row(self, k: int, out: np.ndarray) -> bool:
         """Write step ``k``'s reference ``[p (3), quat (4), twist (6)]`` into ``out`` (13);
         whether there is one (a pose or task path, or the twist's target)."""
-        if self.mode in ("pose", "task") and self._ref is not None:
-            ref = self._ref
-            j = min(k - self._k0, len(ref) - 1)
-            out[:3], out[3:7], out[7:] = ref.position[j], ref.quat[j], ref.twist[j]
-            return True
+        if self.mode in self._paths:
+            return self._paths[self.mode].reference_row(k, out)
         if self.mode == "twist":
             t = self.twist.target
             out[:3], out[3:7], out[7:] = t.position, t.quat, t.twist
@@ -143,7 +157,7 @@ class ServiceDriver:
 
     def problem(self):
         """The IK law's problem of this step (None in the joint-space modes)."""
-        return self.controller.last_problem if self._ran_ik else None
+        return self.controller.last_problem if self.ik.ran else None
 
     def post(self, request: m.Command) -> None:
         """Hand a request to the loop (any thread); applied at the next step."""
@@ -152,30 +166,37 @@ class ServiceDriver:
     def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
         """The guarded command [rad/s] of step ``k`` (a buffer the next step overwrites)."""
         self.now += self.elapsed
+        self._q_now, self._t_now = q, t
         if not self._hold_started:  # the first step: hold until told otherwise
             self._start_hold(q, t)
         inbox = self.inbox
         while inbox:
             self._apply(inbox.popleft(), q, k, t)
-        self._ran_ik = False
-        self._q_now = q
-        mode = self.mode
-        if mode in IK_MODES:
-            try:
-                qd = self._ik(q, k, t)
-            except ControlError as exc:
-                self._end_goal("failed", f"the controller failed: {exc}")
-                self._enter("stop", f"controller failure: {exc}")
-                qd = self._decelerate(q, t)
-        elif mode in ("hold", "joints", "overrun"):
-            qd = self._jtc.step(q, qvel, k, t)
-            if mode == "joints":
-                self._check_joints(q, t)
-        elif mode == "stop":
-            qd = self._decelerate(q, t)
-        else:  # estop, robot_stale, robot_error
-            qd = self._zero
+        self.ik.ran = False
+        if self.mode == "twist" and self.now - self.twist.seen > self.twist_timeout:
+            self._enter("stop", f"twist stream silent for {self.twist_timeout:g} s")
+        self._twist_mode.elapsed = self.elapsed
+        try:
+            qd = self._step(q, qvel, k, t)
+        except ControlError as exc:  # the IK law failed: decelerate
+            self._end_goal("failed", f"the controller failed: {exc}")
+            self._enter("stop", f"controller failure: {exc}")
+            qd = self._step(q, qvel, k, t)
         return self._guard(q, qd)
+
+    def _step(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        """The active mode's command, and what ends it."""
+        if self.mode == "stop" and not self.last.any():  # at rest: hold, saying why
+            reason = self.reason
+            self._start_hold(q, t)
+            self.reason = reason
+        qd = self.modes.step(q, qvel, k, t)
+        mode = self.mode
+        if mode == "joints":
+            self._check_joints(q, t)
+        elif mode in self._paths and t >= self._paths[mode].t_end:
+            self._check_goal(self._paths[mode], t)
+        return qd
 
     # -- requests -------------------------------------------------------------------------
 
@@ -219,21 +240,22 @@ class ServiceDriver:
                 self._start_hold(q, t)
             case m.Track(goal, ref, mode, None):
                 self._start_goal(goal)
-                self._track(ref, k, t, mode)
+                self._track(ref, q, k, t, mode)
             case m.Track(goal, ref, _, q_start) if q_start is not None:  # its start first
                 self._start_goal(goal)
                 self._pending_ref = ref
-                self._start_joints(q, t, q_start, None, mode="joints")
+                self._start_joints(q, t, q_start, None)
             case m.MoveJoints(goal, q_goal, duration):
                 self._start_goal(goal)
                 self._start_joints(q, t, q_goal, duration)
             case m.Twist(twist, frame, stamp):
                 self._take_twist(twist, frame, stamp, q, t)
             case m.NewController(controller, tau):  # configure: bumpless
-                self.controller = controller
+                self.ik.controller = controller
                 controller.reset(self.last)  # its acceleration window around what was sent
                 if self.mode in IK_MODES:
-                    self._begin_ik(t, self.mode, tau)
+                    self.ik.begin(self.last, t, reset=False, tau=tau)
+                    self.reason = ""
                 self.event("configure", repr(controller))
             case m.Switch(start, stop):
                 self._switch(start, stop, q, k, t)
@@ -243,7 +265,7 @@ class ServiceDriver:
         if self.mode != "twist":
             self._end_goal("preempted", "twist stream")
             self.twist.begin(self.controller.robot, q)
-            self._begin_ik(t, "twist")
+            self._begin_ik(q, t, "twist")
 
     def _switch(self, start: tuple, stop: tuple, q, k: int, t: float) -> None:
         if (IK in stop and self.mode in IK_MODES) or (
@@ -259,12 +281,14 @@ class ServiceDriver:
             r = self.controller.robot
             r.update(q)
             ref = Reference.constant(r.position, r.quat(), 2, self.dt)
-            self._track(ref, k, t, "pose")
+            self._track(ref, q, k, t, "pose")
 
     # -- modes ----------------------------------------------------------------------------
 
     def _enter(self, mode: str, reason: str) -> None:
+        """Enter ``mode`` (its controller activated) and record why."""
         self.mode, self.reason = mode, reason
+        self.modes.activate(mode, self._q_now, self._t_now, self.last)
         self.event(mode, reason)
 
     def event(self, kind: str, message: str) -> None:
@@ -285,73 +309,52 @@ class ServiceDriver:
             self.event(f"goal_{status}", f"goal {g.id} ({g.kind}): {status} {reason}".strip())
 
     def _start_hold(self, q: np.ndarray, t: float, keep_mode: bool = False) -> None:
+        """Hold where the arm is: ``hold``, or (``keep_mode``) ``overrun``'s hold."""
         self._hold_started = True
-        self._jtc.target = None
-        self._jtc.duration = 0.5
-        self._jtc.start(q, self.last, t)
+        name = "overrun" if keep_mode else "hold"
+        self.modes.controllers[name].aim(None)
+        self.modes.activate(name, q, t, self.last)
         if not keep_mode:
             self.mode, self.reason = "hold", ""
 
     def _start_joints(
-        self, q: np.ndarray, t: float, goal: np.ndarray, duration: float | None, mode="joints"
+        self, q: np.ndarray, t: float, goal: np.ndarray, duration: float | None
     ) -> None:
         if duration is None:  # at half the velocity limits
             v = np.where(np.isfinite(self.robot.v_max), self.robot.v_max, 1.0)
             duration = max(float(np.max(np.abs(goal - q) / (0.5 * v))) * 15 / 8, 0.2)
-        self._jtc.target = np.array(goal, dtype=float)
-        self._jtc.duration = float(duration)
-        self._jtc.start(q, self.last, t)
-        self._joints_end = t + float(duration)
-        self.mode, self.reason = mode, ""
+        self._joints.aim(goal, duration)
+        self.modes.activate("joints", q, t, self.last)
+        self.mode, self.reason = "joints", ""
 
     def _check_joints(self, q: np.ndarray, t: float) -> None:
-        if t < self._joints_end:
+        jm = self._joints
+        if t < jm.end or jm.jtc.target is None:
             return
-        err = float(np.max(np.abs(self._jtc.target - q)))
-        if err < 1e-3 or t > self._joints_end + self.goal_timeout:
+        err = float(np.max(np.abs(jm.jtc.target - q)))
+        if err < 1e-3 or t > jm.end + self.goal_timeout:
             if self._pending_ref is not None:  # a task's approach: now its path
                 ref, self._pending_ref = self._pending_ref, None
-                self._track(ref, round(t / self.dt), t, "task")
+                self._track(ref, q, round(t / self.dt), t, "task")
                 return
             if err < 1e-3:
                 self._end_goal("reached", error=(err, 0.0))
             else:
                 self._end_goal("failed", f"not reached: max joint error {err:.3g} rad")
-            if self._jtc.target is not None:
-                self._jtc.target = self._jtc.target.copy()  # keeps holding the goal
+            jm.jtc.target = jm.jtc.target.copy()  # keeps holding the goal
 
-    def _track(self, ref: Reference, k: int, t: float, mode: str) -> None:
-        self._ref, self._k0 = ref, k
-        self._t_end = t + (len(ref) - 1) * self.dt
-        self._begin_ik(t, mode)
+    def _track(self, ref: Reference, q: np.ndarray, k: int, t: float, mode: str) -> None:
+        self._paths[mode].track(ref, k, t)
+        self._begin_ik(q, t, mode)
 
-    def _begin_ik(self, t: float, mode: str, tau: float | None = None) -> None:
-        if self.mode not in IK_MODES:
-            self.controller.reset(self.last)
+    def _begin_ik(self, q: np.ndarray, t: float, mode: str) -> None:
+        self.ik.begin(self.last, t, reset=self.mode not in IK_MODES)
         self.mode, self.reason = mode, ""
-        self._tau = self._tau if tau is None else tau
-        # Bumpless only out of motion: from rest the law starts as a batch run does.
-        self._blend.start(self.last, t, self._tau)
+        self.modes.activate(mode, q, t, self.last)
 
-    def _ik(self, q: np.ndarray, k: int, t: float) -> np.ndarray:
-        c = self.controller
-        if self.mode == "twist":
-            sample = self._twist_target(t)
-            if sample is None:
-                return self._decelerate(q, t)
-        else:
-            ref = self._ref
-            assert ref is not None  # a path mode tracks one
-            sample = ref.sample(min(k - self._k0, len(ref) - 1))
-        qd = self._blend(c.step(q, sample), t)
-        self._ran_ik = True
-        if self.mode != "twist" and t >= self._t_end:
-            self._check_goal(sample, t)
-        return qd
-
-    def _check_goal(self, sample, t: float) -> None:
-        g = self.goal
-        if g is None or g.status != "active":
+    def _check_goal(self, path: PathMode, t: float) -> None:
+        g, sample = self.goal, path.sample
+        if g is None or g.status != "active" or sample is None:
             return
         r = self.controller.robot  # where the law left it: at this step's q
         e_pos = float(np.linalg.norm(sample.position - r.position))
@@ -360,36 +363,13 @@ class ServiceDriver:
             self._end_goal("done", error=(e_pos, e_ori))
         elif e_pos < POSE_TOL and e_ori < ORI_TOL:
             self._end_goal("reached", error=(e_pos, e_ori))
-        elif t > self._t_end + self.goal_timeout:
+        elif t > path.t_end + self.goal_timeout:
             self._end_goal(
                 "failed",
                 f"not reached {self.goal_timeout:g} s after its duration: e_pos "
                 f"{e_pos * 1e3:.3g} mm, e_ori {math.degrees(e_ori):.3g} deg",
                 (e_pos, e_ori),
             )
-
-    def _twist_target(self, t: float):
-        """Move the target with the twist over this step; None once the stream timed out."""
-        if self.now - self.twist.seen > self.twist_timeout:
-            self._enter("stop", f"twist stream silent for {self.twist_timeout:g} s")
-            return None
-        return self.twist.advance(self.controller.robot, self._q_now, self.elapsed)
-
-    def _decelerate(self, q: np.ndarray, t: float) -> np.ndarray:
-        """The last command shrunk by at most decel * dt per joint, its direction kept;
-        at rest, ``hold``."""
-        last = self.last
-        mag = np.abs(last)
-        if not mag.any():
-            reason = self.reason  # hold, saying why it stopped
-            self._start_hold(q, t)
-            self.reason = reason
-            return self._jtc.step(q, self._zero, 0, t)
-        # The largest scale s < 1 with |last| (1 - s) <= decel dt on every joint.
-        s = max(0.0, 1.0 - float(np.min(self.decel * self.dt / np.maximum(mag, 1e-300))))
-        if s < 1e-3:
-            s = 0.0
-        return last * s
 
     def _guard(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Within the velocity limits, never across a position limit in one step."""
