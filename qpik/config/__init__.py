@@ -22,6 +22,7 @@ from qpik.config.robot import FrameConfig, RobotConfig, StartConfig
 from qpik.config.simulation import SafetyConfig, SimulationConfig
 from qpik.config.stack import FrameTaskConfig, StackConstraintConfig, StackTaskConfig
 from qpik.config.task import (
+    ServiceTaskConfig,
     TaskConfig,
     change_resolver,
     load_task_config,
@@ -45,6 +46,7 @@ __all__ = [
     "RobotConfig",
     "SafetyConfig",
     "SeedReferenceConfig",
+    "ServiceTaskConfig",
     "SimulationConfig",
     "StackConstraintConfig",
     "StackTaskConfig",

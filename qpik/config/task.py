@@ -101,7 +101,7 @@ class TaskConfig(_Strict):
                 f"constraints: a closed-form resolver ({rc.name}) keeps no constraint; use "
                 "resolver.name: qp"
             )
-        if self.reference.timing == "adaptive":
+        if self.reference is not None and self.reference.timing == "adaptive":
             raise ValueError("reference.timing 'adaptive' runs one task, not tasks:")
         if self.simulation.script is not None:
             raise ValueError("simulation.script runs one IK task, not tasks:")
@@ -112,7 +112,7 @@ class TaskConfig(_Strict):
 
     @model_validator(mode="after")
     def _adaptive_needs_scaling(self) -> TaskConfig:
-        if self.reference.timing == "adaptive":
+        if self.reference is not None and self.reference.timing == "adaptive":
             if self.resolver.scaling != "direction":
                 raise ValueError(
                     "reference.timing 'adaptive' needs resolver.scaling 'direction' (the QP's "
@@ -129,7 +129,12 @@ class TaskConfig(_Strict):
     @model_validator(mode="after")
     def _first_orientation(self) -> TaskConfig:
         ref = self.reference
-        if ref.type != "waypoints" or ref.waypoints[0].euler_zyx or ref.waypoints[0].quat:
+        if (
+            ref is None
+            or ref.type != "waypoints"
+            or ref.waypoints[0].euler_zyx
+            or ref.waypoints[0].quat
+        ):
             return self
         mask = self.path_law().mask
         if mask is None or any(mask[3:]):
@@ -198,8 +203,26 @@ def change_resolver(data: dict, name: Any) -> None:
     node["name"] = name
 
 
-def parse_task_config(data: Any, source: str = "task") -> TaskConfig:
-    """Validate a task dict.
+#: A reference block, or none (a service file's).
+OptionalReference = (
+    Annotated[SeedReferenceConfig | WaypointsReferenceConfig, Field(discriminator="type")] | None
+)
+
+
+class ServiceTaskConfig(TaskConfig):
+    """A service file's task: the same fields, but its reference path is optional (the
+    service follows the paths its requests bring; one given is its start pose's)."""
+
+    # Optional here, required in a run: narrower in the base, as pydantic allows.
+    reference: OptionalReference = None  # type: ignore[assignment]
+    """The path whose first pose is the start (none: start.q or the model's home)."""
+
+
+def parse_task_config(
+    data: Any, source: str = "task", model: type[TaskConfig] | None = None
+) -> TaskConfig:
+    """Validate a task dict (as ``model``: :class:`TaskConfig`, or a service file's
+    :class:`ServiceTaskConfig`).
 
     Raises:
         ConfigError: One line naming each offending field.
@@ -209,7 +232,7 @@ def parse_task_config(data: Any, source: str = "task") -> TaskConfig:
             f"{source}: a task must be a mapping of fields, got {type(data).__name__}"
         )
     try:
-        return TaskConfig.model_validate(data)
+        return (model or TaskConfig).model_validate(data)
     except ValidationError as exc:
         raise ConfigError(f"{source}: {format_errors(exc)}") from None
     except RecursionError:

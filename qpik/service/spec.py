@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from qpik.build import build_controller, build_reference, build_robot, build_start
-from qpik.config import TaskConfig, parse_task_config, read_task_dict, set_dotted
+from qpik.config import ServiceTaskConfig, parse_task_config, read_task_dict, set_dotted
 from qpik.errors import ConfigError
 from qpik.model.robot import Robot
 from qpik.paths import data_dir, shipped_file
@@ -27,22 +27,13 @@ __all__ = [
 #: The service ``qpik serve`` runs without an argument (services/ur10.yaml).
 DEFAULT_SERVICE = "ur10"
 
-# A stand-in reference for a service file without one (the schema needs one; the service
-# never follows it).
-_NO_REFERENCE = {
-    "type": "waypoints",
-    "waypoints": [{"position": [0.0, 0.0, 0.0], "quat": [1.0, 0.0, 0.0, 0.0]}],
-    "duration": 1.0,
-    "dt": 0.001,
-}
-
 
 @dataclass
 class ServiceSpec:
     """A validated service file."""
 
     service: ServiceConfig
-    task: TaskConfig
+    task: ServiceTaskConfig
     #: The task fields as given (configure requests edit a copy and validate it again).
     data: dict
     base_dir: Path | None
@@ -156,9 +147,9 @@ def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | N
         if not zc.is_file():
             raise ConfigError(f"{label}: service.zenoh_config: no file {zc}")
         service.zenoh_config = str(zc)
-    has_reference = "reference" in data
-    checked = data if has_reference else {**data, "reference": _NO_REFERENCE}
-    task = parse_task_config(checked, label)
+    task = parse_task_config(data, label, ServiceTaskConfig)
+    assert isinstance(task, ServiceTaskConfig)
+    has_reference = task.reference is not None
     if task.tasks is not None:  # refused, not ignored
         raise ConfigError(
             f"{label}: tasks: qpik serve drives one task, the tool's (several tasks at once "

@@ -107,15 +107,16 @@ def test_a_configure_is_built_in_pieces_and_the_requests_after_it_wait(service):
     new controller is handed over, so the driver sees the two in order."""
     import copy
 
-    from qpik.config import parse_task_config
+    from qpik.config import ServiceTaskConfig, parse_task_config
 
     svc, d = service, service.driver
     svc.stepper.reset()
-    data = copy.deepcopy(svc.spec.data)
-    data["reference"] = svc.spec.task.reference.model_dump()
+    data = copy.deepcopy(svc.spec.data)  # a service file's task: no reference
+    assert "reference" not in data and svc.spec.task.reference is None
     data["resolver"] = {"name": "dls", "damping": 0.05}
     old = d.controller
-    svc.inbox.extend([m.Configure(parse_task_config(data, "configure"), 0.05), m.EStop()])
+    task = parse_task_config(data, "configure", ServiceTaskConfig)
+    svc.inbox.extend([m.Configure(task, 0.05), m.EStop()])
     swapped = estopped = None
     for k in range(10):
         svc._post_inbox()  # the step boundary

@@ -172,7 +172,7 @@ class GoalChecks:
     def configure(self, msg: api.ConfigureRequest) -> dict:
         import copy
 
-        from qpik.config import change_resolver, parse_task_config
+        from qpik.config import ServiceTaskConfig, change_resolver, parse_task_config
 
         data = copy.deepcopy(self._data)
         if msg.resolver and "name" in msg.resolver:  # the old resolver's own fields go
@@ -184,16 +184,12 @@ class GoalChecks:
                 if not isinstance(node, dict):
                     node = data[part] = {}
                 node.update(change)
-        if not self.spec.has_reference:
-            data["reference"] = self.spec.task.reference.model_dump()
-        task = parse_task_config(data, "configure")
+        task = parse_task_config(data, "configure", ServiceTaskConfig)
         if task.law.mask != self.spec.task.law.mask:
             raise QpikError("configure.law.mask: the task rows are fixed while the service runs")
         with self._check_lock:  # built here to refuse what cannot be built (a solver)
             controller = build_controller(task, self.checker, self.dt)
         self.post(messages.Configure(task, msg.bumpless))  # the loop gets it parsed
-        if not self.spec.has_reference:
-            data = {k: v for k, v in data.items() if k != "reference"}
         self._data = data
         return {"ok": True, "law": controller.law.name, "resolver": controller.resolver.name}
 
