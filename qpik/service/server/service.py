@@ -139,6 +139,9 @@ class Service:
             )
         except BaseException:
             self._kill_loop()
+            pub = self._publisher_thread
+            if pub is not None:  # it reads the ring and the session: done before they close
+                pub.join(timeout=5.0)
             session.close()
             self._session = None
             self.ring.close()
