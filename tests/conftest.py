@@ -73,11 +73,13 @@ def shipped_run(tmp_path_factory):
     return run
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def franky():
-    """A running franky-sim on 127.0.0.1 for the Franka tests (see frankakit.py; a test
-    that kills it restarts it). Here, not in tests/franka/conftest.py: a second conftest
-    module would shadow this one for the modules that import from it."""
+    """A running franky-sim on 127.0.0.1 for one module of Franka tests (see frankakit.py;
+    a test that kills it restarts it). Per module, not per session: it simulates at 1 kHz
+    and takes most of a core while it runs, which the service tests after it need. Here,
+    not in tests/franka/conftest.py: a second conftest module would shadow this one for
+    the modules that import from it."""
     from frankakit import FrankySim
 
     sim = FrankySim()
