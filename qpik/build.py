@@ -36,6 +36,7 @@ __all__ = [
     "build_robot",
     "build_safety",
     "build_start",
+    "build_waypoints",
     "check_rows",
     "joint_vector",
     "orientation",
@@ -145,6 +146,7 @@ def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
         return Robot(
             builtin_robot_path(rc.model), rc.site or spec.site, base_p, base_q, name=spec.name,
             frame=frame, velocity_limits=limits, obstacles=obstacles,
+            chains=spec.chains if rc.chains is None else rc.chains,
         )  # fmt: skip
     path = Path(rc.model)
     if not path.is_absolute() and base_dir is not None:
@@ -171,7 +173,7 @@ def build_robot(cfg: TaskConfig, base_dir: Path | None = None) -> Robot:
             packages[name] = where
     return Robot(
         path, rc.site or "", base_p, base_q, packages=packages,
-        frame=frame, velocity_limits=limits, obstacles=obstacles,
+        frame=frame, velocity_limits=limits, obstacles=obstacles, chains=rc.chains or (),
     )  # fmt: skip
 
 
@@ -183,15 +185,22 @@ def build_reference(cfg: TaskConfig, robot: Robot | None = None) -> Reference:
     rc = cfg.reference
     if rc.type == "seed":
         return seed_reference(rc.zoffset, rc.tfinal, rc.samples_per_segment, rc.substeps)
+    first = np.array([1.0, 0.0, 0.0, 0.0])
+    if orientation(rc.waypoints[0]) is None and robot is not None:
+        guess = cfg.start.ik_guess if cfg.start.ik_guess is not None else cfg.start.q
+        q = robot.q_home() if guess is None else joint_vector(guess, robot, "start")
+        first = robot.fk(q)[1]
+    return build_waypoints(rc, first)
+
+
+def build_waypoints(rc: Any, first_quat: np.ndarray) -> Reference:
+    """The sampled reference of a ``type: waypoints`` block (the task file's, or a stack
+    task's own path); a first waypoint without an orientation takes ``first_quat``."""
     positions = np.array([w.position for w in rc.waypoints], dtype=float)
     quats = []
     last: np.ndarray | None = None
     if orientation(rc.waypoints[0]) is None:
-        last = np.array([1.0, 0.0, 0.0, 0.0])
-        if robot is not None:
-            guess = cfg.start.ik_guess if cfg.start.ik_guess is not None else cfg.start.q
-            q = robot.q_home() if guess is None else joint_vector(guess, robot, "start")
-            last = robot.fk(q)[1]
+        last = first_quat
     for w in rc.waypoints:
         qw = orientation(w)
         last = qw if qw is not None else last

@@ -37,7 +37,7 @@ from qpik.run.adaptive import AdaptiveTracking, adaptive_steps
 from qpik.run.controller import Controller
 from qpik.run.kinematic import KinematicPlant
 from qpik.run.plant import PlantBase
-from qpik.run.start import check_start, unreachable_waypoints
+from qpik.run.start import check_start, solve_frames, unreachable_waypoints
 from qpik.run.stepper import Stepper, Tracking
 from qpik.run.switching import ControllerManager
 from qpik.stack.controller import StackController
@@ -157,6 +157,7 @@ class Task:
             "address": plant.address,
             "states": plant.states,
             "missed": plant.missed,
+            "longest_miss": plant.longest_miss,  # the most states missed in a row
             "final_O_T_EE": plant.O_T_EE.tolist(),  # the robot's own tool pose at the end
             "command_peak": plant.peak,  # of each limit: velocity, acceleration, jerk
         }
@@ -247,6 +248,9 @@ def build_task(cfg: TaskConfig, base_dir: Path | None = None) -> Task:
     controller = build_controller(cfg, robot, reference.dt)
     law = controller.law
     q0 = build_start(cfg, robot, reference, law.rows)
+    goals = controller.start_goals(reference, q0) if isinstance(controller, StackController) else []
+    if goals and cfg.start.q is None:  # tasks on their own paths: all first poses at once
+        q0 = solve_frames(robot, goals, q0)
     build_safety(cfg, controller, reference.dt)  # refused here, not at the run (each run
     # builds its own filter: it keeps state)
     task = Task(cfg, robot, reference, controller, q0, collision=build_collision(cfg, robot))

@@ -165,5 +165,7 @@ if __name__ == "__main__":
             print(f"{row['deviation']:.3g}  {figure}  ({row['variant']})", file=sys.stderr)
     else:
         table = compute()
+        if _only() is not None:  # a new task's figures, merged into the others'
+            table = {**json.loads(TABLE.read_text()), **table}
         TABLE.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
         print(f"wrote {TABLE} ({len(table)} tasks)", file=sys.stderr)

@@ -15,8 +15,10 @@ __all__ = ["make_robot", "random_q"]
 
 
 def make_robot(name: str, **kwargs) -> Robot:
-    """A shipped robot at its default site."""
-    return Robot(builtin_robot_path(name), BUILTIN_ROBOTS[name].site, name=name, **kwargs)
+    """A shipped robot at its default site, with its other chains (a two-arm model's)."""
+    spec = BUILTIN_ROBOTS[name]
+    kwargs.setdefault("chains", spec.chains)
+    return Robot(builtin_robot_path(name), spec.site, name=name, **kwargs)
 
 
 def random_q(robot: Robot, rng: np.random.Generator) -> np.ndarray:

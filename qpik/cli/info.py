@@ -39,7 +39,7 @@ def robots(as_json: JsonFlag = False) -> None:
 
     rows = []
     for spec in BUILTIN_ROBOTS.values():
-        r = Robot(builtin_robot_path(spec.name), spec.site)
+        r = Robot(builtin_robot_path(spec.name), spec.site, chains=spec.chains)
         rows.append((spec.name, spec.file, spec.site, r.n, spec.description))
     _emit("robots (robots/)", ("name", "file", "site", "joints", "description"), rows, as_json)
 

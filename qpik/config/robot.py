@@ -34,11 +34,13 @@ class RobotConfig(_Strict):
     """The arm: a shipped robot or a model file, its end effector and base."""
 
     model: str = "ur10"
-    """A shipped robot (ur10, sawyer, fr3, panda) or a path to an MJCF or URDF file (relative to the task file)."""
+    """A shipped robot (ur10, sawyer, fr3, panda, dual_ur10) or a path to an MJCF or URDF file (relative to the task file)."""
     site: str | None = None
     """The end-effector site (default: the shipped robot's)."""
     frame: FrameConfig | None = None
     """Instead of a site: a frame on a body (added to the model), e.g. for a URDF."""
+    chains: list[Annotated[str, Field(min_length=1)]] | None = None
+    """More sites whose chains' joints are controlled too, e.g. a second arm's tool (default: the shipped robot's; dual_ur10: [right_tool0])."""
     base: BaseConfig = BaseConfig()
     """Pose of the robot's base in the world."""
     velocity_limits: list[PositiveFloat] | dict[str, PositiveFloat] | None = None

@@ -14,6 +14,7 @@ from qpik._schema import (
 )
 from qpik.config.common import _Orientation, _Strict
 from qpik.config.control import GainConfig, LawConfig, LimitsConfig
+from qpik.config.reference import WaypointsReferenceConfig
 from qpik.names import (
     ObjectiveName,
 )
@@ -65,8 +66,8 @@ class FrameTaskConfig(_StackTask):
     """The frame (omitted: the tool)."""
     law: LawConfig | None = None
     """The law on the frame (omitted: the task file's law:)."""
-    target: Literal["path", "start"] | PoseTargetConfig = "path"
-    """path: the task file's reference (the tool only); start: hold the start pose; or a fixed pose."""
+    target: Literal["path", "start"] | PoseTargetConfig | WaypointsReferenceConfig = "path"
+    """path: the task file's reference (the tool only); start: hold the start pose; a fixed pose; or a path of its own ({type: waypoints, ...}, sampled at the run's dt, timing fixed), which the start reaches with the tool's."""
 
 
 class RelativeFrameTaskConfig(_StackTask):

@@ -173,21 +173,35 @@ class TaskConfig(_Strict):
 def set_dotted(data: dict, key: str, value: Any, label: str = "task") -> None:
     """``data[a][b][c] = value`` for the dotted field ``a.b.c`` of a raw task dict (the one
     implementation of the overrides of ``load_task``, ``qpik run``'s flags and service
-    files). A missing or null node on the way becomes a mapping.
+    files). A missing or null node on the way becomes a mapping. In a list of named
+    mappings (``tasks:``), the next part names the item: ``tasks.elbow.weight``.
 
     Raises:
-        ConfigError: A node on the way is a value, not a mapping (naming both).
+        ConfigError: A node on the way is a value, not a mapping (naming both), or a list
+            has no item of that name (naming those it has).
     """
-    node = data
-    *parents, last = key.split(".")
-    for part in parents:
+    node: dict = data
+    parts = key.split(".")
+    i = 0
+    while i < len(parts) - 1:
+        part = parts[i]
         nxt = node.get(part)
         if nxt is None:
             nxt = node[part] = {}
+        elif isinstance(nxt, list) and i + 2 < len(parts):  # a named item's field
+            i += 1
+            names = [x.get("name") for x in nxt if isinstance(x, dict)]
+            if parts[i] not in names:
+                raise ConfigError(
+                    f"{key}: {part} has no item named {parts[i]!r} in {label} (it has: "
+                    f"{', '.join(str(n) for n in names) or 'none'})"
+                )
+            nxt = nxt[names.index(parts[i])]
         elif not isinstance(nxt, dict):
             raise ConfigError(f"{key}: {part} is not a mapping in {label}")
         node = nxt
-    node[last] = value
+        i += 1
+    node[parts[-1]] = value
 
 
 def change_resolver(data: dict, name: Any) -> None:

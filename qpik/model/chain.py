@@ -10,11 +10,32 @@ import numpy as np
 
 from qpik.errors import RobotModelError
 
-__all__ = ["Mimic", "chain_joints", "find_mimics"]
+__all__ = ["Mimic", "chain_joints", "find_mimics", "union_of_chains"]
 
 #: A mimic joint: (name, qpos address, dof address, its master's index on the chain or -1,
 #: its qpos0, the master's qpos0, MuJoCo's polynomial coefficients (5,)).
 Mimic = tuple[str, int, int, int, float, float, np.ndarray]
+
+
+def union_of_chains(m: mujoco.MjModel, sites: Sequence[str]) -> list[int]:
+    """The joints of the chains from the world to each site (the tool's first, the others
+    a robot's ``chains``: a two-arm model's second tool), their union in model order.
+
+    Raises:
+        RobotModelError: A chain site the model does not have (the sites listed), or a free
+            or ball joint on a chain.
+    """
+    joints: set[int] = set()
+    for name in sites:
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
+        if sid < 0:
+            names = [m.site(k).name for k in range(m.nsite)]
+            raise RobotModelError(
+                f"robot.chains: the model has no site {name!r}; its sites are: "
+                f"{', '.join(names) or 'none'}"
+            )
+        joints.update(chain_joints(m, sid, name))
+    return sorted(joints)
 
 
 def chain_joints(m: mujoco.MjModel, site_id: int, site_name: str) -> list[int]:

@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from qpik.errors import RobotModelError
+from qpik.model.limits import limit_numerics
 from qpik.model.robot import VELOCITY_LIMIT_PREFIX, load_spec, model_error
 
 __all__ = ["inspect_model", "render_home", "suggested_task"]
@@ -82,13 +83,14 @@ def inspect_model(path: str | Path, packages: dict[str, Path] | None = None) -> 
                 "offset": float(c[0]),
             }  # fmt: skip
     joints = []
+    speeds = limit_numerics(m, VELOCITY_LIMIT_PREFIX)
     for j in range(m.njnt):
         name = m.joint(j).name
         kind = _KINDS[int(m.jnt_type[j])]
         limited = bool(m.jnt_limited[j])
         if kind == "revolute" and not limited:
             kind = "continuous"
-        nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, VELOCITY_LIMIT_PREFIX + name)
+        nid = speeds.get(name, -1)
         velocity = urdf.get(name, {}).get("velocity")
         if nid >= 0:
             velocity = float(m.numeric_data[m.numeric_adr[nid]])

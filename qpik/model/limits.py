@@ -19,6 +19,7 @@ __all__ = [
     "JERK_LIMIT_PREFIX",
     "VELOCITY_LIMIT_PREFIX",
     "braking_limits",
+    "limit_numerics",
     "numeric_limits",
     "urdf_velocity_limits",
     "velocity_limits",
@@ -53,9 +54,10 @@ def braking_limits(model: mujoco.MjModel, joint_names: Sequence[str]) -> np.ndar
     """The joints' braking rows ``[deceleration, offset, q_lower, q_upper]`` (n, 4), or None
     when the model gives none (see :data:`BRAKING_LIMIT_PREFIX`)."""
     m = model
+    ids = limit_numerics(m, BRAKING_LIMIT_PREFIX)
     rows: list[np.ndarray | None] = []
     for name in joint_names:
-        nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, BRAKING_LIMIT_PREFIX + name)
+        nid = ids.get(name, -1)
         if nid < 0:
             rows.append(None)
             continue
@@ -76,6 +78,20 @@ def braking_limits(model: mujoco.MjModel, joint_names: Sequence[str]) -> np.ndar
     return np.array(rows)
 
 
+def limit_numerics(model: mujoco.MjModel, prefix: str) -> dict[str, int]:
+    """The model's numerics of one kind of limit, by the joint they name: ``PREFIX<joint>``,
+    and in a model that attaches another (MuJoCo's ``<attach prefix="left_">``, which
+    prefixes every name of the copy) ``left_PREFIX<joint>`` for the joint ``left_<joint>``.
+    """
+    ids: dict[str, int] = {}
+    for i in range(model.nnumeric):
+        label = model.numeric(i).name
+        at = label.find(prefix)
+        if at >= 0:
+            ids[label[:at] + label[at + len(prefix) :]] = i
+    return ids
+
+
 def numeric_limits(
     model: mujoco.MjModel,
     joint_names: Sequence[str],
@@ -86,18 +102,16 @@ def numeric_limits(
     """Per-joint limits from the model's ``<numeric name="PREFIX<joint>">`` entries
     into ``out`` (inf where none is given)."""
     m = model
-    for i in range(m.nnumeric):  # a limit for a joint the model lacks is a typo
-        label = m.numeric(i).name
-        if label.startswith(prefix):
-            joint = label[len(prefix) :]
-            if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint) < 0:
-                raise RobotModelError(
-                    f"numeric {label!r}: a {what} limit for joint {joint!r}, which the "
-                    "model does not have"
-                )
+    ids = limit_numerics(m, prefix)
+    for joint, nid in ids.items():  # a limit for a joint the model lacks is a typo
+        if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint) < 0:
+            raise RobotModelError(
+                f"numeric {m.numeric(nid).name!r}: a {what} limit for joint {joint!r}, "
+                "which the model does not have"
+            )
     v = np.full(len(joint_names), np.inf) if out is None else out
     for i, name in enumerate(joint_names):
-        nid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, prefix + name)
+        nid = ids.get(name, -1)
         if nid >= 0:
             value = float(m.numeric_data[m.numeric_adr[nid]])
             if not np.isfinite(value) or value <= 0.0:

@@ -86,12 +86,14 @@ def model_error(path: Path, exc: Exception) -> RobotModelError:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """A robot shipped in ``robots/``: its model file and end-effector site."""
+    """A robot shipped in ``robots/``: its model file and end-effector site, and the
+    sites of its other chains whose joints it also controls (a two-arm model's)."""
 
     name: str
     file: str
     site: str
     description: str
+    chains: tuple[str, ...] = ()
 
 
 BUILTIN_ROBOTS: dict[str, RobotSpec] = {
@@ -104,6 +106,13 @@ BUILTIN_ROBOTS: dict[str, RobotSpec] = {
     ),
     "sawyer": RobotSpec(
         "sawyer", "sawyer.xml", "right_hand", "Rethink Sawyer, 7 joints (redundant)"
+    ),
+    "dual_ur10": RobotSpec(
+        "dual_ur10",
+        "dual_ur10.xml",
+        "left_tool0",
+        "Two UR10s on one base, 1.2 m apart, 12 joints (tools left_tool0, right_tool0)",
+        chains=("right_tool0",),
     ),
 }
 

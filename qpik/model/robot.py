@@ -15,7 +15,7 @@ import numpy as np
 
 from qpik.errors import InvalidArgument, RobotModelError
 from qpik.model._kernels import jacobian_derivative_inner as _jacobian_derivative_inner
-from qpik.model.chain import chain_joints, find_mimics
+from qpik.model.chain import find_mimics, union_of_chains
 from qpik.model.limits import (
     ACCELERATION_LIMIT_PREFIX,
     JERK_LIMIT_PREFIX,
@@ -71,6 +71,8 @@ class Robot:
             (a model file only).
         packages: A URDF's ROS packages, NAME -> folder (besides ``ROS_PACKAGE_PATH`` and
             the folders above the file).
+        chains: More sites whose chains' joints it also controls (a second arm's tool):
+            the joints are the union, and the base pose moves every chain's root body.
 
     Raises:
         RobotModelError: The file cannot be read, the site does not exist, or the chain
@@ -88,6 +90,7 @@ class Robot:
         velocity_limits: list[float] | dict[str, float] | None = None,
         obstacles: Sequence = (),
         packages: dict[str, Path] | None = None,
+        chains: Sequence[str] = (),
     ) -> None:
         self.frame = frame
         self.obstacles = tuple(obstacles)
@@ -125,7 +128,9 @@ class Robot:
             raise RobotModelError(
                 f"robot model has no site {site!r}; its sites are: {', '.join(sites) or 'none'}"
             )
-        self.joint_ids = chain_joints(m, self.site_id, self.site_name)
+        #: The sites of the robot's chains: its tool's first, then ``chains``.
+        self.chain_sites = [site, *chains]
+        self.joint_ids = union_of_chains(m, self.chain_sites)
         #: Joints that follow another (a URDF's <mimic>, MuJoCo's joint equality):
         #: (name, qpos address, dof address, master's chain index or -1, y0, x0, coefficients).
         self.joint_ids, self.mimics = find_mimics(m, self.joint_ids)
@@ -227,14 +232,15 @@ class Robot:
 
     def _set_base(self, position: np.ndarray | None, quat: np.ndarray | None) -> None:
         m = self.model
-        root = int(m.body_rootid[m.site_bodyid[self.site_id]])
         p = np.zeros(3) if position is None else np.asarray(position, dtype=float)
         qb = np.array([1.0, 0, 0, 0]) if quat is None else np.asarray(quat, dtype=float)
         qb = qb / np.linalg.norm(qb)
         rotated = np.zeros(3)
-        mujoco.mju_rotVecQuat(rotated, m.body_pos[root].copy(), qb)
-        m.body_pos[root] = p + rotated
-        m.body_quat[root] = quat_mul(qb, m.body_quat[root])
+        sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in self.chain_sites]
+        for root in sorted({int(m.body_rootid[m.site_bodyid[sid]]) for sid in sites}):
+            mujoco.mju_rotVecQuat(rotated, m.body_pos[root].copy(), qb)  # about the world's
+            m.body_pos[root] = p + rotated  # origin: the chains keep their relative poses
+            m.body_quat[root] = quat_mul(qb, m.body_quat[root])
 
     # ------------------------------------------------------------ kinematics
     def q_home(self) -> np.ndarray:

@@ -58,6 +58,7 @@ class AdaptiveTracking:
     def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
         s = self._s
         interpolate_sample(*self._ref, s, self._pos, self._quat, self._tw)
+        self.controller.at_step(int(s))  # tracks of other tasks: the sample at or before
         qd = self.controller.step(q, self._sample)
         alpha = self.controller.resolver.last_alpha
         if k < self.steps:

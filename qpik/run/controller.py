@@ -56,6 +56,10 @@ class Controller:
         self.last_problem = None
         self.resolver.reset(last)
 
+    def at_step(self, k: int) -> None:
+        """The run's step ``k`` comes next (one law follows the sample it is given: no-op;
+        a :class:`~qpik.stack.StackController`'s tasks on their own tracks read it)."""
+
     def step(self, q: np.ndarray, sample: Sample | Target) -> np.ndarray:
         """Joint velocity command [rad/s] at measured joints ``q`` for a reference sample.
 

@@ -121,9 +121,10 @@ class FrankaPlant(PlantBase):
         self._arm: Any = None  # pylibfranka.Robot
         self._ctrl: Any = None  # its ActiveControl
         self._fresh = False  # a state was read and no command written for it yet
-        #: States the loop was too late for (a period with no command of ours), and
-        #: states read, since control started.
+        #: States the loop was too late for (a period with no command of ours), the most
+        #: of them in a row, and states read, since control started.
         self.missed = 0
+        self.longest_miss = 0
         self.states = 0
         #: After :meth:`keep_trace`: every state's robot time [s], q [rad], dq_d (the
         #: velocity command as the robot last received it) [rad/s] and O_T_EE, and every
@@ -248,6 +249,7 @@ class FrankaPlant(PlantBase):
         missed = max(round(duration.to_sec() / self.dt) - 1, 0) if self.states > 1 else 0
         if missed:  # the robot held the last command through them: at zero acceleration
             self.missed += missed
+            self.longest_miss = max(self.longest_miss, missed)
             self.limiter.a[:] = 0.0
         self._fresh = True
         return missed

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from qpik.errors import StartError
 from qpik.model.robot import Robot
 from qpik.model.rotations import quat_error
 
-__all__ = ["check_start", "solve_pose", "unreachable_waypoints"]
+__all__ = ["check_start", "solve_frames", "solve_pose", "unreachable_waypoints"]
 
 #: Bounded IK iterations without 1 % of progress after which a start is given up.
 STALL = 30
@@ -62,6 +64,51 @@ def solve_pose(
         f"start: IK did not reach the first reference pose (residual {err:.3g}) from any "
         "start; the pose may be out of reach: give start.q or another start.ik_guess"
     )
+
+
+#: One frame's goal for :func:`solve_frames`: (the frame, a robot or a
+#: :class:`~qpik.model.frames.Frame`; position [m]; quat ``[w, x, y, z]``; its rows or None).
+FrameGoal = tuple[Any, np.ndarray, np.ndarray, "np.ndarray | None"]
+
+
+def solve_frames(
+    robot: Robot, goals: list[FrameGoal], q: np.ndarray, tol: float = 1e-10,
+    max_iter: int = 500,
+) -> np.ndarray:  # fmt: skip
+    """Joint vector placing several frames at their poses at once (a two-arm robot's
+    tools, a tool and its elbow), by the damped Newton iteration of :func:`solve_pose` on
+    the stacked errors ``[p - p(q); 2 e_o]`` of every goal (its rows), from ``q``.
+
+    Raises:
+        StartError: The iteration did not reach the poses, or reached them outside the
+            joint limits.
+    """
+    q = np.array(q, dtype=float)
+    err = np.inf
+    for _ in range(max_iter):
+        robot.update(q)
+        es, Js = [], []
+        for frame, position, quat, rows in goals:
+            e = np.concatenate([position - frame.position, 2.0 * quat_error(quat, frame.quat())])
+            J = frame.jacobian()
+            es.append(e if rows is None else e[rows])
+            Js.append(J.copy() if rows is None else J[rows])
+        e, J = np.concatenate(es), np.vstack(Js)
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            break
+        mu2 = min(1e-2, err**2)
+        step = J.T @ np.linalg.solve(J @ J.T + mu2 * np.eye(len(e)), e)
+        norm = np.linalg.norm(step)
+        if norm > 0.5:  # [rad] keep Newton steps local
+            step *= 0.5 / norm
+        q += step
+    if err >= tol:
+        raise StartError(
+            f"start: IK did not reach the first poses of the tasks' paths at once (residual "
+            f"{err:.3g}); they may be out of reach: give start.q or another start.ik_guess"
+        )
+    return check_start(robot, q, "start (the tasks' first poses)")
 
 
 def _starts(robot: Robot, guess: np.ndarray, retries: int):

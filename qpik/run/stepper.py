@@ -64,6 +64,7 @@ class Tracking:
         self.controller.reset()
 
     def command(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
+        self.controller.at_step(k)
         return self.controller.step(q, self.reference.sample(k))
 
     def problem(self) -> Problem | None:

@@ -192,7 +192,9 @@ class IKVelocityController:
         return min(max(k - self._k0, 0), len(self.reference) - 1)
 
     def step(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
-        qd = self.controller.step(q, self.reference.sample(self.sample_index(k)))
+        index = self.sample_index(k)
+        self.controller.at_step(index)
+        qd = self.controller.step(q, self.reference.sample(index))
         if self.bumpless <= 0:
             return qd
         v = self.controller.robot.v_max  # the transfer's command, within the limits

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from qpik.build import build_limits, orientation
+import numpy as np
+
+from qpik.build import build_limits, build_waypoints, orientation
 from qpik.errors import ConfigError, RobotModelError
 from qpik.laws import LAWS, Gains, Law
 from qpik.model.frames import Frame
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import Robot
+from qpik.reference import Reference
 from qpik.stack.constraints import (
     CollisionAvoidance,
     Constraint,
@@ -50,7 +53,7 @@ def build_stack(
     if not any(t.type == "frame" and t.target == "path" for t in cfg.tasks):
         tasks.append(FrameTask("tool", path_law))
     for tc in cfg.tasks:
-        tasks.append(_task(tc, cfg, robot, path_law))
+        tasks.append(_task(tc, cfg, robot, path_law, dt))
     constraints = _constraints(cfg, robot, dt, collision)
     rc = cfg.resolver
     qp = rc.name == "qp"
@@ -85,7 +88,21 @@ def _gains(gain: Any) -> Gains:
     return Gains.of(gain.position, gain.orientation)
 
 
-def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law) -> Task:
+def _track(tc: Any, frame: Robot | Frame, robot: Robot, cfg: Any, dt: float) -> Reference:
+    """A frame task's own path, sampled at the run's period ``dt``; a first waypoint
+    without an orientation keeps the frame's at the start guess."""
+    rc = tc.target
+    where = f"tasks.{tc.name}.target"
+    if "dt" in rc.model_fields_set and abs(rc.dt - dt) > 1e-12:
+        raise ConfigError(f"{where}.dt: a task's path runs at the run's period, {dt:g} s")
+    if rc.timing != "fixed":
+        raise ConfigError(f"{where}.timing: a task's own path runs on the fixed clock")
+    guess = cfg.start.ik_guess if cfg.start.ik_guess is not None else cfg.start.q
+    robot.update(robot.q_home() if guess is None else np.asarray(guess, dtype=float))
+    return build_waypoints(rc.model_copy(update={"dt": dt}), frame.quat())
+
+
+def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law, dt: float) -> Task:
     where = f"tasks.{tc.name}"
     if tc.type == "frame":
         if tc.target == "path":
@@ -94,6 +111,10 @@ def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law) -> Task:
         lc = tc.law or cfg.law
         g = lc.gains()
         law = LAWS[lc.name](frame, Gains.of(g.position, g.orientation), mask=lc.mask)
+        if getattr(tc.target, "type", None) == "waypoints":
+            return FrameTask(
+                tc.name, law, None, tc.priority, tc.weight, _track(tc, frame, robot, cfg, dt)
+            )
         p = quat = None
         if tc.target != "start":
             p, quat = tc.target.position, orientation(tc.target)

@@ -10,9 +10,10 @@ import numpy as np
 from qpik.errors import InvalidArgument, NonFiniteCommand
 from qpik.laws import Problem
 from qpik.model.robot import Robot
-from qpik.reference import Sample
+from qpik.model.rotations import quat_mul
+from qpik.reference import Reference, Sample
 from qpik.stack.resolver import StackResolver
-from qpik.stack.tasks import FrameTask
+from qpik.stack.tasks import FrameTask, RelativeFrameTask
 
 __all__ = ["StackController"]
 
@@ -55,6 +56,31 @@ class StackController:
         self.last_problem = None
         self.resolver.reset(last)
         self._fresh = True
+
+    def start_goals(self, reference: Reference, q: np.ndarray) -> list:
+        """What the start must reach beside the tool's first pose, for
+        :func:`~qpik.run.start.solve_frames`: each track's first pose (in its law's rows),
+        and each relative task's given pose of A, placed on B as B is at the tool's start
+        ``q`` (a handover starts in its grip). Empty when no task asks for more; else the
+        path task's first pose comes first."""
+        goals: list = []
+        self.robot.update(q)
+        for t in self.tasks:
+            if isinstance(t, FrameTask) and t.track is not None:
+                goals.append((t.frame, t.track.position[0], t.track.quat[0], t.law.rows))
+            elif isinstance(t, RelativeFrameTask) and t.fixed:
+                b = t.b
+                position = b.position + b.rotation @ t.p_d
+                quat = quat_mul(b.quat(), t.q_d)
+                goals.append((t.a, position, quat, None))
+        if not goals:
+            return []
+        return [(self.robot, reference.position[0], reference.quat[0], self.law.rows), *goals]
+
+    def at_step(self, k: int) -> None:
+        """The run's step ``k`` comes next: the tasks on their own tracks read sample ``k``."""
+        for task in self.tasks:
+            task.at_step(k)
 
     def step(self, q: np.ndarray, sample: Sample) -> np.ndarray:
         """Joint velocity command [rad/s] at measured joints ``q``; ``sample`` is the run's

@@ -48,8 +48,9 @@ def franka_service(franky, tmp_path_factory):
 
 def test_pose_goal_on_franky_sim(franka_service):
     """A pose goal through the service is reached: the published state within 1 mm and
-    0.5 deg; the robot's states are counted, and those no command answered (a loaded
-    machine overruns a period now and then: counted; the benchmark measures them)."""
+    0.5 deg; the robot's states are counted, and those no command answered agree with the
+    loop's own counts of its steps and skipped periods (a loaded machine overruns a period
+    now and then: counted; the benchmark measures how often)."""
     _, arm = franka_service
     goal = [0.5, 0.1, 0.4]
     reply = arm.move_to(goal, euler_zyx=HAND_DOWN, duration=1.5, wait=True, timeout=120)
@@ -59,7 +60,12 @@ def test_pose_goal_on_franky_sim(franka_service):
     assert quat_angle(eul2quat(np.array(HAND_DOWN)), np.array(state["quat"])) < math.radians(0.5)
     robot = wait_until(lambda: arm.status()["robot"], 10.0)
     assert robot["controlling"] and robot["states"] > 1500
-    assert 0 <= robot["missed"] <= 0.1 * robot["states"]
+    # The robot's counts against the loop's own (read later: both only grow). Each state
+    # is answered by a step or missed, and a missed state is a period the loop skipped.
+    # How many are missed depends on the machine's load, so no share of them is asserted.
+    loop = arm.status()["loop"]
+    assert 0 <= robot["missed"] <= loop["skipped"]
+    assert robot["states"] - robot["missed"] <= loop["steps"]
 
 
 def _peaks_inside(arm) -> dict:

@@ -26,6 +26,9 @@ ELBOW = {"name": "elbow", "type": "frame", "frame": {"body": "right_l3"}, "targe
          "law": {"name": "quaternion", "mask": [0, 0, 1, 0, 0, 0]}, "priority": 1}  # fmt: skip
 
 
+TRACK = {"type": "waypoints", "waypoints": [{"position": [0.3, 0.2, 0.5]}], "duration": 1.0}
+
+
 @pytest.mark.parametrize(
     "fields,match",
     [
@@ -59,6 +62,10 @@ ELBOW = {"name": "elbow", "type": "frame", "frame": {"body": "right_l3"}, "targe
          "'mink' solves one weighted problem"),
         ({"tasks": [{**ELBOW, "frame": {"body": "right_l3", "site": "right_hand"}}]},
          "give exactly one of site or body"),
+        ({"tasks": [{**ELBOW, "target": {**TRACK, "dt": 0.001}}]},
+         r"tasks\.elbow\.target\.dt: a task's path runs at the run's period, 0\.0487805 s"),
+        ({"tasks": [{**ELBOW, "target": {**TRACK, "timing": "adaptive"}}]},
+         r"tasks\.elbow\.target\.timing: a task's own path runs on the fixed clock"),
     ],
 )  # fmt: skip
 def test_bad_stacks_are_one_line_naming_the_field(fields, match):
@@ -154,3 +161,66 @@ def test_a_stack_runs_on_the_physics_plant():
     summary = load_task(data).run().summary()
     assert summary["qp"]["tasks"]["elbow"]["max_e_pos"] < 2e-3
     assert summary["max_e_pos"] < 1e-2
+
+
+def test_a_task_on_its_own_path_follows_it_from_a_start_on_both_paths():
+    """dual_ur10_two_paths: the right tool's task has a waypoint path of its own. The start
+    places both tools on their paths' first poses (1e-9 m), and the run tracks both: each
+    step's right tool is at that step's sample of its own path to 0.2 mm (e' = -K e with
+    the path's velocity fed forward), by forward kinematics of the recorded joints."""
+    from qpik.model.frames import Frame
+
+    task = load_task("dual_ur10_two_paths")
+    right = next(t for t in task.controller.tasks if t.name == "right")
+    robot = task.robot
+    robot.update(task.q0)
+    frame = Frame(robot, site="right_tool0")
+    np.testing.assert_allclose(robot.position, task.reference.position[0], atol=1e-9)
+    np.testing.assert_allclose(frame.position, right.track.position[0], atol=1e-9)
+    results = task.run()
+    err = []
+    for k, q in enumerate(results.q):
+        robot.update(q)
+        err.append(
+            np.linalg.norm(frame.position - right.track.position[min(k, len(right.track) - 1)])
+        )
+    assert len(results.q) == len(task.reference) and max(err) < 2e-4
+    assert right.track.position[-1].tolist() != right.track.position[len(right.track) // 3].tolist()
+
+
+def test_a_handover_starts_in_its_grip_and_keeps_it():
+    """dual_ur10_handover: the start puts the right tool at the given pose in the left
+    tool's axes (0.2 m below it, turned by pi about x: facing it) to 1e-9, and the run keeps
+    it there while the left tool moves (relative error under 0.05 mm at every step)."""
+    from qpik.model.frames import Frame
+    from qpik.model.rotations import quat2mat
+
+    task = load_task("dual_ur10_handover")
+    robot = task.robot
+    right = Frame(robot, site="right_tool0")
+    results = task.run()
+    worst = 0.0
+    for q in (task.q0, *results.q):
+        robot.update(q)
+        p_rel = robot.rotation.T @ (right.position - robot.position)
+        R_rel = robot.rotation.T @ right.rotation
+        worst = max(worst, float(np.linalg.norm(p_rel - [0.0, 0.0, 0.2])))
+        if q is task.q0:
+            assert worst < 1e-9
+            np.testing.assert_allclose(R_rel, quat2mat(np.array([0.0, 1.0, 0, 0])), atol=1e-9)
+    assert worst < 5e-5
+    moved = np.ptp(np.array([robot.fk(q)[0] for q in results.q[::50]]), axis=0)
+    assert moved.max() > 0.1  # [m] the left tool did carry it along
+
+
+def test_dotted_overrides_name_a_task_of_the_list():
+    """``tasks.NAME.field`` sets that task's field (the other tasks unchanged); a name the
+    list lacks is one line naming those it has."""
+    task = load_task("sawyer_stack_qp", {"tasks.elbow.weight": 4.0, "tasks.posture.gain": 3.0})
+    by_name = {t.name: t for t in task.controller.tasks}
+    assert by_name["elbow"].weight == 4.0 and by_name["tool"].weight == 1.0
+    with pytest.raises(
+        ConfigError,
+        match=r"tasks\.wrist\.weight: tasks has no item named 'wrist'.*tool, elbow, posture",
+    ):
+        load_task("sawyer_stack_qp", {"tasks.wrist.weight": 4.0})

@@ -301,17 +301,22 @@ def test_under_an_active_bound_the_first_level_is_the_bounded_least_squares(sawy
     assert active >= 15
 
 
-_BODIES = {"ur10": ["forearm_link", "wrist_1_link"], "sawyer": ["right_l3", "right_l5"]}
+_BODIES = {
+    "ur10": ["forearm_link", "wrist_1_link"],
+    "sawyer": ["right_l3", "right_l5"],
+    "dual_ur10": ["right_wrist_3_link", "left_forearm_link"],  # the other arm's, the tool's
+}
 
 
-@pytest.mark.parametrize("name", ["ur10", "sawyer"])
+@pytest.mark.parametrize("name", ["ur10", "sawyer", "dual_ur10"])
 @settings(max_examples=40)
 @given(data=st.data())
 def test_any_stack_is_the_task_priority_recursion(name, data):
     """Random joint states and random stacks (the tool with or without a mask, a frame on
-    the arm, a relative frame, a weighted posture, over 1 to 3 levels): the closed form is
-    the textbook recursion (1e-9) and the QP equals it where no bound binds (1e-8 of the
-    command's norm, 1e-9 rad/s at least)."""
+    the arm, a relative frame, a weighted posture, over 1 to 3 levels), on both arms and
+    the two-arm UR10 (its other arm's frames, a handover's relative frame): the closed
+    form is the textbook recursion (1e-9) and the QP equals it where no bound binds (1e-8
+    of the command's norm, 1e-9 rad/s at least)."""
     from robotkit import make_robot
 
     robot = _ROBOTS.setdefault(name, make_robot(name))

@@ -52,6 +52,9 @@ class Task(abc.ABC):
         #: Per-row weights w_r (m,), ones unless the task sets them.
         self.row_weights: np.ndarray = np.ones(0)
 
+    def at_step(self, k: int) -> None:  # noqa: B027 (a hook: most tasks need no step)
+        """The run's step ``k`` comes next (a task with its own track reads its sample)."""
+
     @abc.abstractmethod
     def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
         """``(J, v)`` at joints ``q`` (the robot already updated there); ``sample`` is the

@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 
+from qpik.errors import ConfigError
 from qpik.laws import Law
 from qpik.laws.base import Problem
 from qpik.model.frames import Frame
-from qpik.reference import Sample
+from qpik.reference import Reference, Sample
 from qpik.stack.tasks.base import Task
 
 __all__ = ["FrameTask", "HeldFrameTask"]
@@ -26,18 +27,25 @@ class FrameTask(Task):
         law: The law on the frame.
         target: A fixed pose (a :class:`~qpik.reference.Sample`, its twist the
             feedforward), or None to follow the run's path sample of each step.
+        track: The task's own path instead (a :class:`~qpik.reference.Reference` at the
+            run's period, e.g. a second arm's tool): step ``k`` tracks its sample ``k``
+            (the last one after its end), ``k`` set by :meth:`at_step`.
     """
 
     type = "frame"
 
     def __init__(
         self, name: str, law: Law, target: Sample | None = None, priority: int = 0,
-        weight: float = 1.0,
+        weight: float = 1.0, track: Reference | None = None,
     ) -> None:  # fmt: skip
         super().__init__(name, priority, weight)
+        if target is not None and track is not None:
+            raise ConfigError(f"task {name!r}: a fixed target or a track, not both")
         self.law = law
         self.frame = law.robot
         self.target = target
+        self.track = track
+        self.k = 0  # the step whose track sample the rows read
         self.m = law.m
         self.row_weights = np.ones(self.m)
         self.last_problem: Problem | None = None
@@ -47,11 +55,19 @@ class FrameTask(Task):
 
     @property
     def follows_path(self) -> bool:
-        """Whether the task tracks the run's path (else its fixed target)."""
-        return self.target is None
+        """Whether the task tracks the run's path (else its fixed target or its track)."""
+        return self.target is None and self.track is None
+
+    def at_step(self, k: int) -> None:
+        """The run's step ``k``: a task on a track reads its sample ``k`` next."""
+        self.k = k
 
     def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
-        problem = self.law.problem(sample if self.target is None else self.target)
+        if self.track is not None:
+            sample = self.track.sample(min(self.k, len(self.track) - 1))
+        elif self.target is not None:
+            sample = self.target
+        problem = self.law.problem(sample)
         self.last_problem = problem
         return problem.J, problem.v
 

@@ -82,6 +82,11 @@ class RelativeFrameTask(Task):
         self.error = np.zeros(6)
         self._qa, self._qb = np.zeros(4), np.zeros(4)
 
+    @property
+    def fixed(self) -> bool:
+        """Whether the relative pose is given in full (else taken at the start)."""
+        return self._given_p is not None and self._given_q is not None
+
     def relative_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """``(p_rel [m], Q_rel [w, x, y, z])`` of A in B at the robot's last update."""
         Rb = self.b.rotation
