@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import mujoco
 import numpy as np
 
 from qpik.errors import ConfigError
 from qpik.laws import Gains
 from qpik.model.frames import Frame
 from qpik.model.robot import Robot
-from qpik.model.rotations import quat_conj, quat_error, quat_mul, skew
+from qpik.model.rotations import skew
 from qpik.reference import Sample
 from qpik.stack.tasks.base import Task
 
@@ -81,6 +82,8 @@ class RelativeFrameTask(Task):
         self._v = np.zeros(self.m)
         self.error = np.zeros(6)
         self._qa, self._qb = np.zeros(4), np.zeros(4)
+        self._qbc, self._qrel = np.zeros(4), np.zeros(4)  # Q_B^-1, Q_rel (buffers)
+        self._dq = np.zeros(4)
 
     @property
     def fixed(self) -> bool:
@@ -88,11 +91,18 @@ class RelativeFrameTask(Task):
         return self._given_p is not None and self._given_q is not None
 
     def relative_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(p_rel [m], Q_rel [w, x, y, z])`` of A in B at the robot's last update."""
+        """``(p_rel [m], Q_rel [w, x, y, z])`` of A in B at the robot's last update (new
+        arrays)."""
+        p, quat = self._relative_pose()
+        return p, quat.copy()
+
+    def _relative_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`relative_pose`; ``Q_rel`` in a buffer the next call overwrites."""
         Rb = self.b.rotation
         p = Rb.T @ (self.a.position - self.b.position)
-        q = quat_mul(quat_conj(self.b.quat(self._qb)), self.a.quat(self._qa))
-        return p, q
+        mujoco.mju_negQuat(self._qbc, self.b.quat(self._qb))  # Q_B^-1 (unit)
+        mujoco.mju_mulQuat(self._qrel, self._qbc, self.a.quat(self._qa))  # Q_B^-1 Q_A
+        return p, self._qrel
 
     def reset(self, q: np.ndarray) -> None:
         if self._given_p is not None and self._given_q is not None:
@@ -112,10 +122,13 @@ class RelativeFrameTask(Task):
         J6 = self._J6
         J6[:3] = Rt @ (Ja[:3] - Jb[:3] + skew(d) @ Jb[3:])
         J6[3:] = Rt @ (Ja[3:] - Jb[3:])
-        p, quat = self.relative_pose()
+        p, quat = self._relative_pose()
         e = self.error
         e[:3] = self.p_d - p
-        e[3:] = quat_error(self.q_d, quat)
+        dq = self._dq  # Q_d * Q_rel^-1 (Eq. 24), its vector part along the shorter rotation
+        mujoco.mju_negQuat(self._qbc, quat)
+        mujoco.mju_mulQuat(dq, self.q_d, self._qbc)
+        np.multiply(dq[1:], -1.0 if dq[0] < 0.0 else 1.0, out=e[3:])
         np.multiply(self._k, e, out=self._v6)
         np.take(J6, self._rows, axis=0, out=self._J)
         np.take(self._v6, self._rows, out=self._v)
