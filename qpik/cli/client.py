@@ -104,16 +104,17 @@ def client_move(
     duration: Annotated[float | None, typer.Option(help="[s] time of the motion.")] = None,
     speed: Annotated[float | None, typer.Option(help="[m/s] tool speed (no duration).")] = None,
     wait: Annotated[bool, typer.Option(help="Wait until the goal is reached.")] = False,
+    task: Annotated[str | None, typer.Option(help="A stack's frame task to move instead of the tool.")] = None,
     service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
-    """Move the tool to a pose."""
+    """Move the tool (or a stack's frame task) to a pose."""
     p = _floats(position, 3, "POSITION")
     qv = None if quat is None else _floats(quat, 4, "--quat")
     ev = None if euler_zyx is None else _floats(euler_zyx, 3, "--euler-zyx")
     _call(
         service, connect, user, password, timeout, json_,
-        lambda c: c.move_to(p, qv, ev, duration, speed, wait=wait),
+        lambda c: c.move_to(p, qv, ev, duration, speed, wait=wait, task=task),
     )  # fmt: skip
 
 
@@ -124,6 +125,7 @@ def client_servo(
     frame: Annotated[str, typer.Option(help="base or tool.")] = "base",
     seconds: Annotated[float, typer.Option(help="[s] how long to stream it.")] = 1.0,
     hz: Annotated[float, typer.Option(help="[Hz] stream rate.")] = 100.0,
+    task: Annotated[str | None, typer.Option(help="A stack's frame task to move instead of the tool.")] = None,
     service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
@@ -136,7 +138,7 @@ def client_servo(
         n = max(1, round(seconds * hz))
         t0 = time.monotonic()
         for i in range(n):
-            c.servo(lv, av, frame)
+            c.servo(lv, av, frame, task)
             time.sleep(max(0.0, t0 + (i + 1) / hz - time.monotonic()))
         return {"ok": True, "sent": n}
 

@@ -73,6 +73,10 @@ class Frame:
             body = int(m.body_parentid[body])
         return False
 
+    def update(self, q: np.ndarray) -> None:
+        """The robot's forward kinematics at ``q`` (the frame reads its state)."""
+        self.robot.update(q)
+
     @property
     def position(self) -> np.ndarray:
         """The frame's origin [m] at the robot's last update (a live view)."""

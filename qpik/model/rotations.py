@@ -16,8 +16,9 @@ uses MuJoCo's own orientation (``mju_mat2Quat``) and the compiled law kernels
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 __all__ = [
     "angle_axis_error",
@@ -36,6 +37,20 @@ __all__ = [
     "skew",
     "slerp",
 ]
+
+
+class _Rotation:
+    """scipy's ``Rotation``, imported at its first use (scipy.spatial takes 0.4 s to
+    import, which every qpik process would pay at start-up)."""
+
+    def __getattr__(self, name: str) -> Any:
+        from scipy.spatial.transform import Rotation as ScipyRotation
+
+        globals()["Rotation"] = ScipyRotation
+        return getattr(ScipyRotation, name)
+
+
+Rotation: Any = _Rotation()
 
 
 def skew(w: np.ndarray) -> np.ndarray:

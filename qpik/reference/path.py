@@ -10,7 +10,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from qpik.model.rotations import Rotation  # scipy's, imported at its first use
 
 __all__ = ["PathSamples", "WaypointPath"]
 

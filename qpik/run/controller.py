@@ -56,6 +56,21 @@ class Controller:
         self.last_problem = None
         self.resolver.reset(last)
 
+    @property
+    def path_frame(self) -> Robot:
+        """The frame the requests' samples move: the robot's tool."""
+        return self.robot
+
+    def address(self, task: str | None) -> bool:
+        """Which task a request's samples move: one law has only its tool (None).
+
+        Raises:
+            InvalidArgument: A task name (it names a task of a stack).
+        """
+        if task is not None:
+            raise InvalidArgument(f"task {task!r}: the controller runs one task, the tool's")
+        return False
+
     def at_step(self, k: int) -> None:
         """The run's step ``k`` comes next (one law follows the sample it is given: no-op;
         a :class:`~qpik.stack.StackController`'s tasks on their own tracks read it)."""

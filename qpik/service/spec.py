@@ -75,6 +75,11 @@ class ServiceSpec:
                 "simulation.script: a service switches on request (switch), not by script"
             )
         controller = build_controller(self.task, robot, self.dt)
+        #: A stack's tasks, in order: (name, the names of its two error norms); empty for
+        #: one task. The ring and the state stream carry their errors.
+        self.task_errors: list[tuple[str, tuple[str, str]]] = [
+            (t.name, t.error_names) for t in getattr(controller, "tasks", ())
+        ]
         build_safety(self.task, controller, self.dt)
         build_collision(self.task, robot)
         self.deceleration(robot)
@@ -150,11 +155,12 @@ def load_service(source: str | Path | dict | None, overrides: dict[str, Any] | N
     task = parse_task_config(data, label, ServiceTaskConfig)
     assert isinstance(task, ServiceTaskConfig)
     has_reference = task.reference is not None
-    if task.tasks is not None:  # refused, not ignored
-        raise ConfigError(
-            f"{label}: tasks: qpik serve drives one task, the tool's (several tasks at once "
-            "run with qpik run); leave tasks: and constraints: out of a service file"
-        )
+    for tc in task.tasks or ():  # a track would need the run's clock: refused, not ignored
+        if getattr(getattr(tc, "target", None), "type", None) == "waypoints":
+            raise ConfigError(
+                f"{label}: tasks.{tc.name}.target: a service's tasks follow its requests or "
+                "hold their targets; a path of a task's own runs with qpik run"
+            )
     if service.rate is not None:
         dt = 1.0 / service.rate
     elif has_reference:

@@ -9,6 +9,7 @@ import numpy as np
 
 from qpik.errors import InvalidArgument, NonFiniteCommand
 from qpik.laws import Problem
+from qpik.model.frames import Frame
 from qpik.model.robot import Robot
 from qpik.model.rotations import quat_mul
 from qpik.reference import Reference, Sample
@@ -45,6 +46,7 @@ class StackController:
                 f"StackController: exactly one frame task follows the path, got {len(path)}"
             )
         self.path_task: FrameTask = path[0]
+        self._path_default = self.path_task  # the task file's path task
         self.law = self.path_task.law
         self.last_problem: Problem | None = None
         self.solve_ns = 0
@@ -76,6 +78,39 @@ class StackController:
         if not goals:
             return []
         return [(self.robot, reference.position[0], reference.quat[0], self.law.rows), *goals]
+
+    @property
+    def path_frame(self) -> Robot | Frame:
+        """The frame the requests' samples move: the path task's (the tool, or the frame
+        of the task :meth:`address` named)."""
+        return self.path_task.frame
+
+    def address(self, name: str | None) -> bool:
+        """Let the samples given to :meth:`step` move frame task ``name`` from now (None:
+        the task file's path task). The task that followed them before holds its frame's
+        pose of the robot's last update; the named one drops its own target. Returns
+        whether the task changed.
+
+        Raises:
+            InvalidArgument: No frame task of that name (the frame tasks named).
+        """
+        task = self._path_default
+        if name is not None:
+            frames = {t.name: t for t in self.tasks if isinstance(t, FrameTask)}
+            if name not in frames or frames[name].track is not None:
+                raise InvalidArgument(
+                    f"task {name!r}: not a frame task of the stack (its frame tasks: "
+                    f"{', '.join(frames)})"
+                )
+            task = frames[name]
+        old = self.path_task
+        if task is old:
+            return False
+        frame = old.frame
+        old.target = Sample.from_pose(frame.position.copy(), frame.quat())  # held there
+        task.target = None
+        self.path_task, self.law = task, task.law
+        return True
 
     def at_step(self, k: int) -> None:
         """The run's step ``k`` comes next: the tasks on their own tracks read sample ``k``."""

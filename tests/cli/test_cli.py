@@ -157,6 +157,25 @@ def test_bench_command_runs_and_names_its_targets(tmp_path):
     assert (out / "results.json").is_file()
 
 
+class _Done:
+    """What a command left: exit code, stdout, stderr (as subprocess.run's result)."""
+
+    def __init__(self, returncode: int, stdout: str, stderr: str) -> None:
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def _qpik_here(*args: str) -> _Done:
+    """The CLI in this process (typer's runner): the same commands, without the 3 s of
+    imports a fresh process pays; for the tests of what the commands write and print.
+    The entry point itself is run as a process in the tests that use :func:`_qpik`."""
+    from typer.testing import CliRunner
+
+    from qpik.cli import app
+
+    result = CliRunner().invoke(app, list(args))
+    return _Done(result.exit_code, result.stdout, result.stderr)
+
+
 def _qpik(*args: str, cwd: Path | None = None, env: dict | None = None):
     """The installed entry point, as a user runs it."""
     import os
@@ -233,11 +252,11 @@ def test_json_outputs(tmp_path):
     """--json on run, compare and the catalogues: plain JSON for programs (SI values,
     null where missing, no display units in the keys)."""
     run = json.loads(
-        _qpik("run", "--json", "--no-rerun", "--no-plots", "--out", str(tmp_path / "r")).stdout
+        _qpik_here("run", "--json", "--no-rerun", "--no-plots", "--out", str(tmp_path / "r")).stdout
     )
     assert run["max_e_pos"] > 0 and isinstance(run["limit_violations"], dict)
     rows = json.loads(
-        _qpik(
+        _qpik_here(
             "compare",
             "ur10_seed",
             "--resolvers",
@@ -253,9 +272,13 @@ def test_json_outputs(tmp_path):
     saved = json.loads((tmp_path / "c" / "compare.json").read_text())
     assert saved == rows
     for command, key in (("solvers", "solver"), ("tasks", "name"), ("robots", "joints")):
-        data = json.loads(_qpik(command, "--json").stdout)
+        data = json.loads(_qpik_here(command, "--json").stdout)
         assert isinstance(data, list) and key in data[0]
-    assert set(json.loads(_qpik("laws", "--json").stdout)) == {"laws", "resolvers", "objectives"}
+    assert set(json.loads(_qpik_here("laws", "--json").stdout)) == {
+        "laws",
+        "resolvers",
+        "objectives",
+    }
 
 
 def test_a_failed_run_leaves_the_folder_as_it_was(tmp_path):
@@ -263,22 +286,22 @@ def test_a_failed_run_leaves_the_folder_as_it_was(tmp_path):
     leaves exactly its own files (the old run.rrd of a --no-rerun run is gone); a folder
     with files qpik did not write is refused."""
     out = tmp_path / "out"
-    assert _qpik("run", "--out", str(out), "--no-plots").returncode == 0
+    assert _qpik_here("run", "--out", str(out), "--no-plots").returncode == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     assert "run.rrd" in before
     bad = tmp_path / "bad.yaml"
     bad.write_text(
         "reference: {type: seed}\nstart: {q: [0, 0, 0, 0, 0, 0]}\nresolver: {name: inverse}\n"
     )
-    proc = _qpik("run", str(bad), "--out", str(out), "--no-plots")
+    proc = _qpik_here("run", str(bad), "--out", str(out), "--no-plots")
     assert proc.returncode == 2
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
-    assert _qpik("run", "--out", str(out), "--no-plots", "--no-rerun").returncode == 0
+    assert _qpik_here("run", "--out", str(out), "--no-plots", "--no-rerun").returncode == 0
     assert sorted(p.name for p in out.iterdir()) == ["steps.csv", "summary.json"]
     (out / "notes.txt").write_text("mine")
-    proc = _qpik("run", "--out", str(out))
+    proc = _qpik_here("run", "--out", str(out))
     assert proc.returncode == 2 and "notes.txt" in proc.stderr
-    assert _qpik("run", "--out", str(tmp_path / "bad.yaml")).returncode == 2
+    assert _qpik_here("run", "--out", str(tmp_path / "bad.yaml")).returncode == 2
 
 
 def test_spawn_without_a_display_keeps_the_recording(tmp_path):

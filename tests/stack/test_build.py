@@ -129,14 +129,19 @@ def test_the_objective_task_reproduces_sawyer_seed_qp():
     np.testing.assert_allclose(stack.qd, single.qd, atol=1e-8 * np.abs(single.qd).max())
 
 
-def test_a_service_file_with_tasks_is_refused_not_ignored():
-    """qpik serve drives one task: a service file with tasks: is one line naming it."""
+def test_a_service_file_takes_tasks_but_not_a_path_of_a_tasks_own():
+    """qpik serve runs a stack (its requests move the path task, the others hold their
+    targets: tests/service/test_service_stack.py); a task with a path of its own needs the
+    run's clock, so a service file with one is one line naming the task."""
     from qpik.service.spec import load_service
 
     data = read_task_dict(data_dir("services") / "ur10.yaml")
     data["tasks"] = [{"name": "p", "type": "posture", "priority": 1}]
-    with pytest.raises(ConfigError, match="tasks: qpik serve drives one task"):
-        load_service(data)
+    spec = load_service(data)
+    spec.check(spec.robot())
+    assert [name for name, _ in spec.task_errors] == ["tool", "p"]
+    with pytest.raises(ConfigError, match=r"tasks\.right\.target: a service's tasks follow"):
+        load_service(read_task_dict(data_dir("tasks") / "dual_ur10_two_paths.yaml"))
 
 
 def test_the_acceleration_window_holds_between_every_two_commands():

@@ -92,6 +92,7 @@ class ServiceDriver:
         self.events: list[dict] = []  # what happened, for the state stream and the log
         self.event_count = 0  # events so far (the list keeps the last ones)
         self.last = np.zeros(n)  # [rad/s] the last command
+        self._all_rows = np.ones(6)
         #: [s] the time this step spans: one period, or more after deadlines the loop
         #: skipped on a real-time plant (the loop sets it); a twist moves over it.
         self.elapsed = self.dt
@@ -136,7 +137,10 @@ class ServiceDriver:
 
     def reference_row(self, k: int, out: np.ndarray) -> bool:
         """Write step ``k``'s reference ``[p (3), quat (4), twist (6)]`` into ``out`` (13);
-        whether there is one (a pose or task path, or the twist's target)."""
+        whether there is one (a pose or task path, or the twist's target) for the tool
+        (a goal for another task's frame: its errors are the task's, in the state)."""
+        if self.controller.path_frame is not self.controller.robot:
+            return False
         if self.mode in self._paths:
             return self._paths[self.mode].reference_row(k, out)
         if self.mode == "twist":
@@ -238,18 +242,20 @@ class ServiceDriver:
             case m.Hold():
                 self._end_goal("preempted", "hold requested")
                 self._start_hold(q, t)
-            case m.Track(goal, ref, mode, None):
+            case m.Track(goal, ref, mode, None, task):
                 self._start_goal(goal)
+                self.controller.address(task)
                 self._track(ref, q, k, t, mode)
-            case m.Track(goal, ref, _, q_start) if q_start is not None:  # its start first
+            case m.Track(goal, ref, _, q_start, task) if q_start is not None:  # start first
                 self._start_goal(goal)
+                self.controller.address(task)
                 self._pending_ref = ref
                 self._start_joints(q, t, q_start, None)
             case m.MoveJoints(goal, q_goal, duration):
                 self._start_goal(goal)
                 self._start_joints(q, t, q_goal, duration)
-            case m.Twist(twist, frame, stamp):
-                self._take_twist(twist, frame, stamp, q, t)
+            case m.Twist(twist, frame, stamp, task):
+                self._take_twist(twist, frame, stamp, q, t, task)
             case m.NewController(controller, tau):  # configure: bumpless
                 self.ik.controller = controller
                 controller.reset(self.last)  # its acceleration window around what was sent
@@ -260,12 +266,17 @@ class ServiceDriver:
             case m.Switch(start, stop):
                 self._switch(start, stop, q, k, t)
 
-    def _take_twist(self, twist, frame: str, stamp: float | None, q, t: float) -> None:
+    def _take_twist(
+        self, twist, frame: str, stamp: float | None, q, t: float, task: str | None = None
+    ) -> None:
         self.twist.take(twist, frame, stamp, self.now)
+        moved = self.controller.address(task)  # another frame task: its target anew
         if self.mode != "twist":
             self._end_goal("preempted", "twist stream")
-            self.twist.begin(self.controller.robot, q)
+            self.twist.begin(self.controller.path_frame, q)
             self._begin_ik(q, t, "twist")
+        elif moved:
+            self.twist.begin(self.controller.path_frame, q)
 
     def _switch(self, start: tuple, stop: tuple, q, k: int, t: float) -> None:
         if (IK in stop and self.mode in IK_MODES) or (
@@ -278,6 +289,7 @@ class ServiceDriver:
             self._start_hold(q, t)
         if IK in start:  # the IK law holding the current pose
             self._end_goal("preempted", "switched to ik")
+            self.controller.address(None)  # the tool holds its pose
             r = self.controller.robot
             r.update(q)
             ref = Reference.constant(r.position, r.quat(), 2, self.dt)
@@ -356,20 +368,29 @@ class ServiceDriver:
         g, sample = self.goal, path.sample
         if g is None or g.status != "active" or sample is None:
             return
-        r = self.controller.robot  # where the law left it: at this step's q
-        e_pos = float(np.linalg.norm(sample.position - r.position))
-        e_ori = float(quat_angle(sample.quat, r.quat()))
+        r = self.controller.path_frame  # where the law left it: at this step's q
+        kept = self._kept  # the law's task rows: a masked law's goal is those rows'
+        d = (sample.position - r.position) * kept[:3]
+        e_pos = float(np.sqrt(d @ d))
+        e_ori = float(quat_angle(sample.quat, r.quat())) if kept[3:].any() else math.nan
         if self.mode == "task":
             self._end_goal("done", error=(e_pos, e_ori))
-        elif e_pos < POSE_TOL and e_ori < ORI_TOL:
+        elif e_pos < POSE_TOL and not e_ori >= ORI_TOL:  # (no orientation rows: NaN)
             self._end_goal("reached", error=(e_pos, e_ori))
         elif t > path.t_end + self.goal_timeout:
+            ori = "" if math.isnan(e_ori) else f", e_ori {math.degrees(e_ori):.3g} deg"
             self._end_goal(
                 "failed",
                 f"not reached {self.goal_timeout:g} s after its duration: e_pos "
-                f"{e_pos * 1e3:.3g} mm, e_ori {math.degrees(e_ori):.3g} deg",
+                f"{e_pos * 1e3:.3g} mm{ori}",
                 (e_pos, e_ori),
             )
+
+    @property
+    def _kept(self) -> np.ndarray:
+        """The rows ``[x, y, z, rx, ry, rz]`` the law that moves the goal's frame keeps (1/0)."""
+        mask = self.controller.law.mask
+        return self._all_rows if mask is None else np.asarray(mask, dtype=float)
 
     def _guard(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Within the velocity limits, never across a position limit in one step."""

@@ -130,7 +130,7 @@ class TwistMode:
         """(The driver begins the core and the target.)"""
 
     def step(self, q: np.ndarray, qvel: np.ndarray, k: int, t: float) -> np.ndarray:
-        target = self.twist.advance(self.core.controller.robot, q, self.elapsed)
+        target = self.twist.advance(self.core.controller.path_frame, q, self.elapsed)
         return self.core.step(q, target, t)
 
 

@@ -160,8 +160,9 @@ class Loop:
         """One validated request (see :meth:`qpik.service.server.service.Service.handle`)."""
         d = self.driver
         match msg:
-            case messages.PoseGoal(goal_id, arrays):
-                d.post(messages.Track(Goal(goal_id, "move"), Reference(self.dt, *arrays), "pose"))
+            case messages.PoseGoal(goal_id, arrays, task):
+                ref = Reference(self.dt, *arrays)
+                d.post(messages.Track(Goal(goal_id, "move"), ref, "pose", None, task))
             case messages.TaskGoal(goal_id, arrays, q_start):
                 ref = Reference(self.dt, *arrays)
                 d.post(messages.Track(Goal(goal_id, "task"), ref, "task", q_start))

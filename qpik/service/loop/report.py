@@ -39,6 +39,7 @@ class StepReport:
         self._sent_goal: object = None
         self._sent_controller: object = None
         self._generation = 0  # controllers so far: the ring's resolver column per step
+        self._task_errors = self._row_cols["task_errors"] if ring.layout.tasks else None
 
     def write(
         self, k: int, driver: ServiceDriver, m: Measurement, plant: PlantBase, start: int,
@@ -73,6 +74,10 @@ class StepReport:
         else:
             row[c["qp_status"]] = -1
         row[c["start_ns"]], row[c["busy_ns"]], row[c["late_ns"]] = start, busy, lateness
+        if self._task_errors is not None:  # a stack: each task's two error norms
+            at = self._task_errors
+            for i, task in enumerate(getattr(d.controller, "tasks", ())):
+                row[at + 2 * i], row[at + 2 * i + 1] = task.error_norms()
         # Strings, only on change (rare): the reason, events, goals, the controller.
         if d.reason is not self._sent_reason:
             self._sent_reason = d.reason

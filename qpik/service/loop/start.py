@@ -35,7 +35,7 @@ def main() -> None:
         return
     from qpik.service.spec import load_service
 
-    ring = StepRing(cfg["n"], cfg["size"], cfg["ring"])
+    ring = StepRing(cfg["n"], cfg["size"], cfg["ring"], cfg["tasks"])
     try:
         spec = load_service(cfg["data"])
         spec.base_dir = None if cfg["base_dir"] is None else Path(cfg["base_dir"])

@@ -32,6 +32,11 @@ from qpik.service.wire.transport import dumps
 __all__ = ["Publisher", "StateFormatter"]
 
 
+def _finite(x: float) -> float | None:
+    """A float for JSON: None for NaN (a norm of no rows, a posture's orientation)."""
+    return None if math.isnan(x) else float(x)
+
+
 class StateFormatter:
     """Ring rows to state dicts (the fields of :class:`qpik.service.wire.api.StateMsg`)."""
 
@@ -48,6 +53,8 @@ class StateFormatter:
         self.controllers: dict[int, tuple[str, str]] = {}  # generation: (law, resolver)
         self.robot: dict | None = None
         self.pairs: list[str] = []  # the collision block's geom pairs, by name
+        #: A stack's tasks: (name, its two error norms' names), the ring's task columns.
+        self.tasks: list[tuple[str, tuple[str, str]]] = []
         self.minimum_distance = math.nan
 
     def message(self, msg: m.Report) -> None:
@@ -115,6 +122,7 @@ class StateFormatter:
             "events": list(self.events),
             "robot": self.robot if self.remote else None,
             "gripper": None if self.gripper is None else self.gripper(),
+            "tasks": None,
         }
         if v("has_ref") > 0:
             ref = v("ref")
@@ -132,8 +140,14 @@ class StateFormatter:
                 g["reason"] = self.goal_reasons[gid]
             e_pos = float(v("goal_e_pos"))
             if not math.isnan(e_pos):
-                g["e_pos"], g["e_ori"] = e_pos, float(v("goal_e_ori"))
+                g["e_pos"], g["e_ori"] = e_pos, _finite(float(v("goal_e_ori")))
             state["goal"] = g
+        if self.tasks:  # a stack: each task's two error norms of the step
+            e = v("task_errors")
+            state["tasks"] = {
+                name: {a: _finite(e[2 * i]), b: _finite(e[2 * i + 1])}
+                for i, (name, (a, b)) in enumerate(self.tasks)
+            }
         qp = int(v("qp_status"))
         if qp >= 0:
             state["qp"] = {"status": STATUS_NAMES[qp], "n_active": int(v("qp_n_active"))}

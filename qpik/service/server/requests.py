@@ -46,6 +46,21 @@ class GoalChecks:
         self._check_lock = threading.Lock()  # one request at a time on the checker
         self._goal_ids = 0
         self._data = spec.data  # the task fields configure edits (a copy per request)
+        #: A stack's frame tasks a goal may name (their frames on the checker), and the
+        #: one on the path (the tool's; "tool" where the file adds it).
+        self._path_task = "tool"
+        self._frame_tasks: dict[str, Any] = {}
+        for tc in spec.task.tasks or ():
+            if tc.type != "frame":
+                continue
+            if tc.target == "path":
+                self._path_task = tc.name
+            elif tc.frame is None:
+                self._frame_tasks[tc.name] = checker
+            else:
+                from qpik.model.frames import Frame
+
+                self._frame_tasks[tc.name] = Frame(checker, site=tc.frame.site, body=tc.frame.body)
 
     def new_goal(self, kind: str) -> Goal:
         with self._check_lock:
@@ -54,15 +69,31 @@ class GoalChecks:
 
     def servo(self, msg: api.TwistCommand) -> dict:
         twist = np.array([*msg.linear, *msg.angular])
-        self.post(messages.Twist(twist, msg.frame, msg.stamp))
+        self.frame_of(msg.task, "servo.task")
+        self.post(messages.Twist(twist, msg.frame, msg.stamp, msg.task))
         return {"ok": True}
+
+    def frame_of(self, task: str | None, field: str) -> Any:
+        """The frame a request moves: the tool's (None, or the task on the path), or a
+        stack's frame task's frame (on the checking robot).
+
+        Raises:
+            QpikError: Not a frame task of the service's stack, naming those it has.
+        """
+        if task is None or task == self._path_task:
+            return self.checker
+        if task not in self._frame_tasks:
+            names = ", ".join(self._frame_tasks) or "none: the service runs one task"
+            raise QpikError(f"{field}: no frame task {task!r} (the frame tasks: {names})")
+        return self._frame_tasks[task]
 
     def move(self, msg: api.PoseGoal) -> dict:
         q, _ = self.latest()
         with self._check_lock:
             r = self.checker
+            frame = self.frame_of(msg.task, "move.task")
             r.update(q)
-            p0, quat0 = r.position.copy(), r.quat()  # copies: the IK below moves r
+            p0, quat0 = frame.position.copy(), frame.quat()  # copies: the IK below moves r
             if msg.quat is not None:
                 quat = np.asarray(msg.quat, dtype=float)
                 quat /= np.linalg.norm(quat)
@@ -71,7 +102,8 @@ class GoalChecks:
             else:
                 quat = quat0
             p1 = np.asarray(msg.position, dtype=float)
-            self.reachable(p1, quat, q, "move")
+            if frame is r:  # (another frame's goal is reached as far as its level allows)
+                self.reachable(p1, quat, q, "move")
         dist = float(np.linalg.norm(p1 - p0))
         angle = float(quat_angle(quat, quat0))
         duration = msg.duration or max(dist / msg.speed, angle / msg.angular_speed, 0.1)
@@ -81,7 +113,8 @@ class GoalChecks:
             np.array([p0, p1]), np.array([quat0, quat]), np.array([duration]), self.dt, msg.profile
         )
         goal = self.new_goal("move")
-        self.post(messages.PoseGoal(goal.id, _arrays(ref)))
+        task = None if frame is r else msg.task
+        self.post(messages.PoseGoal(goal.id, _arrays(ref), task))
         return {"ok": True, "goal": goal.id, "duration": duration}
 
     def reachable(self, p: np.ndarray, quat: np.ndarray, q: np.ndarray, field: str) -> np.ndarray:
@@ -172,7 +205,7 @@ class GoalChecks:
     def configure(self, msg: api.ConfigureRequest) -> dict:
         import copy
 
-        from qpik.config import ServiceTaskConfig, change_resolver, parse_task_config
+        from qpik.config import ServiceTaskConfig, change_resolver, parse_task_config, set_dotted
 
         data = copy.deepcopy(self._data)
         if msg.resolver and "name" in msg.resolver:  # the old resolver's own fields go
@@ -184,6 +217,11 @@ class GoalChecks:
                 if not isinstance(node, dict):
                     node = data[part] = {}
                 node.update(change)
+        for name, fields in (msg.tasks or {}).items():  # a stack's task, by name
+            if not data.get("tasks"):
+                raise QpikError("configure.tasks: the service runs one task (no tasks: list)")
+            for field, value in fields.items():
+                set_dotted(data, f"tasks.{name}.{field}", value, "the service's tasks")
         task = parse_task_config(data, "configure", ServiceTaskConfig)
         if task.law.mask != self.spec.task.law.mask:
             raise QpikError("configure.law.mask: the task rows are fixed while the service runs")

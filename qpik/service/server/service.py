@@ -75,11 +75,12 @@ class Service:
             from qpik.service.server.recording import check_folder
 
             check_folder(self.cfg.record)
-        self.ring = StepRing(self.checker.n)
+        self.ring = StepRing(self.checker.n, tasks=len(spec.task_errors))
         self.ring.rows[:, self.ring.cols["mode"][0]] = 0
         self._formatter = StateFormatter(
             self.ring, self.name, spec.task.robot.interface in ("remote", "franka")
         )
+        self._formatter.tasks = spec.task_errors
         self._session = None
         self._latency_fd: int | None = None  # service.low_latency: the PM QoS request
         self._loop_proc: subprocess.Popen | None = None
@@ -167,6 +168,7 @@ class Service:
                 {
                     "n": self.checker.n,
                     "size": self.ring.size,
+                    "tasks": self.ring.layout.tasks,
                     "ring": self.ring.name,
                     "data": {**self.spec.data, "service": self.cfg.model_dump()},
                     "base_dir": None if self.spec.base_dir is None else str(self.spec.base_dir),

@@ -148,6 +148,8 @@ class PoseGoal(Orientation):
     """[rad/s] rotation speed when no duration is given."""
     profile: Literal["triangular", "trapezoidal", "quintic"] = "quintic"
     """The velocity profile (qpik/reference/profiles.py)."""
+    task: Annotated[str, Field(min_length=1)] | None = None
+    """A service file with tasks: the frame task whose frame the goal moves (default: the task on the path, the tool's); the other tasks keep their targets, a frame task moved before holds where its goal left it."""
 
 
 class TwistCommand(StrictModel):
@@ -161,6 +163,8 @@ class TwistCommand(StrictModel):
     """The frame the twist is written in: base (world) or tool."""
     stamp: Annotated[float, Field(ge=0)] | None = None
     """[s] the sender's time.time() when it was sent (for the latency statistics)."""
+    task: Annotated[str, Field(min_length=1)] | None = None
+    """A service file with tasks: the frame task whose frame the twist moves (default: the tool's)."""
 
 
 class TaskRequest(StrictModel):
@@ -191,6 +195,10 @@ class SwitchRequestMsg(StrictModel):
     """strict refuses the request if a name is unknown; best_effort skips it."""
 
 
+#: The fields of a stack's task that ``configure`` changes.
+TaskField = Literal["weight", "priority", "gain", "law"]
+
+
 class ConfigureRequest(StrictModel):
     """``configure``: change the law, resolver, solver, gains, damping or limits at a
     step boundary (bumpless: the command does not jump). Fields are the task file's."""
@@ -199,6 +207,8 @@ class ConfigureRequest(StrictModel):
     """Task-file law fields to change (name, gain)."""
     resolver: dict[str, Any] | None = None
     """Task-file resolver fields to change (name, solver, damping, limits, ...); a new name drops the old resolver's own fields, and a field the new one does not take is refused."""
+    tasks: dict[Annotated[str, Field(min_length=1)], dict[TaskField, Any]] | None = None
+    """A service file with tasks: fields to change by task name, {NAME: {weight, priority, gain, law}} (a task's law fields in full; the list of tasks itself is fixed)."""
     bumpless: Annotated[float, Field(ge=0, le=10.0)] = 0.05
     """[s] time constant of the transfer from the old command to the new one."""
 
@@ -353,5 +363,7 @@ class StateMsg(StrictModel):
     """Remote robot: {max_gap_ms, stale}; a Franka: {states, missed, controlling, peak {velocity, acceleration, jerk}: the commands' largest, as fractions of the limits}."""
     gripper: dict | None = None
     """A Franka's hand: {width [m], max_width [m], is_grasped, busy (the running command or null), last {action, ok, error}}."""
+    tasks: dict | None = None
+    """A service file with tasks: each task's error norms of the step, {NAME: {e_pos [m], e_ori [rad]}} (a posture's {e_q_max, e_q} [rad], a damping task's lambda; null where the task has no such rows); null for one task."""
     final: bool = False
     """The last state, published at shutdown."""

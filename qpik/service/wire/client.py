@@ -183,9 +183,11 @@ class Client:
         profile: str | None = None,
         wait: bool = False,
         timeout: float | None = None,
+        task: str | None = None,
     ) -> dict:
         """Move the tool to a pose (orientation kept when none is given); with ``wait``,
-        return when the goal is reached.
+        return when the goal is reached. ``task``: the frame task of a stack to move
+        instead (default: the one on the path, the tool's).
 
         Raises:
             RequestError: Refused (unreachable, bad value). GoalFailed: It failed (wait).
@@ -194,7 +196,9 @@ class Client:
         for name, value in (("quat", quat), ("euler_zyx", euler_zyx)):
             if value is not None:
                 payload[name] = _list(value)
-        for name, option in (("duration", duration), ("speed", speed), ("profile", profile)):
+        for name, option in (
+            ("duration", duration), ("speed", speed), ("profile", profile), ("task", task),
+        ):  # fmt: skip
             if option is not None:
                 payload[name] = option
         return self._goal("move", payload, wait, timeout)
@@ -204,18 +208,20 @@ class Client:
         linear: Sequence[float] = (0.0, 0.0, 0.0),
         angular: Sequence[float] = (0.0, 0.0, 0.0),
         frame: str = "base",
+        task: str | None = None,
     ) -> dict:
         """Stream one twist ``[linear; angular]`` [m/s, rad/s] in the base or tool frame;
-        send the next within the service's twist timeout (0.1 s) or the arm stops."""
-        return self.request(
-            "servo",
-            {
-                "linear": _list(linear),
-                "angular": _list(angular),
-                "frame": frame,
-                "stamp": time.time(),
-            },
-        )
+        send the next within the service's twist timeout (0.1 s) or the arm stops.
+        ``task``: the frame task of a stack the twist moves (default: the tool's)."""
+        payload: dict[str, Any] = {
+            "linear": _list(linear),
+            "angular": _list(angular),
+            "frame": frame,
+            "stamp": time.time(),
+        }
+        if task is not None:
+            payload["task"] = task
+        return self.request("servo", payload)
 
     def run_task(self, task: str | dict, wait: bool = False, timeout: float | None = None) -> dict:
         """Follow a task's reference path: a shipped task's name or a task mapping (read a
@@ -259,14 +265,19 @@ class Client:
         )
 
     def configure(
-        self, law: dict | None = None, resolver: dict | None = None, bumpless: float | None = None
-    ) -> dict:
-        """Change the law or resolver fields (a task file's), bumpless, at a step boundary."""
+        self, law: dict | None = None, resolver: dict | None = None,
+        bumpless: float | None = None, tasks: dict | None = None,
+    ) -> dict:  # fmt: skip
+        """Change the law or resolver fields (a task file's), or a stack's tasks' weight,
+        priority, gain or law (``tasks={NAME: {field: value}}``), bumpless, at a step
+        boundary."""
         payload: dict[str, Any] = {}
         if law:
             payload["law"] = law
         if resolver:
             payload["resolver"] = resolver
+        if tasks:
+            payload["tasks"] = tasks
         if bumpless is not None:
             payload["bumpless"] = bumpless
         return self.request("configure", payload)

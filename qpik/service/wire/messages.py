@@ -96,6 +96,7 @@ class Twist:
     twist: np.ndarray
     frame: str
     stamp: float | None
+    task: str | None = None  # a stack's frame task it moves (None: the path task)
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,6 +105,7 @@ class PoseGoal:
 
     goal_id: int
     arrays: tuple
+    task: str | None = None  # a stack's frame task it moves (None: the path task)
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +163,7 @@ class Track:
     reference: Any
     mode: str
     q_start: np.ndarray | None = None
+    task: str | None = None  # a stack's frame task that follows it (None: the path task)
 
 
 @dataclass(frozen=True, slots=True)

@@ -43,16 +43,18 @@ HEADER = ["head", "late", "overruns", "skipped", "steps", "done", "max_late_ns"]
 
 @dataclass(frozen=True)
 class Layout:
-    """Column offsets of a ring row for ``n`` joints."""
+    """Column offsets of a ring row for ``n`` joints and a stack of ``tasks`` tasks (their
+    two error norms each; none for one task)."""
 
     n: int
+    tasks: int = 0
 
     @property
     def arrays(self) -> dict[str, int]:
         n = self.n
         return {
             "q": n, "qd": n, "qvel": n, "position": 3, "quat": 4, "law_error": 6,
-            "jacobian": 6 * n, "ref": 13, "fromto": 6,
+            "jacobian": 6 * n, "ref": 13, "fromto": 6, "task_errors": 2 * self.tasks,
         }  # fmt: skip
 
     def offsets(self) -> dict[str, tuple[int, int]]:
@@ -96,10 +98,11 @@ class StepRing:
 
     Args:
         n: Joints. size: Rows. name: Attach to an existing ring of this name.
+        tasks: The stack's tasks (their error norms per row), 0 for one task.
     """
 
-    def __init__(self, n: int, size: int = 8192, name: str | None = None) -> None:
-        self.layout = Layout(n)
+    def __init__(self, n: int, size: int = 8192, name: str | None = None, tasks: int = 0) -> None:
+        self.layout = Layout(n, tasks)
         self.size = size
         w = self.layout.width
         nbytes = 8 * (len(HEADER) + size * w)

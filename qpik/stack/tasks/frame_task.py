@@ -102,8 +102,8 @@ class HeldFrameTask(FrameTask):
         self._hold_position, self._hold_quat = position is None, quat is None
 
     def reset(self, q: np.ndarray) -> None:
-        if not (self._hold_position or self._hold_quat):
-            return
+        if self.target is None or not (self._hold_position or self._hold_quat):
+            return  # (no target: a service's request moves it, see StackController.address)
         robot = self.frame.robot if isinstance(self.frame, Frame) else self.frame
         robot.update(q)
         assert self.target is not None

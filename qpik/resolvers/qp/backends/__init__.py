@@ -23,7 +23,6 @@ from qpik.errors import ConfigError
 from qpik.resolvers.qp.backends.base import SOLVER_OPTIONS, BackendContext, QPBackend
 from qpik.resolvers.qp.backends.daqp import DaqpModelBackend
 from qpik.resolvers.qp.backends.daqp_c import DaqpCBackend
-from qpik.resolvers.qp.backends.mink import MinkBackend
 from qpik.resolvers.qp.backends.osqp import OsqpBackend
 from qpik.resolvers.qp.backends.proxqp import ProxqpBackend
 from qpik.resolvers.qp.backends.qpsolvers import QpsolversBackend
@@ -41,13 +40,28 @@ __all__ = [
     "make_backend",
 ]
 
+
+class _Backends(dict):
+    """The registry; the mink backend is imported when first asked for (mink, and the
+    qpsolvers solvers it loads, take 0.2 s to import: a run that does not use it, and
+    every process of a service, would pay it)."""
+
+    def __missing__(self, name: str) -> type[QPBackend]:
+        if name != "mink":
+            raise KeyError(name)
+        from qpik.resolvers.qp.backends.mink import MinkBackend
+
+        self[name] = MinkBackend
+        return MinkBackend
+
+
 #: Backends by name.
-BACKENDS: dict[str, type[QPBackend]] = {
-    b.name: b
-    for b in (
-        DaqpCBackend, DaqpModelBackend, OsqpBackend, ProxqpBackend, QpsolversBackend, MinkBackend
-    )
-}  # fmt: skip
+BACKENDS: dict[str, type[QPBackend]] = _Backends(
+    {
+        b.name: b
+        for b in (DaqpCBackend, DaqpModelBackend, OsqpBackend, ProxqpBackend, QpsolversBackend)
+    }
+)
 
 #: Direct (workspace-keeping) backends per solver, in order of preference.
 DIRECT: dict[str, tuple[str, ...]] = {
@@ -77,8 +91,16 @@ def available_solvers() -> list[str]:
     return sorted(qpsolvers.available_solvers)
 
 
+#: The module of each solver with a direct backend (found without importing qpsolvers).
+DIRECT_MODULES: dict[str, str] = {"daqp": "daqp", "osqp": "osqp", "proxqp": "proxsuite"}
+
+
 def check_solver(solver: str) -> None:
     """Raise a one-line ConfigError if qpsolvers does not have ``solver`` installed."""
+    import importlib.util
+
+    if solver in DIRECT_MODULES and importlib.util.find_spec(DIRECT_MODULES[solver]):
+        return  # installed (asking qpsolvers would import every solver it knows)
     installed = available_solvers()
     if solver in installed:
         return

@@ -1,0 +1,73 @@
+"""A service file with several tasks (``tasks:``): the state stream carries each task's
+errors, a goal may name the frame task it moves, and configure changes a task's weight,
+as users run it (``qpik serve`` on loopback, the Python client)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from servicekit import serve, wait_loop
+
+from qpik.client import RequestError
+
+
+def _elbow_z(q) -> float:
+    """[m] the Sawyer's elbow (body right_l3) height at ``q``, by forward kinematics."""
+    from robotkit import make_robot
+
+    from qpik.model.frames import Frame
+
+    robot = make_robot("sawyer")
+    robot.update(np.asarray(q, dtype=float))
+    return float(Frame(robot, body="right_l3").position[2])
+
+
+def test_a_stack_behind_the_service(launch, clients):
+    """sawyer_stack_qp served: the state names every task with its errors; a tool goal is
+    reached with the elbow held at its height by the lower level (1 mm); a goal for the
+    elbow task moves the elbow 3 cm down while the tool, now held, stays (1 mm); configure
+    changes a task's weight; a task the stack lacks is a one-line refusal naming those it
+    has."""
+    _, port = serve(launch, "sawyer_stack_qp", "--plant", "kinematic")
+    arm = clients(port)
+    state = arm.status()
+    assert set(state["tasks"]) == {"tool", "elbow", "posture"}
+    assert set(state["tasks"]["tool"]) == {"e_pos", "e_ori"}
+    assert set(state["tasks"]["posture"]) == {"e_q_max", "e_q"}
+    z0 = _elbow_z(state["q"])
+    tool0 = np.array(state["position"])
+
+    goal = tool0 + [0.05, 0.0, -0.03]
+    reply = arm.move_to(goal.tolist(), duration=1.0, wait=True, timeout=60)
+    assert reply["outcome"]["status"] == "reached"
+    state = wait_loop(arm, 0.2)
+    assert np.linalg.norm(np.subtract(state["position"], goal)) < 1e-3
+    assert abs(_elbow_z(state["q"]) - z0) < 1e-3
+    assert state["tasks"]["elbow"]["e_pos"] < 1e-3
+
+    elbow = _elbow(state["q"])
+    target = elbow + [0.0, 0.0, -0.03]
+    reply = arm.move_to(target.tolist(), duration=1.0, wait=True, timeout=60, task="elbow")
+    assert reply["outcome"]["status"] == "reached"
+    state = wait_loop(arm, 0.2)
+    assert abs(_elbow_z(state["q"]) - (z0 - 0.03)) < 1e-3
+    assert np.linalg.norm(np.subtract(state["position"], goal)) < 1e-3  # the tool held
+    assert state["reference"] is None  # the goal was the elbow's: its error is the task's
+    assert state["tasks"]["elbow"]["e_pos"] < 1e-3 and state["tasks"]["tool"]["e_pos"] < 1e-3
+
+    assert arm.configure(tasks={"elbow": {"weight": 2.0}})["ok"]
+    with pytest.raises(RequestError, match="tasks has no item named 'wrist'.*tool, elbow, posture"):
+        arm.configure(tasks={"wrist": {"weight": 2.0}})
+    with pytest.raises(RequestError, match="no frame task 'posture'.*elbow"):
+        arm.servo([0.01, 0.0, 0.0], task="posture")
+
+
+def _elbow(q) -> np.ndarray:
+    """[m] the Sawyer's elbow (body right_l3) position at ``q``."""
+    from robotkit import make_robot
+
+    from qpik.model.frames import Frame
+
+    robot = make_robot("sawyer")
+    robot.update(np.asarray(q, dtype=float))
+    return Frame(robot, body="right_l3").position.copy()
