@@ -6,7 +6,6 @@ import contextlib
 from typing import ClassVar
 
 import numpy as np
-import scipy.linalg
 
 from qpik._jit import warm_up
 from qpik.errors import ConfigError, SingularConfiguration
@@ -38,9 +37,12 @@ class InverseResolver(Resolver):
                 f"resolver.name: 'inverse' needs a square Jacobian, but the robot has {self.n} "
                 f"joints for a {m}-dimensional task; use 'pinv' or 'dls'"
             )
+        from scipy.linalg import lapack  # here: scipy.linalg takes 0.3 s to import
+
+        self._dgesv = lapack.dgesv
 
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
-        _lu, _piv, x, info = scipy.linalg.lapack.dgesv(problem.J, problem.v)
+        _lu, _piv, x, info = self._dgesv(problem.J, problem.v)
         if info > 0:
             raise SingularConfiguration("resolver 'inverse': the Jacobian is singular")
         return x  # LAPACK's fresh output array (no copy into a buffer)
