@@ -13,7 +13,8 @@ the joint states of one ``dual_ur10_two_paths`` run:
 
 then the cost of one level of ``k`` position tasks (k = 1 to 8 frames on both arms, three
 rows each, joint limits), written as a table and as ``benchmarks/latest/stack_tasks.png``.
-The machine's load moves every row; the ratios, taken in one process, hold better.
+The machine's load moves every row (each row: the quietest of three rounds); the ratios,
+taken in one process, hold better.
 """
 
 from __future__ import annotations
@@ -41,15 +42,24 @@ FRAMES = [
 ]  # fmt: skip
 
 
+ROUNDS = 3  # each row's figures: the round with the lowest median (the quietest)
+
+
 def _times(step, states) -> tuple[float, float]:
-    """Median and p99 [us] of ``step(k, q)`` over the states (one warm-up call)."""
+    """Median and p99 [us] of ``step(k, q)`` over the states (one warm-up call), of the
+    quietest of :data:`ROUNDS` rounds (a shared machine's load comes and goes)."""
     step(0, states[0])
-    times = []
-    for k, q in enumerate(states):
-        t0 = _clock()
-        step(k, q)
-        times.append(_clock() - t0)
-    return statistics.median(times) / 1e3, float(np.percentile(times, 99)) / 1e3
+    best = (np.inf, np.inf)
+    for _ in range(ROUNDS):
+        times = []
+        for k, q in enumerate(states):
+            t0 = _clock()
+            step(k, q)
+            times.append(_clock() - t0)
+        p50 = statistics.median(times) / 1e3
+        if p50 < best[0]:
+            best = (p50, float(np.percentile(times, 99)) / 1e3)
+    return best
 
 
 def _stack_step(task):
@@ -136,8 +146,8 @@ def main() -> None:
 
     print(f"| {steps} steps, two UR10s | median step [us] | p99 [us] | ratio |")
     print("|---|---|---|---|")
-    first, _ = _times(_stack_step(single), single_states)
-    print(f"| qpik QP, 1 task (one arm) | {first:.1f} | | 1.00 |")
+    first, p99 = _times(_stack_step(single), single_states)
+    print(f"| qpik QP, 1 task (one arm) | {first:.1f} | {p99:.1f} | 1.00 |")
     for name, step in (
         ("qpik stack, 2 levels (2 frames, posture)", _stack_step(stack)),
         ("mink, 3 tasks (one weighted QP)", _mink_step(stack, right)),
