@@ -66,6 +66,8 @@ class FrameTaskConfig(_StackTask):
     """The frame (omitted: the tool)."""
     law: LawConfig | None = None
     """The law on the frame (omitted: the task file's law:)."""
+    mask_axes: Literal["world", "local"] = "world"
+    """Whose axes the law's mask keeps rows of: world, or local (the frame's own, e.g. [1, 1, 1, 1, 1, 0] leaves the turn about the tool's own z free; open_loop, angle_axis or quaternion)."""
     target: Literal["path", "start"] | PoseTargetConfig | WaypointsReferenceConfig = "path"
     """path: the task file's reference (the tool only); start: hold the start pose; a fixed pose; or a path of its own ({type: waypoints, ...}, sampled at the run's dt, timing fixed), which the start reaches with the tool's."""
 

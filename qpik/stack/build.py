@@ -105,20 +105,32 @@ def _track(tc: Any, frame: Robot | Frame, robot: Robot, cfg: Any, dt: float) -> 
 def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law, dt: float) -> Task:
     where = f"tasks.{tc.name}"
     if tc.type == "frame":
-        if tc.target == "path":
-            return FrameTask(tc.name, path_law, None, tc.priority, tc.weight)
+        local = tc.mask_axes == "local"
+        lc = (tc.law or cfg.law) if tc.target != "path" else cfg.law
+        if local and lc.mask is None:
+            raise ConfigError(f"{where}.mask_axes: local needs a law.mask (the rows to keep)")
+        local_mask = lc.mask if local else None
         frame = _frame(tc.frame, robot, f"{where}.frame")
-        lc = tc.law or cfg.law
         g = lc.gains()
-        law = LAWS[lc.name](frame, Gains.of(g.position, g.orientation), mask=lc.mask)
+        track = None
         if getattr(tc.target, "type", None) == "waypoints":
-            return FrameTask(
-                tc.name, law, None, tc.priority, tc.weight, _track(tc, frame, robot, cfg, dt)
-            )
-        p = quat = None
-        if tc.target != "start":
-            p, quat = tc.target.position, orientation(tc.target)
-        return HeldFrameTask(tc.name, law, p, quat, tc.priority, tc.weight)
+            track = _track(tc, frame, robot, cfg, dt)
+        try:
+            if tc.target == "path" and not local:
+                law = path_law
+            else:  # (a mask in the frame's axes: the law on all six world rows)
+                law = LAWS[lc.name](frame, Gains.of(g.position, g.orientation),
+                                    mask=None if local else lc.mask)  # fmt: skip
+            if tc.target == "path":
+                return FrameTask(tc.name, law, None, tc.priority, tc.weight, local_mask=local_mask)
+            if track is not None:
+                return FrameTask(tc.name, law, None, tc.priority, tc.weight, track, local_mask)
+            p = quat = None
+            if tc.target != "start":
+                p, quat = tc.target.position, orientation(tc.target)
+            return HeldFrameTask(tc.name, law, p, quat, tc.priority, tc.weight, local_mask)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}.mask_axes: {str(exc).split(': ', 1)[-1]}") from None
     if tc.type == "relative_frame":
         a = _frame(tc.frame, robot, f"{where}.frame")
         b = _frame(tc.relative_to, robot, f"{where}.relative_to")

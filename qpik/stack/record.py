@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qpik.resolvers.qp.record import Comparison
+from qpik.stack.level import LEVEL_STATUS
 
 __all__ = ["StackRecord"]
 
@@ -15,8 +16,10 @@ __all__ = ["StackRecord"]
 class StackRecord(Comparison):
     """What :class:`~qpik.resolvers.qp.QPRecord` records for one task (``qd_diff``,
     ``n_active``, ``status``, ``solve_us``), for the stack's command against the
-    task-priority closed form, and two error norms of every task at every step
-    (``errors``: steps x tasks x 2, named by each task's ``error_names``)."""
+    task-priority closed form, two error norms of every task at every step (``errors``:
+    steps x tasks x 2, named by each task's ``error_names``), and each priority level's
+    outcome (``level_status``: steps x levels, codes of
+    :data:`~qpik.stack.level.LEVEL_STATUS`)."""
 
     n_active: np.ndarray
     status: np.ndarray
@@ -27,13 +30,16 @@ class StackRecord(Comparison):
     ub: np.ndarray = field(repr=False)
     errors: np.ndarray = field(repr=False)
     tasks: list = field(default_factory=list, repr=False)
+    level_status: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    levels: list = field(default_factory=list, repr=False)
 
     @classmethod
-    def empty(cls, steps: int, n: int, tasks: list) -> StackRecord:
+    def empty(cls, steps: int, n: int, tasks: list, levels: list | None = None) -> StackRecord:
         return cls(
             np.zeros(steps, dtype=np.int64), np.zeros(steps, dtype=np.int64), np.zeros(steps),
             np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n)),
             np.zeros((steps, n)), np.zeros((steps, len(tasks), 2)), list(tasks),
+            np.zeros((steps, len(levels or ())), dtype=np.int64), list(levels or ()),
         )  # fmt: skip
 
     def record(self, k: int, qd: np.ndarray, problem, resolver) -> None:
@@ -47,6 +53,8 @@ class StackRecord(Comparison):
         self.solve_us[k] = resolver.solve_ns / 1e3
         for i, task in enumerate(self.tasks):
             self.errors[k, i] = task.error_norms()
+        if self.levels:
+            self.level_status[k] = resolver.level_status
 
     def series(self) -> dict[tuple[str, str], np.ndarray]:
         """Each task's two error norms per step, by ``(task, error)`` (steps.csv's
@@ -82,4 +90,17 @@ class StackRecord(Comparison):
                     entry[f"max_{label}"] = float(np.max(values))
             tasks[task.name] = entry
         out["tasks"] = tasks
+        if self.levels:  # each level: its tasks and its steps per outcome
+            out["levels"] = [
+                {
+                    "priority": lv.priority,
+                    "tasks": [t.name for t in lv.tasks],
+                    "status_counts": {
+                        name: int(np.count_nonzero(self.level_status[:, i] == code))
+                        for code, name in enumerate(LEVEL_STATUS)
+                        if np.any(self.level_status[:, i] == code)
+                    },
+                }
+                for i, lv in enumerate(self.levels)
+            ]
         return out

@@ -59,8 +59,8 @@ from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
 from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import any_active, stack_setup
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
-from qpik.stack.level import Level, check_stack
-from qpik.stack.record import StackRecord
+from qpik.stack.diagnostics import StackDiagnostics
+from qpik.stack.level import LEVEL_STATUS, Level, check_stack
 from qpik.stack.tasks import Task
 
 __all__ = ["Level", "StackResolver"]
@@ -68,7 +68,10 @@ __all__ = ["Level", "StackResolver"]
 _clock = time.perf_counter_ns
 
 
-class StackResolver:
+_OK, _LIMITED, _IDLE, _FAILED, _CLOSED_FORM = (LEVEL_STATUS.index(s) for s in LEVEL_STATUS)
+
+
+class StackResolver(StackDiagnostics):
     """Strict levels of weighted tasks under hard constraints, solved each step.
 
     Args:
@@ -183,6 +186,7 @@ class StackResolver:
         self._failure_status = QPStatus.OK
         self._solved = True
         self.failed_levels = 0  # lower levels whose solver failed at the last step
+        self.level_status = np.zeros(L, dtype=np.int64)
         self.solve_ns = 0
         self._E[: self._nfrozen] = np.eye(n)[frozen]  # locked from the start, every step
         #: The closed-form twin of the last step (n,) [rad/s].
@@ -262,6 +266,8 @@ class StackResolver:
         x[:] = 0.0
         self._solved = True
         self.failed_levels = 0
+        status = self.level_status
+        status[:] = _IDLE if self.qp else _CLOSED_FORM
         finite = True
         for k in range(count if self.qp else 0):
             if not self._ranks[k]:
@@ -281,7 +287,9 @@ class StackResolver:
                     self._solved = False
                 else:
                     self.failed_levels = count - k
+                status[k:count] = _FAILED
                 break
+            status[k] = _LIMITED if self._any_active(step) else _OK
             x += step
             finite = clip_finite(x, self.lb, self.ub, x)  # the solver's last ~1e-10
         qd = self._qd
@@ -355,43 +363,6 @@ class StackResolver:
             raise NonFiniteCommand(
                 "resolver 'qp' (stack): no QP solution, and no finite command inside the bounds"
             )
-
-    # ----------------------------------------------------------- diagnostics
-    def recorder(self, steps: int) -> StackRecord:
-        """A :class:`~qpik.stack.record.StackRecord` for ``steps`` steps."""
-        return StackRecord.empty(steps, self.n, self.tasks)
-
-    @property
-    def last_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """The box of the last solve (buffers)."""
-        return self.lb, self.ub
-
-    @property
-    def n_active(self) -> int:
-        """Box bounds and rows active at the last command (0 after a failed solve)."""
-        if not self._solved or not self.qp:
-            return 0
-        qd, tol = self._qd, self.active_tol
-        count = int(np.count_nonzero(((qd - self.lb <= tol) | (self.ub - qd <= tol)) & self._free))
-        if self._p:
-            count += int(np.count_nonzero(self._G[: self._p] @ qd >= self._h[: self._p] - tol))
-        return count
-
-    @property
-    def status(self) -> QPStatus:
-        """Outcome of the last solve, see :class:`~qpik.resolvers.qp.QPStatus`."""
-        if not self.qp:
-            return QPStatus.OK
-        if not self._solved:
-            return self._failure_status
-        if self.joint_limits is not None and self.joint_limits.recovering:
-            return QPStatus.RECOVERING
-        rows = self._collision_rows
-        if rows is not None and np.any(self._G[rows] @ self._qd >= self._h[rows] - self.active_tol):
-            return QPStatus.COLLISION
-        if self.failed_levels or self.n_active:
-            return QPStatus.LIMITED
-        return QPStatus.OK
 
     def __repr__(self) -> str:
         levels = ", ".join(

@@ -301,6 +301,40 @@ def test_under_an_active_bound_the_first_level_is_the_bounded_least_squares(sawy
     assert active >= 15
 
 
+def test_each_level_reports_its_outcome(sawyer, rng):
+    """level_status per step: the levels of a QP stack are ok where no bound is active in
+    their step and limited where one is (tight velocity limits); a level with no direction
+    left (a posture below a full pose and a second posture on the Sawyer's one spare joint)
+    is idle; a pinv stack's levels are closed_form; the record's summary counts them."""
+    from qpik.stack.level import LEVEL_STATUS
+
+    tool = _tool(sawyer)
+    first = PostureTask("first", 7, sawyer.q_home(), 1.0, priority=1)
+    second = PostureTask("second", 7, sawyer.q_home(), 1.0, priority=2)
+    free = QPLimits(position=False, velocity=False)
+    tight = QPLimits(position=False, velocity=True, velocity_scale=0.05)
+    seen = {}
+    for limits in (free, tight):
+        stack = StackResolver(sawyer, DT, [tool, first, second], [JointLimits(sawyer, DT, limits)])
+        record = stack.recorder(10)
+        for k in range(10):
+            q = random_q(sawyer, rng)
+            sawyer.update(q)
+            qd = stack.solve(q, _sample(sawyer, rng, 0.1))
+            record.record(k, qd, None, stack)
+        seen[limits is tight] = [
+            {LEVEL_STATUS[c] for c in record.level_status[:, i]} for i in range(3)
+        ]
+        levels = record.summary()["levels"]
+        assert [lv["tasks"] for lv in levels] == [["tool"], ["first"], ["second"]]
+        assert all(sum(lv["status_counts"].values()) == 10 for lv in levels)
+    assert seen[False] == [{"ok"}, {"ok"}, {"idle"}]
+    assert "limited" in seen[True][0] and seen[True][2] == {"idle"}
+    pinv = StackResolver(sawyer, DT, [tool, first], qp=False)
+    pinv.solve(q, _sample(sawyer, rng))
+    assert [LEVEL_STATUS[c] for c in pinv.level_status] == ["closed_form", "closed_form"]
+
+
 _BODIES = {
     "ur10": ["forearm_link", "wrist_1_link"],
     "sawyer": ["right_l3", "right_l5"],

@@ -132,3 +132,33 @@ def test_a_frame_task_on_a_fixed_target_ignores_the_path(sawyer):
     _, v = task.rows(sawyer.q_home(), far)
     np.testing.assert_allclose(v, 0.0, atol=1e-12)
     assert not task.follows_path
+
+
+def test_a_mask_in_the_frames_own_axes(sawyer, rng):
+    """mask_axes local: the rows are blkdiag(R^T, R^T) of the law's world rows, those the
+    mask keeps (1e-12). A target turned about the tool's own z axis only: with the local
+    mask [1, 1, 1, 1, 1, 0] that turn is free (no row asks for it: v = 0), while the same
+    mask on world rows asks for a motion wherever the tool's z is not the world's."""
+    from qpik.model.rotations import quat_mul as mul
+
+    law6 = LAWS["quaternion"](sawyer, Gains.of(5, 5))
+    local = FrameTask("local", LAWS["quaternion"](sawyer, Gains.of(5, 5)), None,
+                      local_mask=[1, 1, 1, 1, 1, 0])  # fmt: skip
+    world = FrameTask("world", LAWS["quaternion"](sawyer, Gains.of(5, 5), mask=[1, 1, 1, 1, 1, 0]))
+    for _ in range(5):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        spin = np.array([np.cos(0.25), 0.0, 0.0, np.sin(0.25)])  # 0.5 rad about own z
+        target = Sample.from_pose(sawyer.position.copy(), mul(sawyer.quat(), spin))
+        J, v = (a.copy() for a in local.rows(q, target))
+        p = law6.problem(target)
+        R = sawyer.rotation
+        np.testing.assert_allclose(J[:3], R.T @ p.J[:3], atol=1e-12)
+        np.testing.assert_allclose(J[3:], (R.T @ p.J[3:])[:2], atol=1e-12)
+        np.testing.assert_allclose(v, 0.0, atol=1e-12)  # only the free turn is asked for
+        _, vw = world.rows(q, target)
+        assert np.linalg.norm(vw) > 1e-3
+        e_pos, e_ori = local.error_norms()
+        assert e_pos < 1e-12 and e_ori < 1e-12
+    with pytest.raises(ConfigError, match="a mask in the frame's axes needs a law"):
+        FrameTask("bad", LAWS["euler"](sawyer, Gains.of(5, 5)), local_mask=[1, 1, 1, 1, 1, 0])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -30,6 +31,11 @@ class FrameTask(Task):
         track: The task's own path instead (a :class:`~qpik.reference.Reference` at the
             run's period, e.g. a second arm's tool): step ``k`` tracks its sample ``k``
             (the last one after its end), ``k`` set by :meth:`at_step`.
+        local_mask: Rows ``[x, y, z, rx, ry, rz]`` to keep in the frame's own axes, for a
+            law without a mask of its own on world rows (open loop, angle-axis,
+            quaternion): the rows are ``blkdiag(R^T, R^T) (J, v)`` at the step's pose, so
+            that a tool may turn freely about its own approach axis (``[1, 1, 1, 1, 1,
+            0]``) wherever that axis points.
     """
 
     type = "frame"
@@ -37,21 +43,39 @@ class FrameTask(Task):
     def __init__(
         self, name: str, law: Law, target: Sample | None = None, priority: int = 0,
         weight: float = 1.0, track: Reference | None = None,
+        local_mask: Sequence[int] | None = None,
     ) -> None:  # fmt: skip
         super().__init__(name, priority, weight)
         if target is not None and track is not None:
             raise ConfigError(f"task {name!r}: a fixed target or a track, not both")
+        self._local: np.ndarray | None = None  # the rows kept in the frame's axes
+        if local_mask is not None:
+            if law.mask is not None or law.name == "euler":
+                raise ConfigError(
+                    f"task {name!r}: a mask in the frame's axes needs a law on world rows "
+                    "without a mask of its own (open_loop, angle_axis or quaternion)"
+                )
+            self._local = np.flatnonzero(np.asarray(local_mask))
+            if len(self._local) == 0:
+                raise ConfigError(f"task {name!r}: the mask keeps no row")
         self.law = law
         self.frame = law.robot
         self.target = target
         self.track = track
         self.k = 0  # the step whose track sample the rows read
-        self.m = law.m
+        self.m = law.m if self._local is None else len(self._local)
         self.row_weights = np.ones(self.m)
         self.last_problem: Problem | None = None
         self._error = np.zeros(6)
         # The error rows the task keeps (its law's mask): the norms measure those only.
         self._kept = np.ones(6) if law.mask is None else np.asarray(law.mask, dtype=float)
+        if self._local is not None:
+            self._kept = np.zeros(6)
+            self._kept[self._local] = 1.0
+        n = law.robot.n
+        self._J6, self._v6 = np.zeros((6, n)), np.zeros(6)  # the rows in the frame's axes
+        self._J, self._v = np.zeros((self.m, n)), np.zeros(self.m)
+        self._e6 = np.zeros(6)
 
     @property
     def follows_path(self) -> bool:
@@ -69,10 +93,27 @@ class FrameTask(Task):
             sample = self.target
         problem = self.law.problem(sample)
         self.last_problem = problem
-        return problem.J, problem.v
+        rows = self._local
+        if rows is None:
+            return problem.J, problem.v
+        Rt = self.frame.rotation.T  # world -> the frame's axes
+        J6, v6 = self._J6, self._v6
+        np.matmul(Rt, problem.J[:3], out=J6[:3])
+        np.matmul(Rt, problem.J[3:], out=J6[3:])
+        np.matmul(Rt, problem.v[:3], out=v6[:3])
+        np.matmul(Rt, problem.v[3:], out=v6[3:])
+        np.take(J6, rows, axis=0, out=self._J)
+        np.take(v6, rows, out=self._v)
+        return self._J, self._v
 
     def error_norms(self) -> tuple[float, float]:
         e = self.last_problem.error if self.last_problem is not None else self._error
+        if self._local is not None and self.last_problem is not None:  # in the frame's axes
+            Rt = self.frame.rotation.T
+            e6 = self._e6
+            np.matmul(Rt, e[:3], out=e6[:3])
+            np.matmul(Rt, e[3:], out=e6[3:])
+            e = e6
         kept = self._kept
         return (
             float(np.sqrt(np.sum((e[:3] * kept[:3]) ** 2))),
@@ -93,12 +134,13 @@ class HeldFrameTask(FrameTask):
     def __init__(
         self, name: str, law: Law, position: np.ndarray | None = None,
         quat: np.ndarray | None = None, priority: int = 0, weight: float = 1.0,
+        local_mask: Sequence[int] | None = None,
     ) -> None:  # fmt: skip
         target = Sample.from_pose(
             np.zeros(3) if position is None else np.asarray(position, dtype=float),
             np.array([1.0, 0, 0, 0]) if quat is None else np.asarray(quat, dtype=float),
         )
-        super().__init__(name, law, target, priority, weight)
+        super().__init__(name, law, target, priority, weight, local_mask=local_mask)
         self._hold_position, self._hold_quat = position is None, quat is None
 
     def reset(self, q: np.ndarray) -> None:

@@ -1,0 +1,74 @@
+"""What a run reads of the stack resolver after each step: the record it fills, the box,
+the active bounds, the step's status (a mixin of :class:`~qpik.stack.resolver.StackResolver`,
+whose solve sets the attributes read here)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from qpik.resolvers.qp.status import QPStatus
+from qpik.stack.record import StackRecord
+
+__all__ = ["StackDiagnostics"]
+
+
+class StackDiagnostics:
+    """The resolver's step diagnostics (read after :meth:`StackResolver.solve`)."""
+
+    n: int
+    tasks: list
+    levels: list
+    qp: bool
+    lb: np.ndarray
+    ub: np.ndarray
+    active_tol: float
+    joint_limits: Any
+    failed_levels: int
+    _solved: bool
+    _qd: np.ndarray
+    _free: np.ndarray
+    _G: np.ndarray
+    _h: np.ndarray
+    _p: int
+    _collision_rows: slice | None
+    _failure_status: QPStatus
+    #: Each level's outcome at the last step (codes of :data:`~qpik.stack.level.LEVEL_STATUS`).
+    level_status: np.ndarray
+
+    def recorder(self, steps: int) -> StackRecord:
+        """A :class:`~qpik.stack.record.StackRecord` for ``steps`` steps."""
+        return StackRecord.empty(steps, self.n, self.tasks, self.levels)
+
+    @property
+    def last_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box of the last solve (buffers)."""
+        return self.lb, self.ub
+
+    @property
+    def n_active(self) -> int:
+        """Box bounds and rows active at the last command (0 after a failed solve)."""
+        if not self._solved or not self.qp:
+            return 0
+        qd, tol = self._qd, self.active_tol
+        count = int(np.count_nonzero(((qd - self.lb <= tol) | (self.ub - qd <= tol)) & self._free))
+        if self._p:
+            count += int(np.count_nonzero(self._G[: self._p] @ qd >= self._h[: self._p] - tol))
+        return count
+
+    @property
+    def status(self) -> QPStatus:
+        """Outcome of the last solve, see :class:`~qpik.resolvers.qp.QPStatus`."""
+        if not self.qp:
+            return QPStatus.OK
+        if not self._solved:
+            return self._failure_status
+        if self.joint_limits is not None and self.joint_limits.recovering:
+            return QPStatus.RECOVERING
+        rows = self._collision_rows
+        if rows is not None and np.any(self._G[rows] @ self._qd >= self._h[rows] - self.active_tol):
+            return QPStatus.COLLISION
+        if self.failed_levels or self.n_active:
+            return QPStatus.LIMITED
+        return QPStatus.OK
