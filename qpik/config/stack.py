@@ -89,6 +89,21 @@ class RelativeFrameTaskConfig(_StackTask):
     """Rows to keep, [x, y, z, rx, ry, rz] in B's axes."""
 
 
+class LookAtTaskConfig(_StackTask):
+    """An axis of a frame kept pointed at a point (a camera at the tool)."""
+
+    type: Literal["look_at"]
+    """The task's kind: look_at."""
+    frame: TaskFrameConfig | None = None
+    """The frame whose axis points (omitted: the tool)."""
+    axis: Vec3 = [0.0, 0.0, 1.0]
+    """The axis, in the frame's own axes (default: its z)."""
+    at: Vec3 | TaskFrameConfig
+    """What it points at: a world point [x, y, z] [m], or a frame of the robot ({site} or {body}: its origin)."""
+    gain: PositiveFloat = 5.0
+    """[1/s] K of f' = -K f, f the axis minus the unit direction to the point."""
+
+
 class PostureTaskConfig(_StackTask):
     """Joint targets with per-joint weights."""
 
@@ -131,6 +146,7 @@ class DampingTaskConfig(_StackTask):
 StackTaskConfig = Annotated[
     FrameTaskConfig
     | RelativeFrameTaskConfig
+    | LookAtTaskConfig
     | PostureTaskConfig
     | ObjectiveTaskConfig
     | DampingTaskConfig,

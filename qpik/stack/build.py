@@ -26,6 +26,7 @@ from qpik.stack.tasks import (
     DampingTask,
     FrameTask,
     HeldFrameTask,
+    LookAtTask,
     ObjectiveTask,
     PostureTask,
     RelativeFrameTask,
@@ -143,6 +144,16 @@ def _task(tc: Any, cfg: Any, robot: Robot, path_law: Law, dt: float) -> Task:
         return RelativeFrameTask(
             tc.name, a, b, _gains(tc.gain), p, quat, tc.mask, tc.priority, tc.weight
         )
+    if tc.type == "look_at":
+        c = _frame(tc.frame, robot, f"{where}.frame")
+        at = tc.at if isinstance(tc.at, list) else _frame(tc.at, robot, f"{where}.at")
+        if at is c or (isinstance(at, Frame) and isinstance(c, Frame) and
+                       (at.kind, at.id) == (c.kind, c.id)):  # fmt: skip
+            raise ConfigError(f"{where}.at: a frame cannot look at itself")
+        try:
+            return LookAtTask(tc.name, c, tc.axis, at, tc.gain, tc.priority, tc.weight)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {str(exc).split(': ', 1)[-1]}") from None
     if tc.type == "posture":
         target: Any
         if tc.target == "home":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from robotkit import random_q
@@ -162,3 +164,57 @@ def test_a_mask_in_the_frames_own_axes(sawyer, rng):
         assert e_pos < 1e-12 and e_ori < 1e-12
     with pytest.raises(ConfigError, match="a mask in the frame's axes needs a law"):
         FrameTask("bad", LAWS["euler"](sawyer, Gains.of(5, 5)), local_mask=[1, 1, 1, 1, 1, 0])
+
+
+def _look_error(task, q):
+    """f = a_w - u of a LookAtTask at ``q`` (the robot updated there)."""
+    robot = task.frame.robot if isinstance(task.frame, Frame) else task.frame
+    robot.update(q)
+    c = task.frame
+    p_t = task._p_fixed if task.point is None else task.point.position
+    d = p_t - c.position
+    return c.rotation @ task.axis - d / np.linalg.norm(d)
+
+
+@pytest.mark.parametrize("at", ["point", "tool"])
+def test_look_at_rows_are_the_derivative_of_the_pointing_error(sawyer, rng, at):
+    """The look_at task's J is d(a_w - u)/dq (central differences, 1e-6), for a fixed point
+    and for a point that moves with the joints (the tool, seen from the forearm)."""
+    from qpik.stack.tasks import LookAtTask
+
+    camera = Frame(sawyer, body="right_l3")
+    point = np.array([0.6, 0.2, 0.3]) if at == "point" else sawyer
+    task = LookAtTask("look", camera, [0.0, 0.0, 1.0], point, gain=2.0)
+    h = 1e-6
+    for _ in range(5):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        J, v = (a.copy() for a in task.rows(q, None))
+        np.testing.assert_allclose(v, -2.0 * _look_error(task, q), atol=1e-12)
+        fd = np.zeros_like(J)
+        for j in range(sawyer.n):
+            dq = np.zeros(sawyer.n)
+            dq[j] = h
+            fd[:, j] = (_look_error(task, q + dq) - _look_error(task, q - dq)) / (2 * h)
+        np.testing.assert_allclose(J, fd, atol=1e-6)
+
+
+def test_look_at_turns_the_axis_onto_the_point(sawyer):
+    """Alone on a stack (closed form), stepped kinematically: the angle between the axis
+    and the direction to the point falls at every step, and near the point it decays as
+    f' = -K f says (over the last second, by e^-K to 5 %: the Euler steps' own rate)."""
+    from qpik.stack.resolver import StackResolver
+    from qpik.stack.tasks import LookAtTask
+
+    task = LookAtTask("look", sawyer, [0.0, 0.0, 1.0], [0.8, -0.3, 0.1], gain=3.0)
+    stack = StackResolver(sawyer, 0.01, [task], qp=False)
+    q = sawyer.q_home()
+    angles = []
+    for _ in range(300):
+        sawyer.update(q)
+        q = q + 0.01 * stack.solve(q, None)
+        angles.append(task.error_norms()[0])
+    assert angles[0] > 0.3 and angles[-1] < 1e-3
+    assert all(b < a for a, b in itertools.pairwise(angles))
+    rate = angles[-1] / angles[-101]  # over 1 s
+    assert abs(rate / (1 - 0.03) ** 100 - 1.0) < 0.05  # the discrete e^-K t

@@ -2,6 +2,7 @@
 
 from qpik.stack.tasks.base import Task
 from qpik.stack.tasks.frame_task import FrameTask, HeldFrameTask
+from qpik.stack.tasks.look_at_task import LookAtTask
 from qpik.stack.tasks.objective_task import DampingTask, ObjectiveTask
 from qpik.stack.tasks.posture_task import PostureTask
 from qpik.stack.tasks.relative_frame_task import RelativeFrameTask
@@ -11,6 +12,7 @@ __all__ = [
     "DampingTask",
     "FrameTask",
     "HeldFrameTask",
+    "LookAtTask",
     "ObjectiveTask",
     "PostureTask",
     "RelativeFrameTask",
@@ -19,5 +21,6 @@ __all__ = [
 
 #: Task types by their ``type:`` in a task file.
 TASKS: dict[str, type[Task]] = {
-    cls.type: cls for cls in (FrameTask, RelativeFrameTask, PostureTask, ObjectiveTask, DampingTask)
+    cls.type: cls
+    for cls in (FrameTask, RelativeFrameTask, PostureTask, ObjectiveTask, DampingTask, LookAtTask)
 }

@@ -1,0 +1,94 @@
+"""Keep an axis of a frame pointed at a point: a camera at the tool, a tool at a target."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from qpik.errors import ConfigError
+from qpik.model.frames import Frame
+from qpik.model.robot import Robot
+from qpik.model.rotations import skew
+from qpik.reference import Sample
+from qpik.stack.tasks.base import Task
+
+__all__ = ["LookAtTask"]
+
+
+class LookAtTask(Task):
+    """Point the axis ``a`` of frame C (in C's own axes) at a point T.
+
+    With ``a_w = R_C a`` the axis in the world, ``d = p_T - p_C`` and ``u = d / |d|`` the
+    direction to the point, the task drives ``f = a_w - u`` to zero. Its Jacobian, with
+    ``a_w' = omega_C x a_w = -S(a_w) J_oC q_dot`` and
+    ``u' = (I - u u^T) (p_T' - p_C') / |d|``, is
+
+        J = -S(a_w) J_oC - (I - u u^T) (J_pT - J_pC) / |d|,
+
+    (``J_pT = 0`` for a fixed point) and ``v = -K f``, so that ``f' = -K f`` wherever the
+    rows can be met (they have rank 2: ``f`` stays near the unit sphere's tangent plane, and
+    the turn about ``a_w`` is left free). The rows' error norm is the angle between
+    ``a_w`` and ``u`` [rad].
+
+    Args:
+        name, priority, weight: See :class:`~qpik.stack.tasks.base.Task`.
+        frame: C (the robot for its tool, or a Frame). axis: ``a`` in C's axes (unit).
+        point: T, a fixed world point [m] (3,), or a frame of the robot (its origin).
+        gain: K [1/s], positive.
+    """
+
+    type = "look_at"
+    error_names = ("angle", "distance")
+
+    def __init__(
+        self, name: str, frame: Robot | Frame, axis: Sequence[float],
+        point: Sequence[float] | Robot | Frame, gain: float = 5.0, priority: int = 0,
+        weight: float = 1.0,
+    ) -> None:  # fmt: skip
+        super().__init__(name, priority, weight)
+        a = np.asarray(axis, dtype=float)
+        if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) < 1e-9:
+            raise ConfigError(f"task {name!r}: axis must be 3 finite values, not zero")
+        if not math.isfinite(gain) or gain <= 0:
+            raise ConfigError(f"task {name!r}: gain must be positive [1/s], got {gain!r}")
+        self.frame, self.axis, self.gain = frame, a / np.linalg.norm(a), float(gain)
+        self.n = frame.n
+        self.point: Robot | Frame | None = None
+        self._p_fixed = np.zeros(3)
+        if isinstance(point, Robot | Frame):
+            self.point = point
+        else:
+            self._p_fixed = np.asarray(point, dtype=float)
+            if self._p_fixed.shape != (3,) or not np.all(np.isfinite(self._p_fixed)):
+                raise ConfigError(f"task {name!r}: the point must be 3 finite values [m]")
+        self.m = 3
+        self.row_weights = np.ones(3)
+        self._J, self._v = np.zeros((3, self.n)), np.zeros(3)
+        self._norms = (math.nan, math.nan)
+
+    def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
+        c = self.frame
+        a_w = c.rotation @ self.axis
+        Jc = c.jacobian()
+        p_t = self._p_fixed if self.point is None else self.point.position
+        d = p_t - c.position
+        dist = float(np.linalg.norm(d))
+        if dist < 1e-9:
+            raise ConfigError(f"task {self.name!r}: the point is at the frame's origin")
+        u = d / dist
+        P = (np.eye(3) - np.outer(u, u)) / dist
+        J = self._J
+        np.matmul(-skew(a_w), Jc[3:], out=J)
+        J += P @ Jc[:3]  # (the frame's own motion moves the direction to the point)
+        if self.point is not None:
+            J -= P @ self.point.jacobian()[:3]
+        np.multiply(u - a_w, self.gain, out=self._v)  # v = -K f
+        self._norms = (float(np.arccos(np.clip(a_w @ u, -1.0, 1.0))), dist)
+        return J, self._v
+
+    def error_norms(self) -> tuple[float, float]:
+        """The angle [rad] between the axis and the direction to the point, and the
+        distance to it [m] (at the last rows)."""
+        return self._norms
