@@ -104,7 +104,7 @@ def client_move(
     duration: Annotated[float | None, typer.Option(help="[s] time of the motion.")] = None,
     speed: Annotated[float | None, typer.Option(help="[m/s] tool speed (no duration).")] = None,
     wait: Annotated[bool, typer.Option(help="Wait until the goal is reached.")] = False,
-    task: Annotated[str | None, typer.Option(help="A stack's frame task to move instead of the tool.")] = None,
+    frame_task: Annotated[str | None, typer.Option(help="A stack's frame task to move instead of the tool.")] = None,
     service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
@@ -114,7 +114,7 @@ def client_move(
     ev = None if euler_zyx is None else _floats(euler_zyx, 3, "--euler-zyx")
     _call(
         service, connect, user, password, timeout, json_,
-        lambda c: c.move_to(p, qv, ev, duration, speed, wait=wait, task=task),
+        lambda c: c.move_to(p, qv, ev, duration, speed, wait=wait, frame_task=frame_task),
     )  # fmt: skip
 
 
@@ -125,7 +125,7 @@ def client_servo(
     frame: Annotated[str, typer.Option(help="base or tool.")] = "base",
     seconds: Annotated[float, typer.Option(help="[s] how long to stream it.")] = 1.0,
     hz: Annotated[float, typer.Option(help="[Hz] stream rate.")] = 100.0,
-    task: Annotated[str | None, typer.Option(help="A stack's frame task to move instead of the tool.")] = None,
+    frame_task: Annotated[str | None, typer.Option(help="A stack's frame task to move instead of the tool.")] = None,
     service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 2.0, json_: Json = False,
 ) -> None:  # fmt: skip
@@ -138,7 +138,7 @@ def client_servo(
         n = max(1, round(seconds * hz))
         t0 = time.monotonic()
         for i in range(n):
-            c.servo(lv, av, frame, task)
+            c.servo(lv, av, frame, frame_task)
             time.sleep(max(0.0, t0 + (i + 1) / hz - time.monotonic()))
         return {"ok": True, "sent": n}
 
@@ -149,6 +149,7 @@ def client_servo(
 def client_task(
     task: Annotated[str, typer.Argument(help="A task YAML file (sent as its content) or a shipped task's name.")],
     wait: Annotated[bool, typer.Option(help="Wait until the path is done.")] = False,
+    frame_task: Annotated[str | None, typer.Option(help="A stack's frame task to follow it instead of the tool.")] = None,
     service: Service_ = "arm", connect: ConnectTo = None, user: User = None,
     password: Password = None, timeout: Timeout = 10.0, json_: Json = False,
 ) -> None:  # fmt: skip
@@ -162,7 +163,15 @@ def client_task(
             source = read_task_dict(task)
         except QpikError as exc:
             fail(str(exc))
-    _call(service, connect, user, password, timeout, json_, lambda c: c.run_task(source, wait=wait))
+    _call(
+        service,
+        connect,
+        user,
+        password,
+        timeout,
+        json_,
+        lambda c: c.run_task(source, wait=wait, frame_task=frame_task),
+    )
 
 
 @client_app.command("joints")

@@ -26,8 +26,9 @@ def test_a_stack_behind_the_service(launch, clients):
     """sawyer_stack_qp served: the state names every task with its errors; a tool goal is
     reached with the elbow held at its height by the lower level (1 mm); a goal for the
     elbow task moves the elbow 3 cm down while the tool, now held, stays (1 mm); configure
-    changes a task's weight; a task the stack lacks is a one-line refusal naming those it
-    has."""
+    follows a task's path that starts at it (2 cm up, the tool held), and a path that starts
+    elsewhere is refused; configure changes a task's weight; a task the stack lacks is a
+    one-line refusal naming those it has."""
     _, port = serve(launch, "sawyer_stack_qp", "--plant", "kinematic")
     arm = clients(port)
     state = arm.status()
@@ -47,7 +48,7 @@ def test_a_stack_behind_the_service(launch, clients):
 
     elbow = _elbow(state["q"])
     target = elbow + [0.0, 0.0, -0.03]
-    reply = arm.move_to(target.tolist(), duration=1.0, wait=True, timeout=60, task="elbow")
+    reply = arm.move_to(target.tolist(), duration=1.0, wait=True, timeout=60, frame_task="elbow")
     assert reply["outcome"]["status"] == "reached"
     state = wait_loop(arm, 0.2)
     assert abs(_elbow_z(state["q"]) - (z0 - 0.03)) < 1e-3
@@ -55,11 +56,37 @@ def test_a_stack_behind_the_service(launch, clients):
     assert state["reference"] is None  # the goal was the elbow's: its error is the task's
     assert state["tasks"]["elbow"]["e_pos"] < 1e-3 and state["tasks"]["tool"]["e_pos"] < 1e-3
 
+    # A task's path for the elbow: it must start at the elbow's frame (no approach move).
+    from qpik.model.rotations import mat2quat
+
+    q = np.asarray(state["q"])
+    start = _elbow(q)
+    quat = mat2quat(_elbow_rotation(q)).tolist()
+    path = {
+        "robot": {"model": "sawyer"},
+        "reference": {"type": "waypoints", "duration": 1.0, "dt": 0.01, "waypoints": [
+            {"position": start.tolist(), "quat": quat},
+            {"position": (start + [0.0, 0.0, 0.02]).tolist(), "quat": quat},
+        ]},
+    }  # fmt: skip
+    reply = arm.run_task(path, wait=True, timeout=60, frame_task="elbow")
+    assert reply["outcome"]["status"] == "done"
+    state = wait_loop(arm, 0.2)
+    assert abs(_elbow_z(state["q"]) - (z0 - 0.01)) < 1e-3
+    far = {
+        **path,
+        "reference": {**path["reference"], "waypoints": path["reference"]["waypoints"][::-1]},
+    }
+    with pytest.raises(
+        RequestError, match="task.frame_task: the path starts .* from elbow's frame"
+    ):
+        arm.run_task(far, frame_task="elbow")
+
     assert arm.configure(tasks={"elbow": {"weight": 2.0}})["ok"]
     with pytest.raises(RequestError, match="tasks has no item named 'wrist'.*tool, elbow, posture"):
         arm.configure(tasks={"wrist": {"weight": 2.0}})
     with pytest.raises(RequestError, match="no frame task 'posture'.*elbow"):
-        arm.servo([0.01, 0.0, 0.0], task="posture")
+        arm.servo([0.01, 0.0, 0.0], frame_task="posture")
 
 
 def _elbow(q) -> np.ndarray:
@@ -71,3 +98,14 @@ def _elbow(q) -> np.ndarray:
     robot = make_robot("sawyer")
     robot.update(np.asarray(q, dtype=float))
     return Frame(robot, body="right_l3").position.copy()
+
+
+def _elbow_rotation(q) -> np.ndarray:
+    """The Sawyer's elbow (body right_l3) rotation at ``q``."""
+    from robotkit import make_robot
+
+    from qpik.model.frames import Frame
+
+    robot = make_robot("sawyer")
+    robot.update(np.asarray(q, dtype=float))
+    return Frame(robot, body="right_l3").rotation.copy()

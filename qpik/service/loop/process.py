@@ -163,9 +163,9 @@ class Loop:
             case messages.PoseGoal(goal_id, arrays, task):
                 ref = Reference(self.dt, *arrays)
                 d.post(messages.Track(Goal(goal_id, "move"), ref, "pose", None, task))
-            case messages.TaskGoal(goal_id, arrays, q_start):
+            case messages.TaskGoal(goal_id, arrays, q_start, task):
                 ref = Reference(self.dt, *arrays)
-                d.post(messages.Track(Goal(goal_id, "task"), ref, "task", q_start))
+                d.post(messages.Track(Goal(goal_id, "task"), ref, "task", q_start, task))
             case messages.JointGoal(goal_id, q, duration):
                 d.post(messages.MoveJoints(Goal(goal_id, "joints"), q, duration))
             case messages.Configure(task, bumpless):  # built in pieces after the next steps

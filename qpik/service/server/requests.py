@@ -69,8 +69,8 @@ class GoalChecks:
 
     def servo(self, msg: api.TwistCommand) -> dict:
         twist = np.array([*msg.linear, *msg.angular])
-        self.frame_of(msg.task, "servo.task")
-        self.post(messages.Twist(twist, msg.frame, msg.stamp, msg.task))
+        self.frame_of(msg.frame_task, "servo.frame_task")
+        self.post(messages.Twist(twist, msg.frame, msg.stamp, msg.frame_task))
         return {"ok": True}
 
     def frame_of(self, task: str | None, field: str) -> Any:
@@ -91,7 +91,7 @@ class GoalChecks:
         q, _ = self.latest()
         with self._check_lock:
             r = self.checker
-            frame = self.frame_of(msg.task, "move.task")
+            frame = self.frame_of(msg.frame_task, "move.frame_task")
             r.update(q)
             p0, quat0 = frame.position.copy(), frame.quat()  # copies: the IK below moves r
             if msg.quat is not None:
@@ -113,7 +113,7 @@ class GoalChecks:
             np.array([p0, p1]), np.array([quat0, quat]), np.array([duration]), self.dt, msg.profile
         )
         goal = self.new_goal("move")
-        task = None if frame is r else msg.task
+        task = None if frame is r else msg.frame_task
         self.post(messages.PoseGoal(goal.id, _arrays(ref), task))
         return {"ok": True, "goal": goal.id, "duration": duration}
 
@@ -169,14 +169,19 @@ class GoalChecks:
         q, _ = self.latest()
         with self._check_lock:
             r = self.checker
+            frame = self.frame_of(msg.frame_task, "task.frame_task")
             r.update(q)
-            near = (
-                float(np.linalg.norm(ref.position[0] - r.position)) < POSE_TOL
-                and float(quat_angle(ref.quat[0], r.quat())) < ORI_TOL
-            )
+            d = float(np.linalg.norm(ref.position[0] - frame.position))
+            near = d < POSE_TOL and float(quat_angle(ref.quat[0], frame.quat())) < ORI_TOL
+            if not near and frame is not r:  # the approach is a tool IK: none for a frame
+                raise QpikError(
+                    f"task.frame_task: the path starts {d * 1e3:.3g} mm (or its orientation "
+                    f"off) from {msg.frame_task}'s frame; move it there first"
+                )
             q_start = None if near else self.reachable(ref.position[0], ref.quat[0], q, "task")
         goal = self.new_goal("task")
-        self.post(messages.TaskGoal(goal.id, _arrays(ref), q_start))
+        task = None if frame is r else msg.frame_task
+        self.post(messages.TaskGoal(goal.id, _arrays(ref), q_start, task))
         return {
             "ok": True,
             "goal": goal.id,

@@ -148,7 +148,7 @@ class PoseGoal(Orientation):
     """[rad/s] rotation speed when no duration is given."""
     profile: Literal["triangular", "trapezoidal", "quintic"] = "quintic"
     """The velocity profile (qpik/reference/profiles.py)."""
-    task: Annotated[str, Field(min_length=1)] | None = None
+    frame_task: Annotated[str, Field(min_length=1)] | None = None
     """A service file with tasks: the frame task whose frame the goal moves (default: the task on the path, the tool's); the other tasks keep their targets, a frame task moved before holds where its goal left it."""
 
 
@@ -163,7 +163,7 @@ class TwistCommand(StrictModel):
     """The frame the twist is written in: base (world) or tool."""
     stamp: Annotated[float, Field(ge=0)] | None = None
     """[s] the sender's time.time() when it was sent (for the latency statistics)."""
-    task: Annotated[str, Field(min_length=1)] | None = None
+    frame_task: Annotated[str, Field(min_length=1)] | None = None
     """A service file with tasks: the frame task whose frame the twist moves (default: the tool's)."""
 
 
@@ -173,6 +173,8 @@ class TaskRequest(StrictModel):
 
     task: str | dict[str, Any]
     """A shipped task's name, or a task mapping (what a task YAML holds)."""
+    frame_task: Annotated[str, Field(min_length=1)] | None = None
+    """A service file with tasks: the frame task whose frame follows the path (default: the tool's); the path must start at that frame (no approach move for it)."""
 
 
 class JointGoal(StrictModel):

@@ -183,10 +183,10 @@ class Client:
         profile: str | None = None,
         wait: bool = False,
         timeout: float | None = None,
-        task: str | None = None,
+        frame_task: str | None = None,
     ) -> dict:
         """Move the tool to a pose (orientation kept when none is given); with ``wait``,
-        return when the goal is reached. ``task``: the frame task of a stack to move
+        return when the goal is reached. ``frame_task``: the frame task of a stack to move
         instead (default: the one on the path, the tool's).
 
         Raises:
@@ -197,7 +197,7 @@ class Client:
             if value is not None:
                 payload[name] = _list(value)
         for name, option in (
-            ("duration", duration), ("speed", speed), ("profile", profile), ("task", task),
+            ("duration", duration), ("speed", speed), ("profile", profile), ("frame_task", frame_task),
         ):  # fmt: skip
             if option is not None:
                 payload[name] = option
@@ -208,25 +208,32 @@ class Client:
         linear: Sequence[float] = (0.0, 0.0, 0.0),
         angular: Sequence[float] = (0.0, 0.0, 0.0),
         frame: str = "base",
-        task: str | None = None,
+        frame_task: str | None = None,
     ) -> dict:
         """Stream one twist ``[linear; angular]`` [m/s, rad/s] in the base or tool frame;
         send the next within the service's twist timeout (0.1 s) or the arm stops.
-        ``task``: the frame task of a stack the twist moves (default: the tool's)."""
+        ``frame_task``: the frame task of a stack the twist moves (default: the tool's)."""
         payload: dict[str, Any] = {
             "linear": _list(linear),
             "angular": _list(angular),
             "frame": frame,
             "stamp": time.time(),
         }
-        if task is not None:
-            payload["task"] = task
+        if frame_task is not None:
+            payload["frame_task"] = frame_task
         return self.request("servo", payload)
 
-    def run_task(self, task: str | dict, wait: bool = False, timeout: float | None = None) -> dict:
+    def run_task(
+        self, task: str | dict, wait: bool = False, timeout: float | None = None,
+        frame_task: str | None = None,
+    ) -> dict:  # fmt: skip
         """Follow a task's reference path: a shipped task's name or a task mapping (read a
-        YAML file with ``yaml.safe_load``)."""
-        return self._goal("task", {"task": task}, wait, timeout)
+        YAML file with ``yaml.safe_load``); ``frame_task``: a stack's frame task whose
+        frame follows it instead of the tool (the path must start at that frame)."""
+        payload: dict[str, Any] = {"task": task}
+        if frame_task is not None:
+            payload["frame_task"] = frame_task
+        return self._goal("task", payload, wait, timeout)
 
     def move_joints(
         self, q: Sequence[float], duration: float | None = None, wait: bool = False,

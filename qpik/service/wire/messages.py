@@ -116,6 +116,7 @@ class TaskGoal:
     goal_id: int
     arrays: tuple
     q_start: np.ndarray | None
+    task: str | None = None  # a stack's frame task that follows it (None: the path task)
 
 
 @dataclass(frozen=True, slots=True)
