@@ -11,6 +11,8 @@ import numpy as np
 
 from qpik._json import json_safe
 from qpik.record.results import Results
+from qpik.stack.level import LEVEL_STATUS
+from qpik.stack.record import StackRecord
 
 __all__ = [
     "COLLISION_COLUMNS",
@@ -56,10 +58,13 @@ def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
         header += QP_COLUMNS
         qp = results.qp
         cols += [qp.qd_diff, qp.qd_diff_rel, qp.n_active, qp.names, qp.solve_us]
-        if hasattr(qp, "series"):  # a stack: each task's errors (qpik.stack.record)
+        if isinstance(qp, StackRecord):  # a stack: each task's errors (qpik.stack.record)
             for (task, error), values in qp.series().items():
                 header.append(f"task_{task}_{error}")
                 cols.append(values)
+            for priority, codes in qp.level_series().items():  # each level's outcome
+                header.append(f"level{priority}_status")
+                cols.append(np.array(LEVEL_STATUS)[codes])
     if results.safety is not None:  # the safety filter's status and scale
         header += SAFETY_COLUMNS
         cols += [results.safety.names, results.safety.scale]

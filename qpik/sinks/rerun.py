@@ -37,6 +37,7 @@ import numpy as np
 
 from qpik.record.results import Results
 from qpik.sinks.rerun_view import blueprint, open_viewer
+from qpik.stack.record import StackRecord
 
 if TYPE_CHECKING:
     import rerun
@@ -276,9 +277,11 @@ def _log_series(rec, label: str, results: Results, times, color) -> None:
                 "qp/solve_us": qp.solve_us,
             }
         )
-        if hasattr(qp, "series"):  # a stack: each task's errors, tasks/<name>/<error>
+        if isinstance(qp, StackRecord):  # a stack: each task's errors, tasks/<name>/<error>
             for (task, error), values in qp.series().items():
                 series[f"tasks/{task}/{error}"] = values
+            for priority, codes in qp.level_series().items():  # LEVEL_STATUS codes
+                series[f"levels/{priority}/status"] = codes.astype(float)
     if results.safety is not None:  # what the safety filter did
         series["safety/status"] = results.safety.status.astype(float)
         series["safety/scale"] = results.safety.scale

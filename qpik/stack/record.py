@@ -68,6 +68,12 @@ class StackRecord(Comparison):
                     out[(task.name, label)] = values
         return out
 
+    def level_series(self) -> dict[int, np.ndarray]:
+        """Each level's outcome code per step, by priority (steps.csv's
+        ``level<priority>_status`` names, the Rerun recording's ``levels/<priority>/status``
+        codes of :data:`~qpik.stack.level.LEVEL_STATUS`)."""
+        return {lv.priority: self.level_status[:, i] for i, lv in enumerate(self.levels)}
+
     @property
     def qd_closed_form(self) -> np.ndarray:
         """The task-priority closed form at each step (N, n) [rad/s]."""

@@ -42,6 +42,17 @@ def test_each_shipped_task_runs(path, shipped_run):
             assert named and {h.split("_")[1] for h in named} <= set(tasks)
             assert rest[: len(named)] == named
             rest = rest[len(named) :]
+            levels = [f"level{lv['priority']}_status" for lv in summary["qp"]["levels"]]
+            assert rest[: len(levels)] == levels  # then each level's outcome per step
+            from qpik.stack.level import LEVEL_STATUS
+
+            for name in levels:
+                col = [row[header.index(name)] for row in rows[1:]]
+                assert set(col) <= set(LEVEL_STATUS)
+                counts = next(lv for lv in summary["qp"]["levels"]
+                              if f"level{lv['priority']}_status" == name)["status_counts"]  # fmt: skip
+                assert {k: col.count(k) for k in set(col)} == counts
+            rest = rest[len(levels) :]
     if "safety" in summary:  # the safety filter's columns
         assert rest[: len(SAFETY_COLUMNS)] == SAFETY_COLUMNS
         rest = rest[len(SAFETY_COLUMNS) :]

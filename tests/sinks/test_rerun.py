@@ -155,8 +155,9 @@ def test_qp_runs_log_the_comparison(tmp_path):
 
 
 def test_a_stack_run_logs_one_series_per_task_error(tmp_path):
-    """A stack run adds each task's error norms, tasks/<name>/<error>, one row a step, and
-    steps.csv the same columns with the recorded values."""
+    """A stack run adds each task's error norms, tasks/<name>/<error>, and each level's
+    outcome, levels/<priority>/status, one row a step, and steps.csv the same columns with
+    the recorded values (the outcomes by name)."""
     from qpik.sinks.files import step_table
 
     results = load_task("sawyer_stack_qp").run()
@@ -169,6 +170,12 @@ def test_a_stack_run_logs_one_series_per_task_error(tmp_path):
     col = cols[header.index("task_elbow_e_pos")]
     np.testing.assert_array_equal(col, results.qp.series()[("elbow", "e_pos")])
     assert np.max(col) < 1e-3  # the elbow holds its height
+    for priority, codes in results.qp.level_series().items():  # each level's outcome
+        assert rows[f"/s/plots/levels/{priority}/status"] == len(results.q)
+        from qpik.stack.level import LEVEL_STATUS
+
+        names = cols[header.index(f"level{priority}_status")]
+        assert list(names) == [LEVEL_STATUS[c] for c in codes]
 
 
 def test_run_writes_run_rrd_unless_told_not_to(tmp_path):
