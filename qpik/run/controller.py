@@ -42,6 +42,9 @@ class Controller:
         self.robot = robot
         self.law = law
         self.resolver = resolver
+        #: The rows ``[x, y, z, rx, ry, rz]`` (world axes) a request's goal is reached on:
+        #: the law's mask as 1/0.
+        self.kept_rows = np.ones(6) if law.mask is None else np.asarray(law.mask, dtype=float)
         self.last_problem: Problem | None = None
         self.solve_ns = 0  # [ns] the resolver's share of the last step
         self._check_finite = not resolver.checks_finite

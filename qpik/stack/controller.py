@@ -47,6 +47,7 @@ class StackController:
             )
         self.path_task: FrameTask = path[0]
         self._path_default = self.path_task  # the task file's path task
+        self._all_rows = np.ones(6)
         self.law = self.path_task.law
         self.last_problem: Problem | None = None
         self.solve_ns = 0
@@ -78,6 +79,14 @@ class StackController:
         if not goals:
             return []
         return [(self.robot, reference.position[0], reference.quat[0], self.law.rows), *goals]
+
+    @property
+    def kept_rows(self) -> np.ndarray:
+        """The rows ``[x, y, z, rx, ry, rz]`` (world axes) a request's goal is reached on:
+        the path task's law's mask (1/0); all six for a task masked in its own axes (its
+        goals are checked on the whole pose)."""
+        task = self.path_task
+        return self._all_rows if task.local_mask is not None else task.kept
 
     @property
     def path_frame(self) -> Robot | Frame:

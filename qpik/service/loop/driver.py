@@ -92,7 +92,6 @@ class ServiceDriver:
         self.events: list[dict] = []  # what happened, for the state stream and the log
         self.event_count = 0  # events so far (the list keeps the last ones)
         self.last = np.zeros(n)  # [rad/s] the last command
-        self._all_rows = np.ones(6)
         #: [s] the time this step spans: one period, or more after deadlines the loop
         #: skipped on a real-time plant (the loop sets it); a twist moves over it.
         self.elapsed = self.dt
@@ -369,7 +368,7 @@ class ServiceDriver:
         if g is None or g.status != "active" or sample is None:
             return
         r = self.controller.path_frame  # where the law left it: at this step's q
-        kept = self._kept  # the law's task rows: a masked law's goal is those rows'
+        kept = self.controller.kept_rows  # a masked law's goal is on the rows it keeps
         d = (sample.position - r.position) * kept[:3]
         e_pos = float(np.sqrt(d @ d))
         e_ori = float(quat_angle(sample.quat, r.quat())) if kept[3:].any() else math.nan
@@ -385,12 +384,6 @@ class ServiceDriver:
                 f"{e_pos * 1e3:.3g} mm{ori}",
                 (e_pos, e_ori),
             )
-
-    @property
-    def _kept(self) -> np.ndarray:
-        """The rows ``[x, y, z, rx, ry, rz]`` the law that moves the goal's frame keeps (1/0)."""
-        mask = self.controller.law.mask
-        return self._all_rows if mask is None else np.asarray(mask, dtype=float)
 
     def _guard(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Within the velocity limits, never across a position limit in one step."""

@@ -67,15 +67,20 @@ class FrameTask(Task):
         self.row_weights = np.ones(self.m)
         self.last_problem: Problem | None = None
         self._error = np.zeros(6)
-        # The error rows the task keeps (its law's mask): the norms measure those only.
-        self._kept = np.ones(6) if law.mask is None else np.asarray(law.mask, dtype=float)
+        #: The error rows the task keeps (its law's mask, 1/0): the norms measure those only.
+        self.kept = np.ones(6) if law.mask is None else np.asarray(law.mask, dtype=float)
         if self._local is not None:
-            self._kept = np.zeros(6)
-            self._kept[self._local] = 1.0
+            self.kept = np.zeros(6)
+            self.kept[self._local] = 1.0
         n = law.robot.n
         self._J6, self._v6 = np.zeros((6, n)), np.zeros(6)  # the rows in the frame's axes
         self._J, self._v = np.zeros((self.m, n)), np.zeros(self.m)
         self._e6 = np.zeros(6)
+
+    @property
+    def local_mask(self) -> np.ndarray | None:
+        """The rows kept in the frame's own axes (indices), or None (a mask on world rows)."""
+        return self._local
 
     @property
     def follows_path(self) -> bool:
@@ -114,7 +119,7 @@ class FrameTask(Task):
             np.matmul(Rt, e[:3], out=e6[:3])
             np.matmul(Rt, e[3:], out=e6[3:])
             e = e6
-        kept = self._kept
+        kept = self.kept
         return (
             float(np.sqrt(np.sum((e[:3] * kept[:3]) ** 2))),
             float(np.sqrt(np.sum((e[3:] * kept[3:]) ** 2))) if kept[3:].any() else math.nan,

@@ -10,7 +10,6 @@ import numpy as np
 from qpik.errors import ConfigError
 from qpik.model.frames import Frame
 from qpik.model.robot import Robot
-from qpik.model.rotations import skew
 from qpik.reference import Sample
 from qpik.stack.tasks.base import Task
 
@@ -66,25 +65,31 @@ class LookAtTask(Task):
         self.m = 3
         self.row_weights = np.ones(3)
         self._J, self._v = np.zeros((3, self.n)), np.zeros(3)
+        self._P, self._S, self._tmp = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, self.n))
+        self._a_w, self._d, self._eye = np.zeros(3), np.zeros(3), np.eye(3)
         self._norms = (math.nan, math.nan)
 
     def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
-        c = self.frame
-        a_w = c.rotation @ self.axis
-        Jc = c.jacobian()
+        c, J, P, S, tmp = self.frame, self._J, self._P, self._S, self._tmp
+        a_w = np.matmul(c.rotation, self.axis, out=self._a_w)
         p_t = self._p_fixed if self.point is None else self.point.position
-        d = p_t - c.position
-        dist = float(np.linalg.norm(d))
+        d = np.subtract(p_t, c.position, out=self._d)
+        dist = float(np.sqrt(d @ d))
         if dist < 1e-9:
             raise ConfigError(f"task {self.name!r}: the point is at the frame's origin")
-        u = d / dist
-        P = (np.eye(3) - np.outer(u, u)) / dist
-        J = self._J
-        np.matmul(-skew(a_w), Jc[3:], out=J)
-        J += P @ Jc[:3]  # (the frame's own motion moves the direction to the point)
+        u = d / dist  # (3 values: the one allocation a step)
+        np.outer(u, u, out=P)  # P = (I - u u^T) / |d|
+        np.subtract(self._eye, P, out=P)
+        P /= dist
+        Jc = c.jacobian()
+        S[0, 1], S[0, 2], S[1, 2] = a_w[2], -a_w[1], a_w[0]  # -S(a_w)
+        S[1, 0], S[2, 0], S[2, 1] = -a_w[2], a_w[1], -a_w[0]
+        np.matmul(S, Jc[3:], out=J)
+        J += np.matmul(P, Jc[:3], out=tmp)  # (the frame's own motion moves the direction)
         if self.point is not None:
-            J -= P @ self.point.jacobian()[:3]
-        np.multiply(u - a_w, self.gain, out=self._v)  # v = -K f
+            J -= np.matmul(P, self.point.jacobian()[:3], out=tmp)
+        np.subtract(u, a_w, out=self._v)
+        self._v *= self.gain  # v = -K f
         self._norms = (float(np.arccos(np.clip(a_w @ u, -1.0, 1.0))), dist)
         return J, self._v
 
