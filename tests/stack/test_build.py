@@ -26,6 +26,8 @@ ELBOW = {"name": "elbow", "type": "frame", "frame": {"body": "right_l3"}, "targe
          "law": {"name": "quaternion", "mask": [0, 0, 1, 0, 0, 0]}, "priority": 1}  # fmt: skip
 
 
+LOOK = {"name": "elbow", "type": "look_at", "frame": {"body": "right_l3"}, "at": [0.5, 0.0, 0.2],
+        "priority": 1}  # fmt: skip
 TRACK = {"type": "waypoints", "waypoints": [{"position": [0.3, 0.2, 0.5]}], "duration": 1.0}
 
 
@@ -64,6 +66,12 @@ TRACK = {"type": "waypoints", "waypoints": [{"position": [0.3, 0.2, 0.5]}], "dur
          "give exactly one of site or body"),
         ({"tasks": [{**ELBOW, "target": {**TRACK, "dt": 0.001}}]},
          r"tasks\.elbow\.target\.dt: a task's path runs at the run's period, 0\.0487805 s"),
+        ({"tasks": [{**LOOK, "axis": [0.0, 0.0, 0.0]}]},
+         r"tasks\.elbow: axis must be 3 finite values, not zero"),
+        ({"tasks": [{**LOOK, "at": {"body": "right_l3"}}]},
+         r"tasks\.elbow\.at: a frame cannot look at itself"),
+        ({"tasks": [{**LOOK, "at": {"body": "right_l9"}}]},
+         r"tasks\.elbow\.at: robot model has no body 'right_l9'"),
         ({"tasks": [{**ELBOW, "mask_axes": "local", "law": {"name": "quaternion"}}]},
          r"tasks\.elbow\.mask_axes: local needs a law\.mask"),
         ({"tasks": [{**ELBOW, "mask_axes": "local", "law": {"name": "euler", "mask": [1, 1, 1, 0, 0, 0]}}]},
