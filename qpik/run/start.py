@@ -43,7 +43,8 @@ def solve_pose(
             reach, or only reachable outside the limits).
     """
     guess = np.array(guess, dtype=float)
-    q, err = _newton(robot, position, quat, guess.copy(), tol, max_iter, rows, bounded=False)
+    goals = [(robot, position, quat, rows)]
+    q, err = _newton(robot, goals, guess.copy(), tol, max_iter, bounded=False)
     if err < tol and not robot.outside_limits(q, tol=1e-9):
         return q
     first_bad = robot.outside_limits(q, tol=1e-9) if err < tol else ""
@@ -52,7 +53,7 @@ def solve_pose(
         if any(np.array_equal(start, t) for t in tried):
             continue
         tried.append(start.copy())
-        q, err = _newton(robot, position, quat, start, tol, max_iter, rows, bounded=True)
+        q, err = _newton(robot, goals, start, tol, max_iter, bounded=True)
         if err < tol:
             return q
     if first_bad:
@@ -83,26 +84,7 @@ def solve_frames(
         StartError: The iteration did not reach the poses, or reached them outside the
             joint limits.
     """
-    q = np.array(q, dtype=float)
-    err = np.inf
-    for _ in range(max_iter):
-        robot.update(q)
-        es, Js = [], []
-        for frame, position, quat, rows in goals:
-            e = np.concatenate([position - frame.position, 2.0 * quat_error(quat, frame.quat())])
-            J = frame.jacobian()
-            es.append(e if rows is None else e[rows])
-            Js.append(J.copy() if rows is None else J[rows])
-        e, J = np.concatenate(es), np.vstack(Js)
-        err = float(np.linalg.norm(e))
-        if err < tol:
-            break
-        mu2 = min(1e-2, err**2)
-        step = J.T @ np.linalg.solve(J @ J.T + mu2 * np.eye(len(e)), e)
-        norm = np.linalg.norm(step)
-        if norm > 0.5:  # [rad] keep Newton steps local
-            step *= 0.5 / norm
-        q += step
+    q, err = _newton(robot, goals, np.array(q, dtype=float), tol, max_iter, bounded=False)
     if err >= tol:
         raise StartError(
             f"start: IK did not reach the first poses of the tasks' paths at once (residual "
@@ -125,19 +107,25 @@ def _starts(robot: Robot, guess: np.ndarray, retries: int):
 
 
 def _newton(
-    robot: Robot, position, quat, q: np.ndarray, tol: float, max_iter: int, rows, bounded: bool
-) -> tuple[np.ndarray, float]:
-    """Damped Newton from ``q`` (modified in place); the last joints and residual. The
-    bounded iteration gives up on a start whose residual has not fallen by 1 % in
-    :data:`STALL` iterations (stuck against a limit: another start will do better)."""
+    robot: Robot, goals: list[FrameGoal], q: np.ndarray, tol: float, max_iter: int,
+    bounded: bool,
+) -> tuple[np.ndarray, float]:  # fmt: skip
+    """Damped Newton from ``q`` (modified in place) on the stacked errors of ``goals``;
+    the last joints and residual. The bounded iteration gives up on a start whose
+    residual has not fallen by 1 % in :data:`STALL` iterations (stuck against a limit:
+    another start will do better)."""
     err = best = np.inf
     since = 0
     for _ in range(max_iter):
-        p, qe = robot.fk(q)
-        e = np.concatenate([position - p, 2.0 * quat_error(quat, qe)])
-        J = robot.jacobian()
-        if rows is not None:
-            e, J = e[rows], J[rows]
+        robot.update(q)
+        es, Js = [], []
+        for frame, position, quat, rows in goals:
+            e = np.concatenate([position - frame.position, 2.0 * quat_error(quat, frame.quat())])
+            J = frame.jacobian()
+            es.append(e if rows is None else e[rows])
+            Js.append(J if rows is None else J[rows])
+        e = es[0] if len(es) == 1 else np.concatenate(es)
+        J = Js[0] if len(Js) == 1 else np.vstack(Js)  # (stacked: copies of the buffers)
         err = float(np.linalg.norm(e))
         if err < tol:
             break
