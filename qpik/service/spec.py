@@ -80,6 +80,15 @@ class ServiceSpec:
         self.task_errors: list[tuple[str, tuple[str, str]]] = [
             (t.name, t.error_names) for t in getattr(controller, "tasks", ())
         ]
+        #: A stack's task on the path (the tool's), and the other frame tasks a request may
+        #: name, by name: their frames on ``robot`` (the request threads' checker).
+        path = getattr(controller, "path_task", None)
+        self.path_task: str | None = None if path is None else path.name
+        self.frame_tasks: dict[str, Any] = {
+            t.name: t.frame
+            for t in getattr(controller, "tasks", ())
+            if getattr(t, "type", "") == "frame" and t is not path and t.track is None
+        }
         build_safety(self.task, controller, self.dt)
         build_collision(self.task, robot)
         self.deceleration(robot)

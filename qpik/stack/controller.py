@@ -47,6 +47,10 @@ class StackController:
             )
         self.path_task: FrameTask = path[0]
         self._path_default = self.path_task  # the task file's path task
+        #: The frame tasks a request may name (those on no track of their own).
+        self._addressable = {
+            t.name: t for t in self.tasks if isinstance(t, FrameTask) and t.track is None
+        }
         self._all_rows = np.ones(6)
         self.law = self.path_task.law
         self.last_problem: Problem | None = None
@@ -105,8 +109,8 @@ class StackController:
         """
         task = self._path_default
         if name is not None:
-            frames = {t.name: t for t in self.tasks if isinstance(t, FrameTask)}
-            if name not in frames or frames[name].track is not None:
+            frames = self._addressable
+            if name not in frames:
                 raise InvalidArgument(
                     f"task {name!r}: not a frame task of the stack (its frame tasks: "
                     f"{', '.join(frames)})"

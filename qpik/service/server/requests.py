@@ -46,21 +46,6 @@ class GoalChecks:
         self._check_lock = threading.Lock()  # one request at a time on the checker
         self._goal_ids = 0
         self._data = spec.data  # the task fields configure edits (a copy per request)
-        #: A stack's frame tasks a goal may name (their frames on the checker), and the
-        #: one on the path (the tool's; "tool" where the file adds it).
-        self._path_task = "tool"
-        self._frame_tasks: dict[str, Any] = {}
-        for tc in spec.task.tasks or ():
-            if tc.type != "frame":
-                continue
-            if tc.target == "path":
-                self._path_task = tc.name
-            elif tc.frame is None:
-                self._frame_tasks[tc.name] = checker
-            else:
-                from qpik.model.frames import Frame
-
-                self._frame_tasks[tc.name] = Frame(checker, site=tc.frame.site, body=tc.frame.body)
 
     def new_goal(self, kind: str) -> Goal:
         with self._check_lock:
@@ -80,12 +65,13 @@ class GoalChecks:
         Raises:
             QpikError: Not a frame task of the service's stack, naming those it has.
         """
-        if task is None or task == self._path_task:
+        frames = self.spec.frame_tasks  # (built on the checker by spec.check)
+        if task is None or task == self.spec.path_task:
             return self.checker
-        if task not in self._frame_tasks:
-            names = ", ".join(self._frame_tasks) or "none: the service runs one task"
+        if task not in frames:
+            names = ", ".join(frames) or "none: the service runs one task"
             raise QpikError(f"{field}: no frame task {task!r} (the frame tasks: {names})")
-        return self._frame_tasks[task]
+        return frames[task]
 
     def move(self, msg: api.PoseGoal) -> dict:
         q, _ = self.latest()
