@@ -37,22 +37,31 @@ class Level:
         self.m = sum(t.m for t in self.tasks)
         self.A = np.zeros((0, 0))
         self.b = np.zeros(0)
-        self._slices = []
+        self._slices: list[tuple[slice, np.ndarray]] = []
         start = 0
         for t in self.tasks:
             self._slices.append((slice(start, start + t.m), np.sqrt(t.weight * t.row_weights)))
             start += t.m
+        self._parts: list = []  # per task: (task, A rows, b rows, scale or None: ones)
 
     def bind(self, A: np.ndarray, b: np.ndarray) -> None:
         """Write the level's rows into ``A`` (m x n) and ``b`` (m,) (views)."""
         self.A, self.b = A, b
+        self._parts = [
+            (task, A[rows], b[rows], None if np.all(scale == 1.0) else scale)
+            for task, (rows, scale) in zip(self.tasks, self._slices, strict=True)
+        ]
 
     def assemble(self, q: np.ndarray, sample: Sample) -> None:
         """Each task's rows at ``q``, weighted, into :attr:`A` and :attr:`b`."""
-        for task, (rows, scale) in zip(self.tasks, self._slices, strict=True):
+        for task, A, b, scale in self._parts:
             J, v = task.rows(q, sample)
-            np.multiply(J, scale[:, None], out=self.A[rows])
-            np.multiply(v, scale, out=self.b[rows])
+            if scale is None:  # (weight 1: a copy, the cheaper call)
+                A[:] = J
+                b[:] = v
+            else:
+                np.multiply(J, scale[:, None], out=A)
+                np.multiply(v, scale, out=b)
 
     def non_finite(self) -> str | None:
         """The name of the first task whose rows are not finite (None: all are)."""

@@ -146,7 +146,7 @@ class StackResolver(StackDiagnostics):
         )
         self._free = np.ones(n, dtype=bool)
         self._free[frozen] = False
-        self._Z0 = np.ascontiguousarray(np.eye(n)[:, self._free])
+        self._P0 = np.diag(self._free.astype(float))  # the projector on the free joints
         self._nfrozen = len(frozen)
         limits = [c for c in constraints if isinstance(c, JointLimits)]
         self.joint_limits: JointLimits | None = limits[0] if limits else None
@@ -311,8 +311,8 @@ class StackResolver(StackDiagnostics):
         """:func:`~qpik.stack._kernels.stack_setup` on the step's rows; the levels set up."""
         self._cf[:] = 0.0
         return stack_setup(
-            self._A, self._b, self._starts, self._lam2, self.null_weight, self.rcond, self._Z0,
-            self._E, self._nfrozen, self._cf, self._Hs, self._PN, self._M, self._g,
+            self._A, self._b, self._starts, self._lam2, self.null_weight, self.rcond, self._P0,
+            self.n - self._nfrozen, self._E, self._nfrozen, self._cf, self._Hs, self._PN, self._M, self._g,
             self._ranks, self._nulls, self._locked,
         )  # fmt: skip
 
