@@ -7,7 +7,7 @@ import numpy as np
 
 from qpik._jit import kernel
 
-__all__ = ["any_active", "stack_setup"]
+__all__ = ["advance", "any_active", "level_data", "stack_setup"]
 
 #: A level takes the Cholesky path where its smallest singular value is provably above
 #: this fraction of ``||A_k||_F`` (far above ``rcond``: the SVD path decides every rank
@@ -266,3 +266,52 @@ def any_active(
         if free[i] and (step[i] <= lbd[i] + tol or step[i] >= ubd[i] - tol):
             return True
     return False
+
+
+@kernel
+def level_data(
+    Hk: np.ndarray,
+    Mk: np.ndarray,
+    gk: np.ndarray,
+    x: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    rows: int,
+    H: np.ndarray,
+    f: np.ndarray,
+    bounds: np.ndarray,
+    Aeq: np.ndarray,
+) -> None:
+    """One level's QP over the step ``d`` at the solution so far ``x``, into a solver's
+    buffers: ``H = Hk``, ``f = Mk x - gk``, ``bounds = [lb - x; ub - x]`` (its first
+    ``len(x)`` columns) and the first ``rows`` rows of ``E`` into ``Aeq``."""
+    n = len(x)
+    for i in range(n):
+        t = -gk[i]
+        for j in range(n):
+            H[i, j] = Hk[i, j]
+            t += Mk[i, j] * x[j]
+        f[i] = t
+        bounds[0, i] = lb[i] - x[i]
+        bounds[1, i] = ub[i] - x[i]
+    for i in range(rows):
+        for j in range(n):
+            Aeq[i, j] = E[i, j]
+
+
+@kernel
+def advance(x: np.ndarray, step: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
+    """``x <- clip(x + step, lb, ub)`` (the solver's last ~1e-10 into the box); False, and
+    ``x`` untouched, where ``step`` is not finite."""
+    for i in range(len(x)):
+        if not np.isfinite(step[i]):
+            return False
+    for i in range(len(x)):
+        value = x[i] + step[i]
+        if value < lb[i]:
+            value = lb[i]
+        if value > ub[i]:
+            value = ub[i]
+        x[i] = value
+    return True

@@ -43,7 +43,6 @@ levels above (status ``limited``). Never NaN.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -54,10 +53,17 @@ from qpik._jit import warm_up
 from qpik.errors import ConfigError, ControlError, NonFiniteCommand
 from qpik.model.robot import Robot
 from qpik.reference import Sample
-from qpik.resolvers.qp._kernels import clip_finite
 from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
+from qpik.resolvers.qp.backends.daqp_c import (
+    UPDATE_BOUNDS,
+    UPDATE_COST_LINEAR,
+    UPDATE_HESSIAN,
+    UPDATE_M,
+    DaqpCBackend,
+    Workspace,
+)
 from qpik.resolvers.qp.status import QPStatus
-from qpik.stack._kernels import any_active, stack_setup
+from qpik.stack._kernels import advance, any_active, level_data, stack_setup
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
 from qpik.stack.diagnostics import StackDiagnostics
 from qpik.stack.level import LEVEL_STATUS, Level, check_stack
@@ -69,6 +75,9 @@ _clock = time.perf_counter_ns
 
 
 _OK, _LIMITED, _IDLE, _FAILED, _CLOSED_FORM = (LEVEL_STATUS.index(s) for s in LEVEL_STATUS)
+# What changes at each level's solve: everything (with its locked rows: their A too).
+_MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
+_MASK_LOCKED = _MASK | UPDATE_M
 
 
 class StackResolver(StackDiagnostics):
@@ -173,7 +182,13 @@ class StackResolver(StackDiagnostics):
         self._p = 0  # rows this step
         self._collision_rows: slice | None = None  # the collision constraint's, this step
         self.lb, self.ub = np.full(n, -np.inf), np.full(n, np.inf)
-        self._lbd, self._ubd = np.zeros(n), np.zeros(n)
+        self._bounds = np.zeros((2, n))  # a level's box on its step d: [lb - x; ub - x]
+        self._lbd, self._ubd = self._bounds[0], self._bounds[1]
+        self._Hq = np.zeros((n, n))  # a level's Hessian, as given to the solver
+        # DAQP's C path: one workspace per count of locked rows, written in place by
+        # level_data (no row constraints this step); else the backend's solve.
+        self._direct = isinstance(self.backend, DaqpCBackend)
+        self._spaces: dict[int, tuple[Workspace, np.ndarray, np.ndarray]] = {}
         self._E = np.zeros((n, n))
         self._zeros = np.zeros(n)
         self._x = np.zeros(n)
@@ -194,6 +209,10 @@ class StackResolver(StackDiagnostics):
         # Compile (or load) the kernels now, not in the first control step.
         self._setup()
         warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
+        warm_up(advance, self._x, self._zeros, self.lb, self.ub)
+        n0 = self._E[:0]
+        warm_up(level_data, self._H, self._H, self._c, self._x, self.lb, self.ub, self._E, 0,
+                self._Hq, self._c, self._bounds, n0)  # fmt: skip
 
     # ----------------------------------------------------------- run control
     def reset(self, last: np.ndarray | None = None) -> None:
@@ -253,7 +272,7 @@ class StackResolver(StackDiagnostics):
         n = self.n
         for level in self.levels:
             level.assemble(q, sample)
-        count = self._setup()  # SVDs, the closed form, each level's QP data
+        count = self._setup()  # factorisations, the closed form, each level's QP data
         if count < 0:  # a row is not finite: name the task
             bad = next(name for lv in self.levels if (name := lv.non_finite()) is not None)
             raise NonFiniteCommand(
@@ -262,43 +281,36 @@ class StackResolver(StackDiagnostics):
             )
         if self.qp:
             self._constraints(q)
-        x, c = self._x, self._c
+        x = self._x
         x[:] = 0.0
         self._solved = True
         self.failed_levels = 0
         status = self.level_status
         status[:] = _IDLE if self.qp else _CLOSED_FORM
-        finite = True
         for k in range(count if self.qp else 0):
             if not self._ranks[k]:
                 continue
-            np.matmul(self._M[k], x, out=c)  # the linear term at x: A^T A x - A^T b
-            c -= self._g[k]
-            H = self._Hs[k]
             locked = int(self._locked[k])
-            step = self._level_qp(H, c, locked)
-            if step is not None and self._nulls[k] and self._any_active(step):
+            step, active = self._level_qp(k, self._Hs[k], locked)
+            if step is not None and self._nulls[k] and active:
                 H = self._H
                 np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
                 np.subtract(self._Hs[k], H, out=H)
-                step = self._level_qp(H, c, locked)
-            if step is None:
+                step, active = self._level_qp(k, H, locked)
+            if step is None or not advance(x, step, self.lb, self.ub):
                 if k == 0:
                     self._solved = False
                 else:
                     self.failed_levels = count - k
                 status[k:count] = _FAILED
                 break
-            status[k] = _LIMITED if self._any_active(step) else _OK
-            x += step
-            finite = clip_finite(x, self.lb, self.ub, x)  # the solver's last ~1e-10
+            status[k] = _LIMITED if active else _OK
         qd = self._qd
         if not self.qp:
             qd[:] = self._cf
-        elif self._solved and finite:
+        elif self._solved:
             qd[:] = x
         else:
-            self._solved = False
             self._failure()
         self.solve_ns = _clock() - t0
         if self._needs_prev:
@@ -316,24 +328,46 @@ class StackResolver(StackDiagnostics):
             self._ranks, self._nulls, self._locked,
         )  # fmt: skip
 
-    def _level_qp(self, H: np.ndarray, c: np.ndarray, locked: int) -> np.ndarray | None:
-        """The step d of one level's QP (module docstring; H and c from its kernel), or
-        None."""
+    def _level_qp(self, k: int, H: np.ndarray, locked: int) -> tuple[np.ndarray | None, bool]:
+        """The step d of level k's QP with Hessian ``H`` (module docstring; its data from
+        the setup kernel), or None; and whether ``x + d`` lies on a bound or a row."""
         x = self._x
+        if self._direct and not self._p:
+            w, lbd, ubd = self._spaces.get(locked) or self._space(locked)
+            level_data(
+                H, self._M[k], self._g[k], x, self.lb, self.ub, self._E, locked,
+                w.H, w.f, w.bounds, w.A,
+            )  # fmt: skip
+            if not w.solve(_MASK_LOCKED if locked else _MASK):
+                return None, False
+            step = w.x
+            return step, any_active(step, lbd, ubd, self._free, self.active_tol)
+        lbd, ubd = self._lbd, self._ubd
+        level_data(
+            H, self._M[k], self._g[k], x, self.lb, self.ub, self._E, 0,
+            self._Hq, self._c, self._bounds, self._E,
+        )  # fmt: skip
         Aeq = beq = None
         if locked:
             Aeq, beq = self._E[:locked], self._zeros[:locked]
-        np.subtract(self.lb, x, out=self._lbd)
-        np.subtract(self.ub, x, out=self._ubd)
         G = h = None
         if self._p:
             G = self._G[: self._p]
             h = np.maximum(self._h[: self._p] - G @ x, 0.0)
         assert self.backend is not None
-        step = self.backend.solve(H, c, Aeq, beq, self._lbd, self._ubd, True, G, h)
-        if step is None or not math.isfinite(step @ step):
-            return None
-        return step
+        step = self.backend.solve(self._Hq, self._c, Aeq, beq, lbd, ubd, True, G, h)
+        if step is None:
+            return None, False
+        return step, self._any_active(step)
+
+    def _space(self, locked: int) -> tuple[Workspace, np.ndarray, np.ndarray]:
+        """The DAQP workspace of the levels with ``locked`` equality rows, and the views of
+        its box."""
+        assert isinstance(self.backend, DaqpCBackend)
+        w = self.backend.workspace(self.n, locked)
+        space = (w, w.bounds[0, : self.n], w.bounds[1, : self.n])
+        self._spaces[locked] = space
+        return space
 
     def _any_active(self, step: np.ndarray) -> bool:
         """Whether ``x + step`` lies on a bound (not a frozen joint's) or a row."""

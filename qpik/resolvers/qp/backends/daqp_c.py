@@ -271,6 +271,11 @@ class DaqpCBackend(QPBackend):
         lam = self._last_lam
         return None if lam is None else int(np.count_nonzero(lam))
 
+    def workspace(self, n: int, m: int) -> Workspace:
+        """A workspace of its own for a caller that writes its problems in place (``n``
+        variables, ``m`` equality rows, no inequality rows): the stack's levels."""
+        return Workspace(self._lib, n, m)
+
     def bind(self, data: np.ndarray) -> None:
         if data.dtype != np.float64 or not data.flags.c_contiguous or data.shape[0] != 2:
             raise ValueError("DAQP: the bound buffer must be a C-contiguous (2, k) float64")
