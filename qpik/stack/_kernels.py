@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qpik._jit import kernel
+from qpik._jit import JIT_ENABLED, kernel
 
 __all__ = ["advance", "any_active", "level_data", "stack_setup"]
 
@@ -70,7 +70,7 @@ def _well_conditioned(G: np.ndarray, L: np.ndarray, floor2: float) -> bool:
     m = G.shape[0]
     Li = np.eye(m)
     _forward(L, Li)
-    return np.sum(Li * Li) * floor2 < 1.0
+    return bool(np.sum(Li * Li) * floor2 < 1.0)
 
 
 @kernel
@@ -119,6 +119,31 @@ def _atv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
         for i in range(p):
             out[i] += A[k, i] * v[k]
     return out
+
+
+if not JIT_ENABLED:  # pure-Python mode: numpy's products (the loops are for numba)
+
+    def _abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        return A @ B.T
+
+    def _atb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        return A.T @ B
+
+    def _atv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return A.T @ v
+
+    def _cholesky(G: np.ndarray, L: np.ndarray) -> bool:
+        try:
+            L[:] = np.linalg.cholesky(G)
+        except np.linalg.LinAlgError:
+            return False
+        return True
+
+    def _forward(L: np.ndarray, B: np.ndarray) -> None:
+        B[:] = np.linalg.solve(L, B)
+
+    def _backward(L: np.ndarray, y: np.ndarray) -> None:
+        y[:] = np.linalg.solve(L.T, y)
 
 
 @kernel

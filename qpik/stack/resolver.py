@@ -21,7 +21,10 @@ solve has mu = 1, well conditioned); where a bound or row is active at that solu
 the level is solved again with mu = 1e-7, so that a bound which forces a move in the
 directions N costs the level's own rows at most mu / sigma^2 of their residual. ``E``'s
 term is constant where ``E d = 0``. Frozen joints are no variables: the first level's
-``Z`` leaves them out and ``E`` holds them from the start.
+``Z`` leaves them out and ``E`` holds them from the start. (The setup kernel carries the
+projector ``Z Z^T``, not ``Z``, and takes Cholesky factors where a level is well
+conditioned, the SVD only near a rank loss: the same figures, see
+:func:`~qpik.stack._kernels.stack_setup`.)
 
 **The closed-form twin** where no bound is active (the task-priority pseudoinverse,
 Nakamura 1987; Siciliano & Slotine 1991; damped per level, Chiaverini 1997):
@@ -65,6 +68,7 @@ from qpik.resolvers.qp.backends.daqp_c import (
 from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import advance, any_active, level_data, stack_setup
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
+from qpik.stack.constraints.base import intersect
 from qpik.stack.diagnostics import StackDiagnostics
 from qpik.stack.level import LEVEL_STATUS, Level, check_stack
 from qpik.stack.tasks import Task
@@ -230,25 +234,9 @@ class StackResolver(StackDiagnostics):
             lb[:] = self.boxes[0].lb
             ub[:] = self.boxes[0].ub
         else:
-            self._intersect(lb, ub)
+            intersect(self.boxes, self.joint_limits, lb, ub)
         if self.row_constraints:
             self._rows()
-
-    def _intersect(self, lb: np.ndarray, ub: np.ndarray) -> None:
-        """The boxes' intersection; where it is empty, the joint limits' box."""
-        lb[:] = -np.inf
-        ub[:] = np.inf
-        for c in self.boxes:
-            np.maximum(lb, c.lb, out=lb)
-            np.minimum(ub, c.ub, out=ub)
-        empty = lb > ub
-        if not np.any(empty):
-            return
-        if self.joint_limits is not None:  # where the boxes leave nothing, the limits win
-            lb[empty] = self.joint_limits.lb[empty]
-            ub[empty] = self.joint_limits.ub[empty]
-        else:
-            lb[empty] = ub[empty] = 0.5 * (lb[empty] + ub[empty])
 
     def _rows(self) -> None:
         """The row constraints of the step, stacked."""
@@ -355,10 +343,10 @@ class StackResolver(StackDiagnostics):
             G = self._G[: self._p]
             h = np.maximum(self._h[: self._p] - G @ x, 0.0)
         assert self.backend is not None
-        step = self.backend.solve(self._Hq, self._c, Aeq, beq, lbd, ubd, True, G, h)
-        if step is None:
+        sol = self.backend.solve(self._Hq, self._c, Aeq, beq, lbd, ubd, True, G, h)
+        if sol is None:
             return None, False
-        return step, self._any_active(step)
+        return sol, self._any_active(sol)
 
     def _space(self, locked: int) -> tuple[Workspace, np.ndarray, np.ndarray]:
         """The DAQP workspace of the levels with ``locked`` equality rows, and the views of

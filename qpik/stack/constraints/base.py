@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["Constraint"]
+__all__ = ["Constraint", "intersect"]
 
 
 class Constraint(abc.ABC):
@@ -40,3 +40,23 @@ class Constraint(abc.ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"
+
+
+def intersect(
+    boxes: list[Constraint], fallback: Constraint | None, lb: np.ndarray, ub: np.ndarray
+) -> None:
+    """The boxes' intersection into ``lb``, ``ub`` [rad/s]; where it is empty, the box of
+    ``fallback`` (the joint limits), else the middle of the crossed bounds."""
+    lb[:] = -np.inf
+    ub[:] = np.inf
+    for c in boxes:
+        np.maximum(lb, c.lb, out=lb)
+        np.minimum(ub, c.ub, out=ub)
+    empty = lb > ub
+    if not np.any(empty):
+        return
+    if fallback is not None:  # where the boxes leave nothing, the limits win
+        lb[empty] = fallback.lb[empty]
+        ub[empty] = fallback.ub[empty]
+    else:
+        lb[empty] = ub[empty] = 0.5 * (lb[empty] + ub[empty])
