@@ -159,13 +159,9 @@ def stack_setup(
     E: np.ndarray,
     locked0: int,
     cf: np.ndarray,
-    H: np.ndarray,
-    PN: np.ndarray,
-    M: np.ndarray,
+    mats: np.ndarray,
     g: np.ndarray,
-    ranks: np.ndarray,
-    nulls: np.ndarray,
-    locked: np.ndarray,
+    counts: np.ndarray,
 ) -> int:
     """All levels of :mod:`qpik.stack.resolver` but their QP solves (see its docstring).
 
@@ -174,7 +170,7 @@ def stack_setup(
     frozen, ``free0`` of them), ``f`` their count, ``E`` (``locked[k]`` rows, ``locked0``
     frozen joints first) an orthonormal basis of the rest. The level's own directions are
     the row space of ``A_k P``, of rank ``r``: ``P_R`` projects on it, ``P_N = P - P_R``.
-    The closed form ``cf += (A_k P)^#lambda_k (b_k - A_k cf)`` (``cf`` zero on entry);
+    The closed form ``cf += (A_k P)^#lambda_k (b_k - A_k cf)`` (from ``cf = 0``);
     ``H[k] = A_k^T A_k + lambda_k^2 P_R + mu P_N + E^T E``, ``PN[k] = P_N``,
     ``M[k] = A_k^T A_k`` and ``g[k] = A_k^T b_k`` (the QP's linear term at ``x`` is
     ``M[k] x - g[k]``); then an orthonormal basis of the level's directions joins ``E``,
@@ -194,9 +190,14 @@ def stack_setup(
     * else the SVD ``B = U S V^T``: ``r`` singular values above ``rcond ||A_k||_F``,
       ``P_R = V_r V_r^T``, ``B^#lambda = V_r diag(s / (s^2 + lambda^2)) U_r^T``.
 
-    Returns the number of levels set up (fewer than all when no free direction is left),
-    or -1 when a row is not finite (then nothing is set up).
+    Outputs (few arguments: each costs its dispatch): ``mats = [H, PN, M]`` (3 x L x n x
+    n), ``g`` (L x n), ``counts = [ranks, nulls, locked]`` (3 x L), ``cf`` (n,). Returns
+    the number of levels set up (fewer than all when no free direction is left), or -1
+    when a row is not finite (then nothing is set up).
     """
+    H, PN, M = mats[0], mats[1], mats[2]
+    ranks, nulls, locked = counts[0], counts[1], counts[2]
+    cf[:] = 0.0
     n = A.shape[1]
     for i in range(A.shape[0]):
         if not np.isfinite(b[i]):

@@ -142,13 +142,11 @@ class StackResolver(StackDiagnostics):
         for k, lv in enumerate(self.levels):
             lv.bind(self._A[starts[k] : starts[k + 1]], self._b[starts[k] : starts[k + 1]])
         self._lam2 = np.array([lv.damping**2 for lv in self.levels])
-        self._Hs = np.zeros((L, n, n))
-        self._PN = np.zeros((L, n, n))
-        self._M = np.zeros((L, n, n))
+        self._mats = np.zeros((3, L, n, n))  # per level: H, P_N, A^T A (the setup's)
+        self._Hs, self._PN, self._M = self._mats
         self._g = np.zeros((L, n))
-        self._ranks = np.zeros(L, dtype=np.int64)
-        self._nulls = np.zeros(L, dtype=np.int64)
-        self._locked = np.zeros(L, dtype=np.int64)
+        self._counts = np.zeros((3, L), dtype=np.int64)  # per level: rank, nullity, locked
+        self._ranks, self._nulls, self._locked = self._counts
         self.constraints = list(constraints)
         self.boxes = [c for c in constraints if c.kind == "box"]
         self.row_constraints = [c for c in constraints if c.kind == "rows"]
@@ -186,6 +184,8 @@ class StackResolver(StackDiagnostics):
         self._p = 0  # rows this step
         self._collision_rows: slice | None = None  # the collision constraint's, this step
         self.lb, self.ub = np.full(n, -np.inf), np.full(n, np.inf)
+        if len(self.boxes) == 1:  # the box itself (updated in place by its constraint)
+            self.lb, self.ub = self.boxes[0].lb, self.boxes[0].ub
         self._bounds = np.zeros((2, n))  # a level's box on its step d: [lb - x; ub - x]
         self._lbd, self._ubd = self._bounds[0], self._bounds[1]
         self._Hq = np.zeros((n, n))  # a level's Hessian, as given to the solver
@@ -230,10 +230,7 @@ class StackResolver(StackDiagnostics):
         lb, ub = self.lb, self.ub
         for c in self.constraints:
             c.update(q, self._prev)
-        if len(self.boxes) == 1:  # the joint limits alone: their box (never empty)
-            lb[:] = self.boxes[0].lb
-            ub[:] = self.boxes[0].ub
-        else:
+        if len(self.boxes) != 1:  # (one box: lb, ub are its own arrays, never empty)
             intersect(self.boxes, self.joint_limits, lb, ub)
         if self.row_constraints:
             self._rows()
@@ -309,12 +306,22 @@ class StackResolver(StackDiagnostics):
 
     def _setup(self) -> int:
         """:func:`~qpik.stack._kernels.stack_setup` on the step's rows; the levels set up."""
-        self._cf[:] = 0.0
         return stack_setup(
-            self._A, self._b, self._starts, self._lam2, self.null_weight, self.rcond, self._P0,
-            self.n - self._nfrozen, self._E, self._nfrozen, self._cf, self._Hs, self._PN, self._M, self._g,
-            self._ranks, self._nulls, self._locked,
-        )  # fmt: skip
+            self._A,
+            self._b,
+            self._starts,
+            self._lam2,
+            self.null_weight,
+            self.rcond,
+            self._P0,
+            self.n - self._nfrozen,
+            self._E,
+            self._nfrozen,
+            self._cf,
+            self._mats,
+            self._g,
+            self._counts,
+        )
 
     def _level_qp(self, k: int, H: np.ndarray, locked: int) -> tuple[np.ndarray | None, bool]:
         """The step d of level k's QP with Hessian ``H`` (module docstring; its data from

@@ -42,15 +42,13 @@ def _setup(A, b, starts, lam2, free):
     E = np.zeros((n, n))
     frozen = np.flatnonzero(~free)
     E[: len(frozen)] = np.eye(n)[frozen]
-    H, PN, M = (np.zeros((L, n, n)) for _ in range(3))
+    mats, counts = np.zeros((3, L, n, n)), np.zeros((3, L), dtype=np.int64)
     g, cf = np.zeros((L, n)), np.zeros(n)
-    ranks, nulls, locked = (np.zeros(L, dtype=np.int64) for _ in range(3))
     count = stack_setup(
         A, b, np.asarray(starts), np.asarray(lam2, dtype=float), MU, RCOND,
-        np.diag(free.astype(float)), int(free.sum()), E, len(frozen), cf, H, PN, M, g,
-        ranks, nulls, locked,
+        np.diag(free.astype(float)), int(free.sum()), E, len(frozen), cf, mats, g, counts,
     )  # fmt: skip
-    return count, H, PN, ranks, cf
+    return count, mats[0], mats[1], counts[0], cf
 
 
 def _rows(rng, n, sizes, rank_loss=False):
