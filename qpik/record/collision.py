@@ -5,17 +5,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
+
+from qpik.record.base import StepRecord
 
 __all__ = ["CollisionRecord"]
 
 
 @dataclass
-class CollisionRecord:
+class CollisionRecord(StepRecord):
     """The closest pair at each recorded state: its signed distance [m], its index in
     the pair set, its nearest points ``p1, p2`` [m]; with the pair names and the
-    minimum distance the run was to keep.
+    minimum distance the run was to keep. In steps.csv: ``min_distance``,
+    ``closest_pair``; on the Rerun timeline: ``collision/min_distance``,
+    ``collision/minimum``.
 
     Attributes:
         distance: (N,) [m] signed distance of the closest pair (negative: penetration).
@@ -25,6 +30,9 @@ class CollisionRecord:
         minimum_distance: d_min [m].
     """
 
+    key = "collision"
+    place = 30
+    ring_columns = {"min_distance": 1, "closest_pair": 1, "fromto": 6}  # noqa: RUF012
     distance: np.ndarray
     pair: np.ndarray
     fromto: np.ndarray
@@ -49,6 +57,25 @@ class CollisionRecord:
     def pair_names(self) -> np.ndarray:
         """The closest pair of each step by name."""
         return np.array(self.names)[self.pair]
+
+    @classmethod
+    def from_rows(cls, col: Any, context: Any) -> CollisionRecord | None:
+        distance = col("min_distance")  # NaN: no collision block
+        if not context.pairs or np.isnan(distance).all():
+            return None
+        return cls(
+            distance.copy(), col("closest_pair").astype(np.int64), col("fromto").copy(),
+            list(context.pairs), context.minimum_distance,
+        )  # fmt: skip
+
+    def csv_columns(self, results: Any) -> list[tuple[str, np.ndarray]]:
+        return [("min_distance", self.distance), ("closest_pair", self.pair_names)]
+
+    def rerun_series(self, results: Any) -> dict[str, np.ndarray]:
+        return {
+            "collision/min_distance": self.distance,
+            "collision/minimum": np.full(len(self.distance), self.minimum_distance),
+        }
 
     def summary(self) -> dict:
         """The smallest distance, its pair and step, and the steps under d_min and in

@@ -10,6 +10,7 @@ import numpy as np
 
 from qpik.model.robot import Robot, condition_number, manipulability
 from qpik.model.rotations import quat_angle
+from qpik.record.base import StepRecord
 from qpik.reference import Reference
 
 if TYPE_CHECKING:
@@ -43,14 +44,32 @@ class Results:
     step_us: np.ndarray
     q_final: np.ndarray
     meta: dict = field(default_factory=dict)
-    #: The resolver's per-step diagnostics against its closed form (QP runs, the stack).
-    qp: QPRecord | StackRecord | None = None
-    #: What the physics plant measured besides the joints (physics runs).
-    physics: PhysicsRecord | None = None
-    #: The safety filter's per-step record (runs with a safety block).
-    safety: SafetyRecord | None = None
-    #: The closest geom pair per step (runs with a collision block).
-    collision: CollisionRecord | None = None
+    #: The run's other per-step records by key, in steps.csv order (see
+    #: :class:`~qpik.record.base.StepRecord`): the sinks go over these.
+    records: dict[str, StepRecord] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.records = dict(sorted(self.records.items(), key=lambda item: item[1].place))
+
+    @property
+    def qp(self) -> QPRecord | StackRecord | None:
+        """The resolver's per-step diagnostics against its closed form (QP runs, the stack)."""
+        return self.records.get("qp")  # type: ignore[return-value]
+
+    @property
+    def physics(self) -> PhysicsRecord | None:
+        """What the physics plant measured besides the joints (physics runs)."""
+        return self.records.get("physics")  # type: ignore[return-value]
+
+    @property
+    def safety(self) -> SafetyRecord | None:
+        """The safety filter's per-step record (runs with a safety block)."""
+        return self.records.get("safety")  # type: ignore[return-value]
+
+    @property
+    def collision(self) -> CollisionRecord | None:
+        """The closest geom pair per step (runs with a collision block)."""
+        return self.records.get("collision")  # type: ignore[return-value]
 
     @property
     def t(self) -> np.ndarray:
@@ -112,8 +131,5 @@ class Results:
             # Speeds of these joints are not checked: the model gave them no limit.
             "joints_without_velocity_limit": self.robot.joints_without_velocity_limit,
             "model_warnings": list(self.robot.warnings),
-            **({"qp": self.qp.summary()} if self.qp is not None else {}),
-            **({"physics": self.physics.summary(self.qd)} if self.physics is not None else {}),
-            **({"safety": self.safety.summary()} if self.safety is not None else {}),
-            **({"collision": self.collision.summary()} if self.collision is not None else {}),
+            **{key: record.report(self) for key, record in self.records.items()},
         }

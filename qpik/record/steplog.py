@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from qpik.model.robot import Robot
+from qpik.record.base import StepRecord
 from qpik.record.results import Results
 from qpik.reference import Reference
 
@@ -17,8 +18,9 @@ class StepLog:
     """Per-step arrays of a run, allocated once; :meth:`record` fills row k from the
     controller and robot state of the step; :meth:`results` wraps them up. The stepper
     writes the timings (``step_ns``: the command; ``cycle_ns``: command and plant) and
-    attaches the resolver's ``diagnostics`` recorder (see
-    :meth:`qpik.resolvers.Resolver.recorder`)."""
+    attaches the run's other records (:class:`~qpik.record.base.StepRecord`: the
+    resolver's diagnostics, the safety filter's, the closest pair's, the physics
+    plant's) with :meth:`attach`; :attr:`records` holds them by key."""
 
     def __init__(self, steps: int, n: int) -> None:
         self.steps = steps
@@ -30,9 +32,45 @@ class StepLog:
         self.jacobian = np.empty((steps, 6, n))
         self.step_ns = np.zeros(steps, dtype=np.int64)  # [ns]
         self.cycle_ns = np.zeros(steps, dtype=np.int64)  # [ns]
-        self.diagnostics: Any = None
-        self.safety: Any = None  # the safety filter's recorder (qpik.run.safety.SafetyRecord)
-        self.collision: Any = None  # the closest pair's recorder (qpik.record.CollisionRecord)
+        #: The attached records by key, in :attr:`~qpik.record.base.StepRecord.place` order.
+        self.records: dict[str, StepRecord] = {}
+
+    def attach(self, record: StepRecord | None, key: str | None = None) -> None:
+        """Keep ``record`` under its key (None: drop what ``key`` held)."""
+        if record is None:
+            if key is not None:
+                self.records.pop(key, None)
+            return
+        self.records[record.key] = record
+        self.records = dict(sorted(self.records.items(), key=lambda item: item[1].place))
+
+    # The stepper's own three, by name (it feeds each from its source every step).
+    @property
+    def diagnostics(self) -> Any:
+        """The resolver's record (key ``qp``; :meth:`qpik.resolvers.Resolver.recorder`)."""
+        return self.records.get("qp")
+
+    @diagnostics.setter
+    def diagnostics(self, record: StepRecord | None) -> None:
+        self.attach(record, "qp")
+
+    @property
+    def safety(self) -> Any:
+        """The safety filter's record (:class:`~qpik.run.safety.SafetyRecord`)."""
+        return self.records.get("safety")
+
+    @safety.setter
+    def safety(self, record: StepRecord | None) -> None:
+        self.attach(record, "safety")
+
+    @property
+    def collision(self) -> Any:
+        """The closest pair's record (:class:`~qpik.record.CollisionRecord`)."""
+        return self.records.get("collision")
+
+    @collision.setter
+    def collision(self, record: StepRecord | None) -> None:
+        self.attach(record, "collision")
 
     def record(
         self, k: int, q: np.ndarray, qd: np.ndarray, robot: Robot, error: np.ndarray
@@ -48,20 +86,13 @@ class StepLog:
 
     def truncate(self, steps: int) -> None:
         """Keep the first ``steps`` rows (a run that ended early), in every per-step
-        array, the resolver's, the safety filter's and the collision record's too."""
-        import dataclasses
-
+        array and every attached record."""
         n = self.steps
         for name, value in list(vars(self).items()):
             if isinstance(value, np.ndarray) and len(value) == n:
                 setattr(self, name, value[:steps])
-        for record in (self.diagnostics, self.safety, self.collision):
-            if record is None or not dataclasses.is_dataclass(record):
-                continue
-            for f in dataclasses.fields(record):
-                value = getattr(record, f.name)
-                if isinstance(value, np.ndarray) and len(value) == n:
-                    setattr(record, f.name, value[:steps])
+        for record in self.records.values():
+            record.truncate(steps, n)
         self.steps = steps
 
     def results(
@@ -70,8 +101,11 @@ class StepLog:
         reference: Reference,
         q_final: np.ndarray,
         meta: dict,
-        physics: Any = None,
+        physics: StepRecord | None = None,
     ) -> Results:
+        records = dict(self.records)
+        if physics is not None:
+            records[physics.key] = physics
         return Results(
             robot=robot,
             reference=reference,
@@ -84,8 +118,5 @@ class StepLog:
             step_us=self.step_ns / 1e3,
             q_final=q_final,
             meta=meta,
-            qp=self.diagnostics,
-            safety=self.safety,
-            collision=self.collision,
-            physics=physics,
+            records=records,
         )

@@ -25,6 +25,7 @@ import numpy as np
 
 from qpik.errors import ControlError, RobotModelError
 from qpik.model.robot import Robot, load_spec
+from qpik.record.base import AFTER_JOINTS, StepRecord
 from qpik.run.physics_params import PhysicsParams, Pulse
 from qpik.run.plant import Measurement, PlantBase
 
@@ -76,8 +77,14 @@ def build_physics_model(robot: Robot, params: PhysicsParams) -> mujoco.MjModel:
 
 
 @dataclass
-class PhysicsRecord:
-    """What a physics run measured, per control step."""
+class PhysicsRecord(StepRecord):
+    """What a physics run measured, per control step. In steps.csv, after the joints:
+    ``qv_<joint>``, ``tau_<joint>``, ``qm_<joint>`` (and ``controller`` with a switching
+    script); on the Rerun timeline: ``physics/qv/<joint>``, ``physics/tau/<joint>`` (and
+    ``physics/active_controller``)."""
+
+    key = "physics"
+    place = AFTER_JOINTS
 
     q_measured: np.ndarray  # [rad] what the controller saw (with noise)
     qvel: np.ndarray  # [rad/s] joint velocities measured in the simulation
@@ -87,6 +94,28 @@ class PhysicsRecord:
     controllers: list[str] | None = None  # with a switching script: the controller names
     active: np.ndarray | None = None  # index into controllers per step (-1: none)
     events: list = field(default_factory=list)  # SwitchEvent per request
+
+    def csv_columns(self, results: Any) -> list[tuple[str, np.ndarray]]:
+        names = results.robot.joint_names
+        cols = [(f"qv_{j}", self.qvel[:, i]) for i, j in enumerate(names)]
+        cols += [(f"tau_{j}", self.actuator_force[:, i]) for i, j in enumerate(names)]
+        cols += [(f"qm_{j}", self.q_measured[:, i]) for i, j in enumerate(names)]
+        if self.controllers is not None and self.active is not None:
+            labels = [*self.controllers, "none"]
+            cols.append(("controller", np.array([labels[i] for i in self.active])))
+        return cols
+
+    def rerun_series(self, results: Any) -> dict[str, np.ndarray]:
+        series = {}
+        for i, joint in enumerate(results.robot.joint_names):
+            series[f"physics/qv/{joint}"] = self.qvel[:, i]
+            series[f"physics/tau/{joint}"] = self.actuator_force[:, i]
+        if self.controllers is not None and self.active is not None:
+            series["physics/active_controller"] = self.active.astype(float)
+        return series
+
+    def report(self, results: Any) -> dict:
+        return self.summary(results.qd)
 
     def summary(self, qd_command: np.ndarray) -> dict:
         track = np.abs(self.qvel - qd_command)

@@ -39,6 +39,7 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -46,6 +47,7 @@ from qpik._jit import warm_up
 from qpik.errors import ConfigError
 from qpik.laws import Problem
 from qpik.model.robot import Robot
+from qpik.record.base import StepRecord
 from qpik.run._kernels import (
     collision_scale,
     finish_command,
@@ -300,10 +302,14 @@ class SafetyFilter:
 
 
 @dataclass
-class SafetyRecord:
+class SafetyRecord(StepRecord):
     """The safety filter's outcome per step: status, the scale it applied, cond(J) (NaN
-    where the singularity check did not run)."""
+    where the singularity check did not run). In steps.csv: ``safety`` (by name),
+    ``safety_scale``; on the Rerun timeline: ``safety/status``, ``safety/scale``."""
 
+    key = "safety"
+    place = 20
+    ring_columns = {"safety": 1, "safety_scale": 1, "safety_cond": 1}  # noqa: RUF012
     status: np.ndarray
     scale: np.ndarray
     cond: np.ndarray
@@ -321,6 +327,22 @@ class SafetyRecord:
     def names(self) -> np.ndarray:
         """The status of each step by name."""
         return np.array([SAFETY_NAMES[int(s)] for s in self.status])
+
+    @classmethod
+    def from_rows(cls, col: Any, context: Any) -> SafetyRecord | None:
+        status = col("safety")  # -1: no safety filter
+        if not (status >= 0).any():
+            return None
+        return cls(
+            np.maximum(status, 0).astype(np.int64), col("safety_scale").copy(),
+            col("safety_cond").copy(),
+        )  # fmt: skip
+
+    def csv_columns(self, results: Any) -> list[tuple[str, np.ndarray]]:
+        return [("safety", self.names), ("safety_scale", self.scale)]
+
+    def rerun_series(self, results: Any) -> dict[str, np.ndarray]:
+        return {"safety/status": self.status.astype(float), "safety/scale": self.scale}
 
     def summary(self) -> dict:
         """Steps per status, and the smallest scale applied."""

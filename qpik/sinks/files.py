@@ -10,9 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from qpik._json import json_safe
+from qpik.record.base import AFTER_JOINTS
 from qpik.record.results import Results
-from qpik.stack.level import LEVEL_STATUS
-from qpik.stack.record import StackRecord
 
 __all__ = [
     "COLLISION_COLUMNS",
@@ -43,7 +42,9 @@ COLLISION_COLUMNS = ["min_distance", "closest_pair"]
 
 
 def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
-    """The steps.csv header and its columns (the QP's status as names)."""
+    """The steps.csv header and its columns: the run's own, each attached record's
+    (:meth:`~qpik.record.base.StepRecord.csv_columns`, statuses as names), the joints, then
+    the records placed after them."""
     ref = results.reference
     names = results.robot.joint_names
     header = list(STEP_COLUMNS)
@@ -54,34 +55,18 @@ def step_table(results: Results) -> tuple[list[str], list[np.ndarray]]:
         results.e_pos, results.e_ori, results.manipulability, results.cond, results.step_us,
         *results.law_error.T,
     ]  # fmt: skip
-    if results.qp is not None:
-        header += QP_COLUMNS
-        qp = results.qp
-        cols += [qp.qd_diff, qp.qd_diff_rel, qp.n_active, qp.names, qp.solve_us]
-        if isinstance(qp, StackRecord):  # a stack: each task's errors (qpik.stack.record)
-            for (task, error), values in qp.series().items():
-                header.append(f"task_{task}_{error}")
-                cols.append(values)
-            for priority, codes in qp.level_series().items():  # each level's outcome
-                header.append(f"level{priority}_status")
-                cols.append(np.array(LEVEL_STATUS)[codes])
-    if results.safety is not None:  # the safety filter's status and scale
-        header += SAFETY_COLUMNS
-        cols += [results.safety.names, results.safety.scale]
-    if results.collision is not None:
-        header += COLLISION_COLUMNS
-        cols += [results.collision.distance, results.collision.pair_names]
+    before = [r for r in results.records.values() if r.place < AFTER_JOINTS]
+    after = [r for r in results.records.values() if r.place >= AFTER_JOINTS]
+    for record in before:  # each record's columns (qpik.record.base.StepRecord)
+        for name, values in record.csv_columns(results):
+            header.append(name)
+            cols.append(values)
     header += [f"q_{j}" for j in names] + [f"qd_{j}" for j in names]
     cols += [*results.q.T, *results.qd.T]
-    if results.physics is not None:  # measured velocity and servo torque next to the command
-        header += [f"qv_{j}" for j in names] + [f"tau_{j}" for j in names]
-        header += [f"qm_{j}" for j in names]
-        cols += [*results.physics.qvel.T, *results.physics.actuator_force.T]
-        cols += [*results.physics.q_measured.T]
-        if results.physics.controllers is not None and results.physics.active is not None:
-            header.append("controller")
-            labels = [*results.physics.controllers, "none"]
-            cols.append(np.array([labels[i] for i in results.physics.active]))
+    for record in after:  # e.g. the physics plant's measurements beside the command
+        for name, values in record.csv_columns(results):
+            header.append(name)
+            cols.append(values)
     return header, cols
 
 

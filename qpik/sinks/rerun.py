@@ -37,7 +37,6 @@ import numpy as np
 
 from qpik.record.results import Results
 from qpik.sinks.rerun_view import blueprint, open_viewer
-from qpik.stack.record import StackRecord
 
 if TYPE_CHECKING:
     import rerun
@@ -266,42 +265,17 @@ def _log_series(rec, label: str, results: Results, times, color) -> None:
     for i, joint in enumerate(results.robot.joint_names):
         series[f"q/{joint}"] = results.q[:, i]
         series[f"qd/{joint}"] = results.qd[:, i]
-    if results.qp is not None:
-        qp = results.qp
-        series.update(
-            {
-                "qp/qd_diff": qp.qd_diff,
-                "qp/qd_diff_rel": qp.qd_diff_rel,
-                "qp/n_active": qp.n_active.astype(float),
-                "qp/status": qp.status.astype(float),
-                "qp/solve_us": qp.solve_us,
-            }
-        )
-        if isinstance(qp, StackRecord):  # a stack: each task's errors, tasks/<name>/<error>
-            for (task, error), values in qp.series().items():
-                series[f"tasks/{task}/{error}"] = values
-            for priority, codes in qp.level_series().items():  # LEVEL_STATUS codes
-                series[f"levels/{priority}/status"] = codes.astype(float)
-    if results.safety is not None:  # what the safety filter did
-        series["safety/status"] = results.safety.status.astype(float)
-        series["safety/scale"] = results.safety.scale
-    if results.collision is not None:  # the closest pair, as MuJoCo measures it [m]
-        series["collision/min_distance"] = results.collision.distance
-        series["collision/minimum"] = np.full(len(results.q), results.collision.minimum_distance)
-    if results.physics is not None:  # what the simulation measured
-        ph = results.physics
-        for i, joint in enumerate(results.robot.joint_names):
-            series[f"physics/qv/{joint}"] = ph.qvel[:, i]
-            series[f"physics/tau/{joint}"] = ph.actuator_force[:, i]
-        if ph.controllers is not None and ph.active is not None:
-            series["physics/active_controller"] = ph.active.astype(float)
-            for event in ph.events:
-                rec.set_time("step", sequence=event.step)
-                rec.set_time("time", duration=event.t)
-                text = f"switch: start {event.started}, stop {event.stopped}"
-                text += f"{'' if event.ok else ' REJECTED'} {event.message}".rstrip()
-                rec.log(f"{label}/switches", rr.TextLog(text, level="INFO" if event.ok else "WARN"))
-            rec.reset_time()
+    for record in results.records.values():  # qpik.record.base.StepRecord
+        series.update(record.rerun_series(results))
+    ph = results.physics
+    if ph is not None and ph.controllers is not None:  # a switching script's requests
+        for event in ph.events:
+            rec.set_time("step", sequence=event.step)
+            rec.set_time("time", duration=event.t)
+            text = f"switch: start {event.started}, stop {event.stopped}"
+            text += f"{'' if event.ok else ' REJECTED'} {event.message}".rstrip()
+            rec.log(f"{label}/switches", rr.TextLog(text, level="INFO" if event.ok else "WARN"))
+        rec.reset_time()
     for name, values in series.items():
         rec.send_columns(
             f"{label}/plots/{name}", indexes=times, columns=rr.Scalars.columns(scalars=values)

@@ -3,17 +3,95 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from qpik.record.base import RingContext, StepRecord
 from qpik.resolvers.qp.record import Comparison
 from qpik.stack.level import LEVEL_STATUS
 
-__all__ = ["StackRecord"]
+if TYPE_CHECKING:
+    from qpik.record.results import Results
+
+__all__ = ["StackRecord", "TaskErrorRecord"]
+
+
+class TaskErrors:
+    """Each task's two error norms per step (``errors``: steps x tasks x 2, named by each
+    task's ``error_names``)."""
+
+    errors: np.ndarray
+    tasks: list
+
+    def series(self) -> dict[tuple[str, str], np.ndarray]:
+        """Each task's two error norms per step, by ``(task, error)`` (steps.csv's
+        ``task_<name>_<error>`` columns, the Rerun recording's ``tasks/<name>/<error>``
+        series); a norm of rows the task does not keep is left out."""
+        out: dict[tuple[str, str], np.ndarray] = {}
+        for i, task in enumerate(self.tasks):
+            for j, label in enumerate(task.error_names):
+                values = self.errors[:, i, j]
+                if not np.all(np.isnan(values)):
+                    out[(task.name, label)] = values
+        return out
+
+    def task_columns(self) -> list[tuple[str, np.ndarray]]:
+        return [(f"task_{task}_{error}", v) for (task, error), v in self.series().items()]
+
+    def task_series(self) -> dict[str, np.ndarray]:
+        return {f"tasks/{task}/{error}": v for (task, error), v in self.series().items()}
+
+    def task_figures(self, i: int) -> dict:
+        """Task i's final and largest error norms (those of rows it keeps)."""
+        entry: dict = {}
+        if len(self.errors):
+            for j, label in enumerate(self.tasks[i].error_names):
+                values = self.errors[:, i, j]
+                if not np.all(np.isnan(values)):
+                    entry[f"final_{label}"] = float(values[-1])
+                    entry[f"max_{label}"] = float(np.max(values))
+        return entry
+
+
+class TaskName(NamedTuple):
+    """A task as a recording rebuilt from the service's ring knows it."""
+
+    name: str
+    error_names: tuple[str, str]
 
 
 @dataclass
-class StackRecord(Comparison):
+class TaskErrorRecord(TaskErrors, StepRecord):
+    """A stack's task errors without the QP's comparison: what a service recording has of
+    a stack (its ring carries each task's two norms). steps.csv's ``task_<name>_<error>``,
+    the Rerun timeline's ``tasks/<name>/<error>``, ``summary.json``'s ``tasks``."""
+
+    key = "tasks"
+    place = 15
+    errors: np.ndarray
+    tasks: list[TaskName]
+
+    @classmethod
+    def from_rows(cls, col: Any, context: RingContext) -> TaskErrorRecord | None:
+        if not context.tasks:
+            return None
+        values = col("task_errors")
+        tasks = [TaskName(name, tuple(errors)) for name, errors in context.tasks]  # type: ignore[arg-type]
+        return cls(values.reshape(len(values), len(tasks), 2).copy(), tasks)
+
+    def csv_columns(self, results: Results) -> list[tuple[str, np.ndarray]]:
+        return self.task_columns()
+
+    def rerun_series(self, results: Results) -> dict[str, np.ndarray]:
+        return self.task_series()
+
+    def summary(self) -> dict:
+        return {task.name: self.task_figures(i) for i, task in enumerate(self.tasks)}
+
+
+@dataclass
+class StackRecord(TaskErrors, Comparison):
     """What :class:`~qpik.resolvers.qp.QPRecord` records for one task (``qd_diff``,
     ``n_active``, ``status``, ``solve_us``), for the stack's command against the
     task-priority closed form, two error norms of every task at every step (``errors``:
@@ -56,18 +134,6 @@ class StackRecord(Comparison):
         if self.levels:
             self.level_status[k] = resolver.level_status
 
-    def series(self) -> dict[tuple[str, str], np.ndarray]:
-        """Each task's two error norms per step, by ``(task, error)`` (steps.csv's
-        ``task_<name>_<error>`` columns, the Rerun recording's ``tasks/<name>/<error>``
-        series); a norm of rows the task does not keep is left out."""
-        out: dict[tuple[str, str], np.ndarray] = {}
-        for i, task in enumerate(self.tasks):
-            for j, label in enumerate(task.error_names):
-                values = self.errors[:, i, j]
-                if not np.all(np.isnan(values)):
-                    out[(task.name, label)] = values
-        return out
-
     def level_series(self) -> dict[int, np.ndarray]:
         """Each level's outcome code per step, by priority (steps.csv's
         ``level<priority>_status`` names, the Rerun recording's ``levels/<priority>/status``
@@ -79,6 +145,21 @@ class StackRecord(Comparison):
         """The task-priority closed form at each step (N, n) [rad/s]."""
         return self.cf
 
+    def csv_columns(self, results: Results) -> list[tuple[str, np.ndarray]]:
+        """The QP's columns, then ``task_<name>_<error>`` and ``level<p>_status``."""
+        cols = super().csv_columns(results) + self.task_columns()
+        names = np.array(LEVEL_STATUS)
+        cols += [(f"level{p}_status", names[c]) for p, c in self.level_series().items()]
+        return cols
+
+    def rerun_series(self, results: Results) -> dict[str, np.ndarray]:
+        """The QP's series, then ``tasks/<name>/<error>`` and ``levels/<p>/status``
+        (codes of :data:`~qpik.stack.level.LEVEL_STATUS`)."""
+        series = {**super().rerun_series(results), **self.task_series()}
+        for priority, codes in self.level_series().items():
+            series[f"levels/{priority}/status"] = codes.astype(float)
+        return series
+
     def summary(self) -> dict:
         """The QP summary's keys (differences where no bound was active and over all
         steps, steps per status) and, under ``tasks``, each task's final and largest
@@ -87,14 +168,7 @@ class StackRecord(Comparison):
         tasks: dict = {}
         for i, task in enumerate(self.tasks):
             entry: dict = {"type": task.type, "priority": task.priority, "weight": task.weight}
-            if len(self.errors):
-                for j, label in enumerate(task.error_names):
-                    values = self.errors[:, i, j]
-                    if np.all(np.isnan(values)):  # a norm of rows the task does not keep
-                        continue
-                    entry[f"final_{label}"] = float(values[-1])
-                    entry[f"max_{label}"] = float(np.max(values))
-            tasks[task.name] = entry
+            tasks[task.name] = {**entry, **self.task_figures(i)}
         out["tasks"] = tasks
         if self.levels:  # each level: its tasks and its steps per outcome
             out["levels"] = [

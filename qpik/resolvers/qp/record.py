@@ -5,20 +5,29 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from qpik.record.base import StepRecord
 from qpik.resolvers.qp.status import STATUS_NAMES
+
+if TYPE_CHECKING:
+    from qpik.record.results import Results
 
 __all__ = ["Comparison", "QPRecord"]
 
 
-class Comparison:
+class Comparison(StepRecord):
     """A QP's commands against its closed form, per step: what :class:`QPRecord` and the
     stack's record (:class:`~qpik.stack.record.StackRecord`) both derive from ``qd``,
-    ``qd_closed_form``, the bounds, ``n_active``, ``status`` and ``solve_us``."""
+    ``qd_closed_form``, the bounds, ``n_active``, ``status`` and ``solve_us``. In
+    steps.csv (first after the law error) and on the Rerun timeline (``qp/...``):
+    ``qd_diff``, ``qd_diff_rel``, ``n_active``, ``status`` (by name in the CSV) and
+    ``solve_us``."""
 
+    key = "qp"
+    place = 10
     rel_floor: ClassVar[float] = 1e-6  # [rad/s]
     qd: np.ndarray
     lb: np.ndarray
@@ -36,6 +45,21 @@ class Comparison:
     def names(self) -> np.ndarray:
         """The status of each step by name."""
         return np.array([STATUS_NAMES[int(s)] for s in self.status])
+
+    def csv_columns(self, results: Results) -> list[tuple[str, np.ndarray]]:
+        return [
+            ("qd_diff", self.qd_diff), ("qd_diff_rel", self.qd_diff_rel),
+            ("n_active", self.n_active), ("status", self.names), ("solve_us", self.solve_us),
+        ]  # fmt: skip
+
+    def rerun_series(self, results: Results) -> dict[str, np.ndarray]:
+        return {
+            "qp/qd_diff": self.qd_diff,
+            "qp/qd_diff_rel": self.qd_diff_rel,
+            "qp/n_active": self.n_active.astype(float),
+            "qp/status": self.status.astype(float),
+            "qp/solve_us": self.solve_us,
+        }
 
     @cached_property
     def qd_diff(self) -> np.ndarray:

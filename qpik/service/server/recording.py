@@ -18,12 +18,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from qpik.errors import ConfigError
-from qpik.record.collision import CollisionRecord
+from qpik.record.base import RingContext, StepRecord
 from qpik.record.results import Results
 from qpik.reference import Reference
-from qpik.run.safety import SafetyRecord
-from qpik.service.wire.ring import StepRing
+from qpik.service.wire.ring import RING_RECORDS, StepRing
 from qpik.sinks.files import json_safe, step_table
+from qpik.stack.record import TaskErrorRecord
 
 if TYPE_CHECKING:
     import rerun
@@ -93,11 +93,13 @@ class RowRecorder:
             ``resolver`` columns); None: no such columns.
         pairs: The collision block's pair names and d_min, a callable (the loop's
             message may come after this is built); None or ``([], nan)``: no block.
+        tasks: A stack's tasks as ``(name, (error, error))`` (their error columns).
     """
 
     def __init__(
         self, folder: str | Path, task: dict, base_dir, ring: StepRing, dt: float,
         chunk: int = 1000, controller_of=None, pairs=None,
+        tasks: list[tuple[str, tuple[str, str]]] | None = None,
     ) -> None:  # fmt: skip
         from qpik.service.spec import load_service
 
@@ -105,6 +107,7 @@ class RowRecorder:
         spec = load_service(task)
         spec.base_dir = None if base_dir is None else Path(base_dir)
         self.robot = spec.robot()
+        self.tasks = list(tasks or [])  # a stack's tasks: their error columns
         self.ring, self.dt, self.chunk = ring, float(dt), int(chunk)
         self.controller_of, self.pairs = controller_of, pairs
         self.name = str(task.get("service", {}).get("name", "arm"))
@@ -187,22 +190,14 @@ class RowRecorder:
         ref[no_ref, 3:7] = col(rows, "quat")[no_ref]
         ref[no_ref, 7:] = 0.0
         reference = Reference(self.dt, ref[:, :3], ref[:, 3:7], ref[:, 7:10], ref[:, 10:])
-        safety = None
-        status = col(rows, "safety")
-        if (status >= 0).any():
-            safety = SafetyRecord(
-                np.maximum(status, 0).astype(np.int64),
-                col(rows, "safety_scale").copy(),
-                col(rows, "safety_cond").copy(),
-            )
-        collision = None
         names, d_min = self.pairs() if self.pairs is not None else ([], math.nan)
-        distance = col(rows, "min_distance")
-        if names and not np.isnan(distance).all():
-            collision = CollisionRecord(
-                distance.copy(), col(rows, "closest_pair").astype(np.int64),
-                col(rows, "fromto").copy(), names, d_min,
-            )  # fmt: skip
+        context = RingContext(list(names), d_min, self.tasks)
+        records = {}
+        kinds: tuple[type[StepRecord], ...] = (*RING_RECORDS, TaskErrorRecord)
+        for kind in kinds:  # what the ring carries of each
+            record = kind.from_rows(lambda name: col(rows, name), context)
+            if record is not None:
+                records[record.key] = record
         return Results(
             robot=self.robot,
             reference=reference,
@@ -215,8 +210,7 @@ class RowRecorder:
             step_us=col(rows, "step_ns") / 1e3,
             q_final=col(rows, "q")[-1].copy(),
             meta={},
-            safety=safety,
-            collision=collision,
+            records=records,
         )
 
     def _write(self, rows: np.ndarray) -> None:

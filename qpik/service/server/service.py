@@ -186,6 +186,7 @@ class Service:
                 self.spec.base_dir, self.ring, self.dt,
                 controller_of=self._formatter.controller_of,
                 pairs=lambda: (self._formatter.pairs, self._formatter.minimum_distance),
+                tasks=self.spec.task_errors,
             )  # fmt: skip
         hz = self.cfg.telemetry_hz
         assert hz is not None  # the spec sets it (qpik.service.spec)

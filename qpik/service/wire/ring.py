@@ -17,11 +17,15 @@ from multiprocessing import shared_memory
 
 import numpy as np
 
+from qpik.record.base import StepRecord
 from qpik.record.collision import CollisionRecord
 from qpik.record.steplog import StepLog
 from qpik.run.safety import SafetyRecord
 
-__all__ = ["GOAL_STATUS", "HEADER", "MODES", "SCALARS", "Layout", "StepRing", "shared_block"]
+__all__ = [
+    "GOAL_STATUS", "HEADER", "MODES", "RING_RECORDS", "SCALARS", "Layout", "StepRing",
+    "shared_block",
+]  # fmt: skip
 
 #: Mode and goal-status codes in the ring.
 MODES = [
@@ -33,10 +37,12 @@ GOAL_STATUS = ["active", "reached", "done", "failed", "preempted"]
 #: The per-step scalars, in column order.
 SCALARS = [
     "k", "t", "mode", "goal_id", "goal_status", "goal_e_pos", "goal_e_ori",
-    "resolver", "qp_status", "qp_n_active", "safety", "safety_scale", "safety_cond",
-    "step_ns", "cycle_ns", "has_ref", "start_ns", "busy_ns", "late_ns",
-    "min_distance", "closest_pair",
+    "resolver", "qp_status", "qp_n_active", "step_ns", "cycle_ns", "has_ref", "start_ns",
+    "busy_ns", "late_ns",
 ]  # fmt: skip
+#: The records whose columns the ring carries (each lays them out by its ``ring_columns``,
+#: and a recording rebuilds it from them: :meth:`~qpik.record.base.StepRecord.from_rows`).
+RING_RECORDS: tuple[type[StepRecord], ...] = (SafetyRecord, CollisionRecord)
 #: The header's counters.
 HEADER = ["head", "late", "overruns", "skipped", "steps", "done", "max_late_ns"]
 
@@ -52,10 +58,13 @@ class Layout:
     @property
     def arrays(self) -> dict[str, int]:
         n = self.n
-        return {
+        own = {
             "q": n, "qd": n, "qvel": n, "position": 3, "quat": 4, "law_error": 6,
-            "jacobian": 6 * n, "ref": 13, "fromto": 6, "task_errors": 2 * self.tasks,
+            "jacobian": 6 * n, "ref": 13, "task_errors": 2 * self.tasks,
         }  # fmt: skip
+        for record in RING_RECORDS:
+            own.update(record.ring_columns)
+        return own
 
     def offsets(self) -> dict[str, tuple[int, int]]:
         out, at = {}, 0
