@@ -27,7 +27,7 @@ __all__ = ["AFTER_JOINTS", "RECORDS", "RingContext", "StepRecord"]
 
 #: A :attr:`StepRecord.place` from here on puts its columns after the joints' in steps.csv.
 AFTER_JOINTS = 100
-#: Every record class by its key (several classes may share one: a QP's or a stack's ``qp``).
+#: Every record class by its key (classes may share one: a QP's and a stack's ``qp``).
 RECORDS: dict[str, list[type[StepRecord]]] = {}
 
 
@@ -62,7 +62,7 @@ class StepRecord:
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        key = cls.__dict__.get("key")
+        key = getattr(cls, "key", None)
         if key is not None:
             RECORDS.setdefault(key, []).append(cls)
 

@@ -44,6 +44,10 @@ class StepLog:
         self.records[record.key] = record
         self.records = dict(sorted(self.records.items(), key=lambda item: item[1].place))
 
+    def get(self, key: str) -> Any:
+        """The record attached under ``key``, or None."""
+        return self.records.get(key)
+
     # The stepper's own three, by name (it feeds each from its source every step).
     @property
     def diagnostics(self) -> Any:

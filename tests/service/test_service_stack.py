@@ -4,6 +4,9 @@ as users run it (``qpik serve`` on loopback, the Python client)."""
 
 from __future__ import annotations
 
+import csv
+import signal
+
 import numpy as np
 import pytest
 from servicekit import serve, wait_loop
@@ -22,14 +25,17 @@ def _elbow_z(q) -> float:
     return float(Frame(robot, body="right_l3").position[2])
 
 
-def test_a_stack_behind_the_service(launch, clients):
-    """sawyer_stack_qp served: the state names every task with its errors; a tool goal is
+def test_a_stack_behind_the_service(launch, clients, tmp_path):
+    """sawyer_stack_qp served and recorded: the state names every task with its errors; a
+    tool goal is
     reached with the elbow held at its height by the lower level (1 mm); a goal for the
     elbow task moves the elbow 3 cm down while the tool, now held, stays (1 mm); configure
     follows a task's path that starts at it (2 cm up, the tool held), and a path that starts
     elsewhere is refused; configure changes a task's weight; a task the stack lacks is a
-    one-line refusal naming those it has."""
-    _, port = serve(launch, "sawyer_stack_qp", "--plant", "kinematic")
+    one-line refusal naming those it has. The recording's steps.csv has each task's error
+    columns, equal to what the state stream said at its last row (1e-9)."""
+    rec = tmp_path / "rec"
+    proc, port = serve(launch, "sawyer_stack_qp", "--plant", "kinematic", "--record", str(rec))
     arm = clients(port)
     state = arm.status()
     assert set(state["tasks"]) == {"tool", "elbow", "posture"}
@@ -87,6 +93,17 @@ def test_a_stack_behind_the_service(launch, clients):
         arm.configure(tasks={"wrist": {"weight": 2.0}})
     with pytest.raises(RequestError, match="no frame task 'posture'.*elbow"):
         arm.servo([0.01, 0.0, 0.0], frame_task="posture")
+
+    arm.hold()
+    state = wait_loop(arm, 0.3)  # at rest: the errors stand still
+    proc.signal(signal.SIGTERM)
+    assert proc.wait() == 0
+    rows = list(csv.DictReader((rec / "steps.csv").open()))
+    for task, errors in state["tasks"].items():
+        for name, value in errors.items():
+            column = [float(r[f"task_{task}_{name}"]) for r in rows]
+            assert abs(column[-1] - value) < 1e-9, (task, name)
+    assert len({r["task_elbow_e_pos"] for r in rows}) > 10  # a record of every step
 
 
 def _elbow(q) -> np.ndarray:
