@@ -9,13 +9,15 @@ A :class:`Frame` reads the state of the robot's last :meth:`~qpik.model.robot.Ro
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
 from qpik.errors import RobotModelError
 from qpik.model.robot import Robot
 
-__all__ = ["Frame"]
+__all__ = ["Frame", "GoalError"]
 
 
 class Frame:
@@ -112,3 +114,42 @@ class Frame:
 
     def __repr__(self) -> str:
         return f"Frame({self.kind}={self.name!r})"
+
+
+class GoalError:
+    """How far a frame is from a goal pose, on the rows a task keeps (1/0 of
+    ``[x, y, z, rx, ry, rz]``), in world axes or in the frame's own (``local``).
+
+    World axes: ``|kept_p * (p_g - p)|`` [m] and the angle between the orientations [rad]
+    (NaN without orientation rows). The frame's axes: ``|kept_p * R^T (p_g - p)|`` and
+    ``|kept_o * w|``, ``w`` the rotation vector of ``q^-1 q_g`` (the turn left to the goal,
+    in the frame's axes), so that a tool free about its own approach axis has reached a
+    goal turned about it. Buffers allocated once; reads the robot's last update.
+    """
+
+    def __init__(self, frame: Robot | Frame, kept: np.ndarray, local: bool = False) -> None:
+        self.frame, self.local = frame, local
+        self.kept = np.asarray(kept, dtype=float)
+        self._orientation = bool(self.kept[3:].any())
+        self._q, self._qi, self._qr = np.empty(4), np.empty(4), np.empty(4)
+        self._w, self._d = np.empty(3), np.empty(3)
+
+    def __call__(self, position: np.ndarray, quat: np.ndarray) -> tuple[float, float]:
+        """``(e_pos [m], e_ori [rad])`` to the goal ``position``, ``quat`` ``[w, x, y, z]``."""
+        frame, kept, d = self.frame, self.kept, self._d
+        np.subtract(position, frame.position, out=d)
+        if self.local:
+            d = frame.rotation.T @ d
+        d *= kept[:3]
+        e_pos = math.sqrt(float(d @ d))
+        if not self._orientation:
+            return e_pos, math.nan
+        frame.quat(self._q)
+        if not self.local:
+            dot = min(abs(float(self._q @ quat)), 1.0)
+            return e_pos, 2.0 * math.acos(dot)
+        mujoco.mju_negQuat(self._qi, self._q)
+        mujoco.mju_mulQuat(self._qr, self._qi, np.ascontiguousarray(quat, dtype=float))
+        mujoco.mju_quat2Vel(self._w, self._qr, 1.0)
+        self._w *= kept[3:]
+        return e_pos, math.sqrt(float(self._w @ self._w))

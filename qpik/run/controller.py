@@ -9,6 +9,7 @@ import numpy as np
 
 from qpik.errors import InvalidArgument, InvalidTarget, NonFiniteCommand, QpikError
 from qpik.laws import Law, Problem
+from qpik.model.frames import GoalError
 from qpik.model.robot import Robot
 from qpik.reference import Sample, Target
 from qpik.resolvers import Resolver
@@ -45,6 +46,8 @@ class Controller:
         #: The rows ``[x, y, z, rx, ry, rz]`` (world axes) a request's goal is reached on:
         #: the law's mask as 1/0.
         self.kept_rows = np.ones(6) if law.mask is None else np.asarray(law.mask, dtype=float)
+        #: A request's goal error: the tool's, on those rows (see :meth:`goal_error`).
+        self._goal_error = GoalError(robot, self.kept_rows)
         self.last_problem: Problem | None = None
         self.solve_ns = 0  # [ns] the resolver's share of the last step
         self._check_finite = not resolver.checks_finite
@@ -63,6 +66,11 @@ class Controller:
     def path_frame(self) -> Robot:
         """The frame the requests' samples move: the robot's tool."""
         return self.robot
+
+    def goal_error(self, sample: Sample) -> tuple[float, float]:
+        """``(e_pos [m], e_ori [rad])`` of the tool to a request's goal ``sample`` at the
+        robot's last update, on the rows the law keeps (NaN: no orientation row)."""
+        return self._goal_error(sample.position, sample.quat)
 
     def address(self, task: str | None) -> bool:
         """Which task a request's samples move: one law has only its tool (None).

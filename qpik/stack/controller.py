@@ -51,7 +51,6 @@ class StackController:
         self._addressable = {
             t.name: t for t in self.tasks if isinstance(t, FrameTask) and t.track is None
         }
-        self._all_rows = np.ones(6)
         self.law = self.path_task.law
         self.last_problem: Problem | None = None
         self.solve_ns = 0
@@ -84,13 +83,12 @@ class StackController:
             return []
         return [(self.robot, reference.position[0], reference.quat[0], self.law.rows), *goals]
 
-    @property
-    def kept_rows(self) -> np.ndarray:
-        """The rows ``[x, y, z, rx, ry, rz]`` (world axes) a request's goal is reached on:
-        the path task's law's mask (1/0); all six for a task masked in its own axes (its
-        goals are checked on the whole pose)."""
-        task = self.path_task
-        return self._all_rows if task.local_mask is not None else task.kept
+    def goal_error(self, sample: Sample) -> tuple[float, float]:
+        """``(e_pos [m], e_ori [rad])`` of the path task's frame to a request's goal
+        ``sample`` at the robot's last update, on the rows the task keeps: its law's mask
+        in world axes, or its mask in the frame's own axes (``mask_axes: local``); NaN
+        without orientation rows."""
+        return self.path_task.goal_error(sample.position, sample.quat)
 
     @property
     def path_frame(self) -> Robot | Frame:

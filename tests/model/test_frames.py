@@ -9,7 +9,8 @@ import pytest
 from robotkit import random_q
 
 from qpik import RobotModelError
-from qpik.model.frames import Frame
+from qpik.model.frames import Frame, GoalError
+from qpik.model.rotations import quat_angle, quat_mul
 
 
 def _pose(frame: Frame, robot, q):
@@ -75,3 +76,45 @@ def test_bad_frames_are_refused_with_the_names_at_hand(sawyer, kwargs, match):
     both names is refused."""
     with pytest.raises(RobotModelError, match=match):
         Frame(sawyer, **kwargs)
+
+
+def _turn(axis, angle):
+    """The unit quaternion of a turn by ``angle`` [rad] about ``axis``."""
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    return np.r_[np.cos(angle / 2), np.sin(angle / 2) * axis]
+
+
+def test_goal_error_in_world_axes_is_the_masked_distance_and_the_angle(sawyer, rng):
+    """World axes: |kept * (p_g - p)| [m] and the angle between the orientations [rad];
+    NaN without orientation rows."""
+    tool = Frame(sawyer, site="right_hand")
+    for _ in range(5):
+        sawyer.update(random_q(sawyer, rng))
+        goal_p = tool.position + rng.normal(scale=0.05, size=3)
+        goal_q = quat_mul(tool.quat(), _turn(rng.normal(size=3), 0.3))
+        e_pos, e_ori = GoalError(tool, np.ones(6))(goal_p, goal_q)
+        assert abs(e_pos - np.linalg.norm(goal_p - tool.position)) < 1e-12
+        assert abs(e_ori - quat_angle(goal_q, tool.quat())) < 1e-9
+        e_pos, e_ori = GoalError(tool, np.array([1, 0, 1, 0, 0, 0]))(goal_p, goal_q)
+        assert abs(e_pos - np.linalg.norm((goal_p - tool.position)[[0, 2]])) < 1e-12
+        assert np.isnan(e_ori)
+
+
+def test_goal_error_in_the_frames_axes_leaves_the_free_turn_out(sawyer, rng):
+    """The frame's axes: a goal turned about the tool's own z axis, with that row free,
+    is reached (0 rad, 1e-12), whatever the axis points to in the world; a turn about its
+    x axis counts in full; a goal moved along the tool's own z counts for nothing when its
+    z row is free."""
+    tool = Frame(sawyer, site="right_hand")
+    free_z = GoalError(tool, np.array([1, 1, 1, 1, 1, 0]), local=True)
+    free_pz = GoalError(tool, np.array([1, 1, 0, 1, 1, 1]), local=True)
+    for _ in range(5):
+        sawyer.update(random_q(sawyer, rng))
+        p, q = tool.position.copy(), tool.quat()
+        e_pos, e_ori = free_z(p, quat_mul(q, _turn([0, 0, 1], 0.7)))  # about its own z
+        assert e_pos < 1e-12 and e_ori < 1e-12
+        e_pos, e_ori = free_z(p, quat_mul(q, _turn([1, 0, 0], 0.2)))  # about its own x
+        assert abs(e_ori - 0.2) < 1e-12
+        along_z = p + 0.05 * tool.rotation[:, 2]
+        assert free_pz(along_z, q)[0] < 1e-12
+        assert abs(free_z(along_z, q)[0] - 0.05) < 1e-12

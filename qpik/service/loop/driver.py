@@ -43,7 +43,6 @@ import numpy as np
 from qpik._jit import warm_up
 from qpik.errors import ControlError
 from qpik.model.robot import Robot
-from qpik.model.rotations import quat_angle
 from qpik.reference import Reference, Target
 from qpik.run.controller import Controller
 from qpik.run.switching import IK, JOINT_TRAJECTORY, ControllerManager
@@ -367,11 +366,8 @@ class ServiceDriver:
         g, sample = self.goal, path.sample
         if g is None or g.status != "active" or sample is None:
             return
-        r = self.controller.path_frame  # where the law left it: at this step's q
-        kept = self.controller.kept_rows  # a masked law's goal is on the rows it keeps
-        d = (sample.position - r.position) * kept[:3]
-        e_pos = float(np.sqrt(d @ d))
-        e_ori = float(quat_angle(sample.quat, r.quat())) if kept[3:].any() else math.nan
+        # Where the law left the frame (at this step's q), on the rows its task keeps.
+        e_pos, e_ori = self.controller.goal_error(sample)
         if self.mode == "task":
             self._end_goal("done", error=(e_pos, e_ori))
         elif e_pos < POSE_TOL and not e_ori >= ORI_TOL:  # (no orientation rows: NaN)

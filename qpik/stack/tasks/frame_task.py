@@ -10,7 +10,7 @@ import numpy as np
 from qpik.errors import ConfigError
 from qpik.laws import Law
 from qpik.laws.base import Problem
-from qpik.model.frames import Frame
+from qpik.model.frames import Frame, GoalError
 from qpik.reference import Reference, Sample
 from qpik.stack.tasks.base import Task
 
@@ -72,6 +72,8 @@ class FrameTask(Task):
         if self._local is not None:
             self.kept = np.zeros(6)
             self.kept[self._local] = 1.0
+        #: The frame's error to a request's goal, on the rows the task keeps (its axes).
+        self.goal_error = GoalError(law.robot, self.kept, local=self._local is not None)
         n = law.robot.n
         self._J6, self._v6 = np.zeros((6, n)), np.zeros(6)  # the rows in the frame's axes
         self._J, self._v = np.zeros((self.m, n)), np.zeros(self.m)
