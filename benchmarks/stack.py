@@ -13,22 +13,20 @@
   (weights 1, 1, 1e-2; DAQP), with its configuration and velocity limits.
 
 Each row's time is the controller's whole step (kinematics, rows, solve). Ratios are to
-the first row. The machine's load moves every row; the ratios hold better.
+the first row. The rows are timed in turn, 50 states at a time (``stack_dual.interleaved``):
+the machine's load falls on all of them alike, and the ratios hold better than the times.
 """
 
 from __future__ import annotations
 
-import statistics
 import sys
-import time
 
 import numpy as np
+from stack_dual import interleaved
 
 from qpik.config import read_task_dict
 from qpik.paths import data_dir
 from qpik.task import load_task
-
-_clock = time.perf_counter_ns
 
 
 def _states(task, steps):
@@ -36,16 +34,6 @@ def _states(task, steps):
     results = task.run()
     idx = np.linspace(0, len(results.q) - 1, steps).astype(int)
     return [(results.q[i].copy(), task.reference.sample(int(i))) for i in idx]
-
-
-def _time(step, states) -> float:
-    step(*states[0])
-    times = []
-    for q, s in states:
-        t0 = _clock()
-        step(q, s)
-        times.append(_clock() - t0)
-    return statistics.median(times) / 1e3  # [us]
 
 
 def _mink_step(task):
@@ -88,16 +76,18 @@ def main() -> None:
         "qpik stack, 3 levels": stack.controller,
         "qpik stack closed form, 3 levels": pinv.controller,
     }
-    print(f"| {steps} steps, Sawyer | median step [us] | ratio |")
-    print("|---|---|---|")
-    first = None
+    timed = {}
     for name, controller in rows.items():
         controller.reset()
-        us = _time(controller.step, states)
-        first = first or us
-        print(f"| {name} | {us:.1f} | {us / first:.2f} |")
-    us = _time(_mink_step(stack), states)
-    print(f"| mink, 3 tasks (one weighted QP) | {us:.1f} | {us / first:.2f} |")
+        timed[name] = (lambda k, st, c=controller: c.step(*st), states)
+    mink_step = _mink_step(stack)
+    timed["mink, 3 tasks (one weighted QP)"] = (lambda k, st: mink_step(*st), states)
+    figures = interleaved(timed)
+    first = figures["qpik QP, 1 task"][0]
+    print(f"| {steps} steps, Sawyer | median step [us] | p99 [us] | ratio |")
+    print("|---|---|---|---|")
+    for name, (p50, p99) in figures.items():
+        print(f"| {name} | {p50:.1f} | {p99:.1f} | {p50 / first:.2f} |")
 
 
 if __name__ == "__main__":

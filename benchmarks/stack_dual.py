@@ -13,8 +13,9 @@ the joint states of one ``dual_ur10_two_paths`` run:
 
 then the cost of one level of ``k`` position tasks (k = 1 to 8 frames on both arms, three
 rows each, joint limits), written as a table and as ``benchmarks/latest/stack_tasks.png``.
-The machine's load moves every row (each row: the quietest of three rounds); the ratios,
-taken in one process, hold better.
+The rows are timed in turn, 50 states at a time (:func:`interleaved`), so that the
+machine's load falls on all of them alike: the ratios, taken so in one process, hold
+better than the times.
 """
 
 from __future__ import annotations
@@ -42,24 +43,29 @@ FRAMES = [
 ]  # fmt: skip
 
 
-ROUNDS = 3  # each row's figures: the round with the lowest median (the quietest)
+BLOCK = 50  # states timed for one row before the next row's turn
 
 
-def _times(step, states) -> tuple[float, float]:
-    """Median and p99 [us] of ``step(k, q)`` over the states (one warm-up call), of the
-    quietest of :data:`ROUNDS` rounds (a shared machine's load comes and goes)."""
-    step(0, states[0])
-    best = (np.inf, np.inf)
-    for _ in range(ROUNDS):
-        times = []
-        for k, q in enumerate(states):
-            t0 = _clock()
-            step(k, q)
-            times.append(_clock() - t0)
-        p50 = statistics.median(times) / 1e3
-        if p50 < best[0]:
-            best = (p50, float(np.percentile(times, 99)) / 1e3)
-    return best
+def interleaved(rows: dict, block: int = BLOCK) -> dict[str, tuple[float, float]]:
+    """Median and p99 [us] of each row's ``step(k, state)`` over its states (one warm-up
+    call each), the rows timed in turn, ``block`` consecutive states at a time: a shared
+    machine's load, which comes and goes, falls on every row alike, and each row's caches
+    stay warm within its block. ``rows``: name -> (step, states)."""
+    times: dict[str, list[int]] = {name: [] for name in rows}
+    for step, states in rows.values():
+        step(0, states[0])
+    count = min(len(states) for _, states in rows.values())
+    for start in range(0, count, block):
+        for name, (step, states) in rows.items():
+            ts = times[name]
+            for k in range(start, min(start + block, count)):
+                t0 = _clock()
+                step(k, states[k])
+                ts.append(_clock() - t0)
+    return {
+        name: (statistics.median(ts) / 1e3, float(np.percentile(ts, 99)) / 1e3)
+        for name, ts in times.items()
+    }
 
 
 def _stack_step(task):
@@ -110,7 +116,7 @@ def _mink_step(task, right_track):
 
 def _scaling(states, steps: int) -> list[tuple[int, float, float]]:
     """One level of k position tasks (k = 1..8), each frame held 2 cm off where it is."""
-    rows = []
+    rows = {}
     base = _dual(False)
     for k in range(1, len(FRAMES) + 1):
         data = copy.deepcopy(base)
@@ -122,10 +128,8 @@ def _scaling(states, steps: int) -> list[tuple[int, float, float]]:
             })  # fmt: skip
         data["tasks"] = tasks
         data["law"]["mask"] = [1, 1, 1, 0, 0, 0]
-        task = load_task(data)
-        p50, p99 = _times(_stack_step(task), states[:steps])
-        rows.append((k, p50, p99))
-    return rows
+        rows[k] = (_stack_step(load_task(data)), states[:steps])
+    return [(k, *figures) for k, figures in interleaved(rows).items()]
 
 
 def main() -> None:
@@ -144,17 +148,17 @@ def main() -> None:
     single = load_task(one)
     single_states = [q[:6].copy() for q in states]
 
+    rows = {
+        "qpik QP, 1 task (one arm)": (_stack_step(single), single_states),
+        "qpik stack, 2 levels (2 frames, posture)": (_stack_step(stack), states),
+        "mink, 3 tasks (one weighted QP)": (_mink_step(stack, right), states),
+    }
+    figures = interleaved(rows)
+    first = figures["qpik QP, 1 task (one arm)"][0]
     print(f"| {steps} steps, two UR10s | median step [us] | p99 [us] | ratio |")
     print("|---|---|---|---|")
-    first, p99 = _times(_stack_step(single), single_states)
-    print(f"| qpik QP, 1 task (one arm) | {first:.1f} | {p99:.1f} | 1.00 |")
-    for name, step in (
-        ("qpik stack, 2 levels (2 frames, posture)", _stack_step(stack)),
-        ("mink, 3 tasks (one weighted QP)", _mink_step(stack, right)),
-    ):
-        p50, p99 = _times(step, states)
+    for name, (p50, p99) in figures.items():
         print(f"| {name} | {p50:.1f} | {p99:.1f} | {p50 / first:.2f} |")
-
     print()
     print("| position tasks in one level | median step [us] | p99 [us] |")
     print("|---|---|---|")
