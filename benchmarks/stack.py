@@ -22,7 +22,7 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-from stack_dual import interleaved
+from stack_dual import interleaved, print_table
 
 from qpik.config import read_task_dict
 from qpik.paths import data_dir
@@ -82,12 +82,7 @@ def main() -> None:
         timed[name] = (lambda k, st, c=controller: c.step(*st), states)
     mink_step = _mink_step(stack)
     timed["mink, 3 tasks (one weighted QP)"] = (lambda k, st: mink_step(*st), states)
-    figures = interleaved(timed)
-    first = figures["qpik QP, 1 task"][0]
-    print(f"| {steps} steps, Sawyer | median step [us] | p99 [us] | ratio |")
-    print("|---|---|---|---|")
-    for name, (p50, p99) in figures.items():
-        print(f"| {name} | {p50:.1f} | {p99:.1f} | {p50 / first:.2f} |")
+    print_table(f"{steps} steps, Sawyer", interleaved(timed))
 
 
 if __name__ == "__main__":

@@ -68,6 +68,16 @@ def interleaved(rows: dict, block: int = BLOCK) -> dict[str, tuple[float, float]
     }
 
 
+def print_table(title: str, figures: dict[str, tuple[float, float]]) -> None:
+    """A markdown table of the rows' median and p99 [us], with each median's ratio to the
+    first row's."""
+    first = next(iter(figures.values()))[0]
+    print(f"| {title} | median step [us] | p99 [us] | ratio |")
+    print("|---|---|---|---|")
+    for name, (p50, p99) in figures.items():
+        print(f"| {name} | {p50:.1f} | {p99:.1f} | {p50 / first:.2f} |")
+
+
 def _stack_step(task):
     c, ref = task.controller, task.reference
 
@@ -153,12 +163,7 @@ def main() -> None:
         "qpik stack, 2 levels (2 frames, posture)": (_stack_step(stack), states),
         "mink, 3 tasks (one weighted QP)": (_mink_step(stack, right), states),
     }
-    figures = interleaved(rows)
-    first = figures["qpik QP, 1 task (one arm)"][0]
-    print(f"| {steps} steps, two UR10s | median step [us] | p99 [us] | ratio |")
-    print("|---|---|---|---|")
-    for name, (p50, p99) in figures.items():
-        print(f"| {name} | {p50:.1f} | {p99:.1f} | {p50 / first:.2f} |")
+    print_table(f"{steps} steps, two UR10s", interleaved(rows))
     print()
     print("| position tasks in one level | median step [us] | p99 [us] |")
     print("|---|---|---|")

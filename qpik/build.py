@@ -5,7 +5,6 @@ filter and the start. The batch run (:mod:`qpik.task`) and the service
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +21,7 @@ from qpik.model.rotations import eul2quat
 from qpik.reference import Reference, seed_reference, waypoint_reference
 from qpik.resolvers import RESOLVERS, QPLimits, Resolver
 from qpik.run.controller import Controller
-from qpik.run.safety import SafetyFilter, SafetyParams
+from qpik.run.safety import SafetyFilter
 from qpik.run.start import check_start, solve_pose
 
 __all__ = [
@@ -84,13 +83,13 @@ def build_safety(cfg: TaskConfig, controller: Controller, dt: float) -> SafetyFi
     """The task's safety filter (None when every feature is off). Its collision check
     runs where the resolver does not already keep the pairs apart (a closed form, or a QP
     with ``collision.constraint: false``)."""
-    params = SafetyParams(**cfg.safety.model_dump())
+    params = cfg.safety  # (SafetyParams is the safety block's class)
     rows = None
     constrained = getattr(controller.resolver, "collision", None) is not None
     if params.collision and cfg.collision is not None and not constrained:
         rows = build_collision(cfg, controller.robot)
     if params.collision and rows is None:  # nothing for it to do
-        params = dataclasses.replace(params, collision=False)
+        params = params.model_copy(update={"collision": False})
     if not params.enabled:
         return None
     return SafetyFilter(controller.robot, params, dt, controller.law.rows, rows)
@@ -249,10 +248,9 @@ def build_resolver(cfg: TaskConfig, robot: Robot, dt: float, m: int = 6) -> Reso
 def build_limits(lim: Any, robot: Robot, field: str) -> QPLimits:
     """The :class:`~qpik.resolvers.QPLimits` of a limits block (``resolver.limits``, a
     stack's ``joint_limits`` constraint); ``field`` names it in errors."""
-    accel = lim.acceleration
-    if isinstance(accel, list):
-        accel = tuple(joint_vector(accel, robot, f"{field}.acceleration"))
-    return QPLimits(lim.position, lim.velocity, accel, lim.margin, lim.velocity_scale)
+    if isinstance(lim.acceleration, list):  # one per joint: as many as the robot has
+        joint_vector(lim.acceleration, robot, f"{field}.acceleration")
+    return QPLimits(**{name: getattr(lim, name) for name in QPLimits.model_fields})
 
 
 def joint_vector(values: list[float], robot: Robot, field: str) -> np.ndarray:

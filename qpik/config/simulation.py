@@ -100,6 +100,21 @@ class SafetyConfig(_Strict):
     collision: bool = False
     """Closed-form resolvers: slow down inside collision.detection_distance, halt at its minimum_distance."""
 
+    @classmethod
+    def servo_defaults(cls) -> SafetyConfig:
+        """Every feature on, with MoveIt Servo's defaults (``qpik run --safety``)."""
+        return cls(singularity=True, velocity="scale", joint_limit_margin=0.1, collision=True)
+
+    @property
+    def enabled(self) -> bool:
+        """Whether any feature runs."""
+        return (
+            self.singularity
+            or self.velocity != "off"
+            or self.joint_limit_margin is not None
+            or self.collision
+        )
+
     @model_validator(mode="after")
     def _thresholds(self) -> SafetyConfig:
         if self.lower_singularity_threshold >= self.hard_stop_singularity_threshold:

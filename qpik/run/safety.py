@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from qpik._jit import warm_up
+from qpik.config.simulation import SafetyConfig
 from qpik.errors import ConfigError
 from qpik.laws import Problem
 from qpik.model.robot import Robot
@@ -86,43 +87,10 @@ _STATUS: tuple[SafetyStatus, ...] = tuple(sorted(SafetyStatus, key=int))
 SAFETY_NAMES: dict[int, str] = {s.value: s.name.lower() for s in SafetyStatus}
 
 
-@dataclass(frozen=True)
-class SafetyParams:
-    """Which safety features run, with Servo's parameter names and defaults.
-
-    Attributes:
-        singularity: Slow down and halt near singularities.
-        lower_singularity_threshold: cond(J) where slowing starts (Servo: 17).
-        hard_stop_singularity_threshold: cond(J) where an approach halts (Servo: 30).
-        leaving_singularity_threshold_multiplier: Allowance leaving one (Servo: 2).
-        velocity: ``scale`` (direction kept), ``clip`` (per joint) or ``off``.
-        joint_limit_margin: [rad] slow down within it of a position limit, halt at the
-            limit; None: off (Servo's ``joint_limit_margins``: 0.1).
-        collision: Slow down near obstacles and halt at the minimum distance (needs the
-            task's collision block; the filter's ``collision`` rows).
-    """
-
-    singularity: bool = False
-    lower_singularity_threshold: float = 17.0
-    hard_stop_singularity_threshold: float = 30.0
-    leaving_singularity_threshold_multiplier: float = 2.0
-    velocity: str = "off"
-    joint_limit_margin: float | None = None
-    collision: bool = False
-
-    @classmethod
-    def servo_defaults(cls) -> SafetyParams:
-        """Every feature on, with MoveIt Servo's defaults (``qpik run --safety``)."""
-        return cls(singularity=True, velocity="scale", joint_limit_margin=0.1, collision=True)
-
-    @property
-    def enabled(self) -> bool:
-        return (
-            self.singularity
-            or self.velocity != "off"
-            or self.joint_limit_margin is not None
-            or self.collision
-        )
+#: Which safety features run, with Servo's parameter names and defaults: the ``safety:``
+#: block's own class (one definition for the task file and the Python API; its fields
+#: and their meaning: :class:`~qpik.config.SafetyConfig`).
+SafetyParams = SafetyConfig
 
 
 def singularity_scale(

@@ -12,11 +12,11 @@ time. Where acceleration bounds conflict with the position or velocity bounds, t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from qpik._jit import warm_up
+from qpik.config.control import LimitsConfig
 from qpik.errors import ConfigError
 from qpik.model.robot import Robot
 from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
@@ -24,24 +24,9 @@ from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
 __all__ = ["JointBox", "QPLimits"]
 
 
-@dataclass(frozen=True)
-class QPLimits:
-    """Which joint limits are hard QP bounds.
-
-    Attributes:
-        position: Position limits over the step.
-        velocity: The model's velocity limits.
-        acceleration: Acceleration limits [rad/s^2] (one value or one per joint) against
-            the previous command, or None.
-        margin: Distance kept from the position limits [rad].
-        velocity_scale: Fraction of the model's velocity limits to allow, in (0, 1].
-    """
-
-    position: bool = True
-    velocity: bool = True
-    acceleration: float | tuple[float, ...] | None = None
-    margin: float = 0.0  # [rad]
-    velocity_scale: float = 1.0
+#: Which joint limits are hard QP bounds: the ``resolver.limits`` block's own class (one
+#: definition for the task file and the Python API).
+QPLimits = LimitsConfig
 
 
 class JointBox:
