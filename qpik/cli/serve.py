@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 from pathlib import Path
 from typing import Annotated, Any
@@ -124,6 +125,11 @@ def serve(
     recording written; exit code 0."""
     if plant is not None and plant not in ("kinematic", "physics", "remote", "franka"):
         fail(f"--plant: kinematic, physics, remote or franka, got {plant!r}")
+    # The service renders nothing: no OpenGL for MuJoCo. Its default, GLFW, costs 0.2 s of
+    # import in each process and starts a `python -c` probe that reads a library path on
+    # its stdin; where this process ends early (a file it refuses), the probe read EOF and
+    # printed a traceback under the one-line error. A user's own MUJOCO_GL is kept.
+    os.environ.setdefault("MUJOCO_GL", "disable")
     from qpik.service.server.prestart import LoopStart
 
     early = LoopStart()  # its imports overlap this process's (killed if nothing starts)
