@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 import numpy as np
 
@@ -44,12 +44,19 @@ class Level:
             start += t.m
         self._parts: list = []  # per task: (task, A rows, b rows, scale or None: ones)
 
-    def bind(self, A: np.ndarray, b: np.ndarray) -> None:
-        """Write the level's rows into ``A`` (m x n) and ``b`` (m,) (views)."""
+    @property
+    def placements(self) -> list[tuple[Task, int, np.ndarray]]:
+        """Each task's first row in the level and its rows' scales ``sqrt(weight w_r)``."""
+        return [(t, rows.start, s) for t, (rows, s) in zip(self.tasks, self._slices, strict=True)]
+
+    def bind(self, A: np.ndarray, b: np.ndarray, elsewhere: Collection[Task] = ()) -> None:
+        """Write the level's rows into ``A`` (m x n) and ``b`` (m,) (views); the tasks
+        ``elsewhere`` have their rows written by another (the stack's compiled rows)."""
         self.A, self.b = A, b
         self._parts = [
             (task, A[rows], b[rows], None if np.all(scale == 1.0) else scale)
             for task, (rows, scale) in zip(self.tasks, self._slices, strict=True)
+            if task not in elsewhere
         ]
 
     def assemble(self, q: np.ndarray, sample: Sample) -> None:

@@ -68,10 +68,11 @@ from qpik.resolvers.qp.backends.daqp_c import (
 from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import advance, any_active, level_data, stack_setup
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
-from qpik.stack.constraints.base import intersect
+from qpik.stack.constraints.base import intersect, stack_rows_of
 from qpik.stack.diagnostics import StackDiagnostics
 from qpik.stack.level import LEVEL_STATUS, Level, check_stack
 from qpik.stack.tasks import Task
+from qpik.stack.tasks.compiled import CompiledRows
 
 __all__ = ["Level", "StackResolver"]
 
@@ -139,8 +140,12 @@ class StackResolver(StackDiagnostics):
         self._starts = starts.astype(np.int64)
         self._A = np.zeros((int(starts[-1]), n))  # every level's rows, stacked
         self._b = np.zeros(int(starts[-1]))
+        #: The frame and posture tasks' rows, in one compiled call (the others: their own).
+        self.compiled = CompiledRows.of_levels(robot, self.levels, starts, self._A, self._b)
+        done = self.compiled.tasks if self.compiled is not None else []
         for k, lv in enumerate(self.levels):
-            lv.bind(self._A[starts[k] : starts[k + 1]], self._b[starts[k] : starts[k + 1]])
+            span = slice(starts[k], starts[k + 1])
+            lv.bind(self._A[span], self._b[span], done)
         self._lam2 = np.array([lv.damping**2 for lv in self.levels])
         self._mats = np.zeros((3, L, n, n))  # per level: H, P_N, A^T A (the setup's)
         self._Hs, self._PN, self._M = self._mats
@@ -232,22 +237,10 @@ class StackResolver(StackDiagnostics):
             c.update(q, self._prev)
         if len(self.boxes) != 1:  # (one box: lb, ub are its own arrays, never empty)
             intersect(self.boxes, self.joint_limits, lb, ub)
-        if self.row_constraints:
-            self._rows()
-
-    def _rows(self) -> None:
-        """The row constraints of the step, stacked."""
-        p = 0
-        self._collision_rows = None
-        for c in self.row_constraints:
-            k = c.count
-            if k:
-                self._G[p : p + k] = c.G[:k]
-                self._h[p : p + k] = c.h[:k]
-                if isinstance(c, CollisionAvoidance):
-                    self._collision_rows = slice(p, p + k)
-                p += k
-        self._p = p
+        if self.row_constraints:  # stacked, the collision rows marked
+            self._p, self._collision_rows = stack_rows_of(
+                self.row_constraints, self._G, self._h, CollisionAvoidance
+            )
 
     # ----------------------------------------------------------------- solve
     def solve(self, q: np.ndarray, sample: Sample) -> np.ndarray:
@@ -255,6 +248,8 @@ class StackResolver(StackDiagnostics):
         run's path sample. Returns a buffer that the next call overwrites."""
         t0 = _clock()
         n = self.n
+        if self.compiled is not None:
+            self.compiled.run(q, sample)
         for level in self.levels:
             level.assemble(q, sample)
         count = self._setup()  # factorisations, the closed form, each level's QP data

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["Constraint", "intersect"]
+__all__ = ["Constraint", "intersect", "stack_rows_of"]
 
 
 class Constraint(abc.ABC):
@@ -60,3 +60,22 @@ def intersect(
         ub[empty] = fallback.ub[empty]
     else:
         lb[empty] = ub[empty] = 0.5 * (lb[empty] + ub[empty])
+
+
+def stack_rows_of(
+    constraints: list[Constraint], G: np.ndarray, h: np.ndarray, mark: type
+) -> tuple[int, slice | None]:
+    """The rows of the step's ``rows`` constraints stacked into ``G`` and ``h``; returns
+    their count and where the first constraint of type ``mark`` put its rows (None:
+    it holds none this step)."""
+    p = 0
+    marked = None
+    for c in constraints:
+        k = c.count
+        if k:
+            G[p : p + k] = c.G[:k]
+            h[p : p + k] = c.h[:k]
+            if marked is None and isinstance(c, mark):
+                marked = slice(p, p + k)
+            p += k
+    return p, marked

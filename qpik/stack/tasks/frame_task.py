@@ -93,12 +93,17 @@ class FrameTask(Task):
         """The run's step ``k``: a task on a track reads its sample ``k`` next."""
         self.k = k
 
-    def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
+    def goal(self, sample: Sample) -> Sample:
+        """The pose the rows track this step: the track's sample of the step, the fixed
+        target, or the run's path ``sample``."""
         if self.track is not None:
-            sample = self.track.sample(min(self.k, len(self.track) - 1))
-        elif self.target is not None:
-            sample = self.target
-        problem = self.law.problem(sample)
+            return self.track.sample(min(self.k, len(self.track) - 1))
+        if self.target is not None:
+            return self.target
+        return sample
+
+    def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
+        problem = self.law.problem(self.goal(sample))
         self.last_problem = problem
         rows = self._local
         if rows is None:

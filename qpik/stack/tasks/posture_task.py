@@ -60,6 +60,11 @@ class PostureTask(Task):
         self._v = np.zeros(self.m)
         self.error = np.zeros(self.m)  # [rad]
 
+    @property
+    def keep(self) -> np.ndarray:
+        """The joints the task drives (those of positive weight), indices."""
+        return self._keep
+
     def reset(self, q: np.ndarray) -> None:
         if self._given is None:
             self.target[:] = q

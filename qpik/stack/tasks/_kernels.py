@@ -1,0 +1,218 @@
+"""The frame and posture tasks' rows of one step, compiled: every such task of a stack in
+one call (see :class:`~qpik.stack.tasks.compiled.CompiledRows`, which packs the tables).
+
+A frame's geometric Jacobian is built from MuJoCo's joint axes and anchors of the last
+``mj_kinematics`` (``xaxis``, ``xanchor``): for a chain joint ``j`` that moves the frame,
+column ``j`` is ``[a_j x (p - o_j); a_j]`` for a hinge and ``[a_j; 0]`` for a slide, and
+zero otherwise (``p`` the frame's origin). That is the Jacobian ``mj_jacSite`` and
+``mj_jacBody`` compute from the dofs' motion vectors, to rounding. The errors and task
+velocities are the laws' own kernels (:func:`~qpik.laws._kernels.quaternion_task`, Eq.
+24-26, with ``K = 0`` for the open loop, Eq. 2; :func:`~qpik.laws._kernels.angle_axis_task`,
+Eq. 16-23).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from qpik._jit import kernel
+from qpik.laws._kernels import angle_axis_task, quaternion_task
+
+__all__ = [
+    "FRAME_BODY",
+    "FRAME_SITE",
+    "GOAL_OWN",
+    "GOAL_PATH",
+    "GOAL_TRACK",
+    "LAW_ANGLE_AXIS",
+    "LAW_QUATERNION",
+    "POSTURE",
+    "mat_to_quat",
+    "stack_rows",
+]
+
+#: Row kinds of the integer table: a site's or a body's pose, or a posture.
+FRAME_SITE, FRAME_BODY, POSTURE = 0, 1, 2
+#: The laws a frame row runs (the open loop is the quaternion law with K = 0).
+LAW_QUATERNION, LAW_ANGLE_AXIS = 0, 1
+#: Where a frame row's goal is: the run's path sample, its own float row, or a row of the
+#: packed tracks.
+GOAL_PATH, GOAL_OWN, GOAL_TRACK = 0, 1, 2
+#: Columns of the integer table: kind, MuJoCo id, law, first row in A, rows kept, whether
+#: they are kept in the frame's own axes, the goal's source and its track row, then the
+#: kept rows (6 slots), then per chain joint whether it moves the frame (frames) or the
+#: kept joints (postures).
+I_KIND, I_ID, I_LAW, I_ROW0, I_M, I_LOCAL, I_GOAL, I_TRACK, I_ROWS, I_CHAIN = (
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 14
+)  # fmt: skip
+#: Columns of a frame's float table: K's diagonal, each kept row's scale, the smallest
+#: |det L| (angle-axis), then its own goal: position, quaternion, twist (as a track row).
+F_K, F_SCALE, F_MIN_DET, F_GOAL = 0, 6, 12, 13
+G_P, G_Q, G_TWIST = 0, 3, 7
+FRAME_FLOATS = 26
+#: Columns of the value table: the task velocity (6), its kept rows (6), the error (7).
+V_V, V_KEPT, V_E = 0, 6, 12
+FRAME_VALUES = 19
+
+
+@kernel
+def mat_to_quat(R: np.ndarray, quat: np.ndarray) -> None:
+    """``quat = [w, x, y, z]`` of the row-major rotation ``R`` (9,): MuJoCo's
+    ``mju_mat2Quat`` step for step (the largest component first, then normalised), so the
+    laws see the quaternion the robot's ``quat()`` gives."""
+    if R[0] + R[4] + R[8] > 0.0:
+        quat[0] = 0.5 * math.sqrt(1.0 + R[0] + R[4] + R[8])
+        quat[1] = 0.25 * (R[7] - R[5]) / quat[0]
+        quat[2] = 0.25 * (R[2] - R[6]) / quat[0]
+        quat[3] = 0.25 * (R[3] - R[1]) / quat[0]
+    elif R[0] > R[4] and R[0] > R[8]:
+        quat[1] = 0.5 * math.sqrt(1.0 + R[0] - R[4] - R[8])
+        quat[0] = 0.25 * (R[7] - R[5]) / quat[1]
+        quat[2] = 0.25 * (R[1] + R[3]) / quat[1]
+        quat[3] = 0.25 * (R[2] + R[6]) / quat[1]
+    elif R[4] > R[8]:
+        quat[2] = 0.5 * math.sqrt(1.0 - R[0] + R[4] - R[8])
+        quat[0] = 0.25 * (R[2] - R[6]) / quat[2]
+        quat[1] = 0.25 * (R[1] + R[3]) / quat[2]
+        quat[3] = 0.25 * (R[5] + R[7]) / quat[2]
+    else:
+        quat[3] = 0.5 * math.sqrt(1.0 - R[0] - R[4] + R[8])
+        quat[0] = 0.25 * (R[3] - R[1]) / quat[3]
+        quat[1] = 0.25 * (R[2] + R[6]) / quat[3]
+        quat[2] = 0.25 * (R[5] + R[7]) / quat[3]
+    # mju_normalize4: the identity below mjMINVAL, a scaling only off a unit norm.
+    norm = math.sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3])
+    if norm < 1e-15:
+        quat[0], quat[1], quat[2], quat[3] = 1.0, 0.0, 0.0, 0.0
+    elif abs(norm - 1.0) > 1e-15:
+        inv = 1.0 / norm
+        for i in range(4):
+            quat[i] *= inv
+
+
+@kernel
+def stack_rows(
+    q: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    xpos: np.ndarray,
+    xmat: np.ndarray,
+    xanchor: np.ndarray,
+    xaxis: np.ndarray,
+    joints: np.ndarray,
+    path_p: np.ndarray,
+    path_q: np.ndarray,
+    path_twist: np.ndarray,
+    tracks: np.ndarray,
+    itab: np.ndarray,
+    ftab: np.ndarray,
+    jac: np.ndarray,
+    values: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+) -> int:
+    """Each table row's task rows at the robot's last update, into ``A`` and ``b``.
+
+    A frame row (Eq. 2, 16-26): its pose ``p, R`` (``site_xpos``/``site_xmat`` or
+    ``xpos``/``xmat`` at the row's id), its geometric Jacobian ``J`` (module docstring),
+    the law's error ``e`` and ``v = x_d' + K e``; the kept rows ``S (J, v)``, with ``S``
+    the row selection in world axes, or of ``blkdiag(R^T, R^T) (J, v)`` in the frame's own;
+    ``A = s S J``, ``b = s S v`` with the rows' scales ``s``. A posture row: ``J = I`` on
+    the kept joints, ``e = q_t - q``, ``v = K e``, scaled.
+
+    Args:
+        q: The joints (n,) [rad]. site_xpos, site_xmat, xpos, xmat, xanchor, xaxis:
+            MuJoCo's arrays of the last update. joints: (2, n) each chain joint's MuJoCo
+            id and whether it is a slide.
+        path_p, path_q, path_twist: The run's path sample of the step: position [m],
+            quaternion ``[w, x, y, z]``, twist ``[p_dot; omega]``. tracks: (N, 13) the
+            tasks' own paths, each row those three packed.
+        itab, ftab: One row per task (the column constants above; a posture's floats are
+            its gain [1/s], its n targets [rad] and its kept rows' scales).
+        jac: Output (2, T, 6, n): each frame's Jacobian ``J`` and its kept rows ``S J``.
+        values: Output (T, >= 19): ``v``, ``S v`` and ``e`` of a frame (see ``V_*``);
+            a posture's error ``q_t - q`` on its kept joints [rad].
+        A, b: The stack's rows and targets, written at each task's first row.
+
+    Returns:
+        -1, or the index of the first angle-axis row whose ``L`` is singular (its rows
+        are not written: the caller raises).
+    """
+    n = q.shape[0]
+    quat = np.empty(4)
+    for t in range(itab.shape[0]):
+        kind = itab[t, I_KIND]
+        row0 = itab[t, I_ROW0]
+        m = itab[t, I_M]
+        f = ftab[t]
+        if kind == POSTURE:
+            gain = f[0]
+            for r in range(m):
+                j = itab[t, I_CHAIN + r]
+                e = f[1 + j] - q[j]
+                values[t, r] = e
+                s = f[1 + n + r]
+                for c in range(n):
+                    A[row0 + r, c] = 0.0
+                A[row0 + r, j] = s
+                b[row0 + r] = s * (gain * e)
+            continue
+        oid = itab[t, I_ID]
+        if kind == FRAME_SITE:
+            p, R = site_xpos[oid], site_xmat[oid]
+        else:
+            p, R = xpos[oid], xmat[oid]
+        J = jac[0, t]
+        for c in range(n):
+            if itab[t, I_CHAIN + c] == 0:
+                for i in range(6):
+                    J[i, c] = 0.0
+                continue
+            a = xaxis[joints[0, c]]
+            if joints[1, c]:  # a slide
+                J[0, c], J[1, c], J[2, c] = a[0], a[1], a[2]
+                J[3, c] = J[4, c] = J[5, c] = 0.0
+                continue
+            o = xanchor[joints[0, c]]
+            d0, d1, d2 = p[0] - o[0], p[1] - o[1], p[2] - o[2]
+            J[0, c] = a[1] * d2 - a[2] * d1
+            J[1, c] = a[2] * d0 - a[0] * d2
+            J[2, c] = a[0] * d1 - a[1] * d0
+            J[3, c], J[4, c], J[5, c] = a[0], a[1], a[2]
+        val = values[t]
+        v, e = val[V_V : V_V + 6], val[V_E : V_E + 7]
+        k = f[F_K : F_K + 6]
+        source = itab[t, I_GOAL]
+        if source == GOAL_PATH:
+            p_d, q_d, twist = path_p, path_q, path_twist
+        else:
+            g = f[F_GOAL : F_GOAL + 13] if source == GOAL_OWN else tracks[itab[t, I_TRACK]]
+            p_d, q_d, twist = g[G_P : G_P + 3], g[G_Q : G_Q + 4], g[G_TWIST : G_TWIST + 6]
+        if itab[t, I_LAW] == LAW_ANGLE_AXIS:
+            if not angle_axis_task(p_d, p, q_d, R, k, twist, f[F_MIN_DET], e, v):
+                return t
+        else:
+            mat_to_quat(R, quat)
+            quaternion_task(p_d, p, q_d, quat, k, twist, e, v)
+        S = jac[1, t]
+        local = itab[t, I_LOCAL] == 1
+        for r in range(m):
+            i = itab[t, I_ROWS + r]
+            if local:  # row i of blkdiag(R^T, R^T) (J, v): R's column i mod 3
+                base = 3 * (i // 3)
+                ii = i % 3
+                r0, r1, r2 = R[ii], R[3 + ii], R[6 + ii]
+                for c in range(n):
+                    S[r, c] = r0 * J[base, c] + r1 * J[base + 1, c] + r2 * J[base + 2, c]
+                val[V_KEPT + r] = r0 * v[base] + r1 * v[base + 1] + r2 * v[base + 2]
+            else:
+                for c in range(n):
+                    S[r, c] = J[i, c]
+                val[V_KEPT + r] = v[i]
+            s = f[F_SCALE + r]
+            for c in range(n):
+                A[row0 + r, c] = s * S[r, c]
+            b[row0 + r] = s * val[V_KEPT + r]
+    return -1

@@ -1,0 +1,245 @@
+"""The rows of a stack's frame and posture tasks in one compiled call per step.
+
+A stack spends most of its step outside the solver, in each task's Python: a law's call,
+``mj_jacSite``, the rows copied and weighted into the level. :class:`CompiledRows` packs
+every task it can run, once, into two tables, and writes their rows straight into the
+stack's ``A`` and ``b`` with one call of :func:`~qpik.stack.tasks._kernels.stack_rows`:
+
+* a :class:`~qpik.stack.tasks.FrameTask` whose law is the quaternion (Eq. 24-26), the open
+  loop (Eq. 2) or the angle-axis law (Eq. 16-23), on world rows with the law's mask or on
+  the frame's own axes (``mask_axes: local``);
+* a :class:`~qpik.stack.tasks.PostureTask`.
+
+The other tasks (Euler law, relative frames, look-at, objectives) keep their own
+:meth:`~qpik.stack.tasks.Task.rows`. A robot with mimic joints, or a joint that is not a
+hinge or a slide, runs every task in Python. The figures are the Python tasks' to
+rounding (``tests/stack/tasks/test_compiled.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from qpik._jit import warm_up
+from qpik.errors import SingularConfiguration
+from qpik.laws.base import Problem
+from qpik.model.frames import Frame
+from qpik.model.robot import Robot
+from qpik.reference import Sample
+from qpik.stack.tasks._kernels import (
+    F_GOAL,
+    F_K,
+    F_MIN_DET,
+    F_SCALE,
+    FRAME_BODY,
+    FRAME_FLOATS,
+    FRAME_SITE,
+    FRAME_VALUES,
+    G_P,
+    G_Q,
+    G_TWIST,
+    GOAL_OWN,
+    GOAL_PATH,
+    GOAL_TRACK,
+    I_CHAIN,
+    I_GOAL,
+    I_ID,
+    I_KIND,
+    I_LAW,
+    I_LOCAL,
+    I_M,
+    I_ROW0,
+    I_ROWS,
+    I_TRACK,
+    LAW_ANGLE_AXIS,
+    LAW_QUATERNION,
+    POSTURE,
+    V_E,
+    V_KEPT,
+    V_V,
+    stack_rows,
+)
+from qpik.stack.tasks.base import Task
+from qpik.stack.tasks.frame_task import FrameTask
+from qpik.stack.tasks.posture_task import PostureTask
+
+if TYPE_CHECKING:
+    from qpik.stack.level import Level
+
+__all__ = ["CompiledRows", "compilable"]
+
+_LAWS = {"quaternion": LAW_QUATERNION, "open_loop": LAW_QUATERNION, "angle_axis": LAW_ANGLE_AXIS}
+_HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+
+
+def _compilable_robot(robot: Robot) -> bool:
+    types = robot.model.jnt_type[robot.joint_ids]
+    return not robot.mimics and bool(np.all((types == _HINGE) | (types == _SLIDE)))
+
+
+def compilable(task: Task, robot: Robot) -> bool:
+    """Whether :class:`CompiledRows` runs ``task``'s rows (else its own ``rows``)."""
+    if not _compilable_robot(robot):
+        return False
+    if type(task) is PostureTask or (isinstance(task, PostureTask) and _same_rows(task)):
+        return True
+    if not isinstance(task, FrameTask) or type(task).rows is not FrameTask.rows:
+        return False
+    frame = task.frame
+    return task.law.name in _LAWS and (frame is robot or getattr(frame, "robot", None) is robot)
+
+
+def _same_rows(task: PostureTask) -> bool:
+    return type(task).rows is PostureTask.rows
+
+
+class CompiledRows:
+    """The rows of ``tasks`` into ``A`` and ``b``, one compiled call a step.
+
+    Args:
+        robot: The robot the tasks' frames are on.
+        tasks: ``(task, first row in A, per-row scales)`` of each task to run (each one
+            :func:`compilable`): the scales ``sqrt(weight w_r)`` of the level.
+        A, b: The stack's rows (M x n) and targets (M,), written in place.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        tasks: Sequence[tuple[Task, int, np.ndarray]],
+        A: np.ndarray,
+        b: np.ndarray,
+    ) -> None:
+        n = robot.n
+        self.robot, self.A, self.b = robot, A, b
+        T = len(tasks)
+        self.tasks = [t for t, _, _ in tasks]
+        self.itab = np.zeros((T, I_CHAIN + n), dtype=np.int64)
+        self.ftab = np.zeros((T, max(FRAME_FLOATS, 1 + 2 * n)))
+        self.jac = np.zeros((2, T, 6, n))
+        self.values = np.zeros((T, max(FRAME_VALUES, n)))
+        m = robot.model
+        self.joints = np.zeros((2, n), dtype=np.int64)
+        self.joints[0] = robot.joint_ids
+        self.joints[1] = m.jnt_type[robot.joint_ids] == _SLIDE
+        #: (table row, task, its problem) of each frame task; (row, task) of each posture.
+        self._frames: list[tuple[int, FrameTask, Problem]] = []
+        self._postures: list[tuple[int, PostureTask]] = []
+        d = robot.data
+        self._mj = (d.site_xpos, d.site_xmat, d.xpos, d.xmat, d.xanchor, d.xaxis)
+        tracks = [t.track for t, _, _ in tasks if isinstance(t, FrameTask) and t.track]
+        #: Every frame task's own path, packed (position, quaternion, twist a row).
+        self.tracks = np.zeros((max(1, sum(len(r) for r in tracks)), 13))
+        self._tracked: list[tuple[int, FrameTask, int, int]] = []  # (row, task, first, last)
+        start = 0
+        for t, (task, row0, scale) in enumerate(tasks):
+            it, f = self.itab[t], self.ftab[t]
+            it[I_ROW0], it[I_M] = row0, task.m
+            if isinstance(task, PostureTask):
+                it[I_KIND] = POSTURE
+                it[I_CHAIN : I_CHAIN + task.m] = task.keep
+                f[0] = task.gain
+                f[1 + n : 1 + n + task.m] = scale
+                task.error = self.values[t, : task.m]  # (the task reads its norms there)
+                self._postures.append((t, task))
+                continue
+            assert isinstance(task, FrameTask)
+            self._frames.append((t, task, self._frame(t, task, robot, scale)))
+            if task.track is not None:
+                r = task.track
+                rows = self.tracks[start : start + len(r)]
+                rows[:, G_P : G_P + 3], rows[:, G_Q : G_Q + 4] = r.position, r.quat
+                rows[:, G_TWIST : G_TWIST + 6] = r.twist
+                it[I_GOAL] = GOAL_TRACK
+                self._tracked.append((t, task, start, start + len(r) - 1))
+                start += len(r)
+        #: The frame tasks whose goal is not a track (the path sample, or their target).
+        self._untracked = [(t, task) for t, task, _ in self._frames if task.track is None]
+        z = np.zeros(n)
+        warm_up(stack_rows, z, *self._mj, self.joints, z[:3], z[:4], z[:6], self.tracks,
+                self.itab, self.ftab, self.jac, self.values, A, b)  # fmt: skip
+
+    @classmethod
+    def of_levels(
+        cls, robot: Robot, levels: Sequence[Level], starts: np.ndarray, A: np.ndarray,
+        b: np.ndarray,
+    ) -> CompiledRows | None:  # fmt: skip
+        """The compiled rows of the levels' :func:`compilable` tasks (None: none is), the
+        rows of level ``k`` starting at row ``starts[k]`` of ``A``."""
+        tasks = [
+            (t, int(starts[k]) + row0, scale)
+            for k, level in enumerate(levels)
+            for t, row0, scale in level.placements
+            if compilable(t, robot)
+        ]
+        return cls(robot, tasks, A, b) if tasks else None
+
+    def _frame(self, t: int, task: FrameTask, robot: Robot, scale: np.ndarray) -> Problem:
+        """Table row ``t`` of a frame task; the problem (views) its step leaves."""
+        it, f = self.itab[t], self.ftab[t]
+        frame, law, m = task.frame, task.law, robot.model
+        if isinstance(frame, Frame):
+            it[I_KIND] = FRAME_SITE if frame.kind == "site" else FRAME_BODY
+            it[I_ID] = frame.id
+            body = m.site_bodyid[frame.id] if frame.kind == "site" else frame.id
+        else:
+            it[I_KIND], it[I_ID] = FRAME_SITE, robot.site_id
+            body = m.site_bodyid[robot.site_id]
+        it[I_LAW] = _LAWS[law.name]
+        ancestors = set()
+        while body > 0:
+            ancestors.add(int(body))
+            body = int(m.body_parentid[body])
+        for c, j in enumerate(robot.joint_ids):
+            it[I_CHAIN + c] = int(m.jnt_bodyid[j]) in ancestors
+        local = task.local_mask
+        rows = local if local is not None else law.rows
+        rows = np.arange(6) if rows is None else rows
+        it[I_LOCAL] = local is not None
+        it[I_ROWS : I_ROWS + len(rows)] = rows
+        f[F_K : F_K + 6] = law._k
+        f[F_SCALE : F_SCALE + len(rows)] = scale
+        f[F_MIN_DET] = getattr(law, "min_det_l", 0.0)
+        J, kept, val = self.jac[0, t], self.jac[1, t], self.values[t]
+        e = val[V_E : V_E + 6]
+        if law.rows is not None:  # the law's masked problem: its rows, the full error
+            return Problem(kept[: len(rows)], val[V_KEPT : V_KEPT + len(rows)], e)
+        return Problem(J, val[V_V : V_V + 6], e)
+
+    def run(self, q: np.ndarray, sample: Sample) -> None:
+        """The tasks' rows at ``q`` (the robot updated there) for the run's path
+        ``sample``, into ``A`` and ``b``.
+
+        Raises:
+            SingularConfiguration: An angle-axis task's L is singular (Eq. 18).
+        """
+        f, it = self.ftab, self.itab
+        for t, task in self._untracked:  # (a service may move the path to another task)
+            target = task.target
+            if target is None:
+                it[t, I_GOAL] = GOAL_PATH
+                continue
+            it[t, I_GOAL] = GOAL_OWN
+            g = f[t, F_GOAL : F_GOAL + 13]
+            g[G_P : G_P + 3], g[G_Q : G_Q + 4], g[G_TWIST : G_TWIST + 6] = (
+                target.position, target.quat, target.twist
+            )  # fmt: skip
+        for t, task, first, last in self._tracked:
+            it[t, I_TRACK] = min(first + task.k, last)
+        n = self.robot.n
+        for t, posture in self._postures:
+            f[t, 1 : 1 + n] = posture.target
+        bad = stack_rows(q, *self._mj, self.joints, sample.position, sample.quat, sample.twist,
+                         self.tracks, it, f, self.jac, self.values, self.A, self.b)  # fmt: skip
+        if bad >= 0:
+            raise SingularConfiguration(
+                f"task {self.tasks[bad].name!r}, law 'angle_axis': L matrix (Eq. 18) is "
+                "singular, the orientation error is 90 degrees or more; start closer to the "
+                "reference or use law 'quaternion'"
+            )
+        for _t, task, problem in self._frames:
+            task.last_problem = problem
