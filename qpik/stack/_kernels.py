@@ -329,9 +329,9 @@ def level_data(
 @kernel
 def advance(x: np.ndarray, step: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
     """``x <- clip(x + step, lb, ub)`` (the solver's last ~1e-10 into the box); False, and
-    ``x`` untouched, where ``step`` is not finite."""
+    ``x`` untouched, where ``x + step`` is not finite (so ``x`` stays finite)."""
     for i in range(len(x)):
-        if not np.isfinite(step[i]):
+        if not np.isfinite(x[i] + step[i]):
             return False
     for i in range(len(x)):
         value = x[i] + step[i]

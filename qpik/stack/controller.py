@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
-from qpik.errors import InvalidArgument, NonFiniteCommand
+from qpik.errors import InvalidArgument
 from qpik.laws import Problem
 from qpik.model.frames import Frame
 from qpik.model.robot import Robot
@@ -149,12 +148,7 @@ class StackController:
         qd = self.resolver.solve(q, sample)
         self.solve_ns = _clock() - t0
         self.last_problem = self.path_task.last_problem
-        if not math.isfinite(qd @ qd):
-            raise NonFiniteCommand(
-                "the task stack produced a non-finite joint velocity (singular Jacobian or "
-                "non-finite reference)"
-            )
-        return qd
+        return qd  # (finite: the resolver raises NonFiniteCommand before any other)
 
     def __repr__(self) -> str:
         return f"StackController({self.resolver!r})"

@@ -59,6 +59,11 @@ class Level:
             if task not in elsewhere
         ]
 
+    @property
+    def assembles(self) -> bool:
+        """Whether :meth:`assemble` has rows to write (a task not compiled elsewhere)."""
+        return bool(self._parts)
+
     def assemble(self, q: np.ndarray, sample: Sample) -> None:
         """Each task's rows at ``q``, weighted, into :attr:`A` and :attr:`b`."""
         for task, A, b, scale in self._parts:

@@ -46,6 +46,7 @@ levels above (status ``limited``). Never NaN.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -57,20 +58,15 @@ from qpik.errors import ConfigError, ControlError, NonFiniteCommand
 from qpik.model.robot import Robot
 from qpik.reference import Sample
 from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
-from qpik.resolvers.qp.backends.daqp_c import (
-    UPDATE_BOUNDS,
-    UPDATE_COST_LINEAR,
-    UPDATE_HESSIAN,
-    UPDATE_M,
-    DaqpCBackend,
-    Workspace,
-)
+from qpik.resolvers.qp.backends.daqp_c import DaqpCBackend
 from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import advance, any_active, level_data, stack_setup
+from qpik.stack._levels import NON_FINITE, solve_levels
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
 from qpik.stack.constraints.base import intersect, stack_rows_of
 from qpik.stack.diagnostics import StackDiagnostics
 from qpik.stack.level import LEVEL_STATUS, Level, check_stack
+from qpik.stack.spaces import LevelSpaces
 from qpik.stack.tasks import Task
 from qpik.stack.tasks.compiled import CompiledRows
 
@@ -80,9 +76,6 @@ _clock = time.perf_counter_ns
 
 
 _OK, _LIMITED, _IDLE, _FAILED, _CLOSED_FORM = (LEVEL_STATUS.index(s) for s in LEVEL_STATUS)
-# What changes at each level's solve: everything (with its locked rows: their A too).
-_MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
-_MASK_LOCKED = _MASK | UPDATE_M
 
 
 class StackResolver(StackDiagnostics):
@@ -146,6 +139,7 @@ class StackResolver(StackDiagnostics):
         for k, lv in enumerate(self.levels):
             span = slice(starts[k], starts[k + 1])
             lv.bind(self._A[span], self._b[span], done)
+        self._assembled = [lv for lv in self.levels if lv.assembles]
         self._lam2 = np.array([lv.damping**2 for lv in self.levels])
         self._mats = np.zeros((3, L, n, n))  # per level: H, P_N, A^T A (the setup's)
         self._Hs, self._PN, self._M = self._mats
@@ -194,10 +188,11 @@ class StackResolver(StackDiagnostics):
         self._bounds = np.zeros((2, n))  # a level's box on its step d: [lb - x; ub - x]
         self._lbd, self._ubd = self._bounds[0], self._bounds[1]
         self._Hq = np.zeros((n, n))  # a level's Hessian, as given to the solver
-        # DAQP's C path: one workspace per count of locked rows, written in place by
-        # level_data (no row constraints this step); else the backend's solve.
-        self._direct = isinstance(self.backend, DaqpCBackend)
-        self._spaces: dict[int, tuple[Workspace, np.ndarray, np.ndarray]] = {}
+        # DAQP's C path: every level in one compiled call (no row constraints this step),
+        # with a workspace per count of locked rows; else the backend's solve.
+        self._levels: LevelSpaces | None = None
+        if isinstance(self.backend, DaqpCBackend):
+            self._levels = LevelSpaces(self.backend, n)
         self._E = np.zeros((n, n))
         self._zeros = np.zeros(n)
         self._x = np.zeros(n)
@@ -217,6 +212,8 @@ class StackResolver(StackDiagnostics):
         self.last_closed_form = self._cf
         # Compile (or load) the kernels now, not in the first control step.
         self._setup()
+        if self._levels is not None:  # (no rows yet: every level idle)
+            self._solve_levels(self._levels)
         warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
         warm_up(advance, self._x, self._zeros, self.lb, self.ub)
         n0 = self._E[:0]
@@ -250,46 +247,30 @@ class StackResolver(StackDiagnostics):
         n = self.n
         if self.compiled is not None:
             self.compiled.run(q, sample)
-        for level in self.levels:
+        for level in self._assembled:
             level.assemble(q, sample)
-        count = self._setup()  # factorisations, the closed form, each level's QP data
-        if count < 0:  # a row is not finite: name the task
-            bad = next(name for lv in self.levels if (name := lv.non_finite()) is not None)
-            raise NonFiniteCommand(
-                f"task {bad!r} has non-finite rows (a NaN or infinite target, "
-                "or non-finite joints): no command"
-            )
         if self.qp:
             self._constraints(q)
-        x = self._x
-        x[:] = 0.0
-        self._solved = True
         self.failed_levels = 0
-        status = self.level_status
-        status[:] = _IDLE if self.qp else _CLOSED_FORM
-        for k in range(count if self.qp else 0):
-            if not self._ranks[k]:
-                continue
-            locked = int(self._locked[k])
-            step, active = self._level_qp(k, self._Hs[k], locked)
-            if step is not None and self._nulls[k] and active:
-                H = self._H
-                np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
-                np.subtract(self._Hs[k], H, out=H)
-                step, active = self._level_qp(k, H, locked)
-            if step is None or not advance(x, step, self.lb, self.ub):
-                if k == 0:
-                    self._solved = False
-                else:
-                    self.failed_levels = count - k
-                status[k:count] = _FAILED
-                break
-            status[k] = _LIMITED if active else _OK
+        if self._levels is not None and not self._p:  # every level in one compiled call
+            failed = self._solve_levels(self._levels)
+            if failed == NON_FINITE:
+                self._non_finite()
+            self._solved = failed != 0
+            if failed > 0:
+                self.failed_levels = int(np.count_nonzero(self.level_status == _FAILED))
+        else:
+            count = self._setup()  # factorisations, the closed form, each level's QP data
+            if count < 0:
+                self._non_finite()
+            self._loop(count)
         qd = self._qd
         if not self.qp:
             qd[:] = self._cf
+            if not math.isfinite(qd @ qd):  # (a QP's x is finite: advance keeps it so)
+                raise NonFiniteCommand("the task stack's closed form is not finite: no command")
         elif self._solved:
-            qd[:] = x
+            qd[:] = self._x
         else:
             self._failure()
         self.solve_ns = _clock() - t0
@@ -298,6 +279,49 @@ class StackResolver(StackDiagnostics):
                 self._prev = np.empty(n)
             self._prev[:] = qd
         return qd
+
+    def _solve_levels(self, spaces: LevelSpaces) -> int:
+        """:func:`~qpik.stack._levels.solve_levels` on the step's rows and box."""
+        return solve_levels(
+            self._A, self._b, self._starts, self._lam2, self.null_weight, self.rcond,
+            self._P0, self.n - self._nfrozen, self._E, self._nfrozen, self._cf, self._mats,
+            self._g, self._counts, self._x, self.lb, self.ub, self._free, self.active_tol,
+            self.null_weight_active, spaces.spaces, spaces.addresses, self.level_status,
+        )  # fmt: skip
+
+    def _non_finite(self) -> None:
+        """A row is not finite: name the task."""
+        bad = next(name for lv in self.levels if (name := lv.non_finite()) is not None)
+        raise NonFiniteCommand(
+            f"task {bad!r} has non-finite rows (a NaN or infinite target, "
+            "or non-finite joints): no command"
+        )
+
+    def _loop(self, count: int) -> None:
+        """The levels' QPs one by one through the backend (row constraints this step, or
+        a solver other than DAQP's C path); none for a closed form."""
+        x = self._x
+        x[:] = 0.0
+        self._solved = True
+        status = self.level_status
+        status[:] = _IDLE if self.qp else _CLOSED_FORM
+        for k in range(count if self.qp else 0):
+            if not self._ranks[k]:
+                continue
+            step, active = self._level_qp(k, self._Hs[k], int(self._locked[k]))
+            if step is not None and self._nulls[k] and active:
+                H = self._H
+                np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
+                np.subtract(self._Hs[k], H, out=H)
+                step, active = self._level_qp(k, H, int(self._locked[k]))
+            if step is None or not advance(x, step, self.lb, self.ub):
+                if k == 0:
+                    self._solved = False
+                else:
+                    self.failed_levels = count - k
+                status[k:count] = _FAILED
+                break
+            status[k] = _LIMITED if active else _OK
 
     def _setup(self) -> int:
         """:func:`~qpik.stack._kernels.stack_setup` on the step's rows; the levels set up."""
@@ -322,17 +346,6 @@ class StackResolver(StackDiagnostics):
         """The step d of level k's QP with Hessian ``H`` (module docstring; its data from
         the setup kernel), or None; and whether ``x + d`` lies on a bound or a row."""
         x = self._x
-        if self._direct and not self._p:
-            w, lbd, ubd = self._spaces.get(locked) or self._space(locked)
-            level_data(
-                H, self._M[k], self._g[k], x, self.lb, self.ub, self._E, locked,
-                w.H, w.f, w.bounds, w.A,
-            )  # fmt: skip
-            if not w.solve(_MASK_LOCKED if locked else _MASK):
-                return None, False
-            step = w.x
-            return step, any_active(step, lbd, ubd, self._free, self.active_tol)
-        lbd, ubd = self._lbd, self._ubd
         level_data(
             H, self._M[k], self._g[k], x, self.lb, self.ub, self._E, 0,
             self._Hq, self._c, self._bounds, self._E,
@@ -345,19 +358,10 @@ class StackResolver(StackDiagnostics):
             G = self._G[: self._p]
             h = np.maximum(self._h[: self._p] - G @ x, 0.0)
         assert self.backend is not None
-        sol = self.backend.solve(self._Hq, self._c, Aeq, beq, lbd, ubd, True, G, h)
+        sol = self.backend.solve(self._Hq, self._c, Aeq, beq, self._lbd, self._ubd, True, G, h)
         if sol is None:
             return None, False
         return sol, self._any_active(sol)
-
-    def _space(self, locked: int) -> tuple[Workspace, np.ndarray, np.ndarray]:
-        """The DAQP workspace of the levels with ``locked`` equality rows, and the views of
-        its box."""
-        assert isinstance(self.backend, DaqpCBackend)
-        w = self.backend.workspace(self.n, locked)
-        space = (w, w.bounds[0, : self.n], w.bounds[1, : self.n])
-        self._spaces[locked] = space
-        return space
 
     def _any_active(self, step: np.ndarray) -> bool:
         """Whether ``x + step`` lies on a bound (not a frozen joint's) or a row."""

@@ -138,11 +138,31 @@ class Workspace:
     def use(self, name: str, array: np.ndarray) -> None:
         """Point the problem's ``H``, ``f``, ``A``, ``blower`` or ``bupper`` at the caller's
         C-contiguous float64 ``array`` (kept alive here), so that later solves read it in
-        place (the bounds: the ``n`` simple bounds, then the ``m`` equality rows)."""
+        place (the bounds: the ``n`` simple bounds, then the ``m`` equality rows); or the
+        result's ``x`` or ``lam``, which DAQP then writes there."""
         if array.dtype != np.float64 or not array.flags.c_contiguous:
             raise ValueError(f"DAQP workspace: {name} must be C-contiguous float64")
         self._keep[name] = array
+        if name in ("x", "lam"):  # the result's: DAQP writes them there
+            setattr(self._result, name, _address(array))
+            setattr(self, name, array)
+            return
         setattr(self._problem, name, _address(array))
+
+    def addresses(self) -> np.ndarray:
+        """``[daqp_update_ldp, daqp_solve, workspace, problem, result, its exit flag]``:
+        the addresses a compiled caller passes to
+        :func:`~qpik.resolvers.qp.backends._daqp_call.daqp_solve_at` (int64). The
+        workspace must be set up (one :meth:`solve`) first."""
+        if not self._ready:
+            raise RuntimeError("DAQP workspace: solve once before taking its addresses")
+        fn = [ctypes.cast(f, ctypes.c_void_p).value for f in (self._update, self._solve)]
+        result = ctypes.addressof(self._result)
+        return np.array(
+            [*fn, ctypes.addressof(self._work), ctypes.addressof(self._problem), result,
+             result + _Result.exitflag.offset],
+            dtype=np.int64,
+        )  # fmt: skip
 
     def solve(self, mask: int) -> bool:
         """Refresh DAQP's internal problem for the data in ``mask`` and solve it.

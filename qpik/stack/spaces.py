@@ -1,0 +1,68 @@
+"""The DAQP workspaces of the stack's levels, packed for the compiled level loop.
+
+A level's QP has ``n`` variables and as many equality rows as the levels above locked
+(``r``, from 0 to ``n``): one DAQP workspace per ``r``, each problem pointed at its row
+of one array (``spaces[r]``: ``H`` (n x n), ``f`` (n), the locked rows ``A`` (r of n x n),
+the bounds ``[lower; upper]`` (2 x 2n: the n simple bounds, then the r rows' zeros), the
+step ``x`` (n), the multipliers (2n)), and the addresses of each workspace's C objects in
+another (``addresses[r]``), so that :func:`~qpik.stack._levels.solve_levels` solves every
+level in one call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qpik.resolvers.qp.backends.daqp_c import (
+    UPDATE_BOUNDS,
+    UPDATE_COST_LINEAR,
+    UPDATE_HESSIAN,
+    UPDATE_M,
+    DaqpCBackend,
+    Workspace,
+)
+
+__all__ = ["LevelSpaces"]
+
+
+def space_size(n: int) -> int:
+    """Floats of one workspace's row (the module docstring's layout)."""
+    return 2 * n * n + 8 * n
+
+
+class LevelSpaces:
+    """One DAQP workspace per count of locked rows ``r = 0..n``, set up at construction.
+
+    Args:
+        backend: The stack's DAQP C backend. n: Variables (the robot's joints).
+    """
+
+    def __init__(self, backend: DaqpCBackend, n: int) -> None:
+        self.n = n
+        nn = n * n
+        self.spaces = np.zeros((n + 1, space_size(n)))
+        self.addresses = np.zeros((n + 1, 6), dtype=np.int64)
+        self._workspaces: list[Workspace] = []  # (kept alive: the addresses point into them)
+        for r in range(n + 1):
+            row = self.spaces[r]
+            H = row[:nn].reshape(n, n)
+            f = row[nn : nn + n]
+            A = row[nn + n : 2 * nn + n].reshape(n, n)
+            bounds = row[2 * nn + n : 2 * nn + 5 * n].reshape(2, 2 * n)
+            x = row[2 * nn + 5 * n : 2 * nn + 6 * n]
+            lam = row[2 * nn + 6 * n : 2 * nn + 8 * n]
+            w = backend.workspace(n, r)
+            # A first problem to set DAQP up on: identity Hessian, the locked rows unit
+            # rows, a box of +-1 (each solve then brings all of its own data).
+            H[:] = np.eye(n)
+            A[:r] = np.eye(n)[:r]
+            bounds[0, :n], bounds[1, :n] = -1.0, 1.0
+            for name, array in (("H", H), ("f", f), ("blower", bounds[0]),
+                                ("bupper", bounds[1]), ("x", x), ("lam", lam[: n + r])):  # fmt: skip
+                w.use(name, array)
+            if r:
+                w.use("A", A[:r])
+            if not w.solve(UPDATE_HESSIAN | UPDATE_M | UPDATE_COST_LINEAR | UPDATE_BOUNDS):
+                raise RuntimeError(f"DAQP: the workspace of {r} locked rows did not set up")
+            self.addresses[r] = w.addresses()
+            self._workspaces.append(w)
