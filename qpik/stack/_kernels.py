@@ -111,6 +111,20 @@ def _atb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 @kernel
+def _atb_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """``out = A^T B`` (no allocation)."""
+    m, p = A.shape
+    q = B.shape[1]
+    out[:] = 0.0
+    for k in range(m):
+        for i in range(p):
+            a = A[k, i]
+            if a != 0.0:
+                for j in range(q):
+                    out[i, j] += a * B[k, j]
+
+
+@kernel
 def _atv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``A^T v``."""
     m, p = A.shape
@@ -131,6 +145,9 @@ if not JIT_ENABLED:  # pure-Python mode: numpy's products (the loops are for num
 
     def _atv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
         return A.T @ v
+
+    def _atb_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+        out[:] = A.T @ B
 
     def _cholesky(G: np.ndarray, L: np.ndarray) -> bool:
         try:
@@ -207,6 +224,8 @@ def stack_setup(
                 return -1
     levels = len(starts) - 1
     P = P0.copy()
+    EtE = np.empty((n, n))  # E^T E of the rows locked so far
+    PRs = np.empty((n, n))  # a level's P_R, where it is not P
     f = free0
     nl = locked0
     for k in range(levels):
@@ -217,11 +236,19 @@ def stack_setup(
         bk = b[starts[k] : starts[k + 1]]
         m = Ak.shape[0]
         B = Ak.copy() if f == n else _abt(Ak, P)  # A_k P (P symmetric; I when all free)
-        norm2 = np.sum(Ak * Ak)
+        norm2 = 0.0
+        res = bk.copy()  # b_k - A_k cf
+        for i in range(m):
+            t = 0.0
+            for j in range(n):
+                a = Ak[i, j]
+                norm2 += a * a
+                t += a * cf[j]
+            res[i] -= t
         floor2 = FAST_SIGMA * FAST_SIGMA * norm2
-        EtE = _atb(E[:nl], E[:nl])
-        res = bk - Ak @ cf
-        Mk = _atb(Ak, Ak)
+        _atb_into(E[:nl], E[:nl], EtE)
+        Mk = M[k]
+        _atb_into(Ak, Ak, Mk)
         r = -1
         PR = P  # (set below on every path)
         if m < f:
@@ -234,7 +261,8 @@ def stack_setup(
                 L2 = np.zeros((m, m))
                 _cholesky(_abt(Rt, Rt), L2)  # ... to the last bits: once more (CholeskyQR2)
                 _forward(L2, Rt)
-                PR = _atb(Rt, Rt)
+                PR = PRs
+                _atb_into(Rt, Rt, PR)
                 if lam2[k] > 0.0:
                     for i in range(m):
                         G[i, i] += lam2[k]
@@ -248,7 +276,7 @@ def stack_setup(
             L = np.zeros((n, n))
             if _well_conditioned(K, L, floor2):
                 r = f
-                PR = P.copy()
+                PR = P
                 if lam2[k] > 0.0:  # (the E^T E block's scale leaves y in range(P) alone)
                     K += lam2[k] * P
                     _cholesky(K, L)
@@ -263,7 +291,8 @@ def stack_setup(
                 if s > tol and r < f:
                     r += 1
             Rt = np.ascontiguousarray(Vt[:r])
-            PR = _atb(Rt, Rt)
+            PR = PRs
+            _atb_into(Rt, Rt, PR)
             if r > 0:
                 y = _atv(U[:, :r], res)
                 for i in range(r):
@@ -272,11 +301,16 @@ def stack_setup(
             E[nl : nl + r] = Rt
         ranks[k] = r
         nulls[k] = f - r
-        M[k] = Mk
-        g[k] = _atv(Ak, bk)
-        Pn = P - PR
-        PN[k] = Pn
-        H[k] = Mk + lam2[k] * PR + mu * Pn + EtE
+        gk, Pn, Hk, lam = g[k], PN[k], H[k], lam2[k]
+        gk[:] = 0.0
+        for i in range(m):
+            for j in range(n):
+                gk[j] += Ak[i, j] * bk[i]
+        for i in range(n):
+            for j in range(n):
+                pn = P[i, j] - PR[i, j]
+                Pn[i, j] = pn
+                Hk[i, j] = Mk[i, j] + lam * PR[i, j] + mu * pn + EtE[i, j]
         nl += r  # (the m > f path writes no rows: no free direction is left after it)
         f -= r
         P = Pn

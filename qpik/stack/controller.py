@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from qpik.errors import InvalidArgument
@@ -16,8 +14,6 @@ from qpik.stack.resolver import StackResolver
 from qpik.stack.tasks import FrameTask, RelativeFrameTask
 
 __all__ = ["StackController"]
-
-_clock = time.perf_counter_ns
 
 
 class StackController:
@@ -52,7 +48,6 @@ class StackController:
         }
         self.law = self.path_task.law
         self.last_problem: Problem | None = None
-        self.solve_ns = 0
         self._fresh = True
 
     def reset(self, last: np.ndarray | None = None) -> None:
@@ -81,6 +76,11 @@ class StackController:
         if not goals:
             return []
         return [(self.robot, reference.position[0], reference.quat[0], self.law.rows), *goals]
+
+    @property
+    def solve_ns(self) -> int:
+        """[ns] The resolver's share of the last step (its own clock)."""
+        return self.resolver.solve_ns
 
     def goal_error(self, sample: Sample) -> tuple[float, float]:
         """``(e_pos [m], e_ori [rad])`` of the path task's frame to a request's goal
@@ -144,9 +144,7 @@ class StackController:
                 task.reset(q)
             self._fresh = False
         self.robot.update(q)
-        t0 = _clock()
         qd = self.resolver.solve(q, sample)
-        self.solve_ns = _clock() - t0
         self.last_problem = self.path_task.last_problem
         return qd  # (finite: the resolver raises NonFiniteCommand before any other)
 

@@ -210,6 +210,13 @@ class StackResolver(StackDiagnostics):
         self._E[: self._nfrozen] = np.eye(n)[frozen]  # locked from the start, every step
         #: The closed-form twin of the last step (n,) [rad/s].
         self.last_closed_form = self._cf
+        # solve_levels' arguments but the workspaces (the buffers, made once).
+        self._level_args = (
+            self._A, self._b, self._starts, self._lam2, self.null_weight, self.rcond,
+            self._P0, n - self._nfrozen, self._E, self._nfrozen, self._cf, self._mats,
+            self._g, self._counts, self._x, self.lb, self.ub, self._free, self.active_tol,
+            self.null_weight_active,
+        )  # fmt: skip
         # Compile (or load) the kernels now, not in the first control step.
         self._setup()
         if self._levels is not None:  # (no rows yet: every level idle)
@@ -282,12 +289,7 @@ class StackResolver(StackDiagnostics):
 
     def _solve_levels(self, spaces: LevelSpaces) -> int:
         """:func:`~qpik.stack._levels.solve_levels` on the step's rows and box."""
-        return solve_levels(
-            self._A, self._b, self._starts, self._lam2, self.null_weight, self.rcond,
-            self._P0, self.n - self._nfrozen, self._E, self._nfrozen, self._cf, self._mats,
-            self._g, self._counts, self._x, self.lb, self.ub, self._free, self.active_tol,
-            self.null_weight_active, spaces.spaces, spaces.addresses, self.level_status,
-        )  # fmt: skip
+        return solve_levels(*self._level_args, spaces.spaces, spaces.addresses, self.level_status)
 
     def _non_finite(self) -> None:
         """A row is not finite: name the task."""
@@ -365,13 +367,10 @@ class StackResolver(StackDiagnostics):
 
     def _any_active(self, step: np.ndarray) -> bool:
         """Whether ``x + step`` lies on a bound (not a frozen joint's) or a row."""
-        tol = self.active_tol
-        if any_active(step, self._lbd, self._ubd, self._free, tol):
+        if any_active(step, self._lbd, self._ubd, self._free, self.active_tol):
             return True
-        if self._p:
-            G = self._G[: self._p]
-            return bool(np.any(G @ (self._x + step) >= self._h[: self._p] - tol))
-        return False
+        G = self._G[: self._p]  # (no rows: an empty test)
+        return bool(np.any(G @ (self._x + step) >= self._h[: self._p] - self.active_tol))
 
     def _failure(self) -> None:
         qd = self._qd

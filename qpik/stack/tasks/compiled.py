@@ -100,6 +100,10 @@ def _same_rows(task: PostureTask) -> bool:
 class CompiledRows:
     """The rows of ``tasks`` into ``A`` and ``b``, one compiled call a step.
 
+    The tables hold what the tasks read: a frame task's target (``task.target``) and a
+    posture's (``posture.target``) become views of their rows. A new goal is written
+    into those arrays, or assigned as a new object (then copied in at the next step).
+
     Args:
         robot: The robot the tasks' frames are on.
         tasks: ``(task, first row in A, per-row scales)`` of each task to run (each one
@@ -157,8 +161,15 @@ class CompiledRows:
                 it[I_GOAL] = GOAL_TRACK
                 self._tracked.append((t, task, start, start + len(r) - 1))
                 start += len(r)
-        #: The frame tasks whose goal is not a track (the path sample, or their target).
+        #: The frame tasks whose goal is not a track (the path sample, or their target),
+        #: and the target each table row holds (a view of it: see _hold).
         self._untracked = [(t, task) for t, task, _ in self._frames if task.track is None]
+        self._held: list[Sample | None] = [None] * len(self._untracked)
+        for i, (t, task) in enumerate(self._untracked):
+            self._hold(i, t, task)
+        self._posture_targets: list[np.ndarray | None] = [None] * len(self._postures)
+        for i, (t, posture) in enumerate(self._postures):
+            self._hold_posture(i, t, posture)
         z = np.zeros(n)
         warm_up(stack_rows, z, *self._mj, self.joints, z[:3], z[:4], z[:6], self.tracks,
                 self.itab, self.ftab, self.jac, self.values, A, b)  # fmt: skip
@@ -210,6 +221,30 @@ class CompiledRows:
             return Problem(kept[: len(rows)], val[V_KEPT : V_KEPT + len(rows)], e)
         return Problem(J, val[V_V : V_V + 6], e)
 
+    def _hold(self, i: int, t: int, task: FrameTask) -> None:
+        """Table row ``t`` follows the path sample (no target), or holds the task's target:
+        its values copied into the row, and the task's target made a view of them (so
+        that writing into its arrays, as :meth:`HeldFrameTask.reset` does, moves it)."""
+        target = task.target
+        if target is None:
+            self.itab[t, I_GOAL] = GOAL_PATH
+            self._held[i] = None
+            return
+        g = self.ftab[t, F_GOAL : F_GOAL + 13]
+        g[G_P : G_P + 3], g[G_Q : G_Q + 4] = target.position, target.quat
+        g[G_TWIST : G_TWIST + 6] = target.twist
+        tw = g[G_TWIST : G_TWIST + 6]
+        task.target = Sample(g[G_P : G_P + 3], g[G_Q : G_Q + 4], tw[:3], tw[3:], tw)
+        self.itab[t, I_GOAL] = GOAL_OWN
+        self._held[i] = task.target
+
+    def _hold_posture(self, i: int, t: int, posture: PostureTask) -> None:
+        """Table row ``t`` holds the posture's target, which becomes a view of it."""
+        n = self.robot.n
+        row = self.ftab[t, 1 : 1 + n]
+        row[:] = posture.target
+        posture.target = self._posture_targets[i] = row
+
     def run(self, q: np.ndarray, sample: Sample) -> None:
         """The tasks' rows at ``q`` (the robot updated there) for the run's path
         ``sample``, into ``A`` and ``b``.
@@ -218,21 +253,15 @@ class CompiledRows:
             SingularConfiguration: An angle-axis task's L is singular (Eq. 18).
         """
         f, it = self.ftab, self.itab
-        for t, task in self._untracked:  # (a service may move the path to another task)
-            target = task.target
-            if target is None:
-                it[t, I_GOAL] = GOAL_PATH
-                continue
-            it[t, I_GOAL] = GOAL_OWN
-            g = f[t, F_GOAL : F_GOAL + 13]
-            g[G_P : G_P + 3], g[G_Q : G_Q + 4], g[G_TWIST : G_TWIST + 6] = (
-                target.position, target.quat, target.twist
-            )  # fmt: skip
+        held = self._held
+        for i, (t, task) in enumerate(self._untracked):
+            if task.target is not held[i]:  # a new goal (a service moved the path, a reset)
+                self._hold(i, t, task)
         for t, task, first, last in self._tracked:
             it[t, I_TRACK] = min(first + task.k, last)
-        n = self.robot.n
-        for t, posture in self._postures:
-            f[t, 1 : 1 + n] = posture.target
+        for i, (t, posture) in enumerate(self._postures):
+            if posture.target is not self._posture_targets[i]:
+                self._hold_posture(i, t, posture)
         bad = stack_rows(q, *self._mj, self.joints, sample.position, sample.quat, sample.twist,
                          self.tracks, it, f, self.jac, self.values, self.A, self.b)  # fmt: skip
         if bad >= 0:
