@@ -8,6 +8,8 @@
 * ``qpik stack, 1 level``: the same task through the stack resolver;
 * ``qpik stack, 3 levels``: ``sawyer_stack_qp`` (tool position, elbow height, posture:
   three strict levels, three QPs and the closed form each step);
+* ``qpik stack, 3 tasks in 1 weighted level``: the same three tasks as one weighted QP
+  (weights 1, 1, 1e-2), the problem mink solves;
 * ``qpik stack closed form, 3 levels``: the same stack, resolver ``pinv``;
 * ``mink, 3 tasks``: mink's ``solve_ik`` on the same three tasks as one weighted QP
   (weights 1, 1, 1e-2; DAQP), with its configuration and velocity limits.
@@ -70,10 +72,14 @@ def main() -> None:
     one = read_task_dict(data_dir("tasks") / "sawyer_stack_qp.yaml")
     one["tasks"] = [{"name": "tool", "type": "frame", "target": "path"}]
     pinv = load_task("sawyer_stack_qp", {"resolver.name": "pinv", "constraints": None})
+    weighted = read_task_dict(data_dir("tasks") / "sawyer_stack_qp.yaml")
+    for task, weight in zip(weighted["tasks"], (1.0, 1.0, 1e-2), strict=True):
+        task.update(priority=0, weight=weight)
     rows = {
         "qpik QP, 1 task": single.controller,
         "qpik stack, 1 level": load_task(one).controller,
         "qpik stack, 3 levels": stack.controller,
+        "qpik stack, 3 tasks in 1 weighted level (mink's problem)": load_task(weighted).controller,
         "qpik stack closed form, 3 levels": pinv.controller,
     }
     timed = {}

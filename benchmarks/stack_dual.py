@@ -47,17 +47,18 @@ BLOCK = 50  # states timed for one row before the next row's turn
 
 
 def interleaved(rows: dict, block: int = BLOCK) -> dict[str, tuple[float, float]]:
-    """Median and p99 [us] of each row's ``step(k, state)`` over its states (one warm-up
-    call each), the rows timed in turn, ``block`` consecutive states at a time: a shared
-    machine's load, which comes and goes, falls on every row alike, and each row's caches
-    stay warm within its block. ``rows``: name -> (step, states)."""
+    """Median and p99 [us] of each row's ``step(k, state)`` over its states, the rows
+    timed in turn, ``block`` consecutive states at a time: a shared machine's load, which
+    comes and goes, falls on every row alike. Each block starts with one untimed call (its
+    first state), so that a row's caches are as warm as in a control loop that runs it
+    alone; else the first call of every block, cold, would be the p99 of a 50-state block.
+    ``rows``: name -> (step, states)."""
     times: dict[str, list[int]] = {name: [] for name in rows}
-    for step, states in rows.values():
-        step(0, states[0])
     count = min(len(states) for _, states in rows.values())
     for start in range(0, count, block):
         for name, (step, states) in rows.items():
             ts = times[name]
+            step(start, states[start])  # (untimed: the block's caches)
             for k in range(start, min(start + block, count)):
                 t0 = _clock()
                 step(k, states[k])

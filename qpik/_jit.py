@@ -22,11 +22,11 @@ the kernel tests in this mode too.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, TypeVar, cast
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import numba
 
-__all__ = ["JIT_ENABLED", "kernel", "warm_up"]
+__all__ = ["JIT_ENABLED", "address_of", "floats_at", "kernel", "warm_up"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -55,3 +55,55 @@ def warm_up(fn: Callable[..., Any], *args: Any) -> None:
         return
     fn(*args)
     _warm.add(key)
+
+
+def address_of(array: Any) -> int:
+    """The address of a float64 C-contiguous array's first element, for
+    :func:`floats_at`; -1 for any other array (the caller copies it instead)."""
+    import numpy as np
+
+    if (
+        not isinstance(array, np.ndarray)
+        or array.dtype != np.float64
+        or not array.flags.c_contiguous
+        or array.ndim != 1
+    ):
+        return -1
+    return int(array.__array_interface__["data"][0])
+
+
+if TYPE_CHECKING:
+
+    def floats_at(address: int, n: int) -> Any:
+        """See the compiled definition below."""
+
+elif JIT_ENABLED:
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def _float_pointer(typingctx, address):
+        """The int64 ``address`` as a pointer to float64."""
+        sig = types.CPointer(types.float64)(types.int64)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+        return sig, codegen
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def floats_at(address: int, n: int) -> Any:
+        """The ``n`` float64 values at ``address`` (:func:`address_of`) as an array, read
+        in place: a kernel reads a caller's live array without a copy. The caller keeps
+        the array alive."""
+        return numba.carray(_float_pointer(address), n)
+
+else:
+    import ctypes
+
+    def floats_at(address: int, n: int) -> Any:
+        """The same view through ctypes (pure-Python mode)."""
+        import numpy as np
+
+        pointer = ctypes.cast(int(address), ctypes.POINTER(ctypes.c_double))
+        return np.ctypeslib.as_array(pointer, (int(n),))

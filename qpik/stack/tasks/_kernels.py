@@ -17,12 +17,13 @@ import math
 
 import numpy as np
 
-from qpik._jit import kernel
+from qpik._jit import floats_at, kernel
 from qpik.laws._kernels import angle_axis_task, quaternion_task
 
 __all__ = [
     "FRAME_BODY",
     "FRAME_SITE",
+    "GOAL_LIVE",
     "GOAL_OWN",
     "GOAL_PATH",
     "GOAL_TRACK",
@@ -37,15 +38,16 @@ __all__ = [
 FRAME_SITE, FRAME_BODY, POSTURE = 0, 1, 2
 #: The laws a frame row runs (the open loop is the quaternion law with K = 0).
 LAW_QUATERNION, LAW_ANGLE_AXIS = 0, 1
-#: Where a frame row's goal is: the run's path sample, its own float row, or a row of the
-#: packed tracks.
-GOAL_PATH, GOAL_OWN, GOAL_TRACK = 0, 1, 2
+#: Where a row's goal is: the run's path sample, its own float row, a row of the packed
+#: tracks, or the task's own arrays, read in place at their addresses (a frame target's
+#: position, quaternion and twist; a posture's joint targets).
+GOAL_PATH, GOAL_OWN, GOAL_TRACK, GOAL_LIVE = 0, 1, 2, 3
 #: Columns of the integer table: kind, MuJoCo id, law, first row in A, rows kept, whether
-#: they are kept in the frame's own axes, the goal's source and its track row, then the
-#: kept rows (6 slots), then per chain joint whether it moves the frame (frames) or the
-#: kept joints (postures).
-I_KIND, I_ID, I_LAW, I_ROW0, I_M, I_LOCAL, I_GOAL, I_TRACK, I_ROWS, I_CHAIN = (
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 14
+#: they are kept in the frame's own axes, the goal's source, its track row and its three
+#: addresses, then the kept rows (6 slots), then per chain joint whether it moves the
+#: frame (frames) or the kept joints (postures).
+I_KIND, I_ID, I_LAW, I_ROW0, I_M, I_LOCAL, I_GOAL, I_TRACK, I_ADDR, I_ROWS, I_CHAIN = (
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 17
 )  # fmt: skip
 #: Columns of a frame's float table: K's diagonal, each kept row's scale, the smallest
 #: |det L| (angle-axis), then its own goal: position, quaternion, twist (as a track row).
@@ -130,7 +132,8 @@ def stack_rows(
             quaternion ``[w, x, y, z]``, twist ``[p_dot; omega]``. tracks: (N, 13) the
             tasks' own paths, each row those three packed.
         itab, ftab: One row per task (the column constants above; a posture's floats are
-            its gain [1/s], its n targets [rad] and its kept rows' scales).
+            its gain [1/s], its n targets [rad] (unless read in place) and its kept rows'
+            scales).
         jac: Output (2, T, 6, n): each frame's Jacobian ``J`` and its kept rows ``S J``.
         values: Output (T, >= 19): ``v``, ``S v`` and ``e`` of a frame (see ``V_*``);
             a posture's error ``q_t - q`` on its kept joints [rad].
@@ -149,9 +152,11 @@ def stack_rows(
         f = ftab[t]
         if kind == POSTURE:
             gain = f[0]
+            live = itab[t, I_GOAL] == GOAL_LIVE
+            target = floats_at(itab[t, I_ADDR], n) if live else f[1 : 1 + n]
             for r in range(m):
                 j = itab[t, I_CHAIN + r]
-                e = f[1 + j] - q[j]
+                e = target[j] - q[j]
                 values[t, r] = e
                 s = f[1 + n + r]
                 for c in range(n):
@@ -187,6 +192,10 @@ def stack_rows(
         source = itab[t, I_GOAL]
         if source == GOAL_PATH:
             p_d, q_d, twist = path_p, path_q, path_twist
+        elif source == GOAL_LIVE:
+            p_d = floats_at(itab[t, I_ADDR], 3)
+            q_d = floats_at(itab[t, I_ADDR + 1], 4)
+            twist = floats_at(itab[t, I_ADDR + 2], 6)
         else:
             g = f[F_GOAL : F_GOAL + 13] if source == GOAL_OWN else tracks[itab[t, I_TRACK]]
             p_d, q_d, twist = g[G_P : G_P + 3], g[G_Q : G_Q + 4], g[G_TWIST : G_TWIST + 6]

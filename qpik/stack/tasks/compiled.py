@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from qpik._jit import warm_up
+from qpik._jit import address_of, warm_up
 from qpik.errors import SingularConfiguration
 from qpik.laws.base import Problem
 from qpik.model.frames import Frame
@@ -42,9 +42,11 @@ from qpik.stack.tasks._kernels import (
     G_P,
     G_Q,
     G_TWIST,
+    GOAL_LIVE,
     GOAL_OWN,
     GOAL_PATH,
     GOAL_TRACK,
+    I_ADDR,
     I_CHAIN,
     I_GOAL,
     I_ID,
@@ -100,9 +102,9 @@ def _same_rows(task: PostureTask) -> bool:
 class CompiledRows:
     """The rows of ``tasks`` into ``A`` and ``b``, one compiled call a step.
 
-    The tables hold what the tasks read: a frame task's target (``task.target``) and a
-    posture's (``posture.target``) become views of their rows. A new goal is written
-    into those arrays, or assigned as a new object (then copied in at the next step).
+    The kernel reads a frame task's target (``task.target``) and a posture's
+    (``posture.target``) in place, at their arrays' addresses: a goal written into those
+    arrays, or a new one assigned, is the next step's.
 
     Args:
         robot: The robot the tasks' frames are on.
@@ -222,28 +224,31 @@ class CompiledRows:
         return Problem(J, val[V_V : V_V + 6], e)
 
     def _hold(self, i: int, t: int, task: FrameTask) -> None:
-        """Table row ``t`` follows the path sample (no target), or holds the task's target:
-        its values copied into the row, and the task's target made a view of them (so
-        that writing into its arrays, as :meth:`HeldFrameTask.reset` does, moves it)."""
+        """Table row ``t`` follows the path sample (no target), or reads the task's target
+        in place at its arrays' addresses (kept alive here; a target that is not three
+        float64 arrays is copied into the row at each step instead)."""
         target = task.target
+        it = self.itab[t]
+        self._held[i] = target
         if target is None:
-            self.itab[t, I_GOAL] = GOAL_PATH
-            self._held[i] = None
+            it[I_GOAL] = GOAL_PATH
             return
-        g = self.ftab[t, F_GOAL : F_GOAL + 13]
-        g[G_P : G_P + 3], g[G_Q : G_Q + 4] = target.position, target.quat
-        g[G_TWIST : G_TWIST + 6] = target.twist
-        tw = g[G_TWIST : G_TWIST + 6]
-        task.target = Sample(g[G_P : G_P + 3], g[G_Q : G_Q + 4], tw[:3], tw[3:], tw)
-        self.itab[t, I_GOAL] = GOAL_OWN
-        self._held[i] = task.target
+        arrays = (target.position, target.quat, target.twist)
+        addresses = [address_of(a) for a in arrays]
+        if min(addresses) >= 0 and [len(a) for a in arrays] == [3, 4, 6]:
+            it[I_GOAL] = GOAL_LIVE
+            it[I_ADDR : I_ADDR + 3] = addresses
+        else:
+            it[I_GOAL] = GOAL_OWN
 
     def _hold_posture(self, i: int, t: int, posture: PostureTask) -> None:
-        """Table row ``t`` holds the posture's target, which becomes a view of it."""
-        n = self.robot.n
-        row = self.ftab[t, 1 : 1 + n]
-        row[:] = posture.target
-        posture.target = self._posture_targets[i] = row
+        """Table row ``t`` reads the posture's target in place (or a copy of it, each
+        step, for a target that is not n float64 values)."""
+        target = self._posture_targets[i] = posture.target
+        address = address_of(target)
+        live = address >= 0 and len(target) == self.robot.n
+        self.itab[t, I_GOAL] = GOAL_LIVE if live else GOAL_OWN
+        self.itab[t, I_ADDR] = address
 
     def run(self, q: np.ndarray, sample: Sample) -> None:
         """The tasks' rows at ``q`` (the robot updated there) for the run's path
@@ -255,13 +260,20 @@ class CompiledRows:
         f, it = self.ftab, self.itab
         held = self._held
         for i, (t, task) in enumerate(self._untracked):
-            if task.target is not held[i]:  # a new goal (a service moved the path, a reset)
+            target = task.target
+            if target is not held[i]:  # a new goal (a service moved the path to a task)
                 self._hold(i, t, task)
+            if target is not None and it[t, I_GOAL] == GOAL_OWN:
+                g = f[t, F_GOAL : F_GOAL + 13]
+                g[G_P : G_P + 3], g[G_Q : G_Q + 4] = target.position, target.quat
+                g[G_TWIST : G_TWIST + 6] = target.twist
         for t, task, first, last in self._tracked:
             it[t, I_TRACK] = min(first + task.k, last)
         for i, (t, posture) in enumerate(self._postures):
             if posture.target is not self._posture_targets[i]:
                 self._hold_posture(i, t, posture)
+            if it[t, I_GOAL] == GOAL_OWN:
+                f[t, 1 : 1 + self.robot.n] = posture.target
         bad = stack_rows(q, *self._mj, self.joints, sample.position, sample.quat, sample.twist,
                          self.tracks, it, f, self.jac, self.values, self.A, self.b)  # fmt: skip
         if bad >= 0:

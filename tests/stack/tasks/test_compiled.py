@@ -318,3 +318,26 @@ def test_a_reference_track_is_packed_as_it_is_read():
     np.testing.assert_array_equal(packed[:, :3], track.position)
     np.testing.assert_array_equal(packed[:, 3:7], track.quat)
     np.testing.assert_array_equal(packed[:, 7:], track.twist)
+
+
+def test_a_goal_written_into_its_arrays_is_the_next_steps(sawyer, rng):
+    """The kernel reads a task's target in place: a user who keeps the Sample and writes
+    a new pose into it, or a new posture into ``posture.target``, moves the task at the
+    next step, as the Python rows would (1e-12); an odd target (integer arrays) is copied."""
+    goal = _sample(sawyer, rng)
+    posture = PostureTask("posture", sawyer.n, gain=2.0, priority=1)
+    tasks = [FrameTask("tool", _law("quaternion", sawyer), goal), posture]
+    resolver = StackResolver(sawyer, DT, tasks, qp=False)
+    q = random_q(sawyer, rng)
+    for task in tasks:
+        task.reset(q)
+    for step in range(4):
+        sawyer.update(q)
+        goal.position[:] = sawyer.position + rng.normal(scale=0.05, size=3)
+        posture.target[:] = random_q(sawyer, rng)
+        if step == 3:  # (a Sample of integer positions: not readable in place)
+            tasks[0].target = Sample(np.array([1, 0, 1]), goal.quat, *goal[2:])
+        resolver.compiled.run(q, goal)
+        A_py, b_py, _ = _python_rows(resolver, q, goal)
+        np.testing.assert_allclose(resolver._b, b_py, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(resolver._A, A_py, rtol=0, atol=1e-12)
