@@ -5,6 +5,7 @@ as users run it (``qpik serve`` on loopback, the Python client)."""
 from __future__ import annotations
 
 import csv
+import json
 import signal
 
 import numpy as np
@@ -33,7 +34,8 @@ def test_a_stack_behind_the_service(launch, clients, tmp_path):
     follows a task's path that starts at it (2 cm up, the tool held), and a path that starts
     elsewhere is refused; configure changes a task's weight; a task the stack lacks is a
     one-line refusal naming those it has. The recording's steps.csv has each task's error
-    columns, equal to what the state stream said at its last row (1e-9)."""
+    columns, equal to what the state stream said at its last row (1e-9), and summary.json
+    each task's final and largest errors, those of the columns (1e-9)."""
     rec = tmp_path / "rec"
     proc, port = serve(launch, "sawyer_stack_qp", "--plant", "kinematic", "--record", str(rec))
     arm = clients(port)
@@ -104,6 +106,16 @@ def test_a_stack_behind_the_service(launch, clients, tmp_path):
             column = [float(r[f"task_{task}_{name}"]) for r in rows]
             assert abs(column[-1] - value) < 1e-9, (task, name)
     assert len({r["task_elbow_e_pos"] for r in rows}) > 10  # a record of every step
+    summary = json.loads((rec / "summary.json").read_text())
+    for task, errors in state["tasks"].items():  # summary.json: each task's final and max
+        figures = summary["tasks"][task]
+        for name in errors:
+            column = np.array([float(r[f"task_{task}_{name}"]) for r in rows])
+            if np.all(np.isnan(column)):  # (a norm of rows the task does not keep)
+                assert f"max_{name}" not in figures
+                continue
+            assert abs(figures[f"final_{name}"] - column[-1]) < 1e-9, (task, name)
+            assert abs(figures[f"max_{name}"] - np.nanmax(column)) < 1e-9, (task, name)
 
 
 def _elbow(q) -> np.ndarray:

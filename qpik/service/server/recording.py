@@ -12,6 +12,7 @@ import json
 import math
 import queue
 import threading
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -128,6 +129,9 @@ class RowRecorder:
         self._writer.start()
         self.error: str | None = None  # why the recording stopped (a full disk), if it did
         self._last_start = math.nan  # [ns] the last recorded step's start (its period)
+        #: Each stack task's largest and last error norms so far (tasks x 2).
+        self._task_max: np.ndarray | None = None
+        self._task_last: np.ndarray | None = None
 
     def add(self, rows: np.ndarray, dropped: int = 0) -> None:
         """Take rows (copies); a full chunk is written."""
@@ -217,6 +221,7 @@ class RowRecorder:
         from qpik.service.wire.ring import MODES
 
         results = self._results(rows)
+        self._task_figures(results)
         header, cols = step_table(results)
         k = self._col(rows, "k").astype(np.int64)
         cols[0], cols[1] = k, k * self.dt
@@ -257,6 +262,32 @@ class RowRecorder:
         _log_run(rec, self.name, results, 0, False, False, offset=start, statics=first)
         rec.flush()
 
+    def _task_figures(self, results: Results) -> None:
+        """Each stack task's largest and last error norms over the steps recorded so far."""
+        record = results.records.get("tasks")
+        if record is None or not len(record.errors):
+            return
+        errors = record.errors  # steps x tasks x 2
+        with warnings.catch_warnings():  # (a norm of rows a task does not keep: all NaN)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            peak = np.nanmax(errors, axis=0)
+        self._task_max = peak if self._task_max is None else np.fmax(self._task_max, peak)
+        self._task_last = errors[-1].copy()
+
+    def _tasks_summary(self) -> dict:
+        """summary.json's ``tasks``: each task's ``final_<error>`` and ``max_<error>``, as
+        a batch run's ``qp.tasks`` has them (norms of rows it keeps only)."""
+        out: dict = {}
+        if self._task_max is None or self._task_last is None:
+            return out
+        for i, (name, labels) in enumerate(self.tasks):
+            entry = out[name] = {}
+            for j, label in enumerate(labels):
+                if not math.isnan(self._task_max[i, j]):
+                    entry[f"final_{label}"] = float(self._task_last[i, j])
+                    entry[f"max_{label}"] = float(self._task_max[i, j])
+        return out
+
     def _write_summary(self, final: dict) -> None:
         with self._timing_lock:
             timing = np.concatenate(self._timing) if self._timing else np.zeros((0, 3))
@@ -269,6 +300,8 @@ class RowRecorder:
             **loop_summary(timing[:, 0], timing[:, 1], timing[:, 2]),
         }
         s = {"service": self.name, "rate_hz": 1 / self.dt, **final, "loop": loop}
+        if self.tasks:
+            s["tasks"] = self._tasks_summary()
         s.update(steps_recorded=self.rows_written, steps_dropped=self.dropped)
         tmp = self.folder / "summary.json.tmp"
         tmp.write_text(json.dumps(json_safe(s), indent=2, allow_nan=False) + "\n")
