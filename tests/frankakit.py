@@ -40,6 +40,9 @@ class FrankySim:
         self.lines: list[str] = []
 
     def start(self) -> None:
+        deadline = time.monotonic() + 10.0  # (a simulator just stopped lets its ports go)
+        while any(_port_taken(p) for p in PORTS) and time.monotonic() < deadline:
+            time.sleep(0.05)
         for port in PORTS:
             if _port_taken(port):
                 raise RuntimeError(
@@ -50,6 +53,7 @@ class FrankySim:
         self.lines = []
         self.popen = subprocess.Popen(
             [exe, "-s", "mujoco", "--hostname", ADDRESS],
+            stdin=subprocess.DEVNULL,  # (never the test runner's: an xdist worker's channel)
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
@@ -95,7 +99,4 @@ class FrankySim:
 
     def restart(self) -> None:
         self.stop()
-        deadline = time.monotonic() + 10.0
-        while any(_port_taken(p) for p in PORTS) and time.monotonic() < deadline:
-            time.sleep(0.05)
         self.start()

@@ -41,6 +41,7 @@ class Proc:
         self.popen = subprocess.Popen(
             [sys.executable, "-m", "qpik", *args],
             cwd=cwd,
+            stdin=subprocess.DEVNULL,  # (never the test runner's: an xdist worker's channel)
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
