@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import numba
 
-__all__ = ["JIT_ENABLED", "address_of", "floats_at", "kernel", "warm_up"]
+__all__ = ["JIT_ENABLED", "address_of", "compiled_for", "floats_at", "kernel", "warm_up"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -55,6 +55,22 @@ def warm_up(fn: Callable[..., Any], *args: Any) -> None:
         return
     fn(*args)
     _warm.add(key)
+
+
+def compiled_for(fn: Callable[..., Any], *args: Any) -> Callable[..., Any]:
+    """Kernel ``fn`` compiled for the types of ``args`` (called once, as :func:`warm_up`
+    does), as its compiled entry point: a call skips the dispatcher's matching of each
+    argument's type (about 30 ns an array here). For a caller whose arguments are always
+    buffers of those very types (its own, made once); ``fn`` itself in pure-Python mode or
+    where numba gives no entry point."""
+    warm_up(fn, *args)
+    if not JIT_ENABLED:
+        return fn
+    try:
+        signature = tuple(fn.typeof_pyval(a) for a in args)  # type: ignore[attr-defined]
+        return cast(Callable[..., Any], fn.overloads[signature].entry_point)  # type: ignore[attr-defined]
+    except (AttributeError, KeyError):
+        return fn
 
 
 def address_of(array: Any) -> int:

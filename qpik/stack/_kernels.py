@@ -5,7 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from qpik._jit import JIT_ENABLED, kernel
+from qpik._jit import kernel
+from qpik.stack._linalg import (
+    abt,
+    abt_into,
+    atb_into,
+    atv,
+    cholesky,
+    forward,
+    solve,
+    well_conditioned,
+)
 
 __all__ = ["advance", "any_active", "level_data", "stack_setup"]
 
@@ -13,154 +23,6 @@ __all__ = ["advance", "any_active", "level_data", "stack_setup"]
 #: this fraction of ``||A_k||_F`` (far above ``rcond``: the SVD path decides every rank
 #: near the threshold, and the Cholesky rows stay orthonormal to ~1e-10).
 FAST_SIGMA = 1e-3
-
-
-@kernel
-def _cholesky(G: np.ndarray, L: np.ndarray) -> bool:
-    """``G = L L^T`` into the lower triangle of ``L`` (m x m); False where ``G`` is not
-    positive definite (a pivot <= 0 or not finite)."""
-    m = G.shape[0]
-    for j in range(m):
-        s = G[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False
-        d = np.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, m):
-            t = G[i, j]
-            for k in range(j):
-                t -= L[i, k] * L[j, k]
-            L[i, j] = t / d
-        for i in range(j):
-            L[i, j] = 0.0
-    return True
-
-
-@kernel
-def _forward(L: np.ndarray, B: np.ndarray) -> None:
-    """``B <- L^-1 B`` (``L`` lower triangular m x m, ``B`` m x p), in place."""
-    m, p = B.shape
-    for c in range(p):
-        for i in range(m):
-            t = B[i, c]
-            for k in range(i):
-                t -= L[i, k] * B[k, c]
-            B[i, c] = t / L[i, i]
-
-
-@kernel
-def _backward(L: np.ndarray, y: np.ndarray) -> None:
-    """``y <- L^-T y`` (``L`` lower triangular m x m), in place."""
-    m = len(y)
-    for i in range(m - 1, -1, -1):
-        t = y[i]
-        for k in range(i + 1, m):
-            t -= L[k, i] * y[k]
-        y[i] = t / L[i, i]
-
-
-@kernel
-def _well_conditioned(G: np.ndarray, L: np.ndarray, floor2: float) -> bool:
-    """Cholesky of ``G`` into ``L``, and whether ``lambda_min(G) > floor2`` provably:
-    ``lambda_min(G) = 1 / ||G^-1||_2 >= 1 / ||L^-1||_F^2``."""
-    if not _cholesky(G, L):
-        return False
-    m = G.shape[0]
-    Li = np.eye(m)
-    _forward(L, Li)
-    return bool(np.sum(Li * Li) * floor2 < 1.0)
-
-
-@kernel
-def _solve(L: np.ndarray, y: np.ndarray) -> None:
-    """``y <- (L L^T)^-1 y``, in place."""
-    _forward(L, y.reshape((len(y), 1)))
-    _backward(L, y)
-
-
-@kernel
-def _abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A B^T`` (loops: on these sizes a BLAS call costs more than the arithmetic)."""
-    p, n = A.shape
-    q = B.shape[0]
-    out = np.empty((p, q))
-    for i in range(p):
-        for j in range(q):
-            t = 0.0
-            for k in range(n):
-                t += A[i, k] * B[j, k]
-            out[i, j] = t
-    return out
-
-
-@kernel
-def _atb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A^T B``."""
-    m, p = A.shape
-    q = B.shape[1]
-    out = np.zeros((p, q))
-    for k in range(m):
-        for i in range(p):
-            a = A[k, i]
-            if a != 0.0:
-                for j in range(q):
-                    out[i, j] += a * B[k, j]
-    return out
-
-
-@kernel
-def _atb_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-    """``out = A^T B`` (no allocation)."""
-    m, p = A.shape
-    q = B.shape[1]
-    out[:] = 0.0
-    for k in range(m):
-        for i in range(p):
-            a = A[k, i]
-            if a != 0.0:
-                for j in range(q):
-                    out[i, j] += a * B[k, j]
-
-
-@kernel
-def _atv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``A^T v``."""
-    m, p = A.shape
-    out = np.zeros(p)
-    for k in range(m):
-        for i in range(p):
-            out[i] += A[k, i] * v[k]
-    return out
-
-
-if not JIT_ENABLED:  # pure-Python mode: numpy's products (the loops are for numba)
-
-    def _abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        return A @ B.T
-
-    def _atb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        return A.T @ B
-
-    def _atv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return A.T @ v
-
-    def _atb_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-        out[:] = A.T @ B
-
-    def _cholesky(G: np.ndarray, L: np.ndarray) -> bool:
-        try:
-            L[:] = np.linalg.cholesky(G)
-        except np.linalg.LinAlgError:
-            return False
-        return True
-
-    def _forward(L: np.ndarray, B: np.ndarray) -> None:
-        B[:] = np.linalg.solve(L, B)
-
-    def _backward(L: np.ndarray, y: np.ndarray) -> None:
-        y[:] = np.linalg.solve(L.T, y)
 
 
 @kernel
@@ -226,6 +88,11 @@ def stack_setup(
     P = P0.copy()
     EtE = np.empty((n, n))  # E^T E of the rows locked so far
     PRs = np.empty((n, n))  # a level's P_R, where it is not P
+    # Scratch for every level (views of the first m x n, m x m or n x n entries).
+    rows = A.shape[0]
+    Bs, Rs = np.empty(rows * n), np.empty(rows * n)
+    Gs, Ls, L2s = np.empty(n * n), np.empty(n * n), np.empty(n * n)
+    ress, ys = np.empty(rows), np.empty(n)
     f = free0
     nl = locked0
     for k in range(levels):
@@ -235,9 +102,14 @@ def stack_setup(
         Ak = A[starts[k] : starts[k + 1]]
         bk = b[starts[k] : starts[k + 1]]
         m = Ak.shape[0]
-        B = Ak.copy() if f == n else _abt(Ak, P)  # A_k P (P symmetric; I when all free)
+        B = Bs[: m * n].reshape(m, n)  # A_k P (P symmetric; I when all free)
+        if f == n:
+            B[:] = Ak
+        else:
+            abt_into(Ak, P, B)
         norm2 = 0.0
-        res = bk.copy()  # b_k - A_k cf
+        res = ress[:m]  # b_k - A_k cf
+        res[:] = bk
         for i in range(m):
             t = 0.0
             for j in range(n):
@@ -246,43 +118,60 @@ def stack_setup(
                 t += a * cf[j]
             res[i] -= t
         floor2 = FAST_SIGMA * FAST_SIGMA * norm2
-        _atb_into(E[:nl], E[:nl], EtE)
+        atb_into(E[:nl], E[:nl], EtE)
         Mk = M[k]
-        _atb_into(Ak, Ak, Mk)
+        atb_into(Ak, Ak, Mk)
         r = -1
         PR = P  # (set below on every path)
         if m < f:
-            G = _abt(B, B)
-            L = np.zeros((m, m))
-            if _well_conditioned(G, L, floor2):
+            G = Gs[: m * m].reshape(m, m)
+            abt_into(B, B, G)
+            L = Ls[: m * m].reshape(m, m)
+            if well_conditioned(G, L, floor2):
                 r = m
-                Rt = B.copy()
-                _forward(L, Rt)  # orthonormal rows spanning the level's directions ...
-                L2 = np.zeros((m, m))
-                _cholesky(_abt(Rt, Rt), L2)  # ... to the last bits: once more (CholeskyQR2)
-                _forward(L2, Rt)
+                Rt = Rs[: m * n].reshape(m, n)
+                Rt[:] = B
+                forward(L, Rt)  # orthonormal rows spanning the level's directions ...
+                L2 = L2s[: m * m].reshape(m, m)
+                cholesky(abt(Rt, Rt), L2)  # ... to the last bits: once more (CholeskyQR2)
+                forward(L2, Rt)
                 PR = PRs
-                _atb_into(Rt, Rt, PR)
+                atb_into(Rt, Rt, PR)
                 if lam2[k] > 0.0:
                     for i in range(m):
                         G[i, i] += lam2[k]
-                    _cholesky(G, L)
-                _solve(L, res)
-                cf += _atv(B, res)
+                    cholesky(G, L)
+                solve(L, res)
+                for i in range(m):  # cf += B^T res
+                    for j in range(n):
+                        cf[j] += B[i, j] * res[i]
                 E[nl : nl + m] = Rt
         else:
-            K = Mk.copy() if f == n else _atb(B, B) + norm2 * EtE  # (E^T E scaled: its
-            # locked directions pass the test)
-            L = np.zeros((n, n))
-            if _well_conditioned(K, L, floor2):
+            K = Gs.reshape(n, n)  # B^T B + c E^T E (E^T E scaled: its locked directions
+            if f == n:  # pass the test)
+                K[:] = Mk
+            else:
+                atb_into(B, B, K)
+                for i in range(n):
+                    for j in range(n):
+                        K[i, j] += norm2 * EtE[i, j]
+            L = Ls.reshape(n, n)
+            if well_conditioned(K, L, floor2):
                 r = f
                 PR = P
                 if lam2[k] > 0.0:  # (the E^T E block's scale leaves y in range(P) alone)
-                    K += lam2[k] * P
-                    _cholesky(K, L)
-                y = _atv(B, res)
-                _solve(L, y)
-                cf += y
+                    for i in range(n):
+                        for j in range(n):
+                            K[i, j] += lam2[k] * P[i, j]
+                    cholesky(K, L)
+                y = ys
+                y[:] = 0.0  # B^T res
+                for i in range(m):
+                    for j in range(n):
+                        y[j] += B[i, j] * res[i]
+                solve(L, y)
+                for j in range(n):
+                    cf[j] += y[j]
         if r < 0:  # near a rank loss: the SVD decides
             U, S, Vt = np.linalg.svd(B, full_matrices=True)
             tol = rcond * np.sqrt(norm2)
@@ -292,12 +181,12 @@ def stack_setup(
                     r += 1
             Rt = np.ascontiguousarray(Vt[:r])
             PR = PRs
-            _atb_into(Rt, Rt, PR)
+            atb_into(Rt, Rt, PR)
             if r > 0:
-                y = _atv(U[:, :r], res)
+                y = atv(U[:, :r], res)
                 for i in range(r):
                     y[i] *= S[i] / (S[i] * S[i] + lam2[k])
-                cf += _atv(Rt, y)
+                cf += atv(Rt, y)
             E[nl : nl + r] = Rt
         ranks[k] = r
         nulls[k] = f - r

@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from qpik._jit import warm_up
+from qpik._jit import compiled_for, warm_up
 from qpik.errors import ConfigError, ControlError, NonFiniteCommand
 from qpik.model.robot import Robot
 from qpik.reference import Sample
@@ -211,7 +211,7 @@ class StackResolver(StackDiagnostics):
         #: The closed-form twin of the last step (n,) [rad/s].
         self.last_closed_form = self._cf
         # solve_levels' arguments but the workspaces (the buffers, made once).
-        self._level_args = (
+        self._level_args: tuple[Any, ...] = (
             self._A, self._b, self._starts, self._lam2, self.null_weight, self.rcond,
             self._P0, n - self._nfrozen, self._E, self._nfrozen, self._cf, self._mats,
             self._g, self._counts, self._x, self.lb, self.ub, self._free, self.active_tol,
@@ -219,8 +219,10 @@ class StackResolver(StackDiagnostics):
         )  # fmt: skip
         # Compile (or load) the kernels now, not in the first control step.
         self._setup()
-        if self._levels is not None:  # (no rows yet: every level idle)
-            self._solve_levels(self._levels)
+        if self._levels is not None:  # (its arguments: this resolver's own buffers)
+            sp = self._levels
+            self._level_args += (sp.spaces, sp.addresses, self.level_status)
+            self._solve_all = compiled_for(solve_levels, *self._level_args)  # (no rows: idle)
         warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
         warm_up(advance, self._x, self._zeros, self.lb, self.ub)
         n0 = self._E[:0]
@@ -260,7 +262,7 @@ class StackResolver(StackDiagnostics):
             self._constraints(q)
         self.failed_levels = 0
         if self._levels is not None and not self._p:  # every level in one compiled call
-            failed = self._solve_levels(self._levels)
+            failed = self._solve_all(*self._level_args)  # solve_levels, compiled for them
             if failed == NON_FINITE:
                 self._non_finite()
             self._solved = failed != 0
@@ -286,10 +288,6 @@ class StackResolver(StackDiagnostics):
                 self._prev = np.empty(n)
             self._prev[:] = qd
         return qd
-
-    def _solve_levels(self, spaces: LevelSpaces) -> int:
-        """:func:`~qpik.stack._levels.solve_levels` on the step's rows and box."""
-        return solve_levels(*self._level_args, spaces.spaces, spaces.addresses, self.level_status)
 
     def _non_finite(self) -> None:
         """A row is not finite: name the task."""

@@ -265,7 +265,7 @@ class RowRecorder:
     def _task_figures(self, results: Results) -> None:
         """Each stack task's largest and last error norms over the steps recorded so far."""
         record = results.records.get("tasks")
-        if record is None or not len(record.errors):
+        if not isinstance(record, TaskErrorRecord) or not len(record.errors):
             return
         errors = record.errors  # steps x tasks x 2
         with warnings.catch_warnings():  # (a norm of rows a task does not keep: all NaN)

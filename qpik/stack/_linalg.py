@@ -1,0 +1,194 @@
+"""Small dense linear algebra for the stack's set-up, compiled: Cholesky factors,
+triangular solves and products written as loops (on these sizes, a few to a few dozen
+rows, a BLAS or LAPACK call costs more than the arithmetic). Under ``NUMBA_DISABLE_JIT``
+the products and factors are numpy's."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qpik._jit import JIT_ENABLED, kernel
+
+__all__ = [
+    "abt",
+    "abt_into",
+    "atb",
+    "atb_into",
+    "atv",
+    "backward",
+    "cholesky",
+    "forward",
+    "solve",
+    "well_conditioned",
+]
+
+
+@kernel
+def cholesky(G: np.ndarray, L: np.ndarray) -> bool:
+    """``G = L L^T`` into the lower triangle of ``L`` (m x m); False where ``G`` is not
+    positive definite (a pivot <= 0 or not finite)."""
+    m = G.shape[0]
+    for j in range(m):
+        s = G[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, m):
+            t = G[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@kernel
+def forward(L: np.ndarray, B: np.ndarray) -> None:
+    """``B <- L^-1 B`` (``L`` lower triangular m x m, ``B`` m x p), in place."""
+    m, p = B.shape
+    for c in range(p):
+        for i in range(m):
+            t = B[i, c]
+            for k in range(i):
+                t -= L[i, k] * B[k, c]
+            B[i, c] = t / L[i, i]
+
+
+@kernel
+def backward(L: np.ndarray, y: np.ndarray) -> None:
+    """``y <- L^-T y`` (``L`` lower triangular m x m), in place."""
+    m = len(y)
+    for i in range(m - 1, -1, -1):
+        t = y[i]
+        for k in range(i + 1, m):
+            t -= L[k, i] * y[k]
+        y[i] = t / L[i, i]
+
+
+@kernel
+def well_conditioned(G: np.ndarray, L: np.ndarray, floor2: float) -> bool:
+    """Cholesky of ``G`` into ``L``, and whether ``lambda_min(G) > floor2`` provably:
+    ``lambda_min(G) = 1 / ||G^-1||_2 >= 1 / ||L^-1||_F^2``."""
+    if not cholesky(G, L):
+        return False
+    m = G.shape[0]
+    x = np.empty(m)  # column j of L^-1, by forward substitution
+    total = 0.0
+    for j in range(m):
+        for i in range(m):
+            t = 1.0 if i == j else 0.0
+            for k in range(j, i):
+                t -= L[i, k] * x[k]
+            x[i] = t / L[i, i] if i >= j else 0.0
+            total += x[i] * x[i]
+    return bool(total * floor2 < 1.0)
+
+
+@kernel
+def solve(L: np.ndarray, y: np.ndarray) -> None:
+    """``y <- (L L^T)^-1 y``, in place."""
+    forward(L, y.reshape((len(y), 1)))
+    backward(L, y)
+
+
+@kernel
+def abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A B^T`` (loops: on these sizes a BLAS call costs more than the arithmetic)."""
+    p, n = A.shape
+    q = B.shape[0]
+    out = np.empty((p, q))
+    for i in range(p):
+        for j in range(q):
+            t = 0.0
+            for k in range(n):
+                t += A[i, k] * B[j, k]
+            out[i, j] = t
+    return out
+
+
+@kernel
+def atb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A^T B``."""
+    m, p = A.shape
+    q = B.shape[1]
+    out = np.zeros((p, q))
+    for k in range(m):
+        for i in range(p):
+            a = A[k, i]
+            if a != 0.0:
+                for j in range(q):
+                    out[i, j] += a * B[k, j]
+    return out
+
+
+@kernel
+def abt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """``out = A B^T`` (no allocation)."""
+    p, n = A.shape
+    q = B.shape[0]
+    for i in range(p):
+        for j in range(q):
+            t = 0.0
+            for k in range(n):
+                t += A[i, k] * B[j, k]
+            out[i, j] = t
+
+
+@kernel
+def atb_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """``out = A^T B`` (no allocation)."""
+    m, p = A.shape
+    q = B.shape[1]
+    out[:] = 0.0
+    for k in range(m):
+        for i in range(p):
+            a = A[k, i]
+            if a != 0.0:
+                for j in range(q):
+                    out[i, j] += a * B[k, j]
+
+
+@kernel
+def atv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``A^T v``."""
+    m, p = A.shape
+    out = np.zeros(p)
+    for k in range(m):
+        for i in range(p):
+            out[i] += A[k, i] * v[k]
+    return out
+
+
+if not JIT_ENABLED:  # pure-Python mode: numpy's products (the loops are for numba)
+
+    def abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        return A @ B.T
+
+    def atb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        return A.T @ B
+
+    def atv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return A.T @ v
+
+    def atb_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+        out[:] = A.T @ B
+
+    def abt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+        out[:] = A @ B.T
+
+    def cholesky(G: np.ndarray, L: np.ndarray) -> bool:
+        try:
+            L[:] = np.linalg.cholesky(G)
+        except np.linalg.LinAlgError:
+            return False
+        return True
+
+    def forward(L: np.ndarray, B: np.ndarray) -> None:
+        B[:] = np.linalg.solve(L, B)
+
+    def backward(L: np.ndarray, y: np.ndarray) -> None:
+        y[:] = np.linalg.solve(L.T, y)
