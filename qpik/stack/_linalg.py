@@ -96,36 +96,6 @@ def solve(L: np.ndarray, y: np.ndarray) -> None:
 
 
 @kernel
-def abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A B^T`` (loops: on these sizes a BLAS call costs more than the arithmetic)."""
-    p, n = A.shape
-    q = B.shape[0]
-    out = np.empty((p, q))
-    for i in range(p):
-        for j in range(q):
-            t = 0.0
-            for k in range(n):
-                t += A[i, k] * B[j, k]
-            out[i, j] = t
-    return out
-
-
-@kernel
-def atb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A^T B``."""
-    m, p = A.shape
-    q = B.shape[1]
-    out = np.zeros((p, q))
-    for k in range(m):
-        for i in range(p):
-            a = A[k, i]
-            if a != 0.0:
-                for j in range(q):
-                    out[i, j] += a * B[k, j]
-    return out
-
-
-@kernel
 def abt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
     """``out = A B^T`` (no allocation)."""
     p, n = A.shape
@@ -150,6 +120,23 @@ def atb_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
             if a != 0.0:
                 for j in range(q):
                     out[i, j] += a * B[k, j]
+
+
+@kernel
+def abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A B^T``, a new array (loops: on these sizes a BLAS call costs more than the
+    arithmetic)."""
+    out = np.empty((A.shape[0], B.shape[0]))
+    abt_into(A, B, out)
+    return out
+
+
+@kernel
+def atb(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A^T B``, a new array."""
+    out = np.empty((A.shape[1], B.shape[1]))
+    atb_into(A, B, out)
+    return out
 
 
 @kernel
