@@ -24,7 +24,8 @@ term is constant where ``E d = 0``. Frozen joints are no variables: the first le
 ``Z`` leaves them out and ``E`` holds them from the start. (The setup kernel carries the
 projector ``Z Z^T``, not ``Z``, and takes Cholesky factors where a level is well
 conditioned, the SVD only near a rank loss: the same figures, see
-:func:`~qpik.stack._kernels.stack_setup`.)
+:func:`~qpik.stack._kernels.stack_setup`. With DAQP's C path and no row constraint in the
+step, the set-up and every level's QP are one compiled call, :mod:`qpik.stack._levels`.)
 
 **The closed-form twin** where no bound is active (the task-priority pseudoinverse,
 Nakamura 1987; Siciliano & Slotine 1991; damped per level, Chiaverini 1997):
@@ -63,7 +64,7 @@ from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import advance, any_active, level_data, stack_setup
 from qpik.stack._levels import NON_FINITE, solve_levels
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
-from qpik.stack.constraints.base import intersect, stack_rows_of
+from qpik.stack.constraints.base import intersect, stack_constraint_rows
 from qpik.stack.diagnostics import StackDiagnostics
 from qpik.stack.level import LEVEL_STATUS, Level, check_stack
 from qpik.stack.spaces import LevelSpaces
@@ -244,7 +245,7 @@ class StackResolver(StackDiagnostics):
         if len(self.boxes) != 1:  # (one box: lb, ub are its own arrays, never empty)
             intersect(self.boxes, self.joint_limits, lb, ub)
         if self.row_constraints:  # stacked, the collision rows marked
-            self._p, self._collision_rows = stack_rows_of(
+            self._p, self._collision_rows = stack_constraint_rows(
                 self.row_constraints, self._G, self._h, CollisionAvoidance
             )
 

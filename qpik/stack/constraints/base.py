@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["Constraint", "intersect", "stack_rows_of"]
+__all__ = ["Constraint", "intersect", "stack_constraint_rows"]
 
 
 class Constraint(abc.ABC):
@@ -62,7 +62,7 @@ def intersect(
         lb[empty] = ub[empty] = 0.5 * (lb[empty] + ub[empty])
 
 
-def stack_rows_of(
+def stack_constraint_rows(
     constraints: list[Constraint], G: np.ndarray, h: np.ndarray, mark: type
 ) -> tuple[int, slice | None]:
     """The rows of the step's ``rows`` constraints stacked into ``G`` and ``h``; returns

@@ -87,16 +87,12 @@ def compilable(task: Task, robot: Robot) -> bool:
     """Whether :class:`CompiledRows` runs ``task``'s rows (else its own ``rows``)."""
     if not _compilable_robot(robot):
         return False
-    if type(task) is PostureTask or (isinstance(task, PostureTask) and _same_rows(task)):
-        return True
+    if isinstance(task, PostureTask):
+        return type(task).rows is PostureTask.rows
     if not isinstance(task, FrameTask) or type(task).rows is not FrameTask.rows:
         return False
     frame = task.frame
     return task.law.name in _LAWS and (frame is robot or getattr(frame, "robot", None) is robot)
-
-
-def _same_rows(task: PostureTask) -> bool:
-    return type(task).rows is PostureTask.rows
 
 
 class CompiledRows:
@@ -164,12 +160,14 @@ class CompiledRows:
                 self._tracked.append((t, task, start, start + len(r) - 1))
                 start += len(r)
         #: The frame tasks whose goal is not a track (the path sample, or their target),
-        #: and the target each table row holds (a view of it: see _hold).
+        #: the target each one's row reads (see _hold) and whether it copies it each step.
         self._untracked = [(t, task) for t, task, _ in self._frames if task.track is None]
         self._held: list[Sample | None] = [None] * len(self._untracked)
+        self._copies = [False] * len(self._untracked)
         for i, (t, task) in enumerate(self._untracked):
             self._hold(i, t, task)
         self._posture_targets: list[np.ndarray | None] = [None] * len(self._postures)
+        self._posture_copies = [False] * len(self._postures)
         for i, (t, posture) in enumerate(self._postures):
             self._hold_posture(i, t, posture)
         z = np.zeros(n)
@@ -230,6 +228,7 @@ class CompiledRows:
         target = task.target
         it = self.itab[t]
         self._held[i] = target
+        self._copies[i] = False
         if target is None:
             it[I_GOAL] = GOAL_PATH
             return
@@ -240,6 +239,7 @@ class CompiledRows:
             it[I_ADDR : I_ADDR + 3] = addresses
         else:
             it[I_GOAL] = GOAL_OWN
+            self._copies[i] = True
 
     def _hold_posture(self, i: int, t: int, posture: PostureTask) -> None:
         """Table row ``t`` reads the posture's target in place (or a copy of it, each
@@ -249,6 +249,7 @@ class CompiledRows:
         live = address >= 0 and len(target) == self.robot.n
         self.itab[t, I_GOAL] = GOAL_LIVE if live else GOAL_OWN
         self.itab[t, I_ADDR] = address
+        self._posture_copies[i] = not live
 
     def run(self, q: np.ndarray, sample: Sample) -> None:
         """The tasks' rows at ``q`` (the robot updated there) for the run's path
@@ -263,7 +264,8 @@ class CompiledRows:
             target = task.target
             if target is not held[i]:  # a new goal (a service moved the path to a task)
                 self._hold(i, t, task)
-            if target is not None and it[t, I_GOAL] == GOAL_OWN:
+            if self._copies[i]:
+                assert target is not None
                 g = f[t, F_GOAL : F_GOAL + 13]
                 g[G_P : G_P + 3], g[G_Q : G_Q + 4] = target.position, target.quat
                 g[G_TWIST : G_TWIST + 6] = target.twist
@@ -272,7 +274,7 @@ class CompiledRows:
         for i, (t, posture) in enumerate(self._postures):
             if posture.target is not self._posture_targets[i]:
                 self._hold_posture(i, t, posture)
-            if it[t, I_GOAL] == GOAL_OWN:
+            if self._posture_copies[i]:
                 f[t, 1 : 1 + self.robot.n] = posture.target
         bad = stack_rows(q, *self._mj, self.joints, sample.position, sample.quat, sample.twist,
                          self.tracks, it, f, self.jac, self.values, self.A, self.b)  # fmt: skip
