@@ -188,9 +188,11 @@ def test_a_slide_joint_is_a_linear_column(tmp_path, rng):
         np.testing.assert_allclose(resolver.compiled.jac[0, 0], robot.jacobian(), atol=1e-12)
 
 
-def test_the_quaternion_is_mujocos_to_the_last_bit(rng):
-    """mat_to_quat equals mju_mat2Quat exactly on random rotations and on rotations near
-    each of its four branches (a half turn about each axis)."""
+def test_the_quaternion_is_mujocos(rng):
+    """mat_to_quat is mju_mat2Quat step for step: equal to 1e-15 (a unit quaternion's
+    rounding; bit for bit where both compile without fused multiply-adds) on random
+    rotations and on rotations near each of its four branches (a half turn about each
+    axis)."""
     mats = []
     for _ in range(200):
         quat = rng.normal(size=4)
@@ -208,7 +210,7 @@ def test_the_quaternion_is_mujocos_to_the_last_bit(rng):
         mine, theirs = np.zeros(4), np.zeros(4)
         mat_to_quat(R, mine)
         mujoco.mju_mat2Quat(theirs, R)
-        np.testing.assert_array_equal(mine, theirs)
+        np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-15)
 
 
 def test_a_singular_angle_axis_task_is_named(ur10):
