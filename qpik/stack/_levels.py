@@ -13,7 +13,14 @@ import numpy as np
 
 from qpik._jit import kernel
 from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
+from qpik.resolvers.qp.backends.daqp_c import (
+    UPDATE_BOUNDS,
+    UPDATE_COST_LINEAR,
+    UPDATE_HESSIAN,
+    UPDATE_M,
+)
 from qpik.stack._kernels import advance, any_active, level_data, stack_setup
+from qpik.stack.spaces import space_parts
 
 __all__ = ["LEVEL_FAILED", "LEVEL_IDLE", "LEVEL_LIMITED", "LEVEL_OK", "NON_FINITE", "solve_levels"]
 
@@ -22,8 +29,8 @@ LEVEL_OK, LEVEL_LIMITED, LEVEL_IDLE, LEVEL_FAILED = 0, 1, 2, 3
 #: :func:`solve_levels`' return when a row is not finite (nothing solved).
 NON_FINITE = -2
 #: ``daqp_update_ldp`` masks: everything, and everything with the locked rows' A.
-_MASK = 1 | 4 | 8
-_MASK_LOCKED = _MASK | 2
+_MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
+_MASK_LOCKED = _MASK | UPDATE_M
 
 
 @kernel
@@ -42,14 +49,10 @@ def _level(
     tol: float,
 ) -> tuple[bool, bool]:
     """One level's QP with Hessian ``Hk`` in its workspace ``space`` (the layout of
-    :class:`~qpik.stack.spaces.LevelSpaces`); whether DAQP solved it, and whether the step
+    :func:`~qpik.stack.spaces.space_parts`); whether DAQP solved it, and whether the step
     (the workspace's ``x``) lies on a bound."""
     n = len(x)
-    H = space[: n * n].reshape(n, n)
-    f = space[n * n : n * n + n]
-    A = space[n * n + n : 2 * n * n + n].reshape(n, n)
-    bounds = space[2 * n * n + n : 2 * n * n + 5 * n].reshape(2, 2 * n)
-    step = space[2 * n * n + 5 * n : 2 * n * n + 6 * n]
+    H, f, A, bounds, step, _ = space_parts(space, n)
     level_data(Hk, Mk, gk, x, lb, ub, E, locked, H, f, bounds, A)
     mask = _MASK_LOCKED if locked else _MASK
     a = address
@@ -111,8 +114,7 @@ def solve_levels(
         if ok and counts[1, k] and active:
             H2[:] = Hs[k] - PN[k] * (mu - mu_active)
             ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
-        n = len(x)
-        if not ok or not advance(x, spaces[locked, 2 * n * n + 5 * n : 2 * n * n + 6 * n], lb, ub):
+        if not ok or not advance(x, space_parts(space, len(x))[4], lb, ub):
             status[k:count] = LEVEL_FAILED
             return k
         status[k] = LEVEL_LIMITED if active else LEVEL_OK

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from qpik._jit import kernel
 from qpik.resolvers.qp.backends.daqp_c import (
     UPDATE_BOUNDS,
     UPDATE_COST_LINEAR,
@@ -30,6 +31,25 @@ def space_size(n: int) -> int:
     return 2 * n * n + 8 * n
 
 
+@kernel
+def space_parts(
+    row: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The views of one workspace's ``row`` (the module docstring's layout): ``H``
+    (n x n), ``f``, the locked rows' ``A`` (n x n, the first r used), the bounds (2 x 2n),
+    the step ``x`` and the multipliers (2n). The one place that layout is written: the
+    set-up here and :func:`~qpik.stack._levels.solve_levels` both read it."""
+    nn = n * n
+    return (
+        row[:nn].reshape(n, n),
+        row[nn : nn + n],
+        row[nn + n : 2 * nn + n].reshape(n, n),
+        row[2 * nn + n : 2 * nn + 5 * n].reshape(2, 2 * n),
+        row[2 * nn + 5 * n : 2 * nn + 6 * n],
+        row[2 * nn + 6 * n : 2 * nn + 8 * n],
+    )
+
+
 class LevelSpaces:
     """One DAQP workspace per count of locked rows ``r = 0..n``, set up at construction.
 
@@ -39,18 +59,11 @@ class LevelSpaces:
 
     def __init__(self, backend: DaqpCBackend, n: int) -> None:
         self.n = n
-        nn = n * n
         self.spaces = np.zeros((n + 1, space_size(n)))
         self.addresses = np.zeros((n + 1, 6), dtype=np.int64)
         self._workspaces: list[Workspace] = []  # (kept alive: the addresses point into them)
         for r in range(n + 1):
-            row = self.spaces[r]
-            H = row[:nn].reshape(n, n)
-            f = row[nn : nn + n]
-            A = row[nn + n : 2 * nn + n].reshape(n, n)
-            bounds = row[2 * nn + n : 2 * nn + 5 * n].reshape(2, 2 * n)
-            x = row[2 * nn + 5 * n : 2 * nn + 6 * n]
-            lam = row[2 * nn + 6 * n : 2 * nn + 8 * n]
+            H, f, A, bounds, x, lam = space_parts(self.spaces[r], n)
             w = backend.workspace(n, r)
             # A first problem to set DAQP up on: identity Hessian, the locked rows unit
             # rows, a box of +-1 (each solve then brings all of its own data).
