@@ -32,6 +32,7 @@ class Case:
     law: str = "quaternion"
     resolver: dict = field(default_factory=dict)
     baseline: bool = False  # plain mink.solve_ik (FrameTask + PostureTask + limit)
+    floor: bool = False  # the least a step costs (qpik.bench.floor): MuJoCo's 3 calls, DAQP
     own_loop: str = ""  # "target" (Target.set) or "from_pose" (Sample.from_pose) per step
     safety: bool = False  # the runtime safety filter (Servo's defaults) after the resolver
     collision: dict | None = None  # a task collision block (obstacles, pairs)
@@ -102,6 +103,7 @@ def default_cases(quick: bool = False, solvers: Sequence[str] | None = None) -> 
         )
         cases.append(Case(f"{robot} qp daqp via mink", robot, resolver=_qp(backend="mink")))
         cases.append(Case(f"{robot} mink.solve_ik baseline", robot, baseline=True))
+        cases.append(Case(f"{robot} floor (3 MuJoCo calls + DAQP box QP)", robot, floor=True))
         # The runtime safety filter's cost (singularity check, velocity, margins).
         cases.append(Case(f"{robot} qp daqp + safety", robot, resolver=_qp(), safety=True))
         if square:  # the per-step Python API, as in a user's own loop

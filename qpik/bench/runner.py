@@ -176,6 +176,22 @@ class _MinkBaseline(CaseRunner):
         self.solve[k] = self.driver.solve_ns
 
 
+class _Floor(CaseRunner):
+    """The floor of a step (:class:`~qpik.bench.floor.FloorDriver`) on the same stepper
+    and plant."""
+
+    def _stepper(self, t) -> Stepper:
+        from qpik.bench.floor import FloorDriver
+
+        plant = KinematicPlant(t.q0, self.reference.dt)
+        self.driver = FloorDriver(self.robot, t.q0)
+        return Stepper(self.robot, self.driver, plant, StepLog(self.N, self.robot.n))
+
+    def step(self, k: int) -> None:
+        self.stepper.step(k)
+        self.solve[k] = self.driver.solve_ns
+
+
 def make_runner(case: Case, tasks: dict[str, dict], steps: int) -> CaseRunner:
-    cls = _MinkBaseline if case.baseline else CaseRunner
+    cls = _MinkBaseline if case.baseline else _Floor if case.floor else CaseRunner
     return cls(case, tasks[case.robot], steps)

@@ -1,7 +1,7 @@
 """The ``qpik`` command line: run tasks, compare and benchmark them, list what exists.
 
 One module per group of commands (``run``, ``compare``, ``bench``, ``info``, ``serve``,
-``client`` and ``client_goals``, ``network`` for robot-sim and the router), all on the
+``client`` and ``client_goals``, ``network`` for robot-sim and the router, ``compile``), all on the
 Typer app of :mod:`qpik.cli.app`.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 # The commands register on import, in the order `qpik --help` lists them.
 # isort: off
-from qpik.cli import bench, info, run, compare, serve, client, client_goals, network  # noqa: F401
+from qpik.cli import bench, info, run, compare, serve, client, client_goals, network, compile  # noqa: F401
 
 # isort: on
 from qpik.cli.app import app, err_console

@@ -35,7 +35,7 @@ from qpik.run.franka_received import ReceivedLog
 from qpik.run.franka_report import BRAKE_RUN, WARN_RATE, FrankaReport
 from qpik.run.plant import Measurement, PlantBase, move_paced
 
-__all__ = ["BRAKE_RUN", "FRANKA_DT", "WARN_RATE", "FrankaPlant"]
+__all__ = ["BRAKE_RUN", "FRANKA_DT", "WARN_RATE", "FrankaPlant", "warm_franka"]
 
 #: [s] libfranka's control period (1 kHz); the robot sends a state every period.
 FRANKA_DT = 0.001
@@ -125,36 +125,7 @@ class FrankaPlant(FrankaReport, PlantBase):
         self._dq_d = np.zeros(7)
         self._out = np.zeros(7)
         self._zero = np.zeros(7)
-        z = self._zero
-        lim = self.limits
-        warm_up(
-            limit_received,
-            z,
-            z,
-            z,
-            True,
-            True,
-            z,
-            -lim.v_max,
-            lim.v_max,
-            lim.rate,
-            lim.a_max,
-            lim.a_cap,
-            lim.j_max,
-            self.dt,
-            self._out.copy(),
-        )
-        warm_up(
-            sent_peaks,
-            z,
-            z.copy(),
-            z.copy(),
-            robot.v_max,
-            robot.a_max,
-            robot.j_max,
-            self.dt,
-            np.zeros(3),
-        )
+        warm_franka(robot, self.limits, self.dt)
 
     # -- the link ------------------------------------------------------------------
     def connect(self) -> None:
@@ -381,3 +352,30 @@ class FrankaPlant(FrankaReport, PlantBase):
 
     def record(self) -> None:
         return None
+
+
+def warm_franka(robot: Robot, lim: FrankaLimits, dt: float) -> None:
+    """Compile (or load) the kernels a Franka plant runs each state: the command limited
+    against what the robot received, and the sent command's peaks (no connection needed:
+    :mod:`qpik.warm` calls it ahead of time)."""
+    z = np.zeros(7)
+    warm_up(
+        limit_received,
+        z,
+        z,
+        z,
+        True,
+        True,
+        z,
+        -lim.v_max,
+        lim.v_max,
+        lim.rate,
+        lim.a_max,
+        lim.a_cap,
+        lim.j_max,
+        dt,
+        np.zeros(7),
+    )
+    warm_up(
+        sent_peaks, z, z.copy(), z.copy(), robot.v_max, robot.a_max, robot.j_max, dt, np.zeros(3)
+    )
