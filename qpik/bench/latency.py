@@ -18,7 +18,7 @@ import numpy as np
 from qpik.bench.cases import BenchConfig, Case, chain_task, seed_task
 from qpik.bench.runner import CaseRunner, make_runner
 from qpik.config import parse_task_config
-from qpik.laws._kernels import quaternion_task
+from qpik.laws._kernels import quaternion_task_of
 from qpik.resolvers.qp import QPResolver
 from qpik.resolvers.qp._kernels import clip_finite
 from qpik.task import build_task
@@ -184,9 +184,9 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         "  mj_comPos": lambda: mujoco.mj_comPos(m, d),
         "law.problem (quaternion error, v)": lambda: law.problem(s),
         "  mj_jacSite (robot.jacobian)": lambda: robot.jacobian(),
-        "  mju_mat2Quat (robot.quat)": lambda: robot.quat(),
-        "  errors and v (quaternion_task kernel)": lambda: quaternion_task(
-            s.position, robot.position, s.quat, quat, k, s.twist, err, v
+        "  for comparison: mju_mat2Quat (robot.quat)": lambda: robot.quat(),
+        "  quaternion, errors and v (quaternion_task_of kernel)": lambda: quaternion_task_of(
+            s.position, robot.position, s.quat, robot.rotation_flat, quat, k, s.twist, err, v
         ),
         f"resolver.solve ({label})": lambda: res.solve(pb, q),
     }

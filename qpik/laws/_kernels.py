@@ -10,7 +10,15 @@ import numpy as np
 from qpik._jit import kernel
 from qpik._linalg import det3, solve3
 
-__all__ = ["angle_axis_task", "euler_task", "euler_zyx_of_matrix", "quaternion_task", "wrap_angle"]
+__all__ = [
+    "angle_axis_task",
+    "euler_task",
+    "euler_zyx_of_matrix",
+    "mat_to_quat",
+    "quaternion_task",
+    "quaternion_task_of",
+    "wrap_angle",
+]
 
 
 @kernel
@@ -69,6 +77,61 @@ def quaternion_task(
             e[i] = -e[i]
     for i in range(3, 6):
         v[i] = k[i] * e[i] + twist[i]
+
+
+@kernel
+def mat_to_quat(R: np.ndarray, quat: np.ndarray) -> None:
+    """``quat = [w, x, y, z]`` of the row-major rotation ``R`` (9,): MuJoCo's
+    ``mju_mat2Quat`` step for step (the largest component first, then normalised), so the
+    laws see the quaternion the robot's ``quat()`` gives."""
+    if R[0] + R[4] + R[8] > 0.0:
+        quat[0] = 0.5 * math.sqrt(1.0 + R[0] + R[4] + R[8])
+        quat[1] = 0.25 * (R[7] - R[5]) / quat[0]
+        quat[2] = 0.25 * (R[2] - R[6]) / quat[0]
+        quat[3] = 0.25 * (R[3] - R[1]) / quat[0]
+    elif R[0] > R[4] and R[0] > R[8]:
+        quat[1] = 0.5 * math.sqrt(1.0 + R[0] - R[4] - R[8])
+        quat[0] = 0.25 * (R[7] - R[5]) / quat[1]
+        quat[2] = 0.25 * (R[1] + R[3]) / quat[1]
+        quat[3] = 0.25 * (R[2] + R[6]) / quat[1]
+    elif R[4] > R[8]:
+        quat[2] = 0.5 * math.sqrt(1.0 - R[0] + R[4] - R[8])
+        quat[0] = 0.25 * (R[2] - R[6]) / quat[2]
+        quat[1] = 0.25 * (R[1] + R[3]) / quat[2]
+        quat[3] = 0.25 * (R[5] + R[7]) / quat[2]
+    else:
+        quat[3] = 0.5 * math.sqrt(1.0 - R[0] - R[4] + R[8])
+        quat[0] = 0.25 * (R[3] - R[1]) / quat[3]
+        quat[1] = 0.25 * (R[2] + R[6]) / quat[3]
+        quat[2] = 0.25 * (R[5] + R[7]) / quat[3]
+    # mju_normalize4: the identity below mjMINVAL, a scaling only off a unit norm.
+    norm = math.sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3])
+    if norm < 1e-15:
+        quat[0], quat[1], quat[2], quat[3] = 1.0, 0.0, 0.0, 0.0
+    elif abs(norm - 1.0) > 1e-15:
+        inv = 1.0 / norm
+        for i in range(4):
+            quat[i] *= inv
+
+
+@kernel
+def quaternion_task_of(
+    p_d: np.ndarray,
+    p: np.ndarray,
+    q_d: np.ndarray,
+    R: np.ndarray,
+    quat: np.ndarray,
+    k: np.ndarray,
+    twist: np.ndarray,
+    e: np.ndarray,
+    v: np.ndarray,
+) -> None:
+    """:func:`quaternion_task` on the frame's rotation matrix ``R`` (9,, row-major, as
+    MuJoCo's ``site_xmat``): its quaternion into ``quat`` (:func:`mat_to_quat`, MuJoCo's
+    ``mju_mat2Quat``), then the error and task velocity of Eq. 24-26, in one call (a
+    quaternion law's step and a stack's compiled frame rows both take this path)."""
+    mat_to_quat(R, quat)
+    quaternion_task(p_d, p, q_d, quat, k, twist, e, v)
 
 
 @kernel

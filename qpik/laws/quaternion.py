@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qpik.laws._kernels import quaternion_task
+from qpik.laws._kernels import quaternion_task_of
 from qpik.laws.base import Law, Problem
 from qpik.reference import Sample, Target
 
@@ -17,7 +17,8 @@ class QuaternionLaw(Law):
     ``e_o = Delta eps``, the vector part of ``Delta Q = Q_d * Q_e^-1`` (Eq. 24-25),
     computed as one 4 x 4 product with :func:`~qpik.model.rotations.quat_error_matrix`
     of the reference orientation inside one compiled kernel
-    (:func:`~qpik.laws._kernels.quaternion_task`). ``Delta Q`` is taken with ``Delta eta >= 0``
+    (:func:`~qpik.laws._kernels.quaternion_task_of`, from the tool's rotation matrix). ``Delta Q``
+    is taken with ``Delta eta >= 0``
     (the shorter rotation; ``Q`` and ``-Q`` are the same orientation), so the law never
     turns the long way round. The orientation error then obeys Eq. 27,
     ``omega_d - omega_e + K_o e_o = 0``, and ``e_o -> 0``.
@@ -35,11 +36,12 @@ class QuaternionLaw(Law):
         self._problem: Problem | None = None  # reused while J is the robot's own buffer
         self._quat = np.zeros(4)  # [w, x, y, z] the measured orientation of the step
         # Compile (or load) the kernel now, not in the first control step.
-        quaternion_task(
+        quaternion_task_of(
             np.zeros(3),
             robot.position,
             np.array([1.0, 0, 0, 0]),
-            robot.quat(),
+            robot.rotation_flat,
+            self._quat,
             self._k,
             np.zeros(6),
             np.zeros(7),
@@ -50,12 +52,14 @@ class QuaternionLaw(Law):
         robot = self.robot
         # e_p = p_d - p, [Delta eps; -Delta eta] = E(Q_d) Q_e
         # (qpik.model.rotations.quat_error_matrix), the sign for Delta eta >= 0, and
-        # v = x_d' + K e: one compiled call (qpik.laws._kernels.quaternion_task).
-        quaternion_task(
+        # v = x_d' + K e, from the tool's rotation matrix (its quaternion as
+        # mju_mat2Quat gives it): one compiled call (qpik.laws._kernels.quaternion_task_of).
+        quaternion_task_of(
             sample.position,
             robot.position,
             sample.quat,
-            robot.quat(self._quat),
+            robot.rotation_flat,
+            self._quat,
             self._k,
             sample.twist,
             self._buffer,

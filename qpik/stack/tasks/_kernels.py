@@ -13,12 +13,10 @@ Eq. 16-23).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from qpik._jit import floats_at, kernel
-from qpik.laws._kernels import angle_axis_task, quaternion_task
+from qpik.laws._kernels import angle_axis_task, quaternion_task_of
 
 __all__ = [
     "FRAME_BODY",
@@ -30,7 +28,6 @@ __all__ = [
     "LAW_ANGLE_AXIS",
     "LAW_QUATERNION",
     "POSTURE",
-    "mat_to_quat",
     "stack_rows",
 ]
 
@@ -67,41 +64,6 @@ FRAME_FLOATS = 26
 #: Columns of the value table: the task velocity (6), its kept rows (6), the error (7).
 V_V, V_KEPT, V_E = 0, 6, 12
 FRAME_VALUES = 19
-
-
-@kernel
-def mat_to_quat(R: np.ndarray, quat: np.ndarray) -> None:
-    """``quat = [w, x, y, z]`` of the row-major rotation ``R`` (9,): MuJoCo's
-    ``mju_mat2Quat`` step for step (the largest component first, then normalised), so the
-    laws see the quaternion the robot's ``quat()`` gives."""
-    if R[0] + R[4] + R[8] > 0.0:
-        quat[0] = 0.5 * math.sqrt(1.0 + R[0] + R[4] + R[8])
-        quat[1] = 0.25 * (R[7] - R[5]) / quat[0]
-        quat[2] = 0.25 * (R[2] - R[6]) / quat[0]
-        quat[3] = 0.25 * (R[3] - R[1]) / quat[0]
-    elif R[0] > R[4] and R[0] > R[8]:
-        quat[1] = 0.5 * math.sqrt(1.0 + R[0] - R[4] - R[8])
-        quat[0] = 0.25 * (R[7] - R[5]) / quat[1]
-        quat[2] = 0.25 * (R[1] + R[3]) / quat[1]
-        quat[3] = 0.25 * (R[2] + R[6]) / quat[1]
-    elif R[4] > R[8]:
-        quat[2] = 0.5 * math.sqrt(1.0 - R[0] + R[4] - R[8])
-        quat[0] = 0.25 * (R[2] - R[6]) / quat[2]
-        quat[1] = 0.25 * (R[1] + R[3]) / quat[2]
-        quat[3] = 0.25 * (R[5] + R[7]) / quat[2]
-    else:
-        quat[3] = 0.5 * math.sqrt(1.0 - R[0] - R[4] + R[8])
-        quat[0] = 0.25 * (R[3] - R[1]) / quat[3]
-        quat[1] = 0.25 * (R[2] + R[6]) / quat[3]
-        quat[2] = 0.25 * (R[5] + R[7]) / quat[3]
-    # mju_normalize4: the identity below mjMINVAL, a scaling only off a unit norm.
-    norm = math.sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3])
-    if norm < 1e-15:
-        quat[0], quat[1], quat[2], quat[3] = 1.0, 0.0, 0.0, 0.0
-    elif abs(norm - 1.0) > 1e-15:
-        inv = 1.0 / norm
-        for i in range(4):
-            quat[i] *= inv
 
 
 @kernel
@@ -213,8 +175,7 @@ def stack_rows(
             if not angle_axis_task(p_d, p, q_d, R, k, twist, f[F_MIN_DET], e, v):
                 return t
         else:
-            mat_to_quat(R, quat)
-            quaternion_task(p_d, p, q_d, quat, k, twist, e, v)
+            quaternion_task_of(p_d, p, q_d, R, quat, k, twist, e, v)
         S = jac[1, t]
         local = itab[t, I_LOCAL] == 1
         for r in range(m):

@@ -11,12 +11,12 @@ from robotkit import make_robot, random_q
 
 from qpik import Gains, Robot, SingularConfiguration
 from qpik.laws import LAWS
+from qpik.laws._kernels import mat_to_quat
 from qpik.model.frames import Frame
 from qpik.reference import Reference, Sample
 from qpik.stack.controller import StackController
 from qpik.stack.resolver import StackResolver
 from qpik.stack.tasks import FrameTask, HeldFrameTask, PostureTask, RelativeFrameTask
-from qpik.stack.tasks._kernels import mat_to_quat
 from qpik.stack.tasks.compiled import compilable
 
 DT = 0.01  # [s]
