@@ -8,7 +8,7 @@ from typing import Any
 from qpik.build.robot import (
     joint_vector,
 )
-from qpik.config import TaskConfig
+from qpik.config import LimitsConfig, TaskConfig
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains, Law
 from qpik.model.collision import DistanceRows, PairSet
@@ -135,7 +135,7 @@ def build_resolver(cfg: TaskConfig, robot: Robot, dt: float, m: int = 6) -> Reso
     return cls(robot, dt, m=m, **values)
 
 
-def build_limits(lim: Any, robot: Robot, field: str) -> QPLimits:
+def build_limits(lim: LimitsConfig, robot: Robot, field: str) -> QPLimits:
     """The :class:`~qpik.resolvers.QPLimits` of a limits block (``resolver.limits``, a
     stack's ``joint_limits`` constraint); ``field`` names it in errors."""
     if isinstance(lim.acceleration, list):  # one per joint: as many as the robot has

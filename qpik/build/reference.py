@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from qpik.build.robot import (
     joint_vector,
     orientation,
 )
-from qpik.config import TaskConfig
+from qpik.config import TaskConfig, WaypointsReferenceConfig
 from qpik.model.robot import Robot
 from qpik.reference import Reference, seed_reference, waypoint_reference
 
@@ -33,7 +31,7 @@ def build_reference(cfg: TaskConfig, robot: Robot | None = None) -> Reference:
     return build_waypoints(rc, first)
 
 
-def build_waypoints(rc: Any, first_quat: np.ndarray) -> Reference:
+def build_waypoints(rc: WaypointsReferenceConfig, first_quat: np.ndarray) -> Reference:
     """The sampled reference of a ``type: waypoints`` block (the task file's, or a stack
     task's own path); a first waypoint without an orientation takes ``first_quat``."""
     positions = np.array([w.position for w in rc.waypoints], dtype=float)

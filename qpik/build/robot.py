@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from qpik.config import TaskConfig
+from qpik.config.common import _Orientation
 from qpik.errors import ConfigError, RobotModelError
 from qpik.model.obstacles import Obstacle
 from qpik.model.robot import BUILTIN_ROBOTS, Robot, builtin_robot_path
@@ -16,7 +17,7 @@ from qpik.model.rotations import eul2quat
 __all__ = ["build_obstacles", "build_robot", "joint_vector", "orientation", "task_frames"]
 
 
-def orientation(o: Any) -> np.ndarray | None:
+def orientation(o: _Orientation) -> np.ndarray | None:
     """A config's orientation (``quat``, normalised, or ``euler_zyx``) as ``[w, x, y, z]``,
     or None where it gives none."""
     if o.quat is not None:

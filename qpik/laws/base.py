@@ -85,6 +85,9 @@ class Law(abc.ABC):
     summary: ClassVar[str]
     #: Task rows of the problem (``len(mask)`` for a masked law): ``[linear; angular]``.
     m: int = 6
+    #: The smallest ``|det L|`` (Eq. 18) the law accepts before it calls the orientation
+    #: error singular: the angle-axis law's; 0 for the laws without an L matrix.
+    min_det_l: float = 0.0
 
     def __init__(
         self, robot: Robot | Frame, gains: Gains, mask: Sequence[int] | None = None
@@ -127,6 +130,14 @@ class Law(abc.ABC):
         np.take(full.J, self._rows, axis=0, out=self._Jm)
         np.take(full.v, self._rows, out=self._vm)
         return Problem(self._Jm, self._vm, full.error)
+
+    @property
+    def k(self) -> np.ndarray:
+        """K's diagonal ``[K_p; K_o]`` (6,) [1/s] (a read-only view: the gains are fixed at
+        construction)."""
+        view = self._k.view()
+        view.flags.writeable = False
+        return view
 
     @abc.abstractmethod
     def problem(self, sample: Sample | Target) -> Problem:

@@ -99,8 +99,9 @@ def test_a_tool_frame_twist_moves_along_the_tool_axis_then_times_out(service):
 
 def test_a_configure_is_built_in_pieces_and_the_requests_after_it_wait(service):
     """A configure is built one piece after each step (law, resolver, three warm-up
-    steps), on the loop's own robot; a request sent after it waits in the inbox until the
-    new controller is handed over, so the driver sees the two in order."""
+    steps), on the loop's own robot; a request sent after it waits in the driver's one
+    inbox behind the configure's place until the new controller is handed over, so the
+    driver sees the two in order."""
     import copy
 
     from qpik.config import ServiceTaskConfig, parse_task_config
@@ -112,10 +113,10 @@ def test_a_configure_is_built_in_pieces_and_the_requests_after_it_wait(service):
     data["resolver"] = {"name": "dls", "damping": 0.05}
     old = d.controller
     task = parse_task_config(data, "configure", ServiceTaskConfig)
-    svc.inbox.extend([(0, m.Configure(task, 0.05)), (0, m.EStop())])
+    svc.post(m.Configure(task, 0.05))
+    svc.post(m.EStop())
     swapped = estopped = None
     for k in range(10):
-        svc._post_inbox()  # the step boundary
         svc.stepper.step(k)
         if swapped is None and d.controller is not old:
             swapped = k
@@ -126,10 +127,55 @@ def test_a_configure_is_built_in_pieces_and_the_requests_after_it_wait(service):
     assert swapped == 5  # five pieces, the controller applied at the next step
     assert estopped == swapped  # not before: it waited behind the configure
     assert d.controller.resolver.name == "dls" and d.controller.robot is old.robot
-    assert svc.stepper.robot is old.robot and not svc.inbox
+    assert svc.stepper.robot is old.robot and not d.inbox and svc._build is None
     d.post(m.Resume())
     svc.stepper.step(10)
     assert d.mode != "estop"
+
+
+def test_the_loops_alarm_goes_past_a_configure_being_built(service):
+    """The one inbox in order: a configure holds the requests after it (a hold waits for
+    the new controller), but the loop's own alarm (here its stop at shutdown) is applied
+    at the next step; an unbuildable configure is answered in its place, in one line."""
+    import copy
+
+    from qpik.config import ServiceTaskConfig, parse_task_config
+
+    svc, d = service, service.driver
+    svc.stepper.reset()
+    data = copy.deepcopy(svc.spec.data)
+    data["resolver"] = {"name": "dls", "damping": 0.05}
+    old = d.controller
+    svc.post(m.Configure(parse_task_config(data, "configure", ServiceTaskConfig), 0.05), 4)
+    svc.post(m.Hold(), 5)
+    d.alarm(m.Stop("shutting down"))
+    swapped, answered = None, {}
+    for k in range(10):
+        svc.stepper.step(k)
+        if k == 0:  # the alarm at once (a stop at rest: straight to hold), nothing else
+            assert any("shutting down" in e["message"] for e in d.events)
+            assert d.outcomes == [] and d.controller is old
+        if swapped is None and d.controller is not old:
+            swapped = k
+        for o in d.outcomes:
+            answered.setdefault(o.rid, k)
+        svc._advance_build()
+    assert swapped is not None and answered == {4: swapped, 5: swapped}
+    assert [o.rid for o in d.outcomes] == [4, 5] and all(o.ok for o in d.outcomes)
+    # a configure that fails in the loop: its outcome says why, in its place
+    d.outcomes.clear()
+    broken = parse_task_config(data, "configure", ServiceTaskConfig).model_copy(
+        update={"law": None}
+    )
+    svc.post(m.Configure(broken, None), 6)
+    svc.post(m.Hold(), 7)
+    for k in range(10, 20):
+        svc.stepper.step(k)
+        svc._advance_build()
+    assert [o.rid for o in d.outcomes] == [6, 7]
+    refused = d.outcomes[0]
+    assert not refused.ok and "configure failed" in refused.message and "\n" not in refused.message
+    assert d.outcomes[1].ok
 
 
 def test_the_state_has_the_documented_fields(service):

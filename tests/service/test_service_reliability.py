@@ -18,7 +18,6 @@ from qpik.config import ServiceTaskConfig, parse_task_config
 from qpik.service.loop.process import Loop
 from qpik.service.spec import load_service
 from qpik.service.wire import messages as m
-from qpik.service.wire.goals import Goal
 from qpik.service.wire.ring import StepRing
 from qpik.stack.controller import StackController
 
@@ -36,7 +35,6 @@ def stack_loop():
 
 def _steps(loop: Loop, k0: int, n: int) -> int:
     for k in range(k0, k0 + n):
-        loop._post_inbox()
         loop.stepper.step(k)
         if loop._build is not None:
             loop._advance_build()
@@ -52,7 +50,7 @@ def test_a_configure_keeps_the_stack_and_its_frame_tasks(stack_loop):
     data["tasks"] = [dict(t) for t in data["tasks"]]
     next(t for t in data["tasks"] if t["name"] == "elbow")["weight"] = 2.0
     task = parse_task_config(data, "configure", ServiceTaskConfig)
-    loop.inbox.append((7, m.Configure(task, 0.05)))
+    loop.post(m.Configure(task, 0.05), 7)
     k = _steps(loop, 0, 10)
     assert isinstance(d.controller, StackController)
     assert next(t for t in d.controller.tasks if t.name == "elbow").weight == 2.0
@@ -122,7 +120,7 @@ def test_the_loop_ends_on_a_command_of_exactly_zero(stack_loop):
     """Once finishing, every command is exactly zero, whatever the mode was doing."""
     loop, d = stack_loop, stack_loop.driver
     d.last[:] = 0.3
-    d.post(m.MoveJoints(Goal(1, "joints"), loop.robot.q_home() + 0.2, 1.0))
+    d.post(m.JointGoal(1, loop.robot.q_home() + 0.2, 1.0))
     _steps(loop, 0, 20)
     assert np.any(loop.stepper.last_command)
     d.finishing = True

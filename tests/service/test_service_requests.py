@@ -13,7 +13,7 @@ from qpik.service.loop.process import Loop
 from qpik.service.loop.requests import HANDLERS
 from qpik.service.spec import load_service
 from qpik.service.wire import messages as m
-from qpik.service.wire.goals import LATCHED, Goal, Mode
+from qpik.service.wire.goals import LATCHED, Mode
 from qpik.service.wire.ring import MODES, StepRing
 
 
@@ -73,10 +73,11 @@ def test_a_latched_mode_refuses_a_goal_and_fails_it(service, latched):
     stepper.reset()
     stepper.step(0)
     d.enter(Mode(latched), "test")
-    goal = Goal(1, "joints")
-    d.post(m.MoveJoints(goal, np.zeros(6), 1.0), rid=1)
+    d.post(m.JointGoal(1, np.zeros(6), 1.0), rid=1)
     qd = stepper.step(1)
     assert d.mode == latched
+    goal = d.goal
+    assert goal is not None and (goal.id, goal.kind) == (1, "joints")
     assert goal.status == "failed" and "send resume first" in goal.reason
     if latched != Mode.OVERRUN:
         assert not qd.any()

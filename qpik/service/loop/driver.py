@@ -29,6 +29,7 @@ from qpik.reference import Reference, Target
 from qpik.run.controller_like import ControllerLike
 from qpik.run.switching import ControllerManager
 from qpik.service.loop._kernels import guard_command
+from qpik.service.loop.configure import Building
 from qpik.service.loop.goal_log import GoalLog
 from qpik.service.loop.modes import (
     IKCore,
@@ -39,7 +40,7 @@ from qpik.service.loop.modes import (
     TwistMode,
     ZeroMode,
 )
-from qpik.service.loop.requests import apply_request
+from qpik.service.loop.requests import GOALS, apply_request
 from qpik.service.loop.twist import TwistTarget
 from qpik.service.wire import messages as m
 from qpik.service.wire.goals import IK_MODES, JOINT_TOL, LATCHED, Goal, Mode, pose_outcome
@@ -79,8 +80,11 @@ class ServiceDriver:
         self.reason = ""  # why the mode was entered (a timeout, a failure, a request)
         #: The goal in progress and the events (the state stream's).
         self.log = GoalLog()
-        #: ``(rid, request)`` for the next step (appends are atomic); rid > 0 asks for an
-        #: :class:`~qpik.service.wire.messages.Outcome` in :attr:`outcomes`.
+        #: The one inbox: ``(rid, request, alarm)`` for the next step (appends are atomic), in
+        #: the order they came; rid > 0 asks for an
+        #: :class:`~qpik.service.wire.messages.Outcome` in :attr:`outcomes`. A configure
+        #: still being built (:class:`~qpik.service.loop.configure.Building`) holds the
+        #: requests after it; the loop's own alarms (:meth:`alarm`) go past it.
         self.inbox: deque = deque()
         self.outcomes: list[m.Outcome] = []  # what became of the requests (the loop sends)
         self.last = np.zeros(n)  # [rad/s] the last command
@@ -186,15 +190,49 @@ class ServiceDriver:
         """The IK law's problem of this step (None in the joint-space modes)."""
         return self.controller.last_problem if self.ik.ran else None
 
-    def post(self, request: m.Command, rid: int = 0) -> None:
-        """Hand a request to the loop (any thread); applied at the next step, its outcome
-        in :attr:`outcomes` when ``rid`` > 0."""
-        self.inbox.append((rid, request))
+    def post(self, request: m.Command | Building, rid: int = 0) -> None:
+        """Hand a request to the loop (any thread); applied at the next step, in order, its
+        outcome in :attr:`outcomes` when ``rid`` > 0."""
+        self.inbox.append((rid, request, False))
+
+    def alarm(self, request: m.Command) -> None:
+        """The loop's own finding (a stop at shutdown, an overrun, a silent or faulted
+        robot): applied at the next step, even while a configure holds the requests (the
+        loop's thread only)."""
+        self.inbox.append((0, request, True))
 
     def answer(self, rid: int, ok: bool, message: str = "") -> None:
         """Say what became of request ``rid`` (none asked for: nothing)."""
         if rid > 0:
             self.outcomes.append(m.Outcome(rid, ok, message, self.mode))
+
+    def _apply(self, rid: int, request: m.Command, q: np.ndarray, k: int, t: float) -> None:
+        """One request through the handler table; its outcome to :attr:`outcomes`."""
+        try:
+            refused = apply_request(self, request, q, k, t)
+        except Exception as exc:  # a request never ends the loop: refused, said why
+            refused = f"{type(request).__name__.lower()}: {one_line(exc)}"
+            self.log.event("error", f"refused: {refused}")
+            goal = self.log.goal  # the goal this request started, if it got that far
+            if (
+                isinstance(request, GOALS)
+                and goal is not None
+                and goal.id == request.goal_id
+                and goal.status == "active"
+            ):
+                self.log.fail(goal, refused)
+        self.answer(rid, refused is None, refused or "")
+
+    def _alarms_past(self, q: np.ndarray, k: int, t: float) -> None:
+        """Apply the alarms queued behind a configure still being built, the other entries
+        kept in their order."""
+        inbox = self.inbox
+        for _ in range(len(inbox)):
+            entry = inbox.popleft()
+            if entry[2]:
+                self._apply(0, entry[1], q, k, t)
+            else:
+                inbox.append(entry)
 
     def update(
         self, q: np.ndarray, qvel: np.ndarray, k: int, t: float, period: float
@@ -213,16 +251,18 @@ class ServiceDriver:
             self.start_hold(q, t)
         inbox = self.inbox
         while inbox:
-            rid, request = inbox.popleft()
-            try:
-                refused = apply_request(self, request, q, k, t)
-            except Exception as exc:  # a request never ends the loop: refused, said why
-                refused = f"{type(request).__name__.lower()}: {one_line(exc)}"
-                self.log.event("error", f"refused: {refused}")
-                goal = getattr(request, "goal", None)
-                if goal is not None and goal.status == "active":
-                    self.log.fail(goal, refused)
-            self.answer(rid, refused is None, refused or "")
+            rid, request, _ = inbox[0]
+            if isinstance(request, Building):
+                if not request.done:  # the requests after it wait; alarms do not
+                    self._alarms_past(q, k, t)
+                    break
+                if request.failure is not None:
+                    inbox.popleft()
+                    self.answer(rid, False, request.failure)
+                    continue
+                request = m.NewController(request.controller, request.bumpless)
+            inbox.popleft()
+            self._apply(rid, request, q, k, t)
         self.ik.ran = False
         if self.mode == "twist" or self.mode == "jog":  # a stream gone silent: stop
             seen = self.twist.seen if self.mode == "twist" else self.jog.seen

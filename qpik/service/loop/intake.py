@@ -1,7 +1,7 @@
 """What the loop process takes in at a step boundary: the request frames from the service
-process, each request turned into its driver command (a goal's reference, a joint move,
-a resume that recovers the robot first), and a configure built in pieces between steps
-(:class:`LoopIntake`, a part of :class:`~qpik.service.loop.process.Loop`)."""
+process, each handed to the driver's one inbox as it came (a resume recovers the robot
+first; a configure holds its place there while the loop builds it in pieces between
+steps) (:class:`LoopIntake`, a part of :class:`~qpik.service.loop.process.Loop`)."""
 
 from __future__ import annotations
 
@@ -12,11 +12,10 @@ from collections.abc import Iterator
 from typing import Any
 
 from qpik.errors import QpikError
-from qpik.reference import Reference
 from qpik.run.plant import PlantBase
 from qpik.run.stepper import Stepper
-from qpik.service.loop.configure import configure_in_pieces
-from qpik.service.loop.driver import Goal, ServiceDriver
+from qpik.service.loop.configure import Building, configure_in_pieces
+from qpik.service.loop.driver import ServiceDriver
 from qpik.service.wire import messages
 
 __all__ = ["LoopIntake"]
@@ -30,25 +29,30 @@ class LoopIntake:
     driver: ServiceDriver
     stepper: Stepper
     plant: PlantBase
-    inbox: deque
     _requests: Any
-    _build: Iterator[None] | None
+    #: The configures being built, the first one in progress (one after the other).
+    _builds: deque[Iterator[None]]
     _stop: threading.Event
 
+    @property
+    def _build(self) -> Iterator[None] | None:
+        """The configure being built now (None: none)."""
+        return self._builds[0] if self._builds else None
+
     def _take_requests(self) -> None:
-        """The request frames that came since the last step boundary, into the inbox; the
-        service process gone (end of file): shut down."""
+        """The request frames that came since the last step boundary, each :meth:`post`-ed
+        in order; the service process gone (end of file): shut down."""
         if self._requests is None:
             return
         try:
             frames = self._requests.frames()
         except (EOFError, OSError):
             self._requests = None
-            self.inbox.append((0, messages.Shutdown()))
+            self.post(messages.Shutdown())
             return
         for frame in frames:
             rid, msg = pickle.loads(frame)
-            self.inbox.append((rid, msg))
+            self.post(msg, rid)
 
     def post(self, msg: messages.Request, rid: int = 0) -> None:
         """One validated request (see :meth:`qpik.service.server.service.Service.handle`);
@@ -56,19 +60,12 @@ class LoopIntake:
         when ``rid`` > 0."""
         d = self.driver
         match msg:
-            case messages.PoseGoal(goal_id, arrays, task):
-                ref = Reference(self.dt, *arrays)
-                d.post(messages.Track(Goal(goal_id, "move"), ref, "pose", None, task), rid)
-            case messages.TaskGoal(goal_id, arrays, q_start, task):
-                ref = Reference(self.dt, *arrays)
-                d.post(messages.Track(Goal(goal_id, "task"), ref, "task", q_start, task), rid)
-            case messages.JointGoal(goal_id, q, duration):
-                d.post(messages.MoveJoints(Goal(goal_id, "joints"), q, duration), rid)
             case messages.Configure(task, bumpless):  # built in pieces after the next steps
                 m = self.stepper.measurement
-                self._build = configure_in_pieces(
-                    task, self.driver, self.dt, None if m is None else m.q.copy(), bumpless, rid
-                )
+                building = Building(bumpless)
+                d.post(building, rid)  # its place in the inbox: the requests after it wait
+                q = None if m is None else m.q.copy()
+                self._builds.append(configure_in_pieces(task, d, self.dt, q, building))
             case messages.Shutdown():
                 self._stop.set()
             case messages.Resume() if self.plant.stale():
@@ -86,21 +83,14 @@ class LoopIntake:
                     d.answer(rid, False, why)
                     return
                 d.post(msg, rid)
-            case _:  # twist, switch, hold, stop, estop, resume: the driver's own
+            case _:  # goals, twist, jog, switch, hold, stop, estop, resume: as they came
                 d.post(msg, rid)
-
-    def _post_inbox(self) -> None:
-        """The requests taken so far, in order, up to a configure being built (those after
-        it wait for it)."""
-        while self.inbox and self._build is None:
-            rid, msg = self.inbox.popleft()
-            self.post(msg, rid)
 
     def _advance_build(self) -> None:
         """The configure's next piece (after a step, see :meth:`_configure`)."""
-        if self._build is None:
+        if not self._builds:
             return
         try:
-            next(self._build)
+            next(self._builds[0])
         except StopIteration:
-            self._build = None
+            self._builds.popleft()

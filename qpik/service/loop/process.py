@@ -120,7 +120,6 @@ class Loop(LoopIntake):
         self.ring = ring
         self.report = StepReport(ring, self.dt, self._send)  # each step's row, the reports
         self._requests, self._events = requests, events
-        self.inbox: deque = deque()
         self._parent = os.getppid()
         self.outbox: deque = deque(maxlen=100_000)  # in-process use (no events channel)
         self._stop = threading.Event()
@@ -131,7 +130,7 @@ class Loop(LoopIntake):
         #: a real-time plant (the driver's clock and a twist move over it).
         self.span = self.dt
         self._max_late = 0
-        self._build: Iterator[None] | None = None  # a configure being built (_configure)
+        self._builds: deque[Iterator[None]] = deque()  # the configures being built
 
     def _build_plant(self, q0: np.ndarray) -> PlantBase:
         """The service file's plant (:func:`~qpik.build.build_plant`, online), or a remote
@@ -241,7 +240,7 @@ class Loop(LoopIntake):
                 try:
                     stepper.step(k, self.span)
                 except RobotError as exc:  # the robot ended the motion: latched, zero
-                    driver.post(messages.RobotFault(str(exc)))
+                    driver.alarm(messages.RobotFault(str(exc)))
                 if paced:  # the command is written: now what came in meanwhile
                     stopping, give_up = self._intake(k, stopping, give_up, paced)
                 end = _ns()
@@ -268,7 +267,7 @@ class Loop(LoopIntake):
                     self.overruns += 1
                     consecutive += 1
                     if consecutive == self.cfg.max_overruns:
-                        driver.post(messages.Overrun(f"{consecutive} overruns in a row"))
+                        driver.alarm(messages.Overrun(f"{consecutive} overruns in a row"))
                 else:
                     consecutive = 0
                 if self._build is not None:  # a configure's next piece, in the idle time
@@ -306,7 +305,6 @@ class Loop(LoopIntake):
         waiting [ns])."""
         driver, plant = self.driver, self.plant
         self._take_requests()
-        self._post_inbox()
         if self._events is not None and self._events.pending:
             with contextlib.suppress(OSError):
                 self._events.flush()  # what the pipe would not take before
@@ -315,14 +313,14 @@ class Loop(LoopIntake):
         if self._stop.is_set() and not stopping:
             stopping = True
             give_up = _ns() + 30_000_000_000
-            driver.post(messages.Stop("shutting down"))
+            driver.alarm(messages.Stop("shutting down"))
         if paced and driver.mode != "overrun":
             alarm = plant.late_alarm  # commands arriving late: brake and hold
             if alarm is not None:
-                driver.post(messages.Overrun(alarm))
+                driver.alarm(messages.Overrun(alarm))
         if plant.stale() and not driver.stale:
             driver.stale = True
-            driver.post(messages.Stale(f"no robot state for {self.cfg.robot_timeout:g} s"))
+            driver.alarm(messages.Stale(f"no robot state for {self.cfg.robot_timeout:g} s"))
         return stopping, give_up
 
     def _wait_robot(self, period: int) -> tuple[int, int]:
@@ -333,7 +331,7 @@ class Loop(LoopIntake):
         try:
             missed = self.plant.wait()
         except RobotError as exc:
-            driver.post(messages.RobotFault(str(exc)))
+            driver.alarm(messages.RobotFault(str(exc)))
             missed = 0
         self.skipped += missed
         self.span = self.dt * (1 + missed)

@@ -13,12 +13,21 @@ import numpy as np
 from qpik.reference import Reference
 from qpik.run.switching import IK, JOINT_TRAJECTORY
 from qpik.service.wire import messages as m
-from qpik.service.wire.goals import IK_MODES, LATCHED, Mode
+from qpik.service.wire.goals import IK_MODES, LATCHED, Goal, Mode
 
 if TYPE_CHECKING:
     from qpik.service.loop.driver import ServiceDriver
 
-__all__ = ["HANDLERS", "apply_request"]
+__all__ = ["GOALS", "HANDLERS", "apply_request", "goal_of"]
+
+#: The requests that start a goal, and the goal's kind (the state stream's).
+GOALS = (m.PoseGoal, m.TaskGoal, m.JointGoal)
+_KINDS = {m.PoseGoal: "move", m.TaskGoal: "task", m.JointGoal: "joints"}
+
+
+def goal_of(request: m.PoseGoal | m.TaskGoal | m.JointGoal) -> Goal:
+    """The goal a goal request starts (active), with its id and kind."""
+    return Goal(request.goal_id, _KINDS[type(request)])
 
 
 Handler = Callable[["ServiceDriver", Any, np.ndarray, int, float], "str | None"]
@@ -63,18 +72,25 @@ def _hold(d: ServiceDriver, r: m.Hold, q: np.ndarray, k: int, t: float) -> None:
     d.start_hold(q, t)
 
 
-def _track(d: ServiceDriver, r: m.Track, q: np.ndarray, k: int, t: float) -> None:
-    d.log.start(r.goal)
+def _pose_goal(d: ServiceDriver, r: m.PoseGoal, q: np.ndarray, k: int, t: float) -> None:
+    d.log.start(goal_of(r))
     d.controller.address(r.task)
+    d.track(Reference(d.dt, *r.arrays), q, k, t, "pose")
+
+
+def _task_goal(d: ServiceDriver, r: m.TaskGoal, q: np.ndarray, k: int, t: float) -> None:
+    d.log.start(goal_of(r))
+    d.controller.address(r.task)
+    ref = Reference(d.dt, *r.arrays)
     if r.q_start is None:
-        d.track(r.reference, q, k, t, r.mode)
+        d.track(ref, q, k, t, "task")
     else:  # the start first, then the path
-        d.pending_ref = r.reference
+        d.pending_ref = ref
         d.start_joints(q, t, r.q_start, None)
 
 
-def _move_joints(d: ServiceDriver, r: m.MoveJoints, q: np.ndarray, k: int, t: float) -> None:
-    d.log.start(r.goal)
+def _joint_goal(d: ServiceDriver, r: m.JointGoal, q: np.ndarray, k: int, t: float) -> None:
+    d.log.start(goal_of(r))
     d.start_joints(q, t, r.q, r.duration)
 
 
@@ -136,8 +152,9 @@ HANDLERS: dict[type, tuple[Handler, bool]] = {
     m.Overrun: (_overrun, True),
     m.Stop: (_stop, False),
     m.Hold: (_hold, False),
-    m.Track: (_track, False),
-    m.MoveJoints: (_move_joints, False),
+    m.PoseGoal: (_pose_goal, False),
+    m.TaskGoal: (_task_goal, False),
+    m.JointGoal: (_joint_goal, False),
     m.Twist: (_twist, False),
     m.Jog: (_jog, False),
     m.NewController: (_new_controller, False),
@@ -152,7 +169,7 @@ def apply_request(
     handler, in_latched = HANDLERS[type(request)]
     if d.mode in LATCHED and not in_latched:  # refused at the request already; a race
         why = f"refused during {d.mode}: send resume first"
-        if isinstance(request, m.Track | m.MoveJoints):
-            d.log.fail(request.goal, why)
+        if isinstance(request, GOALS):
+            d.log.fail(goal_of(request), why)
         return why
     return handler(d, request, q, k, t)

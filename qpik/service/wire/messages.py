@@ -9,9 +9,10 @@ loop process's first frame, its :class:`LoopStartup`:
   :class:`Resume`, :class:`Twist`, :class:`PoseGoal`, :class:`TaskGoal`,
   :class:`JointGoal`, :class:`Switch`, :class:`Configure`, :class:`Shutdown`;
 * **driver commands**, the loop to its :class:`~qpik.service.loop.driver.ServiceDriver` (in the
-  loop process): the requests above that the driver acts on, with goals and references
-  built (:class:`Track`, :class:`MoveJoints`, :class:`NewController`), and the loop's own
-  findings (:class:`Stale`, :class:`RobotFault`, :class:`Overrun`);
+  loop process): the requests above that the driver acts on, as they came (a goal's
+  request is what its mode runs: the driver builds its goal and reference), a configure's
+  :class:`NewController` once built, and the loop's own findings (:class:`Stale`,
+  :class:`RobotFault`, :class:`Overrun`);
 * **reports**, loop process -> service process (pickled on the event pipe):
   :class:`Ready`, :class:`Failed`, :class:`Summary`, :class:`Reason`, :class:`Event`,
   :class:`GoalUpdate`, :class:`ControllerLabel`, :class:`RobotLink`,
@@ -41,7 +42,6 @@ __all__ = [
     "Jog",
     "JointGoal",
     "LoopStartup",
-    "MoveJoints",
     "NewController",
     "Outcome",
     "Overrun",
@@ -59,7 +59,6 @@ __all__ = [
     "Summary",
     "Switch",
     "TaskGoal",
-    "Track",
     "Twist",
 ]
 
@@ -197,27 +196,6 @@ Request = (
 
 
 @dataclass(frozen=True, slots=True)
-class Track:
-    """Follow ``reference`` (a :class:`~qpik.reference.Reference`) for ``goal`` in mode
-    ``mode`` (pose or task), after a joint move to ``q_start`` [rad] if given."""
-
-    goal: Any  # qpik.service.loop.driver.Goal
-    reference: Any
-    mode: str
-    q_start: np.ndarray | None = None
-    task: str | None = None  # a stack's frame task that follows it (None: the path task)
-
-
-@dataclass(frozen=True, slots=True)
-class MoveJoints:
-    """The joint trajectory controller to ``q`` [rad] for ``goal``."""
-
-    goal: Any  # qpik.service.loop.driver.Goal
-    q: np.ndarray
-    duration: float | None
-
-
-@dataclass(frozen=True, slots=True)
 class NewController:
     """A configured controller, built; ``bumpless`` [s] (None: the last one)."""
 
@@ -256,8 +234,9 @@ Command = (
     | Twist
     | Jog
     | Switch
-    | Track
-    | MoveJoints
+    | PoseGoal
+    | TaskGoal
+    | JointGoal
     | NewController
     | Stale
     | RobotFault

@@ -230,9 +230,9 @@ class CompiledRows:
         rows = np.arange(6) if rows is None else rows
         it[I_LOCAL] = local is not None
         it[I_ROWS : I_ROWS + len(rows)] = rows
-        f[F_K : F_K + 6] = law._k
+        f[F_K : F_K + 6] = law.k
         f[F_SCALE : F_SCALE + len(rows)] = scale
-        f[F_MIN_DET] = getattr(law, "min_det_l", 0.0)
+        f[F_MIN_DET] = law.min_det_l
         J, kept, val = self.jac[0, t], self.jac[1, t], self.values[t]
         e = val[V_E : V_E + 6]
         if law.rows is not None:  # the law's masked problem: its rows, the full error
