@@ -124,8 +124,8 @@ class StackController:
         if task is old:
             return False
         frame = old.frame
-        old.target = Sample.from_pose(frame.position.copy(), frame.quat())  # held there
-        task.target = None
+        old.set_target(frame.position, frame.quat())  # held there
+        task.follow_path()
         self.path_task, self.law = task, task.law
         return True
 

@@ -162,7 +162,7 @@ class CompiledRows:
         #: The frame tasks whose goal is not a track (the path sample, or their target),
         #: the target each one's row reads (see _hold) and whether it copies it each step.
         self._untracked = [(t, task) for t, task, _ in self._frames if task.track is None]
-        self._held: list[Sample | None] = [None] * len(self._untracked)
+        self._held: list[Sample | Target | None] = [None] * len(self._untracked)
         self._copies = [False] * len(self._untracked)
         for i, (t, task) in enumerate(self._untracked):
             self._hold(i, t, task)

@@ -13,7 +13,7 @@ from qpik.errors import ConfigError
 from qpik.laws import LAWS, Law
 from qpik.laws.base import Problem
 from qpik.model.frames import Frame, GoalError
-from qpik.reference import Reference, Sample
+from qpik.reference import Reference, Sample, Target
 from qpik.stack.context import BuildContext, pose_target, refield
 from qpik.stack.tasks.base import Task
 
@@ -101,7 +101,10 @@ class FrameTask(Task):
                 raise ConfigError(f"task {name!r}: the mask keeps no row")
         self.law = law
         self.frame = law.robot
-        self.target = target
+        #: The pose held (a Sample or the task's own Target), or None: the path's sample.
+        #: Move it with :meth:`set_target` (a copy, checked) and :meth:`follow_path`.
+        self.target: Sample | Target | None = target
+        self._own: Target | None = None  # set_target's buffers, made at its first call
         self.track = track
         self.k = 0  # the step whose track sample the rows read
         self.m = law.m if self._local is None else len(self._local)
@@ -120,6 +123,31 @@ class FrameTask(Task):
         self._J, self._v = np.zeros((self.m, n)), np.zeros(self.m)
         self._e6 = np.zeros(6)
 
+    def set_target(
+        self, position: np.ndarray, quat: np.ndarray, twist: np.ndarray | None = None
+    ) -> None:
+        """Hold a fixed pose from now: ``position`` [m], ``quat`` ``[w, x, y, z]``
+        (normalised) and the feedforward ``twist`` ``[p_dot; omega]`` (default zero),
+        copied into the task's own :class:`~qpik.reference.Target` after its checks, so
+        the rows (compiled or not) never read an array the caller goes on changing.
+
+        Raises:
+            InvalidTarget: A non-finite value, a zero quaternion or a wrong shape (the
+                task keeps what it tracked).
+            ConfigError: The task follows a track of its own.
+        """
+        if self.track is not None:
+            raise ConfigError(f"task {self.name!r}: it follows its own track, not a target")
+        if self._own is None:
+            self._own = Target(position, quat, twist)  # (checked before it is kept)
+        else:
+            self._own.set(position, quat, twist)
+        self.target = self._own
+
+    def follow_path(self) -> None:
+        """Track the run's path sample of each step from now (no fixed target)."""
+        self.target = None
+
     @property
     def local_mask(self) -> np.ndarray | None:
         """The rows kept in the frame's own axes (indices), or None (a mask on world rows)."""
@@ -134,7 +162,7 @@ class FrameTask(Task):
         """The run's step ``k``: a task on a track reads its sample ``k`` next."""
         self.k = k
 
-    def goal(self, sample: Sample) -> Sample:
+    def goal(self, sample: Sample | Target) -> Sample | Target:
         """The pose the rows track this step: the track's sample of the step, the fixed
         target, or the run's path ``sample``."""
         if self.track is not None:

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from qpik.config.stack import PostureTaskConfig
-from qpik.errors import ConfigError
+from qpik.errors import ConfigError, InvalidTarget
 from qpik.reference import Sample
 from qpik.stack.context import BuildContext, refield
 from qpik.stack.tasks.base import Task
@@ -98,6 +98,23 @@ class PostureTask(Task):
         self._J = np.eye(n)[keep]
         self._v = np.zeros(self.m)
         self.error = np.zeros(self.m)  # [rad]
+
+    def set_target(self, q: Sequence[float] | np.ndarray) -> None:
+        """Move the posture to ``q`` [rad] (n finite values), copied into the task's own
+        target (the rows read that buffer in place).
+
+        Raises:
+            InvalidTarget: Not ``n`` finite values (the target unchanged).
+        """
+        try:
+            value = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidTarget(f"task {self.name!r}: target must be {self.n} numbers") from None
+        if value.shape != (self.n,) or not np.all(np.isfinite(value)):
+            raise InvalidTarget(
+                f"task {self.name!r}: target needs {self.n} finite joint positions [rad]"
+            )
+        self.target[:] = value
 
     @property
     def keep(self) -> np.ndarray:

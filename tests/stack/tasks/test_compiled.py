@@ -350,3 +350,46 @@ def test_a_goal_written_into_its_arrays_is_the_next_steps(sawyer, rng):
         A_py, b_py, _ = _python_rows(resolver, q, goal)
         np.testing.assert_allclose(resolver._b, b_py, rtol=0, atol=1e-12)
         np.testing.assert_allclose(resolver._A, A_py, rtol=0, atol=1e-12)
+
+
+def test_set_target_copies_and_checks_and_the_rows_follow(sawyer, rng):
+    """FrameTask.set_target and PostureTask.set_target copy the goal into the task's own
+    buffers after checking it: the next step's compiled rows are the new goal's (equal to
+    the Python rows, 1e-12), an array the caller changes afterwards moves nothing, and a
+    bad goal (NaN, a zero quaternion, a wrong length) is refused with the last one kept."""
+    from qpik.errors import InvalidTarget
+
+    posture = PostureTask("posture", sawyer.n, gain=2.0, priority=1)
+    tool = FrameTask("tool", _law("quaternion", sawyer), _sample(sawyer, rng))
+    resolver = StackResolver(sawyer, DT, [tool, posture], qp=False)
+    q = random_q(sawyer, rng)
+    for task in (tool, posture):
+        task.reset(q)
+    sawyer.update(q)
+    p, quat = sawyer.position + rng.normal(scale=0.05, size=3), sawyer.quat()
+    q_goal = random_q(sawyer, rng)
+    tool.set_target(p, quat)
+    posture.set_target(q_goal)
+    p_kept, q_kept = p.copy(), q_goal.copy()
+    p += 1.0  # the caller's arrays change: the tasks keep their copies
+    q_goal += 1.0
+    sample = _sample(sawyer, rng)
+    resolver.compiled.run(q, sample)
+    A, b = resolver._A.copy(), resolver._b.copy()
+    np.testing.assert_array_equal(tool.target.position, p_kept)
+    np.testing.assert_array_equal(posture.target, q_kept)
+    A_py, b_py, _ = _python_rows(resolver, q, sample)
+    np.testing.assert_allclose(b, b_py, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(A, A_py, rtol=0, atol=1e-12)
+    for bad in ((np.full(3, np.nan), quat), (p_kept, np.zeros(4)), (p_kept[:2], quat)):
+        with pytest.raises(InvalidTarget):
+            tool.set_target(*bad)
+    for bad_q in (np.full(sawyer.n, np.nan), q_kept[:3], "home"):
+        with pytest.raises(InvalidTarget):
+            posture.set_target(bad_q)
+    np.testing.assert_array_equal(tool.target.position, p_kept)
+    np.testing.assert_array_equal(posture.target, q_kept)
+    resolver.compiled.run(q, sample)  # the same goals, the same rows
+    np.testing.assert_array_equal(resolver._b, b)
+    tool.follow_path()  # and back to the path's sample
+    assert tool.follows_path
