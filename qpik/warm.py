@@ -35,11 +35,13 @@ __all__ = ["Compiled", "compile_all", "main", "warm_service", "warm_task"]
 
 @dataclass(frozen=True)
 class Compiled:
-    """One piece compiled: its name and the CPU time it took [s] (loading what was cached
-    already included)."""
+    """One piece compiled: its name, the CPU time it took [s] (loading what was cached
+    already included), and why it failed (None: it did not; the other pieces go on, and
+    what it would have compiled compiles on first use)."""
 
     name: str
     seconds: float  # [s] CPU time of its process
+    failure: str | None = None
 
 
 def warm_task(name: str) -> Compiled:
@@ -105,11 +107,17 @@ def _pieces() -> list[tuple[str, str]]:
 
 def _warm(piece: tuple[str, str]) -> Compiled:
     kind, name = piece
-    if kind == "task":
-        return warm_task(name)
-    if kind == "service":
-        return warm_service(name)
-    return warm_franka()
+    t0 = time.process_time()
+    try:
+        if kind == "task":
+            return warm_task(name)
+        if kind == "service":
+            return warm_service(name)
+        return warm_franka()
+    except Exception as exc:  # one piece's failure leaves the others to compile
+        label = name if kind == "task" else f"{kind} {name}"
+        why = f"{type(exc).__name__}: {exc}".splitlines()[0]
+        return Compiled(label, time.process_time() - t0, why)
 
 
 def compile_all(jobs: int | None = None, echo: bool = False) -> list[Compiled]:
@@ -127,16 +135,21 @@ def compile_all(jobs: int | None = None, echo: bool = False) -> list[Compiled]:
     pieces = _pieces()
     first = next(p for p in pieces if p[1].startswith("dual_ur10")) if pieces else None
     done = [_warm(first)] if first is not None else []
-    if echo:
-        print(f"  {done[0].name}: {done[0].seconds:.1f} s", file=sys.stderr, flush=True)
+    if echo and done:
+        _say(done[0])
     rest = [p for p in pieces if p != first]
     jobs = jobs or min(4, os.cpu_count() or 1)
     with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
         for c in pool.map(_warm, rest):
             done.append(c)
             if echo:
-                print(f"  {c.name}: {c.seconds:.1f} s", file=sys.stderr, flush=True)
+                _say(c)
     return done
+
+
+def _say(c: Compiled) -> None:
+    line = f"  {c.name}: {c.seconds:.1f} s" if c.failure is None else f"  {c.name}: {c.failure}"
+    print(line, file=sys.stderr, flush=True)
 
 
 def main() -> None:
@@ -149,10 +162,14 @@ def main() -> None:
     where = numba.config.CACHE_DIR or "numba's cache"  # type: ignore[attr-defined]
     print(f"qpik: compiling its kernels for this machine into {where}", file=sys.stderr)
     done = compile_all(echo=True)
+    failed = [c.name for c in done if c.failure is not None]
     print(
-        f"qpik: {len(done)} tasks and services compiled in {time.perf_counter() - t0:.0f} s",
+        f"qpik: {len(done) - len(failed)} tasks and services compiled in "
+        f"{time.perf_counter() - t0:.0f} s" + (f"; failed: {', '.join(failed)}" if failed else ""),
         file=sys.stderr,
     )
+    if failed:
+        sys.exit(1)
 
 
 if __name__ == "__main__":

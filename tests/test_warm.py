@@ -109,3 +109,13 @@ def test_the_editable_install_runs_the_warm_up():
     text = (ROOT / "hatch_build.py").read_text()
     assert 'version != "editable"' in text and '"-m", "qpik.warm"' in text
     assert 'os.environ.get("PYTHONPATH")' in text
+
+
+def test_a_piece_that_fails_is_named_and_the_others_go_on():
+    """A piece that cannot run (here a task that is not shipped) comes back as a failure
+    naming it and why, in one line, instead of ending the compile of the others."""
+    from qpik.warm import _warm
+
+    c = _warm(("task", "no_such_task"))
+    assert c.name == "no_such_task" and c.failure is not None
+    assert "no_such_task" in c.failure and "\n" not in c.failure

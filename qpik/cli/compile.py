@@ -36,7 +36,11 @@ def compile_kernels(
     console.print(f"compiling into {where} ...", highlight=False)
     t0 = time.perf_counter()
     done = compile_all(jobs)
+    failed = [c for c in done if c.failure is not None]
     console.print(
-        f"compiled: {len(done)} tasks, services and plants in {time.perf_counter() - t0:.0f} s",
+        f"compiled: {len(done) - len(failed)} tasks, services and plants in "
+        f"{time.perf_counter() - t0:.0f} s",
         highlight=False,
     )
+    if failed:  # the others are compiled; these compile on first use
+        fail("; ".join(f"{c.name} did not run: {c.failure}" for c in failed))
