@@ -65,6 +65,7 @@ from qpik.resolvers.qp.bounds import JointBox, QPLimits
 from qpik.resolvers.qp.record import QPRecord
 from qpik.resolvers.qp.scaling import DirectionScaling
 from qpik.resolvers.qp.status import QPStatus
+from qpik.resolvers.qp.strict_step import StrictStep
 
 __all__ = ["QPResolver"]
 
@@ -215,6 +216,8 @@ class QPResolver(Resolver):
         warm_up(least_squares_qp, np.eye(m, self.n), np.zeros(m), self._zeros, 1.0, 0.0)
         if self.on_failure == "fallback":
             warm_up(dls_velocity, np.eye(m, self.n), np.zeros(m), 1.0, np.empty(self.n))
+        #: The plain strict step in one compiled call (None where more is asked of it).
+        self._fast = StrictStep(self) if StrictStep.applies(self) else None
 
     # ----------------------------------------------------------- diagnostics
     @property
@@ -322,6 +325,9 @@ class QPResolver(Resolver):
     # ------------------------------------------------------------------ solve
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         t0 = _clock()
+        if self._fast is not None and self._fast.step(problem, q):  # the same command
+            self.solve_ns = _clock() - t0
+            return self._qd
         self.box.update(q, self._prev)
         lb, ub = self.box.lb, self.box.ub
         if self.collision is not None:  # the damper rows of the pairs in range, at q
