@@ -86,7 +86,8 @@ def _peaks_inside(arm) -> dict:
     assert set(robot["peak"]) == {"velocity", "acceleration", "jerk"}
     assert robot["late"] > 0 or all(0.0 <= v <= 1.0 for v in robot["peak"].values()), robot
     # ... and what the robot received, read off its own dq_d state by state
-    assert all(0.0 <= v <= 1.0 for v in robot["received_peak"].values()), robot
+    received = {k: robot.get(k) for k in ("received_peak", "late", "missed", "longest_miss")}
+    assert all(0.0 <= v <= 1.0 for v in robot["received_peak"].values()), received
     assert robot["overshoot"] <= 0.0 and robot["on_time"] > 1000
     return robot
 
