@@ -5,7 +5,7 @@ from __future__ import annotations
 import abc
 import builtins
 import math
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -15,9 +15,19 @@ from qpik.reference import Sample
 if TYPE_CHECKING:
     from pydantic import BaseModel
 
+    from qpik.laws.base import Problem
+    from qpik.model.robot import Robot
     from qpik.stack.context import BuildContext
 
-__all__ = ["Task"]
+__all__ = ["CompiledOut", "Task"]
+
+
+class CompiledOut(NamedTuple):
+    """Where the compiled rows kernel writes one task's step (views into its tables)."""
+
+    J: np.ndarray  # (6, n) a frame's Jacobian, world rows
+    kept: np.ndarray  # (6, n) the rows it keeps (a masked law's problem)
+    values: np.ndarray  # a frame: v, the kept v, the error (V_*); a posture: its error
 
 
 class Task(abc.ABC):
@@ -76,6 +86,22 @@ class Task(abc.ABC):
         """``(J, v)`` at joints ``q`` (the robot already updated there); ``sample`` is the
         run's path sample of the step (a task on the path reads it, others ignore it).
         Returns buffers that the next call overwrites."""
+
+    def compiled(self, robot: Robot) -> bool:
+        """Whether this task's rows have a compiled form on ``robot``
+        (:mod:`qpik.stack.tasks.compiled`, which then calls :meth:`pack_row`); False: its
+        :meth:`rows` run in Python each step."""
+        return False
+
+    def pack_row(
+        self, robot: Robot, it: np.ndarray, f: np.ndarray, scale: np.ndarray, out: CompiledOut
+    ) -> Problem | None:
+        """Write the task into its row of the compiled tables: ``it`` (integers) and ``f``
+        (floats) by the column names of :mod:`qpik.stack.tasks._kernels`, with the level's
+        per-row scales ``scale``; ``out`` holds the views the kernel writes its rows,
+        problem and error into. Returns the problem those views make (a frame task's), or
+        None. Only for a task whose :meth:`compiled` is True."""
+        raise NotImplementedError(f"task {self.name!r} has no compiled form")
 
     def reset(self, q: np.ndarray) -> None:  # noqa: B027 (most tasks keep no state)
         """Start a run at joints ``q`` (a target of ``start`` takes its value here)."""

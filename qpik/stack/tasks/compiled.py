@@ -27,17 +27,11 @@ import numpy as np
 from qpik._jit import address_of, warm_up
 from qpik.errors import SingularConfiguration
 from qpik.laws.base import Problem
-from qpik.model.frames import Frame
 from qpik.model.robot import Robot
 from qpik.reference import Sample, Target
 from qpik.stack.tasks._kernels import (
     F_GOAL,
-    F_K,
-    F_MIN_DET,
-    F_SCALE,
-    FRAME_BODY,
     FRAME_FLOATS,
-    FRAME_SITE,
     FRAME_VALUES,
     G_P,
     G_Q,
@@ -49,23 +43,12 @@ from qpik.stack.tasks._kernels import (
     I_ADDR,
     I_CHAIN,
     I_GOAL,
-    I_ID,
-    I_KIND,
-    I_LAW,
-    I_LOCAL,
     I_M,
     I_ROW0,
-    I_ROWS,
     I_TRACK,
-    LAW_ANGLE_AXIS,
-    LAW_QUATERNION,
-    POSTURE,
-    V_E,
-    V_KEPT,
-    V_V,
     stack_rows,
 )
-from qpik.stack.tasks.base import Task
+from qpik.stack.tasks.base import CompiledOut, Task
 from qpik.stack.tasks.frame_task import FrameTask
 from qpik.stack.tasks.posture_task import PostureTask
 
@@ -74,7 +57,6 @@ if TYPE_CHECKING:
 
 __all__ = ["CompiledRows", "compilable"]
 
-_LAWS = {"quaternion": LAW_QUATERNION, "open_loop": LAW_QUATERNION, "angle_axis": LAW_ANGLE_AXIS}
 _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
 
 
@@ -84,15 +66,10 @@ def _compilable_robot(robot: Robot) -> bool:
 
 
 def compilable(task: Task, robot: Robot) -> bool:
-    """Whether :class:`CompiledRows` runs ``task``'s rows (else its own ``rows``)."""
-    if not _compilable_robot(robot):
-        return False
-    if isinstance(task, PostureTask):
-        return type(task).rows is PostureTask.rows
-    if not isinstance(task, FrameTask) or type(task).rows is not FrameTask.rows:
-        return False
-    frame = task.frame
-    return task.law.name in _LAWS and (frame is robot or getattr(frame, "robot", None) is robot)
+    """Whether :class:`CompiledRows` runs ``task``'s rows (else its own ``rows``): a robot
+    of hinges and slides without mimic joints, and a task with a compiled form
+    (:meth:`~qpik.stack.tasks.base.Task.compiled`)."""
+    return _compilable_robot(robot) and task.compiled(robot)
 
 
 class CompiledRows:
@@ -141,16 +118,13 @@ class CompiledRows:
         for t, (task, row0, scale) in enumerate(tasks):
             it, f = self.itab[t], self.ftab[t]
             it[I_ROW0], it[I_M] = row0, task.m
+            out = CompiledOut(self.jac[0, t], self.jac[1, t], self.values[t])
+            problem = task.pack_row(robot, it, f, scale, out)  # (each task packs its own)
             if isinstance(task, PostureTask):
-                it[I_KIND] = POSTURE
-                it[I_CHAIN : I_CHAIN + task.m] = task.keep
-                f[0] = task.gain
-                f[1 + n : 1 + n + task.m] = scale
-                task.error = self.values[t, : task.m]  # (the task reads its norms there)
                 self._postures.append((t, task))
                 continue
-            assert isinstance(task, FrameTask)
-            self._frames.append((t, task, self._frame(t, task, robot, scale)))
+            assert isinstance(task, FrameTask) and problem is not None
+            self._frames.append((t, task, problem))
             if task.track is not None:
                 r = task.track
                 rows = self.tracks[start : start + len(r)]
@@ -206,38 +180,6 @@ class CompiledRows:
             if compilable(t, robot)
         ]
         return cls(robot, tasks, A, b) if tasks else None
-
-    def _frame(self, t: int, task: FrameTask, robot: Robot, scale: np.ndarray) -> Problem:
-        """Table row ``t`` of a frame task; the problem (views) its step leaves."""
-        it, f = self.itab[t], self.ftab[t]
-        frame, law, m = task.frame, task.law, robot.model
-        if isinstance(frame, Frame):
-            it[I_KIND] = FRAME_SITE if frame.kind == "site" else FRAME_BODY
-            it[I_ID] = frame.id
-            body = m.site_bodyid[frame.id] if frame.kind == "site" else frame.id
-        else:
-            it[I_KIND], it[I_ID] = FRAME_SITE, robot.site_id
-            body = m.site_bodyid[robot.site_id]
-        it[I_LAW] = _LAWS[law.name]
-        ancestors = set()
-        while body > 0:
-            ancestors.add(int(body))
-            body = int(m.body_parentid[body])
-        for c, j in enumerate(robot.joint_ids):
-            it[I_CHAIN + c] = int(m.jnt_bodyid[j]) in ancestors
-        local = task.local_mask
-        rows = local if local is not None else law.rows
-        rows = np.arange(6) if rows is None else rows
-        it[I_LOCAL] = local is not None
-        it[I_ROWS : I_ROWS + len(rows)] = rows
-        f[F_K : F_K + 6] = law.k
-        f[F_SCALE : F_SCALE + len(rows)] = scale
-        f[F_MIN_DET] = law.min_det_l
-        J, kept, val = self.jac[0, t], self.jac[1, t], self.values[t]
-        e = val[V_E : V_E + 6]
-        if law.rows is not None:  # the law's masked problem: its rows, the full error
-            return Problem(kept[: len(rows)], val[V_KEPT : V_KEPT + len(rows)], e)
-        return Problem(J, val[V_V : V_V + 6], e)
 
     def _hold(self, i: int, t: int, task: FrameTask) -> None:
         """Table row ``t`` follows the path sample (no target), or reads the task's target

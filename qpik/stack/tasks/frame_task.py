@@ -13,11 +13,34 @@ from qpik.errors import ConfigError
 from qpik.laws import LAWS, Law
 from qpik.laws.base import Problem
 from qpik.model.frames import Frame, GoalError
+from qpik.model.robot import Robot
 from qpik.reference import Reference, Sample, Target
 from qpik.stack.context import BuildContext, pose_target, refield
-from qpik.stack.tasks.base import Task
+from qpik.stack.tasks._kernels import (
+    F_K,
+    F_MIN_DET,
+    F_SCALE,
+    FRAME_BODY,
+    FRAME_SITE,
+    I_CHAIN,
+    I_ID,
+    I_KIND,
+    I_LAW,
+    I_LOCAL,
+    I_ROWS,
+    LAW_ANGLE_AXIS,
+    LAW_QUATERNION,
+    V_E,
+    V_KEPT,
+    V_V,
+)
+from qpik.stack.tasks.base import CompiledOut, Task
 
 __all__ = ["FrameTask", "HeldFrameTask"]
+
+#: The laws with a compiled form, by their code in the compiled table (the open loop is
+#: the quaternion law's rows without the error term: its gains are zero).
+_LAWS = {"quaternion": LAW_QUATERNION, "open_loop": LAW_QUATERNION, "angle_axis": LAW_ANGLE_AXIS}
 
 
 class FrameTask(Task):
@@ -147,6 +170,48 @@ class FrameTask(Task):
     def follow_path(self) -> None:
         """Track the run's path sample of each step from now (no fixed target)."""
         self.target = None
+
+    def compiled(self, robot: Robot) -> bool:
+        """A frame task of the quaternion, open-loop or angle-axis law, on ``robot`` or one
+        of its frames, has compiled rows (a subclass with rows of its own has not)."""
+        frame = self.frame
+        on_robot = frame is robot or getattr(frame, "robot", None) is robot
+        return type(self).rows is FrameTask.rows and self.law.name in _LAWS and on_robot
+
+    def pack_row(
+        self, robot: Robot, it: np.ndarray, f: np.ndarray, scale: np.ndarray, out: CompiledOut
+    ) -> Problem:
+        """The task's compiled row: its frame (a site or a body, the joints of its chain),
+        its law and rows (world, masked, or in the frame's axes), K, the row scales; the
+        problem the kernel's views make (the law's masked rows where it has a mask)."""
+        frame, law, m = self.frame, self.law, robot.model
+        if isinstance(frame, Frame):
+            it[I_KIND] = FRAME_SITE if frame.kind == "site" else FRAME_BODY
+            it[I_ID] = frame.id
+            body = m.site_bodyid[frame.id] if frame.kind == "site" else frame.id
+        else:
+            it[I_KIND], it[I_ID] = FRAME_SITE, robot.site_id
+            body = m.site_bodyid[robot.site_id]
+        it[I_LAW] = _LAWS[law.name]
+        ancestors = set()
+        while body > 0:
+            ancestors.add(int(body))
+            body = int(m.body_parentid[body])
+        for c, j in enumerate(robot.joint_ids):
+            it[I_CHAIN + c] = int(m.jnt_bodyid[j]) in ancestors
+        local = self.local_mask
+        rows = local if local is not None else law.rows
+        rows = np.arange(6) if rows is None else rows
+        it[I_LOCAL] = local is not None
+        it[I_ROWS : I_ROWS + len(rows)] = rows
+        f[F_K : F_K + 6] = law.k
+        f[F_SCALE : F_SCALE + len(rows)] = scale
+        f[F_MIN_DET] = law.min_det_l
+        val = out.values
+        e = val[V_E : V_E + 6]
+        if law.rows is not None:  # the law's masked problem: its rows, the full error
+            return Problem(out.kept[: len(rows)], val[V_KEPT : V_KEPT + len(rows)], e)
+        return Problem(out.J, val[V_V : V_V + 6], e)
 
     @property
     def local_mask(self) -> np.ndarray | None:

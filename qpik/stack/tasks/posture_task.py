@@ -9,9 +9,11 @@ import numpy as np
 
 from qpik.config.stack import PostureTaskConfig
 from qpik.errors import ConfigError, InvalidTarget
+from qpik.model.robot import Robot
 from qpik.reference import Sample
 from qpik.stack.context import BuildContext, refield
-from qpik.stack.tasks.base import Task
+from qpik.stack.tasks._kernels import I_CHAIN, I_KIND, POSTURE
+from qpik.stack.tasks.base import CompiledOut, Task
 
 __all__ = ["PostureTask"]
 
@@ -115,6 +117,22 @@ class PostureTask(Task):
                 f"task {self.name!r}: target needs {self.n} finite joint positions [rad]"
             )
         self.target[:] = value
+
+    def compiled(self, robot: Robot) -> bool:
+        """A posture task has compiled rows (a subclass with rows of its own has not)."""
+        return type(self).rows is PostureTask.rows
+
+    def pack_row(
+        self, robot: Robot, it: np.ndarray, f: np.ndarray, scale: np.ndarray, out: CompiledOut
+    ) -> None:
+        """The task's compiled row: the joints it drives, its gain [1/s] and row scales;
+        its error [rad] is read from the kernel's values from now on."""
+        n = robot.n
+        it[I_KIND] = POSTURE
+        it[I_CHAIN : I_CHAIN + self.m] = self.keep
+        f[0] = self.gain
+        f[1 + n : 1 + n + self.m] = scale
+        self.error = out.values[: self.m]
 
     @property
     def keep(self) -> np.ndarray:
