@@ -28,7 +28,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
-from pathlib import Path
 
 __all__ = ["Compiled", "compile_all", "main", "warm_service", "warm_task"]
 
@@ -44,21 +43,19 @@ class Compiled:
     failure: str | None = None
 
 
-def warm_task(name: str) -> Compiled:
+def warm_task(name: str) -> None:
     """Run shipped task ``name`` once in this process (nothing written), so that every
     kernel it calls is compiled into the cache."""
     import warnings
 
     from qpik.task import load_task
 
-    t0 = time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         load_task(name).run()
-    return Compiled(name, time.process_time() - t0)
 
 
-def warm_service(name: str) -> Compiled:
+def warm_service(name: str) -> None:
     """Build the service loop's controller and driver of shipped service file ``name``, as
     ``qpik serve`` does at start-up, so that their kernels are in the cache."""
     from qpik.build import build_controller
@@ -66,17 +63,15 @@ def warm_service(name: str) -> Compiled:
     from qpik.service.loop.driver import ServiceDriver
     from qpik.service.spec import load_service
 
-    t0 = time.process_time()
     spec = load_service(name)
     robot = spec.robot()
     controller = build_controller(spec.task, robot, spec.dt)
     for _ in warm_up_steps(controller, spec.start(robot)):
         pass
     ServiceDriver(robot, controller, spec.dt, spec.deceleration(robot))
-    return Compiled(f"service {name}", time.process_time() - t0)
 
 
-def warm_franka() -> Compiled:
+def warm_franka() -> None:
     """Compile a Franka plant's kernels (its limits against what the robot received, the
     received log, the braking curves) on the shipped FR3 model, without a robot."""
     from qpik.build import build_robot
@@ -86,38 +81,40 @@ def warm_franka() -> Compiled:
     from qpik.run.franka_limits import FrankaLimits
     from qpik.run.franka_received import ReceivedLog
 
-    t0 = time.process_time()
     robot = build_robot(parse_task_config(read_task_dict(resolve_task("fr3_square"))))
     limits = FrankaLimits(robot, FRANKA_DT)
     ReceivedLog(robot.v_max, robot.a_max, robot.j_max, FRANKA_DT)
     warm_franka(robot, limits, FRANKA_DT)
-    return Compiled("franka plant", time.process_time() - t0)
 
 
 def _pieces() -> list[tuple[str, str]]:
+    """``(kind, name)`` of every piece: the shipped tasks, services, and the Franka plant."""
     from qpik.paths import data_dir, shipped_tasks
 
     services = sorted(p.stem for p in data_dir("services").glob("*.yaml"))
     return (
         [("task", t) for t in shipped_tasks()]
         + [("service", s) for s in services]
-        + [("franka", "fr3")]
+        + [("franka", "plant")]
     )
 
 
 def _warm(piece: tuple[str, str]) -> Compiled:
+    """One piece warmed in this process, timed; its failure caught and said in one line."""
     kind, name = piece
+    label = name if kind == "task" else f"{kind} {name}"
     t0 = time.process_time()
     try:
         if kind == "task":
-            return warm_task(name)
-        if kind == "service":
-            return warm_service(name)
-        return warm_franka()
+            warm_task(name)
+        elif kind == "service":
+            warm_service(name)
+        else:
+            warm_franka()
     except Exception as exc:  # one piece's failure leaves the others to compile
-        label = name if kind == "task" else f"{kind} {name}"
         why = f"{type(exc).__name__}: {exc}".splitlines()[0]
         return Compiled(label, time.process_time() - t0, why)
+    return Compiled(label, time.process_time() - t0)
 
 
 def compile_all(jobs: int | None = None, echo: bool = False) -> list[Compiled]:
@@ -173,5 +170,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
     main()

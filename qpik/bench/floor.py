@@ -2,7 +2,7 @@
 
 Three MuJoCo calls give the tool's pose and Jacobian (``mj_kinematics``, ``mj_comPos``,
 ``mj_jacSite``), and one DAQP solve of a box-bounded QP over the joint velocities (through
-its C API, :class:`~qpik.resolvers.qp.backends.daqp_c.Workspace`) gives a command inside
+its C API, :class:`~qpik.resolvers.qp.backends.daqp_api.Workspace`) gives a command inside
 the velocity limits. :class:`FloorDriver` does exactly that and nothing else (no law, no
 error, no record of its own), on the same stepper and plant as every benchmark case, so
 that ``QP step / floor`` says how close qpik's step is to the least a step can cost
@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from qpik.model.robot import Robot
-from qpik.resolvers.qp.backends.daqp_c import UPDATE_COST_LINEAR, Workspace, available
+from qpik.resolvers.qp.backends.daqp_api import UPDATE_COST_LINEAR, Workspace, available
 
 __all__ = ["FloorDriver"]
 

@@ -82,7 +82,7 @@ def solvers(as_json: JsonFlag = False) -> None:
         here = name in installed
         how = "direct (workspace kept)" if name in DIRECT else "qpsolvers"
         if name == "daqp" and here:
-            from qpik.resolvers.qp.backends.daqp_c import available as c_api
+            from qpik.resolvers.qp.backends.daqp_api import available as c_api
 
             how = "direct (C API, workspace kept)" if c_api() else "direct (daqp.Model)"
         settings = ", ".join(f"{k}={v}" for k, v in SOLVER_OPTIONS.get(name, {}).items()) or "-"

@@ -13,7 +13,7 @@ import numpy as np
 
 from qpik._jit import kernel
 from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
-from qpik.resolvers.qp.backends.daqp_c import (
+from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_BOUNDS,
     UPDATE_COST_LINEAR,
     UPDATE_HESSIAN,

@@ -14,14 +14,14 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import kernel
-from qpik.resolvers.qp.backends.daqp_c import (
+from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_BOUNDS,
     UPDATE_COST_LINEAR,
     UPDATE_HESSIAN,
     UPDATE_M,
-    DaqpCBackend,
     Workspace,
 )
+from qpik.resolvers.qp.backends.daqp_c import DaqpCBackend
 
 __all__ = ["LevelSpaces"]
 

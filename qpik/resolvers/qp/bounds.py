@@ -80,6 +80,10 @@ class JointBox:
         self._ceil = np.vstack([v_max, v_max]) * self.dt
         self._box = self.data[:, :n]
         self._inv_dt = 1.0 / self.dt
+        #: What :func:`~qpik.resolvers.qp._kernels.velocity_box` takes after ``q``:
+        #: ``[q_lo; q_hi]`` [rad], the floor and ceiling ``-+v_max dt`` [rad], ``1/dt``, and
+        #: the box it writes (rows ``[lb; ub]``); for a compiled caller of the same box.
+        self.kernel_args = (self._q_lohi, self._floor, self._ceil, self._inv_dt, self._box)
         #: Whether the last update let a position bound give way to the velocity limits
         #: (a joint too far outside its range to get back in one step at v_max).
         self.recovering = False

@@ -217,7 +217,7 @@ class QPResolver(Resolver):
         if self.on_failure == "fallback":
             warm_up(dls_velocity, np.eye(m, self.n), np.zeros(m), 1.0, np.empty(self.n))
         #: The plain strict step in one compiled call (None where more is asked of it).
-        self._fast = StrictStep(self) if StrictStep.applies(self) else None
+        self._fast = StrictStep.of(self, self._qd)
 
     # ----------------------------------------------------------- diagnostics
     @property
@@ -326,6 +326,7 @@ class QPResolver(Resolver):
     def solve(self, problem: Problem, q: np.ndarray) -> np.ndarray:
         t0 = _clock()
         if self._fast is not None and self._fast.step(problem, q):  # the same command
+            self._solved, self._relaxed, self._scaled = True, False, False
             self.solve_ns = _clock() - t0
             return self._qd
         self.box.update(q, self._prev)

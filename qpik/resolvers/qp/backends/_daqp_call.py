@@ -1,6 +1,6 @@
 """DAQP's two per-step C calls from inside a compiled kernel.
 
-:class:`~qpik.resolvers.qp.backends.daqp_c.Workspace` calls ``daqp_update_ldp`` and
+:class:`~qpik.resolvers.qp.backends.daqp_api.Workspace` calls ``daqp_update_ldp`` and
 ``daqp_solve`` through ctypes, about 0.5 us of Python a solve. A kernel that solves
 several QPs in a row (the stack's levels) calls them here instead, through the functions'
 addresses, which it receives as plain integers: so the kernel stays cacheable (no

@@ -8,12 +8,8 @@ import numpy as np
 from qpik._jit import kernel
 from qpik.resolvers.qp.backends import BackendContext
 from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
-from qpik.resolvers.qp.backends.daqp_c import (
-    UPDATE_BOUNDS,
-    UPDATE_COST_LINEAR,
-    UPDATE_M,
-    DaqpCBackend,
-)
+from qpik.resolvers.qp.backends.daqp_api import UPDATE_BOUNDS, UPDATE_COST_LINEAR, UPDATE_M
+from qpik.resolvers.qp.backends.daqp_c import DaqpCBackend
 
 N, M = 5, 2
 MASK = UPDATE_COST_LINEAR | UPDATE_BOUNDS | UPDATE_M
