@@ -50,6 +50,8 @@ class LevelLoop:
     _mats: np.ndarray
     _g: np.ndarray
     _counts: np.ndarray
+    #: stack_setup's arguments (this resolver's buffers), also the first of solve_levels'.
+    _setup_args: tuple
     _ranks: np.ndarray
     _nulls: np.ndarray
     _locked: np.ndarray
@@ -96,22 +98,7 @@ class LevelLoop:
 
     def _setup(self) -> int:
         """:func:`~qpik.stack._kernels.stack_setup` on the step's rows; the levels set up."""
-        return stack_setup(
-            self._A,
-            self._b,
-            self._starts,
-            self._lam2,
-            self.null_weight,
-            self.rcond,
-            self._P0,
-            self.n - self._nfrozen,
-            self._E,
-            self._nfrozen,
-            self._cf,
-            self._mats,
-            self._g,
-            self._counts,
-        )
+        return stack_setup(*self._setup_args)
 
     def _level_qp(self, k: int, H: np.ndarray, locked: int) -> tuple[np.ndarray | None, bool]:
         """The step d of level k's QP with Hessian ``H`` (module docstring; its data from

@@ -215,8 +215,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
         self._E[: self._nfrozen] = np.eye(n)[frozen]  # locked from the start, every step
         #: The closed-form twin of the last step (n,) [rad/s].
         self.last_closed_form = self._cf
-        # solve_levels' arguments but the workspaces (the buffers, made once).
-        self._level_args: tuple[Any, ...] = (
+        # stack_setup's arguments, then solve_levels' but the workspaces (buffers, made once).
+        self._setup_args = (
             self._A,
             self._b,
             self._starts,
@@ -231,6 +231,9 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._mats,
             self._g,
             self._counts,
+        )
+        self._level_args: tuple[Any, ...] = (
+            *self._setup_args,
             self._x,
             self.lb,
             self.ub,
