@@ -163,12 +163,16 @@ class MinkBaselineDriver:
         return None
 
 
-class _MinkBaseline(CaseRunner):
-    """The plain ``mink.solve_ik`` baseline on the same stepper and plant."""
+class _OwnDriver(CaseRunner):
+    """A case whose driver is not a qpik controller (:meth:`_driver`), on the same stepper
+    and plant; its ``solve`` time is the driver's own ``solve_ns``."""
+
+    def _driver(self, t) -> Any:
+        raise NotImplementedError
 
     def _stepper(self, t) -> Stepper:
         plant = KinematicPlant(t.q0, self.reference.dt)
-        self.driver = MinkBaselineDriver(self.robot, self.reference, t.q0)
+        self.driver = self._driver(t)
         return Stepper(self.robot, self.driver, plant, StepLog(self.N, self.robot.n))
 
     def step(self, k: int) -> None:
@@ -176,20 +180,20 @@ class _MinkBaseline(CaseRunner):
         self.solve[k] = self.driver.solve_ns
 
 
-class _Floor(CaseRunner):
-    """The floor of a step (:class:`~qpik.bench.floor.FloorDriver`) on the same stepper
-    and plant."""
+class _MinkBaseline(_OwnDriver):
+    """The plain ``mink.solve_ik`` baseline."""
 
-    def _stepper(self, t) -> Stepper:
+    def _driver(self, t) -> MinkBaselineDriver:
+        return MinkBaselineDriver(self.robot, self.reference, t.q0)
+
+
+class _Floor(_OwnDriver):
+    """The floor of a step (:class:`~qpik.bench.floor.FloorDriver`)."""
+
+    def _driver(self, t) -> Any:
         from qpik.bench.floor import FloorDriver
 
-        plant = KinematicPlant(t.q0, self.reference.dt)
-        self.driver = FloorDriver(self.robot, t.q0)
-        return Stepper(self.robot, self.driver, plant, StepLog(self.N, self.robot.n))
-
-    def step(self, k: int) -> None:
-        self.stepper.step(k)
-        self.solve[k] = self.driver.solve_ns
+        return FloorDriver(self.robot, t.q0)
 
 
 def make_runner(case: Case, tasks: dict[str, dict], steps: int) -> CaseRunner:
