@@ -245,14 +245,13 @@ class FrankaPlant(FrankaReport, PlantBase):
         u = qd if np.all(np.isfinite(qd)) else self._zero
         lim, rec, r = self.limits, self.received, self.robot
         lo, hi = lim.bounds(self._q if q is None else q, rec.v)
-        sent = rec.last_sent
         limit_received(
             u,
             rec.v,
-            rec.a,
-            rec.known,
-            sent is not None,
-            self._zero if sent is None else sent,
+            rec.pred,
+            rec.n_pred,
+            rec.flight,
+            rec.n_flight,
             lo,
             hi,
             lim.rate,
@@ -358,15 +357,15 @@ def warm_franka(robot: Robot, lim: FrankaLimits, dt: float) -> None:
     """Compile (or load) the kernels a Franka plant runs each state: the command limited
     against what the robot received, and the sent command's peaks (no connection needed:
     :mod:`qpik.warm` calls it ahead of time)."""
-    z = np.zeros(7)
+    z, rows = np.zeros(7), np.zeros((2, 7))
     warm_up(
         limit_received,
         z,
         z,
-        z,
-        True,
-        True,
-        z,
+        rows,
+        1,
+        rows,
+        1,
         -lim.v_max,
         lim.v_max,
         lim.rate,

@@ -9,11 +9,11 @@ the joint ranges the controller enforces.
 the robot has held the old one, and the next command must start from there, or the robot
 sees two steps' change at once. The acceleration the robot saw is the difference of two
 consecutive ``dq_d`` (franky-sim keeps reporting the last ``ddq_d`` through a held tick);
-where the state before was not read, it is unknown, and the command keeps the velocity
-(acceleration 0, which is safe from any acceleration inside the cap below). While a
-command sent has not shown in ``dq_d`` yet (in flight: it may still be applied), the next
-one is also kept inside the window it allows, so that either order the robot applies
-them in stays inside the limits.
+where the state before was not read, the robot may have passed through any command up
+to the one it shows. While commands sent have not shown in ``dq_d`` yet (in flight), the
+robot may apply any of them next, in the order sent, skipping the others: the next
+command keeps the limits after every one of them, reached from every value before it
+(:func:`limit_received`), so that whatever the robot applies stays inside the limits.
 
 **Why the acceleration is capped at jerk x period.** A held tick drops the acceleration
 the robot sees from ``a`` to 0 at once: a jerk of ``a / T``. franky-sim holds a late
@@ -67,6 +67,7 @@ __all__ = [
     "SystemImage",
     "curve_bounds",
     "limit_received",
+    "meet",
     "sent_peaks",
 ]
 
@@ -227,13 +228,24 @@ def curve_bounds(
 
 
 @kernel
+def meet(lo: float, hi: float, w_lo: float, w_hi: float) -> tuple[float, float]:
+    """The window ``[lo, hi]`` narrowed to where it meets ``[w_lo, w_hi]``; where the two
+    do not meet, the end of ``[lo, hi]`` nearest the other (the earlier window wins)."""
+    if w_hi < lo:
+        return lo, lo
+    if w_lo > hi:
+        return hi, hi
+    return max(lo, w_lo), min(hi, w_hi)
+
+
+@kernel
 def limit_received(
     u: np.ndarray,
     v_r: np.ndarray,
-    a_r: np.ndarray,
-    known: bool,
-    in_flight: bool,
-    v_s: np.ndarray,
+    pred: np.ndarray,
+    n_pred: int,
+    flight: np.ndarray,
+    n_flight: int,
     v_lo: np.ndarray,
     v_hi: np.ndarray,
     rate: np.ndarray,
@@ -243,37 +255,53 @@ def limit_received(
     dt: float,
     out: np.ndarray,
 ) -> None:
-    """The command [rad/s] nearest ``u`` that keeps the limits from what the robot has,
-    into ``out``: libfranka's ``limitRate`` against the received velocity ``v_r`` and
-    acceleration ``a_r`` (the jerk window ``a_r +- j dt``, then the window from which the
-    velocity can still stop at ``v_lo``/``v_hi``, ``(j / a_max) (v_hi - v_r)`` within
-    ``+-a_max``, which wins where the two do not meet), its acceleration then within the
-    cap ``+-a_cap``. Bounds that move (``rate``, lower and upper [rad/s^2], from
-    :func:`curve_bounds`; zero: libfranka's fixed bounds) shift their window by that rate,
-    so the command follows a braking curve instead of lagging it. ``known`` False (the state before was not read): the acceleration
-    is 0 but where the velocity window forbids it. ``in_flight``: the command ``v_s`` sent
-    may still be applied first (at the acceleration ``(v_s - v_r) / dt``), so the command
-    also keeps the window that allows, where the two windows meet."""
+    r"""The command [rad/s] nearest ``u`` that keeps the limits whatever the robot does
+    with the commands in flight, into ``out``.
+
+    The robot applies the commands it receives in the order sent, any of them or none at
+    a tick (franky-sim holds the last one). So the next command ``c`` may follow any
+    value ``x`` of :math:`X = \{v_r\} \cup` ``flight[:n_flight]`` (``v_r``: the received
+    ``dq_d``; the commands in flight, oldest first), reached from any value ``y`` before
+    it: ``pred[:n_pred]`` for ``x = v_r`` (what ``dq_d`` may have been the tick before),
+    ``v_r`` or an earlier command in flight for the others, or ``x`` itself (held). Per
+    joint, three windows, each kept where it meets the ones before (:func:`meet`):
+
+    1. acceleration: :math:`|c - x| \le a_{cap} T` for every ``x`` in ``X``;
+    2. libfranka's ``limitRate`` window from which the velocity can still stop at
+       ``v_lo``/``v_hi``: :math:`(c - v_r)/T \le r_{hi} + (j / a_{max}) (v_{hi} - v_r)`
+       within :math:`\pm a_{max}` (``rate``: how fast a braking curve's bound moves,
+       from :func:`curve_bounds`), and the mirror;
+    3. jerk: :math:`|c - 2x + y| \le j T^2` for every ``(y, x)`` (a hold, ``y = x``, is
+       inside window 1, since :math:`a_{cap} \le j T`).
+
+    Holding the newest command in flight meets all three of the windows the command
+    before it met, so window 1 is never empty and window 3 is not while the link only
+    holds; with nothing in flight and ``pred = v_r - a_r T`` this is libfranka's
+    ``limitRate`` against ``dq_d`` and ``ddq_d``, its acceleration then within the cap."""
     for i in range(u.shape[0]):
+        cap, jt = a_cap[i] * dt, j_max[i] * dt * dt  # [rad/s] per tick
+        lo, hi = v_r[i] - cap, v_r[i] + cap
+        for k in range(n_flight):
+            lo, hi = max(lo, flight[k, i] - cap), min(hi, flight[k, i] + cap)
+        if lo > hi:  # (not while the commands before kept it: the middle of their spread)
+            lo = hi = 0.5 * (lo + hi)
         ratio = j_max[i] / a_max[i]
-        a_des = (u[i] - v_r[i]) / dt
-        a = min(max(a_des, a_r[i] - j_max[i] * dt), a_r[i] + j_max[i] * dt) if known else 0.0
-        safe_hi = min(rate[1, i] + ratio * (v_hi[i] - v_r[i]), a_max[i])
-        safe_lo = max(rate[0, i] + ratio * (v_lo[i] - v_r[i]), -a_max[i])
-        a = min(max(min(max(a, safe_lo), safe_hi), -a_cap[i]), a_cap[i])
-        v = v_r[i] + a * dt
-        if in_flight:  # the window from the command in flight, where it meets this one
-            a_s = (v_s[i] - v_r[i]) / dt
-            s_lo = v_s[i] + max(a_s - j_max[i] * dt, -a_cap[i]) * dt
-            s_hi = v_s[i] + min(a_s + j_max[i] * dt, a_cap[i]) * dt
-            r_lo = v_r[i] + max(min(max(a_r[i] - j_max[i] * dt, safe_lo), safe_hi), -a_cap[i]) * dt
-            r_hi = v_r[i] + min(max(min(a_r[i] + j_max[i] * dt, safe_hi), safe_lo), a_cap[i]) * dt
-            if not known:
-                r_lo = r_hi = v
-            lo, hi = max(r_lo, s_lo), min(r_hi, s_hi)
-            if lo <= hi:
-                v = min(max(v, lo), hi)
-        out[i] = v
+        s_hi = min(rate[1, i] + ratio * (v_hi[i] - v_r[i]), a_max[i])
+        s_lo = max(rate[0, i] + ratio * (v_lo[i] - v_r[i]), -a_max[i])
+        lo, hi = meet(lo, hi, v_r[i] + min(s_lo, s_hi) * dt, v_r[i] + s_hi * dt)
+        j_lo, j_hi = -math.inf, math.inf
+        for k in range(n_pred):
+            mid = 2.0 * v_r[i] - pred[k, i]
+            j_lo, j_hi = max(j_lo, mid - jt), min(j_hi, mid + jt)
+        for k in range(n_flight):
+            x = flight[k, i]
+            mid = 2.0 * x - v_r[i]
+            j_lo, j_hi = max(j_lo, mid - jt), min(j_hi, mid + jt)
+            for m in range(k):
+                mid = 2.0 * x - flight[m, i]
+                j_lo, j_hi = max(j_lo, mid - jt), min(j_hi, mid + jt)
+        lo, hi = meet(lo, hi, j_lo, j_hi)
+        out[i] = min(max(u[i], lo), hi)
 
 
 @kernel

@@ -20,17 +20,24 @@ import numpy as np
 
 from qpik._jit import kernel, warm_up
 
-__all__ = ["EQUAL", "WINDOW", "ReceivedLog", "take_received", "within"]
+__all__ = ["EQUAL", "FLIGHT", "WINDOW", "ReceivedLog", "shown_at", "take_received", "within"]
 
 #: [rad/s] two commands closer than this on every joint are the same (the wire carries
 #: float32: 1e-7 relative, and a few rad/s at most).
 EQUAL = 1e-5
 #: Commands in the success rate's window (libfranka's: the last 100).
 WINDOW = 100
+#: Commands kept in flight at most (a robot that shows none of 16 in a row stops itself
+#: at 20; the oldest is then taken as dropped).
+FLIGHT = 16
 
 
 class ReceivedLog:
-    """The commands a Franka received, state by state (see the module docstring).
+    """The commands a Franka received, state by state (see the module docstring), and what
+    the robot may still do with the ones in flight: :attr:`flight` (the commands sent and
+    not shown in ``dq_d`` yet, oldest first) and :attr:`pred` (what ``dq_d`` may have been
+    the tick before the last state), the sets :func:`~qpik.run.franka_limits.limit_received`
+    keeps the next command against. Preallocated: nothing is allocated per state.
 
     Args:
         v_max, a_max, j_max: The robot's limits [rad/s, rad/s^2, rad/s^3] (its own, not
@@ -50,8 +57,17 @@ class ReceivedLog:
         self.a = np.zeros(n)
         self.known = False  # the state before the last was read too (a from two dq_d)
         self._t: float | None = None  # [s] the robot's time at the last state
-        self._pending: deque[np.ndarray] = deque()  # sent, not shown in dq_d yet (in flight)
-        self._awaiting: list[tuple[int, np.ndarray]] = []  # (tick sent at, command) unjudged
+        #: [rad/s] the commands in flight, oldest first (rows ``:n_flight``): sent, not
+        #: shown in ``dq_d`` yet; the robot applies them in order, any of them, or none.
+        self.flight = np.zeros((FLIGHT, n))
+        self.n_flight = 0
+        self._sent_at = np.zeros(FLIGHT, dtype=np.int64)  # the tick each answered
+        self._unjudged = np.zeros(FLIGHT, dtype=bool)  # on time or late: not judged yet
+        #: [rad/s] what ``dq_d`` may have been the tick before the last state (rows
+        #: ``:n_pred``): that state's before it when it was read, else any value the robot
+        #: may have passed through since the state before.
+        self.pred = np.zeros((FLIGHT + 1, n))
+        self.n_pred = 0
         self._recent: deque[bool] = deque(maxlen=WINDOW)  # on time, per command judged
         self._tick = 0  # the robot's tick of the last state (its time / dt)
         self.on_time = self.late = self.dropped = 0
@@ -74,6 +90,7 @@ class ReceivedLog:
             self.dt,
         )
         warm_up(within, self.v, self.v, EQUAL)
+        warm_up(shown_at, self.flight, 0, self.v, EQUAL)
 
     def reset(self) -> None:
         """Forget the link's history (a new control session starts at rest)."""
@@ -81,19 +98,13 @@ class ReceivedLog:
         self.a[:] = 0.0
         self.known = False
         self._t = None
-        self._pending.clear()
-        self._awaiting.clear()
+        self.n_flight = self.n_pred = 0
 
     @property
     def in_flight(self) -> bool:
-        """Whether the last command sent has not shown in ``dq_d`` yet (it may still be
-        applied, after or instead of the robot's own)."""
-        return bool(self._pending)
-
-    @property
-    def last_sent(self) -> np.ndarray | None:
-        """The newest command in flight (None: none)."""
-        return self._pending[-1] if self._pending else None
+        """Whether a command sent has not shown in ``dq_d`` yet (it may still be applied,
+        after or instead of the robot's own)."""
+        return self.n_flight > 0
 
     @property
     def full(self) -> bool:
@@ -110,10 +121,20 @@ class ReceivedLog:
         """Take a state: the robot's ``time`` [s], its ``dq_d`` [rad/s] and its
         ``control_command_success_rate``."""
         tick = round(time / self.dt)
-        gap = tick - self._tick if self._t is not None else 0
+        first = self._t is None
+        gap = tick - self._tick if not first else 0
         self._t, self._tick = time, tick
         if robot_rate < self.robot_rate_min:
             self.robot_rate_min = float(robot_rate)
+        shown = shown_at(self.flight, self.n_flight, dq_d, EQUAL)  # -1: none in flight
+        # Before this state: the state before when read (gap 1), else the robot held the
+        # last one read or passed through the commands up to the one it shows (it applies
+        # them in order); the first state: at rest.
+        self.pred[0] = dq_d if first else self.v
+        self.n_pred = 1
+        if gap > 1 and shown >= 0:
+            self.pred[1 : shown + 2] = self.flight[: shown + 1]
+            self.n_pred = shown + 2
         self.known = take_received(
             dq_d,
             self.v,
@@ -128,27 +149,29 @@ class ReceivedLog:
         )
         for _ in range(min(gap - 1, WINDOW)):  # ticks no command of ours answered
             self._miss(True)
-        self._judge(tick)
+        self._judge(tick, shown)
 
-    def _judge(self, tick: int) -> None:
+    def _judge(self, tick: int, shown: int) -> None:
         """Judge the commands sent before this state (on time: it shows them), and take
-        the ones it shows out of flight (those sent before them: dropped)."""
-        for sent_at, cmd in self._awaiting:
-            if sent_at < tick:
-                on_time = within(cmd, self.v, EQUAL)
+        the one it shows, ``shown`` (-1: none), out of flight with those sent before it
+        (never applied: dropped)."""
+        for k in range(self.n_flight):
+            if self._unjudged[k] and self._sent_at[k] < tick:
+                on_time = within(self.flight[k], self.v, EQUAL)
                 self.on_time += on_time
                 self.late += not on_time
                 self._miss(not on_time)
-        if self._awaiting:
-            self._awaiting = [x for x in self._awaiting if x[0] >= tick]
-        pending = self._pending
-        for i, cmd in enumerate(pending):
-            if within(cmd, self.v, EQUAL):
-                for _ in range(i):  # sent before the one applied, and never applied
-                    pending.popleft()
-                    self.dropped += 1
-                pending.popleft()
-                return
+                self._unjudged[k] = False
+        if shown >= 0:
+            self.dropped += shown
+            self._pop(shown + 1)
+
+    def _pop(self, k: int) -> None:
+        """Take the ``k`` oldest commands out of flight."""
+        m = self.n_flight - k
+        for rows in (self.flight, self._sent_at, self._unjudged):
+            rows[:m] = rows[k : k + m]
+        self.n_flight = m
 
     def _miss(self, missed: bool) -> None:
         """One command judged (or one tick no command answered): the rate's window and
@@ -162,15 +185,17 @@ class ReceivedLog:
     def sent(self, cmd: np.ndarray) -> None:
         """A command was sent in answer to the last state (judged at the next state)."""
         same = within(cmd, self.v, EQUAL)  # what the robot has: a hold looks alike
-        if same and not self._pending:
+        if same and not self.n_flight:
             return
-        copy = cmd.copy()
-        self._pending.append(copy)  # (in flight all the same, behind the one before)
-        if not same:
-            self._awaiting.append((self._tick, copy))
-        while len(self._pending) > 8:  # never shown: dropped (a link this bad faults)
-            self._pending.popleft()
+        if self.n_flight == FLIGHT:  # never shown: dropped (a link this bad faults)
+            self._unjudged[0] = False
+            self._pop(1)
             self.dropped += 1
+        k = self.n_flight
+        self.flight[k] = cmd  # (in flight all the same, behind the one before)
+        self._sent_at[k] = self._tick
+        self._unjudged[k] = not same
+        self.n_flight = k + 1
 
     def report(self) -> dict:
         """The counts and the received peaks, for the summary and the state stream."""
@@ -225,3 +250,13 @@ def within(x: np.ndarray, y: np.ndarray, tol: float) -> bool:
         if abs(x[i] - y[i]) > tol:
             return False
     return True
+
+
+@kernel
+def shown_at(flight: np.ndarray, n: int, v: np.ndarray, tol: float) -> int:
+    """The first of the ``n`` commands in ``flight`` within ``tol`` of ``v`` on every joint
+    (-1: none)."""
+    for k in range(n):
+        if within(flight[k], v, tol):
+            return k
+    return -1

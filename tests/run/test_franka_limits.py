@@ -58,10 +58,10 @@ def test_the_limiter_is_libfrankas_limit_rate_against_the_received_command(rng):
         limit_received(
             u,
             v_r,
-            a_r,
-            True,
-            False,
-            v_r,
+            (v_r - a_r * DT)[None],  # the state before: dq_d one tick earlier
+            1,
+            np.zeros((1, 7)),
+            0,  # nothing in flight
             lo,
             hi,
             np.zeros((2, 7)),
@@ -187,6 +187,41 @@ def test_late_commands_never_make_the_robot_jump(mode, jerk, rng):
     for name, value in (("velocity", v), ("acceleration", a), ("jerk", j)):
         assert abs(got["received_peak"][name] - value) < 1e-6, (name, got, value)
     assert got["late"] > 10 and got["late"] == sim.late
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_many_commands_in_flight_and_unanswered_states_keep_every_limit(seed):
+    """A link far worse than the test above (a loaded machine): 30 % of the commands
+    arrive 2 to 8 ticks late, so up to eight are in flight at once, and the loop leaves
+    5 % of the states unanswered. A robot that holds (franky-sim) may apply any command in
+    flight, in order, skipping the others; what it applied (its own record) still keeps
+    the velocity, acceleration and jerk limits, and the plant's peaks are the robot's.
+    (The limiter before, which kept only the newest command in flight and dropped its
+    window where it did not meet the received one, let the robot see 3 to 4 times the
+    jerk limit here.)"""
+    rng = np.random.default_rng(seed)
+    robot = make_robot("fr3")
+    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore")
+    sim = SimulatedFranka((robot.q_min + robot.q_max) / 2, "hold")
+    most = 0
+    for k in range(3000):
+        if rng.random() < 0.05:  # the loop is late: this state goes unanswered
+            sim.step()
+            continue
+        plant._take(sim.state())
+        u = (1.0 if (k // 50) % 2 == 0 else -1.0) * 3.0 * robot.v_max
+        cmd = plant.limit(u, sim.q).copy()
+        plant.received.sent(cmd)
+        most = max(most, plant.received.n_flight)
+        sim.send(cmd, 1 if rng.random() >= 0.3 else int(rng.integers(2, 9)))
+        sim.step()
+    plant._take(sim.state())
+    v, a, j = _received_peaks(robot, sim.applied)
+    assert v <= 1.0 and a <= 1.0 and j <= 1.0, (v, a, j)
+    assert a > 0.4 and j > 0.5 and most >= 4  # pushed hard, many in flight: it could fail
+    assert sim.dropped > 0 and plant.received.dropped > 0
+    got = plant.received.report()["received_peak"]
+    assert abs(got["acceleration"] - a) < 1e-6 and got["jerk"] <= j + 1e-6
 
 
 def test_a_command_overtaken_in_flight_is_dropped_and_one_shown_late_is_late():
