@@ -74,13 +74,13 @@ def backward(L: np.ndarray, y: np.ndarray) -> None:
 
 
 @kernel
-def well_conditioned(G: np.ndarray, L: np.ndarray, floor2: float) -> bool:
+def well_conditioned(G: np.ndarray, L: np.ndarray, floor2: float, x: np.ndarray) -> bool:
     """Cholesky of ``G`` into ``L``, and whether ``lambda_min(G) > floor2`` provably:
-    ``lambda_min(G) = 1 / ||G^-1||_2 >= 1 / ||L^-1||_F^2``."""
+    ``lambda_min(G) = 1 / ||G^-1||_2 >= 1 / ||L^-1||_F^2`` (``x``: scratch of at least
+    ``len(G)``)."""
     if not cholesky(G, L):
         return False
-    m = G.shape[0]
-    x = np.empty(m)  # column j of L^-1, by forward substitution
+    m = G.shape[0]  # (x[:m]: column j of L^-1, by forward substitution)
     total = 0.0
     for j in range(m):
         for i in range(m):

@@ -7,7 +7,6 @@ import numpy as np
 
 from qpik._jit import kernel
 from qpik._linalg import (
-    abt,
     abt_into,
     atb_into,
     atv,
@@ -17,12 +16,18 @@ from qpik._linalg import (
     well_conditioned,
 )
 
-__all__ = ["advance", "any_active", "level_data", "stack_setup"]
+__all__ = ["advance", "any_active", "level_data", "stack_setup", "work_size"]
 
 #: A level takes the Cholesky path where its smallest singular value is provably above
 #: this fraction of ``||A_k||_F`` (far above ``rcond``: the SVD path decides every rank
 #: near the threshold, and the Cholesky rows stay orthonormal to ~1e-10).
 FAST_SIGMA = 1e-3
+
+
+def work_size(rows: int, n: int) -> int:
+    """The floats of :func:`stack_setup`'s scratch ``work`` for ``rows`` stacked rows of
+    ``n`` joints (and, after them, one n x n for :func:`~qpik.stack._levels.solve_levels`)."""
+    return 8 * n * n + 2 * rows * n + rows + 2 * n
 
 
 @kernel
@@ -41,6 +46,7 @@ def stack_setup(
     mats: np.ndarray,
     g: np.ndarray,
     counts: np.ndarray,
+    work: np.ndarray,
 ) -> int:
     """All levels of :mod:`qpik.stack.resolver` but their QP solves (see its docstring).
 
@@ -70,7 +76,8 @@ def stack_setup(
       ``P_R = V_r V_r^T``, ``B^#lambda = V_r diag(s / (s^2 + lambda^2)) U_r^T``.
 
     Outputs (few arguments: each costs its dispatch): ``mats = [H, PN, M]`` (3 x L x n x
-    n), ``g`` (L x n), ``counts = [ranks, nulls, locked]`` (3 x L), ``cf`` (n,). Returns
+    n), ``g`` (L x n), ``counts = [ranks, nulls, locked]`` (3 x L), ``cf`` (n,); ``work``
+    the scratch (:func:`work_size` floats: nothing is allocated but on the SVD path). Returns
     the number of levels set up (fewer than all when no free direction is left), or -1
     when a row is not finite (then nothing is set up).
     """
@@ -85,14 +92,19 @@ def stack_setup(
             if not np.isfinite(A[i, j]):
                 return -1
     levels = len(starts) - 1
-    P = P0.copy()
-    EtE = np.empty((n, n))  # E^T E of the rows locked so far
-    PRs = np.empty((n, n))  # a level's P_R, where it is not P
-    # Scratch for every level (views of the first m x n, m x m or n x n entries).
-    rows = A.shape[0]
-    Bs, Rs = np.empty(rows * n), np.empty(rows * n)
-    Gs, Ls, L2s = np.empty(n * n), np.empty(n * n), np.empty(n * n)
-    ress, ys = np.empty(rows), np.empty(n)
+    # Scratch for every level (views of the first m x n, m x m or n x n entries of work).
+    nn, rows = n * n, A.shape[0]
+    P = work[:nn].reshape(n, n)
+    P[:] = P0
+    EtE = work[nn : 2 * nn].reshape(n, n)  # E^T E of the rows locked so far
+    PRs = work[2 * nn : 3 * nn].reshape(n, n)  # a level's P_R, where it is not P
+    Gs, Ls = work[3 * nn : 4 * nn], work[4 * nn : 5 * nn]
+    L2s, G2s = work[5 * nn : 6 * nn], work[6 * nn : 7 * nn]
+    at = 7 * nn
+    Bs, Rs = work[at : at + rows * n], work[at + rows * n : at + 2 * rows * n]
+    at += 2 * rows * n
+    ress, ys, xs = work[at : at + rows], work[at + rows : at + rows + n], work[at + rows + n :]
+    xs = xs[:n]
     f = free0
     nl = locked0
     for k in range(levels):
@@ -127,13 +139,14 @@ def stack_setup(
             G = Gs[: m * m].reshape(m, m)
             abt_into(B, B, G)
             L = Ls[: m * m].reshape(m, m)
-            if well_conditioned(G, L, floor2):
+            if well_conditioned(G, L, floor2, xs):
                 r = m
                 Rt = Rs[: m * n].reshape(m, n)
                 Rt[:] = B
                 forward(L, Rt)  # orthonormal rows spanning the level's directions ...
-                L2 = L2s[: m * m].reshape(m, m)
-                cholesky(abt(Rt, Rt), L2)  # ... to the last bits: once more (CholeskyQR2)
+                L2, G2 = L2s[: m * m].reshape(m, m), G2s[: m * m].reshape(m, m)
+                abt_into(Rt, Rt, G2)
+                cholesky(G2, L2)  # ... to the last bits: once more (CholeskyQR2)
                 forward(L2, Rt)
                 PR = PRs
                 atb_into(Rt, Rt, PR)
@@ -156,7 +169,7 @@ def stack_setup(
                     for j in range(n):
                         K[i, j] += norm2 * EtE[i, j]
             L = Ls.reshape(n, n)
-            if well_conditioned(K, L, floor2):
+            if well_conditioned(K, L, floor2, xs):
                 r = f
                 PR = P
                 if lam2[k] > 0.0:  # (the E^T E block's scale leaves y in range(P) alone)

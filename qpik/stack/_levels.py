@@ -77,6 +77,7 @@ def solve_levels(
     mats: np.ndarray,
     g: np.ndarray,
     counts: np.ndarray,
+    work: np.ndarray,
     x: np.ndarray,
     lb: np.ndarray,
     ub: np.ndarray,
@@ -88,7 +89,7 @@ def solve_levels(
     status: np.ndarray,
 ) -> int:
     """Every level of :mod:`qpik.stack.resolver`: :func:`stack_setup` on ``A``, ``b``
-    (its arguments first), then level by level the QP over the step from ``x`` (zeroed
+    (its arguments first, ``work`` its scratch), then level by level the QP over the step from ``x`` (zeroed
     here), into ``x``, with each level's status. ``spaces[r]``, ``addresses[r]``: the
     workspace of the levels with ``r`` locked rows.
 
@@ -96,13 +97,16 @@ def solve_levels(
     no solution (it and the levels below are ``failed``, ``x`` the levels above), or
     :data:`NON_FINITE` when a row is not finite.
     """
-    count = stack_setup(A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts)
+    count = stack_setup(
+        A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work
+    )
     status[:] = LEVEL_IDLE
     if count < 0:
         return NON_FINITE
     x[:] = 0.0
     Hs, PN, M = mats[0], mats[1], mats[2]
-    H2 = np.empty_like(Hs[0])
+    n = len(x)
+    H2 = work[len(work) - n * n :].reshape(n, n)  # (the scratch's last n x n: not the setup's)
     for k in range(count):
         if counts[0, k] == 0:
             continue
@@ -110,7 +114,9 @@ def solve_levels(
         space, address = spaces[locked], addresses[locked]
         ok, active = _level(Hs[k], M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
         if ok and counts[1, k] and active:
-            H2[:] = Hs[k] - PN[k] * (mu - mu_active)
+            for i in range(n):
+                for j in range(n):
+                    H2[i, j] = Hs[k, i, j] - PN[k, i, j] * (mu - mu_active)
             ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
         if not ok or not advance(x, space_parts(space, len(x))[4], lb, ub):
             status[k:count] = LEVEL_FAILED

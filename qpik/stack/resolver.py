@@ -62,7 +62,7 @@ from qpik.reference import Sample, Target
 from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
 from qpik.resolvers.qp.backends.daqp_c import DaqpCBackend
 from qpik.resolvers.qp.status import QPStatus
-from qpik.stack._kernels import advance, any_active, level_data
+from qpik.stack._kernels import advance, any_active, level_data, work_size
 from qpik.stack._levels import NON_FINITE, solve_levels
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
 from qpik.stack.constraints.base import intersect, stack_constraint_rows
@@ -215,6 +215,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         self._E[: self._nfrozen] = np.eye(n)[frozen]  # locked from the start, every step
         #: The closed-form twin of the last step (n,) [rad/s].
         self.last_closed_form = self._cf
+        self._work = np.zeros(work_size(len(self._A), n))  # the set-up's scratch
         # stack_setup's arguments, then solve_levels' but the workspaces (buffers, made once).
         self._setup_args = (
             self._A,
@@ -231,6 +232,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._mats,
             self._g,
             self._counts,
+            self._work,
         )
         self._level_args: tuple[Any, ...] = (
             *self._setup_args,

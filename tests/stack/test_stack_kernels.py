@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qpik.stack._kernels import FAST_SIGMA, advance, stack_setup
+from qpik.stack._kernels import FAST_SIGMA, advance, stack_setup, work_size
 
 RCOND = 1e-10
 MU = 1.0
@@ -59,6 +59,7 @@ def _setup(A, b, starts, lam2, free):
         mats,
         g,
         counts,
+        np.full(work_size(len(A), n), np.nan),  # scratch: nothing read before written
     )
     return count, mats[0], mats[1], counts[0], cf
 
