@@ -35,9 +35,11 @@ __all__ = [
     "JIT_ENABLED",
     "KERNEL_MODULES",
     "address_of",
+    "bools_at",
     "cache_dir",
     "compiled_for",
     "floats_at",
+    "ints_at",
     "kernel",
     "warm_up",
 ]
@@ -46,6 +48,7 @@ __all__ = [
 KERNEL_MODULES = (
     "_jit.py",
     "_linalg.py",
+    "_views.py",
     "laws/_kernels.py",
     "model/_kernels.py",
     "model/collision.py",
@@ -58,6 +61,7 @@ KERNEL_MODULES = (
     "service/loop/_kernels.py",
     "stack/_kernels.py",
     "stack/_levels.py",
+    "stack/_step.py",
     "stack/spaces.py",
     "stack/tasks/_kernels.py",
 )
@@ -204,19 +208,33 @@ if TYPE_CHECKING:
     def floats_at(address: int, n: int) -> Any:
         """See the compiled definition below."""
 
+    def ints_at(address: int, n: int) -> Any:
+        """See the compiled definition below."""
+
+    def bools_at(address: int, n: int) -> Any:
+        """See the compiled definition below."""
+
 elif JIT_ENABLED:
     from numba import types
     from numba.extending import intrinsic
 
-    @intrinsic
-    def _float_pointer(typingctx, address):
-        """The int64 ``address`` as a pointer to float64."""
-        sig = types.CPointer(types.float64)(types.int64)
+    def _pointer_to(item: Any) -> Any:
+        """An intrinsic that takes an int64 address as a pointer to ``item`` values."""
 
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+        @intrinsic
+        def pointer(typingctx, address):  # type: ignore[no-untyped-def]
+            sig = types.CPointer(item)(types.int64)
 
-        return sig, codegen
+            def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+                return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+            return sig, codegen
+
+        return pointer
+
+    _float_pointer = _pointer_to(types.float64)
+    _int_pointer = _pointer_to(types.int64)
+    _bool_pointer = _pointer_to(types.boolean)
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def floats_at(address: int, n: int) -> Any:
@@ -225,12 +243,33 @@ elif JIT_ENABLED:
         the array alive."""
         return numba.carray(_float_pointer(address), n)
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def ints_at(address: int, n: int) -> Any:
+        """The ``n`` int64 values at ``address``, in place (as :func:`floats_at`)."""
+        return numba.carray(_int_pointer(address), n)
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def bools_at(address: int, n: int) -> Any:
+        """The ``n`` booleans at ``address``, in place (as :func:`floats_at`)."""
+        return numba.carray(_bool_pointer(address), n)
+
 else:
     import ctypes
 
-    def floats_at(address: int, n: int) -> Any:
-        """The same view through ctypes (pure-Python mode)."""
+    def _at(address: int, n: int, item: Any) -> Any:
         import numpy as np
 
-        pointer = ctypes.cast(int(address), ctypes.POINTER(ctypes.c_double))
+        pointer = ctypes.cast(int(address), ctypes.POINTER(item))
         return np.ctypeslib.as_array(pointer, (int(n),))
+
+    def floats_at(address: int, n: int) -> Any:
+        """The same view through ctypes (pure-Python mode)."""
+        return _at(address, n, ctypes.c_double)
+
+    def ints_at(address: int, n: int) -> Any:
+        """The same view through ctypes (pure-Python mode)."""
+        return _at(address, n, ctypes.c_int64)
+
+    def bools_at(address: int, n: int) -> Any:
+        """The same view through ctypes (pure-Python mode)."""
+        return _at(address, n, ctypes.c_bool)

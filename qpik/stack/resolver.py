@@ -69,6 +69,7 @@ from qpik.stack.constraints.base import intersect, stack_constraint_rows
 from qpik.stack.diagnostics import StackDiagnostics
 from qpik.stack.level import STATUS_FAILED, Level, check_stack
 from qpik.stack.level_loop import LevelLoop
+from qpik.stack.one_call import OneCall
 from qpik.stack.spaces import LevelSpaces
 from qpik.stack.tasks import Task
 from qpik.stack.tasks.compiled import CompiledRows
@@ -205,7 +206,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
         self._H = np.zeros((n, n))
         self._c = np.zeros(n)
         self._qd = np.zeros(n)
-        self._prev: np.ndarray | None = None
+        self._prev: np.ndarray | None = None  # the previous command (None: none yet) ...
+        self._prev_buf = np.zeros(n)  # ... always in this buffer (a kernel reads it in place)
         self._needs_prev = any(getattr(c, "uses_previous", False) for c in constraints)
         self._failure_status = QPStatus.OK
         self._solved = True
@@ -249,6 +251,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
             sp = self._levels
             self._level_args += (sp.spaces, sp.addresses, self.level_status)
             self._solve_all = compiled_for(solve_levels, *self._level_args)  # (no rows: idle)
+        #: The whole step in one compiled call, where the stack allows (None: it does not).
+        self.one_call = OneCall.of(self)
         warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
         warm_up(advance, self._x, self._zeros, self.lb, self.ub)
         n0 = self._E[:0]
@@ -271,7 +275,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
     # ----------------------------------------------------------- run control
     def reset(self, last: np.ndarray | None = None) -> None:
         """Start a run from the command ``last`` [rad/s] sent before (None: at rest)."""
-        self._prev = np.zeros(self.n) if last is None else np.array(last, dtype=float)
+        self._prev = self._prev_buf
+        self._prev[:] = 0.0 if last is None else np.asarray(last, dtype=float)
         for c in self.constraints:
             c.reset()
 
@@ -292,26 +297,20 @@ class StackResolver(StackDiagnostics, LevelLoop):
         """Joint velocity [rad/s] at joints ``q`` (the robot already updated there) for the
         run's path sample. Returns a buffer that the next call overwrites."""
         t0 = _clock()
-        n = self.n
-        if self.compiled is not None:
-            self.compiled.run(q, sample)
-        for level in self._assembled:
-            level.assemble(q, sample)
-        if self.qp:
-            self._constraints(q)
         self.failed_levels = 0
-        if self._levels is not None and not self._p:  # every level in one compiled call
-            failed = self._solve_all(*self._level_args)  # solve_levels, compiled for them
-            if failed == NON_FINITE:
+        one = self.one_call
+        if one is not None:  # rows, box and levels (or the closed form) in one call
+            code = one.run(q, sample, self._prev is not None)
+            if code == NON_FINITE:
                 self._non_finite()
-            self._solved = failed != 0
-            if failed > 0:
-                self.failed_levels = int(np.count_nonzero(self.level_status == STATUS_FAILED))
+            if self.qp:
+                assert self.joint_limits is not None
+                self.joint_limits.box.recovering = bool(one.res[1])
+                self._levels_done(code)
+            else:
+                self._solved = True
         else:
-            count = self._setup()  # factorisations, the closed form, each level's QP data
-            if count < 0:
-                self._non_finite()
-            self._loop(count)
+            self._separate(q, sample)
         qd = self._qd
         if not self.qp:
             qd[:] = self._cf
@@ -323,10 +322,36 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._failure()
         self.solve_ns = _clock() - t0
         if self._needs_prev:
-            if self._prev is None:
-                self._prev = np.empty(n)
+            self._prev = self._prev_buf
             self._prev[:] = qd
         return qd
+
+    def _separate(self, q: np.ndarray, sample: Sample | Target) -> None:
+        """The step in separate calls: the rows (compiled, then each task's own), the
+        constraints, the levels (in one compiled call where no row constraint is in range,
+        else one by one)."""
+        if self.compiled is not None:
+            self.compiled.run(q, sample)
+        for level in self._assembled:
+            level.assemble(q, sample)
+        if self.qp:
+            self._constraints(q)
+        if self._levels is not None and not self._p:  # every level in one compiled call
+            failed = self._solve_all(*self._level_args)  # solve_levels, compiled for them
+            if failed == NON_FINITE:
+                self._non_finite()
+            self._levels_done(failed)
+        else:
+            count = self._setup()  # factorisations, the closed form, each level's QP data
+            if count < 0:
+                self._non_finite()
+            self._loop(count)
+
+    def _levels_done(self, failed: int) -> None:
+        """After :func:`~qpik.stack._levels.solve_levels` returned ``failed``."""
+        self._solved = failed != 0
+        if failed > 0:
+            self.failed_levels = int(np.count_nonzero(self.level_status == STATUS_FAILED))
 
     def _non_finite(self) -> None:
         """A row is not finite: name the task."""

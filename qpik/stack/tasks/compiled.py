@@ -218,6 +218,27 @@ class CompiledRows:
         Raises:
             SingularConfiguration: An angle-axis task's L is singular (Eq. 18).
         """
+        self.prepare()
+        bad = stack_rows(
+            q,
+            *self._mj,
+            self.joints,
+            sample.position,
+            sample.quat,
+            sample.twist,
+            self.tracks,
+            self.itab,
+            self.ftab,
+            self.jac,
+            self.values,
+            self.A,
+            self.b,
+        )
+        self.finish(bad)
+
+    def prepare(self) -> None:
+        """Before the kernel: each table row's goal (a new target held, a copied one
+        written, each track's sample index)."""
         f, it = self.ftab, self.itab
         held = self._held
         for i, (t, task) in enumerate(self._untracked):
@@ -236,21 +257,14 @@ class CompiledRows:
                 self._hold_posture(i, t, posture)
             if self._posture_copies[i]:
                 f[t, 1 : 1 + self.robot.n] = posture.target
-        bad = stack_rows(
-            q,
-            *self._mj,
-            self.joints,
-            sample.position,
-            sample.quat,
-            sample.twist,
-            self.tracks,
-            it,
-            f,
-            self.jac,
-            self.values,
-            self.A,
-            self.b,
-        )
+
+    def finish(self, bad: int) -> None:
+        """After the kernel (``bad``: its return): each frame task's problem is its own.
+
+        Raises:
+            SingularConfiguration: Table row ``bad`` (an angle-axis task) has a singular L
+                (Eq. 18).
+        """
         if bad >= 0:
             raise SingularConfiguration(
                 f"task {self.tasks[bad].name!r}, law 'angle_axis': L matrix (Eq. 18) is "

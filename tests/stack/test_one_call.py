@@ -1,0 +1,125 @@
+"""A stack's step in one compiled call (qpik.stack.one_call, qpik.stack._step): the same
+commands as the separate calls to the last bit, bounds active or not, QP or closed form,
+with acceleration limits; the stacks with a piece in Python take the separate calls; a
+failure is named the same either way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qpik.config import read_task_dict
+from qpik.errors import NonFiniteCommand, SingularConfiguration
+from qpik.paths import data_dir
+from qpik.task import load_task
+
+
+def _task(name: str, **changes) -> dict:
+    data = read_task_dict(data_dir("tasks") / f"{name}.yaml")
+    data.update(changes)
+    return data
+
+
+ONE_FRAME = [{"name": "tool", "type": "frame", "target": "path"}]
+LIMITS = {"position": True, "velocity": True, "margin": 0.0}
+CASES = {
+    # Three strict levels (tool position, elbow height, posture), DAQP.
+    "sawyer_stack_qp": _task("sawyer_stack_qp"),
+    # The same tasks, the closed form alone.
+    "sawyer_stack_pinv": _task("sawyer_stack_qp", resolver={"name": "pinv"}, constraints=None),
+    # One frame task driven into the elbow's limit: bounds active for hundreds of steps.
+    "ur10_elbow_limit": _task(
+        "ur10_elbow_limit_qp", tasks=ONE_FRAME, resolver={"name": "qp", "limits": LIMITS}
+    ),
+    # With acceleration limits low enough to bind: the box after the previous command.
+    "fr3_square": _task(
+        "fr3_square",
+        tasks=ONE_FRAME,
+        resolver={
+            "name": "qp",
+            "limits": {"position": True, "velocity": True, "acceleration": 0.5},
+        },
+    ),
+}
+
+
+def _run(data: dict, one_call: bool):
+    task = load_task(data)
+    resolver = task.controller.resolver
+    if not one_call:
+        resolver.one_call = None
+    statuses = []
+    solve = resolver.solve
+
+    def solve_and_keep(q, sample):
+        out = solve(q, sample)
+        statuses.append(resolver.level_status.copy())
+        return out
+
+    resolver.solve = solve_and_keep
+    return task.run(), np.array(statuses)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_one_call_gives_the_separate_calls_commands_to_the_bit(name):
+    """The run in one call and in separate calls: every command equal to the bit, every
+    level's status equal at every step (bounds active in some steps of the QP cases: on
+    the Sawyer's levels with free directions left, so that their second solve, with the
+    small mu, runs too)."""
+    data = CASES[name]
+    assert load_task(data).controller.resolver.one_call is not None
+    fast, fast_status = _run(data, True)
+    slow, slow_status = _run(data, False)
+    assert np.array_equal(fast.qd, slow.qd)
+    assert np.array_equal(fast_status, slow_status)
+    limited = np.count_nonzero(fast_status == 1, axis=0)  # (STATUS_LIMITED: a bound active)
+    assert np.all(
+        limited >= {"sawyer_stack_qp": 5, "ur10_elbow_limit": 20, "fr3_square": 20}.get(name, 0)
+    )
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"compiled": False},  # each task's own rows
+        {"resolver": {"name": "qp", "backend": "qpsolvers"}},  # another solver's call
+        {
+            "tasks": [
+                *ONE_FRAME,
+                {"name": "m", "type": "objective", "objective": "manipulability"},
+            ]
+        },  # a task with no compiled rows
+    ],
+)
+def test_a_stack_with_a_piece_in_python_takes_the_separate_calls(changes):
+    """A stack with a task computed in Python, or a solver other than DAQP's C path, runs
+    the separate calls (and still runs)."""
+    task = load_task(_task("ur10_seed_qp", **{"tasks": ONE_FRAME, **changes}))
+    assert task.controller.resolver.one_call is None
+    assert task.run().summary()["steps"] > 0
+
+
+@pytest.mark.parametrize("one_call", [True, False])
+def test_a_failure_is_named_the_same_in_one_call(one_call):
+    """Joints that are not finite: the task named, no command; an angle-axis task whose
+    goal is half a turn away: the singular L named (Eq. 18) - both either way."""
+    task = load_task(_task("ur10_seed_qp", tasks=ONE_FRAME))
+    c = task.controller
+    if not one_call:
+        c.resolver.one_call = None
+    sample = task.reference.sample(0)
+    q = task.q0.copy()
+    c.step(q, sample)
+    q[2] = np.nan
+    with pytest.raises(NonFiniteCommand, match="task 'tool' has non-finite rows"):
+        c.step(q, sample)
+    law = {"name": "angle_axis", "gain": 5.0}
+    task = load_task(_task("ur10_seed_qp", tasks=ONE_FRAME, law=law))
+    c = task.controller
+    assert (c.resolver.one_call is not None) is True
+    if not one_call:
+        c.resolver.one_call = None
+    c.robot.update(task.q0)
+    far = sample.__class__.from_pose(c.robot.position, -np.roll(c.robot.quat(), 1))
+    with pytest.raises(SingularConfiguration, match="L matrix"):
+        c.step(task.q0, far)
