@@ -21,10 +21,12 @@ from qpik.stack._kernels import stack_setup
 from qpik.stack._levels import NON_FINITE, solve_levels
 from qpik.stack.tasks._kernels import stack_rows
 
-__all__ = ["ROWS_FAILED", "stack_step"]
+__all__ = ["CLOSED_FORM_NOT_FINITE", "ROWS_FAILED", "stack_step"]
 
 #: :func:`stack_step`'s return when a task's rows failed (the task's index in ``res[0]``).
 ROWS_FAILED = -3
+#: ... and when the closed form is not finite (no command written).
+CLOSED_FORM_NOT_FINITE = -4
 
 # The address table's rows, in this order (OneCall adds them so).
 (
@@ -67,11 +69,12 @@ ROWS_FAILED = -3
     RES,
     INTS,
     FLOATS,
-) = range(39)
+    QD,
+) = range(40)
 #: ``INTS``' entries: whether the QP runs, the acceleration box applies (a previous
-#: command and acceleration limits), the setup's ``free0`` and ``locked0``, and the level
-#: status of the closed form alone.
-K_QP, K_ACCEL, K_FREE0, K_LOCKED0, K_CLOSED_FORM = range(5)
+#: command and acceleration limits), the setup's ``free0`` and ``locked0``, the level
+#: status of the closed form alone, and whether the command is kept as the previous one.
+K_QP, K_ACCEL, K_FREE0, K_LOCKED0, K_CLOSED_FORM, K_KEEP = range(6)
 #: ``FLOATS``' entries: 1/dt, dt, mu, rcond, the active tolerance, the second mu.
 P_INV_DT, P_DT, P_MU, P_RCOND, P_TOL, P_MU_ACTIVE = range(6)
 
@@ -89,9 +92,12 @@ def stack_step(
 
     Returns :data:`ROWS_FAILED` when a task's rows failed (its index in ``RES[0]``); with
     the QP, :func:`~qpik.stack._levels.solve_levels`' return (the box's ``recovering`` in
-    ``RES[1]``); for the closed form, :func:`~qpik.stack._kernels.stack_setup`'s count of
-    levels (:data:`~qpik.stack._levels.NON_FINITE` for a row that is not finite), ``x``
-    zeroed and every level's status ``INTS[K_CLOSED_FORM]``."""
+    ``RES[1]``), the command ``QD = x`` where the first level solved; for the closed form,
+    :func:`~qpik.stack._kernels.stack_setup`'s count of levels
+    (:data:`~qpik.stack._levels.NON_FINITE` for a row that is not finite,
+    :data:`CLOSED_FORM_NOT_FINITE`), ``x`` zeroed, every level's status
+    ``INTS[K_CLOSED_FORM]`` and the command ``QD`` the closed form. A command written is
+    also the previous one (``PREV``) where ``INTS[K_KEEP]``."""
     res, ks, ps = i1(t, RES), i1(t, INTS), f1(t, FLOATS)
     A_, b_ = f2(t, A), f1(t, B)
     bad = stack_rows(
@@ -135,19 +141,29 @@ def stack_step(
         i2(t, COUNTS),
         f1(t, WORK),
     )
+    qd = f1(t, QD)
     if not ks[K_QP]:  # (the levels' QPs idle: x zero, each level's status the closed form's)
         count = stack_setup(*setup)
         f1(t, X)[:] = 0.0
         i1(t, STATUS)[:] = ks[K_CLOSED_FORM]
-        return NON_FINITE if count < 0 else count
+        if count < 0:
+            return NON_FINITE
+        cf = f1(t, CF)
+        for i in range(n):
+            if not np.isfinite(cf[i]):
+                return CLOSED_FORM_NOT_FINITE
+        qd[:] = cf
+        _keep(t, ks, qd)
+        return count
     box = f2(t, BOX)
     lb, ub = box[0, :n], box[1, :n]
     res[1] = velocity_box(q, f2(t, Q_LOHI), f2(t, FLOOR), f2(t, CEIL), ps[P_INV_DT], box)
     if ks[K_ACCEL]:
         acceleration_box(q, f1(t, Q_LO), f1(t, Q_HI), f1(t, A_STEP), ps[P_DT], f1(t, PREV), lb, ub)
-    return solve_levels(
+    x = f1(t, X)
+    failed = solve_levels(
         *setup,
-        f1(t, X),
+        x,
         lb,
         ub,
         b1(t, FREE),
@@ -157,3 +173,14 @@ def stack_step(
         i2(t, ADDRESSES),
         i1(t, STATUS),
     )
+    if failed != 0 and failed != NON_FINITE:  # (the first level solved: x is the command)
+        qd[:] = x
+        _keep(t, ks, qd)
+    return failed
+
+
+@kernel
+def _keep(t: np.ndarray, ks: np.ndarray, qd: np.ndarray) -> None:
+    """The command ``qd`` as the previous one (``PREV``), where the box needs it."""
+    if ks[K_KEEP]:
+        f1(t, PREV)[:] = qd

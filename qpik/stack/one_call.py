@@ -49,9 +49,10 @@ class OneCall:
         if box is not None and box.a_step is not None:
             accel = (box.q_lo, box.q_hi, box.a_step)
         self._accel = accel[2] is not z1
-        self.ints = np.zeros(5, dtype=np.int64)
+        self.ints = np.zeros(6, dtype=np.int64)
         self.ints[s.K_QP], self.ints[s.K_FREE0] = qp, n - r._nfrozen
         self.ints[s.K_LOCKED0], self.ints[s.K_CLOSED_FORM] = r._nfrozen, STATUS_CLOSED_FORM
+        self.ints[s.K_KEEP] = r._needs_prev
         kb = box.kernel_args if box is not None else (z2, z2, z2, 1.0, z2)
         self.floats = np.array(
             [
@@ -100,6 +101,7 @@ class OneCall:
             self.res,
             self.ints,
             self.floats,
+            r._qd,
         ]
         table = AddressTable()
         for row in rows:

@@ -64,6 +64,7 @@ from qpik.resolvers.qp.backends.daqp_c import DaqpCBackend
 from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import advance, any_active, level_data, work_size
 from qpik.stack._levels import NON_FINITE, solve_levels
+from qpik.stack._step import CLOSED_FORM_NOT_FINITE
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
 from qpik.stack.constraints.base import intersect, stack_constraint_rows
 from qpik.stack.diagnostics import StackDiagnostics
@@ -297,19 +298,12 @@ class StackResolver(StackDiagnostics, LevelLoop):
         """Joint velocity [rad/s] at joints ``q`` (the robot already updated there) for the
         run's path sample. Returns a buffer that the next call overwrites."""
         t0 = _clock()
-        self.failed_levels = 0
         one = self.one_call
-        if one is not None:  # rows, box and levels (or the closed form) in one call
-            code = one.run(q, sample, self._prev is not None)
-            if code == NON_FINITE:
-                self._non_finite()
-            if self.qp:
-                assert self.joint_limits is not None
-                self.joint_limits.box.recovering = bool(one.res[1])
-                self._levels_done(code)
-            else:
-                self._solved = True
-        else:
+        if one is not None and self._one_step(one, q, sample):
+            self.solve_ns = _clock() - t0
+            return self._qd
+        self.failed_levels = 0
+        if one is None:
             self._separate(q, sample)
         qd = self._qd
         if not self.qp:
@@ -325,6 +319,31 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._prev = self._prev_buf
             self._prev[:] = qd
         return qd
+
+    def _one_step(self, one: OneCall, q: np.ndarray, sample: Sample | Target) -> bool:
+        """The step in one call (:class:`~qpik.stack.one_call.OneCall`); whether it wrote
+        the command (and the previous one), else the first level failed (the failure
+        policy's to write).
+
+        Raises:
+            NonFiniteCommand: A task's rows, or the closed form, are not finite.
+            SingularConfiguration: An angle-axis task's L is singular (Eq. 18).
+        """
+        code = one.run(q, sample, self._prev is not None)
+        if code < -1:
+            if code == CLOSED_FORM_NOT_FINITE:
+                raise NonFiniteCommand("the task stack's closed form is not finite: no command")
+            self._non_finite()
+        if self._needs_prev:
+            self._prev = self._prev_buf
+        if not self.qp:
+            self._solved, self.failed_levels = True, 0
+            return True
+        assert self.joint_limits is not None
+        self.joint_limits.box.recovering = bool(one.res[1])
+        self.failed_levels = 0
+        self._levels_done(code)
+        return code != 0
 
     def _separate(self, q: np.ndarray, sample: Sample | Target) -> None:
         """The step in separate calls: the rows (compiled, then each task's own), the
