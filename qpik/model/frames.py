@@ -145,11 +145,11 @@ class GoalError:
         if not self._orientation:
             return e_pos, math.nan
         frame.quat(self._q)
-        if not self.local:
-            dot = min(abs(float(self._q @ quat)), 1.0)
-            return e_pos, 2.0 * math.acos(dot)
         mujoco.mju_negQuat(self._qi, self._q)
         mujoco.mju_mulQuat(self._qr, self._qi, np.ascontiguousarray(quat, dtype=float))
+        if not self.local:  # the angle of q^-1 q_g, as quat_angle (accurate near 0)
+            v = self._qr[1:]
+            return e_pos, 2.0 * math.atan2(math.sqrt(float(v @ v)), abs(float(self._qr[0])))
         mujoco.mju_quat2Vel(self._w, self._qr, 1.0)
         self._w *= kept[3:]
         return e_pos, math.sqrt(float(self._w @ self._w))

@@ -170,9 +170,14 @@ def quat_log(q: np.ndarray) -> np.ndarray:
 
 
 def quat_angle(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
-    """Rotation angle [rad] in [0, pi] between two orientations (any sign of q)."""
-    dot = np.abs(np.sum(np.asarray(q_a) * np.asarray(q_b), axis=-1))
-    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+    """Rotation angle [rad] in [0, pi] between two orientations (any sign of q), row by row:
+    ``2 atan2(|v|, |w|)`` of ``q_a^-1 q_b = (w, v)``. Accurate near 0, where ``2 acos |<q_a,
+    q_b>|`` loses half the digits (its smallest angle above 0 is 3e-8 rad, and every
+    smaller one rounds to a multiple of it)."""
+    a, b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
+    w = np.sum(a * b, axis=-1)
+    v = a[..., :1] * b[..., 1:] - b[..., :1] * a[..., 1:] - np.cross(a[..., 1:], b[..., 1:])
+    return 2.0 * np.arctan2(np.sqrt(np.sum(v * v, axis=-1)), np.abs(w))
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
