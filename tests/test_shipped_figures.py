@@ -13,16 +13,17 @@ The tolerances come from the measured spread (``python tests/golden.py --spread`
 tests/data/golden_spread.json): every shipped task recomputed in fresh processes under
 numba's generic target and numba off, AMD Zen's and Haswell's targets (numba, numpy
 without AVX-512, OpenBLAS), numpy's SSE baseline and OpenBLAS's Sandy Bridge and Nehalem
-kernels. The largest deviations from the stored table, on an AVX-512 Xeon:
+kernels. The largest deviations from the stored table, measured on an AMD EPYC on
+2026-12-25 (the table made there, after orientation errors became accurate near zero;
+on an AVX-512 Xeon before, with the same bounds but the angles' 3.4e-9):
 
-- positions: 9.5e-11 m (``sawyer_singular_start``), 6.9e-11 m (``ur10_open_loop``),
+- positions: 1.5e-10 m (``sawyer_singular_start``), 4.5e-11 m (``ur10_open_loop``),
   otherwise under 1e-11 m: tolerance 1e-9 m;
-- angles: 3.4e-9 rad (``sawyer_singular_start.max_e_ori``), 1.7e-9 rad
-  (``ur10_open_loop`` position_worst, an open-loop drift), 7.9e-10 rad
-  (``ur10_obstacle_qp.final_e_ori`` under the AMD Zen variant; an AMD EPYC measured the
-  same 7.9e-10): tolerance 1e-8 rad;
-- joint speeds: 1.5e-11 rad/s: tolerance 1e-9 rad/s;
-- manipulability: 3.2e-16 absolute: tolerance 1e-12; cond(J): 4.2e-13 relative, within
+- angles: 5.5e-9 rad (``sawyer_singular_start.max_e_ori``, OpenBLAS's Sandy Bridge
+  kernels), 1.1e-9 rad (``ur10_open_loop`` position_worst, an open-loop drift), 7e-11 rad
+  otherwise: tolerance 1.2e-8 rad (1e-8 while the Xeon's 3.4e-9 was the largest);
+- joint speeds: 9.7e-12 rad/s (1.5e-11 on the Xeon): tolerance 1e-9 rad/s;
+- manipulability: 3.2e-15 absolute (``fr3_square``): tolerance 1e-12; cond(J): within
   the 1e-9 relative part;
 - counts (steps, limit-violation steps, QP statuses, collision steps): never moved.
 
@@ -54,9 +55,9 @@ ABSOLUTE = {
     "min_distance": 1e-9,
     "minimum_distance": 1e-9,
     # [rad]
-    "max_e_ori": 1e-8,
-    "rms_e_ori": 1e-8,
-    "final_e_ori": 1e-8,
+    "max_e_ori": 1.2e-8,
+    "rms_e_ori": 1.2e-8,
+    "final_e_ori": 1.2e-8,
     "position_worst": 1e-8,
     # [rad/s]
     "max_joint_speed": 1e-9,
