@@ -49,6 +49,11 @@ class NullspaceObjective(abc.ABC):
         if self._analytic:  # compile (or load) dJ/dq's kernel now, not in the first step
             robot.jacobian_derivative_inner(np.zeros((6, robot.n)), np.zeros((6, robot.n)))
 
+    @property
+    def analytic(self) -> bool:
+        """Whether the gradient is analytic (a serial hinge chain), not central differences."""
+        return self._analytic
+
     @abc.abstractmethod
     def value(self, q: np.ndarray) -> float:
         """f(q)."""
@@ -156,6 +161,16 @@ class JointCentering(NullspaceObjective):
         span = np.where(finite, robot.q_max - robot.q_min, 1.0)
         self._centre = np.where(finite, 0.5 * (robot.q_min + robot.q_max), 0.0)
         self._w = np.where(finite, 1.0 / span**2, 0.0) / robot.n
+
+    @property
+    def centre(self) -> np.ndarray:
+        """``qbar`` [rad]: the joint-range centres (0 where a joint has no limits)."""
+        return self._centre
+
+    @property
+    def weights(self) -> np.ndarray:
+        """``1 / (n (q_max - q_min)^2)`` per joint [1/rad^2] (0 where it has no limits)."""
+        return self._w
 
     def value(self, q: np.ndarray) -> float:
         d = q - self._centre

@@ -31,6 +31,12 @@ CASES = {
     "ur10_elbow_limit": _task(
         "ur10_elbow_limit_qp", tasks=ONE_FRAME, resolver={"name": "qp", "limits": LIMITS}
     ),
+    # Eq. 6 as a stack: the tool, and the manipulability gradient (Eq. 10) a level below.
+    "sawyer_seed": _task(
+        "sawyer_seed",
+        tasks=[*ONE_FRAME, {"name": "w", "type": "objective", "objective": "manipulability"}],
+        resolver={"name": "pinv"},
+    ),
     # With acceleration limits low enough to bind: the box after the previous command.
     "fr3_square": _task(
         "fr3_square",
@@ -86,7 +92,7 @@ def test_one_call_gives_the_separate_calls_commands_to_the_bit(name):
         {
             "tasks": [
                 *ONE_FRAME,
-                {"name": "m", "type": "objective", "objective": "manipulability"},
+                {"name": "m", "type": "objective", "objective": "condition"},
             ]
         },  # a task with no compiled rows
     ],

@@ -17,6 +17,7 @@ import numpy as np
 
 from qpik._jit import floats_at, kernel
 from qpik.laws._kernels import angle_axis_task, quaternion_task_of
+from qpik.model._kernels import manipulability_gradient
 
 __all__ = [
     "FRAME_BODY",
@@ -27,12 +28,18 @@ __all__ = [
     "GOAL_TRACK",
     "LAW_ANGLE_AXIS",
     "LAW_QUATERNION",
+    "OBJECTIVE",
+    "OBJ_CENTERING",
+    "OBJ_MANIPULABILITY",
     "POSTURE",
     "stack_rows",
 ]
 
-#: Row kinds of the integer table: a site's or a body's pose, or a posture.
-FRAME_SITE, FRAME_BODY, POSTURE = 0, 1, 2
+#: Row kinds of the integer table: a site's or a body's pose, a posture, or a nullspace
+#: objective's gradient (Eq. 10; joint centering) on the tool's chain.
+FRAME_SITE, FRAME_BODY, POSTURE, OBJECTIVE = 0, 1, 2, 3
+#: The objectives an objective row runs (in the law's column).
+OBJ_MANIPULABILITY, OBJ_CENTERING = 0, 1
 #: The laws a frame row runs (the open loop is the quaternion law with K = 0).
 LAW_QUATERNION, LAW_ANGLE_AXIS = 0, 1
 #: Where a row's goal is: the run's path sample, its own float row, a row of the packed
@@ -137,27 +144,28 @@ def stack_rows(
                 b[row0 + r] = s * (gain * e)
             continue
         oid = itab[t, I_ID]
-        if kind == FRAME_SITE:
-            p, R = site_xpos[oid], site_xmat[oid]
-        else:
+        if kind == FRAME_BODY:
             p, R = xpos[oid], xmat[oid]
+        else:
+            p, R = site_xpos[oid], site_xmat[oid]
         J = jac[0, t]
-        for c in range(n):
-            if itab[t, I_CHAIN + c] == 0:
-                for i in range(6):
-                    J[i, c] = 0.0
-                continue
-            a = xaxis[joints[0, c]]
-            if joints[1, c]:  # a slide
-                J[0, c], J[1, c], J[2, c] = a[0], a[1], a[2]
-                J[3, c] = J[4, c] = J[5, c] = 0.0
-                continue
-            o = xanchor[joints[0, c]]
-            d0, d1, d2 = p[0] - o[0], p[1] - o[1], p[2] - o[2]
-            J[0, c] = a[1] * d2 - a[2] * d1
-            J[1, c] = a[2] * d0 - a[0] * d2
-            J[2, c] = a[0] * d1 - a[1] * d0
-            J[3, c], J[4, c], J[5, c] = a[0], a[1], a[2]
+        frame_jacobian(p, itab[t, I_CHAIN : I_CHAIN + n], joints, xanchor, xaxis, J)
+        if kind == OBJECTIVE:  # v = sign eta grad f (Eq. 10; joint centering), J = I
+            v = values[t, :n]
+            if itab[t, I_LAW] == OBJ_MANIPULABILITY:
+                manipulability_gradient(J, v)
+            else:  # grad D = w (q - qbar)
+                for c in range(n):
+                    v[c] = f[1 + n + c] * (q[c] - f[1 + c])
+            gain = f[0]
+            for r in range(n):
+                v[r] = gain * v[r]
+                s = f[1 + 2 * n + r]
+                for c in range(n):
+                    A[row0 + r, c] = 0.0
+                A[row0 + r, r] = s
+                b[row0 + r] = s * v[r]
+            continue
         val = values[t]
         v, e = val[V_V : V_V + 6], val[V_E : V_E + 7]
         k = f[F_K : F_K + 6]
@@ -196,3 +204,33 @@ def stack_rows(
                 A[row0 + r, c] = s * S[r, c]
             b[row0 + r] = s * val[V_KEPT + r]
     return -1
+
+
+@kernel
+def frame_jacobian(
+    p: np.ndarray,
+    chain: np.ndarray,
+    joints: np.ndarray,
+    xanchor: np.ndarray,
+    xaxis: np.ndarray,
+    J: np.ndarray,
+) -> None:
+    """The geometric Jacobian (6 x n) of the frame at ``p`` (the module docstring) into
+    ``J``: column ``c`` from joint ``joints[0, c]``'s axis and anchor where ``chain[c]``
+    (the joint moves the frame), else zero."""
+    for c in range(J.shape[1]):
+        if chain[c] == 0:
+            for i in range(6):
+                J[i, c] = 0.0
+            continue
+        a = xaxis[joints[0, c]]
+        if joints[1, c]:  # a slide
+            J[0, c], J[1, c], J[2, c] = a[0], a[1], a[2]
+            J[3, c] = J[4, c] = J[5, c] = 0.0
+            continue
+        o = xanchor[joints[0, c]]
+        d0, d1, d2 = p[0] - o[0], p[1] - o[1], p[2] - o[2]
+        J[0, c] = a[1] * d2 - a[2] * d1
+        J[1, c] = a[2] * d0 - a[0] * d2
+        J[2, c] = a[0] * d1 - a[1] * d0
+        J[3, c], J[4, c], J[5, c] = a[0], a[1], a[2]

@@ -19,7 +19,18 @@ if TYPE_CHECKING:
     from qpik.model.robot import Robot
     from qpik.stack.context import BuildContext
 
-__all__ = ["CompiledOut", "Task"]
+__all__ = ["CompiledOut", "Task", "moving_joints"]
+
+
+def moving_joints(robot: Robot, body: int) -> np.ndarray:
+    """Per chain joint of ``robot``, whether it moves MuJoCo body ``body`` (a joint of one
+    of its ancestors): a compiled row's chain columns."""
+    m = robot.model
+    ancestors = set()
+    while body > 0:
+        ancestors.add(int(body))
+        body = int(m.body_parentid[body])
+    return np.array([int(m.jnt_bodyid[j]) in ancestors for j in robot.joint_ids])
 
 
 class CompiledOut(NamedTuple):
@@ -27,7 +38,8 @@ class CompiledOut(NamedTuple):
 
     J: np.ndarray  # (6, n) a frame's Jacobian, world rows
     kept: np.ndarray  # (6, n) the rows it keeps (a masked law's problem)
-    values: np.ndarray  # a frame: v, the kept v, the error (V_*); a posture: its error
+    values: np.ndarray  # a frame: v, the kept v, the error (V_*); a posture: its error;
+    # an objective: its velocity q0_dot
 
 
 class Task(abc.ABC):

@@ -98,7 +98,7 @@ class CompiledRows:
         T = len(tasks)
         self.tasks = [t for t, _, _ in tasks]
         self.itab = np.zeros((T, I_CHAIN + n), dtype=np.int64)
-        self.ftab = np.zeros((T, max(FRAME_FLOATS, 1 + 2 * n)))
+        self.ftab = np.zeros((T, max(FRAME_FLOATS, 1 + 3 * n)))
         self.jac = np.zeros((2, T, 6, n))
         self.values = np.zeros((T, max(FRAME_VALUES, n)))
         m = robot.model
@@ -123,7 +123,9 @@ class CompiledRows:
             if isinstance(task, PostureTask):
                 self._postures.append((t, task))
                 continue
-            assert isinstance(task, FrameTask) and problem is not None
+            if not isinstance(task, FrameTask):  # (an objective: no goal to hold)
+                continue
+            assert problem is not None
             self._frames.append((t, task, problem))
             if task.track is not None:
                 r = task.track

@@ -34,7 +34,7 @@ from qpik.stack.tasks._kernels import (
     V_KEPT,
     V_V,
 )
-from qpik.stack.tasks.base import CompiledOut, Task
+from qpik.stack.tasks.base import CompiledOut, Task, moving_joints
 
 __all__ = ["FrameTask", "HeldFrameTask"]
 
@@ -193,12 +193,7 @@ class FrameTask(Task):
             it[I_KIND], it[I_ID] = FRAME_SITE, robot.site_id
             body = m.site_bodyid[robot.site_id]
         it[I_LAW] = _LAWS[law.name]
-        ancestors = set()
-        while body > 0:
-            ancestors.add(int(body))
-            body = int(m.body_parentid[body])
-        for c, j in enumerate(robot.joint_ids):
-            it[I_CHAIN + c] = int(m.jnt_bodyid[j]) in ancestors
+        it[I_CHAIN : I_CHAIN + robot.n] = moving_joints(robot, int(body))
         local = self.local_mask
         rows = local if local is not None else law.rows
         rows = np.arange(6) if rows is None else rows

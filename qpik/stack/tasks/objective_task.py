@@ -8,10 +8,20 @@ import numpy as np
 
 from qpik.config.stack import DampingTaskConfig, ObjectiveTaskConfig
 from qpik.errors import ConfigError
-from qpik.model.objectives import OBJECTIVES, NullspaceObjective
+from qpik.model.objectives import OBJECTIVES, JointCentering, Manipulability, NullspaceObjective
+from qpik.model.robot import Robot
 from qpik.reference import Sample
 from qpik.stack.context import BuildContext
-from qpik.stack.tasks.base import Task
+from qpik.stack.tasks._kernels import (
+    I_CHAIN,
+    I_ID,
+    I_KIND,
+    I_LAW,
+    OBJ_CENTERING,
+    OBJ_MANIPULABILITY,
+    OBJECTIVE,
+)
+from qpik.stack.tasks.base import CompiledOut, Task, moving_joints
 
 __all__ = ["DampingTask", "ObjectiveTask"]
 
@@ -52,6 +62,33 @@ class ObjectiveTask(Task):
     def rows(self, q: np.ndarray, sample: Sample) -> tuple[np.ndarray, np.ndarray]:
         self._v[:] = self.objective.velocity(q, self.objective.robot.jacobian())
         return self._J, self._v
+
+    def compiled(self, robot: Robot) -> bool:
+        """Manipulability's analytic gradient (Eq. 10, a serial hinge chain) and joint
+        centering have compiled rows; the condition number's (an SVD) runs in Python."""
+        o = self.objective
+        own = type(self).rows is ObjectiveTask.rows and o.robot is robot
+        return own and (
+            isinstance(o, JointCentering) or (isinstance(o, Manipulability) and o.analytic)
+        )
+
+    def pack_row(
+        self, robot: Robot, it: np.ndarray, f: np.ndarray, scale: np.ndarray, out: CompiledOut
+    ) -> None:
+        """The task's compiled row: the tool's chain (its Jacobian, for Eq. 10), the
+        objective, ``sign eta``, joint centering's centres and weights, the row scales;
+        ``q0_dot`` is read from the kernel's values from now on."""
+        o, n = self.objective, robot.n
+        it[I_KIND], it[I_ID] = OBJECTIVE, robot.site_id
+        it[I_LAW] = OBJ_MANIPULABILITY if isinstance(o, Manipulability) else OBJ_CENTERING
+        it[I_CHAIN : I_CHAIN + n] = moving_joints(
+            robot, int(robot.model.site_bodyid[robot.site_id])
+        )
+        f[0] = o.sign * o.gain
+        if isinstance(o, JointCentering):
+            f[1 : 1 + n], f[1 + n : 1 + 2 * n] = o.centre, o.weights
+        f[1 + 2 * n : 1 + 3 * n] = scale
+        self._v = out.values[:n]
 
     def error_norms(self) -> tuple[float, float]:
         return math.nan, float(np.linalg.norm(self._v))

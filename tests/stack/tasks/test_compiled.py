@@ -13,10 +13,17 @@ from qpik import Gains, Robot, SingularConfiguration
 from qpik.laws import LAWS
 from qpik.laws._kernels import mat_to_quat
 from qpik.model.frames import Frame
+from qpik.model.objectives import ConditionNumber, JointCentering, Manipulability
 from qpik.reference import Reference, Sample
 from qpik.stack.controller import StackController
 from qpik.stack.resolver import StackResolver
-from qpik.stack.tasks import FrameTask, HeldFrameTask, PostureTask, RelativeFrameTask
+from qpik.stack.tasks import (
+    FrameTask,
+    HeldFrameTask,
+    ObjectiveTask,
+    PostureTask,
+    RelativeFrameTask,
+)
 from qpik.stack.tasks.compiled import compilable
 
 DT = 0.01  # [s]
@@ -77,13 +84,16 @@ def _sawyer_stack(sawyer, rng):
             weight=1e-2,
             joint_weights=[1, 0, 2, 1, 0.5, 1, 3],
         ),
+        ObjectiveTask("manipulability", Manipulability(sawyer, 50.0), priority=3),
+        ObjectiveTask("centering", JointCentering(sawyer, 3.0), priority=3, weight=0.3),
     ]
     return StackResolver(sawyer, DT, tasks, qp=False)
 
 
 def test_each_compiled_task_gives_its_own_rows(sawyer, rng):
-    """At random joints and targets, the compiled rows of five tasks (three laws, a world
-    mask, the frame's own axes, held targets, weights, a weighted posture) equal the rows,
+    """At random joints and targets, the compiled rows of seven tasks (three laws, a world
+    mask, the frame's own axes, held targets, weights, a weighted posture, the
+    manipulability gradient of Eq. 10 and joint centering, weighted) equal the rows,
     problems and error norms of each task's ``rows`` to 1e-12."""
     resolver = _sawyer_stack(sawyer, rng)
     assert resolver.compiled is not None
@@ -231,7 +241,8 @@ def test_a_singular_angle_axis_task_is_named(ur10):
 
 
 def test_the_other_tasks_keep_their_own_rows(sawyer, rng):
-    """The Euler law, a relative frame and a subclass with rows of its own stay in Python,
+    """The Euler law, a relative frame, a subclass with rows of its own and the condition
+    number's gradient (Eq. 11, by an SVD) stay in Python,
     beside compiled tasks in the same level, and the level's rows are still theirs."""
 
     class Scaled(PostureTask):
@@ -245,8 +256,9 @@ def test_the_other_tasks_keep_their_own_rows(sawyer, rng):
         FrameTask("euler", _law("euler", elbow), _sample(sawyer, rng)),
         RelativeFrameTask("rel", sawyer, elbow, Gains.of(1, 1), priority=1),
         Scaled("scaled", sawyer.n, np.zeros(sawyer.n), priority=1),
+        ObjectiveTask("cond", ConditionNumber(sawyer, 1.0), priority=2),  # (an SVD's)
     ]
-    assert [compilable(t, sawyer) for t in tasks] == [True, False, False, False]
+    assert [compilable(t, sawyer) for t in tasks] == [True, False, False, False, False]
     resolver = StackResolver(sawyer, DT, tasks, qp=False)
     assert resolver.compiled.tasks == tasks[:1]
     q = random_q(sawyer, rng)
