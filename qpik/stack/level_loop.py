@@ -1,14 +1,18 @@
 """The stack's levels solved one by one in Python, each level's QP through the backend:
 the path of a step with row constraints (collision, ``linear``) or of a solver other than
 DAQP's C path, which solves every level in one compiled call
-(:mod:`qpik.stack._levels`). The arithmetic is the same kernels' (:mod:`qpik.stack._kernels`);
-:class:`~qpik.stack.resolver.StackResolver` holds the buffers and the module docstring
-there the mathematics."""
+(:mod:`qpik.stack._levels`); and what every path shares after its levels: their outcome
+and the naming of a task whose rows are not finite. The arithmetic is the same kernels'
+(:mod:`qpik.stack._kernels`); :class:`~qpik.stack.resolver.StackResolver` holds the
+buffers and the module docstring there the mathematics."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, NoReturn
+
 import numpy as np
 
+from qpik.errors import NonFiniteCommand
 from qpik.resolvers.qp.backends import QPBackend
 from qpik.stack._kernels import advance, any_active, level_data, stack_setup
 from qpik.stack.level import (
@@ -19,7 +23,13 @@ from qpik.stack.level import (
     STATUS_OK,
 )
 
-__all__ = ["LevelLoop"]
+if TYPE_CHECKING:
+    from qpik.stack.level import Level
+
+__all__ = ["CLOSED_FORM_MESSAGE", "LevelLoop"]
+
+#: What a step whose closed form is not finite raises (a QP's x is finite by construction).
+CLOSED_FORM_MESSAGE = "the task stack's closed form is not finite: no command"
 
 
 class LevelLoop:
@@ -34,6 +44,7 @@ class LevelLoop:
     active_tol: float
     backend: QPBackend | None
     failed_levels: int
+    levels: list[Level]
     level_status: np.ndarray
     lb: np.ndarray
     ub: np.ndarray
@@ -69,6 +80,20 @@ class LevelLoop:
     _p: int
     _G: np.ndarray
     _h: np.ndarray
+
+    def _levels_done(self, failed: int) -> None:
+        """After :func:`~qpik.stack._levels.solve_levels` returned ``failed``."""
+        self._solved = failed != 0
+        if failed > 0:
+            self.failed_levels = int(np.count_nonzero(self.level_status == STATUS_FAILED))
+
+    def _non_finite(self) -> NoReturn:
+        """A row is not finite: name the task."""
+        bad = next(name for lv in self.levels if (name := lv.non_finite()) is not None)
+        raise NonFiniteCommand(
+            f"task {bad!r} has non-finite rows (a NaN or infinite target, "
+            "or non-finite joints): no command"
+        )
 
     def _loop(self, count: int) -> None:
         """The levels' QPs one by one through the backend (row constraints this step, or

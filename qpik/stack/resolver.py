@@ -68,8 +68,8 @@ from qpik.stack._step import CLOSED_FORM_NOT_FINITE
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
 from qpik.stack.constraints.base import intersect, stack_constraint_rows
 from qpik.stack.diagnostics import StackDiagnostics
-from qpik.stack.level import STATUS_FAILED, Level, check_stack
-from qpik.stack.level_loop import LevelLoop
+from qpik.stack.level import Level, check_stack
+from qpik.stack.level_loop import CLOSED_FORM_MESSAGE, LevelLoop
 from qpik.stack.one_call import OneCall
 from qpik.stack.spaces import LevelSpaces
 from qpik.stack.tasks import Task
@@ -309,7 +309,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         if not self.qp:
             qd[:] = self._cf
             if not math.isfinite(qd @ qd):  # (a QP's x is finite: advance keeps it so)
-                raise NonFiniteCommand("the task stack's closed form is not finite: no command")
+                raise NonFiniteCommand(CLOSED_FORM_MESSAGE)
         elif self._solved:
             qd[:] = self._x
         else:
@@ -332,7 +332,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         code = one.run(q, sample, self._prev is not None)
         if code < -1:
             if code == CLOSED_FORM_NOT_FINITE:
-                raise NonFiniteCommand("the task stack's closed form is not finite: no command")
+                raise NonFiniteCommand(CLOSED_FORM_MESSAGE)
             self._non_finite()
         if self._needs_prev:
             self._prev = self._prev_buf
@@ -365,20 +365,6 @@ class StackResolver(StackDiagnostics, LevelLoop):
             if count < 0:
                 self._non_finite()
             self._loop(count)
-
-    def _levels_done(self, failed: int) -> None:
-        """After :func:`~qpik.stack._levels.solve_levels` returned ``failed``."""
-        self._solved = failed != 0
-        if failed > 0:
-            self.failed_levels = int(np.count_nonzero(self.level_status == STATUS_FAILED))
-
-    def _non_finite(self) -> None:
-        """A row is not finite: name the task."""
-        bad = next(name for lv in self.levels if (name := lv.non_finite()) is not None)
-        raise NonFiniteCommand(
-            f"task {bad!r} has non-finite rows (a NaN or infinite target, "
-            "or non-finite joints): no command"
-        )
 
     def _failure(self) -> None:
         qd = self._qd

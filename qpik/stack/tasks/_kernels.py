@@ -1,4 +1,4 @@
-"""The frame and posture tasks' rows of one step, compiled: every such task of a stack in
+"""The frame, posture and objective tasks' rows of one step, compiled: every such task of a stack in
 one call (see :class:`~qpik.stack.tasks.compiled.CompiledRows`, which packs the tables).
 
 A frame's geometric Jacobian is built from MuJoCo's joint axes and anchors of the last

@@ -1,4 +1,4 @@
-"""The rows of a stack's frame and posture tasks in one compiled call per step.
+"""The rows of a stack's frame, posture and objective tasks in one compiled call per step.
 
 A stack spends most of its step outside the solver, in each task's Python: a law's call,
 ``mj_jacSite``, the rows copied and weighted into the level. :class:`CompiledRows` packs
@@ -8,9 +8,11 @@ stack's ``A`` and ``b`` with one call of :func:`~qpik.stack.tasks._kernels.stack
 * a :class:`~qpik.stack.tasks.FrameTask` whose law is the quaternion (Eq. 24-26), the open
   loop (Eq. 2) or the angle-axis law (Eq. 16-23), on world rows with the law's mask or on
   the frame's own axes (``mask_axes: local``);
-* a :class:`~qpik.stack.tasks.PostureTask`.
+* a :class:`~qpik.stack.tasks.PostureTask`;
+* an :class:`~qpik.stack.tasks.ObjectiveTask` of manipulability (Eq. 10, its analytic
+  gradient on a serial hinge chain) or joint centering.
 
-The other tasks (Euler law, relative frames, look-at, objectives) keep their own
+The other tasks (Euler law, relative frames, look-at, the condition number) keep their own
 :meth:`~qpik.stack.tasks.Task.rows`. A robot with mimic joints, or a joint that is not a
 hinge or a slide, runs every task in Python. The figures are the Python tasks' to
 rounding (``tests/stack/tasks/test_compiled.py``).
