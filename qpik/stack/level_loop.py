@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
+from qpik._jit import warm_up
 from qpik.errors import NonFiniteCommand
 from qpik.resolvers.qp.backends import QPBackend
 from qpik.stack._kernels import advance, any_active, level_data, stack_setup
@@ -80,6 +81,27 @@ class LevelLoop:
     _p: int
     _G: np.ndarray
     _h: np.ndarray
+
+    def _warm_loop(self) -> None:
+        """Compile (or load) the loop's kernels now, not in the first step that needs it."""
+        warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
+        warm_up(advance, self._x, self._zeros, self.lb, self.ub)
+        n0 = self._E[:0]
+        warm_up(
+            level_data,
+            self._H,
+            self._H,
+            self._c,
+            self._x,
+            self.lb,
+            self.ub,
+            self._E,
+            0,
+            self._Hq,
+            self._c,
+            self._bounds,
+            n0,
+        )
 
     def _levels_done(self, failed: int) -> None:
         """After :func:`~qpik.stack._levels.solve_levels` returned ``failed``."""

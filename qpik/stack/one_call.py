@@ -16,6 +16,7 @@ default ``constraints:``). Any other stack takes the separate calls.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -28,112 +29,141 @@ from qpik.stack.level import STATUS_CLOSED_FORM
 from qpik.stack.tasks.compiled import CompiledRows
 
 if TYPE_CHECKING:
-    from qpik.stack.resolver import StackResolver
+    from qpik.resolvers.qp.bounds import JointBox
+    from qpik.stack.constraints.base import Constraint
+    from qpik.stack.spaces import LevelSpaces
 
 __all__ = ["OneCall"]
 
 
 class OneCall:
-    """The step of ``resolver`` in one compiled call (see the module docstring); build it
-    with :meth:`of`, which says whether the stack can."""
+    """The step of a stack in one compiled call (see the module docstring), on the buffers
+    its resolver hands it; :meth:`of` says whether the stack can.
 
-    def __init__(self, resolver: StackResolver, compiled: CompiledRows) -> None:
-        r, c = resolver, compiled
-        self.compiled = c
+    Args:
+        rows: The stack's compiled rows (every task's).
+        box: The joint limits' box (None: the closed form alone).
+        level_args: :func:`~qpik.stack._levels.solve_levels`' arguments:
+            :func:`~qpik.stack._kernels.stack_setup`'s 15, then ``x``, ``lb``, ``ub``,
+            ``free``, the active tolerance and the second mu (its workspaces after them,
+            if there, are not read: ``levels`` has them).
+        levels: The DAQP workspaces of the levels (None: the closed form alone).
+        status: Each level's status, written. qd: The command [rad/s], written.
+        prev: The previous command [rad/s], written where ``keep_prev`` (the box's
+            acceleration limits read it).
+    """
+
+    def __init__(
+        self,
+        rows: CompiledRows,
+        box: JointBox | None,
+        level_args: tuple,
+        levels: LevelSpaces | None,
+        status: np.ndarray,
+        qd: np.ndarray,
+        prev: np.ndarray,
+        keep_prev: bool,
+    ) -> None:
+        self.compiled = rows
+        A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work = (
+            level_args[:15]
+        )
+        x, _, _, free, tol, mu_active = level_args[15:21]
+        n = len(x)
         z1, z2 = np.zeros(1), np.zeros((1, 1))
-        n = r.n
-        qp = r.qp
-        limits = r.joint_limits
-        box = limits.box if (qp and limits is not None) else None
         accel: tuple[np.ndarray, np.ndarray, np.ndarray] = (z1, z1, z1)
         if box is not None and box.a_step is not None:
             accel = (box.q_lo, box.q_hi, box.a_step)
         self._accel = accel[2] is not z1
         self.ints = np.zeros(6, dtype=np.int64)
-        self.ints[s.K_QP], self.ints[s.K_FREE0] = qp, n - r._nfrozen
-        self.ints[s.K_LOCKED0], self.ints[s.K_CLOSED_FORM] = r._nfrozen, STATUS_CLOSED_FORM
-        self.ints[s.K_KEEP] = r._needs_prev
+        self.ints[s.K_QP], self.ints[s.K_FREE0] = box is not None, free0
+        self.ints[s.K_LOCKED0], self.ints[s.K_CLOSED_FORM] = locked0, STATUS_CLOSED_FORM
+        self.ints[s.K_KEEP] = keep_prev
         kb = box.kernel_args if box is not None else (z2, z2, z2, 1.0, z2)
-        self.floats = np.array(
-            [
-                kb[3],
-                box.dt if box is not None else r.dt,
-                r.null_weight,
-                r.rcond,
-                r.active_tol,
-                r.null_weight_active,
-            ]
-        )
+        dt = box.dt if box is not None else 1.0
+        self.floats = np.array([kb[3], dt, mu, rcond, tol, mu_active])
         #: The step's results: the failed task's table row; whether the box recovered.
         self.res = np.zeros(2, dtype=np.int64)
-        spaces = r._levels.spaces if r._levels is not None else z2
-        addresses = r._levels.addresses if r._levels is not None else np.zeros((1, 6), np.int64)
-        rows = [
-            *c._mj,
-            c.joints,
-            c.tracks,
-            c.itab,
-            c.ftab,
-            c.jac,
-            c.values,
-            r._A,
-            r._b,
+        buffers = [
+            *rows.mujoco_arrays,
+            rows.joints,
+            rows.tracks,
+            rows.itab,
+            rows.ftab,
+            rows.jac,
+            rows.values,
+            A,
+            b,
             kb[0],
             kb[1],
             kb[2],
             box.data if box is not None else z2,
             *accel,
-            r._prev_buf,
-            r._starts,
-            r._lam2,
-            r._P0,
-            r._E,
-            r._cf,
-            r._mats,
-            r._g,
-            r._counts,
-            r._work,
-            r._x,
-            r._free,
-            spaces,
-            addresses,
-            r.level_status,
+            prev,
+            starts,
+            lam2,
+            P0,
+            E,
+            cf,
+            mats,
+            g,
+            counts,
+            work,
+            x,
+            free,
+            levels.spaces if levels is not None else z2,
+            levels.addresses if levels is not None else np.zeros((1, 6), np.int64),
+            status,
             self.res,
             self.ints,
             self.floats,
-            r._qd,
+            qd,
         ]
-        table = AddressTable()
-        for row in rows:
-            table.add(np.asarray(row))
         if box is not None and box.data.shape != (2, n):
             raise AssertionError("OneCall: the joint box has rows beyond lb, ub")
+        table = AddressTable()
+        for array in buffers:
+            table.add(np.asarray(array))
         self.table = table.table()
-        self._rows = rows  # (kept alive: the table points into them)
+        self._buffers = buffers  # (kept alive: the table points into them)
         # Compile (or load) the kernel now, on this stack's own buffers (a step of zeros).
         z3, quat = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
         s.stack_step(np.zeros(n), z3, quat, np.zeros(6), self.table)
 
     @classmethod
-    def of(cls, resolver: StackResolver) -> OneCall | None:
-        """The one-call step of ``resolver``, or None where a piece of its step has no
-        compiled form (a task's own rows, a row constraint, another box, another solver)."""
-        r = resolver
-        if r.compiled is None or r._assembled:
+    def of(
+        cls,
+        rows: CompiledRows | None,
+        python_rows: bool,
+        constraints: Sequence[Constraint],
+        qp: bool,
+        level_args: tuple,
+        levels: LevelSpaces | None,
+        status: np.ndarray,
+        qd: np.ndarray,
+        prev: np.ndarray,
+        keep_prev: bool,
+    ) -> OneCall | None:
+        """The one-call step of a stack (the arguments as the constructor's, with its
+        constraints and whether it solves QPs), or None where a piece of its step has no
+        compiled form: a task's rows in Python (``python_rows``), a constraint other than
+        the joint limits, a solver other than DAQP's C path."""
+        if rows is None or python_rows:
             return None
-        if r.qp and (
-            r._levels is None
-            or len(r.constraints) != 1
-            or not isinstance(r.constraints[0], JointLimits)
-        ):
+        if not all(a.flags.c_contiguous for a in rows.mujoco_arrays):
             return None
-        if not all(a.flags.c_contiguous for a in r.compiled._mj):
-            return None
-        return cls(r, r.compiled)
+        box = None
+        if qp:
+            if levels is None or len(constraints) != 1:
+                return None
+            if not isinstance(constraints[0], JointLimits):
+                return None
+            box = constraints[0].box
+        return cls(rows, box, level_args, levels, status, qd, prev, keep_prev)
 
     def run(self, q: np.ndarray, sample: Sample | Target, prev: bool) -> int:
         """The step at joints ``q`` (the robot updated there) for the path ``sample``, after
-        a previous command (``prev``: the resolver's ``_prev_buf`` holds it) or none;
+        a previous command (``prev``: the ``prev`` buffer it was given holds it) or none;
         :func:`~qpik.stack._step.stack_step`'s return.
 
         Raises:

@@ -55,14 +55,14 @@ from typing import Any
 
 import numpy as np
 
-from qpik._jit import compiled_for, warm_up
+from qpik._jit import compiled_for
 from qpik.errors import ConfigError, ControlError, NonFiniteCommand
 from qpik.model.robot import Robot
 from qpik.reference import Sample, Target
 from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
 from qpik.resolvers.qp.backends.daqp_c import DaqpCBackend
 from qpik.resolvers.qp.status import QPStatus
-from qpik.stack._kernels import advance, any_active, level_data, work_size
+from qpik.stack._kernels import work_size
 from qpik.stack._levels import NON_FINITE, solve_levels
 from qpik.stack._step import CLOSED_FORM_NOT_FINITE
 from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
@@ -253,25 +253,19 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._level_args += (sp.spaces, sp.addresses, self.level_status)
             self._solve_all = compiled_for(solve_levels, *self._level_args)  # (no rows: idle)
         #: The whole step in one compiled call, where the stack allows (None: it does not).
-        self.one_call = OneCall.of(self)
-        warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
-        warm_up(advance, self._x, self._zeros, self.lb, self.ub)
-        n0 = self._E[:0]
-        warm_up(
-            level_data,
-            self._H,
-            self._H,
-            self._c,
-            self._x,
-            self.lb,
-            self.ub,
-            self._E,
-            0,
-            self._Hq,
-            self._c,
-            self._bounds,
-            n0,
+        self.one_call = OneCall.of(
+            self.compiled,
+            bool(self._assembled),
+            self.constraints,
+            self.qp,
+            self._level_args,
+            self._levels,
+            self.level_status,
+            self._qd,
+            self._prev_buf,
+            self._needs_prev,
         )
+        self._warm_loop()
 
     # ----------------------------------------------------------- run control
     def reset(self, last: np.ndarray | None = None) -> None:

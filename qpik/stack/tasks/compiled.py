@@ -111,7 +111,9 @@ class CompiledRows:
         self._frames: list[tuple[int, FrameTask, Problem]] = []
         self._postures: list[tuple[int, PostureTask]] = []
         d = robot.data
-        self._mj = (d.site_xpos, d.site_xmat, d.xpos, d.xmat, d.xanchor, d.xaxis)
+        #: The robot's MjData arrays the kernel reads (site and body poses, joint anchors
+        #: and axes of the last update).
+        self.mujoco_arrays = (d.site_xpos, d.site_xmat, d.xpos, d.xmat, d.xanchor, d.xaxis)
         tracks = [t.track for t, _, _ in tasks if isinstance(t, FrameTask) and t.track]
         #: Every frame task's own path, packed (position, quaternion, twist a row).
         self.tracks = np.zeros((max(1, sum(len(r) for r in tracks)), 13))
@@ -152,7 +154,7 @@ class CompiledRows:
         warm_up(
             stack_rows,
             z,
-            *self._mj,
+            *self.mujoco_arrays,
             self.joints,
             z[:3],
             z[:4],
@@ -225,7 +227,7 @@ class CompiledRows:
         self.prepare()
         bad = stack_rows(
             q,
-            *self._mj,
+            *self.mujoco_arrays,
             self.joints,
             sample.position,
             sample.quat,
