@@ -31,6 +31,8 @@ CASES = {
     "ur10_elbow_limit": _task(
         "ur10_elbow_limit_qp", tasks=ONE_FRAME, resolver={"name": "qp", "limits": LIMITS}
     ),
+    # The Euler law (Eq. 3-5) through the seed's representation singularities, closed form.
+    "ur10_euler": _task("ur10_euler", tasks=ONE_FRAME, resolver={"name": "pinv"}),
     # Eq. 6 as a stack: the tool, and the manipulability gradient (Eq. 10) a level below.
     "sawyer_seed": _task(
         "sawyer_seed",

@@ -8,7 +8,8 @@ zero otherwise (``p`` the frame's origin). That is the Jacobian ``mj_jacSite`` a
 ``mj_jacBody`` compute from the dofs' motion vectors, to rounding. The errors and task
 velocities are the laws' own kernels (:func:`~qpik.laws._kernels.quaternion_task`, Eq.
 24-26, with ``K = 0`` for the open loop, Eq. 2; :func:`~qpik.laws._kernels.angle_axis_task`,
-Eq. 16-23).
+Eq. 16-23; :func:`~qpik.laws._kernels.euler_task`, Eq. 3-5, whose task velocity is mapped
+to the angular velocity, so that its Jacobian is the geometric one too).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import floats_at, kernel
-from qpik.laws._kernels import angle_axis_task, quaternion_task_of
+from qpik.laws._kernels import angle_axis_task, euler_task, quaternion_task_of
 from qpik.model._kernels import manipulability_gradient
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
     "GOAL_PATH",
     "GOAL_TRACK",
     "LAW_ANGLE_AXIS",
+    "LAW_EULER",
     "LAW_QUATERNION",
     "OBJECTIVE",
     "OBJ_CENTERING",
@@ -41,7 +43,7 @@ FRAME_SITE, FRAME_BODY, POSTURE, OBJECTIVE = 0, 1, 2, 3
 #: The objectives an objective row runs (in the law's column).
 OBJ_MANIPULABILITY, OBJ_CENTERING = 0, 1
 #: The laws a frame row runs (the open loop is the quaternion law with K = 0).
-LAW_QUATERNION, LAW_ANGLE_AXIS = 0, 1
+LAW_QUATERNION, LAW_ANGLE_AXIS, LAW_EULER = 0, 1, 2
 #: Where a row's goal is: the run's path sample, its own float row, a row of the packed
 #: tracks, or the task's own arrays, read in place at their addresses (a frame target's
 #: position, quaternion and twist; a posture's joint targets).
@@ -63,8 +65,9 @@ I_KIND, I_ID, I_LAW, I_ROW0, I_M, I_LOCAL, I_GOAL, I_TRACK, I_ADDR, I_ROWS, I_CH
     11,
     17,
 )
-#: Columns of a frame's float table: K's diagonal, each kept row's scale, the smallest
-#: |det L| (angle-axis), then its own goal: position, quaternion, twist (as a track row).
+#: Columns of a frame's float table: K's diagonal, each kept row's scale, the law's own
+#: parameter (the smallest |det L| of the angle-axis law; the Euler law's damping of
+#: 1 / cos(pitch)), then its own goal: position, quaternion, twist (as a track row).
 F_K, F_SCALE, F_MIN_DET, F_GOAL = 0, 6, 12, 13
 G_P, G_Q, G_TWIST = 0, 3, 7
 FRAME_FLOATS = 26
@@ -179,9 +182,12 @@ def stack_rows(
         else:
             g = f[F_GOAL : F_GOAL + 13] if source == GOAL_OWN else tracks[itab[t, I_TRACK]]
             p_d, q_d, twist = g[G_P : G_P + 3], g[G_Q : G_Q + 4], g[G_TWIST : G_TWIST + 6]
-        if itab[t, I_LAW] == LAW_ANGLE_AXIS:
+        law = itab[t, I_LAW]
+        if law == LAW_ANGLE_AXIS:
             if not angle_axis_task(p_d, p, q_d, R, k, twist, f[F_MIN_DET], e, v):
                 return t
+        elif law == LAW_EULER:
+            euler_task(p_d, p, q_d, R, k, twist, f[F_MIN_DET], e, v)
         else:
             quaternion_task_of(p_d, p, q_d, R, quat, k, twist, e, v)
         S = jac[1, t]

@@ -6,13 +6,13 @@ every task it can run, once, into two tables, and writes their rows straight int
 stack's ``A`` and ``b`` with one call of :func:`~qpik.stack.tasks._kernels.stack_rows`:
 
 * a :class:`~qpik.stack.tasks.FrameTask` whose law is the quaternion (Eq. 24-26), the open
-  loop (Eq. 2) or the angle-axis law (Eq. 16-23), on world rows with the law's mask or on
-  the frame's own axes (``mask_axes: local``);
+  loop (Eq. 2), the angle-axis (Eq. 16-23) or the Euler law (Eq. 3-5), on world rows with
+  the law's mask or on the frame's own axes (``mask_axes: local``);
 * a :class:`~qpik.stack.tasks.PostureTask`;
 * an :class:`~qpik.stack.tasks.ObjectiveTask` of manipulability (Eq. 10, its analytic
   gradient on a serial hinge chain) or joint centering.
 
-The other tasks (Euler law, relative frames, look-at, the condition number) keep their own
+The other tasks (relative frames, look-at, the condition number) keep their own
 :meth:`~qpik.stack.tasks.Task.rows`. A robot with mimic joints, or a joint that is not a
 hinge or a slide, runs every task in Python. The figures are the Python tasks' to
 rounding (``tests/stack/tasks/test_compiled.py``).

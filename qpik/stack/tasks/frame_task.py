@@ -10,7 +10,7 @@ import numpy as np
 from qpik.config.reference import WaypointsReferenceConfig
 from qpik.config.stack import FrameTaskConfig
 from qpik.errors import ConfigError
-from qpik.laws import LAWS, Law
+from qpik.laws import LAWS, EulerLaw, Law
 from qpik.laws.base import Problem
 from qpik.model.frames import Frame, GoalError
 from qpik.model.robot import Robot
@@ -29,6 +29,7 @@ from qpik.stack.tasks._kernels import (
     I_LOCAL,
     I_ROWS,
     LAW_ANGLE_AXIS,
+    LAW_EULER,
     LAW_QUATERNION,
     V_E,
     V_KEPT,
@@ -40,7 +41,12 @@ __all__ = ["FrameTask", "HeldFrameTask"]
 
 #: The laws with a compiled form, by their code in the compiled table (the open loop is
 #: the quaternion law's rows without the error term: its gains are zero).
-_LAWS = {"quaternion": LAW_QUATERNION, "open_loop": LAW_QUATERNION, "angle_axis": LAW_ANGLE_AXIS}
+_LAWS = {
+    "quaternion": LAW_QUATERNION,
+    "open_loop": LAW_QUATERNION,
+    "angle_axis": LAW_ANGLE_AXIS,
+    "euler": LAW_EULER,
+}
 
 
 class FrameTask(Task):
@@ -172,8 +178,8 @@ class FrameTask(Task):
         self.target = None
 
     def compiled(self, robot: Robot) -> bool:
-        """A frame task of the quaternion, open-loop or angle-axis law, on ``robot`` or one
-        of its frames, has compiled rows (a subclass with rows of its own has not)."""
+        """A frame task of any of the four laws, on ``robot`` or one of its frames, has
+        compiled rows (a subclass with rows of its own has not)."""
         frame = self.frame
         on_robot = frame is robot or getattr(frame, "robot", None) is robot
         return type(self).rows is FrameTask.rows and self.law.name in _LAWS and on_robot
@@ -201,7 +207,7 @@ class FrameTask(Task):
         it[I_ROWS : I_ROWS + len(rows)] = rows
         f[F_K : F_K + 6] = law.k
         f[F_SCALE : F_SCALE + len(rows)] = scale
-        f[F_MIN_DET] = law.min_det_l
+        f[F_MIN_DET] = law.euler_damping if isinstance(law, EulerLaw) else law.min_det_l
         val = out.values
         e = val[V_E : V_E + 6]
         if law.rows is not None:  # the law's masked problem: its rows, the full error

@@ -84,6 +84,7 @@ def _sawyer_stack(sawyer, rng):
             weight=1e-2,
             joint_weights=[1, 0, 2, 1, 0.5, 1, 3],
         ),
+        FrameTask("euler", _law("euler", wrist), _sample(sawyer, rng), priority=3),
         ObjectiveTask("manipulability", Manipulability(sawyer, 50.0), priority=3),
         ObjectiveTask("centering", JointCentering(sawyer, 3.0), priority=3, weight=0.3),
     ]
@@ -91,8 +92,8 @@ def _sawyer_stack(sawyer, rng):
 
 
 def test_each_compiled_task_gives_its_own_rows(sawyer, rng):
-    """At random joints and targets, the compiled rows of seven tasks (three laws, a world
-    mask, the frame's own axes, held targets, weights, a weighted posture, the
+    """At random joints and targets, the compiled rows of eight tasks (the four laws, a
+    world mask, the frame's own axes, held targets, weights, a weighted posture, the
     manipulability gradient of Eq. 10 and joint centering, weighted) equal the rows,
     problems and error norms of each task's ``rows`` to 1e-12."""
     resolver = _sawyer_stack(sawyer, rng)
@@ -241,8 +242,8 @@ def test_a_singular_angle_axis_task_is_named(ur10):
 
 
 def test_the_other_tasks_keep_their_own_rows(sawyer, rng):
-    """The Euler law, a relative frame, a subclass with rows of its own and the condition
-    number's gradient (Eq. 11, by an SVD) stay in Python,
+    """A relative frame, a subclass with rows of its own and the condition number's
+    gradient (Eq. 11, by an SVD) stay in Python,
     beside compiled tasks in the same level, and the level's rows are still theirs."""
 
     class Scaled(PostureTask):
@@ -253,12 +254,11 @@ def test_the_other_tasks_keep_their_own_rows(sawyer, rng):
     elbow = Frame(sawyer, body="right_l3")
     tasks = [
         FrameTask("tool", _law("quaternion", sawyer)),
-        FrameTask("euler", _law("euler", elbow), _sample(sawyer, rng)),
         RelativeFrameTask("rel", sawyer, elbow, Gains.of(1, 1), priority=1),
         Scaled("scaled", sawyer.n, np.zeros(sawyer.n), priority=1),
         ObjectiveTask("cond", ConditionNumber(sawyer, 1.0), priority=2),  # (an SVD's)
     ]
-    assert [compilable(t, sawyer) for t in tasks] == [True, False, False, False, False]
+    assert [compilable(t, sawyer) for t in tasks] == [True, False, False, False]
     resolver = StackResolver(sawyer, DT, tasks, qp=False)
     assert resolver.compiled.tasks == tasks[:1]
     q = random_q(sawyer, rng)
