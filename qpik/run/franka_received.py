@@ -188,7 +188,6 @@ class ReceivedLog:
         if same and not self.n_flight:
             return
         if self.n_flight == FLIGHT:  # never shown: dropped (a link this bad faults)
-            self._unjudged[0] = False
             self._pop(1)
             self.dropped += 1
         k = self.n_flight

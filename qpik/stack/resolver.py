@@ -292,11 +292,11 @@ class StackResolver(StackDiagnostics, LevelLoop):
         """Joint velocity [rad/s] at joints ``q`` (the robot already updated there) for the
         run's path sample. Returns a buffer that the next call overwrites."""
         t0 = _clock()
+        self.failed_levels = 0
         one = self.one_call
         if one is not None and self._one_step(one, q, sample):
             self.solve_ns = _clock() - t0
             return self._qd
-        self.failed_levels = 0
         if one is None:
             self._separate(q, sample)
         qd = self._qd
@@ -331,11 +331,10 @@ class StackResolver(StackDiagnostics, LevelLoop):
         if self._needs_prev:
             self._prev = self._prev_buf
         if not self.qp:
-            self._solved, self.failed_levels = True, 0
+            self._solved = True
             return True
         assert self.joint_limits is not None
         self.joint_limits.box.recovering = bool(one.res[1])
-        self.failed_levels = 0
         self._levels_done(code)
         return code != 0
 
