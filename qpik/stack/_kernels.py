@@ -16,7 +16,7 @@ from qpik._linalg import (
     well_conditioned,
 )
 
-__all__ = ["advance", "any_active", "level_data", "stack_setup", "work_size"]
+__all__ = ["advance", "any_active", "equality_data", "level_data", "stack_setup", "work_size"]
 
 #: A level takes the Cholesky path where its smallest singular value is provably above
 #: this fraction of ``||A_k||_F`` (far above ``rcond``: the SVD path decides every rank
@@ -247,7 +247,8 @@ def level_data(
 ) -> None:
     """One level's QP over the step ``d`` at the solution so far ``x``, into a solver's
     buffers: ``H = Hk``, ``f = Mk x - gk``, ``bounds = [lb - x; ub - x]`` (its first
-    ``len(x)`` columns) and the first ``rows`` rows of ``E`` into ``Aeq``."""
+    ``len(x)`` columns), and the first ``rows`` rows of ``E`` into ``Aeq``, their
+    right-hand side zero (the bounds' next ``rows`` columns, where the buffer has them)."""
     n = len(x)
     for i in range(n):
         t = -gk[i]
@@ -260,6 +261,60 @@ def level_data(
     for i in range(rows):
         for j in range(n):
             Aeq[i, j] = E[i, j]
+        bounds[0, n + i] = 0.0
+        bounds[1, n + i] = 0.0
+
+
+@kernel
+def equality_data(
+    Ak: np.ndarray,
+    bk: np.ndarray,
+    x: np.ndarray,
+    d1: np.ndarray,
+    relaxed: bool,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    locked: int,
+    H: np.ndarray,
+    f: np.ndarray,
+    bounds: np.ndarray,
+    Aeq: np.ndarray,
+) -> None:
+    """A strict level's equality form over the step ``d`` at the solution so far ``x``
+    (:mod:`qpik.stack.resolver`: ``min 1/2 ||d||^2`` s.t. ``E d = 0``, ``A_k d = r``, the
+    box), into a solver's buffers: ``H = I``, ``f = 0``, ``bounds = [lb - x; ub - x]``
+    (its first ``len(x)`` columns), the rows ``[E[:locked]; A_k]`` into ``Aeq`` and their
+    right-hand side into the bounds' next columns (both rows): zero for the locked rows,
+    ``r = b_k - A_k x`` for the level's own, or ``r = A_k d1`` where ``relaxed`` (the
+    second stage, after the least-squares step ``d1``)."""
+    n = len(x)
+    m = Ak.shape[0]
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = 0.0
+        H[i, i] = 1.0
+        f[i] = 0.0
+        bounds[0, i] = lb[i] - x[i]
+        bounds[1, i] = ub[i] - x[i]
+    for i in range(locked):
+        for j in range(n):
+            Aeq[i, j] = E[i, j]
+        bounds[0, n + i] = 0.0
+        bounds[1, n + i] = 0.0
+    for i in range(m):
+        t = 0.0
+        if relaxed:
+            for j in range(n):
+                t += Ak[i, j] * d1[j]
+        else:
+            t = bk[i]
+            for j in range(n):
+                t -= Ak[i, j] * x[j]
+        for j in range(n):
+            Aeq[locked + i, j] = Ak[i, j]
+        bounds[0, n + locked + i] = t
+        bounds[1, n + locked + i] = t
 
 
 @kernel

@@ -2,9 +2,10 @@
 level's QP by DAQP, with no Python between them (see :class:`~qpik.stack.spaces.LevelSpaces`).
 
 The arithmetic is the Python loop's own, kernel for kernel: :func:`stack_setup`, then for
-each level :func:`level_data` into the level's DAQP workspace, DAQP's two calls
+each level either its equality form (a strict level, :func:`strict_level`) or its
+least-squares form (:func:`level_data` into the level's DAQP workspace, DAQP's two calls
 (:func:`~qpik.resolvers.qp.backends._daqp_call.daqp_solve_at`), :func:`any_active`, the
-second solve with the small ``mu`` where a bound is active, and :func:`advance`.
+second solve with the small ``mu`` where a bound is active), and :func:`advance`.
 """
 
 from __future__ import annotations
@@ -19,10 +20,19 @@ from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_HESSIAN,
     UPDATE_M,
 )
-from qpik.stack._kernels import advance, any_active, level_data, stack_setup
+from qpik.stack._kernels import advance, any_active, equality_data, level_data, stack_setup
 from qpik.stack.spaces import space_parts
 
-__all__ = ["LEVEL_FAILED", "LEVEL_IDLE", "LEVEL_LIMITED", "LEVEL_OK", "NON_FINITE", "solve_levels"]
+__all__ = [
+    "LEVEL_FAILED",
+    "LEVEL_IDLE",
+    "LEVEL_LIMITED",
+    "LEVEL_OK",
+    "NON_FINITE",
+    "RELAX_MU",
+    "solve_levels",
+    "strict_form",
+]
 
 #: Level statuses (the indices of :data:`qpik.stack.level.LEVEL_STATUS`).
 LEVEL_OK, LEVEL_LIMITED, LEVEL_IDLE, LEVEL_FAILED = 0, 1, 2, 3
@@ -31,6 +41,19 @@ NON_FINITE = -2
 #: ``daqp_update_ldp`` masks: everything, and everything with the locked rows' A.
 _MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
 _MASK_LOCKED = _MASK | UPDATE_M
+#: The regularisation ``mu ||d||^2`` of a strict level's first stage, where its equality
+#: form is infeasible in the box (the nearest task velocity the box allows; as the one
+#: task's QP resolver, ``QPResolver.stage_one_regularization``).
+RELAX_MU = 1e-9
+
+
+@kernel
+def strict_form(lam2: float, rank: int, rows: int) -> bool:
+    """Whether a level takes the equality form: undamped and of full row rank (its rows
+    independent in the directions the levels above leave free), so that ``A_k d = r``
+    has solutions and the strict level is exactly that equality, as the one task's
+    strict QP (Eq. 6, 7) has it."""
+    return lam2 == 0.0 and rank == rows
 
 
 @kernel
@@ -57,6 +80,33 @@ def _level(
     mask = _MASK_LOCKED if locked else _MASK
     a = address
     if not daqp_solve_at(a[0], a[1], mask, a[2], a[3], a[4], a[5]):
+        return False, False
+    return True, any_active(step, bounds[0, :n], bounds[1, :n], free, tol)
+
+
+@kernel
+def _equality(
+    Ak: np.ndarray,
+    bk: np.ndarray,
+    x: np.ndarray,
+    d1: np.ndarray,
+    relaxed: bool,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    locked: int,
+    space: np.ndarray,
+    address: np.ndarray,
+    free: np.ndarray,
+    tol: float,
+) -> tuple[bool, bool]:
+    """A strict level's equality form (:func:`~qpik.stack._kernels.equality_data`) in the
+    workspace of ``locked + m`` equality rows; as :func:`_level`."""
+    n = len(x)
+    H, f, A, bounds, step, _ = space_parts(space, n)
+    equality_data(Ak, bk, x, d1, relaxed, lb, ub, E, locked, H, f, bounds, A)
+    a = address
+    if not daqp_solve_at(a[0], a[1], _MASK_LOCKED, a[2], a[3], a[4], a[5]):
         return False, False
     return True, any_active(step, bounds[0, :n], bounds[1, :n], free, tol)
 
@@ -89,9 +139,15 @@ def solve_levels(
     status: np.ndarray,
 ) -> int:
     """Every level of :mod:`qpik.stack.resolver`: :func:`stack_setup` on ``A``, ``b``
-    (its arguments first, ``work`` its scratch), then level by level the QP over the step from ``x`` (zeroed
-    here), into ``x``, with each level's status. ``spaces[r]``, ``addresses[r]``: the
-    workspace of the levels with ``r`` locked rows.
+    (its arguments first, ``work`` its scratch), then level by level the QP over the step
+    from ``x`` (zeroed here), into ``x``, with each level's status. ``spaces[r]``,
+    ``addresses[r]``: the workspace of the QPs with ``r`` equality rows.
+
+    A strict level (:func:`strict_form`) solves its equality form; where that is
+    infeasible in the box, the least-squares form with :data:`RELAX_MU` (the nearest
+    task velocity the box allows), and then, where directions are left to choose, the
+    equality form once more on that velocity (status ``limited``). Any other level
+    solves its least-squares form, again with ``mu_active`` where a bound is active.
 
     Returns -1 when every level set up was solved, ``k`` when level ``k``'s solver found
     no solution (it and the levels below are ``failed``, ``x`` the levels above), or
@@ -108,18 +164,44 @@ def solve_levels(
     n = len(x)
     H2 = work[len(work) - n * n :].reshape(n, n)  # (the scratch's last n x n: not the setup's)
     for k in range(count):
-        if counts[0, k] == 0:
+        rank = counts[0, k]
+        if rank == 0:
             continue
         locked = counts[2, k]
         space, address = spaces[locked], addresses[locked]
-        ok, active = _level(Hs[k], M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
-        if ok and counts[1, k] and active:
-            for i in range(n):
-                for j in range(n):
-                    H2[i, j] = Hs[k, i, j] - PN[k, i, j] * (mu - mu_active)
-            ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
-        if not ok or not advance(x, space_parts(space, len(x))[4], lb, ub):
+        Ak, bk = A[starts[k] : starts[k + 1]], b[starts[k] : starts[k + 1]]
+        m = len(bk)
+        relaxed = False
+        if strict_form(lam2[k], rank, m):
+            eq_space, eq_address = spaces[locked + m], addresses[locked + m]
+            ok, active = _equality(
+                Ak, bk, x, x, False, lb, ub, E, locked, eq_space, eq_address, free, tol
+            )
+            if ok:
+                space = eq_space
+            else:  # infeasible in the box: the nearest task velocity first
+                relaxed = True
+                Pk = P0 if k == 0 else PN[k - 1]
+                for i in range(n):
+                    for j in range(n):
+                        H2[i, j] = Hs[k, i, j] - PN[k, i, j] * mu + RELAX_MU * Pk[i, j]
+                ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
+                if ok and counts[1, k]:  # then the equality on it, where choice is left
+                    d1 = space_parts(space, n)[4]
+                    ok2, active2 = _equality(
+                        Ak, bk, x, d1, True, lb, ub, E, locked, eq_space, eq_address, free, tol
+                    )
+                    if ok2:
+                        space, active = eq_space, active2
+        else:
+            ok, active = _level(Hs[k], M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
+            if ok and counts[1, k] and active:
+                for i in range(n):
+                    for j in range(n):
+                        H2[i, j] = Hs[k, i, j] - PN[k, i, j] * (mu - mu_active)
+                ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
+        if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
             status[k:count] = LEVEL_FAILED
             return k
-        status[k] = LEVEL_LIMITED if active else LEVEL_OK
+        status[k] = LEVEL_LIMITED if active or relaxed else LEVEL_OK
     return -1

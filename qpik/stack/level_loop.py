@@ -15,7 +15,8 @@ import numpy as np
 from qpik._jit import warm_up
 from qpik.errors import NonFiniteCommand
 from qpik.resolvers.qp.backends import QPBackend
-from qpik.stack._kernels import advance, any_active, level_data, stack_setup
+from qpik.stack._kernels import advance, any_active, equality_data, level_data, stack_setup
+from qpik.stack._levels import RELAX_MU, strict_form
 from qpik.stack.level import (
     STATUS_CLOSED_FORM,
     STATUS_FAILED,
@@ -81,11 +82,29 @@ class LevelLoop:
     _p: int
     _G: np.ndarray
     _h: np.ndarray
+    _Aeq: np.ndarray
+    _eq_bounds: np.ndarray
 
     def _warm_loop(self) -> None:
         """Compile (or load) the loop's kernels now, not in the first step that needs it."""
         warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
         warm_up(advance, self._x, self._zeros, self.lb, self.ub)
+        warm_up(
+            equality_data,
+            self._Aeq,
+            self._zeros,
+            self._x,
+            self._x,
+            False,
+            self.lb,
+            self.ub,
+            self._E,
+            0,
+            self._Hq,
+            self._c,
+            self._eq_bounds,
+            self._Aeq,
+        )
         n0 = self._E[:0]
         warm_up(
             level_data,
@@ -119,21 +138,46 @@ class LevelLoop:
 
     def _loop(self, count: int) -> None:
         """The levels' QPs one by one through the backend (row constraints this step, or
-        a solver other than DAQP's C path); none for a closed form."""
+        a solver other than DAQP's C path); none for a closed form. Each level as
+        :func:`~qpik.stack._levels.solve_levels` solves it: the equality form of a strict
+        level (its least-squares form with ``RELAX_MU`` where that is infeasible, then the
+        equality on that velocity), the least-squares form of any other."""
         x = self._x
         x[:] = 0.0
         self._solved = True
         status = self.level_status
         status[:] = STATUS_IDLE if self.qp else STATUS_CLOSED_FORM
+        starts = self._starts
+        first = True  # no level solved yet (the row constraints' right side as given)
         for k in range(count if self.qp else 0):
-            if not self._ranks[k]:
+            rank = int(self._ranks[k])
+            if not rank:
                 continue
-            step, active = self._level_qp(k, self._Hs[k], int(self._locked[k]))
-            if step is not None and self._nulls[k] and active:
-                H = self._H
-                np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
-                np.subtract(self._Hs[k], H, out=H)
-                step, active = self._level_qp(k, H, int(self._locked[k]))
+            locked = int(self._locked[k])
+            rows = slice(starts[k], starts[k + 1])
+            Ak, bk = self._A[rows], self._b[rows]
+            relaxed = False
+            if strict_form(float(self._lam2[k]), rank, len(bk)):
+                step, active = self._equality_qp(Ak, bk, None, locked, first)
+                if step is None:  # infeasible in the box: the nearest task velocity first
+                    relaxed = True
+                    P = self._P0 if k == 0 else self._PN[k - 1]
+                    H = self._H
+                    np.multiply(self._PN[k], self.null_weight, out=H)
+                    np.subtract(self._Hs[k], H, out=H)
+                    H += RELAX_MU * P
+                    step, active = self._level_qp(k, H, locked, first)
+                    if step is not None and self._nulls[k]:
+                        step2, active2 = self._equality_qp(Ak, bk, step, locked, first)
+                        if step2 is not None:
+                            step, active = step2, active2
+            else:
+                step, active = self._level_qp(k, self._Hs[k], locked, first)
+                if step is not None and self._nulls[k] and active:
+                    H = self._H
+                    np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
+                    np.subtract(self._Hs[k], H, out=H)
+                    step, active = self._level_qp(k, H, locked, first)
             if step is None or not advance(x, step, self.lb, self.ub):
                 if k == 0:
                     self._solved = False
@@ -141,13 +185,16 @@ class LevelLoop:
                     self.failed_levels = count - k
                 status[k:count] = STATUS_FAILED
                 break
-            status[k] = STATUS_LIMITED if active else STATUS_OK
+            status[k] = STATUS_LIMITED if active or relaxed else STATUS_OK
+            first = False
 
     def _setup(self) -> int:
         """:func:`~qpik.stack._kernels.stack_setup` on the step's rows; the levels set up."""
         return stack_setup(*self._setup_args)
 
-    def _level_qp(self, k: int, H: np.ndarray, locked: int) -> tuple[np.ndarray | None, bool]:
+    def _level_qp(
+        self, k: int, H: np.ndarray, locked: int, first: bool
+    ) -> tuple[np.ndarray | None, bool]:
         """The step d of level k's QP with Hessian ``H`` (module docstring; its data from
         the setup kernel), or None; and whether ``x + d`` lies on a bound or a row."""
         x = self._x
@@ -168,15 +215,60 @@ class LevelLoop:
         Aeq = beq = None
         if locked:
             Aeq, beq = self._E[:locked], self._zeros[:locked]
-        G = h = None
-        if self._p:
-            G = self._G[: self._p]
-            h = np.maximum(self._h[: self._p] - G @ x, 0.0)
+        G, h = self._rows_on_step(first)
         assert self.backend is not None
         sol = self.backend.solve(self._Hq, self._c, Aeq, beq, self._lbd, self._ubd, True, G, h)
         if sol is None:
             return None, False
         return sol, self._any_active(sol)
+
+    def _equality_qp(
+        self, Ak: np.ndarray, bk: np.ndarray, d1: np.ndarray | None, locked: int, first: bool
+    ) -> tuple[np.ndarray | None, bool]:
+        """The step d of a strict level's equality form (on the velocity ``A_k d1`` where
+        ``d1`` is given: the second stage), or None; and whether ``x + d`` lies on a bound
+        or a row."""
+        x, n = self._x, self.n
+        rows = locked + len(bk)
+        eqb = self._eq_bounds
+        d = x if d1 is None else d1  # (not read without d1)
+        equality_data(
+            Ak,
+            bk,
+            x,
+            d,
+            d1 is not None,
+            self.lb,
+            self.ub,
+            self._E,
+            locked,
+            self._Hq,
+            self._c,
+            eqb,
+            self._Aeq,
+        )
+        G, h = self._rows_on_step(first)
+        assert self.backend is not None
+        lbd, ubd = eqb[0, :n], eqb[1, :n]
+        Aeq, beq = self._Aeq[:rows], eqb[0, n : n + rows]
+        sol = self.backend.solve(self._Hq, self._c, Aeq, beq, lbd, ubd, True, G, h)
+        if sol is None:
+            return None, False
+        self._lbd[:], self._ubd[:] = lbd, ubd  # (what _any_active reads)
+        return sol, self._any_active(sol)
+
+    def _rows_on_step(self, first: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The row constraints on a level's step ``d`` from ``x``: ``G d <= h - G x`` (None:
+        no row this step). Below the first level ``x`` meets them, so ``h - G x`` is
+        clipped at zero (its rounding); the first level's is kept as it is, negative where
+        a pair is already closer than its minimum (the rows then push it apart)."""
+        if not self._p:
+            return None, None
+        G = self._G[: self._p]
+        h = self._h[: self._p] - G @ self._x
+        if not first:
+            np.maximum(h, 0.0, out=h)
+        return G, h
 
     def _any_active(self, step: np.ndarray) -> bool:
         """Whether ``x + step`` lies on a bound (not a frozen joint's) or a row."""

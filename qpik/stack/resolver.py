@@ -20,7 +20,17 @@ Hessian definite: with no bound active, ``N^T d = 0`` and mu plays no part (the 
 solve has mu = 1, well conditioned); where a bound or row is active at that solution,
 the level is solved again with mu = 1e-7, so that a bound which forces a move in the
 directions N costs the level's own rows at most mu / sigma^2 of their residual. ``E``'s
-term is constant where ``E d = 0``. Frozen joints are no variables: the first level's
+term is constant where ``E d = 0``.
+
+**A strict level** (``lambda_k = 0``, ``A_k`` of full row rank in the free directions) is
+that equality, as the one task's strict QP has it (Eq. 7 as ``J x = v``; Eq. 6 with an
+objective below): ``min 1/2 ||d||^2`` s.t. ``E d = 0``, ``A_k d = r`` and the constraints,
+so a bound that binds trades none of its rows. Where the box makes it infeasible, the
+least-squares form with ``mu = RELAX_MU`` (1e-9) on every free direction finds the nearest
+task velocity, then (directions left free) the equality runs on it, status ``limited``:
+the single QP's two stages, so a strict task file and its stack of one give the same
+commands. The first level's ``h - G x`` is kept (negative: a pair nearer than its
+minimum, pushed apart), the levels below clip it at zero (rounding: their ``x`` meets it). Frozen joints are no variables: the first level's
 ``Z`` leaves them out and ``E`` holds them from the start. (The setup kernel carries the
 projector ``Z Z^T``, not ``Z``, and takes Cholesky factors where a level is well
 conditioned, the SVD only near a rank loss: the same figures, see
@@ -101,7 +111,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
     name = "stack"
     #: A bound counts as active within this distance [rad/s].
     active_tol = 1e-6
-    #: mu of ``mu ||N^T d||^2``, which makes a level's Hessian definite: 1 for the first
+    #: mu of ``mu ||N^T d||^2``, which makes a least-squares level's Hessian definite
+    #: (a strict level is an equality instead, module docstring): 1 for the first
     #: solve (well conditioned; exact where no bound is active, since then N^T d = 0) ...
     null_weight = 1.0
     #: ... and, where a bound or row is active at that solution, the level is solved again
@@ -195,6 +206,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
         self._bounds = np.zeros((2, n))  # a level's box on its step d: [lb - x; ub - x]
         self._lbd, self._ubd = self._bounds[0], self._bounds[1]
         self._Hq = np.zeros((n, n))  # a level's Hessian, as given to the solver
+        self._Aeq = np.zeros((n, n))  # a strict level's equality rows [E; A_k] ...
+        self._eq_bounds = np.zeros((2, 2 * n))  # ... its box on d, then their right side
         # DAQP's C path: every level in one compiled call (no row constraints this step),
         # with a workspace per count of locked rows; else the backend's solve.
         self._levels: LevelSpaces | None = None

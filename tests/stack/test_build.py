@@ -198,8 +198,10 @@ def test_a_closed_form_stack_runs_as_pinv():
 def test_the_objective_task_reproduces_sawyer_seed_qp():
     """sawyer_seed_qp (QP, strict + manipulability, Eq. 6) written as a stack, a tool at 0
     and the objective at 1, gives the same commands over the whole run (1e-8 relative),
-    both without bounds (where a bound binds, the single QP relaxes its task first and the
-    stack holds the levels strictly, and the runs part)."""
+    both without bounds. (With them the runs part by 4e-8 rad/s from the first step whose
+    task the box cannot meet: the single QP's first stage regularises toward q0_dot,
+    ``1e-9 ||x - q0_dot||^2``, the stack's level, which knows nothing of the level below,
+    toward zero.)"""
     free = {"resolver.limits": {"position": False, "velocity": False}}
     single = load_task("sawyer_seed_qp", free).run()
     data = read_task_dict(data_dir("tasks") / "sawyer_seed_qp.yaml")
@@ -216,6 +218,23 @@ def test_the_objective_task_reproduces_sawyer_seed_qp():
     ]
     stack = load_task(data).run()
     np.testing.assert_allclose(stack.qd, single.qd, atol=1e-8 * np.abs(single.qd).max())
+
+
+@pytest.mark.parametrize("name", ["ur10_elbow_limit_qp", "ur10_obstacle_qp"])
+def test_a_stack_of_one_is_the_strict_qp_where_bounds_and_rows_bind(name):
+    """The single strict QP task as a stack of one frame task gives the same commands over
+    the whole run (1e-11 relative), where its bounds bind (ur10_elbow_limit_qp: 30 steps
+    limited, a few the task infeasible in the box) and its collision rows do
+    (ur10_obstacle_qp: 292 steps): the stack's strict level is the QP's equality form
+    (Eq. 7 as ``J x = v``), relaxed as the single QP relaxes it, and its first level keeps
+    a damper row's right side as it is. The task files' own figures say the runs do bind."""
+    single = load_task(name).run()
+    counts = single.summary()["qp"]["status_counts"]
+    assert counts["limited"] + counts["collision"] >= 30
+    data = read_task_dict(data_dir("tasks") / f"{name}.yaml")
+    data["tasks"] = [{"name": "tool", "type": "frame", "target": "path"}]
+    stack = load_task(data).run()
+    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-11 * np.abs(single.qd).max())
 
 
 def test_a_service_file_takes_tasks_but_not_a_path_of_a_tasks_own():

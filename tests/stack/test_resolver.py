@@ -16,6 +16,7 @@ from qpik.model.frames import Frame
 from qpik.model.objectives import Manipulability
 from qpik.reference import Sample
 from qpik.stack.constraints import FrozenJoints, JointLimits, LinearInequality
+from qpik.stack.level import STATUS_LIMITED
 from qpik.stack.resolver import StackResolver
 from qpik.stack.tasks import (
     DampingTask,
@@ -284,7 +285,7 @@ def test_under_an_active_bound_the_first_level_is_the_bounded_least_squares(sawy
     from scipy.optimize import lsq_linear
 
     task = _tool(sawyer)
-    tight = QPLimits(position=False, velocity=True, velocity_scale=0.1)
+    tight = QPLimits(position=False, velocity=True, velocity_scale=0.7)
     posture = PostureTask("posture", 7, sawyer.q_home(), 1.0, priority=1)
     stack = StackResolver(sawyer, DT, [task, posture], [JointLimits(sawyer, DT, tight)])
     active = 0
@@ -396,3 +397,30 @@ def test_any_stack_is_the_task_priority_recursion(name, data):
 
 _ROBOTS: dict = {}
 _SAMPLE = Sample.from_pose(np.array([0.3, 0.2, 0.6]), np.array([1.0, 0, 0, 0]))
+
+
+def test_a_strict_level_meets_its_rows_exactly_where_a_bound_binds(sawyer, rng):
+    """An undamped level of full row rank is the equality ``A x = b`` (its QP's equality
+    form), not a least squares that trades its rows for the directions it leaves free: with
+    the tool's position (3 rows, 7 joints) in a velocity box that binds, the rows are met
+    to 1e-12 relative wherever the box allows it (the bound active, the level
+    ``limited``)."""
+    task = _tool(sawyer, [1, 1, 1, 0, 0, 0])
+    limits = QPLimits(position=False, velocity=True, velocity_scale=0.7)
+    stack = StackResolver(sawyer, DT, [task], [JointLimits(sawyer, DT, limits)])
+    bound = 0.7 * sawyer.v_max  # [rad/s]
+    bound_steps = 0
+    for _ in range(60):
+        q = random_q(sawyer, rng)
+        sawyer.update(q)
+        qd = stack.solve(q, _sample(sawyer, rng)).copy()
+        J, v = task.last_problem.J, task.last_problem.v
+        if not np.any(np.abs(qd) >= bound * (1 - 1e-9)):  # no bound active
+            continue
+        residual = np.linalg.norm(J @ qd - v)
+        if residual > 1e-6 * np.linalg.norm(v):  # the box cannot meet the rows: relaxed
+            continue
+        bound_steps += 1
+        assert stack.level_status[0] == STATUS_LIMITED
+        assert residual <= 1e-12 * np.linalg.norm(v)
+    assert bound_steps >= 8

@@ -37,9 +37,11 @@ SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
     "osqp": {"eps_abs": 1e-11, "eps_rel": 1e-11, "polishing": False, "max_iter": 20000},
     # max_iter, max_iter_in: a feasible IK QP takes 2 to 5 iterations; on an infeasible
     # one ProxQP's defaults (10,000 outer, 1,500 inner) ran for up to 0.3 s per step.
+    # eps_rel: at velocities of 1e3 rad/s (a stack's posture level, no limits) residuals
+    # of 1e-12 are rounding, which eps_abs alone never accepts (PROXQP_MAX_ITER_REACHED).
     "proxqp": {
         "eps_abs": 1e-13,
-        "eps_rel": 0.0,
+        "eps_rel": 1e-13,
         "backend": "dense",
         "compute_preconditioner": False,
         "max_iter": 200,
