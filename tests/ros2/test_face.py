@@ -323,12 +323,14 @@ def test_a_latched_mode_is_servos_invalid_status_and_an_error_level(arm):
     saying the mode; a twist meanwhile is dropped saying why; resume clears both."""
     _hold(arm)
     arm.client.estop()
-    wait_until(lambda: arm.status.last().data == -1, 5.0)
-    assert arm.state.last().level == 2 and arm.state.last().message.startswith("estop")
-    arm.send(arm.twist, _twist("base", (0.01, 0.0, 0.0)), "geometry_msgs/msg/TwistStamped")
-    arm.proc.wait_for("refused during estop", 5.0)
-    arm.client.resume()
-    arm.client.release()
+    try:  # (the two topics are published apart: each is waited for)
+        wait_until(lambda: arm.status.last().data == -1 and arm.state.last().level == 2, 5.0)
+        assert arm.state.last().message.startswith("estop")
+        arm.send(arm.twist, _twist("base", (0.01, 0.0, 0.0)), "geometry_msgs/msg/TwistStamped")
+        arm.proc.wait_for("refused during estop", 5.0)
+    finally:  # (the arm is shared: never left latched for the next test)
+        arm.client.resume()
+        arm.client.release()
     wait_until(lambda: arm.status.last().data == 0 and arm.state.last().level == 0, 5.0)
 
 
