@@ -83,11 +83,12 @@ def franky():
     and takes most of a core while it runs, which the service tests after it need. Here,
     not in tests/franka/conftest.py: a second conftest module would shadow this one for
     the modules that import from it."""
-    from frankakit import FrankySim
+    from frankakit import FrankySim, machine_lock
 
-    sim = FrankySim()
-    sim.start()
-    try:
-        yield sim
-    finally:
-        sim.stop()
+    with machine_lock("franky-sim"):  # (libfranka's ports: one simulator at a time)
+        sim = FrankySim()
+        sim.start()
+        try:
+            yield sim
+        finally:
+            sim.stop()

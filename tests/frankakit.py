@@ -3,19 +3,24 @@ MuJoCo (PyPI ``franky-sim``, in qpik's dev extra), started by the tests as a rea
 
 libfranka reaches a robot on fixed TCP ports (1337 for the arm, 1338 for the gripper), so
 the simulator cannot take a port chosen free: it binds 127.0.0.1, the tests that use it
-run one after another, and a port already taken fails the start with a line that says so.
+run one after another (:func:`machine_lock`: also across pytest's workers, and across two
+test runs on one machine), and a port already taken fails the start with a line that says
+so.
 Every wait is bounded and the process group is killed when the fixture ends, also when a
 test fails.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -25,6 +30,32 @@ ADDRESS = "127.0.0.1"
 PORTS = (1337, 1338)
 #: [s] how long franky-sim may take to listen (MuJoCo, pinocchio and numba imports).
 START_TIMEOUT = 120.0
+
+
+#: [s] how long a module waits for another's franky-sim to be done with the ports.
+LOCK_TIMEOUT = 900.0
+
+
+@contextlib.contextmanager
+def machine_lock(name: str, timeout: float = LOCK_TIMEOUT):
+    """Hold the machine-wide lock ``name`` (an flock on a file in the temporary folder)
+    while the block runs, waiting at most ``timeout`` [s] for whoever holds it; released
+    when the block ends or its process dies."""
+    path = Path(tempfile.gettempdir()) / f"qpik-tests-{name}.lock"
+    with path.open("a") as f:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"{path} still held after {timeout:g} s") from None
+                time.sleep(0.1)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _port_taken(port: int) -> bool:

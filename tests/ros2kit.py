@@ -15,16 +15,25 @@ import pytest
 
 from qpik.ros2.dds import LOOPBACK_URI
 
-__all__ = ["Tap", "decode", "encode", "ros2_env", "store", "wait_matched"]
+__all__ = ["Tap", "decode", "encode", "next_domain", "ros2_env", "store", "wait_matched"]
 
-_domains = itertools.count((os.getpid() * 7) % 150 + 20)
+_domains = itertools.count((os.getpid() * 7) % 50)
+
+
+def next_domain() -> int:
+    """A ROS domain of the caller's own: 50 for each pytest worker (``-n``: 20-69, 70-119,
+    120-169, 170-219; two workers never share one), counted in turn from an offset of the
+    process's (two test runs on one machine seldom meet)."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw")
+    slot = int(worker) % 4 if worker.isdigit() else 0
+    return 20 + 50 * slot + next(_domains) % 50
 
 
 @pytest.fixture
 def ros2_env(monkeypatch) -> int:
     """DDS on the loopback interface only, multicast off (nothing leaves the machine), in a
     ROS domain of this test's own (processes it starts inherit both); the domain."""
-    domain = next(_domains) % 200 + 20
+    domain = next_domain()
     monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK_URI)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     return domain

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from ros2kit import Tap, decode, encode, store, wait_matched
+from ros2kit import Tap, decode, encode, next_domain, store, wait_matched
 from servicekit import Proc, endpoint, free_port, wait_until
 
 from qpik.ros2 import msgs as m
@@ -76,7 +76,7 @@ def arm(tmp_path_factory) -> Iterator[Arm]:
     """``qpik serve --ros2`` (the UR10, kinematic, 500 Hz) in a ROS domain of its own."""
     saved = {k: os.environ.get(k) for k in ("CYCLONEDDS_URI", "ROS_DOMAIN_ID")}
     os.environ["CYCLONEDDS_URI"] = LOOPBACK_URI
-    os.environ["ROS_DOMAIN_ID"] = str(os.getpid() % 100 + 120)
+    os.environ["ROS_DOMAIN_ID"] = str(next_domain())
     port = free_port()
     proc = Proc(
         [

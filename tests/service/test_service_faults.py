@@ -232,10 +232,13 @@ def test_credentials_never_touch_the_disk(launch, clients, tmp_path, monkeypatch
 
 def test_a_service_file_that_cannot_run_is_refused_before_anything_opens(tmp_path):
     """A file the loop process would refuse (a deceleration per joint of the wrong size, a
-    switching script): one line, exit 2, no shared memory left in /dev/shm, and no loop
-    process left (qpik serve starts it before it reads the file)."""
+    switching script): one line, exit 2, no shared memory left in /dev/shm that no process
+    holds, and no loop process of this test's left (qpik serve starts it before it reads
+    the file). (Other tests' services may run beside this one on the machine: the loop
+    processes counted are those carrying this test's tag in their environment.)"""
     shm = Path("/dev/shm")
     before = set(shm.iterdir())
+    tag = {"QPIK_TEST_TAG": f"refused-{os.getpid()}"}
     for extra, field in (
         ("  deceleration: [1.0, 2.0]\n", "service.deceleration"),
         ("", "simulation.script"),
@@ -248,24 +251,46 @@ def test_a_service_file_that_cannot_run_is_refused_before_anything_opens(tmp_pat
                 "    switches: [{at: 0.0, start: [a]}]\n",
             )
         (tmp_path / "bad.yaml").write_text(text + extra)
-        loops = _loop_processes()
-        done = _cli("serve", str(tmp_path / "bad.yaml"), "--listen", endpoint(free_port()))
+        done = _cli("serve", str(tmp_path / "bad.yaml"), "--listen", endpoint(free_port()), env=tag)
         assert done.returncode == 2, done.stdout + done.stderr
         assert field in done.stderr and len(done.stderr.strip().splitlines()) == 1
         # the loop process qpik serve starts first is gone with it, not left importing
-        assert _loop_processes() <= loops
-    assert set(shm.iterdir()) <= before
+        assert not _loop_processes(tag["QPIK_TEST_TAG"])
+    assert not _unheld(set(shm.iterdir()) - before)
 
 
-def _loop_processes() -> set[int]:
-    """The pids of the running ``python -m qpik.service.loop`` processes (Linux /proc)."""
+def _processes() -> list[Path]:
+    return [entry for entry in Path("/proc").iterdir() if entry.name.isdigit()]
+
+
+def _loop_processes(tag: str) -> set[int]:
+    """The pids of the running ``python -m qpik.service.loop`` processes whose environment
+    holds ``QPIK_TEST_TAG=tag`` (Linux /proc)."""
     out = set()
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                cmd = (entry / "cmdline").read_bytes()
-            except OSError:
-                continue
-            if b"qpik.service.loop" in cmd:
+    for entry in _processes():
+        try:
+            cmd = (entry / "cmdline").read_bytes()
+            if b"qpik.service.loop" in cmd and f"QPIK_TEST_TAG={tag}".encode() in (
+                entry / "environ"
+            ).read_bytes().split(b"\0"):
                 out.add(int(entry.name))
+        except OSError:  # (gone meanwhile, or not ours to read)
+            continue
     return out
+
+
+def _unheld(files: set[Path]) -> set[Path]:
+    """Of the shared-memory ``files``, those that still exist and that no process maps or
+    holds open: left behind (another test's service holds its own)."""
+    held: set[str] = set()
+    for entry in _processes():
+        try:
+            held.update(
+                line.split(maxsplit=5)[-1]
+                for line in (entry / "maps").read_text().splitlines()
+                if "/dev/shm/" in line
+            )
+            held.update(os.readlink(fd) for fd in (entry / "fd").iterdir())
+        except OSError:
+            continue
+    return {f for f in files if f.exists() and str(f) not in held}
