@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
+from qpik.config.stack import CollisionConstraintConfig
 from qpik.errors import ConfigError
 from qpik.model.collision import DistanceRows
 from qpik.stack.constraints.base import Constraint
@@ -26,7 +25,9 @@ class CollisionAvoidance(Constraint):
     kind = "rows"
 
     @classmethod
-    def from_config(cls, cc: Any, ctx: BuildContext, where: str) -> CollisionAvoidance:
+    def from_config(
+        cls, cc: CollisionConstraintConfig, ctx: BuildContext, where: str
+    ) -> CollisionAvoidance:
         """A task file's ``{type: collision}``: the ``collision:`` block's rows."""
         if ctx.collision is None:
             raise ConfigError(f"{where}: a collision constraint needs the collision: block")

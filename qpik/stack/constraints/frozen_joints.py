@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
+from qpik.config.stack import FrozenJointsConstraintConfig
 from qpik.errors import ConfigError
 from qpik.model.robot import Robot
 from qpik.stack.constraints.base import Constraint
@@ -26,7 +26,9 @@ class FrozenJoints(Constraint):
     kind = "box"
 
     @classmethod
-    def from_config(cls, cc: Any, ctx: BuildContext, where: str) -> FrozenJoints:
+    def from_config(
+        cls, cc: FrozenJointsConstraintConfig, ctx: BuildContext, where: str
+    ) -> FrozenJoints:
         """A task file's ``{type: frozen_joints, joints: [...]}``."""
         try:
             return cls(ctx.robot, cc.joints)

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
+from qpik.config.control import LimitsConfig
 from qpik.model.robot import Robot
 from qpik.resolvers.qp.bounds import JointBox, QPLimits
 from qpik.stack.constraints.base import Constraint
@@ -28,7 +27,7 @@ class JointLimits(Constraint):
     kind = "box"
 
     @classmethod
-    def from_config(cls, cc: Any, ctx: BuildContext, where: str) -> JointLimits:
+    def from_config(cls, cc: LimitsConfig, ctx: BuildContext, where: str) -> JointLimits:
         """A task file's ``{type: joint_limits}`` (or the resolver's ``limits:`` block)."""
         from qpik.build import build_limits
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
+from qpik.config.stack import LinearConstraintConfig
 from qpik.errors import ConfigError
 from qpik.stack.constraints.base import Constraint
 from qpik.stack.context import BuildContext
@@ -25,7 +25,9 @@ class LinearInequality(Constraint):
     kind = "rows"
 
     @classmethod
-    def from_config(cls, cc: Any, ctx: BuildContext, where: str) -> LinearInequality:
+    def from_config(
+        cls, cc: LinearConstraintConfig, ctx: BuildContext, where: str
+    ) -> LinearInequality:
         """A task file's ``{type: linear, A, b}``."""
         try:
             return cls(ctx.robot.n, cc.A, cc.b, cc.name)
