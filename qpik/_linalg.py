@@ -21,6 +21,7 @@ __all__ = [
     "cholesky",
     "det3",
     "forward",
+    "lu_solve",
     "solve",
     "solve3",
     "well_conditioned",
@@ -90,6 +91,42 @@ def well_conditioned(G: np.ndarray, L: np.ndarray, floor2: float, x: np.ndarray)
             x[i] = t / L[i, i] if i >= j else 0.0
             total += x[i] * x[i]
     return bool(total * floor2 < 1.0)
+
+
+@kernel
+def lu_solve(A: np.ndarray, LU: np.ndarray, y: np.ndarray) -> bool:
+    """``y <- A^-1 y`` for a square ``A`` (m x m) by Gaussian elimination with partial
+    pivoting (LAPACK's ``dgesv``), ``LU`` its scratch; False, ``y`` unspecified, where a
+    pivot is zero. Its error grows with ``cond(A)``, not with ``cond(A)^2`` as a solve
+    through ``A^T A`` or ``A A^T`` does."""
+    m = A.shape[0]
+    LU[:] = A
+    for k in range(m):
+        p = k
+        for i in range(k + 1, m):
+            if abs(LU[i, k]) > abs(LU[p, k]):
+                p = i
+        if LU[p, k] == 0.0:
+            return False
+        if p != k:
+            for j in range(m):
+                t = LU[k, j]
+                LU[k, j] = LU[p, j]
+                LU[p, j] = t
+            t = y[k]
+            y[k] = y[p]
+            y[p] = t
+        for i in range(k + 1, m):
+            f = LU[i, k] / LU[k, k]
+            for j in range(k + 1, m):
+                LU[i, j] -= f * LU[k, j]
+            y[i] -= f * y[k]
+    for i in range(m - 1, -1, -1):
+        t = y[i]
+        for j in range(i + 1, m):
+            t -= LU[i, j] * y[j]
+        y[i] = t / LU[i, i]
+    return True
 
 
 @kernel

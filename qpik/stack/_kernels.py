@@ -12,6 +12,7 @@ from qpik._linalg import (
     atv,
     cholesky,
     forward,
+    lu_solve,
     solve,
     well_conditioned,
 )
@@ -71,7 +72,9 @@ def stack_setup(
       ``B^#lambda = B^T (B B^T + lambda^2 I)^-1``;
     * ``m >= f`` and ``B`` of rank ``f``, well conditioned (``B^T B + c E^T E = L L^T``,
       ``c = ||A_k||_F^2``): the level takes every free direction, ``r = f``,
-      ``P_R = P``, and ``B^#lambda = (B^T B + lambda^2 P + c E^T E)^-1 B^T``;
+      ``P_R = P``, and ``B^#lambda = (B^T B + lambda^2 P + c E^T E)^-1 B^T`` (a square
+      ``A_k``, undamped with every joint free, by LU on ``A_k`` itself: ``A_k^-1``, as
+      the ``inverse`` resolver's ``dgesv``, to ``cond(A_k)`` of rounding, not its square);
     * else the SVD ``B = U S V^T``: ``r`` singular values above ``rcond ||A_k||_F``,
       ``P_R = V_r V_r^T``, ``B^#lambda = V_r diag(s / (s^2 + lambda^2)) U_r^T``.
 
@@ -178,11 +181,16 @@ def stack_setup(
                             K[i, j] += lam2[k] * P[i, j]
                     cholesky(K, L)
                 y = ys
-                y[:] = 0.0  # B^T res
-                for i in range(m):
-                    for j in range(n):
-                        y[j] += B[i, j] * res[i]
-                solve(L, y)
+                square = f == n and m == n and lam2[k] == 0.0
+                if square:  # A_k itself: an error of cond(A_k), not of cond(A_k)^2
+                    y[:] = res
+                    square = lu_solve(Ak, L2s[:nn].reshape(n, n), y)
+                if not square:
+                    y[:] = 0.0  # B^T res
+                    for i in range(m):
+                        for j in range(n):
+                            y[j] += B[i, j] * res[i]
+                    solve(L, y)
                 for j in range(n):
                     cf[j] += y[j]
         if r < 0:  # near a rank loss: the SVD decides

@@ -125,3 +125,26 @@ def test_advance_clips_and_refuses_a_non_finite_step():
     np.testing.assert_array_equal(x, [0.2, 1.0, -0.7])
     assert not advance(x, np.array([0.0, np.nan, 0.0]), lb, ub)
     np.testing.assert_array_equal(x, [0.2, 1.0, -0.7])
+
+
+def test_a_square_level_is_solved_to_its_condition_number_not_its_square(rng):
+    """An undamped square level with every joint free (the UR10's tool, the ``inverse``
+    resolver's Eq. 4 as a stack) is ``A^-1 b`` by LU on ``A`` itself: at a condition
+    number just inside the Cholesky path (sigma_min = 2 FAST_SIGMA ||A||_F) its closed
+    form meets LAPACK's ``dgesv`` to 10 cond(A) eps, where a solve through ``A^T A``
+    is off by up to cond(A)^2 eps."""
+    n = 6
+    worst = 0.0
+    for _ in range(20):
+        U, _ = np.linalg.qr(rng.normal(size=(n, n)))
+        V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+        s = np.array([1.0, 0.8, 0.5, 0.3, 0.1, 0.0])
+        s[-1] = 2.0 * FAST_SIGMA * np.linalg.norm(s[:-1])  # (about: ||A||_F grows by it)
+        A = U @ np.diag(s) @ V.T
+        b = rng.normal(size=n)
+        count, _, _, ranks, cf = _setup(A, b, [0, n], [0.0], np.ones(n, dtype=bool))
+        assert (count, ranks[0]) == (1, n)
+        x = np.linalg.solve(A, b)
+        worst = max(worst, np.linalg.norm(cf - x) / np.linalg.norm(x))
+    cond = s[0] / s[-1]
+    assert worst <= 10 * cond * np.finfo(float).eps
