@@ -57,7 +57,8 @@ def stack_setup(
     frozen joints first) an orthonormal basis of the rest. The level's own directions are
     the row space of ``A_k P``, of rank ``r``: ``P_R`` projects on it, ``P_N = P - P_R``.
     The closed form ``cf += (A_k P)^#lambda_k (b_k - A_k cf)`` (from ``cf = 0``);
-    ``H[k] = A_k^T A_k + lambda_k^2 P_R + mu P_N + E^T E``, ``PN[k] = P_N``,
+    ``H[k] = A_k^T A_k + lambda_k^2 P_R + mu P_N + E^T E`` (``lambda_k^2 P_N`` for a damped
+    level: its damping on every free direction, the one task's DLS QP), ``PN[k] = P_N``,
     ``M[k] = A_k^T A_k`` and ``g[k] = A_k^T b_k`` (the QP's linear term at ``x`` is
     ``M[k] x - g[k]``); then an orthonormal basis of the level's directions joins ``E``,
     and ``P <- P_N``.
@@ -220,7 +221,7 @@ def stack_setup(
             for j in range(n):
                 pn = P[i, j] - PR[i, j]
                 Pn[i, j] = pn
-                Hk[i, j] = Mk[i, j] + lam * PR[i, j] + mu * pn + EtE[i, j]
+                Hk[i, j] = Mk[i, j] + lam * PR[i, j] + (lam if lam > 0.0 else mu) * pn + EtE[i, j]
         nl += r  # (the m > f path writes no rows: no free direction is left after it)
         f -= r
         P = Pn

@@ -147,7 +147,8 @@ def solve_levels(
     infeasible in the box, the least-squares form with :data:`RELAX_MU` (the nearest
     task velocity the box allows), and then, where directions are left to choose, the
     equality form once more on that velocity (status ``limited``). Any other level
-    solves its least-squares form, again with ``mu_active`` where a bound is active.
+    solves its least-squares form (an undamped one again with ``mu_active`` where a bound
+    is active; a damped one's ``mu`` is its ``lambda^2``, set up so).
 
     Returns -1 when every level set up was solved, ``k`` when level ``k``'s solver found
     no solution (it and the levels below are ``failed``, ``x`` the levels above), or
@@ -195,7 +196,7 @@ def solve_levels(
                         space, active = eq_space, active2
         else:
             ok, active = _level(Hs[k], M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
-            if ok and counts[1, k] and active:
+            if ok and counts[1, k] and active and lam2[k] == 0.0:
                 for i in range(n):
                     for j in range(n):
                         H2[i, j] = Hs[k, i, j] - PN[k, i, j] * (mu - mu_active)

@@ -173,7 +173,7 @@ class LevelLoop:
                             step, active = step2, active2
             else:
                 step, active = self._level_qp(k, self._Hs[k], locked, first)
-                if step is not None and self._nulls[k] and active:
+                if step is not None and self._nulls[k] and active and not self._lam2[k]:
                     H = self._H
                     np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
                     np.subtract(self._Hs[k], H, out=H)

@@ -11,14 +11,15 @@ the free directions into the level's own, ``R = Z V_r`` (singular values above
     min 1/2 ||A_k d - r||^2 + 1/2 lambda_k^2 ||R^T d||^2 + 1/2 mu ||N^T d||^2 + 1/2 ||E d||^2
     s.t. E d = 0,   lb - x <= d <= ub - x,   G d <= h - G x,
 
-with ``r = b_k - A_k x`` and ``lambda_k`` the level's damping. Then ``x_k = x + d``; the
-rows of ``R^T`` join ``E`` and ``N`` becomes the next ``Z``. The optimal set of a
+with ``r = b_k - A_k x`` and ``lambda_k`` the level's damping (a damped level takes
+``mu = lambda_k^2``: ``lambda_k^2 ||d||^2``, the one task's DLS QP, Eq. 12). Then
+``x_k = x + d``; the rows of ``R^T`` join ``E`` and ``N`` becomes the next ``Z``. The optimal set of a
 least-squares level over a convex set is the feasible ``x`` with the same ``A_k x``, so
 that is exactly strict priority; ``x = x_(k-1)`` is always feasible for level k, so a level
 below the first never makes the problem infeasible. The ``mu ||N^T d||^2`` term makes the
 Hessian definite: with no bound active, ``N^T d = 0`` and mu plays no part (the first
 solve has mu = 1, well conditioned); where a bound or row is active at that solution,
-the level is solved again with mu = 1e-7, so that a bound which forces a move in the
+an undamped level is solved again with mu = 1e-7, so that a bound which forces a move in the
 directions N costs the level's own rows at most mu / sigma^2 of their residual. ``E``'s
 term is constant where ``E d = 0``.
 

@@ -237,6 +237,24 @@ def test_a_stack_of_one_is_the_strict_qp_where_bounds_and_rows_bind(name):
     np.testing.assert_allclose(stack.qd, single.qd, atol=1e-11 * np.abs(single.qd).max())
 
 
+def test_a_stack_of_one_is_the_dls_qp_where_bounds_bind():
+    """The single DLS QP (``damping: 0.05``, Eq. 12 in the box) on the redundant Sawyer,
+    its velocities cut to 0.3 of the limits so that 144 of 164 steps are limited, and the
+    same task as a stack of one frame task: the same commands (1e-11 relative). A damped
+    level is damped in every free direction, as the DLS QP is (its nullspace was nearly
+    free before: the runs parted by 60 % of the largest command)."""
+    data = read_task_dict(data_dir("tasks") / "sawyer_seed_qp.yaml")
+    rc = data["resolver"]
+    del rc["nullspace"], rc["priority"]
+    rc["damping"] = 0.05
+    rc["limits"] = {**rc.get("limits", {}), "velocity_scale": 0.3}
+    single = load_task(data).run()
+    assert single.summary()["qp"]["status_counts"]["limited"] >= 100
+    data["tasks"] = [{"name": "tool", "type": "frame", "target": "path"}]
+    stack = load_task(data).run()
+    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-11 * np.abs(single.qd).max())
+
+
 def test_a_service_file_takes_tasks_but_not_a_path_of_a_tasks_own():
     """qpik serve runs a stack (its requests move the path task, the others hold their
     targets: tests/service/test_service_stack.py); a task with a path of its own needs the

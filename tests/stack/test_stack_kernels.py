@@ -30,7 +30,8 @@ def _reference(A, b, starts, lam2, free):
         R, N = Z @ V[:, :r], Z @ V[:, r:]
         cf = cf + R @ ((sv[:r] / (sv[:r] ** 2 + lam2[k])) * (U[:, :r].T @ (bk - Ak @ cf)))
         EtE = np.array(E).T @ np.array(E) if E else np.zeros((n, n))
-        H = Ak.T @ Ak + lam2[k] * R @ R.T + MU * N @ N.T + EtE
+        mu = lam2[k] if lam2[k] > 0 else MU  # (a damped level: lambda^2 on every direction)
+        H = Ak.T @ Ak + lam2[k] * R @ R.T + mu * N @ N.T + EtE
         out.append((H, N @ N.T, r))
         E += list(R.T)
         Z = N
