@@ -98,8 +98,8 @@ class TaskConfig(_Strict):
                 "resolver.priority and resolver.scaling: with tasks:, priorities and weights "
                 "are the tasks' own"
             )
-        if rc.name == "inverse":
-            raise ValueError("resolver.name: with tasks:, use pinv or dls (closed form) or qp")
+        if rc.name == "inverse" and rc.damping:
+            raise ValueError("resolver.damping: 'inverse' is undamped (J^-1); use dls")
         if rc.name != "qp" and self.constraints:
             raise ValueError(
                 f"constraints: a closed-form resolver ({rc.name}) keeps no constraint; use "

@@ -53,6 +53,7 @@ def build_stack(
         rcond=rc.rcond,
         on_failure=rc.on_failure,
         compiled=cfg.compiled,
+        exact=rc.name == "inverse",
     )
     return StackController(robot, resolver)
 

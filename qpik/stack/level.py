@@ -10,7 +10,7 @@ import numpy as np
 
 from qpik.errors import ConfigError
 from qpik.reference import Sample
-from qpik.stack.constraints import Constraint
+from qpik.stack.constraints import Constraint, FrozenJoints
 from qpik.stack.tasks import DampingTask, Task
 
 __all__ = [
@@ -21,7 +21,9 @@ __all__ = [
     "STATUS_LIMITED",
     "STATUS_OK",
     "Level",
+    "check_exact",
     "check_stack",
+    "frozen_joints",
 ]
 
 #: A level's outcome at a step: ok (its QP solved, no bound active in its step), limited
@@ -116,3 +118,32 @@ def check_stack(
         )
     if on_failure not in ("hold", "fallback", "abort"):
         raise ConfigError(f"resolver.on_failure: 'hold', 'fallback' or 'abort', got {on_failure!r}")
+
+
+def frozen_joints(constraints: Sequence[Constraint]) -> list[int]:
+    """The joints the ``frozen_joints`` constraints hold, sorted."""
+    return sorted({int(i) for c in constraints if isinstance(c, FrozenJoints) for i in c.index})
+
+
+def check_exact(exact: bool, qp: bool, levels: Sequence[Level], free: int) -> bool:
+    """Whether the stack is the ``inverse`` resolver's (``exact``): its levels' rows, stacked,
+    a square system on the ``free`` joints, undamped (Eq. 4 as a stack: each step of full
+    rank, else :class:`~qpik.errors.SingularConfiguration`).
+
+    Raises:
+        ConfigError: ``inverse`` with a QP, with damping, or on rows that are not as many
+            as the free joints.
+    """
+    if not exact:
+        return False
+    if qp:
+        raise ConfigError("resolver.name: 'inverse' is a closed form; use qp for the QP")
+    rows = sum(lv.m for lv in levels)
+    if rows != free:
+        raise ConfigError(
+            f"resolver.name: 'inverse' needs as many task rows as free joints, but the tasks "
+            f"have {rows} rows for {free} joints; use 'pinv' or 'dls'"
+        )
+    if any(lv.damping for lv in levels):
+        raise ConfigError("resolver.name: 'inverse' is undamped; use 'dls' for a damping task")
+    return True

@@ -1,8 +1,9 @@
 """The stack's levels solved one by one in Python, each level's QP through the backend:
 the path of a step with row constraints (collision, ``linear``) or of a solver other than
 DAQP's C path, which solves every level in one compiled call
-(:mod:`qpik.stack._levels`); and what every path shares after its levels: their outcome
-and the naming of a task whose rows are not finite. The arithmetic is the same kernels'
+(:mod:`qpik.stack._levels`); and what every path shares after its levels: their outcome,
+the naming of a task whose rows are not finite, the failure policy and ``inverse``'s
+refusal of a step that lost rank. The arithmetic is the same kernels'
 (:mod:`qpik.stack._kernels`); :class:`~qpik.stack.resolver.StackResolver` holds the
 buffers and the module docstring there the mathematics."""
 
@@ -13,8 +14,9 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 
 from qpik._jit import warm_up
-from qpik.errors import NonFiniteCommand
+from qpik.errors import ControlError, NonFiniteCommand, SingularConfiguration
 from qpik.resolvers.qp.backends import QPBackend
+from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import advance, any_active, equality_data, level_data, stack_setup
 from qpik.stack._levels import RELAX_MU, strict_form
 from qpik.stack.level import (
@@ -84,6 +86,11 @@ class LevelLoop:
     _h: np.ndarray
     _Aeq: np.ndarray
     _eq_bounds: np.ndarray
+    exact: bool
+    on_failure: str
+    solver: str
+    _qd: np.ndarray
+    _failure_status: QPStatus
 
     def _warm_loop(self) -> None:
         """Compile (or load) the loop's kernels now, not in the first step that needs it."""
@@ -276,3 +283,27 @@ class LevelLoop:
             return True
         G = self._G[: self._p]  # (no rows: an empty test)
         return bool(np.any(G @ (self._x + step) >= self._h[: self._p] - self.active_tol))
+
+    def _full_rank(self) -> None:
+        """``inverse``: refuse a step where a level lost rank (Eq. 4 has no solution)."""
+        if self.exact and np.any(self._ranks != self._starts[1:] - self._starts[:-1]):
+            raise SingularConfiguration("resolver 'inverse' (stack): the Jacobian is singular")
+
+    def _failure(self) -> None:
+        qd = self._qd
+        if self.on_failure == "abort":
+            raise ControlError(f"resolver 'qp' (stack): solver {self.solver!r} found no solution")
+        if self.on_failure == "hold" or self._p:
+            qd[:] = 0.0
+            self._failure_status = QPStatus.FAILED
+        else:
+            qd[:] = self._cf
+            self._failure_status = QPStatus.FALLBACK
+        if not np.all(np.isfinite(qd)):
+            qd[:] = 0.0
+            self._failure_status = QPStatus.FAILED
+        np.clip(qd, self.lb, self.ub, out=qd)
+        if not np.all(np.isfinite(qd)):
+            raise NonFiniteCommand(
+                "resolver 'qp' (stack): no QP solution, and no finite command inside the bounds"
+            )

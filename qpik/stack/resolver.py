@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from qpik._jit import compiled_for
-from qpik.errors import ConfigError, ControlError, NonFiniteCommand
+from qpik.errors import ConfigError, NonFiniteCommand
 from qpik.model.robot import Robot
 from qpik.reference import Sample, Target
 from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
@@ -76,10 +76,10 @@ from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import work_size
 from qpik.stack._levels import NON_FINITE, solve_levels
 from qpik.stack._step import CLOSED_FORM_NOT_FINITE
-from qpik.stack.constraints import CollisionAvoidance, Constraint, FrozenJoints, JointLimits
+from qpik.stack.constraints import CollisionAvoidance, Constraint, JointLimits
 from qpik.stack.constraints.base import intersect, stack_constraint_rows
 from qpik.stack.diagnostics import StackDiagnostics
-from qpik.stack.level import Level, check_stack
+from qpik.stack.level import Level, check_exact, check_stack, frozen_joints
 from qpik.stack.level_loop import CLOSED_FORM_MESSAGE, LevelLoop
 from qpik.stack.one_call import OneCall
 from qpik.stack.spaces import LevelSpaces
@@ -107,19 +107,15 @@ class StackResolver(StackDiagnostics, LevelLoop):
         rcond: Singular values below ``rcond ||A_k||_F`` count as zero (both forms).
         on_failure: ``hold``, ``fallback`` or ``abort``.
         compiled: False: each task's own ``rows``, none by :class:`CompiledRows`.
+        exact: ``inverse``: a square closed form, a step that loses rank refused.
     """
 
     name = "stack"
     #: A bound counts as active within this distance [rad/s].
     active_tol = 1e-6
-    #: mu of ``mu ||N^T d||^2``, which makes a least-squares level's Hessian definite
-    #: (a strict level is an equality instead, module docstring): 1 for the first
-    #: solve (well conditioned; exact where no bound is active, since then N^T d = 0) ...
-    null_weight = 1.0
-    #: ... and, where a bound or row is active at that solution, the level is solved again
-    #: with this mu, so that a bound forcing a move in the directions N costs the level's
-    #: own rows no more than mu / sigma^2 of their residual (near lexicographic).
-    null_weight_active = 1e-7
+    #: mu of an undamped least-squares level's ``mu ||N^T d||^2`` (module docstring): 1
+    #: first, then this where a bound or row is active (near lexicographic).
+    null_weight, null_weight_active = 1.0, 1e-7
 
     def __init__(
         self,
@@ -135,6 +131,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         rcond: float = 1e-10,
         on_failure: str = "fallback",
         compiled: bool = True,
+        exact: bool = False,
     ) -> None:
         check_stack(tasks, constraints, qp, on_failure)
         self.robot, self.n, self.dt = robot, robot.n, float(dt)
@@ -160,6 +157,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
             lv.bind(self._A[span], self._b[span], done)
         self._assembled = [lv for lv in self.levels if lv.assembles]
         self._lam2 = np.array([lv.damping**2 for lv in self.levels])
+        #: ``inverse``: the levels' rows a square system, each step of full rank (Eq. 4).
+        self.exact = check_exact(exact, qp, self.levels, n - len(frozen_joints(constraints)))
         self._mats = np.zeros((3, L, n, n))  # per level: H, P_N, A^T A (the setup's)
         self._Hs, self._PN, self._M = self._mats
         self._g = np.zeros((L, n))
@@ -170,9 +169,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         self.row_constraints = [c for c in constraints if c.kind == "rows"]
         # Frozen joints are no variables: the first level's free directions leave them out
         # (both forms), and they are locked from the start.
-        frozen = sorted(
-            {int(i) for c in constraints if isinstance(c, FrozenJoints) for i in c.index}
-        )
+        frozen = frozen_joints(constraints)
         self._free = np.ones(n, dtype=bool)
         self._free[frozen] = False
         self._P0 = np.diag(self._free.astype(float))  # the projector on the free joints
@@ -315,6 +312,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._separate(q, sample)
         qd = self._qd
         if not self.qp:
+            self._full_rank()
             qd[:] = self._cf
             if not math.isfinite(qd @ qd):  # (a QP's x is finite: advance keeps it so)
                 raise NonFiniteCommand(CLOSED_FORM_MESSAGE)
@@ -346,6 +344,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._prev = self._prev_buf
         if not self.qp:
             self._solved = True
+            self._full_rank()
             return True
         assert self.joint_limits is not None
         self.joint_limits.box.recovering = bool(one.res[1])
@@ -372,25 +371,6 @@ class StackResolver(StackDiagnostics, LevelLoop):
             if count < 0:
                 self._non_finite()
             self._loop(count)
-
-    def _failure(self) -> None:
-        qd = self._qd
-        if self.on_failure == "abort":
-            raise ControlError(f"resolver 'qp' (stack): solver {self.solver!r} found no solution")
-        if self.on_failure == "hold" or self._p:
-            qd[:] = 0.0
-            self._failure_status = QPStatus.FAILED
-        else:
-            qd[:] = self._cf
-            self._failure_status = QPStatus.FALLBACK
-        if not np.all(np.isfinite(qd)):
-            qd[:] = 0.0
-            self._failure_status = QPStatus.FAILED
-        np.clip(qd, self.lb, self.ub, out=qd)
-        if not np.all(np.isfinite(qd)):
-            raise NonFiniteCommand(
-                "resolver 'qp' (stack): no QP solution, and no finite command inside the bounds"
-            )
 
     def __repr__(self) -> str:
         levels = ", ".join(

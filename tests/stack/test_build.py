@@ -255,6 +255,35 @@ def test_a_stack_of_one_is_the_dls_qp_where_bounds_bind():
     np.testing.assert_allclose(stack.qd, single.qd, atol=1e-11 * np.abs(single.qd).max())
 
 
+def test_inverse_as_a_stack_of_one_is_the_inverse_resolver():
+    """``resolver: inverse`` with ``tasks:`` (Eq. 4 as a stack): on the UR10's seed task its
+    commands are the inverse resolver's (1e-12 relative); a stack whose rows are not as
+    many as the joints (the Sawyer's 6 rows on 7 joints) is one line naming
+    resolver.name; and a step where the Jacobian loses rank (the UR10 at its home pose,
+    wrist and shoulder singular) is refused, as the inverse resolver refuses it."""
+    from qpik.errors import SingularConfiguration
+    from qpik.reference import Sample
+
+    data = read_task_dict(data_dir("tasks") / "ur10_seed.yaml")
+    data["resolver"] = {"name": "inverse"}
+    single = load_task(data).run()
+    one = {**data, "tasks": [{"name": "tool", "type": "frame", "target": "path"}]}
+    stack = load_task(one).run()
+    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
+    sawyer = read_task_dict(data_dir("tasks") / "sawyer_seed.yaml")
+    sawyer["resolver"] = {"name": "inverse"}
+    sawyer["tasks"] = one["tasks"]
+    with pytest.raises(ConfigError, match="resolver.name: 'inverse' needs as many task rows"):
+        load_task(sawyer)
+    controller = load_task(one).controller
+    robot = controller.robot
+    q = np.zeros(robot.n)  # every joint at 0: the UR10 stretched out, rank 5
+    robot.update(q)
+    assert np.linalg.matrix_rank(robot.jacobian()) < 6
+    with pytest.raises(SingularConfiguration, match="'inverse'"):
+        controller.step(q, Sample.from_pose(robot.position, robot.quat(), np.zeros(6)))
+
+
 def test_a_service_file_takes_tasks_but_not_a_path_of_a_tasks_own():
     """qpik serve runs a stack (its requests move the path task, the others hold their
     targets: tests/service/test_service_stack.py); a task with a path of its own needs the
