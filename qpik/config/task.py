@@ -93,10 +93,9 @@ class TaskConfig(_Strict):
                 "resolver.nullspace: with tasks:, give the objective as a task "
                 "{type: objective, objective: NAME, priority: 1}"
             )
-        if rc.priority != "strict" or rc.scaling != "none":
+        if rc.priority != "strict":
             raise ValueError(
-                "resolver.priority and resolver.scaling: with tasks:, priorities and weights "
-                "are the tasks' own"
+                "resolver.priority: with tasks:, priorities and weights are the tasks' own"
             )
         if rc.name == "inverse" and rc.damping:
             raise ValueError("resolver.damping: 'inverse' is undamped (J^-1); use dls")
@@ -105,8 +104,6 @@ class TaskConfig(_Strict):
                 f"constraints: a closed-form resolver ({rc.name}) keeps no constraint; use "
                 "resolver.name: qp"
             )
-        if self.reference is not None and self.reference.timing == "adaptive":
-            raise ValueError("reference.timing 'adaptive' runs one task, not tasks:")
         if self.simulation.script is not None:
             raise ValueError("simulation.script runs one IK task, not tasks:")
         if "limits" in rc.model_fields_set and any(

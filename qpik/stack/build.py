@@ -54,6 +54,7 @@ def build_stack(
         on_failure=rc.on_failure,
         compiled=cfg.compiled,
         exact=rc.name == "inverse",
+        scaling=rc.scaling,
     )
     return StackController(robot, resolver)
 

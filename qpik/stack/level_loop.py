@@ -29,6 +29,7 @@ from qpik.stack.level import (
 
 if TYPE_CHECKING:
     from qpik.stack.level import Level
+    from qpik.stack.scaling import LevelScaling
 
 __all__ = ["CLOSED_FORM_MESSAGE", "LevelLoop"]
 
@@ -86,6 +87,8 @@ class LevelLoop:
     _h: np.ndarray
     _Aeq: np.ndarray
     _eq_bounds: np.ndarray
+    scaling: LevelScaling | None
+    _scaled_level: int
     exact: bool
     on_failure: str
     solver: str
@@ -163,28 +166,15 @@ class LevelLoop:
             locked = int(self._locked[k])
             rows = slice(starts[k], starts[k + 1])
             Ak, bk = self._A[rows], self._b[rows]
-            relaxed = False
-            if strict_form(float(self._lam2[k]), rank, len(bk)):
-                step, active = self._equality_qp(Ak, bk, None, locked, first)
-                if step is None:  # infeasible in the box: the nearest task velocity first
-                    relaxed = True
-                    P = self._P0 if k == 0 else self._PN[k - 1]
-                    H = self._H
-                    np.multiply(self._PN[k], self.null_weight, out=H)
-                    np.subtract(self._Hs[k], H, out=H)
-                    H += RELAX_MU * P
-                    step, active = self._level_qp(k, H, locked, first)
-                    if step is not None and self._nulls[k]:
-                        step2, active2 = self._equality_qp(Ak, bk, step, locked, first)
-                        if step2 is not None:
-                            step, active = step2, active2
-            else:
-                step, active = self._level_qp(k, self._Hs[k], locked, first)
-                if step is not None and self._nulls[k] and active and not self._lam2[k]:
-                    H = self._H
-                    np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
-                    np.subtract(self._Hs[k], H, out=H)
-                    step, active = self._level_qp(k, H, locked, first)
+            strict = strict_form(float(self._lam2[k]), rank, len(bk))
+            step, active, relaxed = None, False, False
+            if strict and k == self._scaled_level:  # the path's feedforward scaled
+                step, relaxed = self._scaled_qp(Ak, bk, locked, first)
+                active = step is not None and self._any_active(step)
+            if step is None and strict:
+                step, active, relaxed = self._strict_level(k, Ak, bk, locked, first)
+            elif step is None:
+                step, active = self._least_squares_level(k, locked, first)
             if step is None or not advance(x, step, self.lb, self.ub):
                 if k == 0:
                     self._solved = False
@@ -194,6 +184,40 @@ class LevelLoop:
                 break
             status[k] = STATUS_LIMITED if active or relaxed else STATUS_OK
             first = False
+
+    def _strict_level(
+        self, k: int, Ak: np.ndarray, bk: np.ndarray, locked: int, first: bool
+    ) -> tuple[np.ndarray | None, bool, bool]:
+        """A strict level's step (its equality form; where the box makes that infeasible,
+        the nearest task velocity first, then the equality on it), whether it lies on a
+        bound or row, and whether the level was relaxed."""
+        step, active = self._equality_qp(Ak, bk, None, locked, first)
+        if step is not None:
+            return step, active, False
+        P = self._P0 if k == 0 else self._PN[k - 1]
+        H = self._H
+        np.multiply(self._PN[k], self.null_weight, out=H)
+        np.subtract(self._Hs[k], H, out=H)
+        H += RELAX_MU * P
+        step, active = self._level_qp(k, H, locked, first)
+        if step is not None and self._nulls[k]:
+            step2, active2 = self._equality_qp(Ak, bk, step, locked, first)
+            if step2 is not None:
+                return step2, active2, True
+        return step, active, True
+
+    def _least_squares_level(
+        self, k: int, locked: int, first: bool
+    ) -> tuple[np.ndarray | None, bool]:
+        """Any other level's step (its least-squares form, an undamped one again with the
+        small mu where a bound is active), and whether it lies on a bound or row."""
+        step, active = self._level_qp(k, self._Hs[k], locked, first)
+        if step is not None and self._nulls[k] and active and not self._lam2[k]:
+            H = self._H
+            np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
+            np.subtract(self._Hs[k], H, out=H)
+            step, active = self._level_qp(k, H, locked, first)
+        return step, active
 
     def _setup(self) -> int:
         """:func:`~qpik.stack._kernels.stack_setup` on the step's rows; the levels set up."""
@@ -263,6 +287,20 @@ class LevelLoop:
             return None, False
         self._lbd[:], self._ubd[:] = lbd, ubd  # (what _any_active reads)
         return sol, self._any_active(sol)
+
+    def _scaled_qp(
+        self, Ak: np.ndarray, bk: np.ndarray, locked: int, first: bool
+    ) -> tuple[np.ndarray | None, bool]:
+        """The step of the path task's level with its feedforward scaled
+        (:mod:`qpik.stack.scaling`), or None (even alpha = 0 infeasible); and whether the
+        feedforward was scaled down (the level ``limited``)."""
+        assert self.scaling is not None and self.backend is not None
+        G, h = self._rows_on_step(first)
+        x = self._x
+        step = self.scaling.solve(self.backend, Ak, bk, x, self.lb, self.ub, self._E, locked, G, h)
+        np.subtract(self.lb, x, out=self._lbd)  # (what _any_active reads)
+        np.subtract(self.ub, x, out=self._ubd)
+        return step, self.scaling.alpha < 1.0 - 1e-9
 
     def _rows_on_step(self, first: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The row constraints on a level's step ``d`` from ``x``: ``G d <= h - G x`` (None:

@@ -82,6 +82,7 @@ from qpik.stack.diagnostics import StackDiagnostics
 from qpik.stack.level import Level, check_exact, check_stack, frozen_joints
 from qpik.stack.level_loop import CLOSED_FORM_MESSAGE, LevelLoop
 from qpik.stack.one_call import OneCall
+from qpik.stack.scaling import level_scaling
 from qpik.stack.spaces import LevelSpaces
 from qpik.stack.tasks import Task
 from qpik.stack.tasks.compiled import CompiledRows
@@ -108,6 +109,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
         on_failure: ``hold``, ``fallback`` or ``abort``.
         compiled: False: each task's own ``rows``, none by :class:`CompiledRows`.
         exact: ``inverse``: a square closed form, a step that loses rank refused.
+        scaling: ``direction``: the path task's level scales its feedforward
+            (:mod:`qpik.stack.scaling`; the levels then one by one, in Python).
     """
 
     name = "stack"
@@ -132,6 +135,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         on_failure: str = "fallback",
         compiled: bool = True,
         exact: bool = False,
+        scaling: str = "none",
     ) -> None:
         check_stack(tasks, constraints, qp, on_failure)
         self.robot, self.n, self.dt = robot, robot.n, float(dt)
@@ -276,7 +280,16 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._prev_buf,
             self._needs_prev,
         )
+        #: Direction scaling of the path task's level (None: none); its step's alpha.
+        self.scaling, self._scaled_level = level_scaling(scaling, qp, self.levels, n)
+        if self.scaling is not None:
+            self.one_call = None
         self._warm_loop()
+
+    @property
+    def last_alpha(self) -> float:
+        """The last step's feedforward scale (1 without direction scaling)."""
+        return 1.0 if self.scaling is None else self.scaling.alpha
 
     # ----------------------------------------------------------- run control
     def reset(self, last: np.ndarray | None = None) -> None:
@@ -304,6 +317,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
         run's path sample. Returns a buffer that the next call overwrites."""
         t0 = _clock()
         self.failed_levels = 0
+        if self.scaling is not None:
+            self.scaling.take(sample)
         one = self.one_call
         if one is not None and self._one_step(one, q, sample):
             self.solve_ns = _clock() - t0
@@ -361,7 +376,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
             level.assemble(q, sample)
         if self.qp:
             self._constraints(q)
-        if self._levels is not None and not self._p:  # every level in one compiled call
+        if self._levels is not None and not self._p and self.scaling is None:  # in one call
             failed = self._solve_all(*self._level_args)  # solve_levels, compiled for them
             if failed == NON_FINITE:
                 self._non_finite()
