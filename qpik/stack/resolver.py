@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from qpik._jit import compiled_for
-from qpik.errors import ConfigError, NonFiniteCommand
+from qpik.errors import NonFiniteCommand
 from qpik.model.robot import Robot
 from qpik.reference import Sample, Target
 from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
@@ -100,7 +100,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         dt: Control step [s].
         tasks: The tasks; their priorities make the levels (0 first).
         constraints: Boxes and rows that hold at every level.
-        solver: The QP solver, by qpsolvers' name (not ``mink``).
+        solver: The QP solver, by qpsolvers' name.
         backend: How it is called (:func:`~qpik.resolvers.qp.backends.make_backend`).
         solver_options: Settings replacing qpik's tuned ones (None: those).
         qp: False: the closed form alone (resolvers ``pinv``/``dls``; no constraints).
@@ -192,11 +192,6 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self.backend = make_backend(
                 solver, backend, solver_options, BackendContext(n, n, self.dt, robot.model)
             )
-            if self.backend.name == "mink":
-                raise ConfigError(
-                    "resolver.backend: 'mink' solves one weighted problem; the stack needs "
-                    "'auto', 'direct' or 'qpsolvers'"
-                )
         rows = sum(len(c.G) for c in self.row_constraints) if self.row_constraints else 0
         self._G = np.zeros((rows, n))
         self._h = np.zeros(rows)

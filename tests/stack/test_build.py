@@ -104,10 +104,6 @@ TRACK = {"type": "waypoints", "waypoints": [{"position": [0.3, 0.2, 0.5]}], "dur
             "give the objective as a task",
         ),
         (
-            {"tasks": [ELBOW], "resolver": {"name": "qp", "backend": "mink"}},
-            "'mink' solves one weighted problem",
-        ),
-        (
             {"tasks": [{**ELBOW, "frame": {"body": "right_l3", "site": "right_hand"}}]},
             "give exactly one of site or body",
         ),
@@ -282,6 +278,25 @@ def test_inverse_as_a_stack_of_one_is_the_inverse_resolver():
     assert np.linalg.matrix_rank(robot.jacobian()) < 6
     with pytest.raises(SingularConfiguration, match="'inverse'"):
         controller.step(q, Sample.from_pose(robot.position, robot.quat(), np.zeros(6)))
+
+
+def test_a_stack_through_mink_is_the_stack_through_daqp():
+    """``resolver.backend: mink`` on a stack: each level's QP through ``mink.solve_ik``
+    (its equality rows a mink task, its box a limit). sawyer_stack_qp's three levels give
+    DAQP's commands (1e-12 relative, 14 steps limited), and ur10_elbow_limit_qp as a stack
+    of one through mink gives the single QP's through mink."""
+    data = read_task_dict(data_dir("tasks") / "sawyer_stack_qp.yaml")
+    daqp = load_task(data).run()
+    data["resolver"]["backend"] = "mink"
+    mink = load_task(data).run()
+    assert mink.summary()["qp"]["status_counts"]["limited"] >= 10
+    np.testing.assert_allclose(mink.qd, daqp.qd, atol=1e-12 * np.abs(daqp.qd).max())
+    data = read_task_dict(data_dir("tasks") / "ur10_elbow_limit_qp.yaml")
+    data["resolver"]["backend"] = "mink"
+    single = load_task(data).run()
+    one = load_task({**data, "tasks": [{"name": "tool", "type": "frame", "target": "path"}]})
+    stack = one.run()
+    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
 
 
 def test_a_service_file_takes_tasks_but_not_a_path_of_a_tasks_own():

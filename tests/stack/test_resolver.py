@@ -260,7 +260,6 @@ def test_non_finite_rows_name_the_task(ur10):
     "kwargs,match",
     [
         ({"qp": False, "constraints": "limits"}, "closed-form resolver keeps no constraint"),
-        ({"backend": "mink"}, "'mink' solves one weighted problem"),
         ({"tasks": []}, "at least one task with rows"),
         ({"tasks": "twice"}, "two tasks named 'tool'"),
         ({"on_failure": "pray"}, "on_failure"),
