@@ -31,10 +31,36 @@ if TYPE_CHECKING:
     from qpik.stack.level import Level
     from qpik.stack.scaling import LevelScaling
 
-__all__ = ["CLOSED_FORM_MESSAGE", "LevelLoop"]
+__all__ = ["CLOSED_FORM_MESSAGE", "FALLBACK_DAMPING", "LevelLoop", "fallback_setup"]
 
+#: lambda of the ``fallback`` policy's closed form at least (the QP resolver's
+#: ``fallback_damping``: its DLS, Eq. 15).
+FALLBACK_DAMPING = 0.05
 #: What a step whose closed form is not finite raises (a QP's x is finite by construction).
 CLOSED_FORM_MESSAGE = "the task stack's closed form is not finite: no command"
+
+
+def fallback_setup(setup: tuple) -> tuple:
+    """:func:`~qpik.stack._kernels.stack_setup`'s arguments ``setup`` (a resolver's) for the
+    ``fallback`` closed form: each level's lambda at least :data:`FALLBACK_DAMPING`, and
+    outputs and scratch of their own (made once, with the resolver)."""
+    A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work = setup
+    floor = np.maximum(lam2, FALLBACK_DAMPING**2)
+    outputs = (np.zeros_like(mats), np.zeros_like(g), np.zeros_like(counts), np.zeros_like(work))
+    return (
+        A,
+        b,
+        starts,
+        floor,
+        mu,
+        rcond,
+        P0,
+        free0,
+        E.copy(),
+        locked0,
+        np.zeros_like(cf),
+        *outputs,
+    )
 
 
 class LevelLoop:
@@ -94,6 +120,8 @@ class LevelLoop:
     solver: str
     _qd: np.ndarray
     _failure_status: QPStatus
+    #: stack_setup's arguments for the fallback's damped closed form (None: no fallback).
+    _fallback_args: tuple | None
 
     def _warm_loop(self) -> None:
         """Compile (or load) the loop's kernels now, not in the first step that needs it."""
@@ -327,6 +355,15 @@ class LevelLoop:
         if self.exact and np.any(self._ranks != self._starts[1:] - self._starts[:-1]):
             raise SingularConfiguration("resolver 'inverse' (stack): the Jacobian is singular")
 
+    def _fallback_velocity(self) -> np.ndarray:
+        """The ``fallback`` policy's command before its clip: the stack's closed form with
+        every level damped by at least :data:`FALLBACK_DAMPING` (the one task's QP falls
+        back to its DLS of Eq. 15 so), bounded where the undamped one is not; its set-up
+        in buffers of its own (:func:`fallback_setup`), not the step's."""
+        assert self._fallback_args is not None
+        stack_setup(*self._fallback_args)
+        return self._fallback_args[10]
+
     def _failure(self) -> None:
         qd = self._qd
         if self.on_failure == "abort":
@@ -335,7 +372,7 @@ class LevelLoop:
             qd[:] = 0.0
             self._failure_status = QPStatus.FAILED
         else:
-            qd[:] = self._cf
+            qd[:] = self._fallback_velocity()
             self._failure_status = QPStatus.FALLBACK
         if not np.all(np.isfinite(qd)):
             qd[:] = 0.0

@@ -51,7 +51,8 @@ Eq. 6. Each step computes both; :attr:`StackResolver.last_closed_form` is the tw
 
 Failure (no QP solution at the first level, which only rows ``G x <= h`` that exclude
 the whole box can cause): the policies of :class:`~qpik.resolvers.qp.QPResolver`
-(``hold``: zero, clipped into the box; ``fallback``: the closed form clipped into the box,
+(``hold``: zero, clipped into the box; ``fallback``: the closed form damped by at least
+0.05 a level, the QP resolver's DLS fallback, clipped into the box,
 ``hold`` with a row constraint; ``abort``). A lower level's solver failure keeps the
 levels above (status ``limited``). Never NaN. The levels one by one in Python are
 :mod:`qpik.stack.level_loop`'s.
@@ -80,7 +81,7 @@ from qpik.stack.constraints import CollisionAvoidance, Constraint, JointLimits
 from qpik.stack.constraints.base import intersect, stack_constraint_rows
 from qpik.stack.diagnostics import StackDiagnostics
 from qpik.stack.level import Level, check_exact, check_stack, frozen_joints
-from qpik.stack.level_loop import CLOSED_FORM_MESSAGE, LevelLoop
+from qpik.stack.level_loop import CLOSED_FORM_MESSAGE, LevelLoop, fallback_setup
 from qpik.stack.one_call import OneCall
 from qpik.stack.scaling import level_scaling
 from qpik.stack.spaces import LevelSpaces
@@ -247,6 +248,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._counts,
             self._work,
         )
+        self._fallback_args = fallback_setup(self._setup_args) if on_failure == "fallback" else None
         self._level_args: tuple[Any, ...] = (
             *self._setup_args,
             self._x,

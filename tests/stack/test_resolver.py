@@ -423,3 +423,30 @@ def test_a_strict_level_meets_its_rows_exactly_where_a_bound_binds(sawyer, rng):
         assert stack.level_status[0] == STATUS_LIMITED
         assert residual <= 1e-12 * np.linalg.norm(v)
     assert bound_steps >= 8
+
+
+@pytest.mark.parametrize("robot_name", ["ur10", "sawyer"])
+def test_a_failed_first_level_falls_back_as_the_qp_resolver_does(robot_name, request, rng):
+    """Where the solver finds no solution at the first level (forced: ProxQP's solve
+    returns none), the ``fallback`` command is the one task's QP fallback: the DLS of
+    Eq. 15 (lambda 0.05), clipped into the box, status ``fallback``; on the redundant
+    Sawyer too, where the undamped closed form differs from it."""
+    from qpik.resolvers.qp.status import QPStatus
+
+    robot = request.getfixturevalue(robot_name)
+    limits = QPLimits(position=True, velocity=True, velocity_scale=0.5)
+    task = _tool(robot)
+    stack = StackResolver(robot, DT, [task], [JointLimits(robot, DT, limits)], solver="proxqp")
+    single = QPResolver(robot, DT, solver="proxqp", limits=limits)
+    stack.backend.solve = single.backend.solve = lambda *args, **kwargs: None
+    for _ in range(5):
+        q = random_q(robot, rng)
+        robot.update(q)
+        sample = _sample(robot, rng, scale=0.3)
+        qd = stack.solve(q, sample).copy()
+        assert stack.status == QPStatus.FALLBACK
+        problem = task.last_problem
+        want = single.solve(Problem(problem.J.copy(), problem.v.copy(), np.zeros(6)), q)
+        assert single.status == QPStatus.FALLBACK
+        np.testing.assert_allclose(qd, want, atol=1e-12 * max(1.0, np.abs(want).max()))
+        assert np.abs(stack.last_closed_form - qd).max() > 1e-6  # (not the undamped form)
