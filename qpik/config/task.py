@@ -104,8 +104,6 @@ class TaskConfig(_Strict):
                 f"constraints: a closed-form resolver ({rc.name}) keeps no constraint; use "
                 "resolver.name: qp"
             )
-        if self.simulation.script is not None:
-            raise ValueError("simulation.script runs one IK task, not tasks:")
         if "limits" in rc.model_fields_set and any(
             c.type == "joint_limits" for c in self.constraints or ()
         ):

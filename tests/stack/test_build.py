@@ -299,6 +299,20 @@ def test_a_stack_through_mink_is_the_stack_through_daqp():
     np.testing.assert_allclose(stack.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
 
 
+def test_a_switching_script_runs_a_stack_as_its_ik_controller():
+    """ur10_physics_switching (MuJoCo: move to the start, the IK controller, hold) with the
+    IK controller a stack of one frame task: the same commands over the whole script (1e-12
+    relative), the stack started and stopped by its switches as the single task is."""
+    data = read_task_dict(data_dir("tasks") / "ur10_physics_switching.yaml")
+    data["simulation"]["script"]["duration"] = 4.0  # [s] the start, then 1.5 s of IK
+    single = load_task(data).run()
+    stack = load_task({**data, "tasks": [{"name": "tool", "type": "frame", "target": "path"}]})
+    assert type(stack.controller).__name__ == "StackController"
+    run = stack.run()
+    assert run.qd.shape == single.qd.shape
+    np.testing.assert_allclose(run.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
+
+
 def test_a_service_file_takes_tasks_but_not_a_path_of_a_tasks_own():
     """qpik serve runs a stack (its requests move the path task, the others hold their
     targets: tests/service/test_service_stack.py); a task with a path of its own needs the
