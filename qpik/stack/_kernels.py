@@ -265,6 +265,23 @@ def level_data(
             H[i, j] = Hk[i, j]
             t += Mk[i, j] * x[j]
         f[i] = t
+    _box_and_locked(x, lb, ub, E, rows, bounds, Aeq)
+
+
+@kernel
+def _box_and_locked(
+    x: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    rows: int,
+    bounds: np.ndarray,
+    Aeq: np.ndarray,
+) -> None:
+    """A level's box on its step, ``[lb - x; ub - x]``, and its first ``rows`` equality
+    rows, ``E``'s locked ones with right-hand side zero."""
+    n = len(x)
+    for i in range(n):
         bounds[0, i] = lb[i] - x[i]
         bounds[1, i] = ub[i] - x[i]
     for i in range(rows):
@@ -304,13 +321,7 @@ def equality_data(
             H[i, j] = 0.0
         H[i, i] = 1.0
         f[i] = 0.0
-        bounds[0, i] = lb[i] - x[i]
-        bounds[1, i] = ub[i] - x[i]
-    for i in range(locked):
-        for j in range(n):
-            Aeq[i, j] = E[i, j]
-        bounds[0, n + i] = 0.0
-        bounds[1, n + i] = 0.0
+    _box_and_locked(x, lb, ub, E, locked, bounds, Aeq)
     for i in range(m):
         t = 0.0
         if relaxed:

@@ -75,9 +75,18 @@ def _level(
     :func:`~qpik.stack.spaces.space_parts`); whether DAQP solved it, and whether the step
     (the workspace's ``x``) lies on a bound."""
     n = len(x)
-    H, f, A, bounds, step, _ = space_parts(space, n)
+    H, f, A, bounds, _, _ = space_parts(space, n)
     level_data(Hk, Mk, gk, x, lb, ub, E, locked, H, f, bounds, A)
-    mask = _MASK_LOCKED if locked else _MASK
+    return _solved(space, address, _MASK_LOCKED if locked else _MASK, n, free, tol)
+
+
+@kernel
+def _solved(
+    space: np.ndarray, address: np.ndarray, mask: int, n: int, free: np.ndarray, tol: float
+) -> tuple[bool, bool]:
+    """DAQP's solve of the problem written into workspace ``space`` (``mask``: what
+    changed); whether it found the optimum, and whether its step lies on a bound."""
+    _, _, _, bounds, step, _ = space_parts(space, n)
     a = address
     if not daqp_solve_at(a[0], a[1], mask, a[2], a[3], a[4], a[5]):
         return False, False
@@ -103,12 +112,9 @@ def _equality(
     """A strict level's equality form (:func:`~qpik.stack._kernels.equality_data`) in the
     workspace of ``locked + m`` equality rows; as :func:`_level`."""
     n = len(x)
-    H, f, A, bounds, step, _ = space_parts(space, n)
+    H, f, A, bounds, _, _ = space_parts(space, n)
     equality_data(Ak, bk, x, d1, relaxed, lb, ub, E, locked, H, f, bounds, A)
-    a = address
-    if not daqp_solve_at(a[0], a[1], _MASK_LOCKED, a[2], a[3], a[4], a[5]):
-        return False, False
-    return True, any_active(step, bounds[0, :n], bounds[1, :n], free, tol)
+    return _solved(space, address, _MASK_LOCKED, n, free, tol)
 
 
 @kernel
