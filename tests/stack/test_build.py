@@ -313,6 +313,25 @@ def test_a_switching_script_runs_a_stack_as_its_ik_controller():
     np.testing.assert_allclose(run.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
 
 
+def test_a_stack_of_one_is_the_weighted_qp():
+    """sawyer_seed_qp in the weighted form (``priority: weighted``, ``weight: 0.01``: one
+    QP ``||J x - v||^2 + w ||x - q0_dot||^2`` in the box, as mink and pink weigh a posture)
+    and as a stack of one level, the tool and the objective task of weight 0.01: the same
+    commands (1e-12 relative), bounds binding on some steps."""
+    data = read_task_dict(data_dir("tasks") / "sawyer_seed_qp.yaml")
+    rc = data["resolver"]
+    rc["priority"], rc["weight"] = "weighted", 0.01
+    single = load_task(data).run()
+    assert single.summary()["qp"]["status_counts"]["limited"] > 0
+    ns = rc.pop("nullspace")
+    del rc["priority"], rc["weight"]
+    objective = {"name": "w", "type": "objective", "objective": ns["objective"]}
+    objective.update(gain=ns["gain"], priority=0, weight=0.01)
+    data["tasks"] = [{"name": "tool", "type": "frame", "target": "path"}, objective]
+    stack = load_task(data).run()
+    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
+
+
 def test_a_service_file_takes_tasks_but_not_a_path_of_a_tasks_own():
     """qpik serve runs a stack (its requests move the path task, the others hold their
     targets: tests/service/test_service_stack.py); a task with a path of its own needs the
