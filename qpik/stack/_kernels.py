@@ -17,7 +17,15 @@ from qpik._linalg import (
     well_conditioned,
 )
 
-__all__ = ["advance", "any_active", "equality_data", "level_data", "stack_setup", "work_size"]
+__all__ = [
+    "advance",
+    "any_active",
+    "equality_data",
+    "level_data",
+    "shifted_hessian",
+    "stack_setup",
+    "work_size",
+]
 
 #: A level takes the Cholesky path where its smallest singular value is provably above
 #: this fraction of ``||A_k||_F`` (far above ``rcond``: the SVD path decides every rank
@@ -226,6 +234,21 @@ def stack_setup(
         f -= r
         P = Pn
     return levels
+
+
+@kernel
+def shifted_hessian(
+    Hk: np.ndarray, PN: np.ndarray, P: np.ndarray, a: float, c: float, out: np.ndarray
+) -> None:
+    """``out = Hk - a P_N + c P``: a level's Hessian with its ``mu`` on the directions N
+    lowered by ``a`` and ``c`` added on every free direction ``P``. The second solve where
+    a bound is active (``a = mu - mu_active``, ``c = 0``), and a strict level's first stage
+    where its equality is infeasible (``a = mu``, ``c = RELAX_MU``: ``RELAX_MU`` on every
+    free direction); both forms of the loop call it."""
+    n = Hk.shape[0]
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = Hk[i, j] - PN[i, j] * a + c * P[i, j]
 
 
 @kernel

@@ -20,7 +20,14 @@ from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_HESSIAN,
     UPDATE_M,
 )
-from qpik.stack._kernels import advance, any_active, equality_data, level_data, stack_setup
+from qpik.stack._kernels import (
+    advance,
+    any_active,
+    equality_data,
+    level_data,
+    shifted_hessian,
+    stack_setup,
+)
 from qpik.stack.spaces import space_parts
 
 __all__ = [
@@ -188,10 +195,7 @@ def solve_levels(
                 space = eq_space
             else:  # infeasible in the box: the nearest task velocity first
                 relaxed = True
-                Pk = P0 if k == 0 else PN[k - 1]
-                for i in range(n):
-                    for j in range(n):
-                        H2[i, j] = Hs[k, i, j] - PN[k, i, j] * mu + RELAX_MU * Pk[i, j]
+                shifted_hessian(Hs[k], PN[k], P0 if k == 0 else PN[k - 1], mu, RELAX_MU, H2)
                 ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
                 if ok and counts[1, k]:  # then the equality on it, where choice is left
                     d1 = space_parts(space, n)[4]
@@ -203,9 +207,7 @@ def solve_levels(
         else:
             ok, active = _level(Hs[k], M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
             if ok and counts[1, k] and active and lam2[k] == 0.0:
-                for i in range(n):
-                    for j in range(n):
-                        H2[i, j] = Hs[k, i, j] - PN[k, i, j] * (mu - mu_active)
+                shifted_hessian(Hs[k], PN[k], PN[k], mu - mu_active, 0.0, H2)
                 ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
         if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
             status[k:count] = LEVEL_FAILED

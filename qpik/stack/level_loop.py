@@ -17,7 +17,14 @@ from qpik._jit import warm_up
 from qpik.errors import ControlError, NonFiniteCommand, SingularConfiguration
 from qpik.resolvers.qp.backends import QPBackend
 from qpik.resolvers.qp.status import QPStatus
-from qpik.stack._kernels import advance, any_active, equality_data, level_data, stack_setup
+from qpik.stack._kernels import (
+    advance,
+    any_active,
+    equality_data,
+    level_data,
+    shifted_hessian,
+    stack_setup,
+)
 from qpik.stack._levels import RELAX_MU, strict_form
 from qpik.stack.level import (
     STATUS_CLOSED_FORM,
@@ -112,7 +119,7 @@ class LevelLoop:
     _G: np.ndarray
     _h: np.ndarray
     _Aeq: np.ndarray
-    _eq_bounds: np.ndarray
+    _level_rows: np.ndarray
     scaling: LevelScaling | None
     _scaled_level: int
     exact: bool
@@ -127,6 +134,7 @@ class LevelLoop:
         """Compile (or load) the loop's kernels now, not in the first step that needs it."""
         warm_up(any_active, self._x, self._lbd, self._ubd, self._free, 1e-6)
         warm_up(advance, self._x, self._zeros, self.lb, self.ub)
+        warm_up(shifted_hessian, self._H, self._H, self._H, 1.0, 0.0, self._Hq)
         warm_up(
             equality_data,
             self._Aeq,
@@ -140,7 +148,7 @@ class LevelLoop:
             0,
             self._Hq,
             self._c,
-            self._eq_bounds,
+            self._bounds,
             self._Aeq,
         )
         n0 = self._E[:0]
@@ -223,11 +231,8 @@ class LevelLoop:
         if step is not None:
             return step, active, False
         P = self._P0 if k == 0 else self._PN[k - 1]
-        H = self._H
-        np.multiply(self._PN[k], self.null_weight, out=H)
-        np.subtract(self._Hs[k], H, out=H)
-        H += RELAX_MU * P
-        step, active = self._level_qp(k, H, locked, first)
+        shifted_hessian(self._Hs[k], self._PN[k], P, self.null_weight, RELAX_MU, self._H)
+        step, active = self._level_qp(k, self._H, locked, first)
         if step is not None and self._nulls[k]:
             step2, active2 = self._equality_qp(Ak, bk, step, locked, first)
             if step2 is not None:
@@ -241,10 +246,10 @@ class LevelLoop:
         small mu where a bound is active), and whether it lies on a bound or row."""
         step, active = self._level_qp(k, self._Hs[k], locked, first)
         if step is not None and self._nulls[k] and active and not self._lam2[k]:
-            H = self._H
-            np.multiply(self._PN[k], self.null_weight - self.null_weight_active, out=H)
-            np.subtract(self._Hs[k], H, out=H)
-            step, active = self._level_qp(k, H, locked, first)
+            PN = self._PN[k]
+            a = self.null_weight - self.null_weight_active
+            shifted_hessian(self._Hs[k], PN, PN, a, 0.0, self._H)
+            step, active = self._level_qp(k, self._H, locked, first)
         return step, active
 
     def _setup(self) -> int:
@@ -289,7 +294,6 @@ class LevelLoop:
         or a row."""
         x, n = self._x, self.n
         rows = locked + len(bk)
-        eqb = self._eq_bounds
         d = x if d1 is None else d1  # (not read without d1)
         equality_data(
             Ak,
@@ -303,17 +307,15 @@ class LevelLoop:
             locked,
             self._Hq,
             self._c,
-            eqb,
+            self._bounds,
             self._Aeq,
         )
         G, h = self._rows_on_step(first)
         assert self.backend is not None
-        lbd, ubd = eqb[0, :n], eqb[1, :n]
-        Aeq, beq = self._Aeq[:rows], eqb[0, n : n + rows]
-        sol = self.backend.solve(self._Hq, self._c, Aeq, beq, lbd, ubd, True, G, h)
+        Aeq, beq = self._Aeq[:rows], self._bounds[0, n : n + rows]
+        sol = self.backend.solve(self._Hq, self._c, Aeq, beq, self._lbd, self._ubd, True, G, h)
         if sol is None:
             return None, False
-        self._lbd[:], self._ubd[:] = lbd, ubd  # (what _any_active reads)
         return sol, self._any_active(sol)
 
     def _scaled_qp(
@@ -352,7 +354,7 @@ class LevelLoop:
 
     def _full_rank(self) -> None:
         """``inverse``: refuse a step where a level lost rank (Eq. 4 has no solution)."""
-        if self.exact and np.any(self._ranks != self._starts[1:] - self._starts[:-1]):
+        if self.exact and np.any(self._ranks != self._level_rows):
             raise SingularConfiguration("resolver 'inverse' (stack): the Jacobian is singular")
 
     def _fallback_velocity(self) -> np.ndarray:

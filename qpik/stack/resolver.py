@@ -13,15 +13,17 @@ the free directions into the level's own, ``R = Z V_r`` (singular values above
 
 with ``r = b_k - A_k x`` and ``lambda_k`` the level's damping (a damped level takes
 ``mu = lambda_k^2``: ``lambda_k^2 ||d||^2``, the one task's DLS QP, Eq. 12). Then
-``x_k = x + d``; the rows of ``R^T`` join ``E`` and ``N`` becomes the next ``Z``. The optimal set of a
-least-squares level over a convex set is the feasible ``x`` with the same ``A_k x``, so
-that is exactly strict priority; ``x = x_(k-1)`` is always feasible for level k, so a level
-below the first never makes the problem infeasible. The ``mu ||N^T d||^2`` term makes the
-Hessian definite: with no bound active, ``N^T d = 0`` and mu plays no part (the first
-solve has mu = 1, well conditioned); where a bound or row is active at that solution,
-an undamped level is solved again with mu = 1e-7, so that a bound which forces a move in the
-directions N costs the level's own rows at most mu / sigma^2 of their residual. ``E``'s
-term is constant where ``E d = 0``.
+``x_k = x + d``; the rows of ``R^T`` join ``E`` and ``N`` becomes the next ``Z``. The
+optimal set of a least-squares level over a convex set is the feasible ``x`` with the same
+``A_k x``, so that is exactly strict priority; ``x = x_(k-1)`` is always feasible for
+level k, so a level below the first never makes the problem infeasible. The
+``mu ||N^T d||^2`` term makes the Hessian definite: with no bound active, ``N^T d = 0``
+and mu plays no part (the first solve has mu = 1, well conditioned); where a bound or row
+is active at that solution, an undamped level is solved again with mu = 1e-7, so that a
+bound which forces a move in the directions N costs the level's own rows at most
+mu / sigma^2 of their residual. ``E``'s term is constant where ``E d = 0``. Frozen joints
+are no variables: the first level's ``Z`` leaves them out and ``E`` holds them from the
+start.
 
 **A strict level** (``lambda_k = 0``, ``A_k`` of full row rank in the free directions) is
 that equality, as the one task's strict QP has it (Eq. 7 as ``J x = v``; Eq. 6 with an
@@ -31,8 +33,8 @@ least-squares form with ``mu = RELAX_MU`` (1e-9) on every free direction finds t
 task velocity, then (directions left free) the equality runs on it, status ``limited``:
 the single QP's two stages, so a strict task file and its stack of one give the same
 commands. The first level's ``h - G x`` is kept (negative: a pair nearer than its
-minimum, pushed apart), the levels below clip it at zero (rounding: their ``x`` meets it). Frozen joints are no variables: the first level's
-``Z`` leaves them out and ``E`` holds them from the start. (The setup kernel carries the
+minimum, pushed apart), the levels below clip it at zero (rounding: their ``x`` meets it).
+(The setup kernel carries the
 projector ``Z Z^T``, not ``Z``, and takes Cholesky factors where a level is well
 conditioned, the SVD only near a rank loss: the same figures, see
 :func:`~qpik.stack._kernels.stack_setup`. With DAQP's C path and no row constraint in the
@@ -150,6 +152,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         L = len(self.levels)
         starts = np.cumsum([0] + [lv.m for lv in self.levels])
         self._starts = starts.astype(np.int64)
+        self._level_rows = np.diff(self._starts)  # each level's rows m_k
         self._A = np.zeros((int(starts[-1]), n))  # every level's rows, stacked
         self._b = np.zeros(int(starts[-1]))
         #: The frame and posture tasks' rows, in one compiled call (the others: their own).
@@ -201,11 +204,12 @@ class StackResolver(StackDiagnostics, LevelLoop):
         self.lb, self.ub = np.full(n, -np.inf), np.full(n, np.inf)
         if len(self.boxes) == 1:  # the box itself (updated in place by its constraint)
             self.lb, self.ub = self.boxes[0].lb, self.boxes[0].ub
-        self._bounds = np.zeros((2, n))  # a level's box on its step d: [lb - x; ub - x]
-        self._lbd, self._ubd = self._bounds[0], self._bounds[1]
+        # A level's box on its step d, [lb - x; ub - x], then (a strict level's) its
+        # equality rows' right side; and those rows, [E; A_k].
+        self._bounds = np.zeros((2, 2 * n))
+        self._lbd, self._ubd = self._bounds[0, :n], self._bounds[1, :n]
         self._Hq = np.zeros((n, n))  # a level's Hessian, as given to the solver
-        self._Aeq = np.zeros((n, n))  # a strict level's equality rows [E; A_k] ...
-        self._eq_bounds = np.zeros((2, 2 * n))  # ... its box on d, then their right side
+        self._Aeq = np.zeros((n, n))
         # DAQP's C path: every level in one compiled call (no row constraints this step),
         # with a workspace per count of locked rows; else the backend's solve.
         self._levels: LevelSpaces | None = None
@@ -264,23 +268,24 @@ class StackResolver(StackDiagnostics, LevelLoop):
             sp = self._levels
             self._level_args += (sp.spaces, sp.addresses, self.level_status)
             self._solve_all = compiled_for(solve_levels, *self._level_args)  # (no rows: idle)
-        #: The whole step in one compiled call, where the stack allows (None: it does not).
-        self.one_call = OneCall.of(
-            self.compiled,
-            bool(self._assembled),
-            self.constraints,
-            self.qp,
-            self._level_args,
-            self._levels,
-            self.level_status,
-            self._qd,
-            self._prev_buf,
-            self._needs_prev,
-        )
         #: Direction scaling of the path task's level (None: none); its step's alpha.
         self.scaling, self._scaled_level = level_scaling(scaling, qp, self.levels, n)
-        if self.scaling is not None:
-            self.one_call = None
+        #: The whole step in one compiled call, where the stack allows (None: it does not;
+        #: a scaled level is solved in the loop, so none is built for it).
+        self.one_call = None
+        if self.scaling is None:
+            self.one_call = OneCall.of(
+                self.compiled,
+                bool(self._assembled),
+                self.constraints,
+                self.qp,
+                self._level_args,
+                self._levels,
+                self.level_status,
+                self._qd,
+                self._prev_buf,
+                self._needs_prev,
+            )
         self._warm_loop()
 
     @property
