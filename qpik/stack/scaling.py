@@ -57,30 +57,28 @@ class LevelScaling:
                 f"resolver.scaling: 'direction' scales the path's twist on world rows; task "
                 f"{task.name!r} keeps rows in its frame's axes (mask_axes: local)"
             )
-        self.n, self.task = n, task
         self._rows = np.arange(6) if task.law.rows is None else np.asarray(task.law.rows)
         self._span = slice(start, start + task.m)
         self._scale = np.asarray(scale, dtype=float)
+        #: The scaled QP, the one task's (the level's rows with those locked above it).
+        self._qp = DirectionScaling(n, rows, locked=n - rows)
         #: The path task's feedforward on the level's rows (zero on the other tasks').
-        self.feedforward = np.zeros(rows)
-        #: The last step's alpha (1: the feedforward whole).
-        self.alpha = 1.0
-        self._Hz = np.eye(n + 1)
-        self._Hz[n, n] = DirectionScaling.curvature
-        self._cz = np.zeros(n + 1)
-        self._cz[n] = -DirectionScaling.weight
-        self._Az = np.zeros((n, n + 1))  # [E; A_k] and the feedforward column (rows <= n)
-        self._bz = np.zeros(n)
-        self._lbz, self._ubz = np.zeros(n + 1), np.ones(n + 1)
-        self._Gz = np.zeros((0, n + 1))
+        self.feedforward = self._qp.feedforward
+        self._twist_rows = np.zeros(task.m)
+        self._r = np.zeros(rows)  # the level's residual b_k - A_k x
+        self._lb, self._ub = np.zeros(n), np.zeros(n)  # the box on the step from x
+
+    @property
+    def alpha(self) -> float:
+        """The last step's alpha (1: the feedforward whole)."""
+        return self._qp.alpha
 
     def take(self, sample: Sample | Target) -> None:
         """The step's feedforward: the path sample's twist on the task's rows, scaled (alpha
         1 until the level's solve scales it)."""
-        self.alpha = 1.0
-        np.multiply(
-            np.take(sample.twist, self._rows), self._scale, out=self.feedforward[self._span]
-        )
+        self._qp.alpha = 1.0
+        np.take(sample.twist, self._rows, out=self._twist_rows)
+        np.multiply(self._twist_rows, self._scale, out=self.feedforward[self._span])
 
     def solve(
         self,
@@ -97,29 +95,13 @@ class LevelScaling:
     ) -> np.ndarray | None:
         """The level's step ``d`` [rad/s] from ``x`` (a view; alpha in :attr:`alpha`), or
         None where even alpha = 0 is infeasible (alpha then 0)."""
-        n, m = self.n, len(bk)
-        rows = locked + m
-        Az, bz, ff = self._Az[:rows], self._bz[:rows], self.feedforward
-        Az[:locked, :n], Az[:locked, n] = E[:locked], 0.0
-        Az[locked:, :n] = Ak
-        np.negative(ff, out=Az[locked:, n])
-        bz[:locked] = 0.0
-        np.subtract(bk, Ak @ x, out=bz[locked:])
-        bz[locked:] -= ff
-        np.subtract(lb, x, out=self._lbz[:n])
-        np.subtract(ub, x, out=self._ubz[:n])
-        Gz = None
-        if G is not None:
-            if len(self._Gz) < len(G):
-                self._Gz = np.zeros((len(G), n + 1))
-            Gz = self._Gz[: len(G)]
-            Gz[:, :n] = G
-        z = backend.solve(self._Hz, self._cz, Az, bz, self._lbz, self._ubz, False, Gz, h)
-        if z is None:
-            self.alpha = 0.0
-            return None
-        self.alpha = float(min(max(z[n], 0.0), 1.0))
-        return z[:n]
+        np.subtract(bk, Ak @ x, out=self._r)
+        np.subtract(lb, x, out=self._lb)
+        np.subtract(ub, x, out=self._ub)
+        d = self._qp.solve(backend, Ak, self._r, None, self._lb, self._ub, G, h, E[:locked])
+        if d is None:
+            self._qp.alpha = 0.0
+        return d
 
 
 def level_scaling(

@@ -27,17 +27,19 @@ __all__ = ["DirectionScaling"]
 
 class DirectionScaling:
     """The direction-scaled QP over ``z = [x; alpha]`` (module docstring), its buffers
-    allocated once.
+    allocated once. A stack's level takes it too (:mod:`qpik.stack.scaling`): its step
+    from the solution so far, with the rows the levels above locked.
 
     Args:
-        n: Joints. m: Task rows.
+        n: Joints. m: Task rows. locked: Locked rows it may be given beside them (a
+            stack level's; none for the one task's QP).
     """
 
     #: The weight W of -alpha and the curvature delta of alpha^2.
     weight = 1e4
     curvature = 1e-6
 
-    def __init__(self, n: int, m: int) -> None:
+    def __init__(self, n: int, m: int, locked: int = 0) -> None:
         self.n = n
         #: The law's feedforward v_ff (m,) [m/s, rad/s], written before each solve.
         self.feedforward = np.zeros(m)
@@ -46,8 +48,8 @@ class DirectionScaling:
         self._Hz[n, n] = self.curvature
         self._cz = np.zeros(n + 1)
         self._cz[n] = -self.weight
-        self._Az = np.zeros((m, n + 1))
-        self._bz = np.zeros(m)
+        self._Az = np.zeros((locked + m, n + 1))  # [E; J] and the feedforward column
+        self._bz = np.zeros(locked + m)
         self._lbz, self._ubz = np.zeros(n + 1), np.ones(n + 1)
         self._Gz = np.zeros((0, n + 1))
 
@@ -61,15 +63,20 @@ class DirectionScaling:
         ub: np.ndarray,
         G: np.ndarray | None = None,
         h: np.ndarray | None = None,
+        E: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """The step's ``x`` [rad/s] (a view; alpha in :attr:`alpha`), or None when even
         alpha = 0 is infeasible. ``q0``: the objective's velocity (None: none); ``G``,
-        ``h``: the collision rows of this step (None: none)."""
+        ``h``: the collision rows of this step (None: none); ``E``: rows held at zero
+        (a stack level's locked rows; None: none)."""
         n = self.n
-        Az, ff = self._Az, self.feedforward
-        Az[:, :n] = J
-        np.negative(ff, out=Az[:, n])
-        np.subtract(v, ff, out=self._bz)
+        r = 0 if E is None else len(E)
+        Az, bz, ff = self._Az[: r + len(v)], self._bz[: r + len(v)], self.feedforward
+        if E is not None:
+            Az[:r, :n], Az[:r, n], bz[:r] = E, 0.0, 0.0
+        Az[r:, :n] = J
+        np.negative(ff, out=Az[r:, n])
+        np.subtract(v, ff, out=bz[r:])
         self._lbz[:n], self._ubz[:n] = lb, ub
         cz = self._cz
         if q0 is not None:
@@ -81,7 +88,7 @@ class DirectionScaling:
                 self._Gz = np.zeros((count, n + 1))
             Gz = self._Gz[:count]
             Gz[:, :n] = G
-        z = backend.solve(self._Hz, cz, Az, self._bz, self._lbz, self._ubz, False, Gz, h)
+        z = backend.solve(self._Hz, cz, Az, bz, self._lbz, self._ubz, False, Gz, h)
         if z is None:
             return None
         self.alpha = float(min(max(z[n], 0.0), 1.0))
