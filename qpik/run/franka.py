@@ -244,7 +244,7 @@ class FrankaPlant(FrankaReport, PlantBase):
         a stop; the sent peaks updated. A buffer, overwritten by the next call."""
         u = qd if np.all(np.isfinite(qd)) else self._zero
         lim, rec, r = self.limits, self.received, self.robot
-        lo, hi = lim.bounds(self._q if q is None else q, rec.v)
+        lo, hi = lim.bounds(self._q if q is None else q, rec.v, rec.delay)
         limit_received(
             u,
             rec.v,

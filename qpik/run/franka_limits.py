@@ -43,9 +43,14 @@ by ``min(v_max, max(0, -offset + sqrt(2 d (q_upper - q))))`` and the mirror belo
 ``current``, from 5.9.0 on, the robot's own URDF; ``legacy``, libfranka's hard-coded curve
 before); ``strictest`` (the default) keeps both. Inside them, qpik's own curve stops each
 joint :data:`ROOM` inside the controller's range (the model's joint ranges, narrowed to
-where the robot's curves reach zero velocity), at half the deceleration the limiter has: a limiter that
-brakes at its limit lags a curve it follows, half keeps the lag inside. Both are read at
-the joints' position one period ahead.
+where the robot's curves reach zero velocity), at half the deceleration the limiter has: a
+limiter that brakes at its limit lags a curve it follows, half keeps the lag inside. On a
+link whose commands arrive ``D`` ticks late the limiter brakes the robot ``D`` times more
+slowly (each command stays within ``a_cap T`` of every one still in flight), so the curve
+counts on ``1 / D`` of that (``D``: the longest delay of the last 2 s, measured by
+:class:`~qpik.run.franka_received.ReceivedLog`); with three ticks late and no such
+account, joints passed the range by 0.2 rad. Both are read at the joints' position one
+period ahead.
 """
 
 from __future__ import annotations
@@ -140,7 +145,11 @@ class FrankaLimits:
         d = self.a_cap.copy()
         for c in curves:
             d = np.minimum(d, c[:, 0])
-        own = np.column_stack([0.5 * d, np.zeros(n), lo + room, hi - room])
+        #: [rad/s^2] the deceleration qpik's own curve counts on, per joint, while every
+        #: command arrives on time (see :meth:`bounds`).
+        self.own_d = 0.5 * d
+        self.delay = 1  # [ticks] the link's delay :attr:`rows` are for
+        own = np.column_stack([self.own_d, np.zeros(n), lo + room, hi - room])
         # Every curve as rows (K, n, 4) with its tolerance: qpik's own, then the robot's.
         self.rows = np.ascontiguousarray(np.stack([own, *curves]))
         self.tolerance = np.array([0.0] + [LIMIT_TOLERANCE] * len(curves))
@@ -161,10 +170,20 @@ class FrankaLimits:
             self.rate,
         )
 
-    def bounds(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, q: np.ndarray, v: np.ndarray, delay: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """The velocity bounds [rad/s] for a command applied next period, the joints at
         ``q`` [rad] moving at ``v`` [rad/s] now (:func:`curve_bounds`; :attr:`rate` how
-        fast they move)."""
+        fast they move), on a link whose commands the robot applies up to ``delay`` ticks
+        after the state they answer (1: on time).
+
+        A limiter that keeps every command within ``a_cap T`` of what the robot may have
+        changes the robot's velocity by ``a_cap T / delay`` per tick when the robot applies
+        each command ``delay`` ticks late. qpik's own curve then counts on ``1 / delay`` of
+        its deceleration, so that the joints still stop inside the range (with two ticks
+        late it would only just; with three they passed it)."""
+        if delay != self.delay:
+            self.delay = delay
+            self.rows[0, :, 0] = self.own_d / max(delay, 1)
         curve_bounds(
             q,
             v,
@@ -267,16 +286,22 @@ def limit_received(
     joint, three windows, each kept where it meets the ones before (:func:`meet`):
 
     1. acceleration: :math:`|c - x| \le a_{cap} T` for every ``x`` in ``X``;
-    2. libfranka's ``limitRate`` window from which the velocity can still stop at
+    2. jerk: :math:`|c - 2x + y| \le j T^2` for every ``(y, x)`` (a hold, ``y = x``, is
+       inside window 1, since :math:`a_{cap} \le j T`);
+    3. libfranka's ``limitRate`` window from which the velocity can still stop at
        ``v_lo``/``v_hi``: :math:`(c - v_r)/T \le r_{hi} + (j / a_{max}) (v_{hi} - v_r)`
        within :math:`\pm a_{max}` (``rate``: how fast a braking curve's bound moves,
-       from :func:`curve_bounds`), and the mirror;
-    3. jerk: :math:`|c - 2x + y| \le j T^2` for every ``(y, x)`` (a hold, ``y = x``, is
-       inside window 1, since :math:`a_{cap} \le j T`).
+       from :func:`curve_bounds`), and the mirror.
 
-    Holding the newest command in flight meets all three of the windows the command
-    before it met, so window 1 is never empty and window 3 is not while the link only
-    holds; with nothing in flight and ``pred = v_r - a_r T`` this is libfranka's
+    The robot checks the first two; the third is how the command approaches a bound, and
+    ``limitRate`` too takes it after the jerk. It is taken from ``v_r`` alone, so while a
+    command further out than ``v_r`` is in flight it can ask to turn back sooner than
+    the jerk allows after that command: then the jerk wins (before, the robot saw 1.08
+    of its jerk limit on a link one tick late, braking at the velocity limit).
+
+    Holding the newest command in flight meets the first two windows the command before
+    it met, so window 1 is never empty and window 2 is not while the link only holds;
+    with nothing in flight and ``pred = v_r - a_r T`` this is libfranka's
     ``limitRate`` against ``dq_d`` and ``ddq_d``, its acceleration then within the cap."""
     for i in range(u.shape[0]):
         cap, jt = a_cap[i] * dt, j_max[i] * dt * dt  # [rad/s] per tick
@@ -285,10 +310,6 @@ def limit_received(
             lo, hi = max(lo, flight[k, i] - cap), min(hi, flight[k, i] + cap)
         if lo > hi:  # (not while the commands before kept it: the middle of their spread)
             lo = hi = 0.5 * (lo + hi)
-        ratio = j_max[i] / a_max[i]
-        s_hi = min(rate[1, i] + ratio * (v_hi[i] - v_r[i]), a_max[i])
-        s_lo = max(rate[0, i] + ratio * (v_lo[i] - v_r[i]), -a_max[i])
-        lo, hi = meet(lo, hi, v_r[i] + min(s_lo, s_hi) * dt, v_r[i] + s_hi * dt)
         j_lo, j_hi = -math.inf, math.inf
         for k in range(n_pred):
             mid = 2.0 * v_r[i] - pred[k, i]
@@ -301,6 +322,10 @@ def limit_received(
                 mid = 2.0 * x - flight[m, i]
                 j_lo, j_hi = max(j_lo, mid - jt), min(j_hi, mid + jt)
         lo, hi = meet(lo, hi, j_lo, j_hi)
+        ratio = j_max[i] / a_max[i]
+        s_hi = min(rate[1, i] + ratio * (v_hi[i] - v_r[i]), a_max[i])
+        s_lo = max(rate[0, i] + ratio * (v_lo[i] - v_r[i]), -a_max[i])
+        lo, hi = meet(lo, hi, v_r[i] + min(s_lo, s_hi) * dt, v_r[i] + s_hi * dt)
         out[i] = min(max(u[i], lo), hi)
 
 

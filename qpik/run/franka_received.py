@@ -20,7 +20,16 @@ import numpy as np
 
 from qpik._jit import kernel, warm_up
 
-__all__ = ["EQUAL", "FLIGHT", "WINDOW", "ReceivedLog", "shown_at", "take_received", "within"]
+__all__ = [
+    "DELAY_MEMORY",
+    "EQUAL",
+    "FLIGHT",
+    "WINDOW",
+    "ReceivedLog",
+    "shown_at",
+    "take_received",
+    "within",
+]
 
 #: [rad/s] two commands closer than this on every joint are the same (the wire carries
 #: float32: 1e-7 relative, and a few rad/s at most).
@@ -30,6 +39,9 @@ WINDOW = 100
 #: Commands kept in flight at most (a robot that shows none of 16 in a row stops itself
 #: at 20; the oldest is then taken as dropped).
 FLIGHT = 16
+#: [ticks] how long the link's longest delay is kept (:attr:`ReceivedLog.delay`): a link
+#: that was slow a moment ago is taken as slow for the next 2 s.
+DELAY_MEMORY = 2000
 
 
 class ReceivedLog:
@@ -76,6 +88,15 @@ class ReceivedLog:
         self.rate_min = 1.0  # the lowest success rate over a full window
         self.peak = np.zeros(3)  # received velocity, acceleration, jerk, as limit fractions
         self.robot_rate_min = 1.0  # the robot's own control_command_success_rate, lowest
+        #: [ticks] the longest a command took from the state it answered to the state that
+        #: shows it (1: on time), or has been in flight so far, over the last
+        #: :data:`DELAY_MEMORY` ticks: the robot applies the commands this much late, so a
+        #: limiter that may change the command by ``a T`` from what the robot has changes
+        #: the robot's velocity by only ``a T / delay`` per tick (the braking it can count
+        #: on, :meth:`~qpik.run.franka_limits.FrankaLimits.bounds`).
+        self.delay = 1
+        self._delay_at = 0  # the tick it was seen
+        self.worst_delay = 1  # [ticks] the longest delay of the session
         warm_up(
             take_received,
             self.v.copy(),
@@ -99,6 +120,7 @@ class ReceivedLog:
         self.known = False
         self._t = None
         self.n_flight = self.n_pred = 0
+        self.delay = 1
 
     @property
     def in_flight(self) -> bool:
@@ -162,9 +184,15 @@ class ReceivedLog:
                 self.late += not on_time
                 self._miss(not on_time)
                 self._unjudged[k] = False
+        age = tick - self._sent_at[shown] if shown >= 0 else 1
         if shown >= 0:
             self.dropped += shown
             self._pop(shown + 1)
+        if self.n_flight:  # the oldest still in flight: late this long already
+            age = max(age, tick - self._sent_at[0] + 1)
+        if age >= self.delay or tick - self._delay_at > DELAY_MEMORY:
+            self.delay, self._delay_at = max(int(age), 1), tick
+            self.worst_delay = max(self.worst_delay, self.delay)
 
     def _pop(self, k: int) -> None:
         """Take the ``k`` oldest commands out of flight."""
@@ -206,6 +234,8 @@ class ReceivedLog:
             "success_rate": self.rate,
             "success_rate_min": self.rate_min,
             "longest_late_run": self.worst_run,
+            "delay": self.delay,
+            "longest_delay": self.worst_delay,
             "robot_success_rate_min": self.robot_rate_min,
             "received_peak": {"velocity": v, "acceleration": a, "jerk": j},
         }

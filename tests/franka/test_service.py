@@ -133,8 +133,19 @@ def test_gripper_on_franky_sim(franka_service):
     _, arm = franka_service
     assert arm.gripper("homing", wait=True)["result"] is True
     assert arm.gripper("move", width=0.06, wait=True)["result"] is True
-    hand = wait_until(lambda: (g := arm.status()["gripper"])["last"]["action"] == "move" and g, 10)
-    assert abs(hand["width"] - 0.06) < 3e-3 and hand["max_width"] > 0.07
+    # The stream's state may predate the fingers' rest (franky-sim answers a move once
+    # the width changes under 10 um a tick, and creeps on for a while after): wait for it.
+    seen: list[dict] = []
+
+    def at_width() -> dict | bool:
+        seen.append(g := arm.status()["gripper"])
+        return g["last"]["action"] == "move" and abs(g["width"] - 0.06) < 3e-3 and g
+
+    try:
+        hand = wait_until(at_width, 10)
+    except AssertionError:
+        raise AssertionError(f"the hand is not at 0.06 m: {seen[-1]}") from None
+    assert hand["max_width"] > 0.07
     assert arm.gripper("move", width=0.01)["ok"]
     with pytest.raises(RequestError, match="running"):
         arm.gripper("move", width=0.05)

@@ -377,3 +377,65 @@ def test_a_stall_brakes_before_the_robots_stop_on_a_real_arm(realtime, rng):
         assert plant.late_alarm is None
     assert plant.link_status()["longest_late_run"] >= 11
     assert "late commands" in plant.link_status()["warning"]
+
+
+def _late_link(seed: int, late_share: float, most: int, image: str = "strictest"):
+    """A robot from a random pose driven by random asks up to 3x its velocity limits,
+    every joint toward one end or the other (a new choice every 0.7 s), on a link where
+    ``late_share`` of the commands arrive 1 to ``most - 1`` ticks late. Returns the plant,
+    the robot simulated and the joints' positions at every state."""
+    rng = np.random.default_rng(seed)
+    robot = make_robot("fr3")
+    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore", system_image=image)
+    sim = SimulatedFranka(
+        robot.q_min + rng.uniform(0.05, 0.95, 7) * (robot.q_max - robot.q_min), "hold"
+    )
+    qs = []
+    for k in range(4000):
+        if k % 700 == 0:
+            sign = rng.choice([-1.0, 1.0], 7)
+        qs.append(sim.q.copy())
+        plant._take(sim.state())
+        cmd = plant.limit(sign * rng.uniform(0.5, 3.0) * robot.v_max, sim.q).copy()
+        plant.received.sent(cmd)
+        sim.send(cmd, 1 if rng.random() >= late_share else int(rng.integers(2, most + 1)))
+        sim.step()
+    return plant, sim, np.array(qs)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_a_robot_a_tick_behind_at_its_velocity_limit_sees_no_jerk_over_the_limit(seed):
+    """Every command one tick late (the robot shows each a tick after it should: a loaded
+    machine, as CI's), the joints driven to their velocity limits and braking along
+    their curves: what the robot applied keeps the jerk limit. The window that lets a
+    velocity stop at its bound (libfranka's limitRate) comes after the jerk window, as in
+    limitRate itself: taken before it, against what the robot shows while a command
+    faster than that is still in flight, it made the robot see 1.09 of the jerk limit
+    here (CI's franky-sim saw 1.08)."""
+    plant, sim, _ = _late_link(seed, 1.0, 2)
+    v, a, j = _received_peaks(plant.robot, sim.applied)
+    assert v > 0.9 and a > 0.4  # pushed to the limits: the check could fail
+    assert v <= 1.0 and a <= 1.0 and j <= 1.0, (v, a, j)
+    assert plant.received.late > 1000
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_a_link_three_ticks_behind_still_stops_every_joint_inside_its_range(seed):
+    """90 % of the commands one or two ticks late: each command may move only a_cap T from
+    every command the robot may still apply, so the robot's velocity changes by a third
+    of that per tick. qpik's own braking curve counts on the link's measured delay (3
+    ticks here), so every joint stops inside the controller's range and every velocity
+    the robot applied keeps the robot's curves (with the delay not counted: joints 0.2 rad
+    past the range)."""
+    plant, sim, qs = _late_link(seed, 0.9, 3)
+    robot, lim = plant.robot, plant.limits
+    assert plant.received.delay == 3 and lim.delay == 3
+    assert np.max(np.maximum(qs - lim.q_hi, lim.q_lo - qs)) <= 0.0
+    near = np.min(np.minimum(lim.q_hi - qs, qs - lim.q_lo))
+    assert near < 0.05  # it went near an end: the check could fail
+    for rows in (robot.braking, robot.braking_legacy):
+        for q, v in zip(qs, sim.applied[1:], strict=True):
+            lo, hi = robot_curve(q, rows)
+            assert np.all(v <= hi + 1e-9) and np.all(v >= lo - 1e-9)
+    _, a, j = _received_peaks(robot, sim.applied)
+    assert a <= 1.0 and j <= 1.0, (a, j)

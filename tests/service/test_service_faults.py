@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -234,11 +235,15 @@ def test_a_service_file_that_cannot_run_is_refused_before_anything_opens(tmp_pat
     """A file the loop process would refuse (a deceleration per joint of the wrong size, a
     switching script): one line, exit 2, no shared memory left in /dev/shm that no process
     holds, and no loop process of this test's left (qpik serve starts it before it reads
-    the file). (Other tests' services may run beside this one on the machine: the loop
-    processes counted are those carrying this test's tag in their environment.)"""
+    the file). (Other tests' services may run beside this one on the machine, and start
+    and end meanwhile: the loop processes counted are those carrying this test's tag in
+    their environment, and a file some other process held while this test ran is
+    theirs.)"""
     shm = Path("/dev/shm")
     before = set(shm.iterdir())
     tag = {"QPIK_TEST_TAG": f"refused-{os.getpid()}"}
+    others = _OthersShm(tag["QPIK_TEST_TAG"])
+    others.start()
     for extra, field in (
         ("  deceleration: [1.0, 2.0]\n", "service.deceleration"),
         ("", "simulation.script"),
@@ -256,7 +261,8 @@ def test_a_service_file_that_cannot_run_is_refused_before_anything_opens(tmp_pat
         assert field in done.stderr and len(done.stderr.strip().splitlines()) == 1
         # the loop process qpik serve starts first is gone with it, not left importing
         assert not _loop_processes(tag["QPIK_TEST_TAG"])
-    assert not _unheld(set(shm.iterdir()) - before)
+    others.stop()
+    assert not _unheld(set(shm.iterdir()) - before - others.seen)
 
 
 def _processes() -> list[Path]:
@@ -279,18 +285,51 @@ def _loop_processes(tag: str) -> set[int]:
     return out
 
 
+def _held_by(entry: Path) -> set[str]:
+    """The /dev/shm files process ``entry`` maps or holds open (empty: gone, or not ours)."""
+    try:
+        held = {
+            line.split(maxsplit=5)[-1]
+            for line in (entry / "maps").read_text().splitlines()
+            if "/dev/shm/" in line
+        }
+        held.update(os.readlink(fd) for fd in (entry / "fd").iterdir())
+    except OSError:
+        return set()
+    return {h for h in held if h.startswith("/dev/shm/")}
+
+
+class _OthersShm(threading.Thread):
+    """Polls every 20 ms, until :meth:`stop`, the /dev/shm files held by processes that do
+    not carry ``QPIK_TEST_TAG=tag``: :attr:`seen` (a zenoh session holds its file for its
+    whole life, seconds, so a poll sees it)."""
+
+    def __init__(self, tag: str) -> None:
+        super().__init__(daemon=True)
+        self.mark = f"QPIK_TEST_TAG={tag}".encode()
+        self.seen: set[Path] = set()
+        self._done = threading.Event()
+
+    def run(self) -> None:
+        while not self._done.wait(0.02):
+            for entry in _processes():
+                held = _held_by(entry)
+                try:
+                    if not held or self.mark in (entry / "environ").read_bytes().split(b"\0"):
+                        continue
+                except OSError:
+                    continue
+                self.seen.update(Path(h) for h in held)
+
+    def stop(self) -> None:
+        self._done.set()
+        self.join(10.0)
+
+
 def _unheld(files: set[Path]) -> set[Path]:
     """Of the shared-memory ``files``, those that still exist and that no process maps or
     holds open: left behind (another test's service holds its own)."""
     held: set[str] = set()
     for entry in _processes():
-        try:
-            held.update(
-                line.split(maxsplit=5)[-1]
-                for line in (entry / "maps").read_text().splitlines()
-                if "/dev/shm/" in line
-            )
-            held.update(os.readlink(fd) for fd in (entry / "fd").iterdir())
-        except OSError:
-            continue
+        held |= _held_by(entry)
     return {f for f in files if f.exists() and str(f) not in held}

@@ -64,6 +64,7 @@ RECEIVED = (
     "success_rate",
     "success_rate_min",
     "longest_late_run",
+    "longest_delay",
     "robot_success_rate_min",
     "received_peak",
     "overshoot",
