@@ -3,6 +3,9 @@
 # joint position, velocity and acceleration limits, at libfranka's 1 kHz. Runs in
 # simulation as is; on an arm, or franky-sim (add --robot-realtime ignore):
 #   qpik run fr3_square --plant franka --robot-address HOST
+# On a real arm the plant caps the acceleration at 2.45 rad/s^2 (robot.lost_command:
+# extrapolate, docs/franka.md), under the 5.7 rad/s^2 these 0.6 s sides ask of joint 4:
+# give the sides 0.9 s there.
 name: fr3_square
 description: "FR3 hand-down 10 cm square in 2.4 s, quintic profile, 1 kHz, QP with limits"
 robot:

@@ -38,7 +38,13 @@ def build_plant(
 
         assert rc.address is not None  # the schema asks for it with interface franka
         franka = FrankaPlant(
-            robot, rc.address, dt, rc.realtime, rc.connect_timeout, rc.system_image
+            robot,
+            rc.address,
+            dt,
+            rc.realtime,
+            rc.connect_timeout,
+            rc.system_image,
+            rc.lost_command,
         )
         franka.brake_on_late = not online
         return franka

@@ -56,6 +56,8 @@ class RobotConfig(_Strict):
     """robot.interface franka: libfranka's RealtimeConfig; ignore on a kernel without real-time scheduling (a simulator, never a real arm)."""
     system_image: Literal["current", "legacy", "strictest"] = "strictest"
     """robot.interface franka: whose braking curves (position-dependent velocity limits) the robot checks: current (system image 5.9.0 and later, the robot's own URDF), legacy (before 5.9.0, libfranka's hard-coded curve) or strictest (both, the stricter at every position)."""
+    lost_command: Literal["extrapolate", "hold"] | None = None
+    """robot.interface franka: what the robot does at a tick whose command came late: extrapolate it at constant acceleration (a real FR3, as libfranka documents; the commands' acceleration is then capped at half the jerk limit x period, so that the command after an extrapolated tick keeps the jerk limit) or hold it (franky-sim: the cap is the whole jerk limit x period). Default: extrapolate with robot.realtime enforce (a real arm), hold with ignore (a simulator)."""
     connect_timeout: Annotated[float, Field(gt=0, le=300.0)] = 10.0
     """robot.interface franka: [s] how long the robot may take to answer the connection (libfranka's own wait is over a minute)."""
     ros2: Ros2RobotConfig | None = None
@@ -71,7 +73,7 @@ class RobotConfig(_Strict):
             raise ValueError("interface franka needs robot.address (the robot's hostname or IP)")
         if self.address is not None and self.interface != "franka":
             raise ValueError("robot.address is for interface franka")
-        for name in ("realtime", "connect_timeout", "system_image"):
+        for name in ("realtime", "connect_timeout", "system_image", "lost_command"):
             if name in self.model_fields_set and self.interface != "franka":
                 raise ValueError(f"robot.{name} is for interface franka")
         if self.joints is not None and self.chains is not None:

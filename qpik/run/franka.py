@@ -30,7 +30,14 @@ from qpik._jit import warm_up
 from qpik.errors import ConfigError, RobotError, libfranka_reason
 from qpik.model.robot import Robot
 from qpik.run.franka_connect import CONNECT_TIMEOUT, import_pylibfranka, probe
-from qpik.run.franka_limits import FrankaLimits, SystemImage, limit_received, sent_peaks
+from qpik.run.franka_limits import (
+    FrankaLimits,
+    LostCommand,
+    SystemImage,
+    limit_received,
+    lost_default,
+    sent_peaks,
+)
 from qpik.run.franka_received import ReceivedLog
 from qpik.run.franka_report import BRAKE_RUN, WARN_RATE, FrankaReport
 from qpik.run.plant import Measurement, PlantBase, move_paced
@@ -54,7 +61,9 @@ class FrankaPlant(FrankaReport, PlantBase):
             (must be libfranka's 1 ms). realtime: ``"enforce"`` (a real-time kernel, as a
             real arm needs) or ``"ignore"`` (franky-sim). connect_timeout: [s] how long the
             robot may take to answer the connection (:func:`probe`). system_image: Whose
-            braking curves the robot checks (:mod:`qpik.run.franka_limits`).
+            braking curves the robot checks (:mod:`qpik.run.franka_limits`). lost_command:
+            What the robot does at a tick without a new command (``extrapolate``: a real
+            FR3; ``hold``: franky-sim; None: :func:`~qpik.run.franka_limits.lost_default`).
 
     Raises:
         ConfigError: pylibfranka is missing, the period is not 1 ms, or the model lacks
@@ -75,6 +84,7 @@ class FrankaPlant(FrankaReport, PlantBase):
         realtime: str = "enforce",
         connect_timeout: float = CONNECT_TIMEOUT,
         system_image: SystemImage = "strictest",
+        lost_command: LostCommand | None = None,
     ) -> None:
         if abs(dt - FRANKA_DT) > 1e-12:
             raise ConfigError(
@@ -93,9 +103,13 @@ class FrankaPlant(FrankaReport, PlantBase):
         self.realtime_config = realtime
         self.connect_timeout = float(connect_timeout)  # [s] (see probe)
         #: What the robot checks, and the command kept inside it.
-        self.limits = FrankaLimits(robot, self.dt, system_image)
+        self.limits = FrankaLimits(
+            robot, self.dt, system_image, lost_default(lost_command, realtime)
+        )
         #: What the robot received, state by state.
-        self.received = ReceivedLog(robot.v_max, robot.a_max, robot.j_max, self.dt)
+        self.received = ReceivedLog(
+            robot.v_max, robot.a_max, robot.j_max, self.dt, self.limits.extrapolate
+        )
         self._q, self._qvel = np.zeros(7), np.zeros(7)
         self._measurement = Measurement(self._q, self._qvel, self._q)
         self.O_T_EE = np.eye(4)  # the robot's own tool pose at the last state
@@ -259,6 +273,7 @@ class FrankaPlant(FrankaReport, PlantBase):
             lim.a_cap,
             lim.j_max,
             self.dt,
+            int(lim.extrapolate),
             self._out,
         )
         sent_peaks(
@@ -373,6 +388,7 @@ def warm_franka(robot: Robot, lim: FrankaLimits, dt: float) -> None:
         lim.a_cap,
         lim.j_max,
         dt,
+        1,
         np.zeros(7),
     )
     warm_up(

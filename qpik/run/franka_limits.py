@@ -15,27 +15,31 @@ robot may apply any of them next, in the order sent, skipping the others: the ne
 command keeps the limits after every one of them, reached from every value before it
 (:func:`limit_received`), so that whatever the robot applies stays inside the limits.
 
-**Why the acceleration is capped at jerk x period.** A held tick drops the acceleration
-the robot sees from ``a`` to 0 at once: a jerk of ``a / T``. franky-sim holds a late
-command; libfranka's documentation says a real FR3 extrapolates it ("if a motion generator
-command packet is dropped, the robot takes the previous waypoints and performs a linear
-extrapolation (keep acceleration constant and integrate) for the missed time step",
+**Why the acceleration is capped.** A held tick drops the acceleration the robot sees
+from ``a`` to 0 at once: a jerk of ``a / T``. franky-sim holds a late command; libfranka's
+documentation says a real FR3 extrapolates it ("if a motion generator command packet is
+dropped, the robot takes the previous waypoints and performs a linear extrapolation (keep
+acceleration constant and integrate) for the missed time step",
 docs/system_requirements.rst; ``rate_limiting.h``: "FCI assumes a constant acceleration
-model"), and stops after 20 in a row. To be safe on both:
+model"), and stops after 20 in a row. What the robot does with a lost command is
+``robot.lost_command``:
 
-* holding: ``|a| <= j_max T`` (FR3: 5000 rad/s^3 x 1 ms = 5 rad/s^2, half its 10 rad/s^2
-  limit), times the margin. Then the held tick keeps the jerk limit, and so does the late
-  command when it comes (from acceleration 0 to at most ``j_max T``).
-* extrapolating: the lost tick has no jerk, and the velocity moves ``a T`` on: the
-  velocity bounds keep ``a_cap T`` from the limits for it. The late command then brings
-  the acceleration ``a' - a`` after ``a``: a jerk of ``(a' - 2 a) / T``, at most twice the
-  limit, the acceleration at most ``2 a_cap``, inside its limit. Keeping that jerk too
-  would take ``a' in 2 a +- j_max T`` as well, which at ``a = a_cap`` leaves no way to
-  lower the acceleration: not done. libfranka expects no lost command on an FR3 with a
-  real-time kernel (``kTolNumberPacketsLost = 0``) and warns that intermittent losses can
-  trigger discontinuity errors "even when your source signals conform" (its own
-  ``limitRate`` has the same exposure); the plant warns when the success rate falls and
-  brakes and holds before the robot's 20-in-a-row stop (:data:`qpik.run.franka.BRAKE_RUN`).
+* ``hold`` (franky-sim, the default with ``robot.realtime`` ignore): ``|a| <= j_max T`` (FR3: 5000 rad/s^3 x 1 ms = 5 rad/s^2, half
+  its 10 rad/s^2 limit), times the margin. Then the held tick keeps the jerk limit, and
+  so does the late command when it comes (from acceleration 0 to at most ``j_max T``).
+* ``extrapolate`` (a real FR3, the default with ``robot.realtime`` enforce): the lost tick has no jerk, and the velocity
+  moves ``a T`` on (the velocity bounds keep ``a_cap T`` from the limits for it). The
+  command after it brings the acceleration from ``a`` to ``a' - a``: a jerk of
+  ``(a' - 2 a) / T``. So each command also keeps the jerk limit after every value the
+  robot may have extrapolated (:func:`limit_received`), and the cap is ``j_max T / 2``
+  (2.5 rad/s^2 on an FR3): from ``a = a_cap`` the window after an extrapolated tick
+  still reaches ``a' = 0``, so the robot can always be slowed, and a hold is inside
+  both. With the cap at ``j_max T`` that window would leave no way to lower the
+  acceleration; libfranka's own ``limitRate`` has that exposure, twice the jerk limit on
+  one lost command. Two lost in a row are kept only at the window's edge; libfranka
+  expects none on an FR3 with a real-time kernel (``kTolNumberPacketsLost = 0``), and the
+  plant warns when the success rate falls and brakes and holds before the robot's
+  20-in-a-row stop (:data:`qpik.run.franka.BRAKE_RUN`).
 
 **The braking curves.** Near the end of its range a Franka bounds each joint's velocity
 by ``min(v_max, max(0, -offset + sqrt(2 d (q_upper - q))))`` and the mirror below. Which
@@ -66,16 +70,24 @@ from qpik.model.robot import Robot
 
 __all__ = [
     "LIMIT_TOLERANCE",
+    "LOST_COMMANDS",
     "ROOM",
     "SYSTEM_IMAGES",
     "FrankaLimits",
+    "LostCommand",
     "SystemImage",
+    "acceleration_cap",
     "curve_bounds",
     "limit_received",
+    "lost_default",
     "meet",
     "sent_peaks",
 ]
 
+#: What the robot does at a tick with no new command: extrapolate it at constant
+#: acceleration (a real FR3, libfranka's documentation) or hold it (franky-sim).
+LostCommand = Literal["extrapolate", "hold"]
+LOST_COMMANDS: tuple[str, ...] = ("extrapolate", "hold")
 #: The braking curves a setting selects: a system image's, or both (the stricter of the
 #: two at every position).
 SystemImage = Literal["current", "legacy", "strictest"]
@@ -87,6 +99,25 @@ LIMIT_TOLERANCE = 1e-3
 ROOM = 0.02
 
 
+def lost_default(lost_command: LostCommand | None, realtime: str) -> LostCommand:
+    """``lost_command`` as given, else what the robot ``realtime`` says it is:
+    ``extrapolate`` on a real arm (``enforce``), ``hold`` on a simulator (``ignore``,
+    never a real arm: franky-sim holds)."""
+    if lost_command is not None:
+        return lost_command
+    return "extrapolate" if realtime == "enforce" else "hold"
+
+
+def acceleration_cap(
+    a_max: np.ndarray, j_max: np.ndarray, dt: float, lost_command: LostCommand
+) -> np.ndarray:
+    """[rad/s^2] the cap on a Franka's commanded acceleration, before the margin: ``j_max
+    dt`` on a robot that holds a lost command, half that on one that extrapolates it
+    (the module docstring), never over ``a_max``."""
+    share = 0.5 if lost_command == "extrapolate" else 1.0
+    return np.minimum(np.asarray(a_max, dtype=float), share * np.asarray(j_max) * dt)
+
+
 class FrankaLimits:
     """A Franka's limits as qpik keeps them (see the module docstring).
 
@@ -95,6 +126,8 @@ class FrankaLimits:
             the controller enforces, and the braking curves of its system images.
         dt: [s] the control period (1 ms).
         system_image: Which braking curves the robot checks.
+        lost_command: What the robot does at a tick without a new command (the module
+            docstring): ``extrapolate`` caps the acceleration at half of ``hold``'s.
         margin: The share of each limit used (0.98: 2 % under it, against rounding).
         room: [rad] how far inside the range qpik's own curve stops the command: the arm
             tracks its command with a lag, and when other joints move fast it can coast
@@ -110,6 +143,7 @@ class FrankaLimits:
         robot: Robot,
         dt: float,
         system_image: SystemImage = "strictest",
+        lost_command: LostCommand = "extrapolate",
         margin: float = 0.98,
         room: float = ROOM,
     ) -> None:
@@ -121,9 +155,12 @@ class FrankaLimits:
         self.v_max = np.asarray(robot.v_max, dtype=float) * margin  # [rad/s]
         self.j_max = np.asarray(robot.j_max, dtype=float) * margin  # [rad/s^3]
         #: [rad/s^2] the acceleration limit (libfranka's window from it) and the cap on
-        #: the acceleration sent: a held tick must keep the jerk limit.
+        #: the acceleration sent: a held tick must keep the jerk limit, and so must the
+        #: command after an extrapolated one.
         self.a_max = np.asarray(robot.a_max, dtype=float) * margin
-        self.a_cap = np.minimum(robot.a_max, robot.j_max * self.dt) * margin
+        self.lost_command = lost_command
+        self.extrapolate = lost_command == "extrapolate"
+        self.a_cap = acceleration_cap(robot.a_max, robot.j_max, self.dt, lost_command) * margin
         curves = []
         if system_image in ("current", "strictest") and robot.braking is not None:
             curves.append(robot.braking)
@@ -272,10 +309,13 @@ def limit_received(
     a_cap: np.ndarray,
     j_max: np.ndarray,
     dt: float,
+    lost: int,
     out: np.ndarray,
 ) -> None:
     r"""The command [rad/s] nearest ``u`` that keeps the limits whatever the robot does
-    with the commands in flight, into ``out``.
+    with the commands in flight, into ``out``; ``lost``: the ticks the robot may
+    extrapolate a value before the command comes (0: it holds; 1: a real FR3,
+    :data:`LostCommand`).
 
     The robot applies the commands it receives in the order sent, any of them or none at
     a tick (franky-sim holds the last one). So the next command ``c`` may follow any
@@ -287,7 +327,9 @@ def limit_received(
 
     1. acceleration: :math:`|c - x| \le a_{cap} T` for every ``x`` in ``X``;
     2. jerk: :math:`|c - 2x + y| \le j T^2` for every ``(y, x)`` (a hold, ``y = x``, is
-       inside window 1, since :math:`a_{cap} \le j T`);
+       inside window 1, since :math:`a_{cap} \le j T`), and after ``x`` extrapolated
+       ``e`` ticks (``e`` up to ``lost``: the robot at :math:`x + e (x - y)`, then ``c``):
+       :math:`|c - x - (1 + e)(x - y)| \le j T^2`;
     3. libfranka's ``limitRate`` window from which the velocity can still stop at
        ``v_lo``/``v_hi``: :math:`(c - v_r)/T \le r_{hi} + (j / a_{max}) (v_{hi} - v_r)`
        within :math:`\pm a_{max}` (``rate``: how fast a braking curve's bound moves,
@@ -312,21 +354,31 @@ def limit_received(
             lo = hi = 0.5 * (lo + hi)
         j_lo, j_hi = -math.inf, math.inf
         for k in range(n_pred):
-            mid = 2.0 * v_r[i] - pred[k, i]
-            j_lo, j_hi = max(j_lo, mid - jt), min(j_hi, mid + jt)
+            j_lo, j_hi = _jerk_window(v_r[i], pred[k, i], jt, lost, j_lo, j_hi)
         for k in range(n_flight):
             x = flight[k, i]
-            mid = 2.0 * x - v_r[i]
-            j_lo, j_hi = max(j_lo, mid - jt), min(j_hi, mid + jt)
+            j_lo, j_hi = _jerk_window(x, v_r[i], jt, lost, j_lo, j_hi)
             for m in range(k):
-                mid = 2.0 * x - flight[m, i]
-                j_lo, j_hi = max(j_lo, mid - jt), min(j_hi, mid + jt)
+                j_lo, j_hi = _jerk_window(x, flight[m, i], jt, lost, j_lo, j_hi)
         lo, hi = meet(lo, hi, j_lo, j_hi)
         ratio = j_max[i] / a_max[i]
         s_hi = min(rate[1, i] + ratio * (v_hi[i] - v_r[i]), a_max[i])
         s_lo = max(rate[0, i] + ratio * (v_lo[i] - v_r[i]), -a_max[i])
         lo, hi = meet(lo, hi, v_r[i] + min(s_lo, s_hi) * dt, v_r[i] + s_hi * dt)
         out[i] = min(max(u[i], lo), hi)
+
+
+@kernel
+def _jerk_window(
+    x: float, y: float, jt: float, lost: int, lo: float, hi: float
+) -> tuple[float, float]:
+    """The window ``[lo, hi]`` [rad/s] narrowed to the commands within ``jt`` (jerk x
+    period^2) of the robot's next value after ``y`` then ``x``, and after ``x`` then ``e``
+    ticks extrapolated at ``x - y`` for ``e`` up to ``lost`` (:func:`limit_received`)."""
+    for e in range(lost + 1):
+        mid = x + (1.0 + e) * (x - y)
+        lo, hi = max(lo, mid - jt), min(hi, mid + jt)
+    return lo, hi
 
 
 @kernel

@@ -55,13 +55,25 @@ class ReceivedLog:
         v_max, a_max, j_max: The robot's limits [rad/s, rad/s^2, rad/s^3] (its own, not
             qpik's margined ones: a peak of 1 is the limit).
         dt: [s] the robot's period.
+        extrapolate: The robot extrapolates a lost command at constant acceleration (a
+            real FR3): then a command equal to what it has is in flight all the same (a
+            robot that holds does the same whether it comes or not; one that extrapolates
+            does not), for the limiter to keep the limits after it.
     """
 
-    def __init__(self, v_max: np.ndarray, a_max: np.ndarray, j_max: np.ndarray, dt: float):
+    def __init__(
+        self,
+        v_max: np.ndarray,
+        a_max: np.ndarray,
+        j_max: np.ndarray,
+        dt: float,
+        extrapolate: bool = False,
+    ):
         self.v_max, self.a_max, self.j_max = (
             np.asarray(x, dtype=float) for x in (v_max, a_max, j_max)
         )
         self.dt = float(dt)
+        self.extrapolate = bool(extrapolate)
         n = len(self.v_max)
         #: [rad/s] the command the robot applied at the last state read, and
         #: [rad/s^2] the acceleration it saw there (valid where :attr:`known`).
@@ -213,7 +225,7 @@ class ReceivedLog:
     def sent(self, cmd: np.ndarray) -> None:
         """A command was sent in answer to the last state (judged at the next state)."""
         same = within(cmd, self.v, EQUAL)  # what the robot has: a hold looks alike
-        if same and not self.n_flight:
+        if same and not self.n_flight and not self.extrapolate:
             return
         if self.n_flight == FLIGHT:  # never shown: dropped (a link this bad faults)
             self._pop(1)

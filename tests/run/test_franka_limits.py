@@ -44,9 +44,10 @@ def test_the_limiter_is_libfrankas_limit_rate_against_the_received_command(rng):
     """For random received velocities and accelerations inside the cap, random wanted
     commands and random velocity bounds, the command is libfranka's limitRate of the
     received ``dq_d`` and acceleration, its acceleration then within qpik's cap, to
-    rounding."""
+    rounding (a robot that holds a lost command: one that extrapolates it keeps a
+    window more, below)."""
     robot = make_robot("fr3")
-    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore")
+    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore", lost_command="hold")
     lim = plant.limits
     out = np.zeros(7)
     for _ in range(2000):
@@ -69,6 +70,7 @@ def test_the_limiter_is_libfrankas_limit_rate_against_the_received_command(rng):
             lim.a_cap,
             lim.j_max,
             DT,
+            0,  # the robot holds a lost command: libfranka's limitRate
             out,
         )
         ref = limit_rate(hi, lo, lim.a_max, lim.j_max, u, v_r, a_r)
@@ -163,16 +165,26 @@ def _received_peaks(robot, applied):
     )
 
 
-@pytest.mark.parametrize(("mode", "jerk"), [("hold", 1.0), ("extrapolate", 2.0)])
-def test_late_commands_never_make_the_robot_jump(mode, jerk, rng):
+@pytest.mark.parametrize(
+    ("mode", "lost", "jerk"),
+    [
+        ("hold", "hold", 1.0),
+        ("hold", "extrapolate", 1.0),
+        ("extrapolate", "extrapolate", 1.0),
+        ("extrapolate", "hold", 2.0),
+    ],
+)
+def test_late_commands_never_make_the_robot_jump(mode, lost, jerk, rng):
     """Wanted: 3x the velocity limits, reversed every 50 ms; 10 % of the commands arrive
-    one or two ticks late. What the robot applied (its own record) keeps the velocity and
-    acceleration limits, and the jerk limit on a robot that holds a late command
-    (franky-sim); one that extrapolates it at constant acceleration (a real FR3) sees at
-    most twice the jerk limit, the bound qpik.run.franka_limits derives. The plant's
-    received peaks are the robot's, its late count a recorder's of the robot's ticks."""
+    one or two ticks late. What the robot applied (its own record) keeps the velocity,
+    acceleration and jerk limits, on a robot that holds a late command (franky-sim) and
+    on one that extrapolates it at constant acceleration (a real FR3: ``lost_command``'s
+    default with ``realtime`` enforce). Set to ``hold``, on a robot that extrapolates, it sees up to twice
+    the jerk limit (libfranka's limitRate's exposure, which the check would catch). The
+    plant's received peaks are the robot's, its late count a recorder's of the robot's
+    ticks."""
     robot = make_robot("fr3")
-    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore")
+    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore", lost_command=lost)
     q0 = (robot.q_min + robot.q_max) / 2
     sim = SimulatedFranka(q0, mode)
 
@@ -182,7 +194,10 @@ def test_late_commands_never_make_the_robot_jump(mode, jerk, rng):
     _drive(plant, sim, want, 3000, rng, 0.10)
     v, a, j = _received_peaks(robot, sim.applied)
     assert v <= 1.0 and a <= 1.0 and j <= jerk, (v, a, j)
-    assert a > 0.4 and j > 0.5  # it was pushed hard: the check could fail
+    cap = float(np.max(plant.limits.a_cap / robot.a_max))  # [of the limit] 0.49 or 0.245
+    assert a > 0.8 * cap and j > 0.4  # it was pushed hard: the check could fail
+    if jerk > 1.0:
+        assert j > 1.0  # ... and it does, with the extrapolation not kept
     got = plant.received.report()
     for name, value in (("velocity", v), ("acceleration", a), ("jerk", j)):
         assert abs(got["received_peak"][name] - value) < 1e-6, (name, got, value)
@@ -201,7 +216,7 @@ def test_many_commands_in_flight_and_unanswered_states_keep_every_limit(seed):
     jerk limit here.)"""
     rng = np.random.default_rng(seed)
     robot = make_robot("fr3")
-    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore")
+    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore", lost_command="hold")
     sim = SimulatedFranka((robot.q_min + robot.q_max) / 2, "hold")
     most = 0
     for k in range(3000):
@@ -344,14 +359,16 @@ def test_random_asks_stay_inside_every_limit(seed):
 
 def test_a_smooth_command_passes_unchanged_and_a_stop_comes_to_rest():
     """A slow sine started at rest is sent exactly as asked; asked for zero after it has
-    been pushed to full speed, the command brakes within the limits to exactly rest."""
+    been pushed to a quarter of its velocity limits, the command brakes within the limits
+    to exactly rest."""
     robot = make_robot("fr3")
     plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore")
     t = np.arange(2000) * DT
     asks = np.outer(0.3 * np.sin(np.pi * t / 2.0) ** 2, np.ones(7))
     np.testing.assert_allclose(_on_time(plant, asks), asks, rtol=0, atol=1e-12)
-    sent = _on_time(plant, np.vstack([np.tile(0.5 * robot.v_max, (800, 1)), np.zeros((800, 7))]))
-    assert np.all(np.abs(sent[799]) > 0.45 * robot.v_max)
+    ask = np.vstack([np.tile(0.25 * robot.v_max, (800, 1)), np.zeros((800, 7))])
+    sent = _on_time(plant, ask)
+    assert np.all(np.abs(sent[799]) > 0.22 * robot.v_max)
     assert np.all(sent[-1] == 0.0)
 
 
@@ -382,11 +399,12 @@ def test_a_stall_brakes_before_the_robots_stop_on_a_real_arm(realtime, rng):
 def _late_link(seed: int, late_share: float, most: int, image: str = "strictest"):
     """A robot from a random pose driven by random asks up to 3x its velocity limits,
     every joint toward one end or the other (a new choice every 0.7 s), on a link where
-    ``late_share`` of the commands arrive 1 to ``most - 1`` ticks late. Returns the plant,
+    ``late_share`` of the commands arrive 1 to ``most - 1`` ticks late, to a robot that
+    holds a late command (franky-sim) and a plant set so (the full cap). Returns the plant,
     the robot simulated and the joints' positions at every state."""
     rng = np.random.default_rng(seed)
     robot = make_robot("fr3")
-    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore", system_image=image)
+    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore", system_image=image, lost_command="hold")
     sim = SimulatedFranka(
         robot.q_min + rng.uniform(0.05, 0.95, 7) * (robot.q_max - robot.q_min), "hold"
     )
@@ -439,3 +457,48 @@ def test_a_link_three_ticks_behind_still_stops_every_joint_inside_its_range(seed
             assert np.all(v <= hi + 1e-9) and np.all(v >= lo - 1e-9)
     _, a, j = _received_peaks(robot, sim.applied)
     assert a <= 1.0 and j <= 1.0, (a, j)
+
+
+def test_a_robot_that_extrapolates_keeps_the_jerk_limit_after_a_command_it_already_had():
+    """30 % of the commands one tick late to a robot that extrapolates a lost one (a real
+    FR3, ``lost_command``'s default on a real arm), reversals every 50 ms: a command equal to what
+    the robot has is in flight too (the robot extrapolates while it is late, then applies
+    it), so the command after it keeps the jerk limit (left out of flight, as for a robot
+    that holds, the robot saw 1.47 of the jerk limit here)."""
+    rng = np.random.default_rng(0)
+    robot = make_robot("fr3")
+    plant = FrankaPlant(robot, "127.0.0.1", DT, "ignore", lost_command="extrapolate")
+    sim = SimulatedFranka((robot.q_min + robot.q_max) / 2, "extrapolate")
+    for k in range(4000):
+        plant._take(sim.state())
+        u = (1.0 if (k // 50) % 2 == 0 else -1.0) * 3.0 * robot.v_max
+        cmd = plant.limit(u, sim.q).copy()
+        plant.received.sent(cmd)
+        sim.send(cmd, 1 if rng.random() >= 0.3 else 2)
+        sim.step()
+    v, a, j = _received_peaks(robot, sim.applied)
+    assert a <= 1.0 and j <= 1.0, (v, a, j)
+    assert j > 0.9 and sim.late > 100  # pushed to the jerk limit, and late: it could fail
+
+
+def test_the_robot_a_setting_names_decides_the_cap():
+    """``lost_command``'s default follows ``realtime``: a real arm (enforce) extrapolates
+    a lost command, and the cap is half the jerk limit x period (2.45 rad/s^2 on an FR3,
+    with the margin); a simulator (ignore, franky-sim) holds it, the whole of it (4.9);
+    a setting given wins. The service times its joint goals by the same cap."""
+    from qpik.run.franka_limits import acceleration_cap
+
+    robot = make_robot("fr3")
+    for realtime, lost, cap in (
+        ("enforce", None, 2.45),
+        ("ignore", None, 4.9),
+        ("ignore", "extrapolate", 2.45),
+        ("enforce", "hold", 4.9),
+    ):
+        plant = FrankaPlant(robot, "127.0.0.1", DT, realtime, lost_command=lost)
+        np.testing.assert_allclose(plant.limits.a_cap, cap, rtol=1e-12)
+        assert plant.received.extrapolate == (cap < 3.0)
+        kind = plant.limits.lost_command
+        np.testing.assert_allclose(
+            acceleration_cap(robot.a_max, robot.j_max, DT, kind) * 0.98, cap, rtol=1e-12
+        )

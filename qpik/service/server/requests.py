@@ -62,10 +62,14 @@ class GoalChecks:
         self._goal_ids = 0
         self._data = spec.data  # the task fields configure edits (a copy per request)
         #: [rad/s^2] what the joints can accelerate at: the model's limits (a Franka's
-        #: capped at jerk x period, as its plant sends them; none: unbounded).
+        #: capped as its plant sends them, qpik.run.franka_limits; none: unbounded).
         a = np.where(np.isfinite(checker.a_max), checker.a_max, np.inf)
-        if spec.task.robot.interface == "franka":
-            a = np.minimum(a, checker.j_max * spec.dt)
+        rc = spec.task.robot
+        if rc.interface == "franka":
+            from qpik.run.franka_limits import acceleration_cap, lost_default
+
+            lost = lost_default(rc.lost_command, rc.realtime)
+            a = acceleration_cap(a, checker.j_max, spec.dt, lost)
         self._accel_limit = a
 
     def new_goal(self, kind: str) -> Goal:
