@@ -36,10 +36,9 @@ from qpik.run.franka_limits import (
     SystemImage,
     limit_received,
     lost_default,
-    sent_peaks,
 )
 from qpik.run.franka_received import ReceivedLog
-from qpik.run.franka_report import BRAKE_RUN, WARN_RATE, FrankaReport
+from qpik.run.franka_report import BRAKE_RUN, WARN_RATE, FrankaReport, sent_peaks
 from qpik.run.plant import Measurement, PlantBase, move_paced
 
 __all__ = ["BRAKE_RUN", "FRANKA_DT", "WARN_RATE", "FrankaPlant", "warm_franka"]

@@ -81,7 +81,6 @@ __all__ = [
     "limit_received",
     "lost_default",
     "meet",
-    "sent_peaks",
 ]
 
 #: What the robot does at a tick with no new command: extrapolate it at constant
@@ -379,26 +378,3 @@ def _jerk_window(
         mid = x + (1.0 + e) * (x - y)
         lo, hi = max(lo, mid - jt), min(hi, mid + jt)
     return lo, hi
-
-
-@kernel
-def sent_peaks(
-    cmd: np.ndarray,
-    last: np.ndarray,
-    a: np.ndarray,
-    v_max: np.ndarray,
-    a_max: np.ndarray,
-    j_max: np.ndarray,
-    dt: float,
-    peak: np.ndarray,
-) -> None:
-    """``peak`` = the largest (velocity, acceleration, jerk) sent so far, each as a fraction
-    of its limit, with ``cmd``: its acceleration from the command before it (``last``, whose
-    acceleration is ``a``); ``last`` and ``a`` advanced to ``cmd``, in place."""
-    for i in range(cmd.shape[0]):
-        a_new = (cmd[i] - last[i]) / dt
-        peak[0] = max(peak[0], abs(cmd[i]) / v_max[i])
-        peak[1] = max(peak[1], abs(a_new) / a_max[i])
-        peak[2] = max(peak[2], abs(a_new - a[i]) / (dt * j_max[i]))
-        a[i] = a_new
-        last[i] = cmd[i]

@@ -1,7 +1,8 @@
 """What a Franka's link reports: the states read and missed, the commands' peaks as sent
 and as received, late and dropped commands, the success rate's latched warning, the
 batch run's summary, and when late commands must make the loop brake and hold
-(:class:`FrankaReport`, a part of :class:`~qpik.run.franka.FrankaPlant`)."""
+(:class:`FrankaReport`, a part of :class:`~qpik.run.franka.FrankaPlant`), and the peaks of
+the commands as sent (:func:`sent_peaks`)."""
 
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from qpik._jit import kernel
 from qpik.run.franka_received import ReceivedLog
 
-__all__ = ["BRAKE_RUN", "WARN_RATE", "FrankaReport"]
+__all__ = ["BRAKE_RUN", "WARN_RATE", "FrankaReport", "sent_peaks"]
 
 #: Late commands (libfranka's documentation: a robot that gets no command for 20 ticks in
 #: a row stops with ``communication_constraints_violation``; its communication test calls a
@@ -92,3 +94,26 @@ class FrankaReport:
             f"{run} ticks in a row without a command on time (the robot stops at 20): give "
             "the loop a real-time kernel and a core of its own"
         )
+
+
+@kernel
+def sent_peaks(
+    cmd: np.ndarray,
+    last: np.ndarray,
+    a: np.ndarray,
+    v_max: np.ndarray,
+    a_max: np.ndarray,
+    j_max: np.ndarray,
+    dt: float,
+    peak: np.ndarray,
+) -> None:
+    """``peak`` = the largest (velocity, acceleration, jerk) sent so far, each as a fraction
+    of its limit, with ``cmd``: its acceleration from the command before it (``last``, whose
+    acceleration is ``a``); ``last`` and ``a`` advanced to ``cmd``, in place."""
+    for i in range(cmd.shape[0]):
+        a_new = (cmd[i] - last[i]) / dt
+        peak[0] = max(peak[0], abs(cmd[i]) / v_max[i])
+        peak[1] = max(peak[1], abs(a_new) / a_max[i])
+        peak[2] = max(peak[2], abs(a_new - a[i]) / (dt * j_max[i]))
+        a[i] = a_new
+        last[i] = cmd[i]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import kernel
+from qpik._linalg import abt_into, well_conditioned
 from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
 from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_BOUNDS,
@@ -21,6 +22,7 @@ from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_M,
 )
 from qpik.stack._kernels import (
+    FAST_SIGMA,
     advance,
     any_active,
     equality_data,
@@ -37,6 +39,7 @@ __all__ = [
     "LEVEL_OK",
     "NON_FINITE",
     "RELAX_MU",
+    "SOLVED_ALONE",
     "solve_levels",
     "strict_form",
 ]
@@ -45,6 +48,10 @@ __all__ = [
 LEVEL_OK, LEVEL_LIMITED, LEVEL_IDLE, LEVEL_FAILED = 0, 1, 2, 3
 #: :func:`solve_levels`' return when a row is not finite (nothing solved).
 NON_FINITE = -2
+#: ... and when its one level, strict with every joint free, was solved by its equality
+#: form alone, without :func:`stack_setup` (the closed form, the twin, not computed: the
+#: resolver computes it when asked, from the same rows).
+SOLVED_ALONE = -5
 #: ``daqp_update_ldp`` masks: everything, and everything with the locked rows' A.
 _MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
 _MASK_LOCKED = _MASK | UPDATE_M
@@ -163,10 +170,22 @@ def solve_levels(
     solves its least-squares form (an undamped one again with ``mu_active`` where a bound
     is active; a damped one's ``mu`` is its ``lambda^2``, set up so).
 
+    One level, strict and with every joint free (a single task's stack of one), is tried
+    first by its equality form alone (:func:`_lone_strict`): where its rows are provably
+    of full rank and the box leaves the equality feasible, that is the figure the whole
+    path gives, without the set-up it does not read (:data:`SOLVED_ALONE`).
+
     Returns -1 when every level set up was solved, ``k`` when level ``k``'s solver found
-    no solution (it and the levels below are ``failed``, ``x`` the levels above), or
-    :data:`NON_FINITE` when a row is not finite.
+    no solution (it and the levels below are ``failed``, ``x`` the levels above),
+    :data:`SOLVED_ALONE`, or :data:`NON_FINITE` when a row is not finite.
     """
+    n = len(x)
+    m = starts[1] - starts[0]
+    if len(starts) == 2 and lam2[0] == 0.0 and free0 == n and locked0 == 0 and m <= n:
+        eq_space, eq_address = spaces[m], addresses[m]
+        if _lone_strict(A, b, x, lb, ub, E, eq_space, eq_address, free, tol, work, status):
+            counts[0, 0], counts[1, 0], counts[2, 0] = m, n - m, 0
+            return SOLVED_ALONE
     count = stack_setup(
         A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work
     )
@@ -175,7 +194,6 @@ def solve_levels(
         return NON_FINITE
     x[:] = 0.0
     Hs, PN, M = mats[0], mats[1], mats[2]
-    n = len(x)
     H2 = work[len(work) - n * n :].reshape(n, n)  # (the scratch's last n x n: not the setup's)
     for k in range(count):
         rank = counts[0, k]
@@ -214,3 +232,46 @@ def solve_levels(
             return k
         status[k] = LEVEL_LIMITED if active or relaxed else LEVEL_OK
     return -1
+
+
+@kernel
+def _lone_strict(
+    A: np.ndarray,
+    b: np.ndarray,
+    x: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    space: np.ndarray,
+    address: np.ndarray,
+    free: np.ndarray,
+    tol: float,
+    work: np.ndarray,
+    status: np.ndarray,
+) -> bool:
+    """The one strict level ``A d = b`` (every joint free, no level above) by its equality
+    form in the box, where that is the whole path's figure: the rows finite and
+    provably of full row rank (``sigma_min(A) > FAST_SIGMA ||A||_F`` by the Cholesky of
+    ``A A^T``, so :func:`stack_setup` would take the equality form too), the equality
+    feasible in the box. Then ``x`` (from 0) and ``status[0]`` are written and True is
+    returned; else False, and the caller takes the whole path (``work``: scratch)."""
+    m, n = A.shape
+    norm2 = 0.0
+    for i in range(m):
+        if not np.isfinite(b[i]):
+            return False
+        for j in range(n):
+            a = A[i, j]
+            if not np.isfinite(a):
+                return False
+            norm2 += a * a
+    G, L = work[: m * m].reshape(m, m), work[m * m : 2 * m * m].reshape(m, m)
+    abt_into(A, A, G)
+    if not well_conditioned(G, L, FAST_SIGMA * FAST_SIGMA * norm2, work[2 * m * m :]):
+        return False
+    x[:] = 0.0
+    ok, active = _equality(A, b, x, x, False, lb, ub, E, 0, space, address, free, tol)
+    if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
+        return False
+    status[0] = LEVEL_LIMITED if active else LEVEL_OK
+    return True

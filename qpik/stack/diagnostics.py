@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from qpik.resolvers.qp.status import QPStatus
+from qpik.stack._kernels import stack_setup
 from qpik.stack.record import StackRecord
 
 __all__ = ["StackDiagnostics"]
@@ -34,8 +35,22 @@ class StackDiagnostics:
     _p: int
     _collision_rows: slice | None
     _failure_status: QPStatus
+    _twin_due: bool
+    _setup_args: tuple
+    _cf: np.ndarray
     #: Each level's outcome at the last step (codes of :data:`~qpik.stack.level.LEVEL_STATUS`).
     level_status: np.ndarray
+
+    @property
+    def last_closed_form(self) -> np.ndarray:
+        """The closed-form twin of the last step (n,) [rad/s] (a buffer the next step
+        overwrites). A step whose one strict level was solved by its equality form alone
+        (:data:`~qpik.stack._levels.SOLVED_ALONE`) computes it here, on first asking,
+        from that step's rows: the figures of the step that computes it itself."""
+        if self._twin_due:
+            self._twin_due = False
+            stack_setup(*self._setup_args)
+        return self._cf
 
     def recorder(self, steps: int) -> StackRecord:
         """A :class:`~qpik.stack.record.StackRecord` for ``steps`` steps."""

@@ -25,7 +25,7 @@ from qpik.stack._kernels import (
     shifted_hessian,
     stack_setup,
 )
-from qpik.stack._levels import RELAX_MU, strict_form
+from qpik.stack._levels import RELAX_MU, SOLVED_ALONE, strict_form
 from qpik.stack.level import (
     STATUS_CLOSED_FORM,
     STATUS_FAILED,
@@ -87,6 +87,7 @@ class LevelLoop:
     lb: np.ndarray
     ub: np.ndarray
     _solved: bool
+    _twin_due: bool
     _x: np.ndarray
     _A: np.ndarray
     _b: np.ndarray
@@ -170,6 +171,7 @@ class LevelLoop:
 
     def _levels_done(self, failed: int) -> None:
         """After :func:`~qpik.stack._levels.solve_levels` returned ``failed``."""
+        self._twin_due = failed == SOLVED_ALONE
         self._solved = failed != 0
         if failed > 0:
             self.failed_levels = int(np.count_nonzero(self.level_status == STATUS_FAILED))

@@ -49,7 +49,11 @@ Nakamura 1987; Siciliano & Slotine 1991; damped per level, Chiaverini 1997):
 ``M^#lambda = M^T (M M^T + lambda^2 I)^-1`` (``M^+`` for ``lambda = 0``): for two
 undamped levels ``J1^+ v1 + (J2 N1)^+ (v2 - J2 J1^+ v1)``. For one level it is Eq. 7
 (pinv) or Eq. 14 (DLS), and a task at level 0 with an objective task at level 1 gives
-Eq. 6. Each step computes both; :attr:`StackResolver.last_closed_form` is the twin.
+Eq. 6. Each step has both; :attr:`StackResolver.last_closed_form` is the twin. A single
+strict level with every joint free (the single task as a stack of one) is solved by its
+equality form without the closed form's set-up, which it does not read; the twin is then
+computed from the step's rows when it is asked for (a recording asks at every step, a
+service's loop never): the same figures either way.
 
 Failure (no QP solution at the first level, which only rows ``G x <= h`` that exclude
 the whole box can cause): the policies of :class:`~qpik.resolvers.qp.QPResolver`
@@ -77,7 +81,7 @@ from qpik.resolvers.qp.backends import BackendContext, QPBackend, make_backend
 from qpik.resolvers.qp.backends.daqp_c import DaqpCBackend
 from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import work_size
-from qpik.stack._levels import NON_FINITE, solve_levels
+from qpik.stack._levels import NON_FINITE, SOLVED_ALONE, solve_levels
 from qpik.stack._step import CLOSED_FORM_NOT_FINITE
 from qpik.stack.constraints import CollisionAvoidance, Constraint, JointLimits
 from qpik.stack.constraints.base import intersect, stack_constraint_rows
@@ -231,8 +235,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         self.level_status = np.zeros(L, dtype=np.int64)
         self.solve_ns = 0
         self._E[: self._nfrozen] = np.eye(n)[frozen]  # locked from the start, every step
-        #: The closed-form twin of the last step (n,) [rad/s].
-        self.last_closed_form = self._cf
+        self._twin_due = False  # the last step's closed form is not computed yet
         self._work = np.zeros(work_size(len(self._A), n))  # the set-up's scratch
         # stack_setup's arguments, then solve_levels' but the workspaces (buffers, made once).
         self._setup_args = (
@@ -319,6 +322,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         run's path sample. Returns a buffer that the next call overwrites."""
         t0 = _clock()
         self.failed_levels = 0
+        self._twin_due = False
         if self.scaling is not None:
             self.scaling.take(sample)
         one = self.one_call
@@ -353,7 +357,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
             SingularConfiguration: An angle-axis task's L is singular (Eq. 18).
         """
         code = one.run(q, sample, self._prev is not None)
-        if code < -1:
+        if code < -1 and code != SOLVED_ALONE:
             if code == CLOSED_FORM_NOT_FINITE:
                 raise NonFiniteCommand(CLOSED_FORM_MESSAGE)
             self._non_finite()

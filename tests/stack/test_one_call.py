@@ -131,3 +131,59 @@ def test_a_failure_is_named_the_same_in_one_call(one_call):
     far = sample.__class__.from_pose(c.robot.position, -np.roll(c.robot.quat(), 1))
     with pytest.raises(SingularConfiguration, match="L matrix"):
         c.step(task.q0, far)
+
+
+@pytest.mark.parametrize("name", ["ur10_elbow_limit_qp", "ur10_seed_qp"])
+def test_a_lone_strict_level_skips_the_set_up_and_gives_the_whole_paths_figures(name):
+    """One strict level with every joint free (the single task as a stack of one) is
+    solved by its equality form alone, without the set-up of the closed form
+    (``SOLVED_ALONE``), and its twin computed when asked: command, level status and
+    closed-form twin are those of the whole path to the last bit; where the box makes the
+    equality infeasible (the elbow driven into its limit) the whole path runs. (On a bound
+    with the equality feasible, the redundant Sawyer's, test_resolver's
+    test_a_strict_level_meets_its_rows_exactly_where_a_bound_binds.) The whole path is taken here by a posture level below the UR10's six-row tool: it
+    leaves no free direction, so it adds nothing, but the one-level shortcut does not
+    apply to two levels."""
+    from qpik.stack._levels import SOLVED_ALONE
+
+    posture = {"name": "rest", "type": "posture", "gain": 1.0, "priority": 1}
+    data = _task(name, tasks=ONE_FRAME, resolver={"name": "qp", "limits": LIMITS})
+    alone = load_task(data)
+    whole = load_task({**data, "tasks": [*ONE_FRAME, posture]})
+    codes: dict[str, list[int]] = {"alone": [], "whole": []}
+    for label, task in (("alone", alone), ("whole", whole)):
+        one = task.controller.resolver.one_call
+        run = one.run
+
+        def counted(*args, run=run, label=label):
+            code = run(*args)
+            codes[label].append(code)
+            return code
+
+        one.run = counted
+    cfs = {"alone": [], "whole": []}
+    for label, task in (("alone", alone), ("whole", whole)):
+        resolver = task.controller.resolver
+        solve = resolver.solve
+
+        def twinned(*args, solve=solve, resolver=resolver, label=label):
+            qd = solve(*args)
+            cfs[label].append(
+                (qd.copy(), resolver.level_status[0], resolver.last_closed_form.copy())
+            )
+            return qd
+
+        resolver.solve = twinned
+        task.run()
+    # (the rest, where the equality is infeasible in the box, take the whole path)
+    alone_share = codes["alone"].count(SOLVED_ALONE) / len(codes["alone"])
+    assert alone_share > 0.5 and set(codes["alone"]) <= {SOLVED_ALONE, -1}, alone_share
+    assert SOLVED_ALONE not in codes["whole"]
+    a, w = cfs["alone"], cfs["whole"]
+    assert len(a) == len(w) > 100
+    for (qa, sa, ca), (qw, sw, cw) in zip(a, w, strict=True):
+        np.testing.assert_array_equal(qa, qw)
+        np.testing.assert_array_equal(ca, cw)
+        assert sa == sw
+    if name == "ur10_elbow_limit_qp":  # the elbow held at its limit: relaxed, the whole path
+        assert codes["alone"].count(-1) > 10
