@@ -36,10 +36,16 @@ class StackDiagnostics:
     _collision_rows: slice | None
     _failure_status: QPStatus
     _twin_due: bool
+    scaling: Any
     _setup_args: tuple
     _cf: np.ndarray
     #: Each level's outcome at the last step (codes of :data:`~qpik.stack.level.LEVEL_STATUS`).
     level_status: np.ndarray
+
+    @property
+    def last_alpha(self) -> float:
+        """The last step's feedforward scale (1 without direction scaling)."""
+        return 1.0 if self.scaling is None else self.scaling.alpha
 
     @property
     def last_closed_form(self) -> np.ndarray:

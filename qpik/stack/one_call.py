@@ -175,4 +175,4 @@ class OneCall:
             self.ints[s.K_ACCEL] = prev
         code = s.stack_step(q, sample.position, sample.quat, sample.twist, self.table)
         c.finish(int(self.res[0]) if code == s.ROWS_FAILED else -1)
-        return int(code)
+        return code

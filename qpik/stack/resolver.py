@@ -34,9 +34,8 @@ task velocity, then (directions left free) the equality runs on it, status ``lim
 the single QP's two stages, so a strict task file and its stack of one give the same
 commands. The first level's ``h - G x`` is kept (negative: a pair nearer than its
 minimum, pushed apart), the levels below clip it at zero (rounding: their ``x`` meets it).
-(The setup kernel carries the
-projector ``Z Z^T``, not ``Z``, and takes Cholesky factors where a level is well
-conditioned, the SVD only near a rank loss: the same figures, see
+(The setup kernel carries the projector ``Z Z^T``, not ``Z``, and takes Cholesky factors
+where a level is well conditioned, the SVD only near a rank loss: the same figures, see
 :func:`~qpik.stack._kernels.stack_setup`. With DAQP's C path and no row constraint in the
 step, the set-up and every level's QP are one compiled call, :mod:`qpik.stack._levels`.)
 
@@ -49,11 +48,8 @@ Nakamura 1987; Siciliano & Slotine 1991; damped per level, Chiaverini 1997):
 ``M^#lambda = M^T (M M^T + lambda^2 I)^-1`` (``M^+`` for ``lambda = 0``): for two
 undamped levels ``J1^+ v1 + (J2 N1)^+ (v2 - J2 J1^+ v1)``. For one level it is Eq. 7
 (pinv) or Eq. 14 (DLS), and a task at level 0 with an objective task at level 1 gives
-Eq. 6. Each step has both; :attr:`StackResolver.last_closed_form` is the twin. A single
-strict level with every joint free (the single task as a stack of one) is solved by its
-equality form without the closed form's set-up, which it does not read; the twin is then
-computed from the step's rows when it is asked for (a recording asks at every step, a
-service's loop never): the same figures either way.
+Eq. 6. Each step has both; :attr:`StackResolver.last_closed_form` is the twin (computed
+when asked where the step did not need it: a lone strict level, ``SOLVED_ALONE``).
 
 Failure (no QP solution at the first level, which only rows ``G x <= h`` that exclude
 the whole box can cause): the policies of :class:`~qpik.resolvers.qp.QPResolver`
@@ -188,6 +184,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         self._nfrozen = len(frozen)
         limits = [c for c in constraints if isinstance(c, JointLimits)]
         self.joint_limits: JointLimits | None = limits[0] if limits else None
+        self._box = self.joint_limits.box if self.joint_limits is not None else None
         hits = [c for c in constraints if isinstance(c, CollisionAvoidance)]
         #: The collision dampers' rows, when a constraint keeps the pairs apart (None: none).
         self.collision = hits[0].rows if hits else None
@@ -291,11 +288,6 @@ class StackResolver(StackDiagnostics, LevelLoop):
             )
         self._warm_loop()
 
-    @property
-    def last_alpha(self) -> float:
-        """The last step's feedforward scale (1 without direction scaling)."""
-        return 1.0 if self.scaling is None else self.scaling.alpha
-
     # ----------------------------------------------------------- run control
     def reset(self, last: np.ndarray | None = None) -> None:
         """Start a run from the command ``last`` [rad/s] sent before (None: at rest)."""
@@ -323,12 +315,21 @@ class StackResolver(StackDiagnostics, LevelLoop):
         t0 = _clock()
         self.failed_levels = 0
         self._twin_due = False
+        one = self.one_call
+        if one is not None:  # (never with scaling: a scaled stack has no one-call step)
+            code = one.run(q, sample, self._prev is not None)
+            if code == SOLVED_ALONE:  # the single task's step: nothing more to decide
+                self._twin_due = self._solved = True
+                self._prev = self._prev_buf if self._needs_prev else self._prev
+                if self._box is not None:
+                    self._box.recovering = bool(one.res[1])
+                self.solve_ns = _clock() - t0
+                return self._qd
+            if self._one_step(one, code):
+                self.solve_ns = _clock() - t0
+                return self._qd
         if self.scaling is not None:
             self.scaling.take(sample)
-        one = self.one_call
-        if one is not None and self._one_step(one, q, sample):
-            self.solve_ns = _clock() - t0
-            return self._qd
         if one is None:
             self._separate(q, sample)
         qd = self._qd
@@ -347,17 +348,16 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._prev[:] = qd
         return qd
 
-    def _one_step(self, one: OneCall, q: np.ndarray, sample: Sample | Target) -> bool:
-        """The step in one call (:class:`~qpik.stack.one_call.OneCall`); whether it wrote
-        the command (and the previous one), else the first level failed (the failure
-        policy's to write).
+    def _one_step(self, one: OneCall, code: int) -> bool:
+        """After the step in one call (:class:`~qpik.stack.one_call.OneCall`) returned
+        ``code``: whether it wrote the command (and the previous one), else the first
+        level failed (the failure policy's to write).
 
         Raises:
             NonFiniteCommand: A task's rows, or the closed form, are not finite.
             SingularConfiguration: An angle-axis task's L is singular (Eq. 18).
         """
-        code = one.run(q, sample, self._prev is not None)
-        if code < -1 and code != SOLVED_ALONE:
+        if code < -1:
             if code == CLOSED_FORM_NOT_FINITE:
                 raise NonFiniteCommand(CLOSED_FORM_MESSAGE)
             self._non_finite()
@@ -367,8 +367,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._solved = True
             self._full_rank()
             return True
-        assert self.joint_limits is not None
-        self.joint_limits.box.recovering = bool(one.res[1])
+        if self._box is not None:
+            self._box.recovering = bool(one.res[1])
         self._levels_done(code)
         return code != 0
 

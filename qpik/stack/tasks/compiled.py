@@ -146,6 +146,7 @@ class CompiledRows:
         self._copies = [False] * len(self._untracked)
         for i, (t, task) in enumerate(self._untracked):
             self._hold(i, t, task)
+        self._changes = FrameTask.target_changes  # the targets were read at this count
         self._posture_targets: list[np.ndarray | None] = [None] * len(self._postures)
         self._posture_copies = [False] * len(self._postures)
         for i, (t, posture) in enumerate(self._postures):
@@ -195,6 +196,7 @@ class CompiledRows:
         it = self.itab[t]
         self._held[i] = target
         self._copies[i] = False
+        self._copying = any(self._copies)
         if target is None:
             it[I_GOAL] = GOAL_PATH
             return
@@ -206,6 +208,7 @@ class CompiledRows:
         else:
             it[I_GOAL] = GOAL_OWN
             self._copies[i] = True
+            self._copying = True
 
     def _hold_posture(self, i: int, t: int, posture: PostureTask) -> None:
         """Table row ``t`` reads the posture's target in place (or a copy of it, each
@@ -245,24 +248,31 @@ class CompiledRows:
     def prepare(self) -> None:
         """Before the kernel: each table row's goal (a new target held, a copied one
         written, each track's sample index)."""
-        f, it = self.ftab, self.itab
-        held = self._held
-        for i, (t, task) in enumerate(self._untracked):
-            target = task.target
-            if target is not held[i]:  # a new goal (a service moved the path to a task)
-                self._hold(i, t, task)
-            if self._copies[i]:
-                assert target is not None
-                g = f[t, F_GOAL : F_GOAL + 13]
-                g[G_P : G_P + 3], g[G_Q : G_Q + 4] = target.position, target.quat
-                g[G_TWIST : G_TWIST + 6] = target.twist
-        for t, task, first, last in self._tracked:
-            it[t, I_TRACK] = min(first + task.k, last)
-        for i, (t, posture) in enumerate(self._postures):
-            if posture.target is not self._posture_targets[i]:
-                self._hold_posture(i, t, posture)
-            if self._posture_copies[i]:
-                f[t, 1 : 1 + self.robot.n] = posture.target
+        if FrameTask.target_changes != self._changes:  # a target set since: hold anew
+            self._changes = FrameTask.target_changes
+            held = self._held
+            for i, (t, task) in enumerate(self._untracked):
+                if task.target is not held[i]:  # (a service moved the path to a task)
+                    self._hold(i, t, task)
+        if self._copying:
+            f = self.ftab
+            for i, (t, task) in enumerate(self._untracked):
+                target = task.target
+                if self._copies[i] and target is not None:
+                    g = f[t, F_GOAL : F_GOAL + 13]
+                    g[G_P : G_P + 3], g[G_Q : G_Q + 4] = target.position, target.quat
+                    g[G_TWIST : G_TWIST + 6] = target.twist
+        if self._tracked:
+            it = self.itab
+            for t, task, first, last in self._tracked:
+                it[t, I_TRACK] = min(first + task.k, last)
+        if self._postures:
+            f = self.ftab
+            for i, (t, posture) in enumerate(self._postures):
+                if posture.target is not self._posture_targets[i]:
+                    self._hold_posture(i, t, posture)
+                if self._posture_copies[i]:
+                    f[t, 1 : 1 + self.robot.n] = posture.target
 
     def finish(self, bad: int) -> None:
         """After the kernel (``bad``: its return): each frame task's problem is its own.

@@ -130,9 +130,8 @@ class FrameTask(Task):
                 raise ConfigError(f"task {name!r}: the mask keeps no row")
         self.law = law
         self.frame = law.robot
-        #: The pose held (a Sample or the task's own Target), or None: the path's sample.
-        #: Move it with :meth:`set_target` (a copy, checked) and :meth:`follow_path`.
-        self.target: Sample | Target | None = target
+        self._target: Sample | Target | None = None
+        self.target = target
         self._own: Target | None = None  # set_target's buffers, made at its first call
         self.track = track
         self.k = 0  # the step whose track sample the rows read
@@ -151,6 +150,21 @@ class FrameTask(Task):
         self._J6, self._v6 = np.zeros((6, n)), np.zeros(6)  # the rows in the frame's axes
         self._J, self._v = np.zeros((self.m, n)), np.zeros(self.m)
         self._e6 = np.zeros(6)
+
+    #: How many times any frame task's :attr:`target` was set (the compiled rows read
+    #: their goals anew only when it moved: :meth:`CompiledRows.prepare`).
+    target_changes = 0
+
+    @property
+    def target(self) -> Sample | Target | None:
+        """The pose held (a Sample or the task's own Target), or None: the path's sample.
+        Move it with :meth:`set_target` (a copy, checked) and :meth:`follow_path`."""
+        return self._target
+
+    @target.setter
+    def target(self, value: Sample | Target | None) -> None:
+        self._target = value
+        FrameTask.target_changes += 1
 
     def set_target(
         self, position: np.ndarray, quat: np.ndarray, twist: np.ndarray | None = None
