@@ -58,6 +58,7 @@ KERNEL_MODULES = (
     "run/_kernels.py",
     "run/franka_limits.py",
     "run/franka_received.py",
+    "run/franka_report.py",
     "service/loop/_kernels.py",
     "stack/_kernels.py",
     "stack/_levels.py",
