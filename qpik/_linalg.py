@@ -81,14 +81,14 @@ def well_conditioned(G: np.ndarray, L: np.ndarray, floor2: float, x: np.ndarray)
     ``len(G)``)."""
     if not cholesky(G, L):
         return False
-    m = G.shape[0]  # (x[:m]: column j of L^-1, by forward substitution)
+    m = G.shape[0]  # (x[j:m]: column j of L^-1 below its zeros, by forward substitution)
     total = 0.0
     for j in range(m):
-        for i in range(m):
+        for i in range(j, m):
             t = 1.0 if i == j else 0.0
             for k in range(j, i):
                 t -= L[i, k] * x[k]
-            x[i] = t / L[i, i] if i >= j else 0.0
+            x[i] = t / L[i, i]
             total += x[i] * x[i]
     return bool(total * floor2 < 1.0)
 

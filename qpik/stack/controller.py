@@ -49,6 +49,7 @@ class StackController:
         self.law = self.path_task.law
         self.last_problem: Problem | None = None
         self._fresh = True
+        self._q_shape = (robot.n,)  # (the step's check of q, made once)
 
     def reset(self, last: np.ndarray | None = None) -> None:
         """Start a run from the command ``last`` [rad/s] sent before (None: at rest); each
@@ -142,7 +143,7 @@ class StackController:
             NonFiniteCommand: The command would contain NaN or inf (it is never returned).
             InvalidArgument: ``q`` is not ``n`` joint positions [rad].
         """
-        if not isinstance(q, np.ndarray) or q.shape != (self.robot.n,):
+        if not isinstance(q, np.ndarray) or q.shape != self._q_shape:
             raise InvalidArgument(
                 f"StackController.step: q must be {self.robot.n} joint positions [rad]"
             )

@@ -27,6 +27,7 @@ from qpik.stack import _step as s
 from qpik.stack.constraints import JointLimits
 from qpik.stack.level import STATUS_CLOSED_FORM
 from qpik.stack.tasks.compiled import CompiledRows
+from qpik.stack.tasks.frame_task import FrameTask
 
 if TYPE_CHECKING:
     from qpik.resolvers.qp.bounds import JointBox
@@ -170,7 +171,8 @@ class OneCall:
             SingularConfiguration: An angle-axis task's L is singular (Eq. 18).
         """
         c = self.compiled
-        c.prepare()
+        if c.per_step or FrameTask.target_changes != c.changes:
+            c.prepare()
         if self._accel:
             self.ints[s.K_ACCEL] = prev
         code = s.stack_step(q, sample.position, sample.quat, sample.twist, self.table)

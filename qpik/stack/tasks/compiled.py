@@ -144,9 +144,14 @@ class CompiledRows:
         self._untracked = [(t, task) for t, task, _ in self._frames if task.track is None]
         self._held: list[Sample | Target | None] = [None] * len(self._untracked)
         self._copies = [False] * len(self._untracked)
+        #: The count of targets set (:attr:`FrameTask.target_changes`) the goals were
+        #: read at, and whether :meth:`prepare` has work at every step all the same (a
+        #: copied target, a track, a posture): else only when that count moved.
+        self._copying = False
+        self.per_step = bool(self._tracked) or bool(self._postures)
         for i, (t, task) in enumerate(self._untracked):
             self._hold(i, t, task)
-        self._changes = FrameTask.target_changes  # the targets were read at this count
+        self.changes = FrameTask.target_changes
         self._posture_targets: list[np.ndarray | None] = [None] * len(self._postures)
         self._posture_copies = [False] * len(self._postures)
         for i, (t, posture) in enumerate(self._postures):
@@ -197,6 +202,7 @@ class CompiledRows:
         self._held[i] = target
         self._copies[i] = False
         self._copying = any(self._copies)
+        self.per_step = self._copying or bool(self._tracked) or bool(self._postures)
         if target is None:
             it[I_GOAL] = GOAL_PATH
             return
@@ -208,7 +214,7 @@ class CompiledRows:
         else:
             it[I_GOAL] = GOAL_OWN
             self._copies[i] = True
-            self._copying = True
+            self._copying = self.per_step = True
 
     def _hold_posture(self, i: int, t: int, posture: PostureTask) -> None:
         """Table row ``t`` reads the posture's target in place (or a copy of it, each
@@ -248,8 +254,8 @@ class CompiledRows:
     def prepare(self) -> None:
         """Before the kernel: each table row's goal (a new target held, a copied one
         written, each track's sample index)."""
-        if FrameTask.target_changes != self._changes:  # a target set since: hold anew
-            self._changes = FrameTask.target_changes
+        if FrameTask.target_changes != self.changes:  # a target set since: hold anew
+            self.changes = FrameTask.target_changes
             held = self._held
             for i, (t, task) in enumerate(self._untracked):
                 if task.target is not held[i]:  # (a service moved the path to a task)
