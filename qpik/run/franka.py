@@ -107,7 +107,7 @@ class FrankaPlant(FrankaReport, PlantBase):
         )
         #: What the robot received, state by state.
         self.received = ReceivedLog(
-            robot.v_max, robot.a_max, robot.j_max, self.dt, self.limits.extrapolate
+            robot.v_max, robot.a_max, robot.j_max, self.dt, bool(self.limits.lost_ticks)
         )
         self._q, self._qvel = np.zeros(7), np.zeros(7)
         self._measurement = Measurement(self._q, self._qvel, self._q)
@@ -272,7 +272,7 @@ class FrankaPlant(FrankaReport, PlantBase):
             lim.a_cap,
             lim.j_max,
             self.dt,
-            int(lim.extrapolate),
+            lim.lost_ticks,
             self._out,
         )
         sent_peaks(

@@ -24,22 +24,24 @@ docs/system_requirements.rst; ``rate_limiting.h``: "FCI assumes a constant accel
 model"), and stops after 20 in a row. What the robot does with a lost command is
 ``robot.lost_command``:
 
-* ``hold`` (franky-sim, the default with ``robot.realtime`` ignore): ``|a| <= j_max T`` (FR3: 5000 rad/s^3 x 1 ms = 5 rad/s^2, half
-  its 10 rad/s^2 limit), times the margin. Then the held tick keeps the jerk limit, and
-  so does the late command when it comes (from acceleration 0 to at most ``j_max T``).
-* ``extrapolate`` (a real FR3, the default with ``robot.realtime`` enforce): the lost tick has no jerk, and the velocity
-  moves ``a T`` on (the velocity bounds keep ``a_cap T`` from the limits for it). The
-  command after it brings the acceleration from ``a`` to ``a' - a``: a jerk of
-  ``(a' - 2 a) / T``. So each command also keeps the jerk limit after every value the
-  robot may have extrapolated (:func:`limit_received`), and the cap is ``j_max T / 2``
-  (2.5 rad/s^2 on an FR3): from ``a = a_cap`` the window after an extrapolated tick
-  still reaches ``a' = 0``, so the robot can always be slowed, and a hold is inside
-  both. With the cap at ``j_max T`` that window would leave no way to lower the
-  acceleration; libfranka's own ``limitRate`` has that exposure, twice the jerk limit on
-  one lost command. Two lost in a row are kept only at the window's edge; libfranka
-  expects none on an FR3 with a real-time kernel (``kTolNumberPacketsLost = 0``), and the
-  plant warns when the success rate falls and brakes and holds before the robot's
-  20-in-a-row stop (:data:`qpik.run.franka.BRAKE_RUN`).
+* ``hold`` (franky-sim, the default with ``robot.realtime`` ignore): ``|a| <= j_max T``
+  (FR3: 5000 rad/s^3 x 1 ms = 5 rad/s^2, half its 10 rad/s^2 limit), times the margin.
+  Then the held tick keeps the jerk limit, and so does the late command when it comes
+  (from acceleration 0 to at most ``j_max T``).
+* ``extrapolate`` (a real FR3, the default with ``robot.realtime`` enforce): the lost tick
+  has no jerk, and the velocity moves ``a T`` on (the velocity bounds keep ``a_cap T``
+  from the limits for it). The command after it brings the acceleration from ``a`` to
+  ``a' - a``: a jerk of ``(a' - 2 a) / T``. So each command also keeps the jerk limit
+  after every value the robot may have extrapolated one tick (:func:`limit_received`),
+  and the cap is ``j_max T / 2`` (2.5 rad/s^2 on an FR3): from ``a = a_cap`` the window
+  after an extrapolated tick still reaches ``a' = 0``, so the robot can always be
+  slowed, and a hold is inside both. With the cap at ``j_max T`` that window would leave
+  no way to lower the acceleration; libfranka's own ``limitRate`` has that exposure,
+  twice the jerk limit on one lost command. Two lost in a row are not kept (simulated
+  links with them saw up to 2.45x the jerk limit); libfranka expects none on an FR3 with
+  a real-time kernel (``kTolNumberPacketsLost = 0``), and the plant warns when the
+  success rate falls and brakes and holds before the robot's 20-in-a-row stop
+  (:data:`qpik.run.franka.BRAKE_RUN`).
 
 **The braking curves.** Near the end of its range a Franka bounds each joint's velocity
 by ``min(v_max, max(0, -offset + sqrt(2 d (q_upper - q))))`` and the mirror below. Which
@@ -70,7 +72,6 @@ from qpik.model.robot import Robot
 
 __all__ = [
     "LIMIT_TOLERANCE",
-    "LOST_COMMANDS",
     "ROOM",
     "SYSTEM_IMAGES",
     "FrankaLimits",
@@ -86,7 +87,6 @@ __all__ = [
 #: What the robot does at a tick with no new command: extrapolate it at constant
 #: acceleration (a real FR3, libfranka's documentation) or hold it (franky-sim).
 LostCommand = Literal["extrapolate", "hold"]
-LOST_COMMANDS: tuple[str, ...] = ("extrapolate", "hold")
 #: The braking curves a setting selects: a system image's, or both (the stricter of the
 #: two at every position).
 SystemImage = Literal["current", "legacy", "strictest"]
@@ -158,7 +158,9 @@ class FrankaLimits:
         #: command after an extrapolated one.
         self.a_max = np.asarray(robot.a_max, dtype=float) * margin
         self.lost_command = lost_command
-        self.extrapolate = lost_command == "extrapolate"
+        #: The ticks the robot may extrapolate a value before a command comes
+        #: (:func:`limit_received`'s ``lost``).
+        self.lost_ticks = 1 if lost_command == "extrapolate" else 0
         self.a_cap = acceleration_cap(robot.a_max, robot.j_max, self.dt, lost_command) * margin
         curves = []
         if system_image in ("current", "strictest") and robot.braking is not None:

@@ -22,6 +22,7 @@ __all__ = [
     "any_active",
     "equality_data",
     "level_data",
+    "rows_finite",
     "shifted_hessian",
     "stack_setup",
     "work_size",
@@ -37,6 +38,18 @@ def work_size(rows: int, n: int) -> int:
     """The floats of :func:`stack_setup`'s scratch ``work`` for ``rows`` stacked rows of
     ``n`` joints (and, after them, one n x n for :func:`~qpik.stack._levels.solve_levels`)."""
     return 8 * n * n + 2 * rows * n + rows + 2 * n
+
+
+@kernel
+def rows_finite(A: np.ndarray, b: np.ndarray) -> bool:
+    """Whether every entry of the rows ``A`` and their right side ``b`` is finite."""
+    for i in range(A.shape[0]):
+        if not np.isfinite(b[i]):
+            return False
+        for j in range(A.shape[1]):
+            if not np.isfinite(A[i, j]):
+                return False
+    return True
 
 
 @kernel
@@ -97,12 +110,8 @@ def stack_setup(
     ranks, nulls, locked = counts[0], counts[1], counts[2]
     cf[:] = 0.0
     n = A.shape[1]
-    for i in range(A.shape[0]):
-        if not np.isfinite(b[i]):
-            return -1
-        for j in range(n):
-            if not np.isfinite(A[i, j]):
-                return -1
+    if not rows_finite(A, b):
+        return -1
     levels = len(starts) - 1
     # Scratch for every level (views of the first m x n, m x m or n x n entries of work).
     nn, rows = n * n, A.shape[0]

@@ -27,6 +27,7 @@ from qpik.stack._kernels import (
     any_active,
     equality_data,
     level_data,
+    rows_finite,
     shifted_hessian,
     stack_setup,
 )
@@ -256,17 +257,13 @@ def _lone_strict(
     feasible in the box. Then ``x`` (from 0) and ``status[0]`` are written and True is
     returned; else False, and the caller takes the whole path (``work``: scratch)."""
     m, n = A.shape
-    norm2 = 0.0
-    for i in range(m):
-        if not np.isfinite(b[i]):
-            return False
-        for j in range(n):
-            a = A[i, j]
-            if not np.isfinite(a):
-                return False
-            norm2 += a * a
+    if not rows_finite(A, b):
+        return False
     G, L = work[: m * m].reshape(m, m), work[m * m : 2 * m * m].reshape(m, m)
     abt_into(A, A, G)
+    norm2 = 0.0  # ||A||_F^2, the trace of A A^T
+    for i in range(m):
+        norm2 += G[i, i]
     if not well_conditioned(G, L, FAST_SIGMA * FAST_SIGMA * norm2, work[2 * m * m :]):
         return False
     x[:] = 0.0

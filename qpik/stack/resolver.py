@@ -349,9 +349,9 @@ class StackResolver(StackDiagnostics, LevelLoop):
         return qd
 
     def _one_step(self, one: OneCall, code: int) -> bool:
-        """After the step in one call (:class:`~qpik.stack.one_call.OneCall`) returned
-        ``code``: whether it wrote the command (and the previous one), else the first
-        level failed (the failure policy's to write).
+        """After the one-call step (:class:`~qpik.stack.one_call.OneCall`) returned ``code``
+        (not ``SOLVED_ALONE``, which :meth:`solve` ends on): whether it wrote the command
+        (and the previous one), else the first level failed (the failure policy's to write).
 
         Raises:
             NonFiniteCommand: A task's rows, or the closed form, are not finite.

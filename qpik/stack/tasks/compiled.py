@@ -144,10 +144,10 @@ class CompiledRows:
         self._untracked = [(t, task) for t, task, _ in self._frames if task.track is None]
         self._held: list[Sample | Target | None] = [None] * len(self._untracked)
         self._copies = [False] * len(self._untracked)
-        #: The count of targets set (:attr:`FrameTask.target_changes`) the goals were
-        #: read at, and whether :meth:`prepare` has work at every step all the same (a
-        #: copied target, a track, a posture): else only when that count moved.
-        self._copying = False
+        self._copying = False  # a target is copied into its row each step (see _hold)
+        #: Whether :meth:`prepare` has work at every step (a copied target, a track, a
+        #: posture), and the count of targets set (:attr:`FrameTask.target_changes`) the
+        #: goals were read at: else it has work only when that count moved.
         self.per_step = bool(self._tracked) or bool(self._postures)
         for i, (t, task) in enumerate(self._untracked):
             self._hold(i, t, task)
