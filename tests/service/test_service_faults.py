@@ -244,24 +244,28 @@ def test_a_service_file_that_cannot_run_is_refused_before_anything_opens(tmp_pat
     tag = {"QPIK_TEST_TAG": f"refused-{os.getpid()}"}
     others = _OthersShm(tag["QPIK_TEST_TAG"])
     others.start()
-    for extra, field in (
-        ("  deceleration: [1.0, 2.0]\n", "service.deceleration"),
-        ("", "simulation.script"),
-    ):
-        text = (Path(__file__).resolve().parents[2] / "services" / "ur10.yaml").read_text()
-        if field == "simulation.script":
-            text = text.replace(
-                "simulation:\n",
-                "simulation:\n  script:\n    duration: 1.0\n    controllers: [{name: a, type: ik}]\n"
-                "    switches: [{at: 0.0, start: [a]}]\n",
+    try:
+        for extra, field in (
+            ("  deceleration: [1.0, 2.0]\n", "service.deceleration"),
+            ("", "simulation.script"),
+        ):
+            text = (Path(__file__).resolve().parents[2] / "services" / "ur10.yaml").read_text()
+            if field == "simulation.script":
+                text = text.replace(
+                    "simulation:\n",
+                    "simulation:\n  script:\n    duration: 1.0\n    controllers: [{name: a, type: ik}]\n"
+                    "    switches: [{at: 0.0, start: [a]}]\n",
+                )
+            (tmp_path / "bad.yaml").write_text(text + extra)
+            done = _cli(
+                "serve", str(tmp_path / "bad.yaml"), "--listen", endpoint(free_port()), env=tag
             )
-        (tmp_path / "bad.yaml").write_text(text + extra)
-        done = _cli("serve", str(tmp_path / "bad.yaml"), "--listen", endpoint(free_port()), env=tag)
-        assert done.returncode == 2, done.stdout + done.stderr
-        assert field in done.stderr and len(done.stderr.strip().splitlines()) == 1
-        # the loop process qpik serve starts first is gone with it, not left importing
-        assert not _loop_processes(tag["QPIK_TEST_TAG"])
-    others.stop()
+            assert done.returncode == 2, done.stdout + done.stderr
+            assert field in done.stderr and len(done.stderr.strip().splitlines()) == 1
+            # the loop process qpik serve starts first is gone with it, not left importing
+            assert not _loop_processes(tag["QPIK_TEST_TAG"])
+    finally:
+        others.stop()  # (the watcher ends with the test, also when it fails)
     assert not _unheld(set(shm.iterdir()) - before - others.seen)
 
 
