@@ -157,6 +157,10 @@ def test_resume_while_the_robot_is_still_gone_says_so(launch, clients):
     wait_loop(arm, 0.2)
     robot.kill()
     wait_until(lambda: arm.status()["mode"] == "robot_stale", 10.0)
+    # On a loaded machine the killed robot's last states can reach the service after it
+    # went stale (0.25 s of silence), and a resume then would rightly find it heard from:
+    # let 0.5 s of the loop's own time pass, so that nothing of the robot is left to come.
+    wait_loop(arm, 0.5)
     with pytest.raises(RequestError, match="resume: the robot is still silent.*robot_stale"):
         arm.resume()
     assert arm.status()["mode"] == "robot_stale"
