@@ -19,9 +19,10 @@ on an AVX-512 Xeon before, with the same bounds but the angles' 3.4e-9):
 
 - positions: 1.5e-10 m (``sawyer_singular_start``), 4.5e-11 m (``ur10_open_loop``),
   otherwise under 1e-11 m: tolerance 1e-9 m;
-- angles: 5.5e-9 rad (``sawyer_singular_start.max_e_ori``, OpenBLAS's Sandy Bridge
-  kernels), 1.1e-9 rad (``ur10_open_loop`` position_worst, an open-loop drift), 7e-11 rad
-  otherwise: tolerance 1.2e-8 rad (1e-8 while the Xeon's 3.4e-9 was the largest);
+- angles: 7.4e-9 rad (``sawyer_singular_start.max_e_ori``, OpenBLAS's Sandy Bridge
+  kernels; 5.5e-9 before that task ran as a stack of one, 2026-12-25), 1.1e-9 rad
+  (``ur10_open_loop`` position_worst, an open-loop drift), 7e-11 rad otherwise: tolerance
+  1.5e-8 rad (1.2e-8 before; 1e-8 while the Xeon's 3.4e-9 was the largest);
 - joint speeds: 9.7e-12 rad/s (1.5e-11 on the Xeon): tolerance 1e-9 rad/s;
 - manipulability: 3.2e-15 absolute (``fr3_square``): tolerance 1e-12; cond(J): within
   the 1e-9 relative part;
@@ -55,9 +56,9 @@ ABSOLUTE = {
     "min_distance": 1e-9,
     "minimum_distance": 1e-9,
     # [rad]
-    "max_e_ori": 1.2e-8,
-    "rms_e_ori": 1.2e-8,
-    "final_e_ori": 1.2e-8,
+    "max_e_ori": 1.5e-8,
+    "rms_e_ori": 1.5e-8,
+    "final_e_ori": 1.5e-8,
     "position_worst": 1e-8,
     # [rad/s]
     "max_joint_speed": 1e-9,

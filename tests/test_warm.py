@@ -66,7 +66,7 @@ def test_a_run_after_warm_task_compiles_no_kernel(tmp_path):
     )
     assert _compiled(run, cache) == []
     # and a task it did not warm does compile (the count sees compiles at all)
-    assert _compiled(run.replace("ur10_seed_qp", "sawyer_stack_qp"), cache) != []
+    assert _compiled(run.replace("ur10_seed_qp", "ur10_obstacle_qp"), cache) != []
 
 
 def test_the_pieces_are_every_shipped_task_service_and_the_franka_plant():

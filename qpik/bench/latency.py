@@ -19,8 +19,6 @@ from qpik.bench.cases import BenchConfig, Case, chain_task, seed_task
 from qpik.bench.runner import CaseRunner, make_runner
 from qpik.config import parse_task_config
 from qpik.laws._kernels import quaternion_task_of
-from qpik.resolvers.qp import QPResolver
-from qpik.resolvers.qp._kernels import clip_finite
 from qpik.task import build_task
 
 __all__ = ["breakdown", "run_latency"]
@@ -171,7 +169,6 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
 
     t = build_task(parse_task_config({**data, "resolver": resolver}))
     robot, law, res = t.robot, t.controller.law, t.controller.resolver
-    qp = res if isinstance(res, QPResolver) else None
     q, s = t.q0, t.reference.sample(100)
     robot.update(q)
     pb = law.problem(s)
@@ -188,26 +185,21 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
         "  quaternion, errors and v (quaternion_task_of kernel)": lambda: quaternion_task_of(
             s.position, robot.position, s.quat, robot.rotation_flat, quat, k, s.twist, err, v
         ),
-        f"resolver.solve ({label})": lambda: res.solve(pb, q),
+        f"resolver.solve ({label}: the task's rows and its level, one call)": lambda: res.solve(
+            q, s
+        ),
     }
-    if qp is not None:
-        lb, ub = qp.bounds(q)
+    box = res.joint_limits.box if res.qp and res.joint_limits is not None else None
+    if box is not None:
+        box.update(q, None)
+        lb, ub = box.lb, box.ub
         up, lo = np.concatenate([ub, pb.v]), np.concatenate([lb, pb.v])
         sense = np.zeros(12, dtype=ctypes.c_int)
         sense[6:] = 5
         eye, zero = np.eye(6), np.zeros(6)
         model = daqp.Model()
         model.setup(eye, zero, pb.J.copy(), up.copy(), lo.copy(), sense)
-        backend, qd = qp.backend, np.empty(6)
-        path = backend.name
-        parts["  bounds (position, velocity: velocity_box kernel)"] = lambda: qp.bounds(q)
-        eye6, c0, b = np.eye(6), np.zeros(6), qp.box.rhs[0]
-        parts[f"  backend.solve ({path}: update + solve)"] = lambda: backend.solve(
-            eye6, c0, pb.J, b, lb, ub, False
-        )
-        parts["  clip into the box + finiteness check (kernel)"] = lambda: clip_finite(
-            pb.v, lb, ub, qd
-        )
+        parts["  bounds (position, velocity: velocity_box kernel)"] = lambda: box.update(q, None)
         parts["  for comparison: daqp.Model update + solve (same QP)"] = lambda: (
             model.update(A=pb.J, bupper=up, blower=lo),
             model.solve(),

@@ -15,7 +15,6 @@ from qpik.model.collision import DistanceRows, PairSet
 from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import Robot
 from qpik.resolvers import RESOLVERS, QPLimits, Resolver
-from qpik.run.controller import Controller
 from qpik.run.controller_like import ControllerLike
 from qpik.run.safety import SafetyFilter
 
@@ -62,11 +61,9 @@ def controller_pieces(
     controller is the generator's return value."""
     law = build_law(cfg, robot)
     yield
-    if cfg.tasks is not None:  # several tasks at once
-        from qpik.stack.build import build_stack
+    from qpik.stack.build import build_stack  # (the stack imports the builders here)
 
-        return build_stack(cfg, robot, dt, law, build_collision(cfg, robot))
-    return Controller(robot, law, build_resolver(cfg, robot, dt, law.m))
+    return build_stack(cfg, robot, dt, law, build_collision(cfg, robot))
 
 
 def check_rows(robot: Robot, rows: int, mask: list[int] | None) -> None:

@@ -6,10 +6,12 @@ from qpik.config import FrameTaskConfig, TaskConfig
 from qpik.errors import ConfigError
 from qpik.laws import Law
 from qpik.model.collision import DistanceRows
+from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import Robot
 from qpik.stack.constraints import CONSTRAINTS, CollisionAvoidance, Constraint, JointLimits
 from qpik.stack.context import BuildContext
 from qpik.stack.controller import StackController
+from qpik.stack.one_task import nullspace_task
 from qpik.stack.resolver import StackResolver
 from qpik.stack.tasks import TASKS, FrameTask, Task
 
@@ -19,7 +21,9 @@ __all__ = ["build_stack"]
 def build_stack(
     cfg: TaskConfig, robot: Robot, dt: float, path_law: Law, collision: DistanceRows | None
 ) -> StackController:
-    """The stack controller of a validated :class:`~qpik.config.TaskConfig` with ``tasks:``.
+    """The controller of a validated :class:`~qpik.config.TaskConfig`: its ``tasks:``, or
+    a ``law:`` task file's one task (and its nullspace objective) as a stack of one
+    (:mod:`qpik.stack.one_task`).
 
     ``path_law`` is the tool's law on the run's path: the path task's (a frame task with
     ``target: path``), or, where no task follows the path, a task ``tool`` at priority 0
@@ -37,8 +41,12 @@ def build_stack(
         tasks.append(FrameTask("tool", path_law))
     for tc in entries:  # each entry's class builds it (qpik.stack.register_task adds one)
         tasks.append(TASKS[tc.type].from_config(tc, ctx))
-    constraints = _constraints(ctx)
     rc = cfg.resolver
+    ns = rc.nullspace
+    if ns is not None:  # (a law: task file's only; tasks: give it as an objective task)
+        objective = OBJECTIVES[ns.objective](robot, ns.gain)
+        tasks.append(nullspace_task(objective, rc.priority, rc.weight))
+    constraints = _constraints(ctx)
     qp = rc.name == "qp"
     resolver = StackResolver(
         robot,

@@ -10,7 +10,7 @@ import numpy as np
 
 from qpik.resolvers.qp.status import QPStatus
 from qpik.stack._kernels import stack_setup
-from qpik.stack.record import StackRecord
+from qpik.stack.record import StackRecord, TaskErrorRecord
 
 __all__ = ["StackDiagnostics"]
 
@@ -22,6 +22,7 @@ class StackDiagnostics:
     tasks: list
     levels: list
     qp: bool
+    solver: str
     lb: np.ndarray
     ub: np.ndarray
     active_tol: float
@@ -58,8 +59,11 @@ class StackDiagnostics:
             stack_setup(*self._setup_args)
         return self._cf
 
-    def recorder(self, steps: int) -> StackRecord:
-        """A :class:`~qpik.stack.record.StackRecord` for ``steps`` steps."""
+    def recorder(self, steps: int) -> StackRecord | TaskErrorRecord:
+        """A :class:`~qpik.stack.record.StackRecord` for ``steps`` steps (the QP against
+        its closed form), or for a closed form (``qp`` False) its tasks' errors alone."""
+        if not self.qp:
+            return TaskErrorRecord.empty(steps, self.tasks)
         return StackRecord.empty(steps, self.n, self.tasks, self.levels)
 
     @property
@@ -93,3 +97,10 @@ class StackDiagnostics:
         if self.failed_levels or self.n_active:
             return QPStatus.LIMITED
         return QPStatus.OK
+
+    def __repr__(self) -> str:
+        """The form (the QP's solver, or the closed form) and each level's tasks."""
+        levels = ", ".join(
+            f"{lv.priority}: [{', '.join(t.name for t in lv.tasks)}]" for lv in self.levels
+        )
+        return f"StackResolver({'qp ' + self.solver if self.qp else 'closed form'}; {levels})"

@@ -71,7 +71,7 @@ class TaskErrorRecord(TaskErrors, StepRecord):
     key = "tasks"
     place = 15
     errors: np.ndarray
-    tasks: list[TaskName]
+    tasks: list  # TaskName (from a ring) or the stack's own tasks (a closed-form run)
 
     @classmethod
     def from_rows(cls, col: Any, context: RingContext) -> TaskErrorRecord | None:
@@ -80,6 +80,17 @@ class TaskErrorRecord(TaskErrors, StepRecord):
         values = col("task_errors")
         tasks = [TaskName(name, tuple(errors)) for name, errors in context.tasks]  # type: ignore[arg-type]
         return cls(values.reshape(len(values), len(tasks), 2).copy(), tasks)
+
+    @classmethod
+    def empty(cls, steps: int, tasks: list) -> TaskErrorRecord:
+        """A record of ``tasks``' errors over ``steps`` steps: a closed-form stack's, which
+        has no QP to compare with its closed form."""
+        return cls(np.zeros((steps, len(tasks), 2)), list(tasks))
+
+    def record(self, k: int, qd: np.ndarray, problem: Any, resolver: Any) -> None:
+        """Row k: each task's two error norms after the step."""
+        for i, task in enumerate(self.tasks):
+            self.errors[k, i] = task.error_norms()
 
     def csv_columns(self, results: Results) -> list[tuple[str, np.ndarray]]:
         return self.task_columns()

@@ -116,7 +116,9 @@ class StackResolver(StackDiagnostics, LevelLoop):
             (:mod:`qpik.stack.scaling`; the levels then one by one, in Python).
     """
 
-    name = "stack"
+    #: The form, as ``resolver.name`` names it: ``qp``, or the closed form ``inverse``,
+    #: ``dls`` (damped) or ``pinv`` (set per instance).
+    name = "qp"
     #: A bound counts as active within this distance [rad/s].
     active_tol = 1e-6
     #: mu of an undamped least-squares level's ``mu ||N^T d||^2`` (module docstring): 1
@@ -189,6 +191,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         #: The collision dampers' rows, when a constraint keeps the pairs apart (None: none).
         self.collision = hits[0].rows if hits else None
         self.qp = qp
+        self.name = "qp" if qp else "inverse" if exact else "dls" if damping > 0 else "pinv"
         self.solver = solver
         self.rcond = float(rcond)
         self.on_failure = on_failure
@@ -269,7 +272,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._level_args += (sp.spaces, sp.addresses, self.level_status)
             self._solve_all = compiled_for(solve_levels, *self._level_args)  # (no rows: idle)
         #: Direction scaling of the path task's level (None: none); its step's alpha.
-        self.scaling, self._scaled_level = level_scaling(scaling, qp, self.levels, n)
+        self.scaling, self._scaled_level = level_scaling(scaling, self.backend, self.levels, n)
         #: The whole step in one compiled call, where the stack allows (None: it does not;
         #: a scaled level is solved in the loop, so none is built for it).
         self.one_call = None
@@ -392,9 +395,3 @@ class StackResolver(StackDiagnostics, LevelLoop):
             if count < 0:
                 self._non_finite()
             self._loop(count)
-
-    def __repr__(self) -> str:
-        levels = ", ".join(
-            f"{lv.priority}: [{', '.join(t.name for t in lv.tasks)}]" for lv in self.levels
-        )
-        return f"StackResolver({'qp ' + self.solver if self.qp else 'closed form'}; {levels})"

@@ -105,21 +105,26 @@ class LevelScaling:
 
 
 def level_scaling(
-    scaling: str, qp: bool, levels: Sequence[Level], n: int
+    scaling: str, backend: QPBackend | None, levels: Sequence[Level], n: int
 ) -> tuple[LevelScaling | None, int]:
     """The stack's :class:`LevelScaling` and the index of its level (None, -1 for
-    ``scaling: none``).
+    ``scaling: none``); ``backend`` is the QP's (None: a closed form).
 
     Raises:
-        ConfigError: ``direction`` on a closed form, or on a damped level, or not one frame
-            task on the path.
+        ConfigError: ``direction`` on a closed form, with mink, or on a damped level, or
+            not one frame task on the path.
     """
     if scaling == "none":
         return None, -1
     if scaling != "direction":
         raise ConfigError(f"resolver.scaling: 'none' or 'direction', got {scaling!r}")
-    if not qp:
+    if backend is None:
         raise ConfigError("resolver.scaling: 'direction' is the QP's; use resolver.name: qp")
+    if backend.name == "mink":
+        raise ConfigError(
+            "resolver.scaling: 'direction' adds a variable mink's displacement does not "
+            "have; use backend 'auto', 'direct' or 'qpsolvers'"
+        )
     for k, lv in enumerate(levels):
         for task, start, scale in lv.placements:
             if isinstance(task, FrameTask) and task.follows_path:

@@ -61,6 +61,11 @@ def test_each_shipped_task_runs(path, shipped_run):
                 )["status_counts"]
                 assert {k: col.count(k) for k in set(col)} == counts
             rest = rest[len(levels) :]
+    elif isinstance(summary.get("tasks"), dict):  # a closed form: task errors, no comparison
+        named = [h for h in rest if h.startswith("task_")]
+        assert named and {h.split("_")[1] for h in named} <= set(summary["tasks"])
+        assert rest[: len(named)] == named
+        rest = rest[len(named) :]
     if "safety" in summary:  # the safety filter's columns
         assert rest[: len(SAFETY_COLUMNS)] == SAFETY_COLUMNS
         rest = rest[len(SAFETY_COLUMNS) :]

@@ -77,7 +77,7 @@ def test_bad_masks_and_inverse_with_a_masked_task_are_refused():
     for mask, message in (([1, 1, 1], "law.mask"), ([0] * 6, "law: mask keeps no task row")):
         with pytest.raises(ConfigError, match=message):
             load_task("ur10_seed", {"law.mask": mask})
-    with pytest.raises(ConfigError, match="square"):
+    with pytest.raises(ConfigError, match="square|as many task rows as free joints"):
         load_task("ur10_seed", {"law.mask": POSITION})
 
 

@@ -1,0 +1,106 @@
+"""One law's task as a stack of one: the controller a ``law:`` task file builds, by hand.
+
+The single task of the seed (Eq. 2-27) is the stack's first level: the tool's
+:class:`~qpik.stack.tasks.FrameTask` with the law's rows ``J q_dot = v``. Its resolver is
+the stack's, so every form of the seed is one of the stack's (``resolver``):
+
+* ``inverse``: Eq. 4, ``J^-1 v`` (a square J; a step that loses rank is refused);
+* ``pinv``: Eq. 7, ``J^+ v``, and Eq. 6 with a nullspace objective a level below;
+* ``dls``: Eq. 14, ``J^T (J J^T + lambda^2 I)^-1 v``;
+* ``qp``: the same, solved as a QP each step with the joint limits as hard bounds (each
+  the exact twin of its closed form where no bound is active).
+
+A nullspace objective (Eq. 10, 11, joint centering) is an
+:class:`~qpik.stack.tasks.ObjectiveTask`: a level below the tool with strict priority
+(Eq. 6: ``J^+ v + (I - J^+ J) q0_dot``), or in the tool's level with weight ``w``
+(``priority: weighted``: ``min ||J x - v||^2 + w ||x - q0_dot||^2``, mink's and pink's
+way).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from qpik.laws import Law
+from qpik.model.collision import DistanceRows
+from qpik.model.objectives import NullspaceObjective
+from qpik.model.robot import Robot
+from qpik.resolvers.qp.bounds import QPLimits
+from qpik.stack.constraints import CollisionAvoidance, Constraint, JointLimits
+from qpik.stack.controller import StackController
+from qpik.stack.resolver import StackResolver
+from qpik.stack.tasks import FrameTask, ObjectiveTask, Task
+
+__all__ = ["nullspace_task", "one_task"]
+
+
+def nullspace_task(
+    objective: NullspaceObjective, priority: str = "strict", weight: float = 1e-3
+) -> ObjectiveTask:
+    """The nullspace objective of a single task as a task: a level below the tool
+    (``strict``, Eq. 6), or beside it with ``weight`` (``weighted``)."""
+    if priority == "weighted":
+        return ObjectiveTask("nullspace", objective, priority=0, weight=weight)
+    return ObjectiveTask("nullspace", objective, priority=1)
+
+
+def one_task(
+    robot: Robot,
+    law: Law,
+    dt: float,
+    resolver: str = "qp",
+    *,
+    objective: NullspaceObjective | None = None,
+    priority: str = "strict",
+    weight: float = 1e-3,
+    limits: QPLimits | None = None,
+    damping: float | None = None,
+    rcond: float = 1e-10,
+    solver: str = "daqp",
+    backend: str = "auto",
+    solver_options: dict[str, Any] | None = None,
+    on_failure: str = "fallback",
+    scaling: str = "none",
+    collision: DistanceRows | None = None,
+) -> StackController:
+    """The controller of one law on the tool, as a ``law:`` task file builds it.
+
+    Args:
+        robot: The robot. law: The tool's law (Eq. 2, 4, 23, 26). dt: Control step [s].
+        resolver: ``inverse``, ``pinv``, ``dls`` or ``qp`` (module docstring).
+        objective: A nullspace objective (``pinv`` or ``qp``), or None.
+        priority: ``strict`` or ``weighted`` (the objective's place, module docstring).
+        weight: w of a weighted objective.
+        limits: The QP's joint bounds (None: position and velocity).
+        damping: lambda (None: 0.05 for ``dls``, else 0).
+        rcond: Singular values below ``rcond ||J||_F`` count as zero.
+        solver, backend, solver_options, on_failure, scaling: The QP's (see
+            :class:`~qpik.stack.StackResolver`).
+        collision: Geom pairs kept apart by the QP's damper rows (None: none).
+    """
+    lam = (0.05 if resolver == "dls" else 0.0) if damping is None else damping
+    tasks: list[Task] = [FrameTask("tool", law)]
+    if objective is not None:
+        tasks.append(nullspace_task(objective, priority, weight))
+    qp = resolver == "qp"
+    constraints: list[Constraint] = []
+    if qp:
+        constraints.append(JointLimits(robot, dt, limits))
+        if collision is not None:
+            constraints.append(CollisionAvoidance(collision, dt))
+    stack = StackResolver(
+        robot,
+        dt,
+        tasks,
+        constraints,
+        solver=solver,
+        backend=backend,
+        solver_options=solver_options,
+        qp=qp,
+        damping=lam,
+        rcond=rcond,
+        on_failure=on_failure,
+        exact=resolver == "inverse",
+        scaling=scaling,
+    )
+    return StackController(robot, stack)
