@@ -59,15 +59,11 @@ _WHERE: dict[str, str] = {
     "Target": "qpik.reference",
     "seed_reference": "qpik.reference",
     "waypoint_reference": "qpik.reference",
-    "DampedLeastSquares": "qpik.resolvers",
-    "InverseResolver": "qpik.resolvers",
-    "PseudoinverseResolver": "qpik.resolvers",
     "QPLimits": "qpik.resolvers",
-    "QPResolver": "qpik.resolvers",
     "QPStatus": "qpik.resolvers",
     "RESOLVERS": "qpik.resolvers",
-    "Resolver": "qpik.resolvers",
-    "Controller": "qpik.run.controller",
+    "Controller": "qpik.stack.controller",
+    "one_task": "qpik.stack.one_task",
     "KinematicPlant": "qpik.run.kinematic",
     "PhysicsParams": "qpik.run.physics",
     "PhysicsPlant": "qpik.run.physics",
@@ -111,21 +107,27 @@ if TYPE_CHECKING:  # the static view, for type checkers and editors
     from qpik.reference import Reference, Sample, Target, seed_reference, waypoint_reference
     from qpik.resolvers import (
         RESOLVERS,
-        DampedLeastSquares,
-        InverseResolver,
-        PseudoinverseResolver,
         QPLimits,
-        QPResolver,
         QPStatus,
-        Resolver,
     )
-    from qpik.run.controller import Controller
     from qpik.run.kinematic import KinematicPlant
     from qpik.run.physics import PhysicsParams, PhysicsPlant
     from qpik.run.plant import Measurement, Plant
     from qpik.run.stepper import Stepper, Tracking, follow
     from qpik.sinks.files import write_results
+    from qpik.stack.controller import Controller
+    from qpik.stack.one_task import one_task
     from qpik.task import Run, build_task, load_task, run_task
+
+
+#: The single-task resolvers before the one controller, and the form that replaces each.
+_GONE = {
+    "InverseResolver": "inverse",
+    "PseudoinverseResolver": "pinv",
+    "DampedLeastSquares": "dls",
+    "QPResolver": "qp",
+    "Resolver": "qp",
+}
 
 
 def __getattr__(name: str) -> Any:
@@ -135,6 +137,11 @@ def __getattr__(name: str) -> Any:
         from qpik import task
 
         return task.__getattr__("Task")
+    if name in _GONE:
+        raise AttributeError(
+            f"qpik.{name} is gone: a law's task is a stack of one, the one controller's; "
+            f"build it with qpik.one_task(robot, law, dt, {_GONE[name]!r})"
+        )
     where = _WHERE.get(name)
     if where is None:
         raise AttributeError(f"module 'qpik' has no attribute {name!r}")
@@ -157,12 +164,10 @@ __all__ = [
     "ConfigError",
     "ControlError",
     "Controller",
-    "DampedLeastSquares",
     "EulerLaw",
     "Gains",
     "InvalidArgument",
     "InvalidTarget",
-    "InverseResolver",
     "JointCentering",
     "KinematicPlant",
     "Law",
@@ -174,14 +179,11 @@ __all__ = [
     "PhysicsPlant",
     "Plant",
     "Problem",
-    "PseudoinverseResolver",
     "QPLimits",
-    "QPResolver",
     "QPStatus",
     "QpikError",
     "QuaternionLaw",
     "Reference",
-    "Resolver",
     "Results",
     "Robot",
     "RobotModelError",
@@ -198,6 +200,7 @@ __all__ = [
     "follow",
     "load_task",
     "load_task_config",
+    "one_task",
     "parse_task_config",
     "run_task",
     "seed_reference",

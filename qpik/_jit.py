@@ -53,7 +53,6 @@ KERNEL_MODULES = (
     "model/_kernels.py",
     "model/collision.py",
     "reference/_kernels.py",
-    "resolvers/_kernels.py",
     "resolvers/qp/_kernels.py",
     "run/_kernels.py",
     "run/franka_limits.py",

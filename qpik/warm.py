@@ -59,7 +59,7 @@ def warm_service(name: str) -> None:
     """Build the service loop's controller and driver of shipped service file ``name``, as
     ``qpik serve`` does at start-up, so that their kernels are in the cache."""
     from qpik.build import build_controller
-    from qpik.run.controller import warm_up_steps
+    from qpik.run.controller_like import warm_up_steps
     from qpik.service.loop.driver import ServiceDriver
     from qpik.service.spec import load_service
 

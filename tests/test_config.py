@@ -183,10 +183,10 @@ def test_config_choices_are_the_registries():
     all it takes to make it a valid config value."""
     from qpik.laws import LAWS
     from qpik.model.objectives import OBJECTIVES
+    from qpik.names import FAILURE_POLICIES, PRIORITIES
     from qpik.reference import PROFILES
     from qpik.resolvers import RESOLVERS
     from qpik.resolvers.qp.backends import BACKEND_CHOICES
-    from qpik.resolvers.qp.resolver import FAILURE_POLICIES, PRIORITIES
 
     defs = TaskConfig.model_json_schema()["$defs"]
 
@@ -203,17 +203,24 @@ def test_config_choices_are_the_registries():
 
 
 def test_every_resolver_builds_from_its_options(ur10):
-    """One constructor shape: each registered resolver is built by build_resolver from a
-    config, with exactly the config fields it names in ``options`` (the nullspace
-    objective and the collision rows come from their own blocks)."""
-    from qpik.build import build_resolver
+    """One controller: each resolver form builds, from a config naming it, a stack of one
+    whose resolver is that form (a QP only for ``qp``), and the options the form takes are
+    the config's fields (the nullspace objective and the collision rows come from their
+    own blocks)."""
+    from qpik.build import build_controller
     from qpik.resolvers import RESOLVERS
+    from qpik.stack import StackController
 
-    for name, cls in RESOLVERS.items():
+    for name, form in RESOLVERS.items():
         cfg = parse_task_config({"reference": {"type": "seed"}, "resolver": {"name": name}})
-        resolver = build_resolver(cfg, ur10, 0.01)
-        assert type(resolver) is cls and resolver.n == ur10.n
-        assert set(cls.options) <= set(type(cfg.resolver).model_fields) | {"objective", "collision"}
+        controller = build_controller(cfg, ur10, 0.01)
+        assert isinstance(controller, StackController) and len(controller.tasks) == 1
+        assert controller.resolver.name == name and controller.resolver.qp == (name == "qp")
+        assert set(form.options) <= set(type(cfg.resolver).model_fields) | {
+            "objective",
+            "collision",
+        }
+        assert set(form.options) - {"objective", "collision"} <= cfg.resolver.FIELDS[name]
 
 
 def test_every_schema_field_has_a_description():

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-
 import numpy as np
 import pytest
 
@@ -17,8 +15,7 @@ from qpik.model.rotations import (
     quat_conj,
     quat_mul,
 )
-from qpik.resolvers._kernels import dls_velocity, pinv_velocity
-from qpik.resolvers.qp._kernels import acceleration_box, clip_finite, least_squares_qp, velocity_box
+from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
 
 
 def _unit(rng, size):
@@ -75,54 +72,6 @@ def test_velocity_box_is_the_numpy_clip(rng):
         q[i] = 0.0
     assert np.all(box[0] <= box[1])
     assert np.all(np.abs(box[:, np.isfinite(v_max)]) <= v_max[np.isfinite(v_max)] + 1e-12)
-
-
-def test_clip_finite_clips_and_reports_non_finite(rng):
-    """Inside the box unchanged, outside clipped to the nearer edge; NaN or inf makes it
-    return False (and NaN stays NaN, never a clipped number that looks valid)."""
-    lb, ub = -np.ones(6), np.ones(6)
-    x = np.array([0.3, -2.0, 5.0, 1.0, -1.0, 0.0])
-    out = np.empty(6)
-    assert clip_finite(x, lb, ub, out)
-    np.testing.assert_array_equal(out, np.clip(x, lb, ub))
-    x[4] = np.nan
-    assert not clip_finite(x, lb, ub, out)
-    assert np.isnan(out[4])
-    x[4] = np.inf
-    assert clip_finite(x, lb, ub, out)  # inf is clipped into a finite box
-    assert not clip_finite(x, lb, np.full(6, np.inf), out)
-
-
-@pytest.mark.parametrize("shape", [(6, 6), (6, 7), (6, 12)])
-def test_dls_velocity_is_eq15(rng, shape):
-    """qd = (J^T J + lambda^2 I)^-1 J^T v (Eq. 15, the n x n form), also at an exactly
-    singular J, where the damping keeps it finite."""
-    J = rng.normal(size=shape)
-    v = rng.normal(size=6)
-    for jac in (J, np.vstack([J[:5], J[:1]])):  # the second has two equal rows
-        qd = np.empty(shape[1])
-        dls_velocity(jac, v, 0.05**2, qd)
-        expected = np.linalg.solve(jac.T @ jac + 0.05**2 * np.eye(shape[1]), jac.T @ v)
-        np.testing.assert_allclose(qd, expected, rtol=1e-9, atol=1e-12)
-
-
-@pytest.mark.parametrize("shape", [(6, 6), (6, 7)])
-def test_pinv_velocity_is_eq6_and_refuses_ill_conditioned_or_singular(rng, shape):
-    """qd = J^+ v + (I - J^+ J) q0 (Eq. 6) for a well-conditioned J; False below the
-    pivot ratio, and False or LinAlgError at an exactly singular J (either sends the
-    caller to its SVD path)."""
-    J, v, q0 = rng.normal(size=shape), rng.normal(size=6), rng.normal(size=shape[1])
-    qd = np.empty(shape[1])
-    assert pinv_velocity(J, v, q0, 1e-5, qd)
-    Jp = np.linalg.pinv(J)
-    np.testing.assert_allclose(qd, Jp @ v + (np.eye(shape[1]) - Jp @ J) @ q0, atol=1e-11)
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    s[-1] = 1e-7 * s[0]  # cond 1e7: pivots below 1e-5 of the largest
-    assert not pinv_velocity(U * s @ Vt, v, q0, 1e-5, qd)
-    singular = np.vstack([J[:5], J[:1]])  # two equal rows
-    # Rounding decides whether the factorisation fails or its last pivot is tiny.
-    with contextlib.suppress(np.linalg.LinAlgError):
-        assert not pinv_velocity(singular, v, q0, 1e-5, qd)
 
 
 def test_acceleration_box_is_braking_then_the_clipped_window(rng):
@@ -201,23 +150,6 @@ def test_angle_axis_task_is_eq17_18_23(rng, trial):
     )
     half_turn = quat_mul(np.array([0.0, *axis]), q_e)  # 180 degrees: L is singular
     assert not angle_axis_task(p_d, p, half_turn, R.ravel(), k, twist, 1e-9, e, v)
-
-
-def test_least_squares_qp_is_the_regularised_cost(rng):
-    """H = J^T J + (lambda^2 + w) I and c = -J^T v - w q0: the gradient H x + c of the
-    cost of Eq. 12 plus w/2 ||x - q0||^2, checked at a random x; new arrays each call."""
-    J, v, q0, x = (
-        rng.normal(size=(6, 7)),
-        rng.normal(size=6),
-        rng.normal(size=7),
-        rng.normal(size=7),
-    )
-    lam2, w = 0.05**2, 1e-3
-    H, c = least_squares_qp(J, v, q0, lam2 + w, w)
-    gradient = J.T @ (J @ x - v) + lam2 * x + w * (x - q0)
-    np.testing.assert_allclose(H @ x + c, gradient, atol=1e-12)
-    H2, _ = least_squares_qp(J, v, q0, lam2 + w, w)
-    assert H2 is not H
 
 
 def test_rotation_kernels_match_scipy(rng):

@@ -1,9 +1,9 @@
-"""The controller of a task file: its law, resolver (or the stack of tasks), joint limits, collision rows and safety filter."""
+"""The controller of a task file: its law, the stack of its tasks (a ``law:`` file's one
+task a stack of one), joint limits, collision rows and safety filter."""
 
 from __future__ import annotations
 
 from collections.abc import Generator
-from typing import Any
 
 from qpik.build.robot import (
     joint_vector,
@@ -12,9 +12,8 @@ from qpik.config import LimitsConfig, TaskConfig
 from qpik.errors import ConfigError
 from qpik.laws import LAWS, Gains, Law
 from qpik.model.collision import DistanceRows, PairSet
-from qpik.model.objectives import OBJECTIVES
 from qpik.model.robot import Robot
-from qpik.resolvers import RESOLVERS, QPLimits, Resolver
+from qpik.resolvers import QPLimits
 from qpik.run.controller_like import ControllerLike
 from qpik.run.safety import SafetyFilter
 
@@ -23,7 +22,6 @@ __all__ = [
     "build_controller",
     "build_law",
     "build_limits",
-    "build_resolver",
     "build_safety",
     "check_rows",
     "controller_pieces",
@@ -41,8 +39,8 @@ def build_law(cfg: TaskConfig, robot: Robot) -> Law:
 
 
 def build_controller(cfg: TaskConfig, robot: Robot, dt: float) -> ControllerLike:
-    """The task's controller at period ``dt``: its law and resolver, or with ``tasks:`` the
-    stack (:class:`~qpik.stack.StackController`). The one builder of a controller: the
+    """The task's controller at period ``dt``: the stack of its ``tasks:``, or a ``law:``
+    file's one task as a stack of one (:class:`~qpik.stack.StackController`, both). The one builder of a controller: the
     batch run, the service's checks and its loop's configure all call it (the loop
     through :func:`controller_pieces`)."""
     pieces = controller_pieces(cfg, robot, dt)
@@ -56,8 +54,8 @@ def build_controller(cfg: TaskConfig, robot: Robot, dt: float) -> ControllerLike
 def controller_pieces(
     cfg: TaskConfig, robot: Robot, dt: float
 ) -> Generator[None, None, ControllerLike]:
-    """:func:`build_controller` in pieces, a ``yield`` between them (the law; the resolver
-    or the stack), so that a control loop can build one between its steps; the
+    """:func:`build_controller` in pieces, a ``yield`` between them (the law; the stack),
+    so that a control loop can build one between its steps; the
     controller is the generator's return value."""
     law = build_law(cfg, robot)
     yield
@@ -107,29 +105,6 @@ def build_collision(cfg: TaskConfig, robot: Robot) -> DistanceRows | None:
         robot.model, robot.joint_ids, [o.name for o in cc.obstacles], [(a, b) for a, b in cc.pairs]
     )
     return DistanceRows(robot, pairs, cc.minimum_distance, cc.detection_distance, cc.gain)
-
-
-def build_resolver(cfg: TaskConfig, robot: Robot, dt: float, m: int = 6) -> Resolver:
-    """The task's resolver: ``RESOLVERS[name](robot, dt, m, **options)`` with the
-    ``resolver:`` fields the resolver names in its ``options`` (the others are left
-    unused, so that ``--resolver`` can switch a QP task to a closed form)."""
-    rc = cfg.resolver
-    cls = RESOLVERS[rc.name]
-    values: dict[str, Any] = {}
-    for key in cls.options:
-        if key == "objective":
-            ns = rc.nullspace
-            values[key] = None if ns is None else OBJECTIVES[ns.objective](robot, ns.gain)
-        elif key == "damping":
-            values[key] = rc.lambda_()
-        elif key == "collision":
-            cc = cfg.collision
-            values[key] = build_collision(cfg, robot) if cc is not None and cc.constraint else None
-        elif key == "limits":
-            values[key] = build_limits(rc.limits, robot, "resolver.limits")
-        else:
-            values[key] = getattr(rc, key)
-    return cls(robot, dt, m=m, **values)
 
 
 def build_limits(lim: LimitsConfig, robot: Robot, field: str) -> QPLimits:

@@ -15,7 +15,6 @@ from qpik.reference import Reference
 
 if TYPE_CHECKING:
     from qpik.record.collision import CollisionRecord
-    from qpik.resolvers.qp.record import QPRecord
     from qpik.run.physics import PhysicsRecord
     from qpik.run.safety import SafetyRecord
     from qpik.stack.record import StackRecord
@@ -52,8 +51,8 @@ class Results:
         self.records = dict(sorted(self.records.items(), key=lambda item: item[1].place))
 
     @property
-    def qp(self) -> QPRecord | StackRecord | None:
-        """The resolver's per-step diagnostics against its closed form (QP runs, the stack)."""
+    def qp(self) -> StackRecord | None:
+        """The resolver's per-step diagnostics against its closed form (a QP run)."""
         return self.records.get("qp")  # type: ignore[return-value]
 
     @property

@@ -1,30 +1,71 @@
-"""Resolvers: turn a law's task problem into joint velocities (closed form or QP).
+"""The resolver forms of a task file's ``resolver.name``, and the QP's machinery.
 
-To add a resolver: a :class:`Resolver` subclass in its own module, taking
-``(robot, dt, m, **options)`` with the config fields it names in ``options``, and one
-entry in :data:`RESOLVERS`.
+Every form is the one controller's (:class:`~qpik.stack.StackResolver`; a ``law:`` task
+file is a stack of one, :mod:`qpik.stack.one_task`): :data:`RESOLVERS` is their catalogue,
+with the fields of ``resolver:`` each takes. :mod:`qpik.resolvers.qp` holds what the QP
+form needs: the joint box (:class:`QPLimits`), the solvers' backends and the statuses.
 """
 
-from qpik.resolvers.base import Resolver
-from qpik.resolvers.closed_form import DampedLeastSquares, InverseResolver, PseudoinverseResolver
-from qpik.resolvers.qp import STATUS_NAMES, QPLimits, QPResolver, QPStatus
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from qpik.resolvers.qp import STATUS_NAMES, QPLimits, QPStatus
 from qpik.resolvers.qp.backends import available_solvers, check_solver
 
 __all__ = [
     "RESOLVERS",
     "STATUS_NAMES",
-    "DampedLeastSquares",
-    "InverseResolver",
-    "PseudoinverseResolver",
     "QPLimits",
-    "QPResolver",
     "QPStatus",
-    "Resolver",
+    "ResolverForm",
     "available_solvers",
     "check_solver",
 ]
 
-#: Resolvers by config name.
-RESOLVERS: dict[str, type[Resolver]] = {
-    r.name: r for r in (InverseResolver, PseudoinverseResolver, DampedLeastSquares, QPResolver)
+
+@dataclass(frozen=True)
+class ResolverForm:
+    """One ``resolver.name``: the seed's equations it is, a line on it, and the options it
+    takes (``objective``: a ``resolver.nullspace``; the others ``resolver:``'s fields)."""
+
+    name: str
+    equations: str
+    summary: str
+    options: tuple[str, ...] = ()
+
+
+#: The forms by ``resolver.name``.
+RESOLVERS: dict[str, ResolverForm] = {
+    f.name: f
+    for f in (
+        ResolverForm("inverse", "Eq. 4, 23, 26", "exact inverse J^-1 (square Jacobian only)"),
+        ResolverForm(
+            "pinv",
+            "Eq. 6-11",
+            "Moore-Penrose pseudoinverse J^+, optional nullspace objective",
+            ("objective", "rcond"),
+        ),
+        ResolverForm(
+            "dls", "Eq. 12-15", "damped least squares (J^T J + lambda^2 I)^-1 J^T", ("damping",)
+        ),
+        ResolverForm(
+            "qp",
+            "Eq. 6-15 as QPs",
+            "velocity QP with hard joint bounds (daqp, osqp, proxqp, ...; mink)",
+            (
+                "solver",
+                "backend",
+                "damping",
+                "objective",
+                "priority",
+                "weight",
+                "limits",
+                "on_failure",
+                "solver_options",
+                "collision",
+                "scaling",
+            ),
+        ),
+    )
 }

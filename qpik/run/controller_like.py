@@ -9,6 +9,7 @@ else of either.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -17,7 +18,7 @@ from qpik.laws import Law, Problem
 from qpik.model.robot import Robot
 from qpik.reference import Sample, Target
 
-__all__ = ["ControllerLike"]
+__all__ = ["ControllerLike", "warm_up_steps"]
 
 
 @runtime_checkable
@@ -54,3 +55,18 @@ class ControllerLike(Protocol):
     @property
     def solve_ns(self) -> int:
         """[ns] the resolver's share of the last step."""
+
+
+def warm_up_steps(controller: ControllerLike, q0: np.ndarray) -> Iterator[None]:
+    """Three steps of ``controller`` holding the pose at ``q0``, one per ``next`` (so that
+    a loop can take them between its own steps), then a reset: the controller starts as if
+    new, every kernel it calls compiled and warm."""
+    r = controller.robot
+    r.update(q0)
+    sample = Sample.from_pose(r.position, r.quat())  # copies both
+    for i in range(3):
+        if i:
+            yield
+        r.update(q0)
+        controller.step(q0, sample)
+    controller.reset()

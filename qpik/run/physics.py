@@ -9,7 +9,7 @@ physics steps at its own ``timestep``; the controller runs every control step on
 ``latency`` control steps later. An external force pulse can push the tool.
 
 The physics step is the largest that divides the control step and is at most
-``timestep``. The controller is the same :class:`~qpik.run.controller.Controller` the
+``timestep``. The controller is the same :class:`~qpik.stack.StackController` the
 kinematic loop drives.
 """
 

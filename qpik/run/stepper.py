@@ -22,7 +22,6 @@ from qpik.record.collision import CollisionRecord
 from qpik.record.results import Results
 from qpik.record.steplog import StepLog
 from qpik.reference import Reference
-from qpik.run.controller import Controller
 from qpik.run.controller_like import ControllerLike
 from qpik.run.plant import Measurement, Plant
 from qpik.run.safety import SafetyFilter, SafetyRecord
@@ -222,7 +221,7 @@ def follow(
         ControlError: A step failed (singular, non-finite); the message names the step.
         InvalidArgument: A controller, reference or ``q0`` of the wrong kind or shape.
     """
-    if not isinstance(controller, Controller):
+    if not isinstance(controller, ControllerLike):
         raise InvalidArgument(
             f"follow: controller must be a qpik.Controller, got {type(controller).__name__}"
         )

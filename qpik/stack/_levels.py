@@ -57,8 +57,7 @@ SOLVED_ALONE = -5
 _MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
 _MASK_LOCKED = _MASK | UPDATE_M
 #: The regularisation ``mu ||d||^2`` of a strict level's first stage, where its equality
-#: form is infeasible in the box (the nearest task velocity the box allows; as the one
-#: task's QP resolver, ``QPResolver.stage_one_regularization``).
+#: form is infeasible in the box (the nearest task velocity the box allows).
 RELAX_MU = 1e-9
 
 

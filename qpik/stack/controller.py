@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qpik.errors import InvalidArgument
+from qpik.errors import InvalidArgument, InvalidTarget, QpikError
 from qpik.laws import Problem
 from qpik.model.frames import Frame
 from qpik.model.robot import Robot
@@ -13,13 +13,13 @@ from qpik.reference import Reference, Sample, Target
 from qpik.stack.resolver import StackResolver
 from qpik.stack.tasks import FrameTask, HeldFrameTask, RelativeFrameTask
 
-__all__ = ["StackController"]
+__all__ = ["Controller", "StackController"]
 
 
 class StackController:
-    """``step(q, sample) -> q_dot`` for a stack of tasks, where :class:`~qpik.run.controller.Controller`
-    runs one law: the same interface, so the batch run, the physics plant and the recording
-    use it unchanged.
+    """``step(q, sample) -> q_dot`` for a stack of tasks: the one controller (``qpik.Controller``).
+    A ``law:`` task file's one law is a stack of one (:func:`~qpik.stack.one_task.one_task`);
+    the batch run, the physics plant, the service and the recording drive it alike.
 
     The task that follows the run's path (a :class:`~qpik.stack.tasks.FrameTask` on the
     tool with no fixed target) is the *path task*: its law's problem is the step's
@@ -143,18 +143,44 @@ class StackController:
             NonFiniteCommand: The command would contain NaN or inf (it is never returned).
             InvalidArgument: ``q`` is not ``n`` joint positions [rad].
         """
-        if not isinstance(q, np.ndarray) or q.shape != self._q_shape:
-            raise InvalidArgument(
-                f"StackController.step: q must be {self.robot.n} joint positions [rad]"
-            )
+        if not isinstance(q, np.ndarray) or q.shape != self._q_shape or q.dtype.kind != "f":
+            raise InvalidArgument(self._q_message(q))
         if self._fresh:
             for task in self.tasks:
                 task.reset(q)
             self._fresh = False
         self.robot.update(q)
-        qd = self.resolver.solve(q, sample)
+        try:  # free on the happy path; a wrong target is named, not a numba error
+            qd = self.resolver.solve(q, sample)
+        except QpikError:
+            raise
+        except Exception:
+            _check_target(sample)
+            raise
         self.last_problem = self.path_task.last_problem
         return qd  # (finite: the resolver raises NonFiniteCommand before any other)
 
+    def _q_message(self, q: object) -> str:
+        n, shape = self.robot.n, getattr(q, "shape", None)
+        return (
+            f"Controller.step: q must be {n} joint positions [rad] as a float array of shape "
+            f"({n},), got {type(q).__name__}" + (f" of shape {shape}" if shape else "")
+        )
+
     def __repr__(self) -> str:
         return f"StackController({self.resolver!r})"
+
+
+def _check_target(sample: object) -> None:
+    """Raise the error that names a step's target that is not a Sample or Target."""
+    for name, size in (("position", 3), ("quat", 4), ("twist", 6)):
+        value = getattr(sample, name, None)
+        if not isinstance(value, np.ndarray) or value.shape != (size,):
+            raise InvalidTarget(
+                f"Controller.step: the target must be a qpik.Sample or qpik.Target (its "
+                f"{name} an array of shape ({size},)), got {type(sample).__name__}"
+            )
+
+
+#: The one controller's public name, ``qpik.Controller``.
+Controller = StackController

@@ -19,12 +19,15 @@ way).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+from qpik.errors import ConfigError, InvalidArgument
 from qpik.laws import Law
 from qpik.model.collision import DistanceRows
 from qpik.model.objectives import NullspaceObjective
 from qpik.model.robot import Robot
+from qpik.resolvers import RESOLVERS
 from qpik.resolvers.qp.bounds import QPLimits
 from qpik.stack.constraints import CollisionAvoidance, Constraint, JointLimits
 from qpik.stack.controller import StackController
@@ -77,8 +80,26 @@ def one_task(
         solver, backend, solver_options, on_failure, scaling: The QP's (see
             :class:`~qpik.stack.StackResolver`).
         collision: Geom pairs kept apart by the QP's damper rows (None: none).
+
+    Raises:
+        InvalidArgument: A robot, law or ``dt`` of the wrong kind, named.
+        ConfigError: A resolver or option the stack does not take, named.
     """
+    for name, value, kind in (("robot", robot, Robot), ("law", law, Law)):
+        if not isinstance(value, kind):
+            raise InvalidArgument(
+                f"one_task: {name} must be a qpik.{kind.__name__}, got {type(value).__name__}"
+            )
+    if isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0 or dt == math.inf:
+        raise InvalidArgument(f"one_task: dt must be a positive time step [s], got {dt!r}")
+    if resolver not in RESOLVERS:
+        raise ConfigError(f"resolver.name: {resolver!r} is none of {', '.join(RESOLVERS)}")
     lam = (0.05 if resolver == "dls" else 0.0) if damping is None else damping
+    if not (lam > 0 if resolver == "dls" else lam >= 0) or not math.isfinite(lam):
+        raise ConfigError(
+            f"resolver.damping: {resolver} needs a finite lambda "
+            f"{'> 0' if resolver == 'dls' else '>= 0'}, got {lam!r}"
+        )
     tasks: list[Task] = [FrameTask("tool", law)]
     if objective is not None:
         tasks.append(nullspace_task(objective, priority, weight))

@@ -104,8 +104,8 @@ class TaskErrorRecord(TaskErrors, StepRecord):
 
 @dataclass
 class StackRecord(TaskErrors, Comparison):
-    """What :class:`~qpik.resolvers.qp.QPRecord` records for one task (``qd_diff``,
-    ``n_active``, ``status``, ``solve_us``), for the stack's command against the
+    """The QP's :class:`~qpik.resolvers.qp.record.Comparison` (``qd_diff``,
+    ``n_active``, ``status``, ``solve_us``) of the stack's command against the
     task-priority closed form, two error norms of every task at every step (``errors``:
     steps x tasks x 2, named by each task's ``error_names``), and each priority level's
     outcome (``level_status``: steps x levels, codes of

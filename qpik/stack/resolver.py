@@ -52,9 +52,9 @@ Eq. 6. Each step has both; :attr:`StackResolver.last_closed_form` is the twin (c
 when asked where the step did not need it: a lone strict level, ``SOLVED_ALONE``).
 
 Failure (no QP solution at the first level, which only rows ``G x <= h`` that exclude
-the whole box can cause): the policies of :class:`~qpik.resolvers.qp.QPResolver`
+the whole box can cause): ``resolver.on_failure``'s policies
 (``hold``: zero, clipped into the box; ``fallback``: the closed form damped by at least
-0.05 a level, the QP resolver's DLS fallback, clipped into the box,
+0.05 a level (DLS, Eq. 14, for one task), clipped into the box,
 ``hold`` with a row constraint; ``abort``). A lower level's solver failure keeps the
 levels above (status ``limited``). Never NaN. The levels one by one in Python are
 :mod:`qpik.stack.level_loop`'s.

@@ -11,7 +11,7 @@ whole. The level's equality form (:mod:`qpik.stack.resolver`) becomes, over
     s.t. E d = 0,   A_k d - alpha v_ff = r - v_ff,   the box on d,   0 <= alpha <= 1,
          G d <= h - G x,
 
-with ``r = b_k - A_k x``, ``W = 1e4`` and ``delta = 1e-6`` (the single QP's): alpha as
+with ``r = b_k - A_k x``, ``W = 1e4`` and ``delta = 1e-2`` (DirectionScaling's): alpha as
 large as the bounds allow, then the smallest step. Where ``alpha = 1`` is feasible this
 is the level's equality form (the same minimiser); where the limits bind, the arm keeps
 the path and slows along it. The levels below hold what this one achieved. Where even

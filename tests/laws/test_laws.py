@@ -9,13 +9,10 @@ from robotkit import make_robot, random_q
 
 from qpik import (
     LAWS,
-    Controller,
-    DampedLeastSquares,
     Gains,
-    InverseResolver,
-    PseudoinverseResolver,
     Reference,
     follow,
+    one_task,
 )
 from qpik.model.rotations import quat_angle, quat_conj, quat_mul
 
@@ -40,8 +37,9 @@ def _offset_start(robot, rng):
     return q0, p0 + rng.normal(scale=0.03, size=3), quat_mul(dq, quat0)
 
 
-def _resolver(robot):
-    return InverseResolver(robot, 0.01) if robot.n == 6 else PseudoinverseResolver(robot, 0.01)
+def _controller(robot, law):
+    """The law as a stack of one: Eq. 4 (J^-1) on the UR10, Eq. 7 (J^+) on the Sawyer."""
+    return one_task(robot, law, 0.01, "inverse" if robot.n == 6 else "pinv")
 
 
 @pytest.mark.parametrize("law", ["euler", "angle_axis", "quaternion"])
@@ -49,7 +47,7 @@ def test_position_error_decays_at_rate_k(robot, rng, law):
     """With a constant reference, e_p(t) = e_p(0) exp(-K t) (Eq. 5) within a few percent."""
     q0, p_d, quat_d = _offset_start(robot, rng)
     ref = Reference.constant(p_d, quat_d, 1001, DT)
-    out = follow(Controller(robot, LAWS[law](robot, Gains.of(K, K)), _resolver(robot)), ref, q0)
+    out = follow(_controller(robot, LAWS[law](robot, Gains.of(K, K))), ref, q0)
     e = out.law_error[:, :3]
     t = out.t
     for k in (250, 500, 1000):
@@ -65,7 +63,7 @@ def test_orientation_error_decays_at_rate_k(robot, rng, law):
     e_o' = -K_o e_o: e_o(t) = e_o(0) exp(-K t)."""
     q0, p_d, quat_d = _offset_start(robot, rng)
     ref = Reference.constant(p_d, quat_d, 1001, DT)
-    out = follow(Controller(robot, LAWS[law](robot, Gains.of(K, K)), _resolver(robot)), ref, q0)
+    out = follow(_controller(robot, LAWS[law](robot, Gains.of(K, K))), ref, q0)
     e = out.law_error[:, 3:]
     for k in (250, 500, 1000):
         expected = e[0] * np.exp(-K * out.t[k])
@@ -77,9 +75,7 @@ def test_quaternion_orientation_error_follows_eq27(robot, rng):
     obeys theta' = -K sin(theta/2), i.e. tan(theta/4) = tan(theta0/4) exp(-K t / 2)."""
     q0, p_d, quat_d = _offset_start(robot, rng)
     ref = Reference.constant(p_d, quat_d, 1001, DT)
-    out = follow(
-        Controller(robot, LAWS["quaternion"](robot, Gains.of(K, K)), _resolver(robot)), ref, q0
-    )
+    out = follow(_controller(robot, LAWS["quaternion"](robot, Gains.of(K, K))), ref, q0)
     theta = quat_angle(out.quat, ref.quat)
     expected = 4 * np.arctan(np.tan(theta[0] / 4) * np.exp(-K * out.t / 2))
     np.testing.assert_allclose(theta[::100], expected[::100], rtol=0.03)
@@ -91,7 +87,7 @@ def test_per_axis_gains(ur10, rng):
     kp = np.array([2.0, 4.0, 8.0])
     ref = Reference.constant(p_d, quat_d, 501, DT)
     out = follow(
-        Controller(ur10, LAWS["angle_axis"](ur10, Gains.of(kp, K)), InverseResolver(ur10, 0.01)),
+        one_task(ur10, LAWS["angle_axis"](ur10, Gains.of(kp, K)), 0.01, "inverse"),
         ref,
         q0,
     )
@@ -105,7 +101,7 @@ def test_open_loop_has_no_feedback(ur10, rng):
     q0, p_d, quat_d = _offset_start(ur10, rng)
     ref = Reference.constant(p_d, quat_d, 200, DT)
     out = follow(
-        Controller(ur10, LAWS["open_loop"](ur10, Gains.of(K, K)), InverseResolver(ur10, 0.01)),
+        one_task(ur10, LAWS["open_loop"](ur10, Gains.of(K, K)), 0.01, "inverse"),
         ref,
         q0,
     )
@@ -164,7 +160,7 @@ def test_angle_axis_law_refuses_errors_of_90_degrees(ur10):
     p, quat = ur10.fk(q0)
     flipped = quat_mul(np.array([0.0, 1.0, 0.0, 0.0]), quat)  # 180 degrees away
     ref = Reference.constant(p, flipped, 5, DT)
-    ctrl = Controller(ur10, LAWS["angle_axis"](ur10, Gains.of(K, K)), InverseResolver(ur10, 0.01))
+    ctrl = one_task(ur10, LAWS["angle_axis"](ur10, Gains.of(K, K)), 0.01, "inverse")
     with pytest.raises(SingularConfiguration, match="step 0.*L matrix"):
         follow(ctrl, ref, q0)
 
@@ -179,16 +175,12 @@ def test_dls_survives_an_exact_singularity_where_inverse_refuses(ur10):
     ref = Reference.constant(p + [0.0, 0.0, 0.05], quat, 3, DT)
     with pytest.raises(SingularConfiguration, match="singular"):
         follow(
-            Controller(ur10, LAWS["quaternion"](ur10, Gains.of(K, K)), InverseResolver(ur10, 0.01)),
+            one_task(ur10, LAWS["quaternion"](ur10, Gains.of(K, K)), 0.01, "inverse"),
             ref,
             q0,
         )
     out = follow(
-        Controller(
-            ur10,
-            LAWS["quaternion"](ur10, Gains.of(K, K)),
-            DampedLeastSquares(ur10, 0.01, damping=0.05),
-        ),
+        one_task(ur10, LAWS["quaternion"](ur10, Gains.of(K, K)), 0.01, "dls", damping=0.05),
         ref,
         q0,
     )
@@ -203,9 +195,7 @@ def test_nan_reference_never_becomes_a_command(sawyer, rng):
     p, quat = sawyer.fk(q0)
     ref = Reference.constant(p, quat, 5, DT)
     ref.position[3] = np.nan
-    ctrl = Controller(
-        sawyer, LAWS["quaternion"](sawyer, Gains.of(K, K)), PseudoinverseResolver(sawyer, 0.01)
-    )
+    ctrl = one_task(sawyer, LAWS["quaternion"](sawyer, Gains.of(K, K)), 0.01, "pinv")
     with pytest.raises(NonFiniteCommand, match="step 3"):
         follow(ctrl, ref, q0)
 
@@ -216,9 +206,7 @@ def test_laws_see_the_state_they_are_given(rng):
     q_a, q_b = random_q(robot, rng), random_q(robot, rng)
     p, quat = robot.fk(q_a)
     ref = Reference.constant(p, quat, 1, DT)
-    ctrl = Controller(
-        robot, LAWS["quaternion"](robot, Gains.of(K, K)), DampedLeastSquares(robot, 0.01)
-    )
+    ctrl = one_task(robot, LAWS["quaternion"](robot, Gains.of(K, K)), 0.01, "dls")
     robot.update(q_b)
     qd = ctrl.step(q_a, ref.sample(0))
     np.testing.assert_allclose(qd, 0, atol=1e-12)

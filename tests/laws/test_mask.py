@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from robotkit import make_robot, random_q
 
-from qpik import LAWS, ConfigError, Gains, PseudoinverseResolver, QPResolver, load_task
+from qpik import LAWS, ConfigError, Gains, load_task, one_task
 from qpik.reference import Sample
 
 POSITION = [1, 1, 1, 0, 0, 0]
@@ -40,19 +40,19 @@ def test_masked_qp_equals_its_closed_form(robot_name, rng):
     is active."""
     robot = make_robot(robot_name)
     law = LAWS["quaternion"](robot, Gains.of(5.0, 5.0), mask=POSITION)
-    pinv = PseudoinverseResolver(robot, 0.01, m=3)
-    qp = QPResolver(robot, 0.01, m=3)
+    qp = one_task(robot, law, 0.01, "qp")
     checked = 0
     for _ in range(20):
         q = random_q(robot, rng)
         p, quat = robot.fk(q)
-        robot.update(q)
-        pb = law.problem(Sample.from_pose(p + rng.normal(size=3) * 0.02, quat))
-        cf = pinv.solve(pb, q).copy()
-        lb, ub = qp.bounds(q)
+        qp.reset()
+        x = qp.step(q, Sample.from_pose(p + rng.normal(size=3) * 0.02, quat)).copy()
+        pb = qp.last_problem
+        assert pb.J.shape == (3, robot.n)
+        cf = np.linalg.pinv(pb.J) @ pb.v  # Eq. 7 of the 3 x n task
+        lb, ub = qp.resolver.last_bounds
         if np.any(cf < lb + 1e-6) or np.any(cf > ub - 1e-6):
             continue
-        x = qp.solve(pb, q)
         np.testing.assert_allclose(x, cf, rtol=1e-8, atol=1e-12)
         np.testing.assert_allclose(pb.J @ x, pb.v, atol=1e-10)
         checked += 1

@@ -51,7 +51,7 @@ def _short_run():
 def test_a_defined_record_registers_itself():
     """Defining a subclass with a key puts it in the registry under that key."""
     assert _Odometer in RECORDS["odometer"]
-    assert any(cls.__name__ == "QPRecord" for cls in RECORDS["qp"])
+    assert any(cls.__name__ == "StackRecord" for cls in RECORDS["qp"])
 
 
 def test_an_attached_record_reaches_the_csv_and_the_summary_in_its_place():

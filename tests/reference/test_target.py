@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from robotkit import make_robot
 
-from qpik import LAWS, Controller, Gains, QPResolver, Sample, Target
+from qpik import LAWS, Gains, Sample, Target, one_task
 from qpik.model.rotations import eul2quat, quat2mat
 
 
@@ -59,7 +59,7 @@ def test_a_target_steps_the_controller_as_a_sample_does():
     """Controller.step with a Target gives the command a Sample of the same pose gives."""
     robot = make_robot("ur10")
     law = LAWS["quaternion"](robot, Gains.of(10.0, 10.0))
-    ctrl = Controller(robot, law, QPResolver(robot, 0.01))
+    ctrl = one_task(robot, law, 0.01, "qp")
     q = np.array([0.1, -1.4, 1.4, -1.5, -1.5, 0.2])
     p, quat = robot.fk(q + 0.05)
     via_sample = ctrl.step(q, Sample.from_pose(p, quat, [0.01, 0, 0, 0, 0, 0.1])).copy()

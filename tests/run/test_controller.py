@@ -8,16 +8,14 @@ import pytest
 from robotkit import make_robot
 
 import qpik
-from qpik import LAWS, Controller, Gains, QPResolver, Sample, Target
+from qpik import LAWS, Controller, Gains, Sample, Target, one_task
 from qpik.errors import ConfigError, InvalidArgument, InvalidTarget, QpikError
 
 
 @pytest.fixture(scope="module")
 def controller() -> Controller:
     robot = make_robot("ur10")
-    return Controller(
-        robot, LAWS["quaternion"](robot, Gains.of(10.0, 10.0)), QPResolver(robot, 0.01)
-    )
+    return one_task(robot, LAWS["quaternion"](robot, Gains.of(10.0, 10.0)), 0.01, "qp")
 
 
 Q = np.array([0.1, -1.4, 1.4, -1.5, -1.5, 0.2])  # [rad]
@@ -53,9 +51,7 @@ def test_the_controller_still_steps_after_a_refused_call(controller):
     with pytest.raises(QpikError):
         controller.step(Q[:5], sample)
     robot = make_robot("ur10")
-    fresh = Controller(
-        robot, LAWS["quaternion"](robot, Gains.of(10.0, 10.0)), QPResolver(robot, 0.01)
-    )
+    fresh = one_task(robot, LAWS["quaternion"](robot, Gains.of(10.0, 10.0)), 0.01, "qp")
     np.testing.assert_allclose(controller.step(Q, sample), fresh.step(Q, sample), atol=1e-12)
 
 
@@ -95,18 +91,21 @@ def test_bad_values_for_the_api_objects_are_named(call, error, match):
 
 
 def test_the_building_blocks_name_what_they_were_given(controller):
-    """A law without Gains, a resolver with a time step that is not one, a controller of
-    the wrong parts, and FK of a joint vector of the wrong size: each named."""
+    """A law without Gains, a stack of one with a time step that is not one, a robot or
+    law that is not one, a controller of the wrong parts, and FK of a joint vector of the
+    wrong size: each named."""
     robot = controller.robot
     with pytest.raises(InvalidArgument, match="gains must be a qpik.Gains"):
         LAWS["quaternion"](robot, None)
     for dt in ("fast", -1.0, float("nan")):
         with pytest.raises(InvalidArgument, match="dt must be a positive time step"):
-            QPResolver(robot, dt)
-    with pytest.raises(InvalidArgument, match="Controller: robot must be a qpik.Robot"):
-        Controller(None, controller.law, controller.resolver)
-    with pytest.raises(InvalidArgument, match="Controller: law must be a qpik.Law"):
-        Controller(robot, "quaternion", controller.resolver)
+            one_task(robot, controller.law, dt)
+    with pytest.raises(InvalidArgument, match="one_task: robot must be a qpik.Robot"):
+        one_task(None, controller.law, 0.01)
+    with pytest.raises(InvalidArgument, match="one_task: law must be a qpik.Law"):
+        one_task(robot, "quaternion", 0.01)
+    with pytest.raises(InvalidArgument, match="resolver must be a qpik.stack.StackResolver"):
+        Controller(robot, controller.law)
     with pytest.raises(InvalidArgument, match="Robot.update: q must be 6 joint positions"):
         robot.fk(np.zeros(3))
 

@@ -8,13 +8,12 @@ import pytest
 
 from qpik import (
     LAWS,
-    Controller,
     Gains,
     Problem,
-    PseudoinverseResolver,
     Reference,
     follow,
     load_task,
+    one_task,
 )
 from qpik.run.safety import SafetyFilter, SafetyParams, SafetyStatus, singularity_scale
 
@@ -96,7 +95,7 @@ def test_joint_limit_margin_slows_and_never_crosses(ur10):
     target_q[2] = 4.0  # beyond the elbow's pi limit
     ref = Reference.constant(*ur10.fk(np.array([0.3, -1.2, 3.1, -1.0, 1.2, 0.2])), 300, 0.01)
     law = LAWS["quaternion"](ur10, Gains.of(5.0, 5.0))
-    ctrl = Controller(ur10, law, PseudoinverseResolver(ur10, 0.01))
+    ctrl = one_task(ur10, law, 0.01, "pinv")
     out = follow(ctrl, ref, q0, safety=SafetyParams(joint_limit_margin=0.2, velocity="scale"))
     assert np.all(out.q[:, 2] <= ur10.q_max[2] + 1e-12)
     names = set(out.safety.names)

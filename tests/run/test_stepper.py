@@ -8,27 +8,25 @@ from robotkit import make_robot
 
 from qpik import (
     LAWS,
-    Controller,
     Gains,
     KinematicPlant,
     Measurement,
     Plant,
-    PseudoinverseResolver,
-    QPResolver,
     Reference,
     Stepper,
     Tracking,
     follow,
     load_task,
+    one_task,
 )
 from qpik.errors import ControlError
 from qpik.record import StepLog
-from qpik.resolvers.qp.record import QPRecord
+from qpik.stack import StackRecord
 
 
-def _controller(robot, resolver=None):
+def _controller(robot, resolver="pinv", dt=0.01):
     law = LAWS["quaternion"](robot, Gains.of(10.0, 10.0))
-    return Controller(robot, law, resolver or PseudoinverseResolver(robot, 0.01))
+    return one_task(robot, law, dt, resolver)
 
 
 def _target(robot, steps=50, dt=0.01):
@@ -86,13 +84,13 @@ def test_any_plant_slots_in():
     ref = _target(robot, steps=400)
     plant = LaggingPlant(robot.q_home(), ref.dt)
     assert isinstance(plant, Plant)
-    ctrl = _controller(robot, QPResolver(robot, ref.dt))
+    ctrl = _controller(robot, "qp", ref.dt)
     stepper = Stepper(robot, Tracking(ctrl, ref), plant, StepLog(len(ref), robot.n))
     out = stepper.run(len(ref), ref)
     assert plant.applied == list(range(len(ref)))
     np.testing.assert_array_equal(out.q_final, plant.q)
     assert out.e_pos[-1] < 1e-3 and out.e_pos[-1] < 0.01 * out.e_pos[0]
-    assert isinstance(out.qp, QPRecord)  # the resolver's diagnostics, recorded
+    assert isinstance(out.qp, StackRecord)  # the resolver's diagnostics, recorded
 
 
 def test_stepper_without_a_log_just_steps():

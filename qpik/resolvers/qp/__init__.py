@@ -1,8 +1,7 @@
-"""Every law as a velocity QP with hard joint bounds, solved each control step."""
+"""What the QP form of the one controller needs: the joint box, the statuses, the record of
+a QP against its closed form, and the solvers' backends (:mod:`.backends`)."""
 
 from qpik.resolvers.qp.bounds import JointBox, QPLimits
-from qpik.resolvers.qp.record import QPRecord
-from qpik.resolvers.qp.resolver import QPResolver
 from qpik.resolvers.qp.status import STATUS_NAMES, QPStatus
 
-__all__ = ["STATUS_NAMES", "JointBox", "QPLimits", "QPRecord", "QPResolver", "QPStatus"]
+__all__ = ["STATUS_NAMES", "JointBox", "QPLimits", "QPStatus"]

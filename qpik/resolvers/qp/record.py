@@ -3,9 +3,8 @@ status, solve time."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -15,12 +14,12 @@ from qpik.resolvers.qp.status import STATUS_NAMES
 if TYPE_CHECKING:
     from qpik.record.results import Results
 
-__all__ = ["Comparison", "QPRecord"]
+__all__ = ["Comparison"]
 
 
 class Comparison(StepRecord):
-    """A QP's commands against its closed form, per step: what :class:`QPRecord` and the
-    stack's record (:class:`~qpik.stack.record.StackRecord`) both derive from ``qd``,
+    """A QP's commands against its closed form, per step: what the stack's record
+    (:class:`~qpik.stack.record.StackRecord`) derives from ``qd``,
     ``qd_closed_form``, the bounds, ``n_active``, ``status`` and ``solve_us``. In
     steps.csv (first after the law error) and on the Rerun timeline (``qp/...``):
     ``qd_diff``, ``qd_diff_rel``, ``n_active``, ``status`` (by name in the CSV) and
@@ -100,61 +99,3 @@ class Comparison(StepRecord):
         }
         out["median_solve_us"] = float(np.median(self.solve_us))
         return out
-
-
-@dataclass
-class QPRecord(Comparison):
-    """Per-step comparison of a QP resolver with the closed form of the same law.
-
-    ``qd_diff = |q_dot_qp - q_dot_cf|`` [rad/s], ``qd_diff_rel`` that over
-    ``max(|q_dot_cf|, 1e-6 rad/s)`` (a command at rest has no meaningful relative
-    error), ``n_active`` the active bounds, ``status`` a
-    :class:`~qpik.resolvers.QPStatus` value, ``solve_us`` the resolver's own time.
-
-    Each step stores what the comparison needs (J, v, q0_dot, the bounds, the command);
-    the closed forms are computed for all steps at once when first read, after the run,
-    so that the loop's timed steps do not share the processor's caches with an SVD per
-    step (measured: that made the QP step about 3.5 us slower).
-    """
-
-    n_active: np.ndarray
-    status: np.ndarray
-    solve_us: np.ndarray
-    J: np.ndarray = field(repr=False)
-    v: np.ndarray = field(repr=False)
-    q0: np.ndarray = field(repr=False)
-    qd: np.ndarray = field(repr=False)
-    lb: np.ndarray = field(repr=False)
-    ub: np.ndarray = field(repr=False)
-    closed_form: Any = field(default=None, repr=False)  # resolver.closed_form_batch
-
-    @classmethod
-    def empty(cls, steps: int, n: int, m: int = 6) -> QPRecord:
-        return cls(
-            np.zeros(steps, dtype=np.int64),
-            np.zeros(steps, dtype=np.int64),
-            np.zeros(steps),
-            np.zeros((steps, m, n)),
-            np.zeros((steps, m)),
-            np.zeros((steps, n)),
-            np.zeros((steps, n)),
-            np.zeros((steps, n)),
-            np.zeros((steps, n)),
-        )
-
-    def record(self, k: int, qd: np.ndarray, problem, resolver) -> None:
-        """Row k from the command, the law's problem and the resolver's state."""
-        self.J[k] = problem.J
-        self.v[k] = problem.v
-        self.q0[k] = resolver.last_q0
-        self.qd[k] = qd
-        self.lb[k], self.ub[k] = resolver.last_bounds
-        self.n_active[k] = resolver.n_active
-        self.status[k] = int(resolver.status)
-        self.solve_us[k] = resolver.solve_ns / 1e3
-        self.closed_form = resolver.closed_form_batch
-
-    @cached_property
-    def qd_closed_form(self) -> np.ndarray:
-        """The closed-form velocity of the same law at each step (N, n) [rad/s]."""
-        return self.closed_form(self.J, self.v, self.q0)

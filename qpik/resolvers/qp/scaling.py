@@ -1,16 +1,16 @@
 """Direction scaling (``scaling = "direction"``, strict form only; Drake's
 DifferentialInverseKinematics keeps the commanded direction the same way): one more
 variable ``alpha`` in ``[0, 1]`` scales the law's feedforward ``v_ff`` (the reference
-twist, handed over in ``QPResolver.feedforward``) and leaves its feedback
+twist on the path task's rows, :mod:`qpik.stack.scaling`) and leaves its feedback
 ``v_fb = v - v_ff`` whole,
 
     min 1/2 ||x - q0_dot||^2 + 1/2 delta alpha^2 - W alpha
     s.t. J x - alpha v_ff = v_fb,   the bounds,   0 <= alpha <= 1,
 
-with ``W = 1e4`` and ``delta = 1e-6``: alpha as large as the bounds allow, then the
+with ``W = 1e4`` and ``delta = 1e-2``: alpha as large as the bounds allow, then the
 smallest command. Where ``alpha = 1`` is feasible this is the strict QP above (the same
 minimiser); where the limits bind, the arm keeps the path and slows along it instead of
-leaving it. :attr:`QPResolver.last_alpha` is the step's alpha (``reference.timing:
+leaving it. The stack's ``last_alpha`` is the step's alpha (``reference.timing:
 adaptive`` advances the reference's clock by it). Where even ``alpha = 0`` is infeasible
 (the feedback alone is out of reach) the step falls back to the strict solve above and
 reports alpha 0.
@@ -35,9 +35,13 @@ class DirectionScaling:
             stack level's; none for the one task's QP).
     """
 
-    #: The weight W of -alpha and the curvature delta of alpha^2.
+    #: The weight W of -alpha and the curvature delta of alpha^2. (delta was 1e-6: that
+    #: Hessian's 1e-6 eigenvalue made DAQP's dual, ``A H^-1 A^T``, so ill-conditioned that
+    #: it called a feasible step with a fast feedforward infeasible, and the arm left the
+    #: path's direction at its velocity limits. With W >> delta the minimiser is the same:
+    #: alpha = 1 where it fits, else the largest the bounds allow.)
     weight = 1e4
-    curvature = 1e-6
+    curvature = 1e-2
 
     def __init__(self, n: int, m: int, locked: int = 0) -> None:
         self.n = n

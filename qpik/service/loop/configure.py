@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from qpik.build import controller_pieces
-from qpik.run.controller import warm_up_steps
+from qpik.run.controller_like import warm_up_steps
 
 __all__ = ["Building", "configure_in_pieces"]
 

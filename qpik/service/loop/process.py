@@ -37,7 +37,7 @@ import numpy as np
 
 from qpik.build import build_collision, build_controller, build_plant
 from qpik.errors import RobotError
-from qpik.run.controller import warm_up_steps
+from qpik.run.controller_like import warm_up_steps
 from qpik.run.plant import PlantBase
 from qpik.run.stepper import Stepper
 from qpik.service.loop.driver import ServiceDriver

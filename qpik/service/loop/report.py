@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from qpik.resolvers.qp import QPResolver
 from qpik.run.plant import Measurement, PlantBase
 from qpik.service.loop.driver import ServiceDriver
 from qpik.service.wire import messages
@@ -78,7 +77,7 @@ class StepReport:
             self._generation += 1
             self._send(messages.ControllerLabel(self._generation, d.controller.law.name, res.name))
         row[c["resolver"]] = self._generation  # which controller computed this step
-        if d.problem() is not None and isinstance(res, QPResolver):
+        if d.problem() is not None and res.qp:
             row[c["qp_status"]] = int(res.status)
             row[c["qp_n_active"]] = res.n_active
         else:

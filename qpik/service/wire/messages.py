@@ -199,7 +199,7 @@ Request = (
 class NewController:
     """A configured controller, built; ``bumpless`` [s] (None: the last one)."""
 
-    controller: Any  # qpik.run.controller.Controller
+    controller: Any  # qpik.stack.StackController
     bumpless: float | None
 
 

@@ -65,22 +65,6 @@ class DaqpCBackend(QPBackend):
         variables, ``m`` equality rows, no inequality rows): the stack's levels."""
         return Workspace(self._lib, n, m)
 
-    def in_place(self, A: np.ndarray, bounds: np.ndarray) -> tuple[Workspace, np.ndarray] | None:
-        """The set-up workspace of the equality problem on ``A`` that reads ``A`` and the
-        bound buffer ``bounds`` (the one :meth:`bind` was given) in place, and the view of
-        its bound multipliers; None where :meth:`solve` has not set one up so (yet). For a
-        compiled caller of the same problem (:mod:`qpik.resolvers.qp.strict_step`), which
-        then reports its solves with :meth:`solved_in_place`."""
-        slot = self._slots.get((self.context.n, len(A), 0))
-        if slot is None or slot[3] is not A or self._bound is not bounds or not slot[0].ready:
-            return None
-        return slot[0], slot[4]
-
-    def solved_in_place(self, lam: np.ndarray) -> None:
-        """A compiled caller solved on :meth:`in_place`'s workspace: ``lam`` (its bound
-        multipliers) are the last solution's, for :attr:`last_active`."""
-        self._last_lam = lam
-
     def bind(self, data: np.ndarray) -> None:
         if data.dtype != np.float64 or not data.flags.c_contiguous or data.shape[0] != 2:
             raise ValueError("DAQP: the bound buffer must be a C-contiguous (2, k) float64")

@@ -1,4 +1,5 @@
-"""Resolvers against their textbook formulas: J^-1, J^+ and Eq. 6, DLS (Eq. 13-15)."""
+"""The seed's closed forms as the one controller's stack of one, against their textbook
+formulas: J^-1 (Eq. 4), J^+ (Eq. 7) and Eq. 6, DLS (Eq. 13-15)."""
 
 from __future__ import annotations
 
@@ -6,14 +7,9 @@ import numpy as np
 import pytest
 from robotkit import make_robot, random_q
 
-from qpik import (
-    ConfigError,
-    DampedLeastSquares,
-    InverseResolver,
-    Manipulability,
-    Problem,
-    PseudoinverseResolver,
-)
+from resolverkit import OneResolver
+
+from qpik import LAWS, ConfigError, Gains, Manipulability, Problem, one_task
 
 
 def _problem(robot, rng):
@@ -27,21 +23,22 @@ def test_inverse_solves_the_square_system(ur10, rng):
     """J q_dot = v exactly."""
     for _ in range(20):
         q, pb = _problem(ur10, rng)
-        qd = InverseResolver(ur10, 0.01).solve(pb, q)
+        qd = OneResolver(ur10, 0.01, "inverse").solve(pb, q)
         np.testing.assert_allclose(pb.J @ qd, pb.v, atol=1e-9)
 
 
 def test_inverse_refuses_a_redundant_arm():
     """A 7-joint arm has no square Jacobian: a config error that names the way out."""
+    sawyer = make_robot("sawyer")
     with pytest.raises(ConfigError, match="resolver.name.*pinv"):
-        InverseResolver(make_robot("sawyer"), 0.01)
+        one_task(sawyer, LAWS["quaternion"](sawyer, Gains.of(1.0, 1.0)), 0.01, "inverse")
 
 
 def test_pinv_is_the_moore_penrose_solution(robot, rng):
     """q_dot = J^+ v (Eq. 7), the minimum-norm least-squares solution."""
     for _ in range(20):
         q, pb = _problem(robot, rng)
-        qd = PseudoinverseResolver(robot, 0.01).solve(pb, q)
+        qd = OneResolver(robot, 0.01, "pinv").solve(pb, q)
         np.testing.assert_allclose(qd, np.linalg.lstsq(pb.J, pb.v, rcond=None)[0], atol=1e-9)
 
 
@@ -51,8 +48,8 @@ def test_nullspace_term_is_eq6_and_invisible_to_the_task(sawyer, rng):
     obj = Manipulability(sawyer, gain=50.0)
     for _ in range(10):
         q, pb = _problem(sawyer, rng)
-        plain = PseudoinverseResolver(sawyer, 0.01).solve(pb, q).copy()
-        with_ns = PseudoinverseResolver(sawyer, 0.01, objective=obj).solve(pb, q).copy()
+        plain = OneResolver(sawyer, 0.01, "pinv").solve(pb, q).copy()
+        with_ns = OneResolver(sawyer, 0.01, "pinv", objective=obj).solve(pb, q).copy()
         J_pinv = np.linalg.pinv(pb.J)
         q0_dot = obj.velocity(q)
         np.testing.assert_allclose(
@@ -66,7 +63,7 @@ def test_dls_is_eq14(robot, rng):
     """q_dot = (J^T J + lambda^2 I)^-1 J^T v, literally as Eq. 14, for several lambda."""
     for lam in (1e-3, 0.05, 0.5):
         q, pb = _problem(robot, rng)
-        qd = DampedLeastSquares(robot, 0.01, damping=lam).solve(pb, q)
+        qd = OneResolver(robot, 0.01, "dls", damping=lam).solve(pb, q)
         expected = np.linalg.solve(pb.J.T @ pb.J + lam**2 * np.eye(robot.n), pb.J.T @ pb.v)
         np.testing.assert_allclose(qd, expected, rtol=1e-8, atol=1e-10)
 
@@ -76,7 +73,7 @@ def test_dls_tends_to_pinv_and_stays_bounded_at_a_singularity(ur10, rng):
     with |q_dot| <= |v| / (2 lambda)."""
     q, pb = _problem(ur10, rng)
     np.testing.assert_allclose(
-        DampedLeastSquares(ur10, 0.01, damping=1e-7).solve(pb, q),
+        OneResolver(ur10, 0.01, "dls", damping=1e-7).solve(pb, q),
         np.linalg.pinv(pb.J) @ pb.v,
         rtol=1e-5,
     )
@@ -84,15 +81,16 @@ def test_dls_tends_to_pinv_and_stays_bounded_at_a_singularity(ur10, rng):
     J = ur10.jacobian().copy()
     assert np.linalg.matrix_rank(J, tol=1e-9) < 6
     v = rng.normal(size=6)
-    qd = DampedLeastSquares(ur10, 0.01, damping=0.05).solve(Problem(J, v, np.zeros(6)), np.zeros(6))
+    qd = OneResolver(ur10, 0.01, "dls", damping=0.05).solve(Problem(J, v, np.zeros(6)), np.zeros(6))
     assert np.linalg.norm(qd) <= np.linalg.norm(v) / (2 * 0.05) + 1e-9
 
 
 @pytest.mark.parametrize("damping", [0.0, -1.0, float("nan")])
 def test_dls_rejects_bad_damping(damping):
     """lambda must be positive and finite."""
+    ur10 = make_robot("ur10")
     with pytest.raises(ConfigError, match="resolver.damping"):
-        DampedLeastSquares(make_robot("ur10"), 0.01, damping=damping)
+        one_task(ur10, LAWS["quaternion"](ur10, Gains.of(1.0, 1.0)), 0.01, "dls", damping=damping)
 
 
 def test_pinv_takes_the_svd_path_at_a_singularity(ur10):
@@ -101,5 +99,5 @@ def test_pinv_takes_the_svd_path_at_a_singularity(ur10):
     ur10.update(np.zeros(6))
     J = ur10.jacobian().copy()
     v = np.array([0.1, 0.0, 0.05, 0.0, 0.2, 0.0])
-    qd = PseudoinverseResolver(ur10, 0.01).solve(Problem(J, v, np.zeros(6)), np.zeros(6))
+    qd = OneResolver(ur10, 0.01, "pinv").solve(Problem(J, v, np.zeros(6)), np.zeros(6))
     np.testing.assert_allclose(qd, np.linalg.pinv(J, rcond=1e-10) @ v, atol=1e-9)

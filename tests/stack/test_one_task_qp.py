@@ -1,5 +1,6 @@
-"""QP resolvers: each the twin of its closed form where no bound binds, safe where one
-does; backends agree; infeasible and failed steps follow the policy, never NaN."""
+"""The seed's laws as a QP, the one controller's stack of one: each the twin of its
+closed form (Eq. 4-15, written out in numpy) where no bound binds, safe where one does;
+backends agree; infeasible and failed steps follow the policy, never NaN."""
 
 from __future__ import annotations
 
@@ -9,23 +10,21 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from resolverkit import OneResolver, dls, eq6, pinv
 from robotkit import make_robot, random_q
 
 from qpik import (
     LAWS,
     ConfigError,
-    Controller,
-    DampedLeastSquares,
     Gains,
-    InverseResolver,
     Manipulability,
     Problem,
-    PseudoinverseResolver,
     Reference,
     follow,
     load_task,
+    one_task,
 )
-from qpik.resolvers import QPLimits, QPResolver, QPStatus, available_solvers
+from qpik.resolvers import QPLimits, QPStatus, available_solvers
 
 DT = 0.01  # [s]
 #: HiGHS and PIQP are left out: on these problems HiGHS returned results up to 1e-3, and
@@ -71,12 +70,8 @@ def test_pinv_twin_equals_the_closed_form(solver, robot_name, seed):
     """damping 0: the QP equals J^-1 v (UR10) or J^+ v (Sawyer), Eq. 4 and 7."""
     robot = ROBOTS[robot_name]
     q, pb = _state(robot, seed)
-    cf = (
-        (InverseResolver(robot, 0.01) if robot.n == 6 else PseudoinverseResolver(robot, 0.01))
-        .solve(pb, q)
-        .copy()
-    )
-    qp = QPResolver(robot, DT, solver=solver)
+    cf = pinv(pb.J, pb.v)
+    qp = OneResolver(robot, DT, solver=solver)
     assume(_inside(cf, qp, q))
     if solver == "osqp":
         # ADMM on the equality task near a singularity (cond(J) ~ 1e4) reports "primal
@@ -95,8 +90,8 @@ def test_dls_twin_equals_eq15(solver, robot_name, seed, damping):
     """damping lambda > 0: the QP equals (J^T J + lambda^2 I)^-1 J^T v, Eq. 14-15."""
     robot = ROBOTS[robot_name]
     q, pb = _state(robot, seed)
-    cf = DampedLeastSquares(robot, 0.01, damping=damping).solve(pb, q).copy()
-    qp = QPResolver(robot, DT, solver=solver, damping=damping)
+    cf = dls(pb.J, pb.v, damping)
+    qp = OneResolver(robot, DT, solver=solver, damping=damping)
     assume(_inside(cf, qp, q))
     assert _rel(qp.solve(pb, q), cf) < TOLERANCE.get(solver, 1e-8)
 
@@ -110,8 +105,9 @@ def test_strict_nullspace_equals_eq6(solver, seed):
     robot = ROBOTS["sawyer"]
     q, pb = _state(robot, seed)
     objective = Manipulability(robot, gain=5.0)
-    cf = PseudoinverseResolver(robot, 0.01, objective=objective).solve(pb, q).copy()
-    qp = QPResolver(robot, DT, solver=solver, objective=objective, priority="strict")
+    robot.update(q)
+    cf = eq6(pb.J, pb.v, objective.velocity(q))
+    qp = OneResolver(robot, DT, solver=solver, objective=objective, priority="strict")
     assume(_inside(cf, qp, q))
     assert _rel(qp.solve(pb, q), cf) < TOLERANCE.get(solver, 1e-8)
 
@@ -124,7 +120,7 @@ def test_weighted_nullspace_equals_its_closed_form(solver, seed, weight):
     robot = ROBOTS["sawyer"]
     q, pb = _state(robot, seed)
     objective = Manipulability(robot, gain=5.0)
-    qp = QPResolver(
+    qp = OneResolver(
         robot, DT, solver=solver, objective=objective, priority="weighted", weight=weight
     )
     x = qp.solve(pb, q).copy()
@@ -132,10 +128,10 @@ def test_weighted_nullspace_equals_its_closed_form(solver, seed, weight):
     cf = np.linalg.solve(pb.J.T @ pb.J + weight * np.eye(7), pb.J.T @ pb.v + weight * q0)
     assume(_inside(cf, qp, q))
     assert _rel(x, cf) < TOLERANCE.get(solver, 1e-8)
-    np.testing.assert_allclose(qp.closed_form(pb, q), cf, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(qp.last_closed_form, cf, rtol=1e-10, atol=1e-13)
 
 
-def _limit_run(robot, resolver, seed, steps=150):
+def _limit_run(robot, seed, kind="qp", steps=150, **options):
     """A constant target whose nearest IK solution lies past a joint limit: start a
     little inside the limit, aim at the pose of a configuration beyond it."""
     rng = np.random.default_rng(seed)
@@ -150,7 +146,7 @@ def _limit_run(robot, resolver, seed, steps=150):
     p, quat = robot.fk(q_target)
     ref = Reference.constant(p, quat, steps, DT)
     law = LAWS["quaternion"](robot, Gains.of(20.0, 20.0))
-    return follow(Controller(robot, law, resolver), ref, q0)
+    return follow(one_task(robot, law, DT, kind, **options), ref, q0)
 
 
 @pytest.mark.slow  # a whole run per solver and robot
@@ -164,13 +160,9 @@ def test_limits_are_never_crossed_where_the_closed_form_crosses(robot_name, solv
     crossed = 0
     runs = 12 if solver == "daqp" else 6  # the iterative solvers take 5-10x as long a run
     for seed in range(runs):
-        closed = _limit_run(
-            robot,
-            InverseResolver(robot, 0.01) if robot.n == 6 else PseudoinverseResolver(robot, 0.01),
-            seed,
-        )
+        closed = _limit_run(robot, seed, "inverse" if robot.n == 6 else "pinv")
         crossed += closed.limit_violations()["position_steps"] > 0
-        out = _limit_run(robot, QPResolver(robot, DT, solver=solver), seed)
+        out = _limit_run(robot, seed, solver=solver)
         q_all = np.vstack([out.q, out.q_final])
         assert np.all(q_all <= robot.q_max + 1e-9) and np.all(q_all >= robot.q_min - 1e-9)
         assert np.all(np.abs(out.qd) <= robot.v_max + 1e-9)
@@ -182,12 +174,11 @@ def test_limits_are_never_crossed_where_the_closed_form_crosses(robot_name, solv
 def test_acceleration_limits_bound_the_change_of_command(ur10):
     """|q_dot_k - q_dot_{k-1}| <= a_max dt at every step, from rest at the start."""
     a_max = 20.0  # [rad/s^2]
-    qp = QPResolver(ur10, DT, limits=QPLimits(acceleration=a_max))
-    out = _limit_run(ur10, qp, seed=3)
+    out = _limit_run(ur10, 3, limits=QPLimits(acceleration=a_max))
     assert np.all(out.qp.status <= QPStatus.LIMITED)
     steps = np.abs(np.diff(np.vstack([np.zeros(6), out.qd]), axis=0))
     assert steps.max() <= a_max * DT + 1e-9
-    free = _limit_run(ur10, QPResolver(ur10, DT), seed=3)
+    free = _limit_run(ur10, 3)
     assert np.abs(np.diff(free.qd, axis=0)).max() > a_max * DT  # the bound does something
 
 
@@ -240,8 +231,8 @@ def test_start_outside_the_limits_moves_back_at_the_velocity_limit(ur10, policy)
     ``recovering``, and once back in range the QP holds the limits again."""
     q0, ref = _outside_start(ur10)
     ref = Reference.constant(*ur10.fk(q0), 40, DT)
-    qp = QPResolver(ur10, DT, on_failure=policy)
-    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    law = LAWS["quaternion"](ur10, Gains.of(10, 10))
+    out = follow(one_task(ur10, law, DT, on_failure=policy), ref, q0)
     v = ur10.v_max
     assert np.all(np.abs(out.qd) <= v + 1e-12)
     back = int(np.ceil(0.5 / (v[2] * DT)))  # steps at v_max to the range
@@ -257,9 +248,10 @@ def test_failure_policy_commands_stay_in_the_velocity_limits(ur10, policy, monke
     """A solver that fails on every step, with the start past a limit: hold and fallback
     both command inside the (velocity-capped) box, finite, with their own status."""
     q0, ref = _outside_start(ur10)
-    qp = QPResolver(ur10, DT, on_failure=policy)
-    monkeypatch.setattr(qp.backend, "solve", lambda *args: None)
-    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    law = LAWS["quaternion"](ur10, Gains.of(10, 10))
+    controller = one_task(ur10, law, DT, solver="proxqp", on_failure=policy)  # (Python calls)
+    monkeypatch.setattr(controller.resolver.backend, "solve", lambda *args: None)
+    out = follow(controller, ref, q0)
     assert np.isfinite(out.qd).all()
     assert np.all(np.abs(out.qd) <= ur10.v_max + 1e-12)
     expected = QPStatus.FAILED if policy == "hold" else QPStatus.FALLBACK
@@ -274,15 +266,14 @@ def test_slightly_outside_start_recovers(ur10):
     and drives the joint back inside."""
     q0, ref = _outside_start(ur10)
     q0[2] = ur10.q_max[2] + 0.01
-    qp = QPResolver(ur10, DT)
-    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    out = follow(one_task(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), DT), ref, q0)
     assert out.q_final[2] <= ur10.q_max[2]
     assert np.all(out.qp.status <= QPStatus.LIMITED)
 
 
 def test_solver_failure_falls_back_without_nan(sawyer, rng, monkeypatch):
     """A solver that fails every step: fallback status, finite commands inside the box."""
-    qp = QPResolver(sawyer, DT, solver="daqp")
+    qp = OneResolver(sawyer, DT, solver="proxqp")  # (its Python calls: the patch reaches them)
     monkeypatch.setattr(qp.backend, "solve", lambda *args: None)
     q, pb = _state(sawyer, 7, v_scale=1.0)
     x = qp.solve(pb, q)
@@ -295,10 +286,10 @@ def test_unknown_and_missing_solvers_are_config_errors(ur10):
     """A solver qpsolvers does not know, or one not installed, is a one-line error that
     says how to install it."""
     with pytest.raises(ConfigError, match="unknown QP solver"):
-        QPResolver(ur10, DT, solver="nope")
+        OneResolver(ur10, DT, solver="nope")
     if "gurobi" not in available_solvers():
         with pytest.raises(ConfigError, match="pip install gurobipy"):
-            QPResolver(ur10, DT, solver="gurobi")
+            OneResolver(ur10, DT, solver="gurobi")
 
 
 def test_strict_priority_with_damping_and_nullspace_is_refused():
@@ -342,11 +333,11 @@ def test_bad_solver_options_are_config_errors(ur10, solver, options, message):
     """Unknown or badly typed solver options are refused when the resolver is built, in
     one line (not silently dropped, not a failed solve every step)."""
     with pytest.raises(ConfigError, match=re.escape(message)) as info:
-        QPResolver(ur10, DT, solver=solver, solver_options=options)
+        OneResolver(ur10, DT, solver=solver, solver_options=options)
     assert "\n" not in str(info.value)
 
 
 def test_direct_backend_for_a_solver_without_one_is_a_config_error(ur10):
     """backend: direct exists for daqp, osqp and proxqp only."""
     with pytest.raises(ConfigError, match="'direct' exists for"):
-        QPResolver(ur10, DT, solver="clarabel", backend="direct")
+        OneResolver(ur10, DT, solver="clarabel", backend="direct")

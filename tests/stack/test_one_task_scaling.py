@@ -1,5 +1,6 @@
-"""Direction scaling (resolver.scaling: direction) and adaptive timing: the QP keeps the
-commanded direction under the limits, and the reference's clock follows its alpha."""
+"""Direction scaling (resolver.scaling: direction) of the stack of one and adaptive timing:
+the QP keeps the commanded direction under the limits, and the reference's clock follows
+its alpha."""
 
 from __future__ import annotations
 
@@ -7,19 +8,24 @@ import numpy as np
 import pytest
 from robotkit import random_q
 
-from qpik import LAWS, ConfigError, Controller, Gains, Problem, load_task
-from qpik.resolvers import QPResolver
+from qpik import LAWS, ConfigError, Gains, Sample, load_task, one_task
 from qpik.resolvers.qp.status import QPStatus
 
 DT = 0.01  # [s]
+K = 1.0  # [1/s]
 
 
 def scaled_and_plain(robot):
-    scaled = QPResolver(robot, DT, scaling="direction")
-    plain = QPResolver(robot, DT)
-    scaled.reset()
-    plain.reset()
-    return scaled, plain
+    """The quaternion law as a stack of one, with direction scaling and without (a law
+    each: a law is one task's, its problem written in that stack's rows)."""
+    scaled = one_task(robot, LAWS["quaternion"](robot, Gains.of(K, K)), DT, scaling="direction")
+    return scaled, one_task(robot, LAWS["quaternion"](robot, Gains.of(K, K)), DT)
+
+
+def _sample(robot, q, rng, ff, offset):
+    """A target ``offset`` [m] from the tool's pose at ``q``, moving at the twist ``ff``."""
+    p, quat = robot.fk(q)
+    return Sample.from_pose(p + rng.normal(size=3) * offset, quat, ff)
 
 
 def test_scaled_qp_is_the_strict_qp_where_alpha_one_is_feasible(robot, rng):
@@ -29,17 +35,12 @@ def test_scaled_qp_is_the_strict_qp_where_alpha_one_is_feasible(robot, rng):
     checked = 0
     for _ in range(20):
         q = random_q(robot, rng)
-        robot.update(q)
-        J = robot.jacobian().copy()
-        ff = rng.normal(size=6) * 0.02  # [m/s, rad/s] slow
-        fb = rng.normal(size=6) * 0.01
-        problem = Problem(J, ff + fb, np.zeros(6))
-        scaled.feedforward[:] = ff
-        a = scaled.solve(problem, q).copy()
-        b = plain.solve(problem, q).copy()
-        if plain.status != QPStatus.OK or np.linalg.cond(J) > 1e3:
+        sample = _sample(robot, q, rng, rng.normal(size=6) * 0.02, 0.01)  # [m/s, rad/s] slow
+        a = scaled.step(q, sample).copy()
+        b = plain.step(q, sample).copy()
+        if plain.resolver.status != QPStatus.OK or np.linalg.cond(plain.last_problem.J) > 1e3:
             continue
-        assert scaled.last_alpha == pytest.approx(1.0, abs=1e-9)
+        assert scaled.resolver.last_alpha == pytest.approx(1.0, abs=1e-9)
         np.testing.assert_allclose(a, b, atol=1e-9 * max(1.0, np.abs(b).max()))
         checked += 1
     assert checked >= 10
@@ -51,22 +52,22 @@ def test_scaled_qp_keeps_the_direction_under_the_limits(ur10, rng):
     fits (a joint at its velocity bound)."""
     scaled, _ = scaled_and_plain(ur10)
     checked = 0
-    for _ in range(10):
+    for _ in range(20):
         q = random_q(ur10, rng)
         ur10.update(q)
-        J = ur10.jacobian().copy()
-        if np.linalg.cond(J) > 200:
-            continue
-        ff = rng.normal(size=6) * 5.0  # [m/s, rad/s] far too fast
-        fb = rng.normal(size=6) * 1e-3
-        scaled.feedforward[:] = ff
-        qd = scaled.solve(Problem(J, ff + fb, np.zeros(6)), q).copy()
-        alpha = scaled.last_alpha
+        if np.linalg.cond(ur10.jacobian()) > 200 or np.any(ur10.q_max - np.abs(q) < 0.1):
+            continue  # (near a position limit the feedback alone may be out of reach)
+        ff = rng.normal(size=6) * 20.0  # [m/s, rad/s] far too fast
+        scaled.reset()
+        qd = scaled.step(q, _sample(ur10, q, rng, ff, 1e-3)).copy()
+        pb = scaled.last_problem
+        fb = pb.v - ff  # the law's feedback K e
+        alpha = scaled.resolver.last_alpha
         assert 0.0 < alpha < 1.0
         assert np.all(np.abs(qd) <= ur10.v_max + 1e-12)
-        np.testing.assert_allclose(J @ qd, alpha * ff + fb, atol=1e-8)
+        np.testing.assert_allclose(pb.J @ qd, alpha * ff + fb, atol=1e-8)
         assert np.max(np.abs(qd) / ur10.v_max) == pytest.approx(1.0, abs=1e-3)
-        assert scaled.status == QPStatus.LIMITED
+        assert scaled.resolver.status == QPStatus.LIMITED
         checked += 1
     assert checked >= 5
 
@@ -99,13 +100,11 @@ def fixed_end() -> np.ndarray:
 def test_feedforward_reaches_a_masked_resolver(sawyer):
     """A masked law hands the resolver its rows of the reference twist."""
     law = LAWS["quaternion"](sawyer, Gains.of(1.0, 1.0), mask=[1, 1, 1, 0, 0, 0])
-    resolver = QPResolver(sawyer, DT, scaling="direction", m=3)
-    controller = Controller(sawyer, law, resolver)
-    controller.reset()
+    controller = one_task(sawyer, law, DT, scaling="direction")
     task = load_task("sawyer_seed")
     sample = task.reference.sample(20)
     controller.step(sawyer.q_home() + 0.1, sample)
-    np.testing.assert_array_equal(resolver.feedforward, sample.twist[:3])
+    np.testing.assert_array_equal(controller.resolver.scaling.feedforward, sample.twist[:3])
 
 
 @pytest.mark.parametrize(
