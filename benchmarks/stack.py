@@ -4,8 +4,9 @@
 (the Sawyer along ``sawyer_stack_qp``'s path), the median of STEPS control steps (default
 2000) of:
 
-* ``qpik QP, 1 task``: the tool's pose, qpik's single-task QP (QPResolver, DAQP);
-* ``qpik stack, 1 level``: the same task through the stack resolver;
+* ``qpik QP, 1 task``: the tool's pose alone, a ``law:`` task file's QP (DAQP): the one
+  controller's stack of one (``qpik stack, 1 level`` until 2026-12-25, when the single-task
+  QP beside it went; RESULTS.md's older tables have both);
 * ``qpik stack, 3 levels``: ``sawyer_stack_qp`` (tool position, elbow height, posture:
   three strict levels, three QPs and the closed form each step);
 * ``qpik stack, 3 tasks in 1 weighted level``: the same three tasks as one weighted QP
@@ -70,15 +71,12 @@ def main() -> None:
     stack = load_task("sawyer_stack_qp")
     states = _states(stack, steps)
     single = load_task("sawyer_stack_qp", {"tasks": None, "constraints": None})
-    one = read_task_dict(data_dir("tasks") / "sawyer_stack_qp.yaml")
-    one["tasks"] = [{"name": "tool", "type": "frame", "target": "path"}]
     pinv = load_task("sawyer_stack_qp", {"resolver.name": "pinv", "constraints": None})
     weighted = read_task_dict(data_dir("tasks") / "sawyer_stack_qp.yaml")
     for task, weight in zip(weighted["tasks"], (1.0, 1.0, 1e-2), strict=True):
         task.update(priority=0, weight=weight)
     rows = {
         "qpik QP, 1 task": single.controller,
-        "qpik stack, 1 level": load_task(one).controller,
         "qpik stack, 3 levels": stack.controller,
         "qpik stack, 3 tasks in 1 weighted level (mink's problem)": load_task(weighted).controller,
         "qpik stack closed form, 3 levels": pinv.controller,

@@ -4,7 +4,8 @@
 STEPS (default 2000) whole controller steps (kinematics, every task's rows, the solve) at
 the joint states of one ``dual_ur10_two_paths`` run:
 
-* ``qpik QP, 1 task``: the left tool's pose alone, qpik's single-task QP (DAQP), on the
+* ``qpik QP, 1 task``: the left tool's pose alone, a ``law:`` task file's QP (DAQP: the
+  one controller's stack of one), on the
   left arm (``robots/ur10.xml``: the same arm, six joints), the reference row;
 * ``qpik stack, 2 levels``: both tools' poses (level 0) and a posture over the 12 joints
   (level 1), joint position and velocity limits as hard bounds;

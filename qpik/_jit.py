@@ -4,7 +4,7 @@ On 6-vectors, a numpy call costs 0.3 to 0.5 us of call overhead around a few
 nanoseconds of arithmetic, so a control step's time is set by how many calls it makes,
 not by what they compute. A kernel replaces a run of numpy calls by one call into machine
 code compiled by numba (about 0.2 us of dispatch plus the arithmetic). Kernels live
-beside their users (``laws/_kernels.py``, ``resolvers/_kernels.py``,
+beside their users (``laws/_kernels.py``,
 ``resolvers/qp/_kernels.py``, ``model/_kernels.py``, ``service/loop/_kernels.py``,
 ``stack/_kernels.py``) and write into caller-owned buffers.
 

@@ -1,10 +1,10 @@
 """What the batch run, the physics plant, the benchmark and the service drive: a
 controller, ``step(q, sample) -> q_dot`` [rad/s] once a control step.
 
-Both :class:`~qpik.run.controller.Controller` (one law and its resolver, Eq. 2-27) and
-:class:`~qpik.stack.StackController` (a stack of tasks) are one; the builders
+The one controller, :class:`~qpik.stack.StackController` (a stack of tasks; a ``law:``
+task file's one law, Eq. 2-27, is a stack of one), is one; the builders
 (:func:`qpik.build.build_controller`) return this type, so a caller relies on nothing
-else of either.
+else of it (a test's or a user's own controller may be one too).
 """
 
 from __future__ import annotations

@@ -192,12 +192,9 @@ def test_a_closed_form_stack_runs_as_pinv():
 
 
 def test_the_objective_task_reproduces_sawyer_seed_qp():
-    """sawyer_seed_qp (QP, strict + manipulability, Eq. 6) written as a stack, a tool at 0
-    and the objective at 1, gives the same commands over the whole run (1e-8 relative),
-    both without bounds. (With them the runs part by 4e-8 rad/s from the first step whose
-    task the box cannot meet: the single QP's first stage regularises toward q0_dot,
-    ``1e-9 ||x - q0_dot||^2``, the stack's level, which knows nothing of the level below,
-    toward zero.)"""
+    """sawyer_seed_qp (QP, strict + manipulability, Eq. 6) is built as the stack of a tool
+    at 0 and the objective at 1: written out so, it gives the same commands over the whole
+    run (1e-8 relative), both without bounds."""
     free = {"resolver.limits": {"position": False, "velocity": False}}
     single = load_task("sawyer_seed_qp", free).run()
     data = read_task_dict(data_dir("tasks") / "sawyer_seed_qp.yaml")
@@ -216,56 +213,26 @@ def test_the_objective_task_reproduces_sawyer_seed_qp():
     np.testing.assert_allclose(stack.qd, single.qd, atol=1e-8 * np.abs(single.qd).max())
 
 
-@pytest.mark.parametrize("name", ["ur10_elbow_limit_qp", "ur10_obstacle_qp"])
-def test_a_stack_of_one_is_the_strict_qp_where_bounds_and_rows_bind(name):
-    """The single strict QP task as a stack of one frame task gives the same commands over
-    the whole run (1e-11 relative), where its bounds bind (ur10_elbow_limit_qp: 30 steps
-    limited, a few the task infeasible in the box) and its collision rows do
-    (ur10_obstacle_qp: 292 steps): the stack's strict level is the QP's equality form
-    (Eq. 7 as ``J x = v``), relaxed as the single QP relaxes it, and its first level keeps
-    a damper row's right side as it is. The task files' own figures say the runs do bind."""
-    single = load_task(name).run()
-    counts = single.summary()["qp"]["status_counts"]
-    assert counts["limited"] + counts["collision"] >= 30
-    data = read_task_dict(data_dir("tasks") / f"{name}.yaml")
-    data["tasks"] = [{"name": "tool", "type": "frame", "target": "path"}]
-    stack = load_task(data).run()
-    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-11 * np.abs(single.qd).max())
-
-
-def test_a_stack_of_one_is_the_dls_qp_where_bounds_bind():
-    """The single DLS QP (``damping: 0.05``, Eq. 12 in the box) on the redundant Sawyer,
-    its velocities cut to 0.3 of the limits so that 144 of 164 steps are limited, and the
-    same task as a stack of one frame task: the same commands (1e-11 relative). A damped
-    level is damped in every free direction, as the DLS QP is (its nullspace was nearly
-    free before: the runs parted by 60 % of the largest command)."""
-    data = read_task_dict(data_dir("tasks") / "sawyer_seed_qp.yaml")
-    rc = data["resolver"]
-    del rc["nullspace"], rc["priority"]
-    rc["damping"] = 0.05
-    rc["limits"] = {**rc.get("limits", {}), "velocity_scale": 0.3}
-    single = load_task(data).run()
-    assert single.summary()["qp"]["status_counts"]["limited"] >= 100
-    data["tasks"] = [{"name": "tool", "type": "frame", "target": "path"}]
-    stack = load_task(data).run()
-    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-11 * np.abs(single.qd).max())
-
-
-def test_inverse_as_a_stack_of_one_is_the_inverse_resolver():
-    """``resolver: inverse`` with ``tasks:`` (Eq. 4 as a stack): on the UR10's seed task its
-    commands are the inverse resolver's (1e-12 relative); a stack whose rows are not as
-    many as the joints (the Sawyer's 6 rows on 7 joints) is one line naming
+def test_inverse_as_a_stack_of_one_is_eq4():
+    """``resolver: inverse`` (Eq. 4 as a stack of one): on the UR10's seed task every
+    command is ``J^-1 v`` of its step's problem (1e-10 relative); a stack whose rows are
+    not as many as the joints (the Sawyer's 6 rows on 7 joints) is one line naming
     resolver.name; and a step where the Jacobian loses rank (the UR10 at its home pose,
-    wrist and shoulder singular) is refused, as the inverse resolver refuses it."""
+    wrist and shoulder singular) is refused."""
     from qpik.errors import SingularConfiguration
     from qpik.reference import Sample
 
     data = read_task_dict(data_dir("tasks") / "ur10_seed.yaml")
     data["resolver"] = {"name": "inverse"}
-    single = load_task(data).run()
     one = {**data, "tasks": [{"name": "tool", "type": "frame", "target": "path"}]}
-    stack = load_task(one).run()
-    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
+    task = load_task(one)
+    c, ref = task.controller, task.reference
+    q = task.q0.copy()
+    for k in range(0, len(ref), 25):
+        qd = c.step(q, ref.sample(k)).copy()
+        J, v = c.last_problem.J, c.last_problem.v
+        np.testing.assert_allclose(qd, np.linalg.solve(J, v), rtol=1e-10, atol=1e-12)
+        q = q + qd * ref.dt * 25
     sawyer = read_task_dict(data_dir("tasks") / "sawyer_seed.yaml")
     sawyer["resolver"] = {"name": "inverse"}
     sawyer["tasks"] = one["tasks"]
@@ -283,41 +250,20 @@ def test_inverse_as_a_stack_of_one_is_the_inverse_resolver():
 def test_a_stack_through_mink_is_the_stack_through_daqp():
     """``resolver.backend: mink`` on a stack: each level's QP through ``mink.solve_ik``
     (its equality rows a mink task, its box a limit). sawyer_stack_qp's three levels give
-    DAQP's commands (1e-12 relative, 14 steps limited), and ur10_elbow_limit_qp as a stack
-    of one through mink gives the single QP's through mink."""
+    DAQP's commands (1e-12 relative, 14 steps limited)."""
     data = read_task_dict(data_dir("tasks") / "sawyer_stack_qp.yaml")
     daqp = load_task(data).run()
     data["resolver"]["backend"] = "mink"
     mink = load_task(data).run()
     assert mink.summary()["qp"]["status_counts"]["limited"] >= 10
     np.testing.assert_allclose(mink.qd, daqp.qd, atol=1e-12 * np.abs(daqp.qd).max())
-    data = read_task_dict(data_dir("tasks") / "ur10_elbow_limit_qp.yaml")
-    data["resolver"]["backend"] = "mink"
-    single = load_task(data).run()
-    one = load_task({**data, "tasks": [{"name": "tool", "type": "frame", "target": "path"}]})
-    stack = one.run()
-    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
 
 
-def test_a_switching_script_runs_a_stack_as_its_ik_controller():
-    """ur10_physics_switching (MuJoCo: move to the start, the IK controller, hold) with the
-    IK controller a stack of one frame task: the same commands over the whole script (1e-12
-    relative), the stack started and stopped by its switches as the single task is."""
-    data = read_task_dict(data_dir("tasks") / "ur10_physics_switching.yaml")
-    data["simulation"]["script"]["duration"] = 4.0  # [s] the start, then 1.5 s of IK
-    single = load_task(data).run()
-    stack = load_task({**data, "tasks": [{"name": "tool", "type": "frame", "target": "path"}]})
-    assert type(stack.controller).__name__ == "StackController"
-    run = stack.run()
-    assert run.qd.shape == single.qd.shape
-    np.testing.assert_allclose(run.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
-
-
-def test_a_stack_of_one_is_the_weighted_qp():
+def test_a_weighted_nullspace_is_the_objective_task_beside_the_tool():
     """sawyer_seed_qp in the weighted form (``priority: weighted``, ``weight: 0.01``: one
     QP ``||J x - v||^2 + w ||x - q0_dot||^2`` in the box, as mink and pink weigh a posture)
-    and as a stack of one level, the tool and the objective task of weight 0.01: the same
-    commands (1e-12 relative), bounds binding on some steps."""
+    is built as the stack of one level, the tool and the objective task of weight 0.01,
+    written out: the same commands (1e-12 relative), bounds binding on some steps."""
     data = read_task_dict(data_dir("tasks") / "sawyer_seed_qp.yaml")
     rc = data["resolver"]
     rc["priority"], rc["weight"] = "weighted", 0.01

@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from robotkit import make_robot, random_q
-
 from resolverkit import OneResolver
+from robotkit import make_robot, random_q
 
 from qpik import LAWS, ConfigError, Gains, Manipulability, Problem, one_task
 

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from robotkit import random_q
 
-from qpik import ConfigError, Gains, NonFiniteCommand, QPLimits, QPResolver
-from qpik.laws import LAWS, Problem
+from qpik import ConfigError, Gains, NonFiniteCommand, QPLimits
+from qpik.laws import LAWS
 from qpik.model.frames import Frame
 from qpik.model.objectives import Manipulability
 from qpik.reference import Sample
@@ -75,13 +75,12 @@ def _rows(task, q, sample):
 
 
 @pytest.mark.parametrize("name", ["ur10", "sawyer"])
-def test_a_one_task_stack_is_the_single_task_qp_and_eq7(name, request, rng):
-    """One frame task: the stack's QP equals qpik's QPResolver (pinv twin) and its closed
-    form equals J^+ v (Eq. 7), both to 1e-8 relative, where no bound is active."""
+def test_a_one_task_stack_is_eq7(name, request, rng):
+    """One frame task: the stack's QP and its closed form both equal J^+ v (Eq. 7; J^-1 v
+    on the UR10) to 1e-8 relative, where no bound is active."""
     robot = request.getfixturevalue(name)
     task = _tool(robot)
     stack = StackResolver(robot, DT, [task], [JointLimits(robot, DT, QPLimits())], rcond=RCOND)
-    single = QPResolver(robot, DT, limits=QPLimits())
     checked = 0
     for _ in range(20):
         q = random_q(robot, rng)
@@ -92,7 +91,7 @@ def test_a_one_task_stack_is_the_single_task_qp_and_eq7(name, request, rng):
         if stack.n_active:
             continue
         checked += 1
-        ref = single.solve(Problem(J, v, np.zeros(6)), q)
+        ref = np.linalg.pinv(J) @ v
         scale = np.linalg.norm(ref)
         np.testing.assert_allclose(qd, ref, atol=1e-8 * scale)
         np.testing.assert_allclose(stack.last_closed_form, np.linalg.pinv(J) @ v, atol=1e-8 * scale)
@@ -426,27 +425,26 @@ def test_a_strict_level_meets_its_rows_exactly_where_a_bound_binds(sawyer, rng):
 
 
 @pytest.mark.parametrize("robot_name", ["ur10", "sawyer"])
-def test_a_failed_first_level_falls_back_as_the_qp_resolver_does(robot_name, request, rng):
+def test_a_failed_first_level_falls_back_to_the_clipped_dls(robot_name, request, rng):
     """Where the solver finds no solution at the first level (forced: ProxQP's solve
-    returns none), the ``fallback`` command is the one task's QP fallback: the DLS of
-    Eq. 15 (lambda 0.05), clipped into the box, status ``fallback``; on the redundant
-    Sawyer too, where the undamped closed form differs from it."""
+    returns none), the ``fallback`` command is the DLS of Eq. 14 (lambda 0.05), clipped
+    into the box, status ``fallback``; on the redundant Sawyer too, where the undamped
+    closed form differs from it."""
     from qpik.resolvers.qp.status import QPStatus
 
     robot = request.getfixturevalue(robot_name)
     limits = QPLimits(position=True, velocity=True, velocity_scale=0.5)
     task = _tool(robot)
     stack = StackResolver(robot, DT, [task], [JointLimits(robot, DT, limits)], solver="proxqp")
-    single = QPResolver(robot, DT, solver="proxqp", limits=limits)
-    stack.backend.solve = single.backend.solve = lambda *args, **kwargs: None
+    stack.backend.solve = lambda *args, **kwargs: None
     for _ in range(5):
         q = random_q(robot, rng)
         robot.update(q)
         sample = _sample(robot, rng, scale=0.3)
         qd = stack.solve(q, sample).copy()
         assert stack.status == QPStatus.FALLBACK
-        problem = task.last_problem
-        want = single.solve(Problem(problem.J.copy(), problem.v.copy(), np.zeros(6)), q)
-        assert single.status == QPStatus.FALLBACK
+        J, v = task.last_problem.J, task.last_problem.v
+        dls = np.linalg.solve(J.T @ J + 0.05**2 * np.eye(robot.n), J.T @ v)  # Eq. 14
+        want = np.clip(dls, *stack.last_bounds)
         np.testing.assert_allclose(qd, want, atol=1e-12 * max(1.0, np.abs(want).max()))
         assert np.abs(stack.last_closed_form - qd).max() > 1e-6  # (not the undamped form)

@@ -1,10 +1,9 @@
-"""Direction scaling of the path task's level (qpik.stack.scaling): the one task's scaled QP
-as a stack of one, the path kept where the limits bind with a level below, and the
-stacks it does not apply to refused in one line."""
+"""Direction scaling of the path task's level (qpik.stack.scaling): the path kept where the
+limits bind with a level below, and the stacks it does not apply to refused in one line
+(the stack of one's scaled QP: tests/stack/test_one_task_scaling.py)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from qpik import ConfigError, load_task
@@ -16,21 +15,6 @@ ONE = [{"name": "tool", "type": "frame", "target": "path"}]
 
 def _task(name: str) -> dict:
     return read_task_dict(data_dir("tasks") / f"{name}.yaml")
-
-
-def test_the_scaled_qp_as_a_stack_of_one_is_the_single_task():
-    """ur10_seed_scaled_qp (direction scaling, adaptive timing) as a stack of one frame task:
-    the same commands (1e-12 relative), the same alpha on every step (its 16 scaled steps
-    and their least alpha) and the same path time."""
-    data = _task("ur10_seed_scaled_qp")
-    single = load_task(data).run()
-    stack = load_task({**data, "tasks": ONE}).run()
-    assert stack.qd.shape == single.qd.shape
-    np.testing.assert_allclose(stack.qd, single.qd, atol=1e-12 * np.abs(single.qd).max())
-    a, b = single.summary()["timing"], stack.summary()["timing"]
-    assert a["steps_scaled"] == b["steps_scaled"] == 16
-    assert abs(a["min_alpha"] - b["min_alpha"]) < 1e-12 and a["min_alpha"] < 0.5
-    assert a["path_duration"] == b["path_duration"]
 
 
 def test_a_scaled_stack_keeps_the_path_where_the_limits_bind():

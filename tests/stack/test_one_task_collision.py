@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from resolverkit import OneResolver
 from robotkit import make_robot
 
-from qpik import LAWS, Controller, Gains, Problem, Reference, follow
+from qpik import LAWS, Gains, Problem, Reference, follow, one_task
 from qpik.model.collision import DistanceRows, Obstacle, PairSet
-from qpik.resolvers import QPResolver
 from qpik.resolvers.qp.status import QPStatus
 
 D_MIN, D_DET = 0.02, 0.1  # [m]
@@ -40,9 +40,9 @@ def run_through(name: str, u: float, offset, radius: float, steps: int, collisio
     robot, pairs = scene(name, centre, radius)
     rows = DistanceRows(robot, pairs, D_MIN, D_DET)
     law = LAWS["quaternion"](robot, Gains.of(5.0, 5.0))
-    resolver = QPResolver(robot, DT, collision=rows if collision else None)
+    controller = one_task(robot, law, DT, collision=rows if collision else None)
     reference = Reference.constant(target, quat0, steps, DT)
-    results = follow(Controller(robot, law, resolver), reference, q0)
+    results = follow(controller, reference, q0)
     monitor = DistanceRows(robot, pairs, D_MIN, D_DET)
     distances = np.empty(steps)
     for k, q in enumerate(results.q):
@@ -90,9 +90,10 @@ def test_no_pair_in_range_is_the_plain_qp(ur10):
     p0, quat0 = robot.fk(q0)
     reference = Reference.constant(p0 + [0.1, 0.05, -0.05], quat0, 200, DT)
     law = LAWS["quaternion"](robot, Gains.of(5.0, 5.0))
-    with_rows = QPResolver(robot, DT, collision=DistanceRows(robot, pairs, D_MIN, D_DET))
-    a = follow(Controller(robot, law, with_rows), reference, q0)
-    b = follow(Controller(robot, law, QPResolver(robot, DT)), reference, q0)
+    with_rows = one_task(robot, law, DT, collision=DistanceRows(robot, pairs, D_MIN, D_DET))
+    a = follow(with_rows, reference, q0)
+    law = LAWS["quaternion"](robot, Gains.of(5.0, 5.0))  # (a law is one controller's)
+    b = follow(one_task(robot, law, DT), reference, q0)
     np.testing.assert_array_equal(a.qd, b.qd)
 
 
@@ -133,7 +134,7 @@ def test_every_backend_solves_the_damper_rows(solver, backend):
         out = []
         for s, b in (("daqp", "direct"), (solver, backend)):
             rows = DistanceRows(robot, pairs, D_MIN, 0.15)
-            resolver = QPResolver(robot, DT, solver=s, backend=b, damping=damping, collision=rows)
+            resolver = OneResolver(robot, DT, solver=s, backend=b, damping=damping, collision=rows)
             out.append(resolver.solve(problem, q).copy())
             assert resolver.status == QPStatus.COLLISION
             count = rows.count

@@ -19,13 +19,13 @@ from qpik import (
     LAWS,
     ConfigError,
     ControlError,
-    Controller,
     Gains,
     Manipulability,
     Reference,
     follow,
+    one_task,
 )
-from qpik.resolvers import QPLimits, QPResolver, QPStatus, available_solvers
+from qpik.resolvers import QPLimits, QPStatus, available_solvers
 from qpik.run.physics import PhysicsParams
 from qpik.task import load_task
 
@@ -61,8 +61,9 @@ def _controller(robot, dt, solver, backend, priority, policy, accel, margin, obj
     obj = Manipulability(robot, 5.0) if objective else None
     damping = 0.05 if priority == "weighted" and not objective else 0.0
     limits = QPLimits(acceleration=accel, margin=margin)
-    qp = QPResolver(
+    return one_task(
         robot,
+        LAWS["quaternion"](robot, Gains.of(10.0, 10.0)),
         dt,
         solver=solver,
         backend=backend,
@@ -72,7 +73,6 @@ def _controller(robot, dt, solver, backend, priority, policy, accel, margin, obj
         limits=limits,
         on_failure=policy,
     )
-    return Controller(robot, LAWS["quaternion"](robot, Gains.of(10.0, 10.0)), qp)
 
 
 def _target(robot, rng, steps, dt) -> Reference:
@@ -193,8 +193,8 @@ def test_start_at_a_lower_limit_with_a_margin_moves_in_at_the_velocity_limit(ur1
     dt = 0.01
     q0 = np.array([0.0, -1.5, ur10.q_min[2], -1.5, -1.57, 0.0])
     ref = Reference.constant(*ur10.fk(q0), 30, dt)
-    qp = QPResolver(ur10, dt, limits=QPLimits(margin=0.05))
-    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    law = LAWS["quaternion"](ur10, Gains.of(10, 10))
+    out = follow(one_task(ur10, law, dt, limits=QPLimits(margin=0.05)), ref, q0)
     assert np.abs(out.qd).max() <= ur10.v_max.max() + TOL
     assert out.qd[0, 2] == pytest.approx(ur10.v_max[2], rel=1e-12)
     assert out.qp.status[0] == QPStatus.RECOVERING
@@ -235,8 +235,8 @@ def test_start_far_below_a_limit_with_fallback_moves_back_at_the_limit(ur10):
     dt = 0.01
     q0 = np.array([ur10.q_min[0] - 1.0, -1.5, -1.5, -1.5, -1.57, 0.0])
     ref = Reference.constant(*ur10.fk(q0), 20, dt)
-    qp = QPResolver(ur10, dt, on_failure="fallback")
-    out = follow(Controller(ur10, LAWS["quaternion"](ur10, Gains.of(10, 10)), qp), ref, q0)
+    law = LAWS["quaternion"](ur10, Gains.of(10, 10))
+    out = follow(one_task(ur10, law, dt, on_failure="fallback"), ref, q0)
     np.testing.assert_allclose(out.qd[:, 0], ur10.v_max[0], rtol=1e-12)
     assert np.all(np.abs(out.qd) <= ur10.v_max + TOL)
     assert np.all(out.qp.status == QPStatus.RECOVERING)
