@@ -51,7 +51,7 @@ class StepLog:
     # The stepper's own three, by name (it feeds each from its source every step).
     @property
     def diagnostics(self) -> Any:
-        """The resolver's record (key ``qp``; :meth:`qpik.resolvers.Resolver.recorder`)."""
+        """The resolver's record (key ``qp``; :meth:`qpik.stack.StackResolver.recorder`)."""
         return self.records.get("qp")
 
     @diagnostics.setter

@@ -2,7 +2,7 @@
 
 With ``resolver.scaling: direction`` the QP scales the law's feedforward by
 ``alpha in [0, 1]`` so that the joint limits hold and the path is kept
-(:mod:`qpik.resolvers.qp.resolver`). With ``reference.timing: adaptive`` the reference
+(:mod:`qpik.stack.scaling`). With ``reference.timing: adaptive`` the reference
 follows it: the path clock ``s`` (in samples) starts at 0 and advances by ``alpha`` a
 step, ``s_{k+1} = min(s_k + alpha_k, N - 1)``, so the arm tracks the path itself, more
 slowly where the limits bind, and never has to catch up what it could not do. Step ``k``

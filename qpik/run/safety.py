@@ -26,7 +26,7 @@ command by ``d / margin`` (``d``: its distance to the limit), and the step never
 it past the limit; at the limit the command halts (motion away is free).
 
 Collisions (Servo's collision check, for the closed-form resolvers; a QP resolver keeps
-the pairs apart with hard rows instead, :mod:`qpik.resolvers.qp.resolver`): for each geom
+the pairs apart with hard rows instead, :mod:`qpik.stack.constraints.collision`): for each geom
 pair within the detection distance ``d_det`` that the command brings closer
 (``d_dot = j_d q_dot < 0``, :mod:`qpik.model.collision`), the whole command is scaled by
 ``(d - d_min) / (d_det - d_min)``, and never so that the step would carry the pair past

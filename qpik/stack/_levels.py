@@ -56,6 +56,9 @@ SOLVED_ALONE = -5
 #: ``daqp_update_ldp`` masks: everything, and everything with the locked rows' A.
 _MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
 _MASK_LOCKED = _MASK | UPDATE_M
+#: ... and all but the Hessian, where the workspace's ``H`` is the one of its last update
+#: (the lone strict level's ``I``, step after step: DAQP's Cholesky of it is kept).
+_MASK_KEPT = UPDATE_COST_LINEAR | UPDATE_BOUNDS | UPDATE_M
 #: The regularisation ``mu ||d||^2`` of a strict level's first stage, where its equality
 #: form is infeasible in the box (the nearest task velocity the box allows).
 RELAX_MU = 1e-9
@@ -105,6 +108,20 @@ def _solved(
     if not daqp_solve_at(a[0], a[1], mask, a[2], a[3], a[4], a[5]):
         return False, False
     return True, any_active(step, bounds[0, :n], bounds[1, :n], free, tol)
+
+
+@kernel
+def _identity_and_zero(H: np.ndarray, f: np.ndarray) -> bool:
+    """Whether ``H = I`` and ``f = 0`` exactly (every writer of a workspace updates DAQP
+    with its Hessian, so then DAQP's last Hessian update was of this ``I``)."""
+    n = len(f)
+    for i in range(n):
+        if f[i] != 0.0:
+            return False
+        for j in range(n):
+            if H[i, j] != (1.0 if i == j else 0.0):
+                return False
+    return True
 
 
 @kernel
@@ -266,7 +283,10 @@ def _lone_strict(
     if not well_conditioned(G, L, FAST_SIGMA * FAST_SIGMA * norm2, work[2 * m * m :]):
         return False
     x[:] = 0.0
-    ok, active = _equality(A, b, x, x, False, lb, ub, E, 0, space, address, free, tol)
+    H, f, Aeq, bounds, _, _ = space_parts(space, n)
+    kept = _identity_and_zero(H, f)  # (then DAQP's factors of H are this form's own)
+    equality_data(A, b, x, x, False, lb, ub, E, 0, H, f, bounds, Aeq)
+    ok, active = _solved(space, address, _MASK_KEPT if kept else _MASK_LOCKED, n, free, tol)
     if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
         return False
     status[0] = LEVEL_LIMITED if active else LEVEL_OK

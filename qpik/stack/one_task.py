@@ -77,8 +77,11 @@ def one_task(
         limits: The QP's joint bounds (None: position and velocity).
         damping: lambda (None: 0.05 for ``dls``, else 0).
         rcond: Singular values below ``rcond ||J||_F`` count as zero.
-        solver, backend, solver_options, on_failure, scaling: The QP's (see
-            :class:`~qpik.stack.StackResolver`).
+        solver: The QP's solver, by qpsolvers' name.
+        backend: How it is called (``auto``, ``direct``, ``qpsolvers``, ``mink``).
+        solver_options: Settings replacing qpik's tuned ones (None: those).
+        on_failure: ``hold``, ``fallback`` or ``abort``.
+        scaling: ``none`` or ``direction`` (:mod:`qpik.stack.scaling`).
         collision: Geom pairs kept apart by the QP's damper rows (None: none).
 
     Raises:
