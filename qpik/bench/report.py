@@ -244,17 +244,16 @@ def report(latency, sweep, parts, info, command, config, goals=(), source="", ba
         markdown_table(parts, ["resolver", "part", "median_us"]),
         "",
         "Parts are timed alone, back to back, so they run warmer than inside the interleaved "
-        "loop above and do not add up to it exactly. The QP step is about a dozen calls from "
-        "Python into compiled code: three into MuJoCo for the kinematics, two for the "
-        "orientation and the Jacobian, three numba kernels (the law's errors and v, the "
-        "bounds, the clip into the bounds), two into DAQP's C library and the integration. "
-        "Each costs 0.2 to 0.7 us, mostly call overhead around little arithmetic on these "
-        "6-vectors; the daqp package's own wrapper would add about 1.5 us (daqp.Model) to "
-        "2.5 us (daqp.solve) per step. Where the next microseconds are: in those calls "
-        "themselves (a step that called MuJoCo's and DAQP's C functions from one compiled "
-        "kernel would be one call from Python instead of about twelve), and, for the QP's "
-        "DLS twin and weighted nullspace, in the Hessian J^T J + (lambda^2 + w) I that DAQP "
-        "refactors every step (the equality-task twin keeps H = I).",
+        "loop above and do not add up to it exactly. The step is the one controller's (a "
+        "law's task as a stack of one): the kinematics (two MuJoCo calls), then one compiled "
+        "call for the task's rows (its Jacobian from MuJoCo's joint axes, the law's error "
+        "and v), the joint box and the level (the closed form, or DAQP's two C calls by "
+        "address). The law.problem and mj_jacSite rows are the same work done from Python, "
+        "for comparison; the daqp package's own wrapper would add about 1.5 us (daqp.Model) "
+        "to 2.5 us (daqp.solve) per step. Where the next microseconds are: in the calls from "
+        "Python that remain, and, for the QP's DLS twin and weighted nullspace, in the "
+        "Hessian J^T J + (lambda^2 + w) I that DAQP refactors every step (a strict level "
+        "keeps H = I and DAQP's factors of it).",
         "",
     ]
     if sweep:

@@ -289,6 +289,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
                 self._prev_buf,
                 self._needs_prev,
             )
+            if self.one_call is not None and self._box is not None:  # (the kernel writes it)
+                self._box.share_recovering(self.one_call.res[1:2])
         self._warm_loop()
 
     # ----------------------------------------------------------- run control
@@ -324,8 +326,6 @@ class StackResolver(StackDiagnostics, LevelLoop):
             if code == SOLVED_ALONE:  # the single task's step: nothing more to decide
                 self._twin_due = self._solved = True
                 self._prev = self._prev_buf if self._needs_prev else self._prev
-                if self._box is not None:
-                    self._box.recovering = bool(one.res[1])
                 self.solve_ns = _clock() - t0
                 return self._qd
             if self._one_step(one, code):
@@ -370,8 +370,6 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._solved = True
             self._full_rank()
             return True
-        if self._box is not None:
-            self._box.recovering = bool(one.res[1])
         self._levels_done(code)
         return code != 0
 

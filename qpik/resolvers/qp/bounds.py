@@ -84,9 +84,7 @@ class JointBox:
         #: ``[q_lo; q_hi]`` [rad], the floor and ceiling ``-+v_max dt`` [rad], ``1/dt``, and
         #: the box it writes (rows ``[lb; ub]``); for a compiled caller of the same box.
         self.kernel_args = (self._q_lohi, self._floor, self._ceil, self._inv_dt, self._box)
-        #: Whether the last update let a position bound give way to the velocity limits
-        #: (a joint too far outside its range to get back in one step at v_max).
-        self.recovering = False
+        self._recovering = np.zeros(1, dtype=np.int64)  # (recovering's one cell)
         q = robot.q_home()
         warm_up(velocity_box, q, self._q_lohi, self._floor, self._ceil, 1.0, self._box)
         if self.a_step is not None:
@@ -101,6 +99,23 @@ class JointBox:
                 self.lb.copy(),
                 self.ub.copy(),
             )
+
+    @property
+    def recovering(self) -> bool:
+        """Whether the last update let a position bound give way to the velocity limits
+        (a joint too far outside its range to get back in one step at v_max)."""
+        return bool(self._recovering[0])
+
+    @recovering.setter
+    def recovering(self, value: bool) -> None:
+        self._recovering[0] = value
+
+    def share_recovering(self, cell: np.ndarray) -> None:
+        """Keep :attr:`recovering` in ``cell`` (one int64), where a compiled caller of the
+        same box writes it each step (the stack's one-call step), so that nothing is
+        copied after the call."""
+        cell[0] = self._recovering[0]
+        self._recovering = cell
 
     def update(self, q: np.ndarray, prev: np.ndarray | None) -> None:
         """The box at joint position ``q`` [rad], after command ``prev`` [rad/s] (None: no
