@@ -11,9 +11,7 @@ import numpy as np
 
 from qpik import Problem, Sample
 from qpik.resolvers import QPLimits
-from qpik.stack import StackResolver
-from qpik.stack.constraints import CollisionAvoidance, JointLimits
-from qpik.stack.one_task import nullspace_task
+from qpik.stack.one_task import one_task_resolver
 from qpik.stack.tasks import Task
 
 #: The sample a given problem's step is handed (its rows do not read it).
@@ -41,7 +39,7 @@ class GivenTask(Task):
 class OneResolver:
     """A stack of one :class:`GivenTask` (and a nullspace objective) with the seed
     resolver's ``solve(problem, q)``: ``kind`` is ``inverse``, ``pinv``, ``dls`` or
-    ``qp``, the other arguments those of :func:`qpik.stack.one_task.one_task`. Every
+    ``qp``, the other arguments those of :func:`qpik.stack.one_task.one_task_resolver`. Every
     attribute of the stack resolver reads through (``status``, ``last_closed_form``)."""
 
     def __init__(
@@ -60,18 +58,18 @@ class OneResolver:
     ) -> None:
         self.robot = robot
         self.task = GivenTask(m, robot.n)
-        tasks: list[Task] = [self.task]
-        if objective is not None:
-            tasks.append(nullspace_task(objective, priority, weight))
-        qp = kind == "qp"
-        constraints: list = []
-        if qp:
-            constraints.append(JointLimits(robot, dt, limits))
-            if collision is not None:
-                constraints.append(CollisionAvoidance(collision, dt))
-        lam = (0.05 if kind == "dls" else 0.0) if damping is None else damping
-        self.stack = StackResolver(
-            robot, dt, tasks, constraints, qp=qp, damping=lam, exact=kind == "inverse", **options
+        self.stack = one_task_resolver(
+            robot,
+            self.task,
+            dt,
+            kind,
+            objective=objective,
+            priority=priority,
+            weight=weight,
+            limits=limits,
+            damping=damping,
+            collision=collision,
+            **options,
         )
         self.stack.reset()
 

@@ -34,7 +34,7 @@ from qpik.stack.controller import StackController
 from qpik.stack.resolver import StackResolver
 from qpik.stack.tasks import FrameTask, ObjectiveTask, Task
 
-__all__ = ["nullspace_task", "one_task"]
+__all__ = ["nullspace_task", "one_task", "one_task_resolver"]
 
 
 def nullspace_task(
@@ -48,8 +48,33 @@ def nullspace_task(
 
 
 def one_task(
+    robot: Robot, law: Law, dt: float, resolver: str = "qp", **options: Any
+) -> StackController:
+    """The controller of one law on the tool, as a ``law:`` task file builds it: the
+    tool's :class:`~qpik.stack.tasks.FrameTask` with ``law``, through
+    :func:`one_task_resolver` (``options``: its keyword arguments).
+
+    Args:
+        robot: The robot. law: The tool's law (Eq. 2, 4, 23, 26). dt: Control step [s].
+        resolver: ``inverse``, ``pinv``, ``dls`` or ``qp`` (module docstring).
+
+    Raises:
+        InvalidArgument: A robot, law or ``dt`` of the wrong kind, named.
+        ConfigError: A resolver or option the stack does not take, named.
+    """
+    for name, value, kind in (("robot", robot, Robot), ("law", law, Law)):
+        if not isinstance(value, kind):
+            raise InvalidArgument(
+                f"one_task: {name} must be a qpik.{kind.__name__}, got {type(value).__name__}"
+            )
+    return StackController(
+        robot, one_task_resolver(robot, FrameTask("tool", law), dt, resolver, **options)
+    )
+
+
+def one_task_resolver(
     robot: Robot,
-    law: Law,
+    tool: Task,
     dt: float,
     resolver: str = "qp",
     *,
@@ -65,11 +90,12 @@ def one_task(
     on_failure: str = "fallback",
     scaling: str = "none",
     collision: DistanceRows | None = None,
-) -> StackController:
-    """The controller of one law on the tool, as a ``law:`` task file builds it.
+) -> StackResolver:
+    """The stack resolver of the one task ``tool`` (the tool's frame task, or any task of
+    level 0) with its resolver form and options.
 
     Args:
-        robot: The robot. law: The tool's law (Eq. 2, 4, 23, 26). dt: Control step [s].
+        robot: The robot. tool: The task. dt: Control step [s].
         resolver: ``inverse``, ``pinv``, ``dls`` or ``qp`` (module docstring).
         objective: A nullspace objective (``pinv`` or ``qp``), or None.
         priority: ``strict`` or ``weighted`` (the objective's place, module docstring).
@@ -85,14 +111,9 @@ def one_task(
         collision: Geom pairs kept apart by the QP's damper rows (None: none).
 
     Raises:
-        InvalidArgument: A robot, law or ``dt`` of the wrong kind, named.
+        InvalidArgument: A ``dt`` that is not a positive time step, named.
         ConfigError: A resolver or option the stack does not take, named.
     """
-    for name, value, kind in (("robot", robot, Robot), ("law", law, Law)):
-        if not isinstance(value, kind):
-            raise InvalidArgument(
-                f"one_task: {name} must be a qpik.{kind.__name__}, got {type(value).__name__}"
-            )
     if isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0 or dt == math.inf:
         raise InvalidArgument(f"one_task: dt must be a positive time step [s], got {dt!r}")
     if resolver not in RESOLVERS:
@@ -103,7 +124,7 @@ def one_task(
             f"resolver.damping: {resolver} needs a finite lambda "
             f"{'> 0' if resolver == 'dls' else '>= 0'}, got {lam!r}"
         )
-    tasks: list[Task] = [FrameTask("tool", law)]
+    tasks: list[Task] = [tool]
     if objective is not None:
         tasks.append(nullspace_task(objective, priority, weight))
     qp = resolver == "qp"
@@ -112,7 +133,7 @@ def one_task(
         constraints.append(JointLimits(robot, dt, limits))
         if collision is not None:
             constraints.append(CollisionAvoidance(collision, dt))
-    stack = StackResolver(
+    return StackResolver(
         robot,
         dt,
         tasks,
@@ -127,4 +148,3 @@ def one_task(
         exact=resolver == "inverse",
         scaling=scaling,
     )
-    return StackController(robot, stack)
