@@ -187,7 +187,12 @@ def test_qpik_run_on_franky_sim(franky, tmp_path):
     ref = np.array([[float(row[c]) for c in ("x_ref", "y_ref", "z_ref")] for row in rows])
     v_ref = np.max(np.linalg.norm(np.diff(ref, axis=0), axis=1)) / summary["dt"]  # [m/s]
     assert len(e_pos) == summary["steps"]
-    assert np.median(e_pos) < 1e-3
+    # A link D ticks late (the machine loaded: CI once had most commands late) runs the
+    # arm up to D - 1 ticks behind the reference, and the limiter's braking counts on 1/D
+    # of the deceleration: the median may then be off by what D - 1 ticks of the path's
+    # top speed explain, no more.
+    behind = v_ref * summary["dt"] * max(plant["longest_delay"] - 1, 0)  # [m]
+    assert np.median(e_pos) < 1e-3 + behind, (np.median(e_pos), plant)
     stall = plant["longest_miss"] * summary["dt"]  # [s]
     kept_up = plant["longest_miss"] <= 20  # no stall over 20 ms
     drift = 0.0 if kept_up else 2.0 * v_ref * stall  # [m]
