@@ -6,7 +6,8 @@ squares) on MuJoCo models. Data flows one way::
 
     task.yaml -> TaskConfig -> Robot + Reference -> Stepper -> Results -> CSV, JSON, plots
                                                   |   (plant: kinematic | physics)
-                                  Controller = Law + Resolver  (q, sample) -> q_dot
+                      Controller = a stack of tasks (a law's one task: a stack of one)
+                                                            (q, sample) -> q_dot
 
 Quick use::
 

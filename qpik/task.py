@@ -52,7 +52,7 @@ class Run:
     config: TaskConfig
     robot: Robot
     reference: Reference
-    controller: ControllerLike  # a law and its resolver, or a stack (StackController)
+    controller: ControllerLike  # the stack of its tasks (a law's: a stack of one)
     q0: np.ndarray
     #: Waypoints out of reach (see qpik.run.start.unreachable_waypoints), reported in the
     #: summary.

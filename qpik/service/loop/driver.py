@@ -53,7 +53,7 @@ class ServiceDriver:
 
     Args:
         robot: The robot whose limits the guard enforces.
-        controller: The IK controller (law + resolver) for the pose, twist and task modes.
+        controller: The IK controller (the task file's stack) for the pose, twist and task modes.
         dt: Control period [s].
         deceleration: [rad/s^2] per joint, for ``stop`` and a twist timeout.
         twist_timeout: [s] of the driver's clock after the last twist, the stream stops.

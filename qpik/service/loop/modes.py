@@ -57,7 +57,7 @@ class IKCore:
     """The IK controller the IK modes share and the bumpless transfer into it.
 
     Args:
-        controller: The law and resolver. n: Joints. tau: [s] the blend's time constant.
+        controller: The IK controller (the task file's stack). n: Joints. tau: [s] the blend's time constant.
     """
 
     def __init__(self, controller: ControllerLike, n: int, tau: float = 0.05) -> None:
