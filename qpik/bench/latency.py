@@ -176,7 +176,9 @@ def _breakdown_for(label: str, resolver: dict, data: dict, calls: int) -> list[d
     err, v, quat, k = np.empty(7), np.empty(6), robot.quat().copy(), np.ones(6)
     parts: dict[str, Callable[[], Any]] = {
         "whole controller step": lambda: t.controller.step(q, s),
-        "robot.update (qpos, mj_kinematics, mj_comPos)": lambda: robot.update(q),
+        "robot.update (qpos, mj_kinematics; mj_comPos when a Jacobian is asked)": lambda: (
+            robot.update(q)
+        ),
         "  mj_kinematics": lambda: mujoco.mj_kinematics(m, d),
         "  mj_comPos": lambda: mujoco.mj_comPos(m, d),
         "law.problem (quaternion error, v)": lambda: law.problem(s),

@@ -105,6 +105,7 @@ class Frame:
         """Geometric Jacobian ``[J_p; J_o]`` (6 x n, world frame) over the robot's joints,
         at the robot's last update. Returns a buffer that the next call overwrites."""
         r = self.robot
+        r.com_ready()
         jacp, jacr = self._jac[:3], self._jac[3:]
         if self.kind == "site":
             mujoco.mj_jacSite(r.model, r.data, jacp, jacr, self.id)

@@ -187,6 +187,9 @@ class Robot:
         self._jred = np.zeros((6, self.n))  # the Jacobian with the mimics folded in
         # Views into MuJoCo's arrays (fixed buffers), made once for the per-step path.
         self._qpos = self.data.qpos[: self.n] if self._qpos_contiguous() else None
+        #: Whether ``mj_comPos`` is still to run for the last update (the Jacobians need
+        #: it; the stack's compiled rows build theirs from ``mj_kinematics``' joint axes).
+        self._com_stale = True
         self._site_xpos = self.data.site_xpos[self.site_id]
         self._site_xmat = self.data.site_xmat[self.site_id]
         self._rotation = self._site_xmat.reshape(3, 3)
@@ -262,7 +265,15 @@ class Robot:
         if self.mimics:
             self._set_mimics(self.data.qpos, q, self._slopes)
         mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_comPos(self.model, self.data)  # mj_jacSite needs it, or returns zeros
+        self._com_stale = True  # (mj_comPos when a Jacobian is first asked for: com_ready)
+
+    def com_ready(self) -> None:
+        """Run ``mj_comPos`` for the last :meth:`update` if it has not run yet: what
+        ``mj_jacSite`` and ``mj_jacBody`` need (without it they return zeros). The
+        Jacobians here call it; so must any other reader of ``cdof`` or ``subtree_com``."""
+        if self._com_stale:
+            mujoco.mj_comPos(self.model, self.data)
+            self._com_stale = False
 
     @property
     def position(self) -> np.ndarray:
@@ -295,6 +306,7 @@ class Robot:
 
         Returns a buffer that the next call overwrites.
         """
+        self.com_ready()
         mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site_id)
         if self._contiguous:
             return self._jac
