@@ -19,7 +19,7 @@ def jacobian_derivative_inner(J: np.ndarray, A: np.ndarray, g: np.ndarray) -> No
     and ``[z_j x J_v,i; 0]`` for ``i > j``; contracted with ``A`` through scalar triple
     products, ``g_i = z_i . sum_{j >= i} (J_v,j x A_v,j + z_j x A_w,j)
     + J_v,i . sum_{j < i} (A_v,j x z_j)``, in O(n). See
-    :meth:`qpik.model.robot.Robot.jacobian_derivative`. ``J`` and ``A`` must be the
+    :func:`qpik.model.jacobian_derivative.jacobian_derivative`. ``J`` and ``A`` must be the
     whole 6 x n geometric Jacobian's shape (the rows are read unchecked otherwise).
     """
     if J.shape[0] != 6 or A.shape[0] != 6 or A.shape[1] != J.shape[1]:

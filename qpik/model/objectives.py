@@ -9,6 +9,7 @@ import numpy as np
 
 from qpik.errors import ConfigError
 from qpik.model._kernels import manipulability_gradient
+from qpik.model.jacobian_derivative import jacobian_derivative_inner
 from qpik.model.robot import Robot, condition_number, manipulability
 
 __all__ = [
@@ -47,7 +48,7 @@ class NullspaceObjective(abc.ABC):
         self._qs = np.zeros(robot.n)
         self._analytic = robot.serial_hinges
         if self._analytic:  # compile (or load) dJ/dq's kernel now, not in the first step
-            robot.jacobian_derivative_inner(np.zeros((6, robot.n)), np.zeros((6, robot.n)))
+            jacobian_derivative_inner(np.zeros((6, robot.n)), np.zeros((6, robot.n)))
 
     @property
     def analytic(self) -> bool:
@@ -136,7 +137,7 @@ class ConditionNumber(NullspaceObjective):
         if J is None:
             J = self.robot.jacobian_at(q)
         U, s, Vt = np.linalg.svd(J, full_matrices=False)
-        inner = self.robot.jacobian_derivative_inner
+        inner = jacobian_derivative_inner
         d_max = inner(J, np.outer(U[:, 0], Vt[0]))
         d_min = inner(J, np.outer(U[:, -1], Vt[-1]))
         self._grad[:] = (d_max - (s[0] / s[-1]) * d_min) / s[-1]

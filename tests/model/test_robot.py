@@ -18,6 +18,7 @@ from published_kinematics import (
 from robotkit import make_robot, random_q
 
 from qpik import Robot, RobotModelError
+from qpik.model.jacobian_derivative import jacobian_derivative, jacobian_derivative_inner
 from qpik.model.rotations import eul2quat, quat2eul, quat2mat, quat_conj, quat_log, quat_mul
 
 
@@ -207,7 +208,7 @@ def test_jacobian_derivative_matches_finite_differences(robot, rng):
     for _ in range(5):
         q = random_q(robot, rng)
         J = robot.jacobian_at(q)
-        H = robot.jacobian_derivative(J)
+        H = jacobian_derivative(J)
         h = 1e-6
         for i in range(robot.n):
             dq = np.zeros(robot.n)
@@ -216,7 +217,7 @@ def test_jacobian_derivative_matches_finite_differences(robot, rng):
             np.testing.assert_allclose(H[i], H_fd, atol=1e-8)
         A = rng.normal(size=J.shape)
         np.testing.assert_allclose(
-            robot.jacobian_derivative_inner(J, A), np.einsum("rc,irc->i", A, H), atol=1e-12
+            jacobian_derivative_inner(J, A), np.einsum("rc,irc->i", A, H), atol=1e-12
         )
 
 
