@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from resolverkit import pinv
 from robotkit import make_robot, random_q
 
 from qpik import LAWS, ConfigError, Gains, load_task, one_task
@@ -49,7 +50,7 @@ def test_masked_qp_equals_its_closed_form(robot_name, rng):
         x = qp.step(q, Sample.from_pose(p + rng.normal(size=3) * 0.02, quat)).copy()
         pb = qp.last_problem
         assert pb.J.shape == (3, robot.n)
-        cf = np.linalg.pinv(pb.J) @ pb.v  # Eq. 7 of the 3 x n task
+        cf = pinv(pb.J, pb.v)  # Eq. 7 of the 3 x n task
         lb, ub = qp.resolver.last_bounds
         if np.any(cf < lb + 1e-6) or np.any(cf > ub - 1e-6):
             continue

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from resolverkit import OneResolver
+from resolverkit import OneResolver, dls, eq6, pinv
 from robotkit import make_robot, random_q
 
 from qpik import LAWS, ConfigError, Gains, Manipulability, Problem, one_task
@@ -49,11 +49,7 @@ def test_nullspace_term_is_eq6_and_invisible_to_the_task(sawyer, rng):
         q, pb = _problem(sawyer, rng)
         plain = OneResolver(sawyer, 0.01, "pinv").solve(pb, q).copy()
         with_ns = OneResolver(sawyer, 0.01, "pinv", objective=obj).solve(pb, q).copy()
-        J_pinv = np.linalg.pinv(pb.J)
-        q0_dot = obj.velocity(q)
-        np.testing.assert_allclose(
-            with_ns, J_pinv @ pb.v + (np.eye(7) - J_pinv @ pb.J) @ q0_dot, atol=1e-9
-        )
+        np.testing.assert_allclose(with_ns, eq6(pb.J, pb.v, obj.velocity(q)), atol=1e-9)
         np.testing.assert_allclose(pb.J @ with_ns, pb.J @ plain, atol=1e-9)
         assert np.linalg.norm(with_ns - plain) > 1e-6
 
@@ -63,7 +59,7 @@ def test_dls_is_eq14(robot, rng):
     for lam in (1e-3, 0.05, 0.5):
         q, pb = _problem(robot, rng)
         qd = OneResolver(robot, 0.01, "dls", damping=lam).solve(pb, q)
-        expected = np.linalg.solve(pb.J.T @ pb.J + lam**2 * np.eye(robot.n), pb.J.T @ pb.v)
+        expected = dls(pb.J, pb.v, lam)
         np.testing.assert_allclose(qd, expected, rtol=1e-8, atol=1e-10)
 
 
@@ -73,7 +69,7 @@ def test_dls_tends_to_pinv_and_stays_bounded_at_a_singularity(ur10, rng):
     q, pb = _problem(ur10, rng)
     np.testing.assert_allclose(
         OneResolver(ur10, 0.01, "dls", damping=1e-7).solve(pb, q),
-        np.linalg.pinv(pb.J) @ pb.v,
+        pinv(pb.J, pb.v),
         rtol=1e-5,
     )
     ur10.update(np.zeros(6))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from resolverkit import dls, pinv
 from robotkit import random_q
 
 from qpik import ConfigError, Gains, NonFiniteCommand, QPLimits
@@ -91,10 +92,10 @@ def test_a_one_task_stack_is_eq7(name, request, rng):
         if stack.n_active:
             continue
         checked += 1
-        ref = np.linalg.pinv(J) @ v
+        ref = pinv(J, v)
         scale = np.linalg.norm(ref)
         np.testing.assert_allclose(qd, ref, atol=1e-8 * scale)
-        np.testing.assert_allclose(stack.last_closed_form, np.linalg.pinv(J) @ v, atol=1e-8 * scale)
+        np.testing.assert_allclose(stack.last_closed_form, ref, atol=1e-8 * scale)
     assert checked >= 10
 
 
@@ -110,9 +111,9 @@ def test_a_damping_task_gives_dls_eq14(sawyer, rng):
         sawyer.update(q)
         qd = stack.solve(q, _sample(sawyer, rng)).copy()
         J, v = task.last_problem.J, task.last_problem.v
-        dls = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(6), v)
-        np.testing.assert_allclose(stack.last_closed_form, dls, atol=1e-10 * np.linalg.norm(dls))
-        np.testing.assert_allclose(qd, dls, atol=1e-8 * np.linalg.norm(dls))
+        eq14 = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(6), v)  # (Eq. 14's other form)
+        np.testing.assert_allclose(stack.last_closed_form, eq14, atol=1e-10 * np.linalg.norm(eq14))
+        np.testing.assert_allclose(qd, eq14, atol=1e-8 * np.linalg.norm(eq14))
 
 
 def test_an_objective_task_below_the_tool_is_eq6(sawyer, rng):
@@ -444,7 +445,6 @@ def test_a_failed_first_level_falls_back_to_the_clipped_dls(robot_name, request,
         qd = stack.solve(q, sample).copy()
         assert stack.status == QPStatus.FALLBACK
         J, v = task.last_problem.J, task.last_problem.v
-        dls = np.linalg.solve(J.T @ J + 0.05**2 * np.eye(robot.n), J.T @ v)  # Eq. 14
-        want = np.clip(dls, *stack.last_bounds)
+        want = np.clip(dls(J, v, 0.05), *stack.last_bounds)  # Eq. 14, clipped
         np.testing.assert_allclose(qd, want, atol=1e-12 * max(1.0, np.abs(want).max()))
         assert np.abs(stack.last_closed_form - qd).max() > 1e-6  # (not the undamped form)
