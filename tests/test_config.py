@@ -204,9 +204,9 @@ def test_config_choices_are_the_registries():
 
 def test_every_resolver_builds_from_its_options(ur10):
     """One controller: each resolver form builds, from a config naming it, a stack of one
-    whose resolver is that form (a QP only for ``qp``), and the options the form takes are
-    the config's fields (the nullspace objective and the collision rows come from their
-    own blocks)."""
+    whose resolver is that form (a QP only for ``qp``); the catalogue and the config name
+    the same forms, and the fields each takes (``ResolverConfig.FIELDS``, what the CLI's
+    flags are checked against) are the config's."""
     from qpik.build import build_controller
     from qpik.resolvers import RESOLVERS
     from qpik.stack import StackController
@@ -216,11 +216,9 @@ def test_every_resolver_builds_from_its_options(ur10):
         controller = build_controller(cfg, ur10, 0.01)
         assert isinstance(controller, StackController) and len(controller.tasks) == 1
         assert controller.resolver.name == name and controller.resolver.qp == (name == "qp")
-        assert set(form.options) <= set(type(cfg.resolver).model_fields) | {
-            "objective",
-            "collision",
-        }
-        assert set(form.options) - {"objective", "collision"} <= cfg.resolver.FIELDS[name]
+        assert form.name == name
+        assert cfg.resolver.FIELDS[name] <= set(type(cfg.resolver).model_fields)
+    assert set(RESOLVERS) == set(parse_task_config({"reference": {"type": "seed"}}).resolver.FIELDS)
 
 
 def test_every_schema_field_has_a_description():

@@ -34,11 +34,12 @@ FLAG_FIELDS = {
 #: checking only where the task has a collision block: see :func:`check_applies`).
 SERVO_SAFETY = {"singularity": True, "velocity": "scale", "joint_limit_margin": 0.1}
 
-#: Resolver flags and the resolver option that must exist for them to apply.
+#: Resolver flags and the ``resolver:`` field (``ResolverConfig.FIELDS``) the resolver
+#: must take for them to apply.
 _RESOLVER_OPTION = {
     "--damping": "damping",
-    "--nullspace": "objective",
-    "--nullspace-gain": "objective",
+    "--nullspace": "nullspace",
+    "--nullspace-gain": "nullspace",
     "--solver": "solver",
     "--backend": "backend",
     "--priority": "priority",
@@ -106,23 +107,24 @@ def check_applies(path: Path, flags: dict[str, Any]) -> dict[str, Any]:
     Raises:
         ConfigError: The first flag that does not apply, naming it and why.
     """
-    from qpik.resolvers import RESOLVERS
+    from qpik.config.control import ResolverConfig
 
     raw = read_task_dict(path)
     rc_raw = raw.get("resolver")
     rc = rc_raw if isinstance(rc_raw, dict) else {}
     name = flags.get("--resolver") or rc.get("name", "pinv")
-    cls = RESOLVERS.get(name)
+    fields = ResolverConfig.FIELDS.get(name)
     extra: dict[str, Any] = {}
-    if cls is None:
+    if fields is None:
         return extra  # the config reports the unknown name
     for flag, option in _RESOLVER_OPTION.items():
-        if flags.get(flag) is not None and option not in cls.options:
+        if flags.get(flag) is not None and option not in fields:
+            takes = sorted({f for f, o in _RESOLVER_OPTION.items() if o in fields})
             raise ConfigError(
                 f"{flag}: does not apply to resolver {name!r} (it takes "
-                f"{', '.join(f'--{o}' for o in cls.options if o != 'objective') or 'no options'})"
+                f"{', '.join(takes) or 'no options'})"
             )
-    if flags.get("--resolver") is not None and "objective" not in cls.options:
+    if flags.get("--resolver") is not None and "nullspace" not in fields:
         extra["resolver.nullspace"] = None
     if flags.get("--safety") and isinstance(raw.get("collision"), dict):
         extra["safety.collision"] = True  # (Servo checks collisions where it has a scene)

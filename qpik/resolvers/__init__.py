@@ -2,7 +2,7 @@
 
 Every form is the one controller's (:class:`~qpik.stack.StackResolver`; a ``law:`` task
 file is a stack of one, :mod:`qpik.stack.one_task`): :data:`RESOLVERS` is their catalogue,
-with the fields of ``resolver:`` each takes. :mod:`qpik.resolvers.qp` holds what the QP
+their equations and summaries. :mod:`qpik.resolvers.qp` holds what the QP
 form needs: the joint box (:class:`QPLimits`), the solvers' backends and the statuses.
 """
 
@@ -26,13 +26,12 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ResolverForm:
-    """One ``resolver.name``: the seed's equations it is, a line on it, and the options it
-    takes (``objective``: a ``resolver.nullspace``; the others ``resolver:``'s fields)."""
+    """One ``resolver.name``: the seed's equations it is and a line on it (the fields of
+    ``resolver:`` each takes: :attr:`qpik.config.control.ResolverConfig.FIELDS`)."""
 
     name: str
     equations: str
     summary: str
-    options: tuple[str, ...] = ()
 
 
 #: The forms by ``resolver.name``.
@@ -41,31 +40,13 @@ RESOLVERS: dict[str, ResolverForm] = {
     for f in (
         ResolverForm("inverse", "Eq. 4, 23, 26", "exact inverse J^-1 (square Jacobian only)"),
         ResolverForm(
-            "pinv",
-            "Eq. 6-11",
-            "Moore-Penrose pseudoinverse J^+, optional nullspace objective",
-            ("objective", "rcond"),
+            "pinv", "Eq. 6-11", "Moore-Penrose pseudoinverse J^+, optional nullspace objective"
         ),
-        ResolverForm(
-            "dls", "Eq. 12-15", "damped least squares (J^T J + lambda^2 I)^-1 J^T", ("damping",)
-        ),
+        ResolverForm("dls", "Eq. 12-15", "damped least squares (J^T J + lambda^2 I)^-1 J^T"),
         ResolverForm(
             "qp",
             "Eq. 6-15 as QPs",
             "velocity QP with hard joint bounds (daqp, osqp, proxqp, ...; mink)",
-            (
-                "solver",
-                "backend",
-                "damping",
-                "objective",
-                "priority",
-                "weight",
-                "limits",
-                "on_failure",
-                "solver_options",
-                "collision",
-                "scaling",
-            ),
         ),
     )
 }
