@@ -25,6 +25,11 @@ class TaskErrors:
     errors: np.ndarray
     tasks: list
 
+    def record_errors(self, k: int) -> None:
+        """Row ``k`` of :attr:`errors`: each task's two norms after the step."""
+        for i, task in enumerate(self.tasks):
+            self.errors[k, i] = task.error_norms()
+
     def series(self) -> dict[tuple[str, str], np.ndarray]:
         """Each task's two error norms per step, by ``(task, error)`` (steps.csv's
         ``task_<name>_<error>`` columns, the Rerun recording's ``tasks/<name>/<error>``
@@ -89,8 +94,7 @@ class TaskErrorRecord(TaskErrors, StepRecord):
 
     def record(self, k: int, qd: np.ndarray, problem: Any, resolver: Any) -> None:
         """Row k: each task's two error norms after the step."""
-        for i, task in enumerate(self.tasks):
-            self.errors[k, i] = task.error_norms()
+        self.record_errors(k)
 
     def csv_columns(self, results: Results) -> list[tuple[str, np.ndarray]]:
         return self.task_columns()
@@ -148,8 +152,7 @@ class StackRecord(TaskErrors, Comparison):
         self.n_active[k] = resolver.n_active
         self.status[k] = int(resolver.status)
         self.solve_us[k] = resolver.solve_ns / 1e3
-        for i, task in enumerate(self.tasks):
-            self.errors[k, i] = task.error_norms()
+        self.record_errors(k)
         if self.levels:
             self.level_status[k] = resolver.level_status
 
