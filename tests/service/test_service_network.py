@@ -127,6 +127,28 @@ def test_two_services_and_two_clients_through_a_router(launch):
             c.close()
 
 
+def test_a_request_sent_before_the_service_is_routed_waits_for_it(launch):
+    """A client linked to a router asks for a service that is not up yet: its request
+    waits for the route (within its timeout) and is answered once the service comes up,
+    where a query sent with no route would end at once, unanswered and unseen."""
+    import threading
+
+    router_port = free_port()
+    launch("router", "--listen", endpoint(router_port))
+    c = Client("late", [endpoint(router_port)], timeout=60.0)
+    try:
+        c._await_link()  # linked to the router: only the service is missing
+        answer: dict = {}
+        asking = threading.Thread(target=lambda: answer.update(c.request("status")))
+        asking.start()
+        serve(launch, "--plant", "kinematic", "--name", "late", "--connect", endpoint(router_port))
+        asking.join(timeout=70.0)
+        assert not asking.is_alive() and answer["ok"]
+        assert len(answer["state"]["q"]) == 6  # the service's UR10 answered
+    finally:
+        c.close()
+
+
 def test_live_rerun_web_viewer_is_served(launch, clients):
     """`--rerun serve` streams the states to a Rerun web viewer on the given port: the
     viewer answers over HTTP while the service runs, and the service still serves."""

@@ -150,11 +150,13 @@ class Client(ClientRequests):
         body = payload if isinstance(payload, bytes) else dumps(payload or {})
         wait = self.timeout if timeout is None else check_seconds("timeout", timeout)
         me = self.client_id.encode()
-        if timeout is None:  # the client's own timeout: a querier declared once per kind
-            replies = self._querier(kind).get(payload=body, attachment=me)
+        querier = self._querier(kind)
+        routed = self._await_route(querier, wait)
+        if timeout is None and routed == wait:  # the querier's own timeout is the client's
+            replies = querier.get(payload=body, attachment=me)
         else:
             replies = self.session.get(
-                key(self.service, "request", kind), payload=body, timeout=wait, attachment=me
+                key(self.service, "request", kind), payload=body, timeout=routed, attachment=me
             )
         for reply in replies:
             if reply.ok is None:
@@ -167,6 +169,29 @@ class Client(ClientRequests):
             f"no service {self.service!r} answered within {wait:g} s (is qpik serve running, "
             "and --connect pointing at it?)"
         )
+
+    def _await_route(self, querier, wait: float) -> float:
+        """Wait until Zenoh has a route to the service's queryable for ``querier`` (at most
+        ``wait`` [s]); the time left for the reply [s] (``wait`` itself if routed at once).
+
+        A query sent before the route exists ends at once with no reply, and the service
+        never sees it: through a router, a service's declaration can take a moment to
+        reach a client that just linked. So nothing is sent until the route is there.
+
+        Raises:
+            ServiceUnavailable: No route within ``wait``: no such service is reachable.
+        """
+        if querier.matching_status.matching:
+            return wait
+        deadline = time.monotonic() + wait
+        while not querier.matching_status.matching:
+            if time.monotonic() >= deadline:
+                raise ServiceUnavailable(
+                    f"no service {self.service!r} answered within {wait:g} s (is qpik serve "
+                    "running, and --connect pointing at it?)"
+                )
+            time.sleep(0.005)
+        return max(deadline - time.monotonic(), 1e-3)
 
     def _querier(self, kind: str):
         """The Zenoh querier of request ``kind``: its route resolved once, sent without
