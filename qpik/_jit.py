@@ -44,16 +44,19 @@ __all__ = [
     "warm_up",
 ]
 
-#: The modules that define kernels (relative to qpik/): their sources key the cache.
+#: The modules that define kernels or the intrinsics they inline (relative to qpik/):
+#: their sources key the cache.
 KERNEL_MODULES = (
     "_jit.py",
     "_linalg.py",
     "_views.py",
     "laws/_kernels.py",
     "model/_kernels.py",
+    "model/_mujoco_call.py",
     "model/collision.py",
     "reference/_kernels.py",
     "resolvers/qp/_kernels.py",
+    "resolvers/qp/backends/_daqp_call.py",
     "run/_kernels.py",
     "run/franka_limits.py",
     "run/franka_received.py",

@@ -55,8 +55,9 @@ def test_a_kernel_reads_a_live_array_at_its_address():
 
 
 def test_the_cache_is_keyed_by_every_kernel_module():
-    """KERNEL_MODULES lists every qpik module that defines a compiled function, and
-    numba's cache folder is the hash of their sources (under NUMBA_CACHE_DIR when set)."""
+    """KERNEL_MODULES lists every qpik module that defines a compiled function or an
+    intrinsic (inlined into the kernels that call it), and numba's cache folder is the
+    hash of their sources (under NUMBA_CACHE_DIR when set)."""
     from pathlib import Path
 
     import numba
@@ -67,7 +68,7 @@ def test_the_cache_is_keyed_by_every_kernel_module():
     defining = {
         str(p.relative_to(root))
         for p in root.rglob("*.py")
-        if "@kernel" in p.read_text() or "numba.njit" in p.read_text()
+        if any(mark in p.read_text() for mark in ("@kernel", "numba.njit", "@intrinsic"))
     }
     assert defining == set(j.KERNEL_MODULES)
     expected = j.cache_dir(

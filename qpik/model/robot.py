@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from qpik.errors import InvalidArgument, RobotModelError
+from qpik.model._mujoco_call import kinematics_address
 from qpik.model.chain import find_mimics, named_joints, set_mimics, union_of_chains, view_mimics
 from qpik.model.limits import (
     ACCELERATION_LIMIT_PREFIX,
@@ -265,6 +266,22 @@ class Robot:
             self._set_mimics(self.data.qpos, q, self._slopes)
         mujoco.mj_kinematics(self.model, self.data)
         self._com_stale = True  # (mj_comPos when a Jacobian is first asked for: com_ready)
+
+    def kinematics_call(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """What a compiled step needs to run :meth:`update` itself: MuJoCo's ``qpos[:n]``
+        (a live view, where the step writes ``q``) and int64 ``[address of mj_kinematics,
+        mjModel, mjData]`` (:mod:`qpik.model._mujoco_call`); None where update does more
+        (mimic joints, a chain whose joints are not MuJoCo's first ``n``) or the function
+        is not found. A caller that runs it calls :meth:`mark_updated` after."""
+        fn = kinematics_address()
+        if fn == 0 or self.mimics or self._qpos is None:
+            return None
+        return self._qpos, np.array([fn, self.model._address, self.data._address], np.int64)
+
+    def mark_updated(self) -> None:
+        """The kinematics ran at new joints outside :meth:`update` (a compiled step's own
+        call, :meth:`kinematics_call`): what update does after its ``mj_kinematics``."""
+        self._com_stale = True
 
     def com_ready(self) -> None:
         """Run ``mj_comPos`` for the last :meth:`update` if it has not run yet: what

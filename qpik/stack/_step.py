@@ -2,7 +2,8 @@
 level (or the closed form), its buffers read through one address table
 (:mod:`qpik._views`, :class:`~qpik.stack.one_call.OneCall`).
 
-The arithmetic is the separate calls' own, kernel for kernel and in their order:
+The arithmetic is the separate calls' own, kernel for kernel and in their order: the
+robot's ``mj_kinematics`` (called by address, :mod:`qpik.model._mujoco_call`),
 :func:`~qpik.stack.tasks._kernels.stack_rows`,
 :func:`~qpik.resolvers.qp._kernels.velocity_box` (and
 :func:`~qpik.resolvers.qp._kernels.acceleration_box` after a previous command), then
@@ -16,6 +17,7 @@ import numpy as np
 
 from qpik._jit import kernel
 from qpik._views import b1, f1, f2, f4, i1, i2
+from qpik.model._mujoco_call import mj_call_at
 from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
 from qpik.stack._kernels import stack_setup
 from qpik.stack._levels import NON_FINITE, solve_levels
@@ -70,7 +72,9 @@ CLOSED_FORM_NOT_FINITE = -4
     INTS,
     FLOATS,
     QD,
-) = range(40)
+    QPOS,
+    MJ,
+) = range(42)
 #: ``INTS``' entries: whether the QP runs, the acceleration box applies (a previous
 #: command and acceleration limits), the setup's ``free0`` and ``locked0``, the level
 #: status of the closed form alone, and whether the command is kept as the previous one.
@@ -87,8 +91,11 @@ def stack_step(
     path_twist: np.ndarray,
     t: np.ndarray,
 ) -> int:
-    """One control step of a stack at joints ``q`` (the robot updated there) for the path
-    sample ``(path_p, path_q, path_twist)``, every buffer read from table ``t``.
+    """One control step of a stack at joints ``q`` for the path sample ``(path_p, path_q,
+    path_twist)``, every buffer read from table ``t``. Where ``MJ[0]`` is an address (of
+    ``mj_kinematics``: :meth:`~qpik.model.robot.Robot.kinematics_call`) the step first
+    updates the robot at ``q`` itself (``QPOS = q``, then the call); else the robot was
+    updated there before.
 
     Returns :data:`ROWS_FAILED` when a task's rows failed (its index in ``RES[0]``); with
     the QP, :func:`~qpik.stack._levels.solve_levels`' return (the box's ``recovering`` in
@@ -99,6 +106,10 @@ def stack_step(
     ``INTS[K_CLOSED_FORM]`` and the command ``QD`` the closed form. A command written is
     also the previous one (``PREV``) where ``INTS[K_KEEP]``."""
     res, ks, ps = i1(t, RES), i1(t, INTS), f1(t, FLOATS)
+    mj = i1(t, MJ)
+    if mj[0] != 0:  # the robot's update at q: qpos[:n] = q, then mj_kinematics
+        f1(t, QPOS)[:] = q
+        mj_call_at(mj[0], mj[1], mj[2])
     A_, b_ = f2(t, A), f1(t, B)
     bad = stack_rows(
         q,

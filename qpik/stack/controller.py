@@ -149,8 +149,7 @@ class StackController:
             for task in self.tasks:
                 task.reset(q)
             self._fresh = False
-        self.robot.update(q)
-        try:  # free on the happy path; a wrong target is named, not a numba error
+        try:  # free on the happy path (the resolver updates the robot at q); a wrong target is named, not a numba error
             qd = self.resolver.solve(q, sample)
         except QpikError:
             raise

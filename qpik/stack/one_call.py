@@ -30,6 +30,7 @@ from qpik.stack.tasks.compiled import CompiledRows
 from qpik.stack.tasks.frame_task import FrameTask
 
 if TYPE_CHECKING:
+    from qpik.model.robot import Robot
     from qpik.resolvers.qp.bounds import JointBox
     from qpik.stack.constraints.base import Constraint
     from qpik.stack.spaces import LevelSpaces
@@ -119,6 +120,7 @@ class OneCall:
             self.ints,
             self.floats,
             qd,
+            *self._kinematics(rows.robot),
         ]
         if box is not None and box.data.shape != (2, n):
             raise AssertionError("OneCall: the joint box has rows beyond lb, ub")
@@ -129,7 +131,21 @@ class OneCall:
         self._buffers = buffers  # (kept alive: the table points into them)
         # Compile (or load) the kernel now, on this stack's own buffers (a step of zeros).
         z3, quat = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
+        self._mj[0] = 0  # (no kinematics at these zeros: the robot stays where it is)
         s.stack_step(np.zeros(n), z3, quat, np.zeros(6), self.table)
+        self._mj[0] = self._mj_fn
+
+    def _kinematics(self, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+        """The table's last two rows: the robot's ``qpos[:n]`` and the addresses of its
+        kinematics call, where the step runs it (:attr:`updates`), else placeholders."""
+        call = robot.kinematics_call()
+        #: Whether :meth:`run` updates the robot at ``q`` in the kernel (else in Python).
+        self.updates = call is not None
+        self.robot = robot
+        qpos, mj = call if call is not None else (np.zeros(1), np.zeros(3, np.int64))
+        self._mj: np.ndarray = mj
+        self._mj_fn = int(mj[0])
+        return qpos, mj
 
     @classmethod
     def of(
@@ -163,9 +179,10 @@ class OneCall:
         return cls(rows, box, level_args, levels, status, qd, prev, keep_prev)
 
     def run(self, q: np.ndarray, sample: Sample | Target, prev: bool) -> int:
-        """The step at joints ``q`` (the robot updated there) for the path ``sample``, after
-        a previous command (``prev``: the ``prev`` buffer it was given holds it) or none;
-        :func:`~qpik.stack._step.stack_step`'s return.
+        """The step at joints ``q`` for the path ``sample``, after a previous command
+        (``prev``: the ``prev`` buffer it was given holds it) or none, the robot updated
+        at ``q`` first (in the kernel where it can); :func:`~qpik.stack._step.stack_step`'s
+        return.
 
         Raises:
             SingularConfiguration: An angle-axis task's L is singular (Eq. 18).
@@ -175,6 +192,11 @@ class OneCall:
             c.prepare()
         if self._accel:
             self.ints[s.K_ACCEL] = prev
-        code = s.stack_step(q, sample.position, sample.quat, sample.twist, self.table)
+        if self.updates:
+            code = s.stack_step(q, sample.position, sample.quat, sample.twist, self.table)
+            self.robot.mark_updated()
+        else:
+            self.robot.update(q)
+            code = s.stack_step(q, sample.position, sample.quat, sample.twist, self.table)
         c.finish(int(self.res[0]) if code == s.ROWS_FAILED else -1)
         return code

@@ -315,8 +315,9 @@ class StackResolver(StackDiagnostics, LevelLoop):
 
     # ----------------------------------------------------------------- solve
     def solve(self, q: np.ndarray, sample: Sample | Target) -> np.ndarray:
-        """Joint velocity [rad/s] at joints ``q`` (the robot already updated there) for the
-        run's path sample. Returns a buffer that the next call overwrites."""
+        """Joint velocity [rad/s] at joints ``q`` for the run's path sample, the robot
+        updated at ``q`` first (in the one compiled call where the step has one). Returns
+        a buffer that the next call overwrites."""
         t0 = _clock()
         self.failed_levels = 0
         self._twin_due = False
@@ -334,6 +335,7 @@ class StackResolver(StackDiagnostics, LevelLoop):
         if self.scaling is not None:
             self.scaling.take(sample)
         if one is None:
+            self.robot.update(q)
             self._separate(q, sample)
         qd = self._qd
         if not self.qp:
