@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import kernel
-from qpik._linalg import abt_into, well_conditioned
+from qpik._linalg import abt_into, cholesky, lu_solve, solve, well_conditioned
 from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
 from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_BOUNDS,
@@ -139,13 +139,80 @@ def _equality(
     address: np.ndarray,
     free: np.ndarray,
     tol: float,
+    work: np.ndarray,
 ) -> tuple[bool, bool]:
     """A strict level's equality form (:func:`~qpik.stack._kernels.equality_data`) in the
-    workspace of ``locked + m`` equality rows; as :func:`_level`."""
+    workspace of ``locked + m`` equality rows, solved by :func:`_equality_solved`
+    (``work``: its scratch); as :func:`_level`."""
     n = len(x)
     H, f, A, bounds, _, _ = space_parts(space, n)
     equality_data(Ak, bk, x, d1, relaxed, lb, ub, E, locked, H, f, bounds, A)
-    return _solved(space, address, _MASK_LOCKED, n, free, tol)
+    return _equality_solved(space, address, _MASK_LOCKED, n, locked + len(bk), free, tol, work)
+
+
+@kernel
+def _equality_solved(
+    space: np.ndarray,
+    address: np.ndarray,
+    mask: int,
+    n: int,
+    rows: int,
+    free: np.ndarray,
+    tol: float,
+    work: np.ndarray,
+) -> tuple[bool, bool]:
+    """The equality form written into workspace ``space`` (``min 1/2 ||d||^2`` s.t.
+    ``C d = r`` over its ``rows`` equality rows, ``lo <= d <= hi``); as :func:`_solved`.
+
+    The equality alone has the one minimiser ``d* = C^T (C C^T)^-1 r`` (Eq. 7; ``C^-1
+    r``, Eq. 4, for a square ``C``), where ``C`` has full row rank. Where ``d*`` lies in
+    the box it is the QP's optimum: the KKT point with every bound's multiplier zero
+    (feasible for the smaller set, optimal over the larger one). So it is taken as the
+    step, and DAQP is called only where ``d*`` leaves the box (or ``C C^T`` has no
+    Cholesky factor): where a bound's multiplier is not zero. ``work``: scratch of
+    ``2 rows^2 + rows`` floats."""
+    _, _, C, bounds, step, _ = space_parts(space, n)
+    lo, hi = bounds[0, :n], bounds[1, :n]
+    if _min_norm_in_box(C[:rows], bounds[0, n : n + rows], lo, hi, step, work):
+        return True, any_active(step, lo, hi, free, tol)
+    return _solved(space, address, mask, n, free, tol)
+
+
+@kernel
+def _min_norm_in_box(
+    C: np.ndarray,
+    r: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    d: np.ndarray,
+    work: np.ndarray,
+) -> bool:
+    """``d = C^T (C C^T)^-1 r`` by the Cholesky factor of ``C C^T``, or ``C^-1 r`` by LU
+    for a square ``C`` (an error of ``cond(C)``, as the closed form's, not its square);
+    whether it lies in the box ``[lo, hi]``. False, ``d`` unspecified, where the factor
+    does not exist or a value is not finite."""
+    m, n = C.shape
+    y = work[:m]
+    y[:] = r
+    if m == n:
+        if not lu_solve(C, work[m : m + m * m].reshape(m, m), y):
+            return False
+        d[:] = y
+    else:
+        G, L = work[m : m + m * m].reshape(m, m), work[m + m * m : m + 2 * m * m].reshape(m, m)
+        abt_into(C, C, G)
+        if not cholesky(G, L):
+            return False
+        solve(L, y)
+        for j in range(n):
+            t = 0.0
+            for i in range(m):
+                t += C[i, j] * y[i]
+            d[j] = t
+    for i in range(n):  # noqa: SIM110 (a loop numba compiles)
+        if not (lo[i] <= d[i] <= hi[i]):  # (False for NaN)
+            return False
+    return True
 
 
 @kernel
@@ -224,7 +291,7 @@ def solve_levels(
         if strict_form(lam2[k], rank, m):
             eq_space, eq_address = spaces[locked + m], addresses[locked + m]
             ok, active = _equality(
-                Ak, bk, x, x, False, lb, ub, E, locked, eq_space, eq_address, free, tol
+                Ak, bk, x, x, False, lb, ub, E, locked, eq_space, eq_address, free, tol, work
             )
             if ok:
                 space = eq_space
@@ -235,7 +302,20 @@ def solve_levels(
                 if ok and counts[1, k]:  # then the equality on it, where choice is left
                     d1 = space_parts(space, n)[4]
                     ok2, active2 = _equality(
-                        Ak, bk, x, d1, True, lb, ub, E, locked, eq_space, eq_address, free, tol
+                        Ak,
+                        bk,
+                        x,
+                        d1,
+                        True,
+                        lb,
+                        ub,
+                        E,
+                        locked,
+                        eq_space,
+                        eq_address,
+                        free,
+                        tol,
+                        work,
                     )
                     if ok2:
                         space, active = eq_space, active2
@@ -271,7 +351,14 @@ def _lone_strict(
     provably of full row rank (``sigma_min(A) > FAST_SIGMA ||A||_F`` by the Cholesky of
     ``A A^T``, so :func:`stack_setup` would take the equality form too), the equality
     feasible in the box. Then ``x`` (from 0) and ``status[0]`` are written and True is
-    returned; else False, and the caller takes the whole path (``work``: scratch)."""
+    returned; else False, and the caller takes the whole path (``work``: scratch).
+
+    The QP is ``min 1/2 ||d||^2`` s.t. ``A d = b``, ``lb <= d <= ub``. Its equality
+    alone has the one minimiser ``d* = A^T (A A^T)^-1 b`` (Eq. 7; ``A^-1 b`` for a
+    square ``A``, Eq. 4). Where ``d*`` lies in the box it is the QP's optimum too: the
+    KKT point with every bound's multiplier zero (a point feasible for the smaller set
+    and optimal over the larger one): :func:`_equality_solved` calls DAQP only where
+    ``d*`` leaves the box."""
     m, n = A.shape
     if not rows_finite(A, b):
         return False
@@ -286,7 +373,8 @@ def _lone_strict(
     H, f, Aeq, bounds, _, _ = space_parts(space, n)
     kept = _identity_and_zero(H, f)  # (then DAQP's factors of H are this form's own)
     equality_data(A, b, x, x, False, lb, ub, E, 0, H, f, bounds, Aeq)
-    ok, active = _solved(space, address, _MASK_KEPT if kept else _MASK_LOCKED, n, free, tol)
+    mask = _MASK_KEPT if kept else _MASK_LOCKED
+    ok, active = _equality_solved(space, address, mask, n, m, free, tol, work)
     if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
         return False
     status[0] = LEVEL_LIMITED if active else LEVEL_OK
