@@ -188,8 +188,9 @@ class Robot:
         # Views into MuJoCo's arrays (fixed buffers), made once for the per-step path.
         self._qpos = self.data.qpos[: self.n] if self._qpos_contiguous() else None
         #: Whether ``mj_comPos`` is still to run for the last update (the Jacobians need
-        #: it; the stack's compiled rows build theirs from ``mj_kinematics``' joint axes).
-        self._com_stale = True
+        #: it; the stack's compiled rows build theirs from ``mj_kinematics``' joint axes):
+        #: a cell, which a compiled step that updates the robot itself sets too.
+        self._com_stale = np.ones(1, dtype=np.int64)
         self._site_xpos = self.data.site_xpos[self.site_id]
         self._site_xmat = self.data.site_xmat[self.site_id]
         self._rotation = self._site_xmat.reshape(3, 3)
@@ -265,31 +266,28 @@ class Robot:
         if self.mimics:
             self._set_mimics(self.data.qpos, q, self._slopes)
         mujoco.mj_kinematics(self.model, self.data)
-        self._com_stale = True  # (mj_comPos when a Jacobian is first asked for: com_ready)
+        self._com_stale[0] = 1  # (mj_comPos when a Jacobian is first asked for: com_ready)
 
-    def kinematics_call(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def kinematics_call(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """What a compiled step needs to run :meth:`update` itself: MuJoCo's ``qpos[:n]``
-        (a live view, where the step writes ``q``) and int64 ``[address of mj_kinematics,
-        mjModel, mjData]`` (:mod:`qpik.model._mujoco_call`); None where update does more
-        (mimic joints, a chain whose joints are not MuJoCo's first ``n``) or the function
-        is not found. A caller that runs it calls :meth:`mark_updated` after."""
+        (a live view, where the step writes ``q``), int64 ``[address of mj_kinematics,
+        mjModel, mjData]`` (:mod:`qpik.model._mujoco_call`) and the cell the step sets to
+        1 after the call (``mj_comPos`` is then due, :meth:`com_ready`); None where update
+        does more (mimic joints, a chain whose joints are not MuJoCo's first ``n``) or the
+        function is not found."""
         fn = kinematics_address()
         if fn == 0 or self.mimics or self._qpos is None:
             return None
-        return self._qpos, np.array([fn, self.model._address, self.data._address], np.int64)
-
-    def mark_updated(self) -> None:
-        """The kinematics ran at new joints outside :meth:`update` (a compiled step's own
-        call, :meth:`kinematics_call`): what update does after its ``mj_kinematics``."""
-        self._com_stale = True
+        addresses = np.array([fn, self.model._address, self.data._address], np.int64)
+        return self._qpos, addresses, self._com_stale
 
     def com_ready(self) -> None:
         """Run ``mj_comPos`` for the last :meth:`update` if it has not run yet: what
         ``mj_jacSite`` and ``mj_jacBody`` need (without it they return zeros). The
         Jacobians here call it; so must any other reader of ``cdof`` or ``subtree_com``."""
-        if self._com_stale:
+        if self._com_stale[0]:
             mujoco.mj_comPos(self.model, self.data)
-            self._com_stale = False
+            self._com_stale[0] = 0
 
     @property
     def position(self) -> np.ndarray:

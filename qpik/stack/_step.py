@@ -74,7 +74,8 @@ CLOSED_FORM_NOT_FINITE = -4
     QD,
     QPOS,
     MJ,
-) = range(42)
+    STALE,
+) = range(43)
 #: ``INTS``' entries: whether the QP runs, the acceleration box applies (a previous
 #: command and acceleration limits), the setup's ``free0`` and ``locked0``, the level
 #: status of the closed form alone, and whether the command is kept as the previous one.
@@ -94,8 +95,8 @@ def stack_step(
     """One control step of a stack at joints ``q`` for the path sample ``(path_p, path_q,
     path_twist)``, every buffer read from table ``t``. Where ``MJ[0]`` is an address (of
     ``mj_kinematics``: :meth:`~qpik.model.robot.Robot.kinematics_call`) the step first
-    updates the robot at ``q`` itself (``QPOS = q``, then the call); else the robot was
-    updated there before.
+    updates the robot at ``q`` itself (``QPOS = q``, the call, then the robot's ``STALE``
+    cell set); else the robot was updated there before.
 
     Returns :data:`ROWS_FAILED` when a task's rows failed (its index in ``RES[0]``); with
     the QP, :func:`~qpik.stack._levels.solve_levels`' return (the box's ``recovering`` in
@@ -110,6 +111,7 @@ def stack_step(
     if mj[0] != 0:  # the robot's update at q: qpos[:n] = q, then mj_kinematics
         f1(t, QPOS)[:] = q
         mj_call_at(mj[0], mj[1], mj[2])
+        i1(t, STALE)[0] = 1  # (the robot's mj_comPos is due)
     A_, b_ = f2(t, A), f1(t, B)
     bad = stack_rows(
         q,

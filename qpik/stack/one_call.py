@@ -135,17 +135,19 @@ class OneCall:
         s.stack_step(np.zeros(n), z3, quat, np.zeros(6), self.table)
         self._mj[0] = self._mj_fn
 
-    def _kinematics(self, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-        """The table's last two rows: the robot's ``qpos[:n]`` and the addresses of its
-        kinematics call, where the step runs it (:attr:`updates`), else placeholders."""
+    def _kinematics(self, robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The table's last three rows: the robot's ``qpos[:n]``, the addresses of its
+        kinematics call and its ``mj_comPos``-due cell, where the step runs it
+        (:attr:`updates`), else placeholders."""
         call = robot.kinematics_call()
         #: Whether :meth:`run` updates the robot at ``q`` in the kernel (else in Python).
         self.updates = call is not None
         self.robot = robot
-        qpos, mj = call if call is not None else (np.zeros(1), np.zeros(3, np.int64))
-        self._mj: np.ndarray = mj
-        self._mj_fn = int(mj[0])
-        return qpos, mj
+        if call is None:
+            call = (np.zeros(1), np.zeros(3, np.int64), np.zeros(1, np.int64))
+        self._mj: np.ndarray = call[1]
+        self._mj_fn = int(call[1][0])
+        return call
 
     @classmethod
     def of(
@@ -192,11 +194,9 @@ class OneCall:
             c.prepare()
         if self._accel:
             self.ints[s.K_ACCEL] = prev
-        if self.updates:
-            code = s.stack_step(q, sample.position, sample.quat, sample.twist, self.table)
-            self.robot.mark_updated()
-        else:
+        if not self.updates:
             self.robot.update(q)
-            code = s.stack_step(q, sample.position, sample.quat, sample.twist, self.table)
-        c.finish(int(self.res[0]) if code == s.ROWS_FAILED else -1)
+        code = s.stack_step(q, sample.position, sample.quat, sample.twist, self.table)
+        if code == s.ROWS_FAILED or not c.handed:
+            c.finish(int(self.res[0]) if code == s.ROWS_FAILED else -1)
         return code

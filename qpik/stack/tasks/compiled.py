@@ -97,6 +97,8 @@ class CompiledRows:
     ) -> None:
         n = robot.n
         self.robot, self.A, self.b = robot, A, b
+        #: Whether the frame tasks hold their problems (:meth:`finish` has run once).
+        self.handed = False
         T = len(tasks)
         self.tasks = [t for t, _, _ in tasks]
         self.itab = np.zeros((T, I_CHAIN + n), dtype=np.int64)
@@ -281,7 +283,9 @@ class CompiledRows:
                     f[t, 1 : 1 + self.robot.n] = posture.target
 
     def finish(self, bad: int) -> None:
-        """After the kernel (``bad``: its return): each frame task's problem is its own.
+        """After the kernel (``bad``: its return): each frame task's problem is its own
+        (:attr:`handed` from then on: the problems are the same objects step after step,
+        their buffers the kernel's, so a step that keeps them needs no call).
 
         Raises:
             SingularConfiguration: Table row ``bad`` (an angle-axis task) has a singular L
@@ -295,3 +299,4 @@ class CompiledRows:
             )
         for _t, task, problem in self._frames:
             task.last_problem = problem
+        self.handed = True
