@@ -41,6 +41,7 @@ __all__ = [
     "NON_FINITE",
     "RELAX_MU",
     "SOLVED_ALONE",
+    "min_norm",
     "solve_levels",
     "strict_form",
 ]
@@ -187,10 +188,32 @@ def _min_norm_in_box(
     d: np.ndarray,
     work: np.ndarray,
 ) -> bool:
-    """``d = C^T (C C^T)^-1 r`` by the Cholesky factor of ``C C^T``, or ``C^-1 r`` by LU
-    for a square ``C`` (an error of ``cond(C)``, as the closed form's, not its square);
-    whether it lies in the box ``[lo, hi]``. False, ``d`` unspecified, where the factor
-    does not exist or a value is not finite."""
+    """:func:`min_norm` (the Cholesky factor of ``C C^T`` computed here), and whether
+    ``d`` lies in the box ``[lo, hi]``; False, ``d`` unspecified, where the factor does not
+    exist or a value is not finite. ``work``: scratch of ``2 rows^2 + rows`` floats."""
+    m, n = C.shape
+    L = work[m * m : 2 * m * m].reshape(m, m)
+    scratch = work  # (a square C: y and its LU, m + m^2)
+    if m < n:
+        G = work[: m * m].reshape(m, m)
+        abt_into(C, C, G)
+        if not cholesky(G, L):
+            return False
+        scratch = work[2 * m * m :]  # (y alone, m)
+    if not min_norm(C, r, L, d, scratch):
+        return False
+    for i in range(n):  # noqa: SIM110 (a loop numba compiles)
+        if not (lo[i] <= d[i] <= hi[i]):  # (False for NaN)
+            return False
+    return True
+
+
+@kernel
+def min_norm(C: np.ndarray, r: np.ndarray, L: np.ndarray, d: np.ndarray, work: np.ndarray) -> bool:
+    """``d = C^T (C C^T)^-1 r`` (Eq. 7) for ``C`` of fewer rows than columns, ``L`` the
+    Cholesky factor of ``C C^T``; ``C^-1 r`` (Eq. 4) by LU for a square ``C`` (``L`` not
+    read: an error of ``cond(C)``, as the closed form's, not its square). False where the
+    LU meets a zero pivot. ``work``: scratch of ``m + m^2`` floats."""
     m, n = C.shape
     y = work[:m]
     y[:] = r
@@ -198,20 +221,13 @@ def _min_norm_in_box(
         if not lu_solve(C, work[m : m + m * m].reshape(m, m), y):
             return False
         d[:] = y
-    else:
-        G, L = work[m : m + m * m].reshape(m, m), work[m + m * m : m + 2 * m * m].reshape(m, m)
-        abt_into(C, C, G)
-        if not cholesky(G, L):
-            return False
-        solve(L, y)
-        for j in range(n):
-            t = 0.0
-            for i in range(m):
-                t += C[i, j] * y[i]
-            d[j] = t
-    for i in range(n):  # noqa: SIM110 (a loop numba compiles)
-        if not (lo[i] <= d[i] <= hi[i]):  # (False for NaN)
-            return False
+        return True
+    solve(L, y)
+    for j in range(n):
+        t = 0.0
+        for i in range(m):
+            t += C[i, j] * y[i]
+        d[j] = t
     return True
 
 

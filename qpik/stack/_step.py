@@ -16,11 +16,12 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import kernel
+from qpik._linalg import abt_into, atb_into, well_conditioned
 from qpik._views import b1, f1, f2, f4, i1, i2
 from qpik.model._mujoco_call import mj_call_at
 from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
-from qpik.stack._kernels import stack_setup
-from qpik.stack._levels import NON_FINITE, solve_levels
+from qpik.stack._kernels import FAST_SIGMA, rows_finite, stack_setup
+from qpik.stack._levels import NON_FINITE, min_norm, solve_levels
 from qpik.stack.tasks._kernels import stack_rows
 
 __all__ = ["CLOSED_FORM_NOT_FINITE", "ROWS_FAILED", "stack_step"]
@@ -156,7 +157,11 @@ def stack_step(
     )
     qd = f1(t, QD)
     if not ks[K_QP]:  # (the levels' QPs idle: x zero, each level's status the closed form's)
-        count = stack_setup(*setup)
+        count = _lone_closed_form(
+            A_, b_, i1(t, STARTS), f1(t, LAM2), ks, f1(t, CF), i2(t, COUNTS), f1(t, WORK)
+        )
+        if count == 0:
+            count = stack_setup(*setup)
         f1(t, X)[:] = 0.0
         i1(t, STATUS)[:] = ks[K_CLOSED_FORM]
         if count < 0:
@@ -197,3 +202,45 @@ def _keep(t: np.ndarray, ks: np.ndarray, qd: np.ndarray) -> None:
     """The command ``qd`` as the previous one (``PREV``), where the box needs it."""
     if ks[K_KEEP]:
         f1(t, PREV)[:] = qd
+
+
+@kernel
+def _lone_closed_form(
+    A: np.ndarray,
+    b: np.ndarray,
+    starts: np.ndarray,
+    lam2: np.ndarray,
+    ks: np.ndarray,
+    cf: np.ndarray,
+    counts: np.ndarray,
+    work: np.ndarray,
+) -> int:
+    """The closed form of one undamped level with every joint free (a single task's
+    ``inverse`` or ``pinv``, Eq. 4, 7): ``cf = A^T (A A^T)^-1 b``, or ``A^-1 b`` for a
+    square ``A``, where :func:`~qpik.stack._kernels.stack_setup` proves the rows of full
+    rank, by the same arithmetic as its (so the same figures to the last bit), without the
+    QP's matrices, which the closed form does not read. Returns 1 (the level set up, its
+    counts written), or 0 where the step is not such a level or the proof fails: the
+    caller then runs the whole set-up (the SVD near a rank loss)."""
+    m, n = A.shape
+    if len(starts) != 2 or lam2[0] != 0.0 or ks[K_FREE0] != n or ks[K_LOCKED0] != 0 or m > n:
+        return 0
+    if not rows_finite(A, b):
+        return 0
+    norm2 = 0.0
+    for i in range(m):
+        for j in range(n):
+            norm2 += A[i, j] * A[i, j]
+    floor2 = FAST_SIGMA * FAST_SIGMA * norm2
+    G = work[: m * m].reshape(m, m) if m < n else work[: n * n].reshape(n, n)
+    L = work[G.size : 2 * G.size].reshape(G.shape)
+    if m < n:
+        abt_into(A, A, G)  # A A^T, as the set-up's m < f path
+    else:
+        atb_into(A, A, G)  # A^T A, as its square path
+    if not well_conditioned(G, L, floor2, work[2 * G.size :]):
+        return 0
+    if not min_norm(A, b, L, cf, work[2 * G.size + n :]):
+        return 0
+    counts[0, 0], counts[1, 0], counts[2, 0] = m, n - m, 0
+    return 1

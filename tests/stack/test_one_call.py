@@ -31,8 +31,12 @@ CASES = {
     "ur10_elbow_limit": _task(
         "ur10_elbow_limit_qp", tasks=ONE_FRAME, resolver={"name": "qp", "limits": LIMITS}
     ),
-    # The Euler law (Eq. 3-5) through the seed's representation singularities, closed form.
+    # The Euler law (Eq. 3-5) through the seed's representation singularities, closed form
+    # (the square A's LU, Eq. 4, in one call as in the set-up).
     "ur10_euler": _task("ur10_euler", tasks=ONE_FRAME, resolver={"name": "pinv"}),
+    # One frame task on the redundant Sawyer, closed form (Eq. 7): the lone level's own
+    # closed form in one call (A^T (A A^T)^-1 b), the whole set-up in separate calls.
+    "sawyer_pinv": _task("sawyer_seed", tasks=ONE_FRAME, resolver={"name": "pinv"}),
     # Eq. 6 as a stack: the tool, and the manipulability gradient (Eq. 10) a level below.
     "sawyer_seed": _task(
         "sawyer_seed",
