@@ -149,7 +149,9 @@ class StackController:
             for task in self.tasks:
                 task.reset(q)
             self._fresh = False
-        try:  # free on the happy path (the resolver updates the robot at q); a wrong target is named, not a numba error
+        # The resolver updates the robot at q. The try is free on the happy path; a wrong
+        # target is named, not a numba error.
+        try:
             qd = self.resolver.solve(q, sample)
         except QpikError:
             raise

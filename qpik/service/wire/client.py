@@ -165,10 +165,7 @@ class Client(ClientRequests):
             if not answer.get("ok"):
                 raise RequestError(answer.get("error", "refused"))
             return answer
-        raise ServiceUnavailable(
-            f"no service {self.service!r} answered within {wait:g} s (is qpik serve running, "
-            "and --connect pointing at it?)"
-        )
+        raise self._unavailable(wait)
 
     def _await_route(self, querier, wait: float) -> float:
         """Wait until Zenoh has a route to the service's queryable for ``querier`` (at most
@@ -186,12 +183,16 @@ class Client(ClientRequests):
         deadline = time.monotonic() + wait
         while not querier.matching_status.matching:
             if time.monotonic() >= deadline:
-                raise ServiceUnavailable(
-                    f"no service {self.service!r} answered within {wait:g} s (is qpik serve "
-                    "running, and --connect pointing at it?)"
-                )
+                raise self._unavailable(wait)
             time.sleep(0.005)
         return max(deadline - time.monotonic(), 1e-3)
+
+    def _unavailable(self, wait: float) -> ServiceUnavailable:
+        """The one line for no answer (no route, or no reply) within ``wait`` [s]."""
+        return ServiceUnavailable(
+            f"no service {self.service!r} answered within {wait:g} s (is qpik serve running, "
+            "and --connect pointing at it?)"
+        )
 
     def _querier(self, kind: str):
         """The Zenoh querier of request ``kind``: its route resolved once, sent without
