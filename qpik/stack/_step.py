@@ -21,7 +21,7 @@ from qpik._views import b1, f1, f2, f4, i1, i2
 from qpik.model._mujoco_call import mj_call_at
 from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
 from qpik.stack._kernels import FAST_SIGMA, rows_finite, stack_setup
-from qpik.stack._levels import NON_FINITE, min_norm, solve_levels
+from qpik.stack._levels import NON_FINITE, SOLVED_ALONE, min_norm, solve_levels
 from qpik.stack.tasks._kernels import stack_rows
 
 __all__ = ["CLOSED_FORM_NOT_FINITE", "ROWS_FAILED", "stack_step"]
@@ -105,7 +105,9 @@ def stack_step(
     :func:`~qpik.stack._kernels.stack_setup`'s count of levels
     (:data:`~qpik.stack._levels.NON_FINITE` for a row that is not finite,
     :data:`CLOSED_FORM_NOT_FINITE`), ``x`` zeroed, every level's status
-    ``INTS[K_CLOSED_FORM]`` and the command ``QD`` the closed form. A command written is
+    ``INTS[K_CLOSED_FORM]`` and the command ``QD`` the closed form
+    (:data:`~qpik.stack._levels.SOLVED_ALONE` where it is one undamped level of full rank,
+    proved so: :func:`_lone_closed_form`, nothing left to check). A command written is
     also the previous one (``PREV``) where ``INTS[K_KEEP]``."""
     res, ks, ps = i1(t, RES), i1(t, INTS), f1(t, FLOATS)
     mj = i1(t, MJ)
@@ -157,11 +159,10 @@ def stack_step(
     )
     qd = f1(t, QD)
     if not ks[K_QP]:  # (the levels' QPs idle: x zero, each level's status the closed form's)
-        count = _lone_closed_form(
+        lone = _lone_closed_form(
             A_, b_, i1(t, STARTS), f1(t, LAM2), ks, f1(t, CF), i2(t, COUNTS), f1(t, WORK)
         )
-        if count == 0:
-            count = stack_setup(*setup)
+        count = 1 if lone else stack_setup(*setup)
         f1(t, X)[:] = 0.0
         i1(t, STATUS)[:] = ks[K_CLOSED_FORM]
         if count < 0:
@@ -172,7 +173,7 @@ def stack_step(
                 return CLOSED_FORM_NOT_FINITE
         qd[:] = cf
         _keep(t, ks, qd)
-        return count
+        return SOLVED_ALONE if lone else count
     box = f2(t, BOX)
     lb, ub = box[0, :n], box[1, :n]
     res[1] = velocity_box(q, f2(t, Q_LOHI), f2(t, FLOOR), f2(t, CEIL), ps[P_INV_DT], box)

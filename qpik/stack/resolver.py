@@ -325,7 +325,8 @@ class StackResolver(StackDiagnostics, LevelLoop):
         if one is not None:  # (never with scaling: a scaled stack has no one-call step)
             code = one.run(q, sample, self._prev is not None)
             if code == SOLVED_ALONE:  # the single task's step: nothing more to decide
-                self._twin_due = self._solved = True
+                # (a QP's closed-form twin is computed on asking; a closed form's is _cf)
+                self._twin_due, self._solved = self.qp, True
                 self._prev = self._prev_buf if self._needs_prev else self._prev
                 self.solve_ns = _clock() - t0
                 return self._qd

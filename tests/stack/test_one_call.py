@@ -37,6 +37,8 @@ CASES = {
     # One frame task on the redundant Sawyer, closed form (Eq. 7): the lone level's own
     # closed form in one call (A^T (A A^T)^-1 b), the whole set-up in separate calls.
     "sawyer_pinv": _task("sawyer_seed", tasks=ONE_FRAME, resolver={"name": "pinv"}),
+    # The seed's J^-1 on the UR10 (Eq. 4), its rank proved in the kernel.
+    "ur10_inverse": _task("ur10_seed", tasks=ONE_FRAME),
     # Eq. 6 as a stack: the tool, and the manipulability gradient (Eq. 10) a level below.
     "sawyer_seed": _task(
         "sawyer_seed",
@@ -191,3 +193,40 @@ def test_a_lone_strict_level_skips_the_set_up_and_gives_the_whole_paths_figures(
         assert sa == sw
     if name == "ur10_elbow_limit_qp":  # the elbow held at its limit: relaxed, the whole path
         assert codes["alone"].count(-1) > 10
+
+
+@pytest.mark.parametrize("name", ["ur10_inverse", "sawyer_pinv"])
+def test_a_lone_closed_form_of_full_rank_ends_in_the_kernel(name):
+    """A single task's ``inverse`` or ``pinv`` (Eq. 4, 7), its rows proved of full rank in
+    the kernel, ends there (``SOLVED_ALONE``: no rank left to check in Python) at every
+    step of the seed path, which stays clear of the singularities; the closed-form twin
+    is the command itself, and each level's status the closed form's."""
+    from qpik.stack._levels import SOLVED_ALONE
+    from qpik.stack.level import STATUS_CLOSED_FORM
+
+    task = load_task(CASES[name])
+    resolver = task.controller.resolver
+    one = resolver.one_call
+    codes: list[int] = []
+    run = one.run
+
+    def counted(*args):
+        codes.append(run(*args))
+        return codes[-1]
+
+    one.run = counted
+    solve = resolver.solve
+    seen: list[bool] = []
+
+    def checked(*args):
+        qd = solve(*args)
+        seen.append(
+            bool(np.array_equal(resolver.last_closed_form, qd))
+            and bool(np.all(resolver.level_status == STATUS_CLOSED_FORM))
+        )
+        return qd
+
+    resolver.solve = checked
+    task.run()
+    assert len(codes) > 100 and set(codes) == {SOLVED_ALONE}
+    assert all(seen)
