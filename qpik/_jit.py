@@ -63,6 +63,7 @@ KERNEL_MODULES = (
     "run/franka_report.py",
     "service/loop/_kernels.py",
     "stack/_kernels.py",
+    "stack/_level_qp.py",
     "stack/_levels.py",
     "stack/_step.py",
     "stack/spaces.py",

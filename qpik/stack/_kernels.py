@@ -1,5 +1,5 @@
-"""The stack's arithmetic, compiled: every level's factorisation, closed form and QP data
-in one call, and the active-bound test of a level's step."""
+"""The stack's set-up, compiled: every level's factorisation, closed form and QP data in
+one call (one level's QP from there: :mod:`qpik.stack._level_qp`)."""
 
 from __future__ import annotations
 
@@ -18,12 +18,8 @@ from qpik._linalg import (
 )
 
 __all__ = [
-    "advance",
-    "any_active",
-    "equality_data",
-    "level_data",
     "rows_finite",
-    "shifted_hessian",
+    "setup_levels",
     "stack_setup",
     "work_size",
 ]
@@ -70,7 +66,34 @@ def stack_setup(
     counts: np.ndarray,
     work: np.ndarray,
 ) -> int:
-    """All levels of :mod:`qpik.stack.resolver` but their QP solves (see its docstring).
+    """:func:`setup_levels` with the QP's matrices of every level."""
+    return setup_levels(
+        A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work, False
+    )
+
+
+@kernel
+def setup_levels(
+    A: np.ndarray,
+    b: np.ndarray,
+    starts: np.ndarray,
+    lam2: np.ndarray,
+    mu: float,
+    rcond: float,
+    P0: np.ndarray,
+    free0: int,
+    E: np.ndarray,
+    locked0: int,
+    cf: np.ndarray,
+    mats: np.ndarray,
+    g: np.ndarray,
+    counts: np.ndarray,
+    work: np.ndarray,
+    cf_only: bool,
+) -> int:
+    """All levels of :mod:`qpik.stack.resolver` but their QP solves (see its docstring);
+    with ``cf_only``, the closed form's figures alone (those of the whole set-up, to the
+    bit): the last level writes its rank and the closed form, no QP matrix and no basis.
 
     Level k's rows are ``A_k = A[starts[k]:starts[k + 1]]``, ``b_k = b[...]``. ``P`` is the
     projector on the directions the levels above leave free (``P0``: the joints not
@@ -151,9 +174,12 @@ def stack_setup(
                 t += a * cf[j]
             res[i] -= t
         floor2 = FAST_SIGMA * FAST_SIGMA * norm2
-        atb_into(E[:nl], E[:nl], EtE)
+        last = cf_only and k == levels - 1  # (then nothing below reads its matrices)
+        if not last or (m >= f and f < n):
+            atb_into(E[:nl], E[:nl], EtE)
         Mk = M[k]
-        atb_into(Ak, Ak, Mk)
+        if not last or m >= f:
+            atb_into(Ak, Ak, Mk)
         r = -1
         PR = P  # (set below on every path)
         if m < f:
@@ -162,15 +188,17 @@ def stack_setup(
             L = Ls[: m * m].reshape(m, m)
             if well_conditioned(G, L, floor2, xs):
                 r = m
-                Rt = Rs[: m * n].reshape(m, n)
-                Rt[:] = B
-                forward(L, Rt)  # orthonormal rows spanning the level's directions ...
-                L2, G2 = L2s[: m * m].reshape(m, m), G2s[: m * m].reshape(m, m)
-                abt_into(Rt, Rt, G2)
-                cholesky(G2, L2)  # ... to the last bits: once more (CholeskyQR2)
-                forward(L2, Rt)
-                PR = PRs
-                atb_into(Rt, Rt, PR)
+                if not last:
+                    Rt = Rs[: m * n].reshape(m, n)
+                    Rt[:] = B
+                    forward(L, Rt)  # orthonormal rows spanning the level's directions ...
+                    L2, G2 = L2s[: m * m].reshape(m, m), G2s[: m * m].reshape(m, m)
+                    abt_into(Rt, Rt, G2)
+                    cholesky(G2, L2)  # ... to the last bits: once more (CholeskyQR2)
+                    forward(L2, Rt)
+                    PR = PRs
+                    atb_into(Rt, Rt, PR)
+                    E[nl : nl + m] = Rt
                 if lam2[k] > 0.0:
                     for i in range(m):
                         G[i, i] += lam2[k]
@@ -179,7 +207,6 @@ def stack_setup(
                 for i in range(m):  # cf += B^T res
                     for j in range(n):
                         cf[j] += B[i, j] * res[i]
-                E[nl : nl + m] = Rt
         else:
             K = Gs.reshape(n, n)  # B^T B + c E^T E (E^T E scaled: its locked directions
             if f == n:  # pass the test)
@@ -229,6 +256,8 @@ def stack_setup(
             E[nl : nl + r] = Rt
         ranks[k] = r
         nulls[k] = f - r
+        if last:
+            return levels
         gk, Pn, Hk, lam = g[k], PN[k], H[k], lam2[k]
         gk[:] = 0.0
         for i in range(m):
@@ -243,144 +272,3 @@ def stack_setup(
         f -= r
         P = Pn
     return levels
-
-
-@kernel
-def shifted_hessian(
-    Hk: np.ndarray, PN: np.ndarray, P: np.ndarray, a: float, c: float, out: np.ndarray
-) -> None:
-    """``out = Hk - a P_N + c P``: a level's Hessian with its ``mu`` on the directions N
-    lowered by ``a`` and ``c`` added on every free direction ``P``. The second solve where
-    a bound is active (``a = mu - mu_active``, ``c = 0``), and a strict level's first stage
-    where its equality is infeasible (``a = mu``, ``c = RELAX_MU``: ``RELAX_MU`` on every
-    free direction); both forms of the loop call it."""
-    n = Hk.shape[0]
-    for i in range(n):
-        for j in range(n):
-            out[i, j] = Hk[i, j] - PN[i, j] * a + c * P[i, j]
-
-
-@kernel
-def any_active(
-    step: np.ndarray, lbd: np.ndarray, ubd: np.ndarray, free: np.ndarray, tol: float
-) -> bool:
-    """Whether a free joint's ``step`` lies within ``tol`` of its bound ``[lbd, ubd]``."""
-    for i in range(len(step)):
-        if free[i] and (step[i] <= lbd[i] + tol or step[i] >= ubd[i] - tol):
-            return True
-    return False
-
-
-@kernel
-def level_data(
-    Hk: np.ndarray,
-    Mk: np.ndarray,
-    gk: np.ndarray,
-    x: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
-    E: np.ndarray,
-    rows: int,
-    H: np.ndarray,
-    f: np.ndarray,
-    bounds: np.ndarray,
-    Aeq: np.ndarray,
-) -> None:
-    """One level's QP over the step ``d`` at the solution so far ``x``, into a solver's
-    buffers: ``H = Hk``, ``f = Mk x - gk``, ``bounds = [lb - x; ub - x]`` (its first
-    ``len(x)`` columns), and the first ``rows`` rows of ``E`` into ``Aeq``, their
-    right-hand side zero (the bounds' next ``rows`` columns, where the buffer has them)."""
-    n = len(x)
-    for i in range(n):
-        t = -gk[i]
-        for j in range(n):
-            H[i, j] = Hk[i, j]
-            t += Mk[i, j] * x[j]
-        f[i] = t
-    _box_and_locked(x, lb, ub, E, rows, bounds, Aeq)
-
-
-@kernel
-def _box_and_locked(
-    x: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
-    E: np.ndarray,
-    rows: int,
-    bounds: np.ndarray,
-    Aeq: np.ndarray,
-) -> None:
-    """A level's box on its step, ``[lb - x; ub - x]``, and its first ``rows`` equality
-    rows, ``E``'s locked ones with right-hand side zero."""
-    n = len(x)
-    for i in range(n):
-        bounds[0, i] = lb[i] - x[i]
-        bounds[1, i] = ub[i] - x[i]
-    for i in range(rows):
-        for j in range(n):
-            Aeq[i, j] = E[i, j]
-        bounds[0, n + i] = 0.0
-        bounds[1, n + i] = 0.0
-
-
-@kernel
-def equality_data(
-    Ak: np.ndarray,
-    bk: np.ndarray,
-    x: np.ndarray,
-    d1: np.ndarray,
-    relaxed: bool,
-    lb: np.ndarray,
-    ub: np.ndarray,
-    E: np.ndarray,
-    locked: int,
-    H: np.ndarray,
-    f: np.ndarray,
-    bounds: np.ndarray,
-    Aeq: np.ndarray,
-) -> None:
-    """A strict level's equality form over the step ``d`` at the solution so far ``x``
-    (:mod:`qpik.stack.resolver`: ``min 1/2 ||d||^2`` s.t. ``E d = 0``, ``A_k d = r``, the
-    box), into a solver's buffers: ``H = I``, ``f = 0``, ``bounds = [lb - x; ub - x]``
-    (its first ``len(x)`` columns), the rows ``[E[:locked]; A_k]`` into ``Aeq`` and their
-    right-hand side into the bounds' next columns (both rows): zero for the locked rows,
-    ``r = b_k - A_k x`` for the level's own, or ``r = A_k d1`` where ``relaxed`` (the
-    second stage, after the least-squares step ``d1``)."""
-    n = len(x)
-    m = Ak.shape[0]
-    for i in range(n):
-        for j in range(n):
-            H[i, j] = 0.0
-        H[i, i] = 1.0
-        f[i] = 0.0
-    _box_and_locked(x, lb, ub, E, locked, bounds, Aeq)
-    for i in range(m):
-        t = 0.0
-        if relaxed:
-            for j in range(n):
-                t += Ak[i, j] * d1[j]
-        else:
-            t = bk[i]
-            for j in range(n):
-                t -= Ak[i, j] * x[j]
-        for j in range(n):
-            Aeq[locked + i, j] = Ak[i, j]
-        bounds[0, n + locked + i] = t
-        bounds[1, n + locked + i] = t
-
-
-@kernel
-def advance(x: np.ndarray, step: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
-    """``x <- clip(x + step, lb, ub)`` (the solver's last ~1e-10 into the box); False, and
-    ``x`` untouched, where ``x + step`` is not finite (so ``x`` stays finite)."""
-    for i in range(len(x)):
-        if not np.isfinite(x[i] + step[i]):
-            return False
-    for i in range(len(x)):
-        value = x[i] + step[i]
-        if value < lb[i]:
-            value = lb[i]
-        if value > ub[i]:
-            value = ub[i]
-        x[i] = value
-    return True

@@ -21,16 +21,8 @@ from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_HESSIAN,
     UPDATE_M,
 )
-from qpik.stack._kernels import (
-    FAST_SIGMA,
-    advance,
-    any_active,
-    equality_data,
-    level_data,
-    rows_finite,
-    shifted_hessian,
-    stack_setup,
-)
+from qpik.stack._kernels import FAST_SIGMA, rows_finite, stack_setup
+from qpik.stack._level_qp import advance, any_active, equality_data, level_data, shifted_hessian
 from qpik.stack.spaces import space_parts
 
 __all__ = [
@@ -142,7 +134,7 @@ def _equality(
     tol: float,
     work: np.ndarray,
 ) -> tuple[bool, bool]:
-    """A strict level's equality form (:func:`~qpik.stack._kernels.equality_data`) in the
+    """A strict level's equality form (:func:`~qpik.stack._level_qp.equality_data`) in the
     workspace of ``locked + m`` equality rows, solved by :func:`_equality_solved`
     (``work``: its scratch); as :func:`_level`."""
     n = len(x)

@@ -7,8 +7,8 @@ robot's ``mj_kinematics`` (called by address, :mod:`qpik.model._mujoco_call`),
 :func:`~qpik.stack.tasks._kernels.stack_rows`,
 :func:`~qpik.resolvers.qp._kernels.velocity_box` (and
 :func:`~qpik.resolvers.qp._kernels.acceleration_box` after a previous command), then
-:func:`~qpik.stack._levels.solve_levels`, or :func:`~qpik.stack._kernels.stack_setup` for
-the closed form alone.
+:func:`~qpik.stack._levels.solve_levels`, or, for the closed form alone,
+:func:`~qpik.stack._kernels.setup_levels` without the QP's matrices of the last level.
 """
 
 from __future__ import annotations
@@ -16,12 +16,11 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import kernel
-from qpik._linalg import abt_into, atb_into, well_conditioned
 from qpik._views import b1, f1, f2, f4, i1, i2
 from qpik.model._mujoco_call import mj_call_at
 from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
-from qpik.stack._kernels import FAST_SIGMA, rows_finite, stack_setup
-from qpik.stack._levels import NON_FINITE, SOLVED_ALONE, min_norm, solve_levels
+from qpik.stack._kernels import setup_levels
+from qpik.stack._levels import NON_FINITE, SOLVED_ALONE, solve_levels
 from qpik.stack.tasks._kernels import stack_rows
 
 __all__ = ["CLOSED_FORM_NOT_FINITE", "ROWS_FAILED", "stack_step"]
@@ -102,12 +101,12 @@ def stack_step(
     Returns :data:`ROWS_FAILED` when a task's rows failed (its index in ``RES[0]``); with
     the QP, :func:`~qpik.stack._levels.solve_levels`' return (the box's ``recovering`` in
     ``RES[1]``), the command ``QD = x`` where the first level solved; for the closed form,
-    :func:`~qpik.stack._kernels.stack_setup`'s count of levels
-    (:data:`~qpik.stack._levels.NON_FINITE` for a row that is not finite,
+    :func:`~qpik.stack._kernels.setup_levels`' count of levels, or
+    :data:`~qpik.stack._levels.SOLVED_ALONE` where every level was set up of the rank of
+    its rows (nothing left to check: ``inverse``'s refusal of a rank loss reads the
+    ranks) (:data:`~qpik.stack._levels.NON_FINITE` for a row that is not finite,
     :data:`CLOSED_FORM_NOT_FINITE`), ``x`` zeroed, every level's status
-    ``INTS[K_CLOSED_FORM]`` and the command ``QD`` the closed form
-    (:data:`~qpik.stack._levels.SOLVED_ALONE` where it is one undamped level of full rank,
-    proved so: :func:`_lone_closed_form`, nothing left to check). A command written is
+    ``INTS[K_CLOSED_FORM]`` and the command ``QD`` the closed form. A command written is
     also the previous one (``PREV``) where ``INTS[K_KEEP]``."""
     res, ks, ps = i1(t, RES), i1(t, INTS), f1(t, FLOATS)
     mj = i1(t, MJ)
@@ -159,10 +158,7 @@ def stack_step(
     )
     qd = f1(t, QD)
     if not ks[K_QP]:  # (the levels' QPs idle: x zero, each level's status the closed form's)
-        lone = _lone_closed_form(
-            A_, b_, i1(t, STARTS), f1(t, LAM2), ks, f1(t, CF), i2(t, COUNTS), f1(t, WORK)
-        )
-        count = 1 if lone else stack_setup(*setup)
+        count = setup_levels(*setup, True)  # (the closed form's figures alone)
         f1(t, X)[:] = 0.0
         i1(t, STATUS)[:] = ks[K_CLOSED_FORM]
         if count < 0:
@@ -173,7 +169,7 @@ def stack_step(
                 return CLOSED_FORM_NOT_FINITE
         qd[:] = cf
         _keep(t, ks, qd)
-        return SOLVED_ALONE if lone else count
+        return SOLVED_ALONE if _full_rank(i1(t, STARTS), i2(t, COUNTS), count) else count
     box = f2(t, BOX)
     lb, ub = box[0, :n], box[1, :n]
     res[1] = velocity_box(q, f2(t, Q_LOHI), f2(t, FLOOR), f2(t, CEIL), ps[P_INV_DT], box)
@@ -206,42 +202,11 @@ def _keep(t: np.ndarray, ks: np.ndarray, qd: np.ndarray) -> None:
 
 
 @kernel
-def _lone_closed_form(
-    A: np.ndarray,
-    b: np.ndarray,
-    starts: np.ndarray,
-    lam2: np.ndarray,
-    ks: np.ndarray,
-    cf: np.ndarray,
-    counts: np.ndarray,
-    work: np.ndarray,
-) -> int:
-    """The closed form of one undamped level with every joint free (a single task's
-    ``inverse`` or ``pinv``, Eq. 4, 7): ``cf = A^T (A A^T)^-1 b``, or ``A^-1 b`` for a
-    square ``A``, where :func:`~qpik.stack._kernels.stack_setup` proves the rows of full
-    rank, by the same arithmetic as its (so the same figures to the last bit), without the
-    QP's matrices, which the closed form does not read. Returns 1 (the level set up, its
-    counts written), or 0 where the step is not such a level or the proof fails: the
-    caller then runs the whole set-up (the SVD near a rank loss)."""
-    m, n = A.shape
-    if len(starts) != 2 or lam2[0] != 0.0 or ks[K_FREE0] != n or ks[K_LOCKED0] != 0 or m > n:
-        return 0
-    if not rows_finite(A, b):
-        return 0
-    norm2 = 0.0
-    for i in range(m):
-        for j in range(n):
-            norm2 += A[i, j] * A[i, j]
-    floor2 = FAST_SIGMA * FAST_SIGMA * norm2
-    G = work[: m * m].reshape(m, m) if m < n else work[: n * n].reshape(n, n)
-    L = work[G.size : 2 * G.size].reshape(G.shape)
-    if m < n:
-        abt_into(A, A, G)  # A A^T, as the set-up's m < f path
-    else:
-        atb_into(A, A, G)  # A^T A, as its square path
-    if not well_conditioned(G, L, floor2, work[2 * G.size :]):
-        return 0
-    if not min_norm(A, b, L, cf, work[2 * G.size + n :]):
-        return 0
-    counts[0, 0], counts[1, 0], counts[2, 0] = m, n - m, 0
-    return 1
+def _full_rank(starts: np.ndarray, counts: np.ndarray, count: int) -> bool:
+    """Whether all levels were set up (``count`` of them), each of the rank of its rows."""
+    if count != len(starts) - 1:
+        return False
+    for k in range(count):  # noqa: SIM110 (a loop numba compiles)
+        if counts[0, k] != starts[k + 1] - starts[k]:
+            return False
+    return True

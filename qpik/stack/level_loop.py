@@ -4,8 +4,9 @@ DAQP's C path, which solves every level in one compiled call
 (:mod:`qpik.stack._levels`); and what every path shares after its levels: their outcome,
 the naming of a task whose rows are not finite, the failure policy and ``inverse``'s
 refusal of a step that lost rank. The arithmetic is the same kernels'
-(:mod:`qpik.stack._kernels`); :class:`~qpik.stack.resolver.StackResolver` holds the
-buffers and the module docstring there the mathematics."""
+(:mod:`qpik.stack._kernels`, :mod:`qpik.stack._level_qp`);
+:class:`~qpik.stack.resolver.StackResolver` holds the buffers and the module docstring
+there the mathematics."""
 
 from __future__ import annotations
 
@@ -17,14 +18,8 @@ from qpik._jit import warm_up
 from qpik.errors import ControlError, NonFiniteCommand, SingularConfiguration
 from qpik.resolvers.qp.backends import QPBackend
 from qpik.resolvers.qp.status import QPStatus
-from qpik.stack._kernels import (
-    advance,
-    any_active,
-    equality_data,
-    level_data,
-    shifted_hessian,
-    stack_setup,
-)
+from qpik.stack._kernels import stack_setup
+from qpik.stack._level_qp import advance, any_active, equality_data, level_data, shifted_hessian
 from qpik.stack._levels import RELAX_MU, SOLVED_ALONE, strict_form
 from qpik.stack.level import (
     STATUS_CLOSED_FORM,

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qpik.stack._kernels import FAST_SIGMA, advance, stack_setup, work_size
+from qpik.stack._kernels import FAST_SIGMA, stack_setup, work_size
+from qpik.stack._level_qp import advance
 
 RCOND = 1e-10
 MU = 1.0

@@ -1,0 +1,153 @@
+"""One level's QP, compiled: its data in a solver's buffers (the least-squares form, the
+equality form of a strict level, the Hessian of a second solve), the active-bound test of
+its step, and the step's advance into the box (:mod:`qpik.stack._kernels` sets the
+levels up)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qpik._jit import kernel
+
+__all__ = ["advance", "any_active", "equality_data", "level_data", "shifted_hessian"]
+
+
+@kernel
+def shifted_hessian(
+    Hk: np.ndarray, PN: np.ndarray, P: np.ndarray, a: float, c: float, out: np.ndarray
+) -> None:
+    """``out = Hk - a P_N + c P``: a level's Hessian with its ``mu`` on the directions N
+    lowered by ``a`` and ``c`` added on every free direction ``P``. The second solve where
+    a bound is active (``a = mu - mu_active``, ``c = 0``), and a strict level's first stage
+    where its equality is infeasible (``a = mu``, ``c = RELAX_MU``: ``RELAX_MU`` on every
+    free direction); both forms of the loop call it."""
+    n = Hk.shape[0]
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = Hk[i, j] - PN[i, j] * a + c * P[i, j]
+
+
+@kernel
+def any_active(
+    step: np.ndarray, lbd: np.ndarray, ubd: np.ndarray, free: np.ndarray, tol: float
+) -> bool:
+    """Whether a free joint's ``step`` lies within ``tol`` of its bound ``[lbd, ubd]``."""
+    for i in range(len(step)):
+        if free[i] and (step[i] <= lbd[i] + tol or step[i] >= ubd[i] - tol):
+            return True
+    return False
+
+
+@kernel
+def level_data(
+    Hk: np.ndarray,
+    Mk: np.ndarray,
+    gk: np.ndarray,
+    x: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    rows: int,
+    H: np.ndarray,
+    f: np.ndarray,
+    bounds: np.ndarray,
+    Aeq: np.ndarray,
+) -> None:
+    """One level's QP over the step ``d`` at the solution so far ``x``, into a solver's
+    buffers: ``H = Hk``, ``f = Mk x - gk``, ``bounds = [lb - x; ub - x]`` (its first
+    ``len(x)`` columns), and the first ``rows`` rows of ``E`` into ``Aeq``, their
+    right-hand side zero (the bounds' next ``rows`` columns, where the buffer has them)."""
+    n = len(x)
+    for i in range(n):
+        t = -gk[i]
+        for j in range(n):
+            H[i, j] = Hk[i, j]
+            t += Mk[i, j] * x[j]
+        f[i] = t
+    _box_and_locked(x, lb, ub, E, rows, bounds, Aeq)
+
+
+@kernel
+def _box_and_locked(
+    x: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    rows: int,
+    bounds: np.ndarray,
+    Aeq: np.ndarray,
+) -> None:
+    """A level's box on its step, ``[lb - x; ub - x]``, and its first ``rows`` equality
+    rows, ``E``'s locked ones with right-hand side zero."""
+    n = len(x)
+    for i in range(n):
+        bounds[0, i] = lb[i] - x[i]
+        bounds[1, i] = ub[i] - x[i]
+    for i in range(rows):
+        for j in range(n):
+            Aeq[i, j] = E[i, j]
+        bounds[0, n + i] = 0.0
+        bounds[1, n + i] = 0.0
+
+
+@kernel
+def equality_data(
+    Ak: np.ndarray,
+    bk: np.ndarray,
+    x: np.ndarray,
+    d1: np.ndarray,
+    relaxed: bool,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    locked: int,
+    H: np.ndarray,
+    f: np.ndarray,
+    bounds: np.ndarray,
+    Aeq: np.ndarray,
+) -> None:
+    """A strict level's equality form over the step ``d`` at the solution so far ``x``
+    (:mod:`qpik.stack.resolver`: ``min 1/2 ||d||^2`` s.t. ``E d = 0``, ``A_k d = r``, the
+    box), into a solver's buffers: ``H = I``, ``f = 0``, ``bounds = [lb - x; ub - x]``
+    (its first ``len(x)`` columns), the rows ``[E[:locked]; A_k]`` into ``Aeq`` and their
+    right-hand side into the bounds' next columns (both rows): zero for the locked rows,
+    ``r = b_k - A_k x`` for the level's own, or ``r = A_k d1`` where ``relaxed`` (the
+    second stage, after the least-squares step ``d1``)."""
+    n = len(x)
+    m = Ak.shape[0]
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = 0.0
+        H[i, i] = 1.0
+        f[i] = 0.0
+    _box_and_locked(x, lb, ub, E, locked, bounds, Aeq)
+    for i in range(m):
+        t = 0.0
+        if relaxed:
+            for j in range(n):
+                t += Ak[i, j] * d1[j]
+        else:
+            t = bk[i]
+            for j in range(n):
+                t -= Ak[i, j] * x[j]
+        for j in range(n):
+            Aeq[locked + i, j] = Ak[i, j]
+        bounds[0, n + locked + i] = t
+        bounds[1, n + locked + i] = t
+
+
+@kernel
+def advance(x: np.ndarray, step: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
+    """``x <- clip(x + step, lb, ub)`` (the solver's last ~1e-10 into the box); False, and
+    ``x`` untouched, where ``x + step`` is not finite (so ``x`` stays finite)."""
+    for i in range(len(x)):
+        if not np.isfinite(x[i] + step[i]):
+            return False
+    for i in range(len(x)):
+        value = x[i] + step[i]
+        if value < lb[i]:
+            value = lb[i]
+        if value > ub[i]:
+            value = ub[i]
+        x[i] = value
+    return True
