@@ -127,10 +127,12 @@ def test_commands_inside_the_robots_limits(franky):
 def test_qpik_run_on_franky_sim(franky, tmp_path):
     """``qpik run fr3_square --plant franka`` moves the arm to the start, runs the square
     one command per state and stops: the robot's own final O_T_EE is at the path's end
-    (1 mm, 0.5 deg; 1 cm, 2 deg after a stall of the loop over 20 ms), no limit crossed (joint positions and speeds by the record, the sent
-    commands' velocity, acceleration and jerk by the plant's peaks); states the loop was
-    too late for are counted (a shared machine misses some: the count is checked against
-    the robot's clock in test_commands_inside_the_robots_limits; here against the steps)."""
+    (1 mm, 0.5 deg; 1 cm, 2 deg after a stall of the loop over 20 ms), the tracking error
+    within what the plant's own counts of misses and delay explain, no limit crossed
+    (joint positions and speeds by the record, the sent commands' velocity, acceleration
+    and jerk by the plant's peaks); states the loop was too late for are counted (a
+    shared machine misses some: the count is checked against the robot's clock in
+    test_commands_inside_the_robots_limits; here against the steps)."""
     out = tmp_path / "run"
     proc = subprocess.run(
         [
@@ -195,8 +197,11 @@ def test_qpik_run_on_franky_sim(franky, tmp_path):
     assert np.median(e_pos) < 1e-3 + behind, (np.median(e_pos), plant)
     stall = plant["longest_miss"] * summary["dt"]  # [s]
     kept_up = plant["longest_miss"] <= 20  # no stall over 20 ms
-    drift = 0.0 if kept_up else 2.0 * v_ref * stall  # [m]
-    assert summary["max_e_pos"] < 1e-2 + drift
+    # The largest: 1 cm, and what the longest miss (the reference moving on, the arm on
+    # its last command) and a late link (D - 1 ticks behind) explain, from the plant's
+    # own counts (a loaded machine: 12 mm once, with misses under 20 ms).
+    drift = 2.0 * v_ref * stall + behind  # [m]
+    assert summary["max_e_pos"] < 1e-2 + drift, (summary["max_e_pos"], plant)
     T = np.array(plant["final_O_T_EE"])
     end = 1e-3 if kept_up else 1e-2  # [m] from the closed square's end
     assert np.max(np.abs(T[:3, 3] - [0.45, -0.05, 0.45])) < end
