@@ -128,7 +128,8 @@ class OneCall:
         for array in buffers:
             table.add(np.asarray(array))
         self.table = table.table()
-        self._buffers = buffers  # (kept alive: the table points into them)
+        self._buffers = buffers  # (kept alive: the table points into them ...)
+        self._levels = levels  # (... and at the DAQP workspaces these own, freed with them)
         # Compile (or load) the kernel now, on this stack's own buffers (a step of zeros).
         z3, quat = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
         self._mj[0] = 0  # (no kinematics at these zeros: the robot stays where it is)

@@ -230,3 +230,53 @@ def test_a_lone_closed_form_of_full_rank_ends_in_the_kernel(name):
     task.run()
     assert len(codes) > 100 and set(codes) == {SOLVED_ALONE}
     assert all(seen)
+
+
+def test_the_one_call_keeps_alive_all_its_table_points_at(tmp_path):
+    """The one call's address table points at buffers, MuJoCo's data and DAQP's C
+    workspaces: a OneCall kept alone, its task, controller and resolver collected, still
+    steps to the same commands as a live task's, bounds active (DAQP called). In a child
+    process, since memory freed under the table would end it with a signal."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent(
+        """
+        import gc, json, sys
+        import numpy as np
+        from qpik.task import load_task
+
+        data = json.loads(sys.argv[1])
+        def states(task):
+            ref, c, q = task.reference, task.controller, task.q0.copy()
+            out = []
+            for k in range(len(ref)):
+                c.at_step(k)
+                qd = c.step(q, ref.sample(k)).copy()
+                out.append((q.copy(), ref.sample(k), qd))
+                q = q + qd * ref.dt
+            return out
+        live = states(load_task(data))
+        task = load_task(data)
+        resolver = task.controller.resolver
+        one, qd = resolver.one_call, resolver._qd  # (the buffer the step writes)
+        del task, resolver
+        gc.collect()
+        for k, (q, sample, expected) in enumerate(live):
+            one.run(q, sample, k > 0)
+            assert np.array_equal(qd, expected), f"step {k}: a command differs"
+        print("ok", len(live))
+        """
+    )
+    import json
+
+    data = CASES["ur10_elbow_limit"]
+    proc = subprocess.run(
+        [sys.executable, "-c", script, json.dumps(data)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])
+    assert proc.stdout.startswith("ok"), proc.stdout
