@@ -21,6 +21,7 @@ __all__ = [
     "cholesky",
     "det3",
     "forward",
+    "gram_into",
     "lu_solve",
     "solve",
     "solve3",
@@ -180,6 +181,20 @@ def abt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
 
 
 @kernel
+def gram_into(A: np.ndarray, out: np.ndarray) -> None:
+    """``out = A A^T`` (no allocation): the lower triangle computed, mirrored (the same
+    bits as :func:`abt_into` ``(A, A, out)``, in half its products)."""
+    p, n = A.shape
+    for i in range(p):
+        for j in range(i + 1):
+            t = 0.0
+            for k in range(n):
+                t += A[i, k] * A[j, k]
+            out[i, j] = t
+            out[j, i] = t
+
+
+@kernel
 def atb_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
     """``out = A^T B`` (no allocation)."""
     m, p = A.shape
@@ -237,6 +252,9 @@ if not JIT_ENABLED:  # pure-Python mode: numpy's products (the loops are for num
 
     def abt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
         out[:] = A @ B.T
+
+    def gram_into(A: np.ndarray, out: np.ndarray) -> None:
+        out[:] = A @ A.T
 
     def cholesky(G: np.ndarray, L: np.ndarray) -> bool:
         try:

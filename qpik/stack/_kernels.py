@@ -12,6 +12,7 @@ from qpik._linalg import (
     atv,
     cholesky,
     forward,
+    gram_into,
     lu_solve,
     solve,
     well_conditioned,
@@ -184,7 +185,7 @@ def setup_levels(
         PR = P  # (set below on every path)
         if m < f:
             G = Gs[: m * m].reshape(m, m)
-            abt_into(B, B, G)
+            gram_into(B, G)
             L = Ls[: m * m].reshape(m, m)
             if well_conditioned(G, L, floor2, xs):
                 r = m
@@ -193,7 +194,7 @@ def setup_levels(
                     Rt[:] = B
                     forward(L, Rt)  # orthonormal rows spanning the level's directions ...
                     L2, G2 = L2s[: m * m].reshape(m, m), G2s[: m * m].reshape(m, m)
-                    abt_into(Rt, Rt, G2)
+                    gram_into(Rt, G2)
                     cholesky(G2, L2)  # ... to the last bits: once more (CholeskyQR2)
                     forward(L2, Rt)
                     PR = PRs

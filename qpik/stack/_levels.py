@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import kernel
-from qpik._linalg import abt_into, cholesky, lu_solve, solve, well_conditioned
+from qpik._linalg import cholesky, gram_into, lu_solve, solve, well_conditioned
 from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
 from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_BOUNDS,
@@ -140,7 +140,8 @@ def _equality(
     n = len(x)
     H, f, A, bounds, _, _ = space_parts(space, n)
     equality_data(Ak, bk, x, d1, relaxed, lb, ub, E, locked, H, f, bounds, A)
-    return _equality_solved(space, address, _MASK_LOCKED, n, locked + len(bk), free, tol, work)
+    rows = locked + len(bk)
+    return _equality_solved(space, address, _MASK_LOCKED, n, rows, free, tol, work, False)
 
 
 @kernel
@@ -153,9 +154,12 @@ def _equality_solved(
     free: np.ndarray,
     tol: float,
     work: np.ndarray,
+    factored: bool,
 ) -> tuple[bool, bool]:
     """The equality form written into workspace ``space`` (``min 1/2 ||d||^2`` s.t.
     ``C d = r`` over its ``rows`` equality rows, ``lo <= d <= hi``); as :func:`_solved`.
+    ``factored``: ``work`` holds the Cholesky factor of ``C C^T`` already (as
+    :func:`_min_norm_in_box` would write it).
 
     The equality alone has the one minimiser ``d* = C^T (C C^T)^-1 r`` (Eq. 7; ``C^-1
     r``, Eq. 4, for a square ``C``), where ``C`` has full row rank. Where ``d*`` lies in
@@ -166,7 +170,7 @@ def _equality_solved(
     ``2 rows^2 + rows`` floats."""
     _, _, C, bounds, step, _ = space_parts(space, n)
     lo, hi = bounds[0, :n], bounds[1, :n]
-    if _min_norm_in_box(C[:rows], bounds[0, n : n + rows], lo, hi, step, work):
+    if _min_norm_in_box(C[:rows], bounds[0, n : n + rows], lo, hi, step, work, factored):
         return True, any_active(step, lo, hi, free, tol)
     return _solved(space, address, mask, n, free, tol)
 
@@ -179,18 +183,21 @@ def _min_norm_in_box(
     hi: np.ndarray,
     d: np.ndarray,
     work: np.ndarray,
+    factored: bool,
 ) -> bool:
-    """:func:`min_norm` (the Cholesky factor of ``C C^T`` computed here), and whether
-    ``d`` lies in the box ``[lo, hi]``; False, ``d`` unspecified, where the factor does not
-    exist or a value is not finite. ``work``: scratch of ``2 rows^2 + rows`` floats."""
+    """:func:`min_norm` (the Cholesky factor ``L`` of ``C C^T`` in ``work[m^2 : 2 m^2]``,
+    computed here unless ``factored``), and whether ``d`` lies in the box ``[lo, hi]``;
+    False, ``d`` unspecified, where the factor does not exist or a value is not finite.
+    ``work``: scratch of ``2 rows^2 + rows`` floats."""
     m, n = C.shape
     L = work[m * m : 2 * m * m].reshape(m, m)
     scratch = work  # (a square C: y and its LU, m + m^2)
     if m < n:
-        G = work[: m * m].reshape(m, m)
-        abt_into(C, C, G)
-        if not cholesky(G, L):
-            return False
+        if not factored:
+            G = work[: m * m].reshape(m, m)
+            gram_into(C, G)
+            if not cholesky(G, L):
+                return False
         scratch = work[2 * m * m :]  # (y alone, m)
     if not min_norm(C, r, L, d, scratch):
         return False
@@ -371,7 +378,7 @@ def _lone_strict(
     if not rows_finite(A, b):
         return False
     G, L = work[: m * m].reshape(m, m), work[m * m : 2 * m * m].reshape(m, m)
-    abt_into(A, A, G)
+    gram_into(A, G)
     norm2 = 0.0  # ||A||_F^2, the trace of A A^T
     for i in range(m):
         norm2 += G[i, i]
@@ -382,7 +389,8 @@ def _lone_strict(
     kept = _identity_and_zero(H, f)  # (then DAQP's factors of H are this form's own)
     equality_data(A, b, x, x, False, lb, ub, E, 0, H, f, bounds, Aeq)
     mask = _MASK_KEPT if kept else _MASK_LOCKED
-    ok, active = _equality_solved(space, address, mask, n, m, free, tol, work)
+    # (the factor of A A^T in work already: the equality's rows C are a copy of A)
+    ok, active = _equality_solved(space, address, mask, n, m, free, tol, work, True)
     if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
         return False
     status[0] = LEVEL_LIMITED if active else LEVEL_OK
