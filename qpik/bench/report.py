@@ -245,15 +245,17 @@ def report(latency, sweep, parts, info, command, config, goals=(), source="", ba
         "",
         "Parts are timed alone, back to back, so they run warmer than inside the interleaved "
         "loop above and do not add up to it exactly. The step is the one controller's (a "
-        "law's task as a stack of one): the kinematics (two MuJoCo calls), then one compiled "
-        "call for the task's rows (its Jacobian from MuJoCo's joint axes, the law's error "
-        "and v), the joint box and the level (the closed form, or DAQP's two C calls by "
-        "address). The law.problem and mj_jacSite rows are the same work done from Python, "
-        "for comparison; the daqp package's own wrapper would add about 1.5 us (daqp.Model) "
-        "to 2.5 us (daqp.solve) per step. Where the next microseconds are: in the calls from "
-        "Python that remain, and, for the QP's DLS twin and weighted nullspace, in the "
-        "Hessian J^T J + (lambda^2 + w) I that DAQP refactors every step (a strict level "
-        "keeps H = I and DAQP's factors of it).",
+        "law's task as a stack of one): one compiled call for the kinematics "
+        "(mj_kinematics by its address; no mj_comPos), the task's rows (its Jacobian from "
+        "MuJoCo's joint axes, the law's error and v), the joint box and the level (the "
+        "closed form, or the equality form, DAQP's C calls by address where a bound "
+        "binds). The robot.update, law.problem and mj_jacSite rows are the same work done "
+        "from Python, for comparison; the daqp package's own wrapper would add about 1.5 us "
+        "(daqp.Model) to 2.5 us (daqp.solve) per step. Where the next microseconds are: the "
+        "level's arithmetic inside the call (on the UR10, the rank proof and the LU of a "
+        "6 x 6, about 1.7 us of the call's 3.4), the call's dispatch from Python (about "
+        "1 us), and, for the QP's DLS twin and weighted nullspace, the Hessian "
+        "J^T J + (lambda^2 + w) I that DAQP refactors every step.",
         "",
     ]
     if sweep:
