@@ -31,8 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CASES = [
     ("ur10_seed_qp", None, "ur10_seed_qp, qp"),
     ("ur10_waypoints_1khz", {"name": "qp"}, "ur10_waypoints_1khz, qp"),
-    ("ur10_waypoints_1khz", None, "ur10_waypoints_1khz, pinv"),
-    ("ur10_seed", None, "ur10_seed, pinv"),
+    ("ur10_waypoints_1khz", None, "ur10_waypoints_1khz, inverse"),
+    ("ur10_seed", None, "ur10_seed, inverse"),
     ("fr3_square", None, "fr3_square, qp (acceleration limits)"),
     ("sawyer_seed", None, "sawyer_seed, pinv (Eq. 6)"),
     ("sawyer_seed_qp", None, "sawyer_seed_qp, qp (Eq. 6, strict)"),

@@ -20,7 +20,6 @@ from qpik._linalg import (
 
 __all__ = [
     "rows_finite",
-    "setup_levels",
     "stack_setup",
     "work_size",
 ]
@@ -51,30 +50,6 @@ def rows_finite(A: np.ndarray, b: np.ndarray) -> bool:
 
 @kernel
 def stack_setup(
-    A: np.ndarray,
-    b: np.ndarray,
-    starts: np.ndarray,
-    lam2: np.ndarray,
-    mu: float,
-    rcond: float,
-    P0: np.ndarray,
-    free0: int,
-    E: np.ndarray,
-    locked0: int,
-    cf: np.ndarray,
-    mats: np.ndarray,
-    g: np.ndarray,
-    counts: np.ndarray,
-    work: np.ndarray,
-) -> int:
-    """:func:`setup_levels` with the QP's matrices of every level."""
-    return setup_levels(
-        A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work, False
-    )
-
-
-@kernel
-def setup_levels(
     A: np.ndarray,
     b: np.ndarray,
     starts: np.ndarray,

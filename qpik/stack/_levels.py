@@ -286,7 +286,7 @@ def solve_levels(
             counts[0, 0], counts[1, 0], counts[2, 0] = m, n - m, 0
             return SOLVED_ALONE
     count = stack_setup(
-        A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work
+        A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work, False
     )
     status[:] = LEVEL_IDLE
     if count < 0:

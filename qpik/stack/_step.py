@@ -8,7 +8,7 @@ robot's ``mj_kinematics`` (called by address, :mod:`qpik.model._mujoco_call`),
 :func:`~qpik.resolvers.qp._kernels.velocity_box` (and
 :func:`~qpik.resolvers.qp._kernels.acceleration_box` after a previous command), then
 :func:`~qpik.stack._levels.solve_levels`, or, for the closed form alone,
-:func:`~qpik.stack._kernels.setup_levels` without the QP's matrices of the last level.
+:func:`~qpik.stack._kernels.stack_setup` without the QP's matrices of the last level.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from qpik._jit import kernel
 from qpik._views import b1, f1, f2, f4, i1, i2
 from qpik.model._mujoco_call import mj_call_at
 from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
-from qpik.stack._kernels import setup_levels
+from qpik.stack._kernels import stack_setup
 from qpik.stack._levels import NON_FINITE, SOLVED_ALONE, solve_levels
 from qpik.stack.tasks._kernels import stack_rows
 
@@ -101,7 +101,7 @@ def stack_step(
     Returns :data:`ROWS_FAILED` when a task's rows failed (its index in ``RES[0]``); with
     the QP, :func:`~qpik.stack._levels.solve_levels`' return (the box's ``recovering`` in
     ``RES[1]``), the command ``QD = x`` where the first level solved; for the closed form,
-    :func:`~qpik.stack._kernels.setup_levels`' count of levels, or
+    :func:`~qpik.stack._kernels.stack_setup`' count of levels, or
     :data:`~qpik.stack._levels.SOLVED_ALONE` where every level was set up of the rank of
     its rows (nothing left to check: ``inverse``'s refusal of a rank loss reads the
     ranks) (:data:`~qpik.stack._levels.NON_FINITE` for a row that is not finite,
@@ -158,7 +158,7 @@ def stack_step(
     )
     qd = f1(t, QD)
     if not ks[K_QP]:  # (the levels' QPs idle: x zero, each level's status the closed form's)
-        count = setup_levels(*setup, True)  # (the closed form's figures alone)
+        count = stack_setup(*setup, True)  # (the closed form's figures alone)
         f1(t, X)[:] = 0.0
         i1(t, STATUS)[:] = ks[K_CLOSED_FORM]
         if count < 0:

@@ -46,7 +46,7 @@ def fallback_setup(setup: tuple) -> tuple:
     """:func:`~qpik.stack._kernels.stack_setup`'s arguments ``setup`` (a resolver's) for the
     ``fallback`` closed form: each level's lambda at least :data:`FALLBACK_DAMPING`, and
     outputs and scratch of their own (made once, with the resolver)."""
-    A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work = setup
+    A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work, _ = setup
     floor = np.maximum(lam2, FALLBACK_DAMPING**2)
     outputs = (np.zeros_like(mats), np.zeros_like(g), np.zeros_like(counts), np.zeros_like(work))
     return (
@@ -62,6 +62,7 @@ def fallback_setup(setup: tuple) -> tuple:
         locked0,
         np.zeros_like(cf),
         *outputs,
+        False,
     )
 
 

@@ -254,10 +254,11 @@ class StackResolver(StackDiagnostics, LevelLoop):
             self._g,
             self._counts,
             self._work,
+            False,  # (cf_only: the QP's matrices too)
         )
         self._fallback_args = fallback_setup(self._setup_args) if on_failure == "fallback" else None
         self._level_args: tuple[Any, ...] = (
-            *self._setup_args,
+            *self._setup_args[:15],
             self._x,
             self.lb,
             self.ub,

@@ -39,7 +39,7 @@ def _reference(A, b, starts, lam2, free):
     return out, cf
 
 
-def _setup(A, b, starts, lam2, free):
+def _setup(A, b, starts, lam2, free, cf_only=False):
     n, L = A.shape[1], len(starts) - 1
     E = np.zeros((n, n))
     frozen = np.flatnonzero(~free)
@@ -62,6 +62,7 @@ def _setup(A, b, starts, lam2, free):
         g,
         counts,
         np.full(work_size(len(A), n), np.nan),  # scratch: nothing read before written
+        cf_only,
     )
     return count, mats[0], mats[1], counts[0], cf
 
@@ -100,6 +101,33 @@ def test_every_path_gives_the_svd_recursion(rng, n, sizes, lam2, frozen, rank_lo
             np.testing.assert_allclose(H[k], Hk, atol=1e-10 * scale)
             np.testing.assert_allclose(PN[k], PNk, atol=1e-10)
         np.testing.assert_allclose(cf, ref_cf, atol=1e-10 * np.linalg.norm(ref_cf))
+
+
+@pytest.mark.parametrize(
+    "n, sizes, lam2, frozen, rank_loss",
+    [
+        (6, [6], [0.0], [], False),  # J^-1 (Eq. 4): the square level's LU
+        (7, [6], [0.0], [], False),  # pinv (Eq. 7): the rows' Cholesky
+        (7, [6], [0.0025], [], False),  # dls (Eq. 15)
+        (7, [6, 7], [0.0, 0.0], [], False),  # Eq. 6: a gradient on what is left
+        (12, [6, 6, 12], [1e-4, 0.0, 0.0], [2, 9], False),  # frozen joints
+        (7, [2, 3], [0.0, 0.0], [], True),  # the last level's rank lost: its SVD
+    ],
+)
+def test_the_closed_form_alone_is_the_whole_set_ups_to_the_bit(
+    rng, n, sizes, lam2, frozen, rank_loss
+):
+    """``cf_only`` (the closed form's figures alone, no QP matrix on the last level): the
+    closed form, the count and every level's rank those of the whole set-up, to the
+    bit."""
+    free = np.ones(n, dtype=bool)
+    free[frozen] = False
+    for _ in range(5):
+        A, b, starts = _rows(rng, n, sizes, rank_loss)
+        count, _, _, ranks, cf = _setup(A, b, starts, lam2, free)
+        alone = _setup(A, b, starts, lam2, free, cf_only=True)
+        assert alone[0] == count and np.array_equal(alone[3], ranks)
+        assert np.array_equal(alone[4], cf) and np.all(np.isfinite(cf))
 
 
 def test_an_ill_conditioned_level_keeps_its_rank_and_the_svds_figures(rng):
