@@ -44,7 +44,8 @@ LEVEL_OK, LEVEL_LIMITED, LEVEL_IDLE, LEVEL_FAILED = 0, 1, 2, 3
 NON_FINITE = -2
 #: ... and when its one level, strict with every joint free, was solved by its equality
 #: form alone, without :func:`stack_setup` (the closed form, the twin, not computed: the
-#: resolver computes it when asked, from the same rows).
+#: resolver computes it when asked, from the same rows). The one-call step of a closed
+#: form returns it too, where every level has the rank of its rows (nothing left to check).
 SOLVED_ALONE = -5
 #: ``daqp_update_ldp`` masks: everything, and everything with the locked rows' A.
 _MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
