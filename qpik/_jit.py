@@ -30,10 +30,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import numba
+import numpy as np
 
 __all__ = [
     "JIT_ENABLED",
     "KERNEL_MODULES",
+    "NO",
+    "YES",
     "address_of",
     "bools_at",
     "cache_dir",
@@ -41,6 +44,7 @@ __all__ = [
     "floats_at",
     "ints_at",
     "kernel",
+    "not_literal",
     "warm_up",
 ]
 
@@ -69,6 +73,18 @@ KERNEL_MODULES = (
     "stack/spaces.py",
     "stack/tasks/_kernels.py",
 )
+
+
+#: ``False`` and ``True`` for a flag one kernel hands another. numba compiles a callee
+#: once for each literal it is given (``False`` and ``True``: two compiled forms, each
+#: seconds of a first run), but once for these, typed ``bool`` as a flag from Python is.
+NO, YES = cast(bool, np.bool_(False)), cast(bool, np.bool_(True))  # (typed bool for mypy)
+
+
+def not_literal(value: int) -> int:
+    """``value`` as a numpy integer, for a constant one kernel hands another: numba
+    compiles the callee once for it, as for any int, not once more for its literal."""
+    return cast(int, np.int64(value))
 
 
 def cache_dir(sources: Iterable[Path], base: Path) -> Path:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qpik._jit import kernel
+from qpik._jit import NO, YES, kernel, not_literal
 from qpik._linalg import cholesky, gram_into, lu_solve, solve, well_conditioned
 from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
 from qpik.resolvers.qp.backends.daqp_api import (
@@ -48,11 +48,12 @@ NON_FINITE = -2
 #: form returns it too, where every level has the rank of its rows (nothing left to check).
 SOLVED_ALONE = -5
 #: ``daqp_update_ldp`` masks: everything, and everything with the locked rows' A.
-_MASK = UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS
-_MASK_LOCKED = _MASK | UPDATE_M
+_MASK = not_literal(UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS)
+_MASK_LOCKED = not_literal(_MASK | UPDATE_M)
 #: ... and all but the Hessian, where the workspace's ``H`` is the one of its last update
-#: (the lone strict level's ``I``, step after step: DAQP's Cholesky of it is kept).
-_MASK_KEPT = UPDATE_COST_LINEAR | UPDATE_BOUNDS | UPDATE_M
+#: (the lone strict level's ``I``, step after step: DAQP's Cholesky of it is kept); no rows.
+_MASK_KEPT = not_literal(UPDATE_COST_LINEAR | UPDATE_BOUNDS | UPDATE_M)
+_NO_ROWS = not_literal(0)
 #: The regularisation ``mu ||d||^2`` of a strict level's first stage, where its equality
 #: form is infeasible in the box (the nearest task velocity the box allows).
 RELAX_MU = 1e-9
@@ -142,7 +143,7 @@ def _equality(
     H, f, A, bounds, _, _ = space_parts(space, n)
     equality_data(Ak, bk, x, d1, relaxed, lb, ub, E, locked, H, f, bounds, A)
     rows = locked + len(bk)
-    return _equality_solved(space, address, _MASK_LOCKED, n, rows, free, tol, work, False)
+    return _equality_solved(space, address, _MASK_LOCKED, n, rows, free, tol, work, NO)
 
 
 @kernel
@@ -287,7 +288,7 @@ def solve_levels(
             counts[0, 0], counts[1, 0], counts[2, 0] = m, n - m, 0
             return SOLVED_ALONE
     count = stack_setup(
-        A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work, False
+        A, b, starts, lam2, mu, rcond, P0, free0, E, locked0, cf, mats, g, counts, work, NO
     )
     status[:] = LEVEL_IDLE
     if count < 0:
@@ -307,7 +308,7 @@ def solve_levels(
         if strict_form(lam2[k], rank, m):
             eq_space, eq_address = spaces[locked + m], addresses[locked + m]
             ok, active = _equality(
-                Ak, bk, x, x, False, lb, ub, E, locked, eq_space, eq_address, free, tol, work
+                Ak, bk, x, x, NO, lb, ub, E, locked, eq_space, eq_address, free, tol, work
             )
             if ok:
                 space = eq_space
@@ -322,7 +323,7 @@ def solve_levels(
                         bk,
                         x,
                         d1,
-                        True,
+                        YES,
                         lb,
                         ub,
                         E,
@@ -388,10 +389,10 @@ def _lone_strict(
     x[:] = 0.0
     H, f, Aeq, bounds, _, _ = space_parts(space, n)
     kept = _identity_and_zero(H, f)  # (then DAQP's factors of H are this form's own)
-    equality_data(A, b, x, x, False, lb, ub, E, 0, H, f, bounds, Aeq)
+    equality_data(A, b, x, x, NO, lb, ub, E, _NO_ROWS, H, f, bounds, Aeq)
     mask = _MASK_KEPT if kept else _MASK_LOCKED
     # (the factor of A A^T in work already: the equality's rows C are a copy of A)
-    ok, active = _equality_solved(space, address, mask, n, m, free, tol, work, True)
+    ok, active = _equality_solved(space, address, mask, n, m, free, tol, work, YES)
     if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
         return False
     status[0] = LEVEL_LIMITED if active else LEVEL_OK

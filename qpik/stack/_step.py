@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qpik._jit import kernel
+from qpik._jit import YES, kernel
 from qpik._views import b1, f1, f2, f4, i1, i2
 from qpik.model._mujoco_call import mj_call_at
 from qpik.resolvers.qp._kernels import acceleration_box, velocity_box
@@ -158,7 +158,7 @@ def stack_step(
     )
     qd = f1(t, QD)
     if not ks[K_QP]:  # (the levels' QPs idle: x zero, each level's status the closed form's)
-        count = stack_setup(*setup, True)  # (the closed form's figures alone)
+        count = stack_setup(*setup, YES)  # (the closed form's figures alone)
         f1(t, X)[:] = 0.0
         i1(t, STATUS)[:] = ks[K_CLOSED_FORM]
         if count < 0:
