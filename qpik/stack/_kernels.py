@@ -225,7 +225,7 @@ def stack_setup(
             PR = PRs
             atb_into(Rt, Rt, PR)
             if r > 0:
-                y = atv(U[:, :r], res)
+                y = atv(np.ascontiguousarray(U[:, :r]), res)  # (C order: one compiled atv)
                 for i in range(r):
                     y[i] *= S[i] / (S[i] * S[i] + lam2[k])
                 cf += atv(Rt, y)
