@@ -33,7 +33,6 @@ __all__ = [
     "NON_FINITE",
     "RELAX_MU",
     "SOLVED_ALONE",
-    "min_norm",
     "solve_levels",
     "strict_form",
 ]
@@ -187,7 +186,7 @@ def _min_norm_in_box(
     work: np.ndarray,
     factored: bool,
 ) -> bool:
-    """:func:`min_norm` (the Cholesky factor ``L`` of ``C C^T`` in ``work[m^2 : 2 m^2]``,
+    """:func:`_min_norm` (the Cholesky factor ``L`` of ``C C^T`` in ``work[m^2 : 2 m^2]``,
     computed here unless ``factored``), and whether ``d`` lies in the box ``[lo, hi]``;
     False, ``d`` unspecified, where the factor does not exist or a value is not finite.
     ``work``: scratch of ``2 rows^2 + rows`` floats."""
@@ -201,7 +200,7 @@ def _min_norm_in_box(
             if not cholesky(G, L):
                 return False
         scratch = work[2 * m * m :]  # (y alone, m)
-    if not min_norm(C, r, L, d, scratch):
+    if not _min_norm(C, r, L, d, scratch):
         return False
     for i in range(n):  # noqa: SIM110 (a loop numba compiles)
         if not (lo[i] <= d[i] <= hi[i]):  # (False for NaN)
@@ -210,7 +209,7 @@ def _min_norm_in_box(
 
 
 @kernel
-def min_norm(C: np.ndarray, r: np.ndarray, L: np.ndarray, d: np.ndarray, work: np.ndarray) -> bool:
+def _min_norm(C: np.ndarray, r: np.ndarray, L: np.ndarray, d: np.ndarray, work: np.ndarray) -> bool:
     """``d = C^T (C C^T)^-1 r`` (Eq. 7) for ``C`` of fewer rows than columns, ``L`` the
     Cholesky factor of ``C C^T``; ``C^-1 r`` (Eq. 4) by LU for a square ``C`` (``L`` not
     read: an error of ``cond(C)``, as the closed form's, not its square). False where the

@@ -280,3 +280,38 @@ def test_the_one_call_keeps_alive_all_its_table_points_at(tmp_path):
     )
     assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])
     assert proc.stdout.startswith("ok"), proc.stdout
+
+
+def test_a_redundant_arms_lone_strict_level_is_its_closed_form_where_no_bound_binds():
+    """The Sawyer's single task as a QP (6 rows, 7 joints): its lone strict level reuses
+    the rank proof's Cholesky factor of A A^T for the equality form's A^T (A A^T)^-1 b
+    (Eq. 7), so on every step solved so with no bound active the command is the closed
+    form the whole set-up computes (the twin), to the last bit."""
+    from qpik.stack._levels import SOLVED_ALONE
+    from qpik.stack.level import STATUS_OK
+
+    task = load_task(
+        _task("sawyer_seed_qp", tasks=ONE_FRAME, resolver={"name": "qp", "limits": LIMITS})
+    )
+    resolver = task.controller.resolver
+    one = resolver.one_call
+    codes: list[int] = []
+    run = one.run
+
+    def counted(*args):
+        codes.append(run(*args))
+        return codes[-1]
+
+    one.run = counted
+    solve = resolver.solve
+    free_steps: list[bool] = []
+
+    def twinned(*args):
+        qd = solve(*args)
+        if codes[-1] == SOLVED_ALONE and resolver.level_status[0] == STATUS_OK:
+            free_steps.append(bool(np.array_equal(qd, resolver.last_closed_form)))
+        return qd
+
+    resolver.solve = twinned
+    task.run()
+    assert len(free_steps) > 100 and all(free_steps)
