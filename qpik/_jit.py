@@ -225,10 +225,10 @@ def address_of(array: Any) -> int:
 
 if TYPE_CHECKING:
 
-    def floats_at(address: int, n: int) -> Any:
+    def floats_at(address: int, n: int | tuple[int, ...]) -> Any:
         """See the compiled definition below."""
 
-    def ints_at(address: int, n: int) -> Any:
+    def ints_at(address: int, n: int | tuple[int, ...]) -> Any:
         """See the compiled definition below."""
 
     def bools_at(address: int, n: int) -> Any:
@@ -257,14 +257,15 @@ elif JIT_ENABLED:
     _bool_pointer = _pointer_to(types.boolean)
 
     @numba.njit(cache=True, nogil=True, inline="always")
-    def floats_at(address: int, n: int) -> Any:
+    def floats_at(address: int, n: int | tuple[int, ...]) -> Any:
         """The ``n`` float64 values at ``address`` (:func:`address_of`) as an array, read
         in place: a kernel reads a caller's live array without a copy. The caller keeps
-        the array alive."""
+        the array alive. ``n`` a shape tuple: a C-ordered array of that shape (without
+        ``reshape``, whose size check is a C call of about 20 ns)."""
         return numba.carray(_float_pointer(address), n)
 
     @numba.njit(cache=True, nogil=True, inline="always")
-    def ints_at(address: int, n: int) -> Any:
+    def ints_at(address: int, n: int | tuple[int, ...]) -> Any:
         """The ``n`` int64 values at ``address``, in place (as :func:`floats_at`)."""
         return numba.carray(_int_pointer(address), n)
 
@@ -276,17 +277,18 @@ elif JIT_ENABLED:
 else:
     import ctypes
 
-    def _at(address: int, n: int, item: Any) -> Any:
+    def _at(address: int, n: int | tuple[int, ...], item: Any) -> Any:
         import numpy as np
 
         pointer = ctypes.cast(int(address), ctypes.POINTER(item))
-        return np.ctypeslib.as_array(pointer, (int(n),))
+        shape = tuple(int(d) for d in n) if isinstance(n, tuple) else (int(n),)
+        return np.ctypeslib.as_array(pointer, shape)
 
-    def floats_at(address: int, n: int) -> Any:
+    def floats_at(address: int, n: int | tuple[int, ...]) -> Any:
         """The same view through ctypes (pure-Python mode)."""
         return _at(address, n, ctypes.c_double)
 
-    def ints_at(address: int, n: int) -> Any:
+    def ints_at(address: int, n: int | tuple[int, ...]) -> Any:
         """The same view through ctypes (pure-Python mode)."""
         return _at(address, n, ctypes.c_int64)
 

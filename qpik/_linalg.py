@@ -132,8 +132,14 @@ def lu_solve(A: np.ndarray, LU: np.ndarray, y: np.ndarray) -> bool:
 
 @kernel
 def solve(L: np.ndarray, y: np.ndarray) -> None:
-    """``y <- (L L^T)^-1 y``, in place."""
-    forward(L, y.reshape((len(y), 1)))
+    """``y <- (L L^T)^-1 y``, in place (the forward substitution :func:`forward`'s on one
+    column, in its order)."""
+    m = len(y)
+    for i in range(m):
+        t = y[i]
+        for k in range(i):
+            t -= L[i, k] * y[k]
+        y[i] = t / L[i, i]
     backward(L, y)
 
 
@@ -268,3 +274,7 @@ if not JIT_ENABLED:  # pure-Python mode: numpy's products (the loops are for num
 
     def backward(L: np.ndarray, y: np.ndarray) -> None:
         y[:] = np.linalg.solve(L.T, y)
+
+    def solve(L: np.ndarray, y: np.ndarray) -> None:
+        forward(L, y.reshape((len(y), 1)))
+        backward(L, y)

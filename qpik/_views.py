@@ -8,6 +8,10 @@ address and shape. A kernel then takes the one int64 table and makes its views w
 :func:`f1` to :func:`f4` (float64 of 1 to 4 dimensions), :func:`i1`, :func:`i2` (int64)
 and :func:`b1` (booleans), which cost nothing at run time. The owner keeps every array
 alive and never replaces one (it writes into it).
+
+:func:`mat` is the same for a kernel's scratch: a matrix view of part of a flat buffer.
+numba's ``reshape`` checks the size in a C call of about 20 ns, and a step made about
+forty of them (a microsecond); these views are built in place.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ import numpy as np
 
 from qpik._jit import JIT_ENABLED, bools_at, floats_at, ints_at
 
-__all__ = ["AddressTable", "b1", "f1", "f2", "f3", "f4", "i1", "i2"]
+__all__ = ["AddressTable", "b1", "f1", "f2", "f3", "f4", "i1", "i2", "mat"]
 
 #: A table row: the address, then up to four dimensions (1 past the array's own).
 ROW = 5
@@ -66,21 +70,19 @@ def f1(t: np.ndarray, i: int) -> np.ndarray:
 @_inline
 def f2(t: np.ndarray, i: int) -> np.ndarray:
     """Row ``i`` of table ``t`` as a 2-D float64 array."""
-    return floats_at(t[i, 0], t[i, 1] * t[i, 2]).reshape((t[i, 1], t[i, 2]))
+    return floats_at(t[i, 0], (t[i, 1], t[i, 2]))
 
 
 @_inline
 def f3(t: np.ndarray, i: int) -> np.ndarray:
     """Row ``i`` of table ``t`` as a 3-D float64 array."""
-    size = t[i, 1] * t[i, 2] * t[i, 3]
-    return floats_at(t[i, 0], size).reshape((t[i, 1], t[i, 2], t[i, 3]))
+    return floats_at(t[i, 0], (t[i, 1], t[i, 2], t[i, 3]))
 
 
 @_inline
 def f4(t: np.ndarray, i: int) -> np.ndarray:
     """Row ``i`` of table ``t`` as a 4-D float64 array."""
-    size = t[i, 1] * t[i, 2] * t[i, 3] * t[i, 4]
-    return floats_at(t[i, 0], size).reshape((t[i, 1], t[i, 2], t[i, 3], t[i, 4]))
+    return floats_at(t[i, 0], (t[i, 1], t[i, 2], t[i, 3], t[i, 4]))
 
 
 @_inline
@@ -92,10 +94,19 @@ def i1(t: np.ndarray, i: int) -> np.ndarray:
 @_inline
 def i2(t: np.ndarray, i: int) -> np.ndarray:
     """Row ``i`` of table ``t`` as a 2-D int64 array."""
-    return ints_at(t[i, 0], t[i, 1] * t[i, 2]).reshape((t[i, 1], t[i, 2]))
+    return ints_at(t[i, 0], (t[i, 1], t[i, 2]))
 
 
 @_inline
 def b1(t: np.ndarray, i: int) -> np.ndarray:
     """Row ``i`` of table ``t`` as a 1-D bool array."""
     return bools_at(t[i, 0], t[i, 1])
+
+
+@_inline
+def mat(buf: np.ndarray, start: int, rows: int, cols: int) -> np.ndarray:
+    """``buf[start : start + rows * cols]`` as a C-ordered ``rows x cols`` view
+    (``buf``: a contiguous 1-D float64 array, the view's owner)."""
+    if start < 0 or start + rows * cols > len(buf) or buf.strides[0] != 8:
+        raise IndexError("mat: the view does not lie in its contiguous buffer")
+    return floats_at(buf[start:].ctypes.data, (rows, cols))

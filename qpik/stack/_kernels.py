@@ -17,6 +17,7 @@ from qpik._linalg import (
     solve,
     well_conditioned,
 )
+from qpik._views import mat
 
 __all__ = [
     "rows_finite",
@@ -114,10 +115,10 @@ def stack_setup(
     levels = len(starts) - 1
     # Scratch for every level (views of the first m x n, m x m or n x n entries of work).
     nn, rows = n * n, A.shape[0]
-    P = work[:nn].reshape(n, n)
+    P = mat(work, 0, n, n)
     P[:] = P0
-    EtE = work[nn : 2 * nn].reshape(n, n)  # E^T E of the rows locked so far
-    PRs = work[2 * nn : 3 * nn].reshape(n, n)  # a level's P_R, where it is not P
+    EtE = mat(work, nn, n, n)  # E^T E of the rows locked so far
+    PRs = mat(work, 2 * nn, n, n)  # a level's P_R, where it is not P
     Gs, Ls = work[3 * nn : 4 * nn], work[4 * nn : 5 * nn]
     L2s, G2s = work[5 * nn : 6 * nn], work[6 * nn : 7 * nn]
     at = 7 * nn
@@ -134,7 +135,7 @@ def stack_setup(
         Ak = A[starts[k] : starts[k + 1]]
         bk = b[starts[k] : starts[k + 1]]
         m = Ak.shape[0]
-        B = Bs[: m * n].reshape(m, n)  # A_k P (P symmetric; I when all free)
+        B = mat(Bs, 0, m, n)  # A_k P (P symmetric; I when all free)
         if f == n:
             B[:] = Ak
         else:
@@ -159,16 +160,16 @@ def stack_setup(
         r = -1
         PR = P  # (set below on every path)
         if m < f:
-            G = Gs[: m * m].reshape(m, m)
+            G = mat(Gs, 0, m, m)
             gram_into(B, G)
-            L = Ls[: m * m].reshape(m, m)
+            L = mat(Ls, 0, m, m)
             if well_conditioned(G, L, floor2, xs):
                 r = m
                 if not last:
-                    Rt = Rs[: m * n].reshape(m, n)
+                    Rt = mat(Rs, 0, m, n)
                     Rt[:] = B
                     forward(L, Rt)  # orthonormal rows spanning the level's directions ...
-                    L2, G2 = L2s[: m * m].reshape(m, m), G2s[: m * m].reshape(m, m)
+                    L2, G2 = mat(L2s, 0, m, m), mat(G2s, 0, m, m)
                     gram_into(Rt, G2)
                     cholesky(G2, L2)  # ... to the last bits: once more (CholeskyQR2)
                     forward(L2, Rt)
@@ -184,7 +185,7 @@ def stack_setup(
                     for j in range(n):
                         cf[j] += B[i, j] * res[i]
         else:
-            K = Gs.reshape(n, n)  # B^T B + c E^T E (E^T E scaled: its locked directions
+            K = mat(Gs, 0, n, n)  # B^T B + c E^T E (E^T E scaled: its locked directions
             if f == n:  # pass the test)
                 K[:] = Mk
             else:
@@ -192,7 +193,7 @@ def stack_setup(
                 for i in range(n):
                     for j in range(n):
                         K[i, j] += norm2 * EtE[i, j]
-            L = Ls.reshape(n, n)
+            L = mat(Ls, 0, n, n)
             if well_conditioned(K, L, floor2, xs):
                 r = f
                 PR = P
@@ -205,7 +206,7 @@ def stack_setup(
                 square = f == n and m == n and lam2[k] == 0.0
                 if square:  # A_k itself: an error of cond(A_k), not of cond(A_k)^2
                     y[:] = res
-                    square = lu_solve(Ak, L2s[:nn].reshape(n, n), y)
+                    square = lu_solve(Ak, mat(L2s, 0, n, n), y)
                 if not square:
                     y[:] = 0.0  # B^T res
                     for i in range(m):

@@ -14,6 +14,7 @@ import numpy as np
 
 from qpik._jit import NO, YES, kernel, not_literal
 from qpik._linalg import cholesky, gram_into, lu_solve, solve, well_conditioned
+from qpik._views import mat
 from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
 from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_BOUNDS,
@@ -191,11 +192,11 @@ def _min_norm_in_box(
     False, ``d`` unspecified, where the factor does not exist or a value is not finite.
     ``work``: scratch of ``2 rows^2 + rows`` floats."""
     m, n = C.shape
-    L = work[m * m : 2 * m * m].reshape(m, m)
+    L = mat(work, m * m, m, m)
     scratch = work  # (a square C: y and its LU, m + m^2)
     if m < n:
         if not factored:
-            G = work[: m * m].reshape(m, m)
+            G = mat(work, 0, m, m)
             gram_into(C, G)
             if not cholesky(G, L):
                 return False
@@ -218,7 +219,7 @@ def _min_norm(C: np.ndarray, r: np.ndarray, L: np.ndarray, d: np.ndarray, work: 
     y = work[:m]
     y[:] = r
     if m == n:
-        if not lu_solve(C, work[m : m + m * m].reshape(m, m), y):
+        if not lu_solve(C, mat(work, m, m, m), y):
             return False
         d[:] = y
         return True
@@ -294,7 +295,7 @@ def solve_levels(
         return NON_FINITE
     x[:] = 0.0
     Hs, PN, M = mats[0], mats[1], mats[2]
-    H2 = work[len(work) - n * n :].reshape(n, n)  # (the scratch's last n x n: not the setup's)
+    H2 = mat(work, len(work) - n * n, n, n)  # (the scratch's last n x n: not the setup's)
     for k in range(count):
         rank = counts[0, k]
         if rank == 0:
@@ -378,7 +379,7 @@ def _lone_strict(
     m, n = A.shape
     if not rows_finite(A, b):
         return False
-    G, L = work[: m * m].reshape(m, m), work[m * m : 2 * m * m].reshape(m, m)
+    G, L = mat(work, 0, m, m), mat(work, m * m, m, m)
     gram_into(A, G)
     norm2 = 0.0  # ||A||_F^2, the trace of A A^T
     for i in range(m):

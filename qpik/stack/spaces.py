@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import kernel
+from qpik._views import mat
 from qpik.resolvers.qp.backends.daqp_api import (
     UPDATE_BOUNDS,
     UPDATE_COST_LINEAR,
@@ -41,10 +42,10 @@ def space_parts(
     set-up here and :func:`~qpik.stack._levels.solve_levels` both read it."""
     nn = n * n
     return (
-        row[:nn].reshape(n, n),
+        mat(row, 0, n, n),
         row[nn : nn + n],
-        row[nn + n : 2 * nn + n].reshape(n, n),
-        row[2 * nn + n : 2 * nn + 5 * n].reshape(2, 2 * n),
+        mat(row, nn + n, n, n),
+        mat(row, 2 * nn + n, 2, 2 * n),
         row[2 * nn + 5 * n : 2 * nn + 6 * n],
         row[2 * nn + 6 * n : 2 * nn + 8 * n],
     )
