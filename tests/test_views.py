@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from qpik._jit import kernel
-from qpik._views import AddressTable, b1, f1, f2, f4, i1, i2
+from qpik._views import AddressTable, b1, f1, f2, f4, i1, i2, mat
 
 
 @kernel
@@ -44,3 +44,37 @@ def test_an_array_a_view_cannot_read_is_refused(array):
     wrong in the kernel."""
     with pytest.raises(ValueError, match="address table takes"):
         AddressTable().add(array)
+
+
+@kernel
+def _scratch(buf: np.ndarray, start: int, rows: int, cols: int) -> np.ndarray:
+    """Write ``10 i + j`` into a ``rows x cols`` :func:`mat` view of ``buf`` at ``start``,
+    and return a copy of what the view reads back."""
+    v = mat(buf, start, rows, cols)
+    for i in range(rows):
+        for j in range(cols):
+            v[i, j] = 10.0 * i + j
+    return v.copy()
+
+
+@pytest.mark.parametrize(("start", "rows", "cols"), [(0, 3, 4), (5, 2, 6), (13, 1, 1), (20, 0, 3)])
+def test_a_scratch_matrix_is_its_slice_of_the_buffer(start, rows, cols):
+    """A kernel's scratch matrix (``mat``) is numpy's ``buf[start:start + r c].reshape(r, c)``
+    of the buffer: what the kernel writes lands there, in C order, and nothing around it."""
+    buf = np.full(20, -1.0)
+    got = _scratch(buf, start, rows, cols)
+    want = np.full(20, -1.0)
+    want[start : start + rows * cols] = (10.0 * np.arange(rows)[:, None] + np.arange(cols)).ravel()
+    np.testing.assert_array_equal(buf, want)
+    np.testing.assert_array_equal(got, want[start : start + rows * cols].reshape(rows, cols))
+
+
+@pytest.mark.parametrize(
+    ("buf", "start", "rows", "cols"),
+    [(np.zeros(20), 15, 2, 3), (np.zeros(20), -1, 1, 1), (np.zeros(40)[::2], 0, 2, 2)],
+)
+def test_a_scratch_matrix_outside_its_buffer_is_refused(buf, start, rows, cols):
+    """A view past the buffer's end, before its start, or on a strided buffer raises,
+    where an unchecked view would read and write memory that is not the buffer's."""
+    with pytest.raises(IndexError, match="does not lie in its contiguous buffer"):
+        _scratch(buf, start, rows, cols)
