@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import kernel
-from qpik._linalg import backward, cholesky, forward
+from qpik._linalg import cholesky, gram_into, solve
+from qpik._views import mat
 
 __all__ = ["jacobian_derivative_inner", "manipulability_gradient"]
 
@@ -25,24 +26,24 @@ def jacobian_derivative_inner(J: np.ndarray, A: np.ndarray, g: np.ndarray) -> No
     if J.shape[0] != 6 or A.shape[0] != 6 or A.shape[1] != J.shape[1]:
         raise ValueError("jacobian_derivative_inner: J and A must be 6 x n")
     n = J.shape[1]
-    P = np.zeros(3)  # running sum over j >= i, from the last joint down
+    p0 = p1 = p2 = 0.0  # running sum over j >= i, from the last joint down
     for i in range(n - 1, -1, -1):
         jx, jy, jz = J[0, i], J[1, i], J[2, i]
         zx, zy, zz = J[3, i], J[4, i], J[5, i]
         ax, ay, az = A[0, i], A[1, i], A[2, i]
         bx, by, bz = A[3, i], A[4, i], A[5, i]
-        P[0] += (jy * az - jz * ay) + (zy * bz - zz * by)
-        P[1] += (jz * ax - jx * az) + (zz * bx - zx * bz)
-        P[2] += (jx * ay - jy * ax) + (zx * by - zy * bx)
-        g[i] = zx * P[0] + zy * P[1] + zz * P[2]
-    Q = np.zeros(3)  # running sum over j < i
+        p0 += (jy * az - jz * ay) + (zy * bz - zz * by)
+        p1 += (jz * ax - jx * az) + (zz * bx - zx * bz)
+        p2 += (jx * ay - jy * ax) + (zx * by - zy * bx)
+        g[i] = zx * p0 + zy * p1 + zz * p2
+    q0 = q1 = q2 = 0.0  # running sum over j < i
     for i in range(n):
-        g[i] += J[0, i] * Q[0] + J[1, i] * Q[1] + J[2, i] * Q[2]
+        g[i] += J[0, i] * q0 + J[1, i] * q1 + J[2, i] * q2
         ax, ay, az = A[0, i], A[1, i], A[2, i]
         zx, zy, zz = J[3, i], J[4, i], J[5, i]
-        Q[0] += ay * zz - az * zy
-        Q[1] += az * zx - ax * zz
-        Q[2] += ax * zy - ay * zx
+        q0 += ay * zz - az * zy
+        q1 += az * zx - ax * zz
+        q2 += ax * zy - ay * zx
 
 
 @kernel
@@ -55,21 +56,24 @@ def manipulability_gradient(J: np.ndarray, g: np.ndarray) -> None:
     computed in the second form (a Cholesky solve); near and at them in the first (an SVD),
     which stays finite at ``w = 0``: there it is the gradient of the vanishing singular
     value times the others, the direction that leaves the singularity."""
-    rows = J.shape[0]
-    JJt = J @ J.T
-    L = np.zeros((rows, rows))
+    rows, n = J.shape
+    work = np.empty(2 * rows * rows + rows * n + rows)  # (the one allocation: J J^T, L, A, y)
+    JJt, L = mat(work, 0, rows, rows), mat(work, rows * rows, rows, rows)
     w = 0.0
+    gram_into(J, JJt)
     if cholesky(JJt, L):  # det(J J^T) = prod(diag L)^2
         w = 1.0
         for i in range(rows):
             w *= L[i, i]
     if w >= 1e-3:
-        A = J.copy()  # (J J^T)^-1 J, by the factor, column by column
-        forward(L, A)
-        for j in range(A.shape[1]):
-            col = A[:, j].copy()
-            backward(L, col)
-            A[:, j] = col
+        A = mat(work, 2 * rows * rows, rows, n)  # (J J^T)^-1 J, column by column
+        y = work[2 * rows * rows + rows * n :]
+        for j in range(n):
+            for i in range(rows):
+                y[i] = J[i, j]
+            solve(L, y)
+            for i in range(rows):
+                A[i, j] = y[i]
         jacobian_derivative_inner(J, A, g)
         for i in range(g.shape[0]):
             g[i] *= w

@@ -158,15 +158,16 @@ class CompiledRows:
         self._posture_copies = [False] * len(self._postures)
         for i, (t, posture) in enumerate(self._postures):
             self._hold_posture(i, t, posture)
-        z = np.zeros(n)
+        # A path sample's shapes (3, 4, 6) whatever the joints' count: on an arm of fewer
+        # than six joints, slices of ``n`` zeros would be read past their end.
         warm_up(
             stack_rows,
-            z,
+            np.zeros(n),
             *self.mujoco_arrays,
             self.joints,
-            z[:3],
-            z[:4],
-            z[:6],
+            np.zeros(3),
+            np.array([1.0, 0.0, 0.0, 0.0]),
+            np.zeros(6),
             self.tracks,
             self.itab,
             self.ftab,
