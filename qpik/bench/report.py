@@ -251,11 +251,14 @@ def report(latency, sweep, parts, info, command, config, goals=(), source="", ba
         "closed form, or the equality form, DAQP's C calls by address where a bound "
         "binds). The robot.update, law.problem and mj_jacSite rows are the same work done "
         "from Python, for comparison; the daqp package's own wrapper would add about 1.5 us "
-        "(daqp.Model) to 2.5 us (daqp.solve) per step. Where the next microseconds are: the "
-        "level's arithmetic inside the call (on the UR10, the rank proof and the LU of a "
-        "6 x 6, about 1.7 us of the call's 3.4), the call's dispatch from Python (about "
-        "1 us), and, for the QP's DLS twin and weighted nullspace, the Hessian "
-        "J^T J + (lambda^2 + w) I that DAQP refactors every step.",
+        "(daqp.Model) to 2.5 us (daqp.solve) per step. Where the next microseconds are "
+        "(each piece timed in a compiled loop on 2026-12-25, so without its dispatch): "
+        "inside the call of about 2.5 us on the UR10, the level's arithmetic (the rank "
+        "proof and the LU of a 6 x 6, about 1.0 us), mj_kinematics (0.4 us) and the task's "
+        "rows (0.4 us); the call's dispatch from Python (about 0.5 us); the Python around it "
+        "(the controller, the resolver, the one-call step: about 1 us); and, for the QP's "
+        "DLS twin and weighted nullspace, the Hessian J^T J + (lambda^2 + w) I that DAQP "
+        "refactors every step.",
         "",
     ]
     if sweep:
