@@ -140,7 +140,8 @@ class _FirstCompile:
         if self.said or event.kind != "numba:compile":
             return
         fn = getattr(event.data.get("dispatcher"), "py_func", None)
-        if fn is None or not getattr(fn, "__module__", "").startswith("qpik"):
+        # (``__module__`` may be None: a function made by exec, or by another tool.)
+        if fn is None or not (getattr(fn, "__module__", None) or "").startswith("qpik"):
             return
         type(self).said = True
         import sys

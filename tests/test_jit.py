@@ -123,3 +123,21 @@ def test_an_edited_callee_takes_effect_in_the_next_process(tmp_path):
     )
     assert run("keyed")[0] == "30.0"  # the edit took effect
     assert run("plain")[0] == "20.0"  # numba's own key: stale
+
+
+def test_a_users_function_of_no_module_still_compiles_beside_qpik():
+    """qpik listens to numba's compile events (to say once that its kernels compile). A
+    user's function whose ``__module__`` is None (made by ``exec`` without ``__name__``)
+    still compiles and runs once qpik is imported: the listener skips it, and stays ready
+    to say its line for qpik's own first compile."""
+    import numba
+    import numpy as np
+
+    import qpik._jit as j
+
+    scope: dict = {}
+    exec("def double(x):\n    return 2.0 * x\n", scope)
+    assert scope["double"].__module__ is None
+    said = j._FirstCompile.said
+    assert numba.njit(scope["double"])(np.float64(1.5)) == 3.0
+    assert j._FirstCompile.said == said

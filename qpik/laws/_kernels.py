@@ -9,6 +9,7 @@ import numpy as np
 
 from qpik._jit import kernel
 from qpik._linalg import det3, solve3
+from qpik._views import mat
 
 __all__ = [
     "angle_axis_task",
@@ -245,25 +246,31 @@ def angle_axis_task(
     Args as :func:`euler_task`, with ``min_det`` the smallest accepted ``|det L|``.
     """
     _position_task(p_d, p, k, twist, e, v)
-    R_d = np.empty(9)
-    _quat_to_matrix(quat_d, R_d)
-    Rd = R_d.reshape(3, 3)
-    Re = R.reshape(3, 3)
-    M = Rd @ Re.T  # R(theta, r)
+    w = np.empty(30)  # (the one allocation: R_d, M, L and the right-hand side; no BLAS call)
+    _quat_to_matrix(quat_d, w)
+    Rd, M, L, rhs = mat(w, 0, 3, 3), mat(w, 9, 3, 3), mat(w, 18, 3, 3), w[27:30]
+    Re = mat(R, 0, 3, 3)
+    for i in range(3):
+        for j in range(3):
+            m = 0.0  # (R_d R^T)[i, j]: M = R(theta, r)
+            r = 0.0  # (R R_d^T)[i, j]
+            for c in range(3):
+                m += Rd[i, c] * Re[j, c]
+                r += Re[i, c] * Rd[j, c]
+            M[i, j] = m
+            L[i, j] = -0.5 * r
     e[3] = 0.5 * (M[2, 1] - M[1, 2])
     e[4] = 0.5 * (M[0, 2] - M[2, 0])
     e[5] = 0.5 * (M[1, 0] - M[0, 1])
-    L = -0.5 * (Re @ Rd.T)
     half_trace = 0.5 * (M[0, 0] + M[1, 1] + M[2, 2])
     for i in range(3):
         L[i, i] += half_trace
     if not abs(det3(L)) >= min_det:
         return False
-    rhs = L.T @ twist[3:6]
-    for i in range(3):
-        rhs[i] += k[3 + i] * e[3 + i]
-    x = np.empty(3)
-    solve3(L, rhs, x)
-    for i in range(3):
-        v[3 + i] = x[i]
+    for i in range(3):  # L^T omega_d + K_o e_o
+        t = 0.0
+        for c in range(3):
+            t += L[c, i] * twist[3 + c]
+        rhs[i] = t + k[3 + i] * e[3 + i]
+    solve3(L, rhs, v[3:6])
     return True
