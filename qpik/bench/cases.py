@@ -32,6 +32,8 @@ class Case:
     law: str = "quaternion"
     resolver: dict = field(default_factory=dict)
     baseline: bool = False  # plain mink.solve_ik (FrameTask + PostureTask + limit)
+    # ... and mink's VelocityLimit at the robot's v_max (the QP's joint limits, both kinds)
+    baseline_velocity: bool = False
     floor: bool = False  # the least a step costs (qpik.bench.floor): MuJoCo's 3 calls, DAQP
     own_loop: str = ""  # "target" (Target.set) or "from_pose" (Sample.from_pose) per step
     safety: bool = False  # the runtime safety filter (Servo's defaults) after the resolver
@@ -103,6 +105,14 @@ def default_cases(quick: bool = False, solvers: Sequence[str] | None = None) -> 
         )
         cases.append(Case(f"{robot} qp daqp via mink", robot, resolver=_qp(backend="mink")))
         cases.append(Case(f"{robot} mink.solve_ik baseline", robot, baseline=True))
+        cases.append(
+            Case(
+                f"{robot} mink.solve_ik + VelocityLimit",
+                robot,
+                baseline=True,
+                baseline_velocity=True,
+            )
+        )
         cases.append(Case(f"{robot} floor (3 MuJoCo calls + DAQP box QP)", robot, floor=True))
         # The runtime safety filter's cost (singularity check, velocity, margins).
         cases.append(Case(f"{robot} qp daqp + safety", robot, resolver=_qp(), safety=True))

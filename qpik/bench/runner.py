@@ -107,11 +107,13 @@ class OwnLoopDriver:
 class MinkBaselineDriver:
     """Plain mink as the driver: FrameTask (dead-beat, no feedforward) + PostureTask +
     ConfigurationLimit, set up as mink's arm examples do, solved by ``mink.solve_ik``
-    from the measured joints."""
+    from the measured joints. With ``velocity``, also mink's ``VelocityLimit`` at the
+    robot's ``v_max`` [rad/s], as mink's UR5e example adds it: the joint limits qpik's QP
+    holds, both kinds (plain, mink's command may exceed the joints' speed limits)."""
 
     controller = None
 
-    def __init__(self, robot, reference: Reference, q0: np.ndarray) -> None:
+    def __init__(self, robot, reference: Reference, q0: np.ndarray, velocity: bool = False) -> None:
         import mink
 
         self._mink = mink
@@ -125,6 +127,10 @@ class MinkBaselineDriver:
         self.posture = mink.PostureTask(model, cost=1e-2)
         self.posture.set_target(self.configuration.q.copy())
         self.limits = [mink.ConfigurationLimit(model)]
+        if velocity:
+            pairs = zip(robot.joint_names, robot.v_max, strict=True)
+            speeds = {name: float(v) for name, v in pairs if np.isfinite(v)}  # [rad/s]
+            self.limits.append(mink.VelocityLimit(model, speeds))
         self.solve_ns = 0
         # The chain is the whole model (both shipped arms): mink's v is the command as is.
         self._whole = bool(np.array_equal(robot.dof_idx, np.arange(model.nv)))
@@ -184,7 +190,9 @@ class _MinkBaseline(_OwnDriver):
     """The plain ``mink.solve_ik`` baseline."""
 
     def _driver(self, t) -> MinkBaselineDriver:
-        return MinkBaselineDriver(self.robot, self.reference, t.q0)
+        return MinkBaselineDriver(
+            self.robot, self.reference, t.q0, velocity=self.case.baseline_velocity
+        )
 
 
 class _Floor(_OwnDriver):

@@ -221,3 +221,23 @@ def test_mink_baseline_stays_on_the_plants_joints():
         runner.step(k)
     conf_q = runner.driver.configuration.q[runner.robot.qpos_idx]
     np.testing.assert_allclose(conf_q, runner.stepper.plant.q, atol=1e-12)
+
+
+def test_mink_held_to_the_qps_joint_limits_keeps_the_joint_speeds():
+    """The baseline with mink's VelocityLimit at the robot's v_max (the joint limits qpik's
+    QP holds) commands no joint faster than its limit on the UR10's seed path, where
+    plain mink, held only to the joint ranges, does (from about step 720, near the
+    singular stretch)."""
+    from qpik.bench.runner import make_runner
+
+    steps = 1115
+    task = seed_task("ur10", steps)
+    worst = {}
+    for velocity in (False, True):
+        case = Case("ur10 mink", "ur10", baseline=True, baseline_velocity=velocity)
+        runner = make_runner(case, {"ur10": task}, steps)
+        for k in range(runner.N):
+            runner.step(k)
+        worst[velocity] = float(np.max(np.abs(runner.log.qd[: runner.N]) / runner.robot.v_max))
+    assert worst[False] > 1.5  # [v_max]: plain mink breaks the speed limits here
+    assert worst[True] <= 1.0 + 1e-6  # mink's own QP tolerance
