@@ -126,7 +126,7 @@ class MinkBaselineDriver:
         )
         self.posture = mink.PostureTask(model, cost=1e-2)
         self.posture.set_target(self.configuration.q.copy())
-        self.limits = [mink.ConfigurationLimit(model)]
+        self.limits: list = [mink.ConfigurationLimit(model)]
         if velocity:
             pairs = zip(robot.joint_names, robot.v_max, strict=True)
             speeds = {name: float(v) for name, v in pairs if np.isfinite(v)}  # [rad/s]

@@ -1,15 +1,37 @@
 """One level's QP, compiled: its data in a solver's buffers (the least-squares form, the
-equality form of a strict level, the Hessian of a second solve), the active-bound test of
-its step, and the step's advance into the box (:mod:`qpik.stack._kernels` sets the
-levels up)."""
+equality form of a strict level, the Hessian of a second solve), DAQP's solve of it in
+the level's workspace, the active-bound test of its step, and the step's advance into the
+box (:mod:`qpik.stack._kernels` sets the levels up)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from qpik._jit import kernel
+from qpik._jit import kernel, not_literal
+from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
+from qpik.resolvers.qp.backends.daqp_api import (
+    UPDATE_BOUNDS,
+    UPDATE_COST_LINEAR,
+    UPDATE_HESSIAN,
+    UPDATE_M,
+)
+from qpik.stack.spaces import space_parts
 
-__all__ = ["advance", "any_active", "equality_data", "level_data", "shifted_hessian"]
+__all__ = [
+    "MASK",
+    "MASK_LOCKED",
+    "advance",
+    "any_active",
+    "daqp_solved",
+    "equality_data",
+    "level_data",
+    "level_qp",
+    "shifted_hessian",
+]
+
+#: ``daqp_update_ldp`` masks: everything, and everything with the locked rows' A.
+MASK = not_literal(UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS)
+MASK_LOCKED = not_literal(MASK | UPDATE_M)
 
 
 @kernel
@@ -151,3 +173,40 @@ def advance(x: np.ndarray, step: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> 
             value = ub[i]
         x[i] = value
     return True
+
+
+@kernel
+def level_qp(
+    Hk: np.ndarray,
+    Mk: np.ndarray,
+    gk: np.ndarray,
+    x: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    locked: int,
+    space: np.ndarray,
+    address: np.ndarray,
+    free: np.ndarray,
+    tol: float,
+) -> tuple[bool, bool]:
+    """One level's QP with Hessian ``Hk`` in its workspace ``space`` (the layout of
+    :func:`~qpik.stack.spaces.space_parts`); whether DAQP solved it, and whether the step
+    (the workspace's ``x``) lies on a bound."""
+    n = len(x)
+    H, f, A, bounds, _, _ = space_parts(space, n)
+    level_data(Hk, Mk, gk, x, lb, ub, E, locked, H, f, bounds, A)
+    return daqp_solved(space, address, MASK_LOCKED if locked else MASK, n, free, tol)
+
+
+@kernel
+def daqp_solved(
+    space: np.ndarray, address: np.ndarray, mask: int, n: int, free: np.ndarray, tol: float
+) -> tuple[bool, bool]:
+    """DAQP's solve of the problem written into workspace ``space`` (``mask``: what
+    changed); whether it found the optimum, and whether its step lies on a bound."""
+    _, _, _, bounds, step, _ = space_parts(space, n)
+    a = address
+    if not daqp_solve_at(a[0], a[1], mask, a[2], a[3], a[4], a[5]):
+        return False, False
+    return True, any_active(step, bounds[0, :n], bounds[1, :n], free, tol)

@@ -15,15 +15,17 @@ import numpy as np
 from qpik._jit import NO, YES, kernel, not_literal
 from qpik._linalg import cholesky, gram_into, lu_solve, solve, well_conditioned
 from qpik._views import mat
-from qpik.resolvers.qp.backends._daqp_call import daqp_solve_at
-from qpik.resolvers.qp.backends.daqp_api import (
-    UPDATE_BOUNDS,
-    UPDATE_COST_LINEAR,
-    UPDATE_HESSIAN,
-    UPDATE_M,
-)
+from qpik.resolvers.qp.backends.daqp_api import UPDATE_BOUNDS, UPDATE_COST_LINEAR, UPDATE_M
 from qpik.stack._kernels import FAST_SIGMA, rows_finite, stack_setup
-from qpik.stack._level_qp import advance, any_active, equality_data, level_data, shifted_hessian
+from qpik.stack._level_qp import (
+    MASK_LOCKED,
+    advance,
+    any_active,
+    daqp_solved,
+    equality_data,
+    level_qp,
+    shifted_hessian,
+)
 from qpik.stack.spaces import space_parts
 
 __all__ = [
@@ -47,11 +49,9 @@ NON_FINITE = -2
 #: resolver computes it when asked, from the same rows). The one-call step of a closed
 #: form returns it too, where every level has the rank of its rows (nothing left to check).
 SOLVED_ALONE = -5
-#: ``daqp_update_ldp`` masks: everything, and everything with the locked rows' A.
-_MASK = not_literal(UPDATE_HESSIAN | UPDATE_COST_LINEAR | UPDATE_BOUNDS)
-_MASK_LOCKED = not_literal(_MASK | UPDATE_M)
-#: ... and all but the Hessian, where the workspace's ``H`` is the one of its last update
-#: (the lone strict level's ``I``, step after step: DAQP's Cholesky of it is kept); no rows.
+#: A ``daqp_update_ldp`` mask (as :data:`~qpik.stack._level_qp.MASK`): all but the Hessian,
+#: where the workspace's ``H`` is the one of its last update (the lone strict level's
+#: ``I``, step after step: DAQP's Cholesky of it is kept); no rows.
 _MASK_KEPT = not_literal(UPDATE_COST_LINEAR | UPDATE_BOUNDS | UPDATE_M)
 _NO_ROWS = not_literal(0)
 #: The regularisation ``mu ||d||^2`` of a strict level's first stage, where its equality
@@ -66,43 +66,6 @@ def strict_form(lam2: float, rank: int, rows: int) -> bool:
     has solutions and the strict level is exactly that equality, as the one task's
     strict QP (Eq. 6, 7) has it."""
     return lam2 == 0.0 and rank == rows
-
-
-@kernel
-def _level(
-    Hk: np.ndarray,
-    Mk: np.ndarray,
-    gk: np.ndarray,
-    x: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
-    E: np.ndarray,
-    locked: int,
-    space: np.ndarray,
-    address: np.ndarray,
-    free: np.ndarray,
-    tol: float,
-) -> tuple[bool, bool]:
-    """One level's QP with Hessian ``Hk`` in its workspace ``space`` (the layout of
-    :func:`~qpik.stack.spaces.space_parts`); whether DAQP solved it, and whether the step
-    (the workspace's ``x``) lies on a bound."""
-    n = len(x)
-    H, f, A, bounds, _, _ = space_parts(space, n)
-    level_data(Hk, Mk, gk, x, lb, ub, E, locked, H, f, bounds, A)
-    return _solved(space, address, _MASK_LOCKED if locked else _MASK, n, free, tol)
-
-
-@kernel
-def _solved(
-    space: np.ndarray, address: np.ndarray, mask: int, n: int, free: np.ndarray, tol: float
-) -> tuple[bool, bool]:
-    """DAQP's solve of the problem written into workspace ``space`` (``mask``: what
-    changed); whether it found the optimum, and whether its step lies on a bound."""
-    _, _, _, bounds, step, _ = space_parts(space, n)
-    a = address
-    if not daqp_solve_at(a[0], a[1], mask, a[2], a[3], a[4], a[5]):
-        return False, False
-    return True, any_active(step, bounds[0, :n], bounds[1, :n], free, tol)
 
 
 @kernel
@@ -143,7 +106,7 @@ def _equality(
     H, f, A, bounds, _, _ = space_parts(space, n)
     equality_data(Ak, bk, x, d1, relaxed, lb, ub, E, locked, H, f, bounds, A)
     rows = locked + len(bk)
-    return _equality_solved(space, address, _MASK_LOCKED, n, rows, free, tol, work, NO)
+    return _equality_solved(space, address, MASK_LOCKED, n, rows, free, tol, work, NO)
 
 
 @kernel
@@ -174,7 +137,7 @@ def _equality_solved(
     lo, hi = bounds[0, :n], bounds[1, :n]
     if _min_norm_in_box(C[:rows], bounds[0, n : n + rows], lo, hi, step, work, factored):
         return True, any_active(step, lo, hi, free, tol)
-    return _solved(space, address, mask, n, free, tol)
+    return daqp_solved(space, address, mask, n, free, tol)
 
 
 @kernel
@@ -315,7 +278,9 @@ def solve_levels(
             else:  # infeasible in the box: the nearest task velocity first
                 relaxed = True
                 shifted_hessian(Hs[k], PN[k], P0 if k == 0 else PN[k - 1], mu, RELAX_MU, H2)
-                ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
+                ok, active = level_qp(
+                    H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol
+                )
                 if ok and counts[1, k]:  # then the equality on it, where choice is left
                     d1 = space_parts(space, n)[4]
                     ok2, active2 = _equality(
@@ -337,10 +302,14 @@ def solve_levels(
                     if ok2:
                         space, active = eq_space, active2
         else:
-            ok, active = _level(Hs[k], M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
+            ok, active = level_qp(
+                Hs[k], M[k], g[k], x, lb, ub, E, locked, space, address, free, tol
+            )
             if ok and counts[1, k] and active and lam2[k] == 0.0:
                 shifted_hessian(Hs[k], PN[k], PN[k], mu - mu_active, 0.0, H2)
-                ok, active = _level(H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol)
+                ok, active = level_qp(
+                    H2, M[k], g[k], x, lb, ub, E, locked, space, address, free, tol
+                )
         if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
             status[k:count] = LEVEL_FAILED
             return k
@@ -374,8 +343,9 @@ def _lone_strict(
     alone has the one minimiser ``d* = A^T (A A^T)^-1 b`` (Eq. 7; ``A^-1 b`` for a
     square ``A``, Eq. 4). Where ``d*`` lies in the box it is the QP's optimum too: the
     KKT point with every bound's multiplier zero (a point feasible for the smaller set
-    and optimal over the larger one): :func:`_equality_solved` calls DAQP only where
-    ``d*`` leaves the box."""
+    and optimal over the larger one). ``d*`` is computed from ``A`` and ``b`` themselves
+    (the equality form's own figures at ``x = 0``, to the bit); only where it leaves the
+    box is the equality form written into the workspace for DAQP."""
     m, n = A.shape
     if not rows_finite(A, b):
         return False
@@ -387,13 +357,16 @@ def _lone_strict(
     if not well_conditioned(G, L, FAST_SIGMA * FAST_SIGMA * norm2, work[2 * m * m :]):
         return False
     x[:] = 0.0
-    H, f, Aeq, bounds, _, _ = space_parts(space, n)
-    kept = _identity_and_zero(H, f)  # (then DAQP's factors of H are this form's own)
-    equality_data(A, b, x, x, NO, lb, ub, E, _NO_ROWS, H, f, bounds, Aeq)
-    mask = _MASK_KEPT if kept else _MASK_LOCKED
-    # (the factor of A A^T in work already: the equality's rows C are a copy of A)
-    ok, active = _equality_solved(space, address, mask, n, m, free, tol, work, YES)
-    if not ok or not advance(x, space_parts(space, n)[4], lb, ub):
+    H, f, Aeq, bounds, step, _ = space_parts(space, n)
+    if _min_norm_in_box(A, b, lb, ub, step, work, YES):  # (A A^T's factor in work)
+        active = any_active(step, lb, ub, free, tol)
+    else:
+        kept = _identity_and_zero(H, f)  # (then DAQP's factors of H are this form's own)
+        equality_data(A, b, x, x, NO, lb, ub, E, _NO_ROWS, H, f, bounds, Aeq)
+        ok, active = daqp_solved(space, address, _MASK_KEPT if kept else MASK_LOCKED, n, free, tol)
+        if not ok:
+            return False
+    if not advance(x, step, lb, ub):
         return False
     status[0] = LEVEL_LIMITED if active else LEVEL_OK
     return True

@@ -105,7 +105,8 @@ def test_an_equality_level_skips_daqp_exactly_where_its_minimiser_fits_the_box(s
     (its multipliers stay untouched) and it is Clarabel's optimum of the whole QP; where
     a bound cuts it (6 rows: one direction left to move along) DAQP solves, and its step
     meets ``C d = r``, keeps the box and is Clarabel's optimum."""
-    from qpik.stack._levels import _MASK_LOCKED, _equality_solved
+    from qpik.stack._level_qp import MASK_LOCKED
+    from qpik.stack._levels import _equality_solved
 
     n = sawyer.n
     spaces = _stack(sawyer)._levels
@@ -115,7 +116,7 @@ def test_an_equality_level_skips_daqp_exactly_where_its_minimiser_fits_the_box(s
         d_star = np.linalg.pinv(C) @ r
         wide = np.full(n, 2.0 * np.abs(d_star).max())
         space, address, step, lam = _equality_problem(spaces, n, C, r, -wide, wide)
-        ok, active = _equality_solved(space, address, _MASK_LOCKED, n, m, free, 1e-9, work, False)
+        ok, active = _equality_solved(space, address, MASK_LOCKED, n, m, free, 1e-9, work, False)
         assert ok and not active
         np.testing.assert_allclose(step, d_star, rtol=1e-10, atol=1e-12)
         assert np.all(np.isnan(lam))  # DAQP did not run
@@ -132,7 +133,7 @@ def test_an_equality_level_skips_daqp_exactly_where_its_minimiser_fits_the_box(s
         lo = -hi
         (hi if d_star[i] > 0 else lo)[i] = 0.9 * d_star[i]
         space, address, step, lam = _equality_problem(spaces, n, C, r, lo, hi)
-        ok, active = _equality_solved(space, address, _MASK_LOCKED, n, m, free, 1e-9, work, False)
+        ok, active = _equality_solved(space, address, MASK_LOCKED, n, m, free, 1e-9, work, False)
         assert ok and active
         assert not np.any(np.isnan(lam))  # DAQP ran
         np.testing.assert_allclose(C @ step, r, atol=1e-9)
