@@ -15,6 +15,9 @@ from qpik.stack.tasks import FrameTask, HeldFrameTask, RelativeFrameTask
 
 __all__ = ["Controller", "StackController"]
 
+#: The step's check of ``q``, by identity (a third of the cost of isinstance and kind).
+_NDARRAY, _FLOAT64 = np.ndarray, np.dtype(np.float64)
+
 
 class StackController:
     """``step(q, sample) -> q_dot`` for a stack of tasks: the one controller (``qpik.Controller``).
@@ -143,8 +146,8 @@ class StackController:
             NonFiniteCommand: The command would contain NaN or inf (it is never returned).
             InvalidArgument: ``q`` is not ``n`` joint positions [rad].
         """
-        if not isinstance(q, np.ndarray) or q.shape != self._q_shape or q.dtype.kind != "f":
-            raise InvalidArgument(self._q_message(q))
+        if q.__class__ is not _NDARRAY or q.dtype is not _FLOAT64 or q.shape != self._q_shape:
+            q = self._checked(q)
         if self._fresh:
             for task in self.tasks:
                 task.reset(q)
@@ -160,6 +163,14 @@ class StackController:
             raise
         self.last_problem = self.path_task.last_problem
         return qd  # (finite: the resolver raises NonFiniteCommand before any other)
+
+    def _checked(self, q: object) -> np.ndarray:
+        """``q`` that is not a float64 array of shape (n,) (the step's check): another
+        float array of that shape as a C-ordered float64 copy (not a new compiled form of
+        the step for its dtype or strides: seconds of compiling), else the error."""
+        if not isinstance(q, np.ndarray) or q.shape != self._q_shape or q.dtype.kind != "f":
+            raise InvalidArgument(self._q_message(q))
+        return np.ascontiguousarray(q, dtype=np.float64)
 
     def _q_message(self, q: object) -> str:
         n, shape = self.robot.n, getattr(q, "shape", None)

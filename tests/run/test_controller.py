@@ -120,3 +120,24 @@ def test_follow_names_a_reference_that_is_not_one(controller):
         qpik.follow(controller, ref, Q[:3])
     with pytest.raises(InvalidArgument, match="controller must be a qpik.Controller"):
         qpik.follow("controller", ref, Q)
+
+
+def test_a_joint_vector_of_another_float_kind_steps_as_its_float64_copy(controller):
+    """q as float32 (or big-endian float64): the step is that of its float64 copy (the same
+    command, no error, no new compiled form of the step), and the caller's array is left
+    as it was."""
+    from qpik.stack import _step
+
+    p, quat = controller.robot.fk(Q + 0.05)
+    sample = Sample.from_pose(p, quat)
+    controller.step(Q, sample)  # (the float64 form, compiled or loaded)
+    forms = len(getattr(_step.stack_step, "signatures", ()))
+    for q in (Q.astype(np.float32), Q.astype(">f8")):
+        before = q.copy()
+        controller.reset()
+        got = controller.step(q, sample).copy()
+        controller.reset()
+        want = controller.step(q.astype(np.float64), sample).copy()
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(q, before)
+    assert len(getattr(_step.stack_step, "signatures", ())) == forms
