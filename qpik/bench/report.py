@@ -254,7 +254,7 @@ def report(latency, sweep, parts, info, command, config, goals=(), source="", ba
         "(daqp.Model) to 2.5 us (daqp.solve) per step. Where the next microseconds are "
         "(each piece timed in a compiled loop on 2026-12-25, so without its dispatch): "
         "inside the call of about 2.5 us on the UR10, the level's arithmetic (the rank "
-        "proof and the LU of a 6 x 6, about 1.0 us), mj_kinematics (0.4 us) and the task's "
+        "proof and the LU of a 6 x 6, about 0.6 us), mj_kinematics (0.4 us) and the task's "
         "rows (0.4 us); the call's dispatch from Python (about 0.5 us); the Python around it "
         "(the controller, the resolver, the one-call step: about 1 us); and, for the QP's "
         "DLS twin and weighted nullspace, the Hessian J^T J + (lambda^2 + w) I that DAQP "
