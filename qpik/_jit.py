@@ -212,8 +212,6 @@ def compiled_for(fn: Callable[..., Any], *args: Any) -> Callable[..., Any]:
 def address_of(array: Any) -> int:
     """The address of a float64 C-contiguous array's first element, for
     :func:`floats_at`; -1 for any other array (the caller copies it instead)."""
-    import numpy as np
-
     if (
         not isinstance(array, np.ndarray)
         or array.dtype != np.float64
@@ -279,8 +277,6 @@ else:
     import ctypes
 
     def _at(address: int, n: int | tuple[int, ...], item: Any) -> Any:
-        import numpy as np
-
         pointer = ctypes.cast(int(address), ctypes.POINTER(item))
         shape = tuple(int(d) for d in n) if isinstance(n, tuple) else (int(n),)
         return np.ctypeslib.as_array(pointer, shape)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._jit import JIT_ENABLED, kernel
+from qpik._views import mat
 
 __all__ = [
     "abt",
@@ -132,14 +133,9 @@ def lu_solve(A: np.ndarray, LU: np.ndarray, y: np.ndarray) -> bool:
 
 @kernel
 def solve(L: np.ndarray, y: np.ndarray) -> None:
-    """``y <- (L L^T)^-1 y``, in place (the forward substitution :func:`forward`'s on one
-    column, in its order)."""
-    m = len(y)
-    for i in range(m):
-        t = y[i]
-        for k in range(i):
-            t -= L[i, k] * y[k]
-        y[i] = t / L[i, i]
+    """``y <- (L L^T)^-1 y``, in place (``y`` contiguous: :func:`forward` on it as one
+    column, a view built in place)."""
+    forward(L, mat(y, 0, len(y), 1))
     backward(L, y)
 
 
@@ -274,7 +270,3 @@ if not JIT_ENABLED:  # pure-Python mode: numpy's products (the loops are for num
 
     def backward(L: np.ndarray, y: np.ndarray) -> None:
         y[:] = np.linalg.solve(L.T, y)
-
-    def solve(L: np.ndarray, y: np.ndarray) -> None:
-        forward(L, y.reshape((len(y), 1)))
-        backward(L, y)

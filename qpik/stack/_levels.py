@@ -2,8 +2,9 @@
 level's QP by DAQP, with no Python between them (see :class:`~qpik.stack.spaces.LevelSpaces`).
 
 The arithmetic is the Python loop's own, kernel for kernel: :func:`stack_setup`, then for
-each level either its equality form (a strict level, :func:`strict_level`) or its
-least-squares form (:func:`level_data` into the level's DAQP workspace, DAQP's two calls
+each level either its equality form (a strict level, :func:`strict_form`) or its
+least-squares form (:func:`~qpik.stack._level_qp.level_qp`: its data into the level's DAQP
+workspace, DAQP's two calls
 (:func:`~qpik.resolvers.qp.backends._daqp_call.daqp_solve_at`), :func:`any_active`, the
 second solve with the small ``mu`` where a bound is active), and :func:`advance`.
 """
@@ -101,7 +102,7 @@ def _equality(
 ) -> tuple[bool, bool]:
     """A strict level's equality form (:func:`~qpik.stack._level_qp.equality_data`) in the
     workspace of ``locked + m`` equality rows, solved by :func:`_equality_solved`
-    (``work``: its scratch); as :func:`_level`."""
+    (``work``: its scratch); as :func:`~qpik.stack._level_qp.level_qp`."""
     n = len(x)
     H, f, A, bounds, _, _ = space_parts(space, n)
     equality_data(Ak, bk, x, d1, relaxed, lb, ub, E, locked, H, f, bounds, A)
@@ -122,7 +123,7 @@ def _equality_solved(
     factored: bool,
 ) -> tuple[bool, bool]:
     """The equality form written into workspace ``space`` (``min 1/2 ||d||^2`` s.t.
-    ``C d = r`` over its ``rows`` equality rows, ``lo <= d <= hi``); as :func:`_solved`.
+    ``C d = r`` over its ``rows`` equality rows, ``lo <= d <= hi``); as :func:`~qpik.stack._level_qp.daqp_solved`.
     ``factored``: ``work`` holds the Cholesky factor of ``C C^T`` already (as
     :func:`_min_norm_in_box` would write it).
 

@@ -206,28 +206,15 @@ def test_a_lone_closed_form_of_full_rank_ends_in_the_kernel(name):
 
     task = load_task(CASES[name])
     resolver = task.controller.resolver
-    one = resolver.one_call
-    codes: list[int] = []
-    run = one.run
-
-    def counted(*args):
-        codes.append(run(*args))
-        return codes[-1]
-
-    one.run = counted
-    solve = resolver.solve
     seen: list[bool] = []
 
-    def checked(*args):
-        qd = solve(*args)
+    def check(code: int, qd: np.ndarray) -> None:
         seen.append(
             bool(np.array_equal(resolver.last_closed_form, qd))
             and bool(np.all(resolver.level_status == STATUS_CLOSED_FORM))
         )
-        return qd
 
-    resolver.solve = checked
-    task.run()
+    codes = _run_watched(task, check)
     assert len(codes) > 100 and set(codes) == {SOLVED_ALONE}
     assert all(seen)
 
@@ -294,24 +281,32 @@ def test_a_redundant_arms_lone_strict_level_is_its_closed_form_where_no_bound_bi
         _task("sawyer_seed_qp", tasks=ONE_FRAME, resolver={"name": "qp", "limits": LIMITS})
     )
     resolver = task.controller.resolver
-    one = resolver.one_call
-    codes: list[int] = []
-    run = one.run
+    free_steps: list[bool] = []
+
+    def check(code: int, qd: np.ndarray) -> None:
+        if code == SOLVED_ALONE and resolver.level_status[0] == STATUS_OK:
+            free_steps.append(bool(np.array_equal(qd, resolver.last_closed_form)))
+
+    _run_watched(task, check)
+    assert len(free_steps) > 100 and all(free_steps)
+
+
+def _run_watched(task, check) -> list[int]:
+    """Run ``task``, calling ``check(code, qd)`` after each step's solve with the one-call
+    step's return code and the command; the codes of every step."""
+    resolver = task.controller.resolver
+    one, codes = resolver.one_call, []
+    run, solve = one.run, resolver.solve
 
     def counted(*args):
         codes.append(run(*args))
         return codes[-1]
 
-    one.run = counted
-    solve = resolver.solve
-    free_steps: list[bool] = []
-
-    def twinned(*args):
+    def checked(*args):
         qd = solve(*args)
-        if codes[-1] == SOLVED_ALONE and resolver.level_status[0] == STATUS_OK:
-            free_steps.append(bool(np.array_equal(qd, resolver.last_closed_form)))
+        check(codes[-1], qd)
         return qd
 
-    resolver.solve = twinned
+    one.run, resolver.solve = counted, checked
     task.run()
-    assert len(free_steps) > 100 and all(free_steps)
+    return codes
